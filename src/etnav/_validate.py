@@ -1,0 +1,84 @@
+"""Validation helpers: return the cleaned value or raise a :class:`ValidationError`
+that names the field, the value and the allowed range."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .errors import ValidationError
+
+Number = float | np.ndarray
+
+
+def _range_text(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
+    if low is None and high is None:
+        return "a finite number"
+    lo = "-inf" if low is None else f"{low:g}"
+    hi = "inf" if high is None else f"{high:g}"
+    lb = "(" if (low_open or low is None) else "["
+    rb = ")" if (high_open or high is None) else "]"
+    return f"a finite number in {lb}{lo}, {hi}{rb}"
+
+
+def _ok(v: float, low: float | None, high: float | None, low_open: bool, high_open: bool) -> bool:
+    if not math.isfinite(v):
+        return False
+    if low is not None and (v <= low if low_open else v < low):
+        return False
+    return not (high is not None and (v >= high if high_open else v > high))
+
+
+def check_real(
+    field: str,
+    value: Any,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = True,
+    high_open: bool = False,
+    where: str = "",
+    allow_array: bool = False,
+) -> Number:
+    """Check a real number (or, with ``allow_array``, a 1-D array of them).
+
+    Returns a Python ``float`` for scalars and a read-only float64 array otherwise.
+    """
+    allowed = _range_text(low, high, low_open, high_open)
+    if isinstance(value, bool) or isinstance(value, str | bytes):
+        raise ValidationError(field, value, allowed, where=where)
+    if np.ndim(value) == 0:
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ValidationError(field, value, allowed, where=where) from None
+        if not _ok(v, low, high, low_open, high_open):
+            raise ValidationError(field, value, allowed, where=where)
+        return v
+    if not allow_array:
+        raise ValidationError(field, value, "a scalar: " + allowed, where=where)
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValidationError(field, value, "an array of numbers", where=where) from None
+    if arr.ndim != 1:
+        raise ValidationError(f"{field}.shape", arr.shape, "a scalar or a 1-D array", where=where)
+    for i, v in enumerate(arr):
+        if not _ok(float(v), low, high, low_open, high_open):
+            raise ValidationError(f"{field}[{i}]", float(v), allowed, where=where)
+    arr.setflags(write=False)
+    return arr
+
+
+def check_choice(field: str, value: Any, choices: tuple[str, ...], *, where: str = "") -> str:
+    """Check that ``value`` is one of ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise ValidationError(field, value, "one of " + ", ".join(map(repr, choices)), where=where)
+    return value
+
+
+def same(a: Number, b: Number) -> bool:
+    """Value equality for scalar-or-array fields."""
+    return bool(np.array_equal(np.asarray(a), np.asarray(b)))

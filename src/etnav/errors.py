@@ -1,0 +1,53 @@
+"""Exceptions and warnings raised by etnav.
+
+Every error about a user-supplied value names the field, the value and the allowed
+range, and subclasses a built-in exception so that ``except ValueError`` still works.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ConfigError",
+    "EtnavError",
+    "GainBoundWarning",
+    "GainBoundError",
+    "ValidationError",
+]
+
+
+class EtnavError(Exception):
+    """Base class of every etnav exception."""
+
+
+class ValidationError(EtnavError, ValueError):
+    """A user-supplied value is outside its allowed range.
+
+    Parameters
+    ----------
+    field
+        Name of the offending argument or field (``"alpha"``, ``"x0[3, 1]"``...).
+    value
+        The value that was given.
+    allowed
+        Human-readable allowed range, e.g. ``"(0, 1]"`` or ``"finite"``.
+    """
+
+    def __init__(self, field: str, value: object, allowed: str, *, where: str = "") -> None:
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        self.where = where
+        prefix = f"{where}: " if where else ""
+        super().__init__(f"{prefix}{field} = {value!r} is not allowed; expected {allowed}")
+
+
+class ConfigError(ValidationError):
+    """A configuration file (TOML, CSV) is malformed or holds an invalid value."""
+
+
+class GainBoundError(ValidationError):
+    """Gains violate the stability conditions (7) or (8) and ``strict=True`` was asked."""
+
+
+class GainBoundWarning(UserWarning):
+    """Gains violate (7) or (8): convergence is no longer guaranteed by Theorem 1."""

@@ -1,0 +1,162 @@
+"""Frozen, validated parameter objects: velocity limits and controller gains.
+
+Numeric fields accept a scalar or a 1-D array (one value per run of a batch); arrays
+are validated element by element and stored read-only. Derived quantities of the
+paper are properties (``k2_min``, ``eta_min``...).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import control
+from ._validate import Number, check_real, same
+from .errors import GainBoundError, GainBoundWarning
+
+__all__ = ["Gains", "Limits"]
+
+
+def _eq(a: Any, b: Any) -> bool:
+    if type(a) is not type(b):
+        return NotImplemented
+    return all(same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
+
+
+@dataclass(frozen=True, eq=False)
+class Limits:
+    """Velocity bounds of (1).
+
+    Parameters
+    ----------
+    u1max : float, default 0.5
+        Largest linear speed ``|u1|``, m/s (> 0). The paper's value.
+    u2max : float, default 1.65
+        Largest turn rate ``|u2|``, rad/s (> 0). Not given by the paper; 1.65 reproduces
+        Table I (see the docs, "Reading the paper").
+    """
+
+    u1max: Number = 0.5
+    u2max: Number = 1.65
+
+    def __post_init__(self) -> None:
+        for name in ("u1max", "u2max"):
+            v = check_real(name, getattr(self, name), low=0.0, where="Limits", allow_array=True)
+            object.__setattr__(self, name, v)
+
+    __eq__ = _eq  # type: ignore[assignment]
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, eq=False)
+class Gains:
+    """Gains ``k1``, ``k2``, ``eta`` of the control law (5).
+
+    Parameters
+    ----------
+    k1 : float, default 2.0
+        Gain of the linear-velocity saturation, 1/s (> 0).
+    k2 : float, default 1.5
+        Gain of the heading loop, 1/s (> 0); (8) asks ``k2 > k2_min``.
+    eta : float, default 0.25
+        Speed-reduction exponent of ``rho``, 1/rad^2 (> 0); (7) asks ``eta > eta_min``.
+
+    The defaults satisfy (7) and (8) for the default :class:`Limits`. Use
+    :meth:`check` to test (7)-(8) for given limits and :meth:`from_ratios` to build gains
+    as multiples of the bounds, as the paper's sweeps do.
+    """
+
+    k1: Number = 2.0
+    k2: Number = 1.5
+    eta: Number = 0.25
+
+    def __post_init__(self) -> None:
+        for name in ("k1", "k2", "eta"):
+            v = check_real(name, getattr(self, name), low=0.0, where="Gains", allow_array=True)
+            object.__setattr__(self, name, v)
+
+    __eq__ = _eq  # type: ignore[assignment]
+    __hash__ = None  # type: ignore[assignment]
+
+    def k2_min(self, limits: Limits | None = None) -> Number:
+        """Bound (8) on ``k2`` for these ``k1`` and ``limits``."""
+        lim = limits or Limits()
+        return _num(control.k2_min(self.k1, lim.u1max, lim.u2max))
+
+    def eta_min(self, limits: Limits | None = None) -> Number:
+        """Bound (7) on ``eta`` for these ``k1``, ``k2`` and ``limits``."""
+        lim = limits or Limits()
+        return _num(control.eta_min(self.k1, self.k2, lim.u1max, lim.u2max))
+
+    def kappa_max(self, limits: Limits | None = None) -> Number:
+        """Lemma 1's ``kappa_max = sqrt(2) k1 u1max``."""
+        lim = limits or Limits()
+        return _num(control.kappa_max(self.k1, lim.u1max))
+
+    @classmethod
+    def from_ratios(
+        cls, k1: Number, k2_ratio: Number, eta_ratio: Number, limits: Limits | None = None
+    ) -> Gains:
+        """Gains ``k2 = k2_ratio k2_min(k1)`` and ``eta = eta_ratio eta_min(k1, k2)``.
+
+        (7) and (8) are strict: a ratio of exactly 1 is nudged up by ``1e-9`` relative so
+        that the resulting gains satisfy them.
+        """
+        lim = limits or Limits()
+        k2r = np.maximum(np.asarray(k2_ratio, dtype=np.float64), 1.0 + 1e-9)
+        er = np.maximum(np.asarray(eta_ratio, dtype=np.float64), 1.0 + 1e-9)
+        k2 = k2r * control.k2_min(k1, lim.u1max, lim.u2max)
+        eta = er * control.eta_min(k1, k2, lim.u1max, lim.u2max)
+        return cls(k1=_num(np.asarray(k1, dtype=np.float64)), k2=_num(k2), eta=_num(eta))
+
+    def check(self, limits: Limits | None = None, *, strict: bool = False) -> list[str]:
+        """Check the stability conditions (8) and (7).
+
+        Returns the list of violations (empty when both hold). Each violation is also
+        issued as a :class:`GainBoundWarning`, or raised as :class:`GainBoundError` when
+        ``strict`` is true. The message names the bound and the margin.
+        """
+        lim = limits or Limits()
+        problems: list[str] = []
+        k2m = np.asarray(control.k2_min(self.k1, lim.u1max, lim.u2max))
+        etam = np.asarray(control.eta_min(self.k1, self.k2, lim.u1max, lim.u2max))
+        k2 = np.asarray(self.k2)
+        eta = np.asarray(self.eta)
+        bad8 = np.atleast_1d(~(k2 > k2m))
+        bad7 = np.atleast_1d(~(eta > etam))
+        for i in np.flatnonzero(bad8):
+            a, b = np.atleast_1d(np.broadcast_to(k2, bad8.shape))[i], np.atleast_1d(
+                np.broadcast_to(k2m, bad8.shape)
+            )[i]
+            problems.append(
+                f"condition (8) violated{_at(i, bad8)}: k2 = {a:.6g} must exceed "
+                f"k2_min = sqrt(2) k1 u1max / u2max = {b:.6g} (margin {a - b:+.3g})"
+            )
+        for i in np.flatnonzero(bad7):
+            a, b = np.atleast_1d(np.broadcast_to(eta, bad7.shape))[i], np.atleast_1d(
+                np.broadcast_to(etam, bad7.shape)
+            )[i]
+            problems.append(
+                f"condition (7) violated{_at(i, bad7)}: eta = {a:.6g} must exceed "
+                f"eta_min = {b:.6g} (margin {a - b:+.3g})"
+            )
+        if problems and strict:
+            first = problems[0]
+            field = "k2" if "(8)" in first else "eta"
+            raise GainBoundError(field, getattr(self, field), first)
+        for p in problems:
+            warnings.warn(p, GainBoundWarning, stacklevel=2)
+        return problems
+
+
+def _at(i: int, mask: np.ndarray) -> str:
+    return f" at index {i}" if mask.size > 1 else ""
+
+
+def _num(a: Any) -> Number:
+    a = np.asarray(a, dtype=np.float64)
+    return float(a) if a.ndim == 0 else a
