@@ -39,3 +39,5 @@ def main() -> None:
 
 # Commands live in their own modules; importing them registers them on ``app``.
 from . import _cli_simulate  # noqa: E402,F401
+from . import _cli_fleet  # noqa: E402,F401
+from . import _cli_tune  # noqa: E402,F401

@@ -1,0 +1,1 @@
+"""CLI commands ``etnav fleet`` and ``etnav robustness`` (registered on :data:`etnav.cli.app`)."""

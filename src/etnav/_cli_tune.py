@@ -1,0 +1,1 @@
+"""CLI commands ``etnav tune`` and ``etnav reproduce`` (registered on :data:`etnav.cli.app`)."""
