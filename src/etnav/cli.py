@@ -26,15 +26,34 @@ def fail(message: str) -> None:
     raise typer.Exit(code=2)
 
 
-def main() -> None:
-    """Entry point of the ``etnav`` script."""
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the ``etnav`` script.
+
+    Usage errors (unknown option, bad value type) and etnav validation errors print one
+    line ``error: ...`` and exit with code 2.
+    """
     from . import errors
 
     try:
-        app()
-    except errors.EtnavError as exc:  # pragma: no cover - commands catch their own
+        rv = app(args=argv, standalone_mode=False)
+    except errors.EtnavError as exc:
         typer.echo(f"error: {exc}", err=True)
         sys.exit(2)
+    except typer.Abort:
+        typer.echo("error: aborted", err=True)
+        sys.exit(130)
+    except Exception as exc:
+        # click's UsageError/ClickException (typer may vendor click, so match by shape)
+        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
+            typer.echo(f"error: {exc.format_message()}", err=True)
+            sys.exit(2)
+        raise
+    sys.exit(rv if isinstance(rv, int) else 0)
+
+
+@app.callback()
+def _root() -> None:
+    """Event-triggered bounded navigation of unicycle robots (etnav)."""
 
 
 # Commands live in their own modules; importing them registers them on ``app``.

@@ -46,7 +46,17 @@ class ConfigError(ValidationError):
 
 
 class GainBoundError(ValidationError):
-    """Gains violate the stability conditions (7) or (8) and ``strict=True`` was asked."""
+    """Gains violate the stability conditions (7) or (8) and ``strict=True`` was asked.
+
+    The message names the condition, both sides of the inequality and the margin.
+    """
+
+    def __init__(self, field: str, value: object, message: str) -> None:
+        self.field = field
+        self.value = value
+        self.allowed = message
+        self.where = "Gains.check"
+        Exception.__init__(self, message)
 
 
 class GainBoundWarning(UserWarning):

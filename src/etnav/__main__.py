@@ -1,0 +1,5 @@
+"""``python -m etnav`` runs the CLI."""
+
+from .cli import main
+
+main()
