@@ -308,8 +308,14 @@ def simulate(
         out = _simulate_continuous(Xrun, k1, k2, eta, u1max, u2max, eps_a, tmax, record)
         h = None
     elif isinstance(trigger, SampledTrigger):
-        h = 1.0 / _per_run("rate_hz", trigger.rate_hz, n)
-        gamma = _per_run("gamma", trigger.gamma_value, n)
+        # re-checked here: a user's own SampledTrigger may not validate its fields
+        w = type(trigger).__name__
+        rate = check_real("rate_hz", trigger.rate_hz, low=0.0, allow_array=True, where=w)
+        h = 1.0 / _per_run("rate_hz", rate, n)
+        gamma = _per_run(
+            "gamma", check_real("gamma", trigger.gamma_value, low=0.0, allow_array=True, where=w),
+            n,
+        )
         out = _simulate_sampled(
             trigger, Xrun, k1, k2, eta, u1max, u2max, eps_a, h, tmax, gamma, stop == "tick",
             record,
