@@ -72,7 +72,7 @@ def test_pose_options(capsys):
     ],
 )
 def test_bad_input_is_one_line_exit_2(argv, needle, capsys):
-    code, out, err = run(["simulate", *argv], capsys)
+    code, _out, err = run(["simulate", *argv], capsys)
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), err
@@ -81,7 +81,7 @@ def test_bad_input_is_one_line_exit_2(argv, needle, capsys):
 
 
 def test_gain_violation_warns_but_runs(capsys):
-    code, out, err = run(["simulate", "--k2", "0.1", "--json"], capsys)
+    code, out, _ = run(["simulate", "--k2", "0.1", "--json"], capsys)
     assert code == 0
     got = json.loads(out)
     assert any("condition (8)" in w for w in got["warnings"])

@@ -139,13 +139,13 @@ def simulate_cmd(
     u1max: Annotated[float | None, typer.Option(help="Max linear speed, m/s (0.5).")] = None,
     u2max: Annotated[float | None, typer.Option(help="Max turn rate, rad/s (1.65).")] = None,
     trigger: Annotated[str | None, typer.Option(help="continuous, periodic or event (default event).")] = None,  # noqa: E501
-    alpha: Annotated[float | None, typer.Option(help="Event trigger alpha in (0, 1] (1).")] = None,  # noqa: E501
+    alpha: Annotated[float | None, typer.Option(help="Event trigger alpha in (0, 1] (1).")] = None,
     gamma: Annotated[float | None, typer.Option(help="Weight gamma > 0 of V (1).")] = None,
     rate: Annotated[float | None, typer.Option(help="Tick rate, Hz (5).")] = None,
     eps: Annotated[float | None, typer.Option(help="Target radius, m (0.1).")] = None,
     stop: Annotated[str | None, typer.Option(help="crossing (exact) or tick.")] = None,
     t_max: Annotated[float | None, typer.Option("--t-max", help="Time limit, s.")] = None,
-    strict: Annotated[bool, typer.Option(help="Gains violating (7)/(8) are an error.")] = False,  # noqa: E501
+    strict: Annotated[bool, typer.Option(help="Gains violating (7)/(8) are an error.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     cases: Annotated[Path | None, typer.Option(help="CSV of runs, one per row; columns are option names.")] = None,  # noqa: E501
     plot: Annotated[Path | None, typer.Option(help="Save path, heading error, V and controls (PNG/SVG).")] = None,  # noqa: E501

@@ -33,16 +33,15 @@ CONVERGED = 0
 TIME_LIMIT = 1
 INVALID_INPUT = 2
 
-_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def wrap(a: float) -> float:
     """Wrap into [-pi, pi) (same formula as :func:`etnav.dynamics.wrap_angle`)."""
     return a - TWO_PI * math.floor((a + PI) / TWO_PI)
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def sat(s: float) -> float:
     if s > 1.0:
         return 1.0
@@ -51,7 +50,7 @@ def sat(s: float) -> float:
     return s
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def control(p, q, e, r2, k1, k2, eta, u1max, u2max):
     """Control (5) from ``p = x cos th + y sin th``, ``q = x sin th - y cos th``, ``e``."""
     u1 = -math.exp(-eta * e * e) * u1max * sat(k1 * p)
@@ -60,14 +59,14 @@ def control(p, q, e, r2, k1, k2, eta, u1max, u2max):
     return u1, u2
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def lyap_W(u1, u2, p, q, e, r2, gamma):
     """``W(X, U)`` of (3) for the control ``(u1, u2)``."""
     thd_dot = u1 * q / r2 if r2 > 0.0 else 0.0
     return 2.0 * u1 * p + 2.0 * gamma * e * (u2 - thd_dot)
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def arc_point(x, y, c, s, u1, u2, tau):
     """Position and heading direction after ``tau`` on the arc from ``(x, y)``, heading
     ``(c, s) = (cos th, sin th)``. Returns ``(px, py, cos th(tau), sin th(tau))``."""
@@ -81,7 +80,7 @@ def arc_point(x, y, c, s, u1, u2, tau):
     return x + L * cm, y + L * sm, cm * cb - sm * sb, sm * cb + cm * sb
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _root_in(x, y, c, s, u1, u2, lo, hi, eps2):
     """First root of ``|p(tau)|^2 - eps^2`` in ``[lo, hi]``, with ``f(lo) > 0 >= f(hi)``.
 
@@ -117,7 +116,7 @@ def _root_in(x, y, c, s, u1, u2, lo, hi, eps2):
     return hi
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def first_entry(x, y, c, s, u1, u2, h, eps2):
     """Earliest ``tau`` in ``(0, h]`` with ``|p(tau)| <= eps``, or ``-1.0`` if none.
 
@@ -125,7 +124,7 @@ def first_entry(x, y, c, s, u1, u2, h, eps2):
     most one critical point; a piece that ends outside but dips inside is found through
     its minimum (the root of ``d|p|^2/dtau = 2 u1 p . heading``).
     """
-    npieces = max(1, int(math.ceil(abs(u2) * h / (0.5 * PI))))
+    npieces = max(1, int(math.ceil(abs(u2) * h / (0.5 * PI))))  # noqa: RUF046
     dt = h / npieces
     t0 = 0.0
     for _ in range(npieces):
@@ -154,7 +153,7 @@ def first_entry(x, y, c, s, u1, u2, h, eps2):
     return -1.0
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _poly_abs_int(e0, a, c, s0, s1):
     """Integral of ``|e0 + a s + c s^2|`` over ``[s0, s1]`` when it has no root inside."""
     F1 = s1 * (e0 + s1 * (0.5 * a + s1 * c / 3.0))
@@ -162,7 +161,7 @@ def _poly_abs_int(e0, a, c, s0, s1):
     return abs(F1 - F0)
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def abs_quad_integral(e0, em, e1, tau):
     """``int_0^tau |q(t)| dt`` for the quadratic ``q`` through ``(0, e0)``,
     ``(tau/2, em)``, ``(tau, e1)``, exact including the kinks at the roots of ``q``.
@@ -212,19 +211,19 @@ def abs_quad_integral(e0, em, e1, tau):
     return tau * total
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _heading_nodes(x, y, th, c, s, u1, u2, tau, e0):
     """Unwrapped heading error at ``tau/2`` and ``tau`` on the arc, plus end values."""
     xm, ym, _, _ = arc_point(x, y, c, s, u1, u2, 0.5 * tau)
     em = e0 + wrap(wrap(th + 0.5 * u2 * tau - math.atan2(-ym, -xm)) - e0)
-    xe, ye, ce, se = arc_point(x, y, c, s, u1, u2, tau)
+    xe, ye, _, _ = arc_point(x, y, c, s, u1, u2, tau)
     the = wrap(th + u2 * tau)
     ee_w = wrap(the - math.atan2(-ye, -xe))
     ee = em + wrap(ee_w - em)
     return em, ee, ee_w, xe, ye, the
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, cache=True, nogil=True, error_model="numpy")
 def run_batch(
     decide,
     X0,
@@ -281,7 +280,7 @@ def run_batch(
         u1h = 0.0
         u2h = 0.0
         st = TIME_LIMIT
-        kmax = int(math.ceil(t_max[i] / hi_ - 1e-9))
+        kmax = int(math.ceil(t_max[i] / hi_ - 1e-9))  # noqa: RUF046
         r2 = x * x + y * y
         k = 0
         if r2 <= eps2:
@@ -365,13 +364,13 @@ def run_batch(
 # --- built-in trigger rules (see etnav.triggers for the interface) --------------------
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def decide_periodic(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn):
     """Periodic sample-and-hold: send at every tick."""
     return True
 
 
-@nb.njit(**_JIT)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def decide_event(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn):
     """Event trigger (9): send when ``W(X, U(t_k)) >= alpha W(X, U(t))``; ``p = [alpha]``."""
     return Wh >= p[0] * Wn

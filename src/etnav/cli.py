@@ -57,6 +57,8 @@ def _root() -> None:
 
 
 # Commands live in their own modules; importing them registers them on ``app``.
-from . import _cli_simulate  # noqa: E402,F401
-from . import _cli_fleet  # noqa: E402,F401
-from . import _cli_tune  # noqa: E402,F401
+from . import (  # noqa: E402
+    _cli_fleet,  # noqa: F401
+    _cli_simulate,  # noqa: F401
+    _cli_tune,  # noqa: F401
+)

@@ -9,8 +9,8 @@ from __future__ import annotations
 __all__ = [
     "ConfigError",
     "EtnavError",
-    "GainBoundWarning",
     "GainBoundError",
+    "GainBoundWarning",
     "ValidationError",
 ]
 

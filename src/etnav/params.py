@@ -133,7 +133,7 @@ class Gains:
                 np.broadcast_to(k2m, bad8.shape)
             )[i]
             problems.append(
-                f"condition (8) violated{_at(i, bad8)}: k2 = {a:.6g} must exceed "
+                f"condition (8) violated{_at(int(i), bad8)}: k2 = {a:.6g} must exceed "
                 f"k2_min = sqrt(2) k1 u1max / u2max = {b:.6g} (margin {a - b:+.3g})"
             )
         for i in np.flatnonzero(bad7):
@@ -141,7 +141,7 @@ class Gains:
                 np.broadcast_to(etam, bad7.shape)
             )[i]
             problems.append(
-                f"condition (7) violated{_at(i, bad7)}: eta = {a:.6g} must exceed "
+                f"condition (7) violated{_at(int(i), bad7)}: eta = {a:.6g} must exceed "
                 f"eta_min = {b:.6g} (margin {a - b:+.3g})"
             )
         if problems and strict:

@@ -8,12 +8,12 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .control import control_law, heading_error, lyapunov_V  # noqa: E402
-from .params import Gains, Limits  # noqa: E402
-from .simulate import Trajectory  # noqa: E402
+from .control import control_law, heading_error, lyapunov_V
+from .params import Gains, Limits
+from .simulate import Trajectory
 
 __all__ = ["plot_run"]
 

@@ -283,7 +283,7 @@ def simulate(
     if throw is None:
         throw = single
 
-    bad = ~np.isfinite(X).all(axis=1)
+    bad = np.asarray(~np.isfinite(X).all(axis=1), dtype=np.bool_)
     messages = [_MESSAGES[Status.CONVERGED]] * n
     for i in np.flatnonzero(bad):
         err = ValidationError(f"x0[{i}]" if not single else "x0", X[i].tolist(), "finite values")
