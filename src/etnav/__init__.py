@@ -21,9 +21,16 @@ from .control import (
 )
 from .dynamics import arc_step, unicycle_rhs, wrap_angle
 from .errors import ConfigError, EtnavError, GainBoundError, GainBoundWarning, ValidationError
+from .fleet import FleetResult, MissionStatus, simulate_fleet
+from .missions import Mission
+from .network import GilbertElliott, Link, Network
 from .params import Gains, Limits
+from .reproduce import ReproduceReport, reproduce
+from .robustness import robustness_sweep
+from .scenario import Scenario, builtin_scenarios, load_scenario
 from .simulate import SimulationResult, Status, Trajectory, default_t_max, initial_pose, simulate
 from .triggers import Continuous, EventTriggered, Periodic, SampledTrigger, Trigger
+from .tuning import Priority, SweepResult, SweepSettings, pareto_front, score, sweep
 
 __version__ = "0.1.0"
 
@@ -32,19 +39,31 @@ __all__ = [
     "Continuous",
     "EtnavError",
     "EventTriggered",
+    "FleetResult",
     "GainBoundError",
     "GainBoundWarning",
     "Gains",
+    "GilbertElliott",
     "Limits",
+    "Link",
+    "Mission",
+    "MissionStatus",
+    "Network",
     "Periodic",
+    "Priority",
+    "ReproduceReport",
     "SampledTrigger",
+    "Scenario",
     "SimulationResult",
     "Status",
+    "SweepResult",
+    "SweepSettings",
     "Trajectory",
     "Trigger",
     "ValidationError",
     "__version__",
     "arc_step",
+    "builtin_scenarios",
     "control_law",
     "default_t_max",
     "desired_heading",
@@ -55,11 +74,18 @@ __all__ = [
     "k2_min",
     "kappa_max",
     "kappa_min",
+    "load_scenario",
     "lyapunov_V",
     "lyapunov_W",
+    "pareto_front",
+    "reproduce",
     "rho",
+    "robustness_sweep",
     "saturate",
+    "score",
     "simulate",
+    "simulate_fleet",
+    "sweep",
     "unicycle_rhs",
     "wrap_angle",
 ]

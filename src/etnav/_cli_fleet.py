@@ -1,1 +1,194 @@
 """CLI commands ``etnav fleet`` and ``etnav robustness`` (registered on :data:`etnav.cli.app`)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from .cli import app, fail
+from .errors import EtnavError
+
+_SHOW = (
+    ("robots", "robots"), ("completed", "missions completed"),
+    ("time_limit", "time limit reached"), ("time_s", "fleet completion time (s)"),
+    ("mean_mission_s", "mean mission time (s)"), ("messages", "messages (commands sent)"),
+    ("updates", "  trigger updates"), ("keepalives", "  keepalives"), ("repairs", "  repairs"),
+    ("messages_per_robot_s", "messages per robot per second"),
+    ("channel_mean_per_tick", "channel load, mean per tick"),
+    ("channel_max_per_tick", "channel load, max per tick"),
+    ("channel_capacity", "channel capacity per tick"),
+    ("channel_max_queued", "max queued"), ("dropped", "dropped (capacity)"),
+    ("lost_commands", "commands lost"), ("lost_reports", "state reports lost"),
+    ("watchdog_stops", "watchdog stops"), ("watchdog_stopped_s", "time stopped by watchdog (s)"),
+    ("periodic_messages", "periodic controller's messages"),
+    ("saved_vs_periodic", "messages saved vs periodic"),
+    ("realtime_factor", "faster than real time"),
+)
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _progress(quiet: bool, total: float, label: str) -> Any:
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    prog = Progress(TextColumn("{task.description}"), BarColumn(),
+                    TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
+                    console=Console(stderr=True), disable=quiet, transient=False)
+    task = prog.add_task(label, total=total, info="")
+    return prog, task
+
+
+@app.command()
+def fleet(
+    scenario: Annotated[str, typer.Argument(help="Scenario TOML file, or a built-in name "
+                                                 "(warehouse20, scale1000).")],
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON "
+                                                          "object.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Folder for Parquet results, plots and "
+                                                  "the animation.")] = None,
+    compare: Annotated[bool, typer.Option(help="Also run the periodic controller on the "
+                                               "same scenario (messages saved).")] = True,
+    animation: Annotated[bool, typer.Option(help="Write the animation (GIF; MP4 where "
+                                                 "ffmpeg exists) into --out.")] = True,
+    seed: Annotated[int | None, typer.Option(help="Override the scenario's seed.")] = None,
+    quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
+) -> None:
+    """Run a fleet scenario: progress bar, then a summary (or --json)."""
+    from .scenario import load_scenario
+
+    try:
+        sc = load_scenario(scenario)
+        if seed is not None and seed < 0:
+            fail(f"--seed = {seed} is not allowed; expected an integer >= 0")
+        record = out is not None
+        import numpy as np
+
+        from .simulate import default_t_max
+
+        tmax = sc.t_max if sc.t_max is not None else float(np.max(default_t_max(
+            [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max)))
+        runs = [("event" if sc.trigger.name == "event" else sc.trigger.name, sc.trigger)]
+        if compare and sc.trigger.name != "periodic":
+            runs.append(("periodic", sc.periodic()))
+        results = {}
+        prog, _ = _progress(quiet, 1.0, "")
+        with prog:
+            for label, trig in runs:
+                task = prog.add_task(f"{sc.name} ({label})", total=float(np.max(tmax)),
+                                     info="")
+
+                def cb(t: float, active: int, task: Any = task) -> None:
+                    prog.update(task, completed=t, info=f"{active} robots active")
+
+                results[label] = sc.run(trigger=trig, seed=seed, record=record, progress=cb)
+                prog.update(task, completed=float(np.max(tmax)))
+        main = results[runs[0][0]]
+        summary = main.summary(results.get("periodic") if len(runs) > 1 else None)
+        summary["scenario"] = sc.name
+        if out is not None:
+            _write(out, sc.name, results, runs[0][0], summary, animation)
+    except EtnavError as exc:
+        fail(str(exc))
+        return
+    if json_out:
+        typer.echo(json.dumps(summary))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    tbl = Table(title=f"etnav fleet {sc.name} ({summary['trigger']} trigger)")
+    tbl.add_column("quantity")
+    tbl.add_column("value", justify="right")
+    for key, lab in _SHOW:
+        tbl.add_row(lab, _fmt(summary.get(key)))
+    Console().print(tbl)
+    bad = [m for m, st in zip(main.messages, main.status, strict=True) if st != 0]
+    for m in bad[:10]:
+        typer.echo(f"  {m}")
+    if out is not None:
+        typer.echo(f"results written to {out}")
+
+
+def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: dict[str, Any],
+           anim: bool) -> None:
+    import matplotlib.pyplot as plt
+
+    from . import fleet_plots
+
+    out.mkdir(parents=True, exist_ok=True)
+    for label, res in results.items():
+        res.to_pandas("robot").to_parquet(out / f"{name}_{label}_robots.parquet")
+        res.to_pandas("leg").to_parquet(out / f"{name}_{label}_legs.parquet")
+    (out / f"{name}_summary.json").write_text(json.dumps(summary, indent=2))
+    r = results[main]
+    fig = fleet_plots.plot_paths(r)
+    fig.savefig(out / f"{name}_paths.png", dpi=120)
+    plt.close(fig)
+    fig = fleet_plots.plot_channel(r, results.get("periodic") if main != "periodic" else None)
+    fig.savefig(out / f"{name}_channel.png", dpi=120)
+    plt.close(fig)
+    if anim:
+        fleet_plots.animate(r, out / f"{name}.gif")
+
+
+@app.command()
+def robustness(
+    scenario: Annotated[str, typer.Argument(help="Scenario TOML file or built-in name.")],
+    loss: Annotated[str, typer.Option(help="Loss rates, comma separated.")] = "0,0.1,0.2,0.3",
+    delay: Annotated[str, typer.Option(help="Delays in s, comma separated.")] = "0,0.05,0.1,0.2",
+    mean_burst: Annotated[float, typer.Option(help="Mean loss burst, ticks.")] = 4.0,
+    out: Annotated[Path, typer.Option(help="Folder: results (resumable), table and plot.")]
+    = Path("robustness"),
+    json_out: Annotated[bool, typer.Option("--json", help="Print the rows as JSON.")] = False,
+    quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
+) -> None:
+    """Sweep loss rate x delay for a scenario; plot completion time and messages against
+    them, periodic and event-triggered side by side. Interrupted sweeps resume."""
+    from .fleet_plots import plot_robustness
+    from .robustness import robustness_sweep
+    from .scenario import load_scenario
+
+    def floats(name: str, text: str) -> list[float]:
+        try:
+            return [float(v) for v in text.split(",") if v.strip()]
+        except ValueError:
+            fail(f"--{name} = {text!r} is not allowed; expected comma-separated numbers")
+            return []
+
+    try:
+        sc = load_scenario(scenario)
+        ls, ds = floats("loss", loss), floats("delay", delay)
+        out.mkdir(parents=True, exist_ok=True)
+        prog, task = _progress(quiet, 1.0, f"robustness {sc.name}")
+        with prog:
+            def cb(done: int, total: int) -> None:
+                prog.update(task, total=total, completed=done, info=f"{done}/{total} cells")
+
+            df = robustness_sweep(sc, losses=ls, delays=ds, mean_burst=mean_burst,
+                                  out=out / f"{sc.name}_robustness.jsonl", progress=cb)
+    except EtnavError as exc:
+        fail(str(exc))
+        return
+    df.to_parquet(out / f"{sc.name}_robustness.parquet")
+    import matplotlib.pyplot as plt
+
+    fig = plot_robustness(df)
+    fig.savefig(out / f"{sc.name}_robustness.png", dpi=120)
+    plt.close(fig)
+    if json_out:
+        typer.echo(df.to_json(orient="records"))
+        return
+    cols = ["trigger", "loss", "delay", "completed", "time_s", "messages_per_robot_s",
+            "watchdog_stops"]
+    typer.echo(df[cols].to_string(index=False))
+    typer.echo(f"results written to {out}")

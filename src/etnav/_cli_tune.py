@@ -1,1 +1,117 @@
 """CLI commands ``etnav tune`` and ``etnav reproduce`` (registered on :data:`etnav.cli.app`)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from .cli import app, fail
+from .errors import EtnavError
+
+
+def _settings(path: Path | None, **changes: Any) -> Any:
+    from .tuning import SweepSettings
+
+    s = SweepSettings.from_toml(path) if path is not None else SweepSettings()
+    changes = {k: v for k, v in changes.items() if v}
+    return s.replace(**changes) if changes else s
+
+
+def _with_w_c(s: Any, w_c: float | None) -> Any:
+    if w_c is None:
+        return s
+    import dataclasses
+
+    return s.replace(priorities=tuple(dataclasses.replace(p, w_c=w_c) for p in s.priorities))
+
+
+def _progress(quiet: bool) -> bool:
+    return not quiet and sys.stderr.isatty()
+
+
+_Sched = Annotated[str | None, typer.Option(
+    "--scheduler", help="Dask scheduler address, tcp://HOST:PORT.")]
+_Local = Annotated[int | None, typer.Option(
+    "--local-cluster", help="Start N local Dask worker processes.")]
+_Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars.")]
+_Settings = Annotated[Path | None, typer.Option(
+    "--settings", help="Sweep settings TOML (e.g. a saved settings.toml).")]
+
+
+@app.command()
+def tune(
+    distance: Annotated[list[float] | None, typer.Option(
+        "--distance", "-d", help="Initial distance(s) d, m (repeat; default 0.5 2 5).")] = None,
+    heading: Annotated[list[float] | None, typer.Option(
+        "--heading", help="Initial heading error(s), deg (repeat; default 5..175 by 10).")
+    ] = None,
+    settings: _Settings = None,
+    w_c: Annotated[float | None, typer.Option(
+        "--w-c", help="Communication weight for every priority.")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", help="Write every run (.parquet or .csv).")] = None,
+    store: Annotated[Path | None, typer.Option(
+        "--store", help="Folder for resumable chunk storage.")] = None,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print the best parameters as JSON.")] = False,
+    scheduler: _Sched = None,
+    local_cluster: _Local = None,
+    quiet: _Quiet = False,
+) -> None:
+    """Sweep k1, k2/k2_min, eta/eta_min (then alpha, gamma) per condition; print the best."""
+    from .tuning import sweep
+
+    try:
+        if out is not None and out.suffix not in (".parquet", ".csv"):
+            fail(f"--out = {str(out)!r} is not allowed; expected a .parquet or .csv file")
+        s = _with_w_c(_settings(settings, distances=distance, headings_deg=heading), w_c)
+        res = sweep(s, store=store, scheduler=scheduler, local_cluster=local_cluster,
+                    progress=_progress(quiet))
+    except EtnavError as exc:
+        fail(str(exc))
+    except OSError as exc:
+        fail(f"{type(exc).__name__}: {exc}")
+    cols = ["d", "heading_deg", "priority", "controller", "k1", "k2", "eta", "alpha", "gamma",
+            "m_s", "m_d", "m_h", "tf", "messages_saved"]
+    best = res.best[cols]
+    if out is not None:
+        if out.suffix == ".csv":
+            res.runs.to_csv(out, index=False)
+        else:
+            res.runs.to_parquet(out, index=False)
+    if as_json:
+        typer.echo(json.dumps(json.loads(best.to_json(orient="records")), indent=1))
+    else:
+        typer.echo(best.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+
+
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path(
+        "etnav-reproduce"),
+    settings: _Settings = None,
+    scheduler: _Sched = None,
+    local_cluster: _Local = None,
+    quiet: _Quiet = False,
+) -> None:
+    """Reproduce Sections V-VI: sweeps, Figure 1, Table I, Pareto view, in one folder.
+
+    Stored chunks are reused: an interrupted run continues where it stopped."""
+    from .reproduce import reproduce as run
+
+    try:
+        rep = run(out, _settings(settings), scheduler=scheduler, local_cluster=local_cluster,
+                  progress=_progress(quiet))
+    except EtnavError as exc:
+        fail(str(exc))
+    except OSError as exc:
+        fail(f"{type(exc).__name__}: {exc}")
+    st = rep.stats
+    if not quiet:
+        typer.echo(rep.files["table1_md"].read_text())
+    typer.echo(f"{rep.out}: {st['chunks']} chunks ({st['computed']} computed, "
+               f"{st['reused']} reused) in {st['total_s']:.1f} s")

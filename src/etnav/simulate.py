@@ -363,8 +363,11 @@ def _simulate_sampled(
         rec_sent = np.zeros((n, kmax), np.bool_)
     else:
         rec_X, rec_U, rec_sent = np.empty((1, 1, 3)), np.empty((1, 1, 2)), np.empty((1, 1), bool)
-    _kernel.run_batch(
-        trigger.decide, np.ascontiguousarray(X), k1, k2, eta, u1max, u2max, eps, h, tmax,
+    rule = type(trigger).decide
+    kind = _kernel.BUILTIN_KIND.get(rule, -1)
+    kernel = _kernel.run_batch if kind >= 0 else _kernel.run_batch_uncached
+    kernel(
+        None if kind >= 0 else rule, kind, np.ascontiguousarray(X), k1, k2, eta, u1max, u2max, eps, h, tmax,
         gamma, tparams, stop_at_tick, record, status, T, s, ih, e_init, final, updates,
         min_iet, first, last, n_ticks, rec_X, rec_U, rec_sent,
     )

@@ -1,0 +1,488 @@
+"""The fleet front door: :func:`simulate_fleet` N robots with their missions, a central
+supervisor and a lossy network, as one batch in the compiled engine.
+
+With a perfect network (:meth:`Network.perfect`, the default) and one waypoint per
+robot the run equals :func:`etnav.simulate` of every robot bit for bit (``T``, ``s``,
+metrics, ``updates``, final state), ``stop="crossing"`` at the last waypoint. The rules
+(timing, supervisor, watchdog, keepalives, capacity) are in ``docs/fleet.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _fleet_kernel as K
+from . import _kernel
+from ._validate import check_real
+from .errors import ValidationError
+from .missions import Mission, pack_missions
+from .network import Network
+from .params import Gains, Limits
+from .simulate import default_t_max
+from .triggers import EventTriggered, SampledTrigger, Trigger, params_matrix
+
+__all__ = ["FleetResult", "MissionStatus", "simulate_fleet"]
+
+F = NDArray[np.float64]
+I64 = NDArray[np.int64]
+
+
+class MissionStatus(IntEnum):
+    """Outcome of one robot's mission."""
+
+    COMPLETED = K.COMPLETED
+    TIME_LIMIT = K.TIME_LIMIT
+    INVALID_INPUT = K.INVALID
+
+
+@dataclass(frozen=True, eq=False)
+class FleetResult:
+    """Outcome of :func:`simulate_fleet`; per-robot arrays have length N, per-leg arrays
+    shape (N, M) (M the longest mission; entries past a robot's mission are NaN).
+
+    Attributes
+    ----------
+    status : (N,) int8
+        :class:`MissionStatus`; ``messages[i]`` says why in words.
+    T : mission end time, s (last waypoint reached, or the time limit).
+    s : path length, m. ``m_s = s / (T u1max)``; ``m_d = s / L`` with ``L`` the polyline
+        start -> waypoints.
+    updates : commands sent by the trigger (initial and first-of-leg included).
+    keepalives : re-sends of the held command for the watchdog.
+    repairs : re-sends after a report showed the robot without the last command.
+    n_messages : ``updates + keepalives + repairs`` (downlink commands emitted).
+    legs_done : waypoints reached.
+    watchdog_stops, watchdog_time : times the watchdog stopped the robot; time stopped, s.
+    delivered, ignored : commands the robot applied / ignored (stale or other leg).
+    lost_down, lost_up, dropped : commands lost on the link, state reports lost,
+        commands dropped by the channel capacity.
+    max_u1, max_u2 : largest ``|u1|``, ``|u2|`` the robot ever applied.
+    leg_T, leg_s, leg_m_s, leg_m_d, leg_m_h, leg_updates, leg_keepalives : per leg.
+    channel : (ticks, 4) int64: commands offered, sent, queued after the tick, dropped.
+    """
+
+    trigger: str
+    h: float
+    status: NDArray[np.int8]
+    messages: list[str]
+    x0: F
+    final: F
+    T: F
+    s: F
+    m_s: F
+    m_d: F
+    updates: I64
+    keepalives: I64
+    repairs: I64
+    min_iet: F
+    mean_iet: F
+    legs_done: I64
+    n_waypoints: I64
+    watchdog_stops: I64
+    watchdog_time: F
+    delivered: I64
+    ignored: I64
+    lost_down: I64
+    lost_up: I64
+    dropped: I64
+    max_u1: F
+    max_u2: F
+    leg_t0: F
+    leg_T: F
+    leg_s: F
+    leg_m_s: F
+    leg_m_d: F
+    leg_m_h: F
+    leg_updates: I64
+    leg_keepalives: I64
+    leg_repairs: I64
+    waypoints: F
+    channel: I64
+    capacity: int | None
+    sim_time: float
+    wall_time: float
+    u1max: F
+    positions: F | None = field(default=None, repr=False)
+    flags: NDArray[np.int8] | None = field(default=None, repr=False)
+
+    def __len__(self) -> int:
+        return len(self.T)
+
+    @property
+    def n_messages(self) -> I64:
+        """Downlink commands per robot: ``updates + keepalives + repairs``."""
+        return self.updates + self.keepalives + self.repairs
+
+    @property
+    def completed(self) -> NDArray[np.bool_]:
+        """Mask of robots that reached their last waypoint."""
+        return self.status == MissionStatus.COMPLETED
+
+    @property
+    def times(self) -> F:
+        """Tick times of :attr:`positions`, s."""
+        n = 0 if self.positions is None else self.positions.shape[1]
+        return np.arange(n, dtype=np.float64) * self.h
+
+    def to_pandas(self, per: str = "robot") -> Any:
+        """A DataFrame with one row per robot (``per="robot"``) or per leg (``"leg"``)."""
+        import pandas as pd
+
+        if per == "robot":
+            return pd.DataFrame({
+                "robot": np.arange(len(self)),
+                "status": [MissionStatus(int(s)).name.lower() for s in self.status],
+                "message": self.messages,
+                "x0": self.x0[:, 0], "y0": self.x0[:, 1], "theta0": self.x0[:, 2],
+                "waypoints": self.n_waypoints, "legs_done": self.legs_done,
+                "T": self.T, "s": self.s, "m_s": self.m_s, "m_d": self.m_d,
+                "updates": self.updates, "keepalives": self.keepalives,
+                "repairs": self.repairs, "messages": self.n_messages,
+                "min_iet": self.min_iet, "mean_iet": self.mean_iet,
+                "watchdog_stops": self.watchdog_stops, "watchdog_time": self.watchdog_time,
+                "delivered": self.delivered, "ignored": self.ignored,
+                "lost_down": self.lost_down, "lost_up": self.lost_up, "dropped": self.dropped,
+                "max_u1": self.max_u1, "max_u2": self.max_u2,
+                "x": self.final[:, 0], "y": self.final[:, 1], "theta": self.final[:, 2],
+            })
+        if per == "leg":
+            rows = [(i, j) for i in range(len(self)) for j in range(int(self.n_waypoints[i]))]
+            ii = np.array([r[0] for r in rows], dtype=np.int64)
+            jj = np.array([r[1] for r in rows], dtype=np.int64)
+            return pd.DataFrame({
+                "robot": ii, "leg": jj,
+                "wx": self.waypoints[ii, jj, 0], "wy": self.waypoints[ii, jj, 1],
+                "reached": jj < self.legs_done[ii],
+                "t0": self.leg_t0[ii, jj], "T": self.leg_T[ii, jj], "s": self.leg_s[ii, jj],
+                "m_s": self.leg_m_s[ii, jj], "m_d": self.leg_m_d[ii, jj],
+                "m_h": self.leg_m_h[ii, jj],
+                "updates": self.leg_updates[ii, jj], "keepalives": self.leg_keepalives[ii, jj],
+                "repairs": self.leg_repairs[ii, jj],
+            })
+        raise ValidationError("per", per, "'robot' or 'leg'")
+
+    def summary(self, baseline: FleetResult | None = None) -> dict[str, Any]:
+        """A JSON-ready dict: missions completed, time, messages, channel load, watchdog
+        stops and, given the periodic run of the same scenario as ``baseline``, the
+        fraction of messages saved against it."""
+
+        def num(v: Any) -> Any:
+            v = float(v)
+            return v if math.isfinite(v) else None
+
+        ok = self.completed
+        valid = self.status != MissionStatus.INVALID_INPUT
+        robot_time = float(np.nansum(self.T[valid]))
+        msgs = int(self.n_messages.sum())
+        sent = self.channel[:, 1]
+        out: dict[str, Any] = {
+            "robots": len(self),
+            "completed": int(ok.sum()),
+            "time_limit": int((self.status == MissionStatus.TIME_LIMIT).sum()),
+            "invalid": int((~valid).sum()),
+            "trigger": self.trigger,
+            "time_s": num(np.nanmax(self.T[valid])) if valid.any() else None,
+            "mean_mission_s": num(np.mean(self.T[ok])) if ok.any() else None,
+            "messages": msgs,
+            "updates": int(self.updates.sum()),
+            "keepalives": int(self.keepalives.sum()),
+            "repairs": int(self.repairs.sum()),
+            "messages_per_robot_s": num(msgs / robot_time) if robot_time > 0 else None,
+            "channel_mean_per_tick": num(sent.mean()) if sent.size else 0.0,
+            "channel_max_per_tick": int(sent.max()) if sent.size else 0,
+            "channel_capacity": self.capacity,
+            "channel_max_queued": int(self.channel[:, 2].max()) if sent.size else 0,
+            "dropped": int(self.dropped.sum()),
+            "lost_commands": int(self.lost_down.sum()),
+            "lost_reports": int(self.lost_up.sum()),
+            "watchdog_stops": int(self.watchdog_stops.sum()),
+            "watchdog_stopped_s": num(self.watchdog_time.sum()),
+            "sim_time_s": num(self.sim_time),
+            "wall_time_s": num(self.wall_time),
+            "realtime_factor": num(self.sim_time / self.wall_time) if self.wall_time > 0
+            else None,
+            "saved_vs_periodic": None,
+            "periodic_messages": None,
+        }
+        if baseline is not None:
+            pm = int(baseline.n_messages.sum())
+            out["periodic_messages"] = pm
+            out["saved_vs_periodic"] = num(1.0 - msgs / pm) if pm > 0 else None
+        return out
+
+
+def _states(x0: ArrayLike) -> F:
+    try:
+        X = np.array(x0, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValidationError("x0", x0, "an array of shape (3,) or (N, 3) of numbers") from None
+    X = np.atleast_2d(X)
+    if X.ndim != 2 or X.shape[1] != 3 or X.shape[0] < 1:
+        raise ValidationError("x0.shape", np.shape(x0), "(3,) or (N, 3): [x, y, theta] per robot")
+    return X
+
+
+def _per_robot(name: str, v: Any, n: int) -> F:
+    a = np.asarray(v, dtype=np.float64)
+    if a.ndim > 1 or (a.ndim == 1 and a.shape[0] not in (1, n)):
+        raise ValidationError(f"{name}.shape", a.shape, f"a scalar or ({n},) for {n} robots")
+    return np.ascontiguousarray(np.broadcast_to(a, (n,)), dtype=np.float64)
+
+
+def _status_message(st: int, i: int, legs: int, m: int, tmax: float, wd: int, wdt: float,
+                    lost: int, sent: int, dropped: int, bad: str) -> str:
+    if st == MissionStatus.INVALID_INPUT:
+        return f"invalid input: {bad}"
+    link = (f"watchdog stopped it {wd} times ({wdt:.3g} s); {lost} of {sent} commands lost, "
+            f"{dropped} dropped by the channel")
+    if st == MissionStatus.COMPLETED:
+        return f"completed: reached all {m} waypoints; {link}"
+    return (f"time limit t_max = {tmax:.6g} s reached after {legs} of {m} waypoints "
+            f"(raise t_max, or check the network); {link}")
+
+
+def simulate_fleet(
+    x0: ArrayLike,
+    missions: Mission | Sequence[Mission],
+    *,
+    gains: Gains | None = None,
+    limits: Limits | None = None,
+    trigger: Trigger | None = None,
+    network: Network | None = None,
+    eps: ArrayLike = 0.1,
+    t_max: ArrayLike | None = None,
+    seed: int = 0,
+    record: bool = False,
+    progress: Callable[[float, int], None] | None = None,
+    chunk_ticks: int = 50,
+) -> FleetResult:
+    """Simulate N robots, each with its mission, guided by one supervisor over a network.
+
+    Parameters
+    ----------
+    x0 : (N, 3) array
+        Initial poses ``[x, y, theta]`` (m, m, rad), world frame.
+    missions : Mission or sequence of N Missions
+        One mission per robot (a single one is shared by all).
+    gains, limits : Gains, Limits, optional
+        Controller gains and velocity bounds; fields may be (N,) arrays.
+    trigger : SampledTrigger, optional
+        :class:`~etnav.Periodic`, :class:`~etnav.EventTriggered` (default) or your own;
+        ``rate_hz`` is the supervisor's tick rate and must be one scalar for the fleet.
+    network : Network, optional
+        Network settings; default a perfect network.
+    eps : float or (N,) array, default 0.1
+        Radius of waypoints whose mission gives none, m (> 0).
+    t_max : float or (N,) array, optional
+        Time limit per robot, s. Default :func:`etnav.default_t_max` of the mission length.
+    seed : int, default 0
+        Seed of the network's random numbers (same seed, same bits).
+    record : bool
+        Keep every robot's pose at every tick (:attr:`FleetResult.positions`).
+    progress : callable, optional
+        Called as ``progress(sim_time_s, active_robots)`` after each chunk of ticks.
+    chunk_ticks : int, default 50
+        Ticks per compiled call (random numbers are drawn per chunk; results do not
+        depend on it).
+
+    Returns
+    -------
+    FleetResult
+    """
+    gains = Gains() if gains is None else gains
+    limits = Limits() if limits is None else limits
+    trigger = EventTriggered() if trigger is None else trigger
+    network = Network() if network is None else network
+    if not isinstance(gains, Gains):
+        raise ValidationError("gains", gains, "an etnav.Gains")
+    if not isinstance(limits, Limits):
+        raise ValidationError("limits", limits, "an etnav.Limits")
+    if not isinstance(trigger, SampledTrigger):
+        raise ValidationError("trigger", trigger,
+                              "a sampled trigger (Periodic, EventTriggered, ...): the supervisor "
+                              "works at a tick rate")
+    if np.ndim(trigger.rate_hz) != 0:
+        raise ValidationError("trigger.rate_hz", trigger.rate_hz,
+                              "one scalar rate for the whole fleet")
+    if not isinstance(network, Network):
+        raise ValidationError("network", network, "an etnav.network.Network")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValidationError("seed", seed, "an integer >= 0")
+    if isinstance(chunk_ticks, bool) or not isinstance(chunk_ticks, int) or chunk_ticks < 1:
+        raise ValidationError("chunk_ticks", chunk_ticks, "an integer >= 1")
+    X = _states(x0)
+    n = X.shape[0]
+    if isinstance(missions, Mission):
+        missions = [missions] * n
+    missions = list(missions)
+    if len(missions) != n:
+        raise ValidationError("missions", f"{len(missions)} missions", f"{n}, one per robot")
+    for j, m in enumerate(missions):
+        if not isinstance(m, Mission):
+            raise ValidationError(f"missions[{j}]", m, "an etnav.missions.Mission")
+    eps_a = _per_robot("eps", check_real("eps", eps, low=0.0, allow_array=True), n)
+    h = 1.0 / float(trigger.rate_hz)
+
+    bad: NDArray[np.bool_] = np.asarray(~np.isfinite(X).all(axis=1))
+    Xrun = np.where(bad[:, None], 0.0, X)
+    u1max = _per_robot("u1max", limits.u1max, n)
+    u2max = _per_robot("u2max", limits.u2max, n)
+    k1 = _per_robot("k1", gains.k1, n)
+    k2 = _per_robot("k2", gains.k2, n)
+    eta = _per_robot("eta", gains.eta, n)
+    gamma = _per_robot("gamma", trigger.gamma_value, n)
+    tparams = params_matrix(trigger, n)
+    wp, rad, pthru, nwp = pack_missions(missions, Xrun, eps_a)
+    mmax = wp.shape[1]
+    # mission length: start -> waypoints (padding repeats the last waypoint: adds 0)
+    lengths = np.hypot(*(wp[:, 0] - Xrun[:, :2]).T) + np.sum(
+        np.hypot(*np.moveaxis(np.diff(wp, axis=1), 2, 0)), axis=1)
+    if t_max is None:
+        tmax = default_t_max(lengths, u1max)
+    else:
+        tmax = _per_robot("t_max", check_real("t_max", t_max, low=0.0, allow_array=True), n)
+    kmax = np.ceil(tmax / h - 1e-9).astype(np.int64)
+
+    dn, up = network.downlink, network.uplink
+    netf = np.array(up._packed() + dn._packed() + [network.watchdog])
+    qlim = network.queue_limit or 8 * n
+    neti = np.array([network.keepalive_period(h), network.capacity or 0,
+                     0 if network.policy == "queue" else 1,
+                     int(network.predict), int(network.discard_stale), qlim,
+                     int(network.repair)], dtype=np.int64)
+    outages = np.array([list(o) for o in network.outages], dtype=np.float64).reshape(-1, 3)
+    use_draws = dn.random or up.random
+    B = 2 * (math.ceil(dn.max_delay / h) + 2) + 8
+    R = math.ceil(up.max_delay / h) + 3
+
+    rs_f = np.zeros((n, K.NRF))
+    rs_i = np.zeros((n, K.NRI), np.int64)
+    sp_f = np.zeros((n, K.NSF))
+    sp_i = np.zeros((n, K.NSI), np.int64)
+    inbox_f = np.zeros((n, B, 3))
+    inbox_i = np.zeros((n, B, 2), np.int64)
+    inbox_n = np.zeros(n, np.int64)
+    rep_f = np.zeros((n, R, K.NPF))
+    rep_i = np.zeros((n, R, K.NPI), np.int64)
+    out_f = np.zeros((n, K.NMF))
+    out_i = np.full((n, K.NMI), -1, np.int64)
+    qn = qlim if network.capacity else 1
+    queue_f = np.zeros((qn, K.NMF))
+    queue_i = np.zeros((qn, K.NMI), np.int64)
+    qstate = np.zeros(4, np.int64)
+    leg_f = np.full((n, mmax, K.NLF), np.nan)
+    leg_i = np.zeros((n, mmax, K.NLI), np.int64)
+    ktot = int(kmax.max()) + 2
+    chan = np.zeros((ktot, 4), np.int64)
+    if record:
+        rec_X = np.full((n, ktot, 3), np.nan)
+        rec_flag = np.zeros((n, ktot), np.int8)
+    else:
+        rec_X = np.zeros((1, 1, 3))
+        rec_flag = np.zeros((1, 1), np.int8)
+    K.init_fleet(np.ascontiguousarray(Xrun), wp, rad, nwp, ~bad, rs_f, rs_i, sp_f, sp_i, leg_f)
+
+    kind = K.BUILTIN_DECIDE.get(trigger.name, -1)
+    builtin = {0: _kernel.decide_periodic, 1: _kernel.decide_event}.get(kind)
+    rule = type(trigger).decide
+    decide = None if builtin is not None and rule is builtin else rule
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed)))
+    no_draws = np.ones((1, 1, K.ND))
+    t_wall = time.perf_counter()
+    k = 0
+    active = n
+    while k < ktot and active > 0:
+        k_end = min(k + chunk_ticks, ktot)
+        draws = rng.random((k_end - k, n, K.ND)) if use_draws else no_draws
+        sent = np.zeros((n, k_end - k), np.int8)
+        active = K.advance(
+            decide, kind, k, k_end, h, draws, use_draws, k1, k2, eta, u1max, u2max, gamma,
+            tparams, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
+            inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i, qstate,
+            leg_f, leg_i, chan, sent, record, rec_X, rec_flag,
+        )
+        k = k_end
+        if progress is not None:
+            progress(k * h, int(active))
+    wall = time.perf_counter() - t_wall
+    nt = int(np.max(rs_i[:, K.RNTICKS])) + 1 if n else 0
+    return _result(trigger, h, X, bad, missions, rs_f, rs_i, sp_f, sp_i, leg_f, leg_i, wp, nwp,
+                   lengths, u1max, tmax, chan[: max(int(qstate[3]), 1)], network, wall, record,
+                   rec_X, rec_flag, nt)
+
+
+def _result(trigger: SampledTrigger, h: float, X: F, bad: NDArray[np.bool_],
+            missions: list[Mission], rs_f: F, rs_i: I64, sp_f: F, sp_i: I64, leg_f: F,
+            leg_i: I64, wp: F, nwp: I64, lengths: F, u1max: F, tmax: F, chan: I64,
+            network: Network, wall: float, record: bool, rec_X: F, rec_flag: Any,
+            nt: int) -> FleetResult:
+    n = X.shape[0]
+    status = rs_i[:, K.RSTATUS].astype(np.int8)
+    T = rs_f[:, K.RT].copy()
+    leg_T1 = leg_f[:, :, K.LT1]
+    leg_T0 = leg_f[:, :, K.LT0]
+    legs_done = np.sum(np.isfinite(leg_T1) & (np.arange(wp.shape[1])[None, :] < nwp[:, None]),
+                       axis=1)
+    cur = rs_i[:, K.RLEG]
+    # the running leg of an unfinished mission: close its books at T
+    leg_s = leg_f[:, :, K.LS].copy()
+    leg_ih = leg_f[:, :, K.LIH].copy()
+    for i in np.flatnonzero(status == MissionStatus.TIME_LIMIT):
+        leg_s[i, cur[i]] = rs_f[i, K.RS]
+        leg_ih[i, cur[i]] = rs_f[i, K.RIH]
+    s = np.nansum(np.where(np.arange(wp.shape[1])[None, :] < nwp[:, None], leg_s, np.nan), axis=1)
+    final = np.stack([rs_f[:, K.RX] + wp[np.arange(n), cur, 0],
+                      rs_f[:, K.RY] + wp[np.arange(n), cur, 1], rs_f[:, K.RTH]], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        leg_T = leg_T1 - leg_T0
+        leg_m_s = leg_s / (leg_T * u1max[:, None])
+        leg_m_d = leg_s / np.hypot(leg_f[:, :, K.LX1] - leg_f[:, :, K.LX0],
+                                   leg_f[:, :, K.LY1] - leg_f[:, :, K.LY0])
+        leg_m_h = leg_ih / leg_f[:, :, K.LEINIT]
+        m_s = s / (T * u1max)
+        m_d = s / lengths
+        updates = sp_i[:, K.SNUP].copy()
+        mean_iet = np.where(updates > 1, (sp_f[:, K.STLAST] - sp_f[:, K.STFIRST]) / (updates - 1),
+                            np.nan)
+    min_iet = np.where(updates > 1, sp_f[:, K.SMIET], np.nan)
+    keep = np.arange(wp.shape[1])[None, :] < nwp[:, None]
+    for a in (leg_T, leg_m_s, leg_m_d, leg_m_h, leg_s):
+        a[~keep] = np.nan
+    sent = updates + sp_i[:, K.SNKA] + sp_i[:, K.SNREP]
+    msgs = [
+        _status_message(int(status[i]), i, int(legs_done[i]), int(nwp[i]), float(tmax[i]),
+                        int(rs_i[i, K.RWDCOUNT]), float(rs_f[i, K.RWDTIME]),
+                        int(rs_i[i, K.RNLOSTDN]), int(sent[i]), int(sp_i[i, K.SNDROP]),
+                        f"x0[{i}] = {X[i].tolist()} is not finite")
+        for i in range(n)
+    ]
+    for a in (T, s, m_s, m_d, mean_iet, min_iet):
+        a[bad] = np.nan
+    final[bad] = np.nan
+    sim_time = float(np.nanmax(np.where(bad, np.nan, T))) if (~bad).any() else 0.0
+    return FleetResult(
+        trigger=trigger.name, h=h, status=status, messages=msgs, x0=X, final=final, T=T, s=s,
+        m_s=m_s, m_d=m_d, updates=updates, keepalives=sp_i[:, K.SNKA].copy(),
+        repairs=sp_i[:, K.SNREP].copy(), min_iet=min_iet,
+        mean_iet=mean_iet, legs_done=legs_done, n_waypoints=nwp.copy(),
+        watchdog_stops=rs_i[:, K.RWDCOUNT].copy(), watchdog_time=rs_f[:, K.RWDTIME].copy(),
+        delivered=rs_i[:, K.RNDELIV].copy(), ignored=rs_i[:, K.RNIGN].copy(),
+        lost_down=rs_i[:, K.RNLOSTDN].copy(), lost_up=rs_i[:, K.RNLOSTUP].copy(),
+        dropped=sp_i[:, K.SNDROP].copy(), max_u1=rs_f[:, K.RU1MAX].copy(),
+        max_u2=rs_f[:, K.RU2MAX].copy(), leg_t0=np.where(keep, leg_T0, np.nan), leg_T=leg_T,
+        leg_s=leg_s, leg_m_s=leg_m_s, leg_m_d=leg_m_d, leg_m_h=leg_m_h,
+        leg_updates=leg_i[:, :, K.LUPD].copy(), leg_keepalives=leg_i[:, :, K.LKA].copy(),
+        leg_repairs=leg_i[:, :, K.LREP].copy(),
+        waypoints=wp, channel=chan.copy(), capacity=network.capacity, sim_time=sim_time,
+        wall_time=wall, u1max=u1max,
+        positions=rec_X[:, :nt].copy() if record else None,
+        flags=rec_flag[:, :nt].copy() if record else None,
+    )

@@ -1,0 +1,271 @@
+"""Scenario files (TOML): robots, missions, controller, trigger, network and seed.
+
+A scenario lists its robots one by one (``[[robots]]``) or generates them on a grid
+(``[grid]``); see ``docs/fleet.md`` for every key. Errors name the file, the field and
+what is allowed (:class:`~etnav.errors.ConfigError`). Built-in scenarios (shipped in
+``etnav/scenarios``) load by name: ``load_scenario("warehouse20")``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import from_table, load_toml
+from .errors import ConfigError, ValidationError
+from .fleet import FleetResult, simulate_fleet
+from .missions import Mission
+from .network import GilbertElliott, Link, Network
+from .params import Gains, Limits
+from .triggers import EventTriggered, Periodic, SampledTrigger
+
+__all__ = ["Scenario", "builtin_scenarios", "load_scenario"]
+
+_TOP = {"name", "description", "seed", "eps", "t_max", "limits", "gains", "trigger", "network",
+        "robots", "grid"}
+_ROBOT = {"pose", "waypoints", "radius", "pass_through", "t_max"}
+_GRID = {"rows", "cols", "spacing", "origin", "heading", "route", "radius", "pass_through"}
+_TRIGGER = {"kind", "alpha", "gamma", "rate_hz"}
+_NETWORK = {f.name for f in dataclasses.fields(Network)}
+_LINK = {f.name for f in dataclasses.fields(Link)}
+_BURST = {"loss_rate", "mean_burst", "p_gb", "p_bg", "loss_good", "loss_bad"}
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A fleet scenario: everything :func:`~etnav.fleet.simulate_fleet` needs."""
+
+    name: str
+    x0: np.ndarray
+    missions: list[Mission]
+    gains: Gains = field(default_factory=Gains)
+    limits: Limits = field(default_factory=Limits)
+    trigger: SampledTrigger = field(default_factory=EventTriggered)
+    network: Network = field(default_factory=Network)
+    eps: float = 0.1
+    t_max: Any = None
+    seed: int = 0
+    description: str = ""
+    source: str = ""
+
+    @property
+    def n_robots(self) -> int:
+        return int(self.x0.shape[0])
+
+    def periodic(self) -> Periodic:
+        """The periodic controller at the same rate (the baseline of "messages saved")."""
+        return Periodic(rate_hz=self.trigger.rate_hz)
+
+    def run(self, *, trigger: SampledTrigger | None = None, network: Network | None = None,
+            seed: int | None = None, record: bool = False,
+            progress: Callable[[float, int], None] | None = None) -> FleetResult:
+        """Simulate the scenario, optionally with another trigger, network or seed."""
+        return simulate_fleet(
+            self.x0, self.missions, gains=self.gains, limits=self.limits,
+            trigger=self.trigger if trigger is None else trigger,
+            network=self.network if network is None else network, eps=self.eps,
+            t_max=self.t_max, seed=self.seed if seed is None else seed, record=record,
+            progress=progress,
+        )
+
+
+def builtin_scenarios() -> list[str]:
+    """Names of the scenarios shipped with etnav."""
+    d = resources.files("etnav") / "scenarios"
+    return sorted(p.name[:-5] for p in d.iterdir() if p.name.endswith(".toml"))
+
+
+def _resolve(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.exists() or p.suffix == ".toml":
+        return p
+    names = builtin_scenarios()
+    if str(name_or_path) in names:
+        return Path(str(resources.files("etnav") / "scenarios" / f"{name_or_path}.toml"))
+    raise ConfigError("scenario", str(name_or_path),
+                      "a TOML file or a built-in scenario (" + ", ".join(names) + ")")
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Read a scenario file, or a built-in scenario by name."""
+    path = _resolve(name_or_path)
+    data = load_toml(path)
+    return parse_scenario(data, where=str(path))
+
+
+class _Ctx:
+    def __init__(self, where: str) -> None:
+        self.where = where
+
+    def err(self, fld: str, value: Any, allowed: str) -> ConfigError:
+        return ConfigError(fld, value, allowed, where=self.where)
+
+    def keys(self, table: Any, allowed: set[str], name: str) -> dict[str, Any]:
+        if not isinstance(table, dict):
+            raise self.err(name, table, "a table of key = value pairs")
+        for k in table:
+            if k not in allowed:
+                raise self.err(f"{name}.{k}" if name else k, table[k],
+                               "one of " + ", ".join(sorted(allowed)))
+        return table
+
+    def build(self, name: str, fn: Callable[..., Any], *args: Any, **kw: Any) -> Any:
+        try:
+            return fn(*args, **kw)
+        except ConfigError:
+            raise
+        except ValidationError as exc:
+            raise self.err(f"{name}.{exc.field}", exc.value, exc.allowed) from None
+        except TypeError as exc:
+            raise self.err(name, kw or args, str(exc)) from None
+
+
+def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenario:
+    """Build a :class:`Scenario` from a parsed TOML document (``where`` names the file)."""
+    c = _Ctx(where)
+    c.keys(data, _TOP, "")
+    name = data.get("name", Path(where).stem)
+    if not isinstance(name, str):
+        raise c.err("name", name, "a string")
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise c.err("seed", seed, "an integer >= 0")
+    eps = data.get("eps", 0.1)
+    if isinstance(eps, bool) or not isinstance(eps, int | float) or not eps > 0:
+        raise c.err("eps", eps, "a number > 0 (m)")
+    t_max = data.get("t_max")
+    if t_max is not None and (isinstance(t_max, bool) or not isinstance(t_max, int | float)
+                              or not t_max > 0):
+        raise c.err("t_max", t_max, "a number > 0 (s)")
+    limits = from_table(Limits, data.get("limits", {}), where=f"{where} [limits]")
+    gains = from_table(Gains, data.get("gains", {}), where=f"{where} [gains]")
+    trigger = _trigger(c, data.get("trigger", {}))
+    network = _network(c, data.get("network", {}))
+    if ("robots" in data) == ("grid" in data):
+        raise c.err("robots", "both" if "robots" in data else "neither",
+                    "exactly one of [[robots]] (a list of robots) or [grid]")
+    if "robots" in data:
+        x0, missions, tmax_list = _robots(c, data["robots"])
+        if any(v is not None for v in tmax_list):
+            base = 0.0 if t_max is None else float(t_max)
+            if t_max is None:
+                raise c.err("robots[].t_max", "set", "only together with a top-level t_max")
+            t_max = np.array([base if v is None else v for v in tmax_list])
+    else:
+        x0, missions = _grid(c, data["grid"], seed)
+    return Scenario(name=name, x0=x0, missions=missions, gains=gains, limits=limits,
+                    trigger=trigger, network=network, eps=float(eps), t_max=t_max, seed=seed,
+                    description=str(data.get("description", "")), source=where)
+
+
+def _trigger(c: _Ctx, t: Any) -> SampledTrigger:
+    t = dict(c.keys(t, _TRIGGER, "trigger"))
+    kind = t.pop("kind", "event")
+    if kind == "periodic":
+        if "alpha" in t or "gamma" in t:
+            bad = "alpha" if "alpha" in t else "gamma"
+            raise c.err(f"trigger.{bad}", t[bad], "no such key for kind = 'periodic'")
+        return c.build("trigger", Periodic, **t)  # type: ignore[no-any-return]
+    if kind == "event":
+        return c.build("trigger", EventTriggered, **t)  # type: ignore[no-any-return]
+    raise c.err("trigger.kind", kind, "'periodic' or 'event'")
+
+
+def _link(c: _Ctx, t: Any, name: str) -> Link:
+    t = dict(c.keys(t, _LINK, name))
+    if "burst" in t:
+        b = dict(c.keys(t["burst"], _BURST, f"{name}.burst"))
+        if "loss_rate" in b or "mean_burst" in b:
+            extra = set(b) - {"loss_rate", "mean_burst"}
+            if extra:
+                k = sorted(extra)[0]
+                raise c.err(f"{name}.burst.{k}", b[k],
+                            "not together with loss_rate/mean_burst")
+            t["burst"] = c.build(f"{name}.burst", GilbertElliott.from_rate,
+                                 b.get("loss_rate", 0.0), b.get("mean_burst", 4.0))
+        else:
+            t["burst"] = c.build(f"{name}.burst", GilbertElliott, **b)
+    return c.build(name, Link, **t)  # type: ignore[no-any-return]
+
+
+def _network(c: _Ctx, t: Any) -> Network:
+    t = dict(c.keys(t, _NETWORK, "network"))
+    for d in ("downlink", "uplink"):
+        if d in t:
+            t[d] = _link(c, t[d], f"network.{d}")
+    if "outages" in t:
+        o = t["outages"]
+        if not isinstance(o, list):
+            raise c.err("network.outages", o, "a list of [robot, t_start, t_end]")
+        t["outages"] = tuple(tuple(x) if isinstance(x, list) else x for x in o)
+    return c.build("network", Network, **t)  # type: ignore[no-any-return]
+
+
+def _mission(c: _Ctx, r: dict[str, Any], name: str) -> Mission:
+    if "waypoints" not in r:
+        raise c.err(f"{name}.waypoints", None, "a list of [x, y] waypoints (m)")
+    return c.build(name, Mission, r["waypoints"], r.get("radius"), r.get("pass_through", False))  # type: ignore[no-any-return]
+
+
+def _robots(c: _Ctx, robots: Any) -> tuple[np.ndarray, list[Mission], list[Any]]:
+    if not isinstance(robots, list) or not robots:
+        raise c.err("robots", robots, "a non-empty list of [[robots]] tables")
+    poses, missions, tmax = [], [], []
+    for i, r in enumerate(robots):
+        name = f"robots[{i}]"
+        c.keys(r, _ROBOT, name)
+        pose = r.get("pose")
+        if (not isinstance(pose, list) or len(pose) != 3
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in pose)
+                or not np.isfinite(pose).all()):
+            raise c.err(f"{name}.pose", pose, "[x, y, theta] (m, m, rad), finite numbers")
+        poses.append([float(v) for v in pose])
+        missions.append(_mission(c, r, name))
+        tm = r.get("t_max")
+        if tm is not None and (isinstance(tm, bool) or not isinstance(tm, int | float)
+                               or not tm > 0):
+            raise c.err(f"{name}.t_max", tm, "a number > 0 (s)")
+        tmax.append(tm)
+    return np.array(poses), missions, tmax
+
+
+def _grid(c: _Ctx, g: Any, seed: int) -> tuple[np.ndarray, list[Mission]]:
+    g = c.keys(g, _GRID, "grid")
+    for k in ("rows", "cols"):
+        v = g.get(k)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise c.err(f"grid.{k}", v, "an integer >= 1")
+    sp = g.get("spacing", 4.0)
+    sp = [sp, sp] if isinstance(sp, int | float) and not isinstance(sp, bool) else sp
+    if not (isinstance(sp, list) and len(sp) == 2 and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and v > 0 for v in sp)):
+        raise c.err("grid.spacing", g.get("spacing"), "a number > 0 or [dx, dy] (m)")
+    origin = g.get("origin", [0.0, 0.0])
+    if not (isinstance(origin, list) and len(origin) == 2 and all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in origin)):
+        raise c.err("grid.origin", origin, "[x, y] (m)")
+    heading = g.get("heading", "random")
+    rows, cols = g["rows"], g["cols"]
+    n = rows * cols
+    gx, gy = np.meshgrid(origin[0] + np.arange(cols) * sp[0], origin[1] + np.arange(rows) * sp[1])
+    if heading == "random":
+        th = np.random.default_rng(np.random.SeedSequence([seed, 1])).uniform(-np.pi, np.pi, n)
+    elif isinstance(heading, int | float) and not isinstance(heading, bool):
+        th = np.full(n, float(heading))
+    else:
+        raise c.err("grid.heading", heading, "'random' or a number (rad)")
+    x0 = np.c_[gx.ravel(), gy.ravel(), th]
+    if "route" not in g:
+        raise c.err("grid.route", None, "a list of [dx, dy] waypoints relative to each start")
+    route = g["route"]
+    proto = _mission(c, {"waypoints": route, "radius": g.get("radius"),
+                         "pass_through": g.get("pass_through", False)}, "grid")
+    missions = [Mission(proto.waypoints + x0[i, :2], proto.radius, proto.pass_through)
+                for i in range(n)]
+    return x0, missions

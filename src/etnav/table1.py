@@ -1,0 +1,162 @@
+"""Table I of the paper from a sweep: DataFrame, CSV and Markdown, and the comparison
+with the paper's values.
+
+Rows: each distance, priority and controller (``periodic``, ``et``). Columns, as in the
+paper's ``table1.csv``: ``d_m, priority, controller, m_s_5, m_s_175, m_d_5, m_d_175,
+m_h_5, m_h_175, avg_tf_hz`` -- each metric at the first and last heading of the sweep
+(5 and 175 deg by default; the suffixes follow the settings) for the best gains of that
+heading, and the event trigger's triggering frequency averaged over all headings (empty
+for the periodic controller, as in the paper).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .tuning import SweepResult
+
+__all__ = ["PAPER_TABLE1_CSV", "comparable", "compare", "paper_table1", "table1",
+           "to_markdown", "write_csv"]
+
+#: The paper's Table I (min and max of each metric over 5..175 deg), as published.
+PAPER_TABLE1_CSV = """\
+d_m,priority,controller,m_s_5,m_s_175,m_d_5,m_d_175,m_h_5,m_h_175,avg_tf_hz
+0.5,speed,periodic,0.9884,0.4027,1.0003,1.1523,0.1040,0.9611,
+0.5,speed,et,0.9969,0.3711,1.0003,1.1596,0.1049,0.9183,3.07
+0.5,distance,periodic,0.9884,0.3324,1.0003,1.0159,0.1040,0.9273,
+0.5,distance,et,0.9969,0.3099,1.0003,1.0002,0.1049,0.9209,3.70
+2,speed,periodic,0.9979,0.7684,1.0001,1.0747,0.1009,0.9224,
+2,speed,et,0.9993,0.7953,1.0001,1.0776,0.1009,0.9248,3.41
+2,distance,periodic,0.9979,0.7236,1.0001,1.0144,0.1009,0.9254,
+2,distance,et,0.9993,0.7219,1.0001,1.0130,0.1009,0.9242,3.49
+5,speed,periodic,0.9990,0.8926,1.0000,1.0300,0.1003,0.9205,
+5,speed,et,0.9998,0.9108,1.0000,1.0300,0.1003,0.9205,2.88
+5,distance,periodic,0.9990,0.9245,1.0000,1.0055,0.1003,0.8701,
+5,distance,et,0.9998,0.8702,1.0000,1.0055,0.1003,0.9224,2.50
+"""
+
+_KEYS = ["d_m", "priority", "controller"]
+_METRICS = ("m_s", "m_d", "m_h")
+
+
+def paper_table1() -> pd.DataFrame:
+    """The paper's Table I as a DataFrame (columns as in ``table1.csv``)."""
+    return pd.read_csv(io.StringIO(PAPER_TABLE1_CSV), comment="#")
+
+
+def _fmt_deg(h: float) -> str:
+    return f"{h:g}"
+
+
+def table1(result: SweepResult) -> pd.DataFrame:
+    """Our Table I from a sweep (one row per distance, priority, controller)."""
+    s = result.settings
+    h0, h1 = s.headings_deg[0], s.headings_deg[-1]
+    a, b = _fmt_deg(h0), _fmt_deg(h1)
+    best = result.best
+    rows = []
+    for d in s.distances:
+        for p in s.priority_names:
+            for ctl in ("periodic", "et"):
+                sel = best[(best.d == d) & (best.priority == p) & (best.controller == ctl)]
+                first = sel[sel.heading_deg == h0].iloc[0]
+                last = sel[sel.heading_deg == h1].iloc[0]
+                row: dict[str, object] = {"d_m": d, "priority": p, "controller": ctl}
+                for m in _METRICS:
+                    row[f"{m}_{a}"] = float(first[m])
+                    row[f"{m}_{b}"] = float(last[m])
+                tf = sel.loc[sel.status == "converged", "tf"]
+                row["avg_tf_hz"] = float(tf.mean()) if ctl == "et" and len(tf) else np.nan
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def comparable(result: SweepResult) -> bool:
+    """Whether the sweep's headings start at 5 and end at 175 deg, as the paper's."""
+    h = result.settings.headings_deg
+    return h[0] == 5.0 and h[-1] == 175.0
+
+
+def compare(ours: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Long comparison table: one row per (distance, priority, controller, column) with
+    ``ours``, ``paper`` and ``rel_diff = ours / paper - 1`` (rows present in both)."""
+    paper = paper_table1() if paper is None else paper
+    value_cols = [c for c in paper.columns if c not in _KEYS]
+    lo = ours.melt(id_vars=_KEYS, value_vars=value_cols, var_name="column", value_name="ours")
+    lp = paper.melt(id_vars=_KEYS, value_vars=value_cols, var_name="column",
+                    value_name="paper")
+    lo["d_m"] = lo["d_m"].astype(float)
+    lp["d_m"] = lp["d_m"].astype(float)
+    out = lo.merge(lp, on=[*_KEYS, "column"], how="inner", sort=False)
+    out = out.dropna(subset=["ours", "paper"], how="all").reset_index(drop=True)
+    out["rel_diff"] = out["ours"] / out["paper"] - 1.0
+    return out
+
+
+def write_csv(table: pd.DataFrame, path: str | Path) -> None:
+    """Write Table I with the paper's columns (distances as ``0.5``, ``2``, ``5``)."""
+    t = table.copy()
+    t["d_m"] = [f"{d:g}" for d in t["d_m"]]
+    t.to_csv(path, index=False)
+
+
+def _arrow(a: float, b: float) -> str:
+    return "↘" if b < a else ("↗" if b > a else "→")
+
+
+def _num(v: float) -> str:
+    return "" if not math.isfinite(v) else f"{v:.4f}"
+
+
+def to_markdown(ours: pd.DataFrame, comparison: pd.DataFrame | None = None) -> str:
+    """Table I in the paper's layout (``first ↘ last`` per metric). With a comparison,
+    each value is followed by the paper's and the relative difference, and a summary of
+    the largest differences per row group ends the text."""
+    cols = [c for c in ours.columns if c not in _KEYS]
+    ends = sorted({c.rsplit("_", 1)[1] for c in cols if c.startswith("m_")}, key=float)
+    a, b = ends[0], ends[-1]
+    ref = {} if comparison is None else {
+        (r.d_m, r.priority, r.controller, r.column): (r.paper, r.rel_diff)
+        for r in comparison.itertuples()
+    }
+
+    def cell(row: pd.Series, col: str) -> str:
+        v = float(row[col])  # type: ignore[arg-type]
+        txt = _num(v)
+        key = (float(row["d_m"]), row["priority"], row["controller"], col)  # type: ignore[arg-type]
+        if key in ref and math.isfinite(ref[key][0]):
+            p, r = ref[key]
+            txt += f" ({_num(p)}, {100 * r:+.1f} %)"
+        return txt
+
+    head = ["d (m)", "priority", "controller", f"m_s {a}° → {b}°", f"m_d {a}° → {b}°",
+            f"m_h {a}° → {b}°", "avg TF (Hz)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, row in ours.iterrows():
+        cells = [f"{row['d_m']:g}", str(row["priority"]), str(row["controller"])]
+        for m in _METRICS:
+            x0, x1 = float(row[f"{m}_{a}"]), float(row[f"{m}_{b}"])
+            cells.append(f"{cell(row, f'{m}_{a}')} {_arrow(x0, x1)} {cell(row, f'{m}_{b}')}")
+        cells.append(cell(row, "avg_tf_hz") or "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    if comparison is not None and len(comparison):
+        text += ("\nCells: ours (paper, relative difference). Largest |relative difference| "
+                 "per group:\n\n")
+        c = comparison.assign(group=comparison.controller + ", " + comparison.priority)
+        for g, grp in c.groupby("group", sort=True):
+            mm = grp[grp.column != "avg_tf_hz"]
+            worst = mm.loc[mm.rel_diff.abs().idxmax()]
+            text += (f"- {g}: metrics {100 * abs(worst.rel_diff):.2f} % "
+                     f"({worst.column} at d = {worst.d_m:g} m)")
+            tf = grp[grp.column == "avg_tf_hz"]
+            if len(tf):
+                text += f"; TF {', '.join(f'{v:.2f}' for v in tf.ours)} Hz " \
+                        f"(paper {', '.join(f'{v:.2f}' for v in tf.paper)})"
+            text += "\n"
+    return text
