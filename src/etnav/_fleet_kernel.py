@@ -37,8 +37,8 @@ from ._kernel import (
     decide_event,
     decide_periodic,
     first_entry,
-    sample_heading,
     lyap_W,
+    sample_heading,
     wrap,
 )
 

@@ -367,9 +367,9 @@ def _simulate_sampled(
     kind = _kernel.BUILTIN_KIND.get(rule, -1)
     kernel = _kernel.run_batch if kind >= 0 else _kernel.run_batch_uncached
     kernel(
-        None if kind >= 0 else rule, kind, np.ascontiguousarray(X), k1, k2, eta, u1max, u2max, eps, h, tmax,
-        gamma, tparams, stop_at_tick, record, status, T, s, ih, e_init, final, updates,
-        min_iet, first, last, n_ticks, rec_X, rec_U, rec_sent,
+        None if kind >= 0 else rule, kind, np.ascontiguousarray(X), k1, k2, eta, u1max,
+        u2max, eps, h, tmax, gamma, tparams, stop_at_tick, record, status, T, s, ih, e_init,
+        final, updates, min_iet, first, last, n_ticks, rec_X, rec_U, rec_sent,
     )
     with np.errstate(divide="ignore", invalid="ignore"):
         mean_iet = np.where(updates > 1, (last - first) / (updates - 1), np.nan)
