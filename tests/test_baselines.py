@@ -92,11 +92,9 @@ def test_solve_ivp_agrees_with_etnav(work: Any, reference: Any) -> None:
         np.testing.assert_allclose(getattr(got, f), getattr(reference, f), rtol=1e-6,
                                    atol=1e-9, err_msg=f)
     # m_h: solve_ivp integrates the kinked |e| adaptively, to ~1.5e-6 at rtol 1e-8; etnav's
-    # quadrature is within ~1e-7 at 5 Hz and ~4e-5 at 1 Hz (measured against an adaptive
+    # quadrature is within ~1e-7 at 5 Hz and ~1e-6 at 1 Hz (measured against an adaptive
     # scipy.integrate.quad along etnav's own arcs).
-    hz5 = (work.h == 0.2) & (reference.T > 0)
-    np.testing.assert_allclose(got.m_h[hz5], reference.m_h[hz5], rtol=5e-6, atol=1e-12)
-    np.testing.assert_allclose(got.m_h[~hz5], reference.m_h[~hz5], rtol=2e-4, atol=1e-12)
+    np.testing.assert_allclose(got.m_h, reference.m_h, rtol=5e-6, atol=1e-12)
 
 
 def test_vectorised_helpers_match_kernel_scalars() -> None:
