@@ -300,12 +300,6 @@ def _abs_quad_integral(e0: F, em: F, e1: F, tau: F) -> F:
     return out
 
 
-def _e_at(x: F, y: F, th: F, c: F, s: F, u1: F, u2: F, tau: F, e0: F) -> F:
-    """Vectorised :func:`etnav._kernel._e_at`: unwrapped heading error at ``tau``."""
-    px, py, _, _ = _arc_point(x, y, c, s, u1, u2, tau)
-    return e0 + _wrap(_wrap(th + u2 * tau - np.arctan2(-py, -px)) - e0)
-
-
 def _quintic_abs_integral(f0: F, fm: F, f1: F, d0: F, dm: F, d1: F) -> F:
     """Vectorised :func:`etnav._kernel._quintic_abs_integral`: ``int_0^1 |p|`` for the
     quintic Hermite interpolant, sign changes bracketed on 4 panels and refined by
@@ -361,11 +355,11 @@ def _sample_heading(x: F, y: F, th: F, c: F, s: F, q: F, r2: F, e0: F, u1: F, u2
     ``int |e| dt``: the quintic Hermite through ``e`` and ``e'`` at 0, tau/2, tau,
     integrated exactly with its kinks (the kink-exact quadratic where ``|e| < E_SMALL``).
 
-    The hard samples (close to the waypoint, or with ``|e|`` near pi) go run by run
-    through the kernel's scalar :func:`etnav._kernel.heading_integral` (split at the
-    crossings of ``e = 0, +-pi``, adaptive Simpson): an adaptive recursion does not
-    vectorise, and the compiled scalar call is cheaper than any NumPy emulation of it.
-    The last value returned is the number of such samples.
+    Two kinds of rare sample go run by run through the kernel's compiled scalar code,
+    since they do not vectorise: those close to the waypoint (cut into pieces by
+    :func:`etnav._kernel.near_heading`) and those where ``e`` may cross ``+-pi``
+    (:func:`etnav._kernel._quintic_abs_integral` with its three levels). The last value
+    returned is the number of such samples.
     """
     xm, ym, cm, sm = _arc_point(x, y, c, s, u1, u2, 0.5 * tau)
     em = e0 + _wrap(_wrap(th + 0.5 * u2 * tau - np.arctan2(-ym, -xm)) - e0)
@@ -373,27 +367,34 @@ def _sample_heading(x: F, y: F, th: F, c: F, s: F, q: F, r2: F, e0: F, u1: F, u2
     the = _wrap(th + u2 * tau)
     ee_w = _wrap(the - np.arctan2(-ye, -xe))
     ee = em + _wrap(ee_w - em)
-    step = u1 * tau
-    near = step * step > _kernel.NEAR2 * r2
     emax = np.maximum(np.maximum(np.abs(e0), np.abs(em)), np.abs(ee))
     small = emax < _kernel.E_SMALL
-    alt = ~small & (near | (emax > 3.0))
-    rest = np.flatnonzero(~alt & ~small)
     ih = np.empty(x.shape)
     with np.errstate(divide="ignore", invalid="ignore"):
         r2m = xm * xm + ym * ym
         r2e = xe * xe + ye * ye
-        d0 = tau * (u2 - np.where(r2 > 0.0, u1 * q / r2, 0.0))
-        dm = tau * (u2 - np.where(r2m > 0.0, u1 * (xm * sm - ym * cm) / r2m, 0.0))
-        d1 = tau * (u2 - np.where(r2e > 0.0, u1 * (xe * se - ye * ce) / r2e, 0.0))
-    R = rest
+        r0 = u2 - np.where(r2 > 0.0, u1 * q / r2, 0.0)
+        rm = u2 - np.where(r2m > 0.0, u1 * (xm * sm - ym * cm) / r2m, 0.0)
+        re = u2 - np.where(r2e > 0.0, u1 * (xe * se - ye * ce) / r2e, 0.0)
+    step = u1 * tau
+    p0 = x * c + y * s
+    along = np.where(u1 > 0.0, -p0, p0)
+    sig = np.minimum(np.maximum(along, 0.0), np.abs(step))
+    r2min = np.minimum(np.minimum(r2 - 2.0 * sig * along + sig * sig, r2m), r2e)
+    near = ~small & (step * step > _kernel.NEAR2 * r2min)
+    d0, dm, d1 = tau * r0, tau * rm, tau * re
+    half_d = 0.5 * np.maximum(np.maximum(np.abs(d0), np.abs(dm)), np.abs(d1))
+    wraps = ~small & ~near & (emax + half_d >= PI)
+    R = np.flatnonzero(~small & ~near & ~wraps)
     ih[R] = tau[R] * _quintic_abs_integral(e0[R], em[R], ee[R], d0[R], dm[R], d1[R])
     if small.any():
         ih[small] = _abs_quad_integral(e0[small], em[small], ee[small], tau[small])
-    hard = _kernel.heading_integral
-    for i in np.flatnonzero(alt):
-        ih[i] = hard(x[i], y[i], th[i], c[i], s[i], u1[i], u2[i], tau[i], e0[i], em[i], ee[i])
-    return ih, ee_w, xe, ye, the, int(alt.sum())
+    for i in np.flatnonzero(near):
+        ih[i] = _kernel.near_heading(x[i], y[i], th[i], c[i], s[i], u1[i], u2[i], tau[i],
+                                     e0[i], r0[i], r2[i], ee[i], re[i], r2e[i], r2min[i])
+    for i in np.flatnonzero(wraps):
+        ih[i] = tau[i] * _kernel._quintic_abs_integral(e0[i], em[i], ee[i], d0[i], dm[i], d1[i])
+    return ih, ee_w, xe, ye, the, int(near.sum() + wraps.sum())
 
 
 # rows of the compacted state matrix

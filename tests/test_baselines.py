@@ -111,11 +111,15 @@ def test_vectorised_helpers_match_kernel_scalars() -> None:
     quad_ref = [_kernel.abs_quad_integral(*v) for v in zip(e0, em, e1, tau, strict=True)]
     np.testing.assert_allclose(vec, quad_ref, rtol=1e-13, atol=1e-16)
 
-    # the quintic Hermite rule, with sign changes inside
+    # the quintic Hermite rule, with sign changes inside (the vectorised version handles
+    # the kink at e = 0 only, so compare where e cannot reach +-pi, as the loop uses it)
     d0, dm, d1 = (rng.uniform(-1.0, 1.0, n) for _ in range(3))
-    vec = B._quintic_abs_integral(e0, em, e1, d0, dm, d1)
+    half_d = 0.5 * np.max(np.abs([d0, dm, d1]), axis=0)
+    ok = np.max(np.abs([e0, em, e1]), axis=0) + half_d < math.pi
+    assert ok.sum() > 100
+    vec = B._quintic_abs_integral(e0[ok], em[ok], e1[ok], d0[ok], dm[ok], d1[ok])
     quint_ref = [_kernel._quintic_abs_integral(*v)
-                 for v in zip(e0, em, e1, d0, dm, d1, strict=True)]
+                 for v in zip(e0[ok], em[ok], e1[ok], d0[ok], dm[ok], d1[ok], strict=True)]
     np.testing.assert_allclose(vec, quint_ref, rtol=1e-12, atol=1e-15)
 
     # whole samples on real arcs: quintic, tiny-|e| quadratic, and the hard samples (near
@@ -138,9 +142,8 @@ def test_vectorised_helpers_match_kernel_scalars() -> None:
     tau = rng.uniform(0.02, 0.2, k)
     e_0 = B._wrap(th - np.arctan2(-y, -x))
     *vec_out, n_hard = B._sample_heading(x, y, th, c, s, q, r2, e_0, u1, u2, tau)
-    near = (u1 * tau) ** 2 > _kernel.NEAR2 * r2
     ref_out = np.array([_kernel.sample_heading(*v) for v in zip(
-        x, y, th, c, s, q, r2, e_0, u1, u2, tau, near, strict=True)])
+        x, y, th, c, s, q, r2, e_0, u1, u2, tau, strict=True)])
     assert 30 < n_hard < k - 200
     for j, name in enumerate(("int|e|", "e_end", "x_end", "y_end", "theta_end")):
         np.testing.assert_allclose(vec_out[j], ref_out[:, j], rtol=1e-12, atol=1e-15,

@@ -31,7 +31,6 @@ import numba as nb
 import numpy as np
 
 from ._kernel import (
-    NEAR2,
     arc_point,
     control,
     decide_event,
@@ -317,10 +316,8 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
             tau_s = L
         else:
             tau_s = tau
-        step = u1h * tau_s
-        near = step * step > NEAR2 * r2
         dih, ee_w, xe, ye, the = sample_heading(
-            x, y, th, c, s, x * s - y * c, r2, e, u1h, u2h, tau_s, near
+            x, y, th, c, s, x * s - y * c, r2, e, u1h, u2h, tau_s
         )
         ih += dih
         s_leg += abs(u1h) * tau_s

@@ -34,16 +34,13 @@ CONVERGED = 0
 TIME_LIMIT = 1
 INVALID_INPUT = 2
 
-#: A sample whose path length exceeds this fraction of the distance to the waypoint is
-#: "near": theta_d turns fast there, and m_h uses Boole's rule instead of Simpson's.
-NEAR = 0.25
+#: Largest path length of one quintic piece of the heading integral, as a fraction of
+#: the distance to the waypoint at its nodes (``theta_d`` turns fast close to it).
+NEAR = 0.2
 NEAR2 = NEAR * NEAR
 #: Below this heading error (rad) a sample is integrated with the quadratic through its
 #: three nodes (see :func:`sample_heading`).
 E_SMALL = 1e-5
-#: Absolute tolerance of the adaptive quadrature of ``|e|`` per second of arc (rad):
-#: at most ``2e-11`` rad s per 0.2 s sample.
-ADAPT_TOL = 1e-10
 
 
 
@@ -224,183 +221,59 @@ def abs_quad_integral(e0, em, e1, tau):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _e_at(x, y, th, c, s, u1, u2, tau, e0):
-    """Heading error at ``tau`` on the arc, unwrapped to be continuous from ``e0``."""
-    px, py, _, _ = arc_point(x, y, c, s, u1, u2, tau)
-    return e0 + wrap(wrap(th + u2 * tau - math.atan2(-py, -px)) - e0)
+def _e_rate(x, y, th, c, s, u1, u2, t, e0):
+    """Heading error (unwrapped to be continuous from ``e0``), its rate
+    ``e' = u2 - u1 (x sin(theta) - y cos(theta)) / r^2`` and ``r^2`` at ``t`` on the arc."""
+    px, py, ct, st = arc_point(x, y, c, s, u1, u2, t)
+    e = e0 + wrap(wrap(th + u2 * t - math.atan2(-py, -px)) - e0)
+    r2 = px * px + py * py
+    rate = u2 - (u1 * (px * st - py * ct) / r2 if r2 > 0.0 else 0.0)
+    return e, rate, r2
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _e_level_root(x, y, th, c, s, u1, u2, e0, lo, flo, hi, fhi, level):
-    """Root of ``e(tau) - level`` in ``[lo, hi]`` given ``flo``, ``fhi`` of opposite signs
-    (Illinois with a bisection step every 8 iterations)."""
-    side = 0
-    m = 0.5 * (lo + hi)
-    for it in range(100):
-        if hi - lo <= 4.0 * 2.220446049250313e-16 * max(hi, 1e-300):
+def _quintic_root(c0, c1, c2, c3, c4, c5, lo, flo, hi, fhi):
+    """Root of the quintic (coefficients ``c0..c5``, shifted by its level) in
+    ``[lo, hi]`` where it changes sign: Newton from the secant guess, kept in the bracket.
+    The integral's error is quadratic in the root's (``|p'| dr^2``), so a last step below
+    ``1e-8`` is ample."""
+    r = lo - flo * (hi - lo) / (fhi - flo)
+    for _ in range(50):
+        fr = c0 + r * (c1 + r * (c2 + r * (c3 + r * (c4 + r * c5))))
+        if (fr < 0.0) == (flo < 0.0):
+            lo = r
+            flo = fr
+        else:
+            hi = r
+        dr = c1 + r * (2.0 * c2 + r * (3.0 * c3 + r * (4.0 * c4 + r * 5.0 * c5)))
+        rn = r - fr / dr if dr != 0.0 else 0.5 * (lo + hi)
+        if not (lo <= rn <= hi):
+            rn = 0.5 * (lo + hi)
+        done = abs(rn - r) <= 1e-8
+        r = rn
+        if done:
             break
-        if it % 8 == 7 or flo == fhi:
-            m = 0.5 * (lo + hi)
-        else:
-            m = hi - fhi * (hi - lo) / (fhi - flo)
-            if not (lo < m < hi):
-                m = 0.5 * (lo + hi)
-        fm = _e_at(x, y, th, c, s, u1, u2, m, e0) - level
-        if fm == 0.0:
-            return m
-        if (fm < 0.0) == (flo < 0.0):
-            lo, flo = m, fm
-            if side == 1:
-                fhi *= 0.5
-            side = 1
-        else:
-            hi, fhi = m, fm
-            if side == -1:
-                flo *= 0.5
-            side = -1
-    return 0.5 * (lo + hi)
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def _abs_e(x, y, th, c, s, u1, u2, tau, e0):
-    """``|wrap(e(tau))|`` on the arc."""
-    return abs(wrap(_e_at(x, y, th, c, s, u1, u2, tau, e0)))
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def _adaptive_simpson(x, y, th, c, s, u1, u2, e0, a, b, fa, fm, fb, tol):
-    """Adaptive Simpson quadrature of the smooth ``|wrap(e)|`` over ``[a, b]``, with
-    Richardson's correction (Boole's rule) on each accepted panel; explicit stack."""
-    sa = np.empty(64)
-    sb = np.empty(64)
-    sfa = np.empty(64)
-    sfm = np.empty(64)
-    sfb = np.empty(64)
-    stol = np.empty(64)
-    sa[0] = a
-    sb[0] = b
-    sfa[0] = fa
-    sfm[0] = fm
-    sfb[0] = fb
-    stol[0] = tol
-    n = 1
-    total = 0.0
-    while n > 0:
-        n -= 1
-        a, b, fa, fm, fb, tol = sa[n], sb[n], sfa[n], sfm[n], sfb[n], stol[n]
-        m = 0.5 * (a + b)
-        flm = _abs_e(x, y, th, c, s, u1, u2, 0.5 * (a + m), e0)
-        frm = _abs_e(x, y, th, c, s, u1, u2, 0.5 * (m + b), e0)
-        whole = (b - a) * (fa + 4.0 * fm + fb) / 6.0
-        left = (m - a) * (fa + 4.0 * flm + fm) / 6.0
-        right = (b - m) * (fm + 4.0 * frm + fb) / 6.0
-        diff = left + right - whole
-        if abs(diff) <= 15.0 * tol or n >= 62 or (b - a) < 1e-12:
-            total += left + right + diff / 15.0
-        else:
-            sa[n], sb[n], sfa[n], sfm[n], sfb[n], stol[n] = m, b, fm, frm, fb, 0.5 * tol
-            n += 1
-            sa[n], sb[n], sfa[n], sfm[n], sfb[n], stol[n] = a, m, fa, flm, fm, 0.5 * tol
-            n += 1
-    return total
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def heading_integral(x, y, th, c, s, u1, u2, tau, e0, em, ee):
-    """``int_0^tau |wrap(e(t))| dt`` along the arc, for the hard samples: close to the
-    waypoint (``theta_d`` turns fast; an arc may even pass the waypoint when
-    ``stop="tick"``) or crossing ``e = +-pi``.
-
-    ``e0``, ``em``, ``ee`` are the unwrapped heading errors at ``0``, ``tau/2``, ``tau``.
-    The arc is split where ``e`` crosses ``0`` or ``+-pi`` between five nodes (roots on
-    the exact arc), and ``|e|``, smooth on each piece, is integrated by adaptive Simpson
-    quadrature to ``ADAPT_TOL * tau``.
-    """
-    ts = np.empty(20)
-    es = np.empty(20)
-    e1 = _e_at(x, y, th, c, s, u1, u2, 0.25 * tau, e0)
-    e3 = _e_at(x, y, th, c, s, u1, u2, 0.75 * tau, e0)
-    nodes_t = (0.0, 0.25 * tau, 0.5 * tau, 0.75 * tau, tau)
-    nodes_e = (e0, e1, em, e3, ee)
-    m = 0
-    for j in range(5):
-        ts[m] = nodes_t[j]
-        es[m] = nodes_e[j]
-        m += 1
-        if j == 4:
-            break
-        for level in (-PI, 0.0, PI):
-            fa = nodes_e[j] - level
-            fb = nodes_e[j + 1] - level
-            if fa < 0.0 < fb or fb < 0.0 < fa:
-                ts[m] = _e_level_root(x, y, th, c, s, u1, u2, e0, nodes_t[j], fa,
-                                      nodes_t[j + 1], fb, level)
-                es[m] = level
-                m += 1
-    # at most 3 roots per node interval, in increasing level order: sort by time
-    for j in range(1, m):
-        tj = ts[j]
-        ej = es[j]
-        k = j - 1
-        while k >= 0 and ts[k] > tj:
-            ts[k + 1] = ts[k]
-            es[k + 1] = es[k]
-            k -= 1
-        ts[k + 1] = tj
-        es[k + 1] = ej
-    if m == 5:
-        # no breakpoint: one smooth piece whose first subdivision is the five nodes
-        return _adaptive_simpson_seeded(x, y, th, c, s, u1, u2, e0, tau, e0, e1, em, e3, ee)
-    total = 0.0
-    for j in range(m - 1):
-        a = ts[j]
-        b = ts[j + 1]
-        if b <= a:
-            continue
-        fa = _abs_branch(es[j])
-        fb = _abs_branch(es[j + 1])
-        fm = _abs_e(x, y, th, c, s, u1, u2, 0.5 * (a + b), e0)
-        total += _adaptive_simpson(x, y, th, c, s, u1, u2, e0, a, b, fa, fm, fb,
-                                   ADAPT_TOL * (b - a))
-    return total
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def _adaptive_simpson_seeded(x, y, th, c, s, u1, u2, e0, tau, f0, f1, f2, f3, f4):
-    """:func:`_adaptive_simpson` on ``[0, tau]`` when ``e`` at the five nodes is known."""
-    f0, f1, f2, f3, f4 = abs(f0), abs(f1), abs(f2), abs(f3), abs(f4)
-    whole = tau * (f0 + 4.0 * f2 + f4) / 6.0
-    half = 0.5 * tau
-    left = half * (f0 + 4.0 * f1 + f2) / 6.0
-    right = half * (f2 + 4.0 * f3 + f4) / 6.0
-    diff = left + right - whole
-    if abs(diff) <= 15.0 * ADAPT_TOL * tau:
-        return left + right + diff / 15.0
-    tol = ADAPT_TOL * half
-    return _adaptive_simpson(x, y, th, c, s, u1, u2, e0, 0.0, half, f0, f1, f2, tol) + (
-        _adaptive_simpson(x, y, th, c, s, u1, u2, e0, half, tau, f2, f3, f4, tol)
-    )
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def _abs_branch(e):
-    """``|wrap(e)|`` with its limit ``pi`` at ``e = +-pi`` (a breakpoint)."""
-    return PI if abs(e) == PI else abs(wrap(e))
+    return r
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def _quintic_abs_integral(f0, fm, f1, d0, dm, d1):
-    """``int_0^1 |p(s)| ds`` for the quintic Hermite interpolant ``p`` with values
+    """``int_0^1 |wrap(p(s))| ds`` for the quintic Hermite interpolant ``p`` with values
     ``f0, fm, f1`` and derivatives ``d0, dm, d1`` at ``s = 0, 1/2, 1``.
 
-    Sign changes are bracketed on a grid of 4 panels and refined by Newton steps
-    safeguarded by bisection; ``|p|`` is then integrated exactly piece by piece.
+    ``|wrap(p)|`` has kinks where ``p`` crosses ``0`` or ``+-pi``. Those crossings are
+    bracketed on a grid of 4 panels and located by :func:`_quintic_root`; between two of
+    them the integrand is ``+-(p - 2 pi k)``, integrated exactly from the antiderivative.
     """
-    if min(abs(f0), abs(fm), abs(f1)) > 0.5 * max(abs(d0), abs(dm), abs(d1)) and (
-        (f0 > 0.0 and fm > 0.0 and f1 > 0.0) or (f0 < 0.0 and fm < 0.0 and f1 < 0.0)
+    half_d = 0.5 * max(abs(d0), abs(dm), abs(d1))
+    if (
+        ((f0 > 0.0 and fm > 0.0 and f1 > 0.0) or (f0 < 0.0 and fm < 0.0 and f1 < 0.0))
+        and min(abs(f0), abs(fm), abs(f1)) > half_d
+        and PI - max(abs(f0), abs(fm), abs(f1)) > half_d
     ):
-        # one sign throughout (p cannot reach 0 within a quarter panel of a node):
-        # the exact integral of the quintic
+        # p keeps one sign and stays inside (-pi, pi) (within a quarter of the interval
+        # from a node it moves less than half its distance to 0 or +-pi): the exact
+        # integral of the quintic
         return abs((7.0 * (f0 + f1) + 16.0 * fm) / 30.0 + (d0 - d1) / 60.0)
     c0 = f0
     c1 = d0
@@ -409,80 +282,141 @@ def _quintic_abs_integral(f0, fm, f1, d0, dm, d1):
     c4 = -12.0 * d0 - 8.0 * d1 - 40.0 * dm - 68.0 * f0 + 52.0 * f1 + 16.0 * fm
     c5 = 4.0 * d0 + 4.0 * d1 + 16.0 * dm + 24.0 * f0 - 24.0 * f1
     total = 0.0
+    s_prev = 0.0
     P_prev = 0.0
     v_prev = c0
-    n = 4
-    for j in range(1, n + 1):
-        sj = j / n
+    for j in range(1, 5):
+        sj = 0.25 * j
         vj = c0 + sj * (c1 + sj * (c2 + sj * (c3 + sj * (c4 + sj * c5))))
-        if (v_prev < 0.0 < vj) or (vj < 0.0 < v_prev):
-            # Newton from the secant guess, kept inside the bracket. The integral's error
-            # is quadratic in the root's (|p'| dr^2), so 1e-10 is far more than enough.
-            lo = (j - 1) / n
-            hi = sj
-            flo = v_prev
-            r = lo - v_prev * (hi - lo) / (vj - v_prev)
-            for _ in range(50):
-                fr = c0 + r * (c1 + r * (c2 + r * (c3 + r * (c4 + r * c5))))
-                if (fr < 0.0) == (flo < 0.0):
-                    lo = r
-                    flo = fr
+        # crossings of the levels -pi, 0, pi inside this panel, in increasing order
+        r_a = 2.0
+        r_b = 2.0
+        r_c = 2.0
+        lo = sj - 0.25
+        for lev in (-PI, 0.0, PI):
+            fa = v_prev - lev
+            fb = vj - lev
+            if fa < 0.0 < fb or fb < 0.0 < fa:
+                r = _quintic_root(c0 - lev, c1, c2, c3, c4, c5, lo, fa, sj, fb)
+                if r < r_a:
+                    r_a, r_b, r_c = r, r_a, r_b
+                elif r < r_b:
+                    r_b, r_c = r, r_b
                 else:
-                    hi = r
-                dr = c1 + r * (2.0 * c2 + r * (3.0 * c3 + r * (4.0 * c4 + r * 5.0 * c5)))
-                rn = r - fr / dr if dr != 0.0 else 0.5 * (lo + hi)
-                if not (lo <= rn <= hi):
-                    rn = 0.5 * (lo + hi)
-                done = abs(rn - r) <= 1e-10
-                r = rn
-                if done:
-                    break
+                    r_c = r
+        for r in (r_a, r_b, r_c):
+            if r > 1.0:
+                break
+            sm = 0.5 * (s_prev + r)
+            vm = c0 + sm * (c1 + sm * (c2 + sm * (c3 + sm * (c4 + sm * c5))))
+            k = math.floor((vm + PI) / TWO_PI)  # branch of wrap() on this piece
             Pr = r * (c0 + r * (c1 / 2 + r * (c2 / 3 + r * (c3 / 4 + r * (c4 / 5 + r * c5 / 6)))))
-            total += abs(Pr - P_prev)
+            total += abs(Pr - P_prev - TWO_PI * k * (r - s_prev))
+            s_prev = r
             P_prev = Pr
         v_prev = vj
+    sm = 0.5 * (s_prev + 1.0)
+    vm = c0 + sm * (c1 + sm * (c2 + sm * (c3 + sm * (c4 + sm * c5))))
+    k = math.floor((vm + PI) / TWO_PI)
     P1 = c0 + c1 / 2 + c2 / 3 + c3 / 4 + c4 / 5 + c5 / 6
-    total += abs(P1 - P_prev)
+    total += abs(P1 - P_prev - TWO_PI * k * (1.0 - s_prev))
     return total
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def sample_heading(x, y, th, c, s, q, r2, e0, u1, u2, tau, near):
+def near_heading(x, y, th, c, s, u1, u2, tau, e0, r0, r2, ee, re, r2e, r2min):
+    """``int_0^tau |wrap(e)| dt`` for a sample close to the waypoint, where ``theta_d``
+    turns fast: ``m`` equal pieces, each with path length at most :data:`NEAR` times
+    the sample's closest approach ``sqrt(r2min)`` to the waypoint (so ``theta_d`` is
+    smooth on each), each integrated by the quintic Hermite rule. ``r0, re`` are the
+    rates ``e'`` at the ends. At most 256 pieces (an arc through the waypoint itself,
+    possible only with ``stop="tick"``, keeps an error of at most ``pi tau / 256``).
+    """
+    step = abs(u1) * tau
+    m = 256
+    if r2min > 0.0:
+        m = min(256, max(2, int(math.ceil(step / (NEAR * math.sqrt(r2min))))))  # noqa: RUF046
+    L = tau / m
+    total = 0.0
+    ea = e0
+    ra = r0
+    for j in range(m):
+        ta = j * L
+        em, rm, _ = _e_rate(x, y, th, c, s, u1, u2, ta + 0.5 * L, e0)
+        if j == m - 1:
+            eb = ee
+            rb = re
+        else:
+            eb, rb, _ = _e_rate(x, y, th, c, s, u1, u2, ta + L, e0)
+        total += L * _quintic_abs_integral(ea, em, eb, L * ra, L * rm, L * rb)
+        ea = eb
+        ra = rb
+    return total
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def sample_heading(x, y, th, c, s, q, r2, e0, u1, u2, tau):
     """Advance one (partial) sample of length ``tau`` on the arc and integrate ``|e|``.
 
-    Returns ``(int_0^tau |wrap(e)| dt, e_end (wrapped), x_end, y_end, theta_end)``.
-    ``q = x sin(theta) - y cos(theta)`` at the start. The heading error and its rate
-    ``e' = u2 - u1 (x sin(theta) - y cos(theta)) / r^2`` at the start, middle and end
-    define a quintic Hermite interpolant, integrated exactly with its kinks (no extra
-    transcendental calls). Samples close to the waypoint (``near``), where ``theta_d``
-    turns fast, and samples crossing ``e = +-pi`` use :func:`heading_integral` instead.
+    Returns ``(int_0^tau |wrap(e)| dt, e_end (wrapped), x_end, y_end, theta_end)``;
+    ``q = x sin(theta) - y cos(theta)`` and ``r2`` at the start.
+
+    The heading error ``e`` and its rate ``e' = u2 - u1 (x sin(theta) - y cos(theta)) / r^2``
+    at the start, middle and end define a quintic Hermite interpolant, integrated exactly
+    with its kinks where ``e`` crosses ``0`` or ``+-pi``; no transcendental call beyond
+    the nodes. Where the path is long against the distance to the waypoint the arc is
+    cut into pieces first (:func:`near_heading`).
     """
-    xm, ym, cm, sm = arc_point(x, y, c, s, u1, u2, 0.5 * tau)
+    # Middle and end of the arc from one sin/cos pair of the quarter turn (the end's
+    # half-angle terms by the double-angle formulas): two transcendental calls fewer.
+    hq = 0.25 * u2 * tau
+    sq = math.sin(hq)
+    cq = math.cos(hq)
+    sinc_q = sq / hq if hq != 0.0 else 1.0
+    c1 = c * cq - s * sq  # cos(theta + hq)
+    s1 = s * cq + c * sq
+    Lm = u1 * (0.5 * tau) * sinc_q
+    xm = x + Lm * c1
+    ym = y + Lm * s1
+    cm = c1 * cq - s1 * sq  # cos(theta + 2 hq): heading at the middle
+    sm = s1 * cq + c1 * sq
+    s2 = 2.0 * sq * cq  # sin(2 hq)
+    c2 = (cq - sq) * (cq + sq)  # cos(2 hq)
+    Le = u1 * tau * (sinc_q * cq)  # sinc(2 hq) = sinc(hq) cos(hq)
+    xe = x + Le * cm
+    ye = y + Le * sm
+    ce = cm * c2 - sm * s2  # cos(theta + 4 hq): heading at the end
+    se = sm * c2 + cm * s2
     em = e0 + wrap(wrap(th + 0.5 * u2 * tau - math.atan2(-ym, -xm)) - e0)
-    xe, ye, ce, se = arc_point(x, y, c, s, u1, u2, tau)
     the = wrap(th + u2 * tau)
     ee_w = wrap(the - math.atan2(-ye, -xe))
     ee = em + wrap(ee_w - em)
-    emax = max(abs(e0), abs(em), abs(ee))
-    if emax < E_SMALL:
+    if max(abs(e0), abs(em), abs(ee)) < E_SMALL:
         # |e| this small contributes at most E_SMALL * tau: the kink-exact quadratic
         # (relative error ~1e-4 of that) is ample and cheaper than locating roots
         return abs_quad_integral(e0, em, ee, tau), ee_w, xe, ye, the
-    if near or emax > 3.0:
-        ih = heading_integral(x, y, th, c, s, u1, u2, tau, e0, em, ee)
-        return ih, ee_w, xe, ye, the
-    d0 = tau * (u2 - (u1 * q / r2 if r2 > 0.0 else 0.0))
+    r0 = u2 - (u1 * q / r2 if r2 > 0.0 else 0.0)
     r2m = xm * xm + ym * ym
-    dm = tau * (u2 - (u1 * (xm * sm - ym * cm) / r2m if r2m > 0.0 else 0.0))
+    rm = u2 - (u1 * (xm * sm - ym * cm) / r2m if r2m > 0.0 else 0.0)
     r2e = xe * xe + ye * ye
-    d1 = tau * (u2 - (u1 * (xe * se - ye * ce) / r2e if r2e > 0.0 else 0.0))
-    ih = tau * _quintic_abs_integral(e0, em, ee, d0, dm, d1)
+    re = u2 - (u1 * (xe * se - ye * ce) / r2e if r2e > 0.0 else 0.0)
+    step = u1 * tau
+    # closest approach to the waypoint: the straight chord's (the arc turns by at most
+    # u2 tau), and never more than at the three nodes
+    along = -(x * c + y * s) if u1 > 0.0 else (x * c + y * s)
+    sig = min(max(along, 0.0), abs(step))
+    r2min = min(r2 - 2.0 * sig * along + sig * sig, r2m, r2e)
+    if step * step <= NEAR2 * r2min:
+        ih = tau * _quintic_abs_integral(e0, em, ee, tau * r0, tau * rm, tau * re)
+    else:
+        ih = near_heading(x, y, th, c, s, u1, u2, tau, e0, r0, r2, ee, re, r2e, r2min)
     return ih, ee_w, xe, ye, the
 
 
 def _run_batch(
     decide,
     kind,
+    order,
     X0,
     k1,
     k2,
@@ -513,6 +447,10 @@ def _run_batch(
 ):
     """Advance every robot to the ``eps`` circle or its time limit (see module doc).
 
+    ``order`` is a permutation of the runs: the threads take contiguous blocks of it,
+    so a well-mixed order balances the load when the batch is sorted (a sweep's short
+    runs first, long ones last). Results do not depend on it.
+
     ``decide`` is a user trigger's compiled rule, or ``None`` for the built-in rule number
     ``kind`` (:data:`PERIODIC`, :data:`EVENT`). A dispatcher argument makes the kernel's
     type differ in every process, so Numba's on-disk cache could never be reused: the
@@ -524,7 +462,8 @@ def _run_batch(
     must then have room for ``ceil(max(t_max) / h) + 1`` ticks.
     """
     n = X0.shape[0]
-    for i in nb.prange(n):
+    for j in nb.prange(n):
+        i = order[j]
         x = X0[i, 0]
         y = X0[i, 1]
         th = wrap(X0[i, 2])
@@ -592,11 +531,7 @@ def _run_batch(
                     tau_s = hi_
                 else:
                     tau_s = tau
-                step = u1h * tau_s
-                near = step * step > NEAR2 * r2
-                dih, ee_w, xe, ye, the = sample_heading(
-                    x, y, th, c, s, q, r2, e, u1h, u2h, tau_s, near
-                )
+                dih, ee_w, xe, ye, the = sample_heading(x, y, th, c, s, q, r2, e, u1h, u2h, tau_s)
                 ih += dih
                 s_acc += abs(u1h) * tau_s
                 k += 1

@@ -65,9 +65,15 @@ def check_real(
         raise ValidationError(field, value, "an array of numbers", where=where) from None
     if arr.ndim != 1:
         raise ValidationError(f"{field}.shape", arr.shape, "a scalar or a 1-D array", where=where)
-    for i, v in enumerate(arr):
-        if not _ok(float(v), low, high, low_open, high_open):
-            raise ValidationError(f"{field}[{i}]", float(v), allowed, where=where)
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(arr)
+        if low is not None:
+            bad |= (arr <= low) if low_open else (arr < low)
+        if high is not None:
+            bad |= (arr >= high) if high_open else (arr > high)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValidationError(f"{field}[{i}]", float(arr[i]), allowed, where=where)
     arr.setflags(write=False)
     return arr
 

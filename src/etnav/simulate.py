@@ -222,7 +222,9 @@ def _per_run(name: str, v: Any, n: int) -> F:
     a = np.asarray(v, dtype=np.float64)
     if a.ndim > 1 or (a.ndim == 1 and a.shape[0] not in (1, n)):
         raise ValidationError(f"{name}.shape", a.shape, f"a scalar or ({n},) for {n} runs")
-    return np.ascontiguousarray(np.broadcast_to(a, (n,)), dtype=np.float64)
+    # always a fresh, writable, C-contiguous array: Numba types read-only arrays
+    # differently, and a mix would compile the engine twice
+    return np.require(np.broadcast_to(a, (n,)), np.float64, ["C", "W", "O"])
 
 
 def simulate(
@@ -344,6 +346,15 @@ def simulate(
     )
 
 
+def _mixed_order(n: int) -> NDArray[np.int64]:
+    """A fixed, well-mixed permutation of ``range(n)`` (multiplicative hashing), so
+    that the engine's threads get balanced work whatever the order of the batch."""
+    step = 2654435761 % max(n, 1) or 1
+    while math.gcd(step, n) != 1:
+        step += 1
+    return (np.arange(n, dtype=np.int64) * step) % max(n, 1)
+
+
 def _simulate_sampled(
     trigger: SampledTrigger, X: F, k1: F, k2: F, eta: F, u1max: F, u2max: F, eps: F, h: F,
     tmax: F, gamma: F, stop_at_tick: bool, record: bool,
@@ -367,9 +378,9 @@ def _simulate_sampled(
     kind = _kernel.BUILTIN_KIND.get(rule, -1)
     kernel = _kernel.run_batch if kind >= 0 else _kernel.run_batch_uncached
     kernel(
-        None if kind >= 0 else rule, kind, np.ascontiguousarray(X), k1, k2, eta, u1max,
-        u2max, eps, h, tmax, gamma, tparams, stop_at_tick, record, status, T, s, ih, e_init,
-        final, updates, min_iet, first, last, n_ticks, rec_X, rec_U, rec_sent,
+        None if kind >= 0 else rule, kind, _mixed_order(n), np.ascontiguousarray(X), k1, k2,
+        eta, u1max, u2max, eps, h, tmax, gamma, tparams, stop_at_tick, record, status, T, s,
+        ih, e_init, final, updates, min_iet, first, last, n_ticks, rec_X, rec_U, rec_sent,
     )
     with np.errstate(divide="ignore", invalid="ignore"):
         mean_iet = np.where(updates > 1, (last - first) / (updates - 1), np.nan)
