@@ -281,6 +281,23 @@ def _quintic_abs_integral(f0, fm, f1, d0, dm, d1):
     c3 = 13.0 * d0 + 5.0 * d1 + 32.0 * dm + 66.0 * f0 - 34.0 * f1 - 32.0 * fm
     c4 = -12.0 * d0 - 8.0 * d1 - 40.0 * dm - 68.0 * f0 + 52.0 * f1 + 16.0 * fm
     c5 = 4.0 * d0 + 4.0 * d1 + 16.0 * dm + 24.0 * f0 - 24.0 * f1
+    P1 = c0 + c1 / 2 + c2 / 3 + c3 / 4 + c4 / 5 + c5 / 6
+    if PI - max(abs(f0), abs(fm), abs(f1)) > half_d:
+        # The common kink (a sampled heading loop overshooting): p stays inside
+        # (-pi, pi) and changes sign once, in the half [0, 1/2] or [1/2, 1], while the
+        # other half is clear of 0 (same test as above); integrate the two pieces.
+        if (f0 < 0.0) != (fm < 0.0) and (fm < 0.0) == (f1 < 0.0) and min(
+            abs(fm), abs(f1)
+        ) > half_d:
+            r = _quintic_root(c0, c1, c2, c3, c4, c5, 0.0, f0, 0.5, fm)
+            Pr = r * (c0 + r * (c1 / 2 + r * (c2 / 3 + r * (c3 / 4 + r * (c4 / 5 + r * c5 / 6)))))
+            return abs(Pr) + abs(P1 - Pr)
+        if (fm < 0.0) != (f1 < 0.0) and (f0 < 0.0) == (fm < 0.0) and min(
+            abs(f0), abs(fm)
+        ) > half_d:
+            r = _quintic_root(c0, c1, c2, c3, c4, c5, 0.5, fm, 1.0, f1)
+            Pr = r * (c0 + r * (c1 / 2 + r * (c2 / 3 + r * (c3 / 4 + r * (c4 / 5 + r * c5 / 6)))))
+            return abs(Pr) + abs(P1 - Pr)
     total = 0.0
     s_prev = 0.0
     P_prev = 0.0
@@ -318,7 +335,6 @@ def _quintic_abs_integral(f0, fm, f1, d0, dm, d1):
     sm = 0.5 * (s_prev + 1.0)
     vm = c0 + sm * (c1 + sm * (c2 + sm * (c3 + sm * (c4 + sm * c5))))
     k = math.floor((vm + PI) / TWO_PI)
-    P1 = c0 + c1 / 2 + c2 / 3 + c3 / 4 + c4 / 5 + c5 / 6
     total += abs(P1 - P_prev - TWO_PI * k * (1.0 - s_prev))
     return total
 
