@@ -16,7 +16,7 @@ import tomli_w
 
 from .errors import ConfigError, ValidationError
 
-__all__ = ["dump_toml", "from_table", "load_toml", "to_table"]
+__all__ = ["construct", "dump_toml", "from_table", "load_toml", "to_table"]
 
 T = TypeVar("T")
 
@@ -66,11 +66,17 @@ def from_table(cls: type[T], table: Any, *, where: str) -> T:
     for key in table:
         if key not in names:
             raise ConfigError(f"{where}.{key}", table[key], "one of " + ", ".join(sorted(names)))
+    return construct(cls, table, where=where)
+
+
+def construct(cls: Any, kwargs: dict[str, Any], *, where: str) -> Any:
+    """``cls(**kwargs)``, with a validation error re-raised as a :class:`ConfigError`
+    that also names ``where`` (the file and table the values came from)."""
     try:
-        return cls(**table)
+        return cls(**kwargs)
     except ConfigError:
         raise
     except ValidationError as exc:
         raise ConfigError(exc.field, exc.value, exc.allowed, where=where) from None
     except TypeError as exc:
-        raise ConfigError(where, table, str(exc)) from None
+        raise ConfigError(where, kwargs, str(exc)) from None

@@ -25,7 +25,7 @@ from ._validate import check_real
 from .errors import ValidationError
 from .missions import Mission, pack_missions
 from .network import Network
-from .params import Gains, Limits
+from .params import Gains, Limits, resolve
 from .simulate import default_t_max
 from .triggers import EventTriggered, SampledTrigger, Trigger, params_matrix
 
@@ -297,14 +297,9 @@ def simulate_fleet(
     -------
     FleetResult
     """
-    gains = Gains() if gains is None else gains
-    limits = Limits() if limits is None else limits
+    gains, limits = resolve(gains, limits)
     trigger = EventTriggered() if trigger is None else trigger
     network = Network() if network is None else network
-    if not isinstance(gains, Gains):
-        raise ValidationError("gains", gains, "an etnav.Gains")
-    if not isinstance(limits, Limits):
-        raise ValidationError("limits", limits, "an etnav.Limits")
     if not isinstance(trigger, SampledTrigger):
         raise ValidationError("trigger", trigger,
                               "a sampled trigger (Periodic, EventTriggered, ...): the supervisor "

@@ -18,7 +18,7 @@ from . import control
 from ._validate import Number, check_real, same
 from .errors import GainBoundError, GainBoundWarning
 
-__all__ = ["Gains", "Limits"]
+__all__ = ["Gains", "Limits", "resolve"]
 
 
 def _eq(a: Any, b: Any) -> bool:
@@ -160,3 +160,16 @@ def _at(i: int, mask: np.ndarray) -> str:
 def _num(a: Any) -> Number:
     a = np.asarray(a, dtype=np.float64)
     return float(a) if a.ndim == 0 else a
+
+
+def resolve(gains: Gains | None, limits: Limits | None) -> tuple[Gains, Limits]:
+    """The defaults for ``None``, and a clear error for anything but the right objects."""
+    from .errors import ValidationError
+
+    gains = Gains() if gains is None else gains
+    limits = Limits() if limits is None else limits
+    if not isinstance(gains, Gains):
+        raise ValidationError("gains", gains, "an etnav.Gains")
+    if not isinstance(limits, Limits):
+        raise ValidationError("limits", limits, "an etnav.Limits")
+    return gains, limits

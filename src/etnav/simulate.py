@@ -21,7 +21,7 @@ from . import _kernel
 from ._validate import check_choice, check_real
 from .dynamics import arc_step, wrap_angle
 from .errors import ValidationError
-from .params import Gains, Limits
+from .params import Gains, Limits, resolve
 from .triggers import Continuous, EventTriggered, SampledTrigger, Trigger, params_matrix
 
 __all__ = ["SimulationResult", "Status", "Trajectory", "default_t_max", "initial_pose", "simulate"]
@@ -269,13 +269,8 @@ def simulate(
     -------
     SimulationResult
     """
-    gains = Gains() if gains is None else gains
-    limits = Limits() if limits is None else limits
+    gains, limits = resolve(gains, limits)
     trigger = EventTriggered() if trigger is None else trigger
-    if not isinstance(gains, Gains):
-        raise ValidationError("gains", gains, "an etnav.Gains")
-    if not isinstance(limits, Limits):
-        raise ValidationError("limits", limits, "an etnav.Limits")
     if not isinstance(trigger, Trigger):
         raise ValidationError("trigger", trigger, "an etnav trigger (Continuous, Periodic, ...)")
     stop = check_choice("stop", stop, ("crossing", "tick"))  # type: ignore[assignment]

@@ -43,7 +43,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import check_choice, check_real
-from .config import dump_toml, load_toml
+from .config import construct, dump_toml, load_toml
 from .errors import ConfigError, ValidationError
 from .params import Gains, Limits
 from .simulate import SimulationResult, Status, initial_pose, simulate
@@ -296,12 +296,7 @@ class SweepSettings:
                                       "one of " + ", ".join(tables[tname]),  # type: ignore[arg-type]
                                       where=where)
                 kw[key] = v
-        try:
-            return cls(**kw)
-        except ConfigError:
-            raise
-        except ValidationError as exc:
-            raise ConfigError(exc.field, exc.value, exc.allowed, where=where) from None
+        return construct(cls, kw, where=where)  # type: ignore[no-any-return]
 
     def to_toml(self, path: str | Path) -> None:
         """Write the settings as TOML (floats round-trip exactly)."""
