@@ -156,7 +156,7 @@ def run_etnav(w: Workload) -> Outcome:
 
 
 def _wrap(a: F) -> F:
-    return a - TWO_PI * np.floor((a + PI) / TWO_PI)
+    return a - TWO_PI * np.floor((a + PI) * (1.0 / TWO_PI))  # as the kernel
 
 
 def _arc_point(x: F, y: F, c: F, s: F, u1: F, u2: F, tau: Any) -> tuple[F, F, F, F]:

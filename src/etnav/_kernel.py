@@ -29,6 +29,7 @@ import numpy as np
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
+INV_TWO_PI = 1.0 / TWO_PI  # a product, not a division, in the hot wrap()
 
 CONVERGED = 0
 TIME_LIMIT = 1
@@ -47,7 +48,7 @@ E_SMALL = 1e-5
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def wrap(a: float) -> float:
     """Wrap into [-pi, pi) (same formula as :func:`etnav.dynamics.wrap_angle`)."""
-    return a - TWO_PI * math.floor((a + PI) / TWO_PI)
+    return a - TWO_PI * math.floor((a + PI) * INV_TWO_PI)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -284,18 +285,23 @@ def _quintic_abs_integral(f0, fm, f1, d0, dm, d1):
     P1 = c0 + c1 / 2 + c2 / 3 + c3 / 4 + c4 / 5 + c5 / 6
     if PI - max(abs(f0), abs(fm), abs(f1)) > half_d:
         # The common kink (a sampled heading loop overshooting): p stays inside
-        # (-pi, pi) and changes sign once, in the half [0, 1/2] or [1/2, 1], while the
-        # other half is clear of 0 (same test as above); integrate the two pieces.
-        if (f0 < 0.0) != (fm < 0.0) and (fm < 0.0) == (f1 < 0.0) and min(
-            abs(fm), abs(f1)
-        ) > half_d:
-            r = _quintic_root(c0, c1, c2, c3, c4, c5, 0.0, f0, 0.5, fm)
-            Pr = r * (c0 + r * (c1 / 2 + r * (c2 / 3 + r * (c3 / 4 + r * (c4 / 5 + r * c5 / 6)))))
-            return abs(Pr) + abs(P1 - Pr)
-        if (fm < 0.0) != (f1 < 0.0) and (f0 < 0.0) == (fm < 0.0) and min(
-            abs(f0), abs(fm)
-        ) > half_d:
-            r = _quintic_root(c0, c1, c2, c3, c4, c5, 0.5, fm, 1.0, f1)
+        # (-pi, pi) and changes sign exactly once on the grid 0, 1/4, ..., 1.
+        v1 = c0 + 0.25 * (c1 + 0.25 * (c2 + 0.25 * (c3 + 0.25 * (c4 + 0.25 * c5))))
+        v3 = c0 + 0.75 * (c1 + 0.75 * (c2 + 0.75 * (c3 + 0.75 * (c4 + 0.75 * c5))))
+        n_change = 0
+        lo = 0.0
+        flo = f0
+        fhi = f0
+        prev = f0
+        for jj, v in enumerate((v1, fm, v3, f1)):
+            if (prev < 0.0) != (v < 0.0):
+                n_change += 1
+                lo = 0.25 * jj
+                flo = prev
+                fhi = v
+            prev = v
+        if n_change == 1 and flo != 0.0 and fhi != 0.0:
+            r = _quintic_root(c0, c1, c2, c3, c4, c5, lo, flo, lo + 0.25, fhi)
             Pr = r * (c0 + r * (c1 / 2 + r * (c2 / 3 + r * (c3 / 4 + r * (c4 / 5 + r * c5 / 6)))))
             return abs(Pr) + abs(P1 - Pr)
     total = 0.0

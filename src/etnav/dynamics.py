@@ -12,16 +12,18 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = ["arc_step", "unicycle_rhs", "wrap_angle"]
 
 _TWO_PI = 2.0 * np.pi
+_INV_TWO_PI = 1.0 / _TWO_PI
 
 
 def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
     """Wrap angles into ``[-pi, pi)``.
 
-    The formula ``a - 2 pi floor((a + pi) / (2 pi))`` is deterministic on the boundary:
-    ``pi`` maps to ``-pi`` (the paper's convention ``theta in [-pi, pi)``).
+    The formula ``a - 2 pi floor((a + pi) (1 / (2 pi)))`` (the same as the compiled
+    engine's) is deterministic on the boundary: ``pi`` maps to ``-pi`` (the paper's
+    convention ``theta in [-pi, pi)``).
     """
     a = np.asarray(a, dtype=np.float64)
-    return a - _TWO_PI * np.floor((a + np.pi) / _TWO_PI)
+    return a - _TWO_PI * np.floor((a + np.pi) * _INV_TWO_PI)
 
 
 def unicycle_rhs(X: ArrayLike, U: ArrayLike) -> NDArray[np.float64]:
