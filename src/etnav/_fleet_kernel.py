@@ -32,9 +32,8 @@ import numpy as np
 
 from ._kernel import (
     arc_point,
+    builtin_decide,
     control,
-    decide_event,
-    decide_periodic,
     first_entry,
     lyap_W,
     sample_heading,
@@ -87,16 +86,6 @@ NL = 11
 N_NKA, N_CAP, N_POLICY, N_PREDICT, N_DISCARD, N_QLIM, N_REPAIR = range(7)
 
 
-BUILTIN_DECIDE = {"periodic": 0, "event": 1}
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def _builtin_decide(kind, p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn):
-    """The built-in rules of :mod:`etnav.triggers`, called directly (a dispatcher passed
-    as an argument would defeat Numba's on-disk cache)."""
-    if kind == 0:
-        return decide_periodic(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn)
-    return decide_event(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -400,7 +389,8 @@ def advance(
     """Run ticks ``k_start .. k_end - 1``; return the number of robots still active.
 
     ``decide`` is a trigger's compiled rule, or ``None`` to use the built-in rule number
-    ``decide_kind`` (:data:`BUILTIN_DECIDE`), which keeps the kernel in Numba's cache.
+    ``decide_kind`` (:data:`etnav._kernel.BUILTIN_KIND`), which keeps the kernel in Numba's
+    cache.
 
     ``sent`` is an (N, k_end - k_start) int8 scratch array. ``draws`` is
     (k_end - k_start, N, 10) uniform [0, 1) numbers when ``use_draws``.
@@ -568,7 +558,7 @@ def advance(
                         Wh = lyap_W(sp_f[i, SU1H], sp_f[i, SU2H], p, q, e, r2, gamma[i])
                         Wn = lyap_W(u1n, u2n, p, q, e, r2, gamma[i])
                         if decide is None:
-                            send = _builtin_decide(decide_kind, tparams[i], t, sp_f[i, STLAST],
+                            send = builtin_decide(decide_kind, tparams[i], t, sp_f[i, STLAST],
                                                    sp_f[i, SU1H], sp_f[i, SU2H], u1n, u2n, Wh, Wn)
                         else:
                             send = decide(tparams[i], t, sp_f[i, STLAST], sp_f[i, SU1H],

@@ -385,10 +385,10 @@ def simulate_fleet(
         rec_flag = np.zeros((1, 1), np.int8)
     K.init_fleet(np.ascontiguousarray(Xrun), wp, rad, nwp, ~bad, rs_f, rs_i, sp_f, sp_i, leg_f)
 
-    kind = K.BUILTIN_DECIDE.get(trigger.name, -1)
-    builtin = {0: _kernel.decide_periodic, 1: _kernel.decide_event}.get(kind)
+    # built-in rules by number (cached kernel), a user's rule as a compiled argument
     rule = type(trigger).decide
-    decide = None if builtin is not None and rule is builtin else rule
+    kind = _kernel.BUILTIN_KIND.get(rule, -1)
+    decide = None if kind >= 0 else rule
     rng = np.random.default_rng(np.random.SeedSequence(int(seed)))
     no_draws = np.ones((1, 1, K.ND))
     t_wall = time.perf_counter()
