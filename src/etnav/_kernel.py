@@ -95,14 +95,20 @@ def _root_in(x, y, c, s, u1, u2, lo, hi, eps2):
     """First root of ``|p(tau)|^2 - eps^2`` in ``[lo, hi]``, with ``f(lo) > 0 >= f(hi)``.
 
     Illinois (modified regula falsi) with a bisection fallback; returns the end of the
-    final bracket where ``f <= 0``, so the returned point is on or inside the circle.
+    final bracket where ``f <= 0``, so the returned point is on or inside the circle. It
+    stops as soon as such a point has ``f`` within round-off of 0 (``|p|^2`` cannot be
+    resolved better), else when the bracket is 4 ulp wide.
     """
+    ftol = 16.0 * 2.220446049250313e-16 * eps2
     px, py, _, _ = arc_point(x, y, c, s, u1, u2, lo)
     flo = px * px + py * py - eps2
     px, py, _, _ = arc_point(x, y, c, s, u1, u2, hi)
     fhi = px * px + py * py - eps2
+    f_at_hi = fhi  # fhi itself is halved by Illinois; the stop test needs the true value
     side = 0
     for it in range(200):
+        if f_at_hi >= -ftol:
+            break
         if hi - lo <= 4.0 * 2.220446049250313e-16 * max(hi, 1e-300):
             break
         if it % 8 == 7 or flo == fhi:
@@ -115,6 +121,7 @@ def _root_in(x, y, c, s, u1, u2, lo, hi, eps2):
         fm = px * px + py * py - eps2
         if fm <= 0.0:
             hi, fhi = m, fm
+            f_at_hi = fm
             if side == -1:
                 flo *= 0.5
             side = -1
