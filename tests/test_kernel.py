@@ -10,7 +10,7 @@ to the last bit, ``quad`` with ``epsrel=1e-13`` on kink-free pieces):
   exact arc lengths; observed ~1e-15);
 * ``m_h``: 1e-6 relative. The engine integrates ``|e|`` per sample with a quintic
   Hermite interpolant of ``e`` (values and rates at three nodes, error ~(step/r)^6),
-  and adaptively close to the waypoint (step/r > 0.25); observed worst ~3e-7.
+  on shorter pieces close to the waypoint (path > 0.2 x distance); observed worst ~3e-7.
 """
 
 from __future__ import annotations
