@@ -86,7 +86,8 @@ def test_messages_count_and_to_pandas():
     # total path is the sum of the legs; T the end of the last leg
     np.testing.assert_allclose(legs.groupby("robot")["s"].sum().to_numpy(), fr.s, rtol=1e-12)
     done = fr.completed
-    np.testing.assert_array_equal(fr.T[done], (fr.leg_t0 + fr.leg_T)[done, 1])
+    # leg_T = t1 - t0, so t0 + leg_T is t1 up to one rounding
+    np.testing.assert_allclose((fr.leg_t0 + fr.leg_T)[done, 1], fr.T[done], rtol=4e-16, atol=0)
     with pytest.raises(ValidationError):
         fr.to_pandas("tick")
 

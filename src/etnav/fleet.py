@@ -390,13 +390,16 @@ def simulate_fleet(
     kind = _kernel.BUILTIN_KIND.get(rule, -1)
     decide = None if kind >= 0 else rule
     rng = np.random.default_rng(np.random.SeedSequence(int(seed)))
-    no_draws = np.ones((1, 1, K.ND))
+    # float32 draws: half the generation time (a third of a lossy run's Python time)
+    # and 2^-24 resolution, far below any loss probability or jitter that matters
+    no_draws = np.ones((1, 1, K.ND), np.float32)
     t_wall = time.perf_counter()
     k = 0
     active = n
     while k < ktot and active > 0:
         k_end = min(k + chunk_ticks, ktot)
-        draws = rng.random((k_end - k, n, K.ND)) if use_draws else no_draws
+        draws = (rng.random((k_end - k, n, K.ND), dtype=np.float32) if use_draws
+                 else no_draws)
         sent = np.zeros((n, k_end - k), np.int8)
         active = K.advance(
             decide, kind, k, k_end, h, draws, use_draws, k1, k2, eta, u1max, u2max, gamma,
