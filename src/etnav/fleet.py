@@ -459,7 +459,7 @@ def _result(trigger: SampledTrigger, h: float, X: F, bad: NDArray[np.bool_],
         _status_message(int(status[i]), i, int(legs_done[i]), int(nwp[i]), float(tmax[i]),
                         int(rs_i[i, K.RWDCOUNT]), float(rs_f[i, K.RWDTIME]),
                         int(rs_i[i, K.RNLOSTDN]), int(sent[i]), int(sp_i[i, K.SNDROP]),
-                        f"x0[{i}] = {X[i].tolist()} is not finite")
+                        f"x0[{i}] = {X[i].tolist()} is not finite" if bad[i] else "")
         for i in range(n)
     ]
     for a in (T, s, m_s, m_d, mean_iet, min_iet):
