@@ -88,3 +88,29 @@ def check_choice(field: str, value: Any, choices: tuple[str, ...], *, where: str
 def same(a: Number, b: Number) -> bool:
     """Value equality for scalar-or-array fields."""
     return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+
+
+def states(x0: Any, *, what: str = "run", min_rows: int = 0) -> tuple[np.ndarray, bool]:
+    """Initial states as an (N, 3) float64 array, and whether one (3,) state was given."""
+    try:
+        X = np.array(x0, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValidationError("x0", x0, "an array of shape (3,) or (N, 3) of numbers") from None
+    single = X.ndim == 1
+    X = np.atleast_2d(X)
+    if X.ndim != 2 or X.shape[1] != 3 or X.shape[0] < min_rows:
+        raise ValidationError("x0.shape", np.shape(x0),
+                              f"(3,) or (N, 3): [x, y, theta] per {what}")
+    return X, single
+
+
+def per_run(name: str, v: Any, n: int, *, what: str = "runs") -> np.ndarray:
+    """A scalar or (n,) value as a fresh, writable, C-contiguous (n,) float64 array.
+
+    Always a copy: Numba types read-only arrays differently, and a mix would compile the
+    engines twice.
+    """
+    a = np.asarray(v, dtype=np.float64)
+    if a.ndim > 1 or (a.ndim == 1 and a.shape[0] not in (1, n)):
+        raise ValidationError(f"{name}.shape", a.shape, f"a scalar or ({n},) for {n} {what}")
+    return np.require(np.broadcast_to(a, (n,)), np.float64, ["C", "W", "O"])

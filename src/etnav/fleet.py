@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _fleet_kernel as K
 from . import _kernel
-from ._validate import check_real
+from ._validate import check_real, per_run, states
 from .errors import ValidationError
 from .missions import Mission, pack_missions
 from .network import Network
@@ -219,24 +219,6 @@ class FleetResult:
         return out
 
 
-def _states(x0: ArrayLike) -> F:
-    try:
-        X = np.array(x0, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValidationError("x0", x0, "an array of shape (3,) or (N, 3) of numbers") from None
-    X = np.atleast_2d(X)
-    if X.ndim != 2 or X.shape[1] != 3 or X.shape[0] < 1:
-        raise ValidationError("x0.shape", np.shape(x0), "(3,) or (N, 3): [x, y, theta] per robot")
-    return X
-
-
-def _per_robot(name: str, v: Any, n: int) -> F:
-    a = np.asarray(v, dtype=np.float64)
-    if a.ndim > 1 or (a.ndim == 1 and a.shape[0] not in (1, n)):
-        raise ValidationError(f"{name}.shape", a.shape, f"a scalar or ({n},) for {n} robots")
-    return np.ascontiguousarray(np.broadcast_to(a, (n,)), dtype=np.float64)
-
-
 def _status_message(st: int, i: int, legs: int, m: int, tmax: float, wd: int, wdt: float,
                     lost: int, sent: int, dropped: int, bad: str) -> str:
     if st == MissionStatus.INVALID_INPUT:
@@ -313,7 +295,7 @@ def simulate_fleet(
         raise ValidationError("seed", seed, "an integer >= 0")
     if isinstance(chunk_ticks, bool) or not isinstance(chunk_ticks, int) or chunk_ticks < 1:
         raise ValidationError("chunk_ticks", chunk_ticks, "an integer >= 1")
-    X = _states(x0)
+    X, _ = states(x0, what="robot", min_rows=1)
     n = X.shape[0]
     if isinstance(missions, Mission):
         missions = [missions] * n
@@ -323,17 +305,18 @@ def simulate_fleet(
     for j, m in enumerate(missions):
         if not isinstance(m, Mission):
             raise ValidationError(f"missions[{j}]", m, "an etnav.missions.Mission")
-    eps_a = _per_robot("eps", check_real("eps", eps, low=0.0, allow_array=True), n)
+    eps_a = per_run("eps", check_real("eps", eps, low=0.0, allow_array=True), n,
+                    what="robots")
     h = 1.0 / float(trigger.rate_hz)
 
     bad: NDArray[np.bool_] = np.asarray(~np.isfinite(X).all(axis=1))
     Xrun = np.where(bad[:, None], 0.0, X)
-    u1max = _per_robot("u1max", limits.u1max, n)
-    u2max = _per_robot("u2max", limits.u2max, n)
-    k1 = _per_robot("k1", gains.k1, n)
-    k2 = _per_robot("k2", gains.k2, n)
-    eta = _per_robot("eta", gains.eta, n)
-    gamma = _per_robot("gamma", trigger.gamma_value, n)
+    u1max = per_run("u1max", limits.u1max, n, what="robots")
+    u2max = per_run("u2max", limits.u2max, n, what="robots")
+    k1 = per_run("k1", gains.k1, n, what="robots")
+    k2 = per_run("k2", gains.k2, n, what="robots")
+    eta = per_run("eta", gains.eta, n, what="robots")
+    gamma = per_run("gamma", trigger.gamma_value, n, what="robots")
     tparams = params_matrix(trigger, n)
     wp, rad, pthru, nwp = pack_missions(missions, Xrun, eps_a)
     mmax = wp.shape[1]
@@ -343,7 +326,8 @@ def simulate_fleet(
     if t_max is None:
         tmax = default_t_max(lengths, u1max)
     else:
-        tmax = _per_robot("t_max", check_real("t_max", t_max, low=0.0, allow_array=True), n)
+        tmax = per_run("t_max", check_real("t_max", t_max, low=0.0, allow_array=True), n,
+                       what="robots")
     kmax = np.ceil(tmax / h - 1e-9).astype(np.int64)
 
     dn, up = network.downlink, network.uplink

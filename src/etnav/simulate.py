@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from . import _kernel
-from ._validate import check_choice, check_real
+from ._validate import check_choice, check_real, per_run, states
 from .dynamics import arc_step, wrap_angle
 from .errors import ValidationError
 from .params import Gains, Limits, resolve
@@ -206,27 +206,6 @@ class SimulationResult:
         )
 
 
-def _as_states(x0: ArrayLike) -> tuple[F, bool]:
-    try:
-        X = np.array(x0, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValidationError("x0", x0, "an array of shape (3,) or (N, 3) of numbers") from None
-    single = X.ndim == 1
-    X = np.atleast_2d(X)
-    if X.ndim != 2 or X.shape[1] != 3:
-        raise ValidationError("x0.shape", np.shape(x0), "(3,) or (N, 3): [x, y, theta] per run")
-    return X, single
-
-
-def _per_run(name: str, v: Any, n: int) -> F:
-    a = np.asarray(v, dtype=np.float64)
-    if a.ndim > 1 or (a.ndim == 1 and a.shape[0] not in (1, n)):
-        raise ValidationError(f"{name}.shape", a.shape, f"a scalar or ({n},) for {n} runs")
-    # always a fresh, writable, C-contiguous array: Numba types read-only arrays
-    # differently, and a mix would compile the engine twice
-    return np.require(np.broadcast_to(a, (n,)), np.float64, ["C", "W", "O"])
-
-
 def simulate(
     x0: ArrayLike,
     *,
@@ -275,7 +254,7 @@ def simulate(
         raise ValidationError("trigger", trigger, "an etnav trigger (Continuous, Periodic, ...)")
     stop = check_choice("stop", stop, ("crossing", "tick"))  # type: ignore[assignment]
     eps_v = check_real("eps", eps, low=0.0, allow_array=True)
-    X, single = _as_states(x0)
+    X, single = states(x0)
     n = X.shape[0]
     if throw is None:
         throw = single
@@ -289,17 +268,17 @@ def simulate(
         messages[i] = f"invalid input: {err}"
     Xrun = np.where(bad[:, None], np.array([1.0, 0.0, 0.0]), X)
 
-    u1max = _per_run("u1max", limits.u1max, n)
-    u2max = _per_run("u2max", limits.u2max, n)
-    eps_a = _per_run("eps", eps_v, n)
+    u1max = per_run("u1max", limits.u1max, n)
+    u2max = per_run("u2max", limits.u2max, n)
+    eps_a = per_run("eps", eps_v, n)
     r0 = np.hypot(Xrun[:, 0], Xrun[:, 1])
     if t_max is None:
         tmax = default_t_max(r0, u1max)
     else:
-        tmax = _per_run("t_max", check_real("t_max", t_max, low=0.0, allow_array=True), n)
-    k1 = _per_run("k1", gains.k1, n)
-    k2 = _per_run("k2", gains.k2, n)
-    eta = _per_run("eta", gains.eta, n)
+        tmax = per_run("t_max", check_real("t_max", t_max, low=0.0, allow_array=True), n)
+    k1 = per_run("k1", gains.k1, n)
+    k2 = per_run("k2", gains.k2, n)
+    eta = per_run("eta", gains.eta, n)
 
     if isinstance(trigger, Continuous):
         out = _simulate_continuous(Xrun, k1, k2, eta, u1max, u2max, eps_a, tmax, record)
@@ -308,8 +287,8 @@ def simulate(
         # re-checked here: a user's own SampledTrigger may not validate its fields
         w = type(trigger).__name__
         rate = check_real("rate_hz", trigger.rate_hz, low=0.0, allow_array=True, where=w)
-        h = 1.0 / _per_run("rate_hz", rate, n)
-        gamma = _per_run(
+        h = 1.0 / per_run("rate_hz", rate, n)
+        gamma = per_run(
             "gamma", check_real("gamma", trigger.gamma_value, low=0.0, allow_array=True, where=w),
             n,
         )
