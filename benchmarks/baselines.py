@@ -350,7 +350,7 @@ def _quintic_abs_integral(f0: F, fm: F, f1: F, d0: F, dm: F, d1: F) -> F:
 
 
 def _sample_heading(x: F, y: F, th: F, c: F, s: F, q: F, r2: F, e0: F, u1: F, u2: F,
-                    tau: F) -> tuple[F, F, F, F, F, int]:
+                    tau: F) -> tuple[F, F, F, F, F, F, F, int]:
     """Vectorised :func:`etnav._kernel.sample_heading`: the arc's end and the sample's
     ``int |e| dt``: the quintic Hermite through ``e`` and ``e'`` at 0, tau/2, tau,
     integrated exactly with its kinks (the kink-exact quadratic where ``|e| < E_SMALL``).
@@ -362,11 +362,20 @@ def _sample_heading(x: F, y: F, th: F, c: F, s: F, q: F, r2: F, e0: F, u1: F, u2
     returned is the number of such samples.
     """
     xm, ym, cm, sm = _arc_point(x, y, c, s, u1, u2, 0.5 * tau)
-    em = e0 + _wrap(_wrap(th + 0.5 * u2 * tau - np.arctan2(-ym, -xm)) - e0)
     xe, ye, ce, se = _arc_point(x, y, c, s, u1, u2, tau)
     the = _wrap(th + u2 * tau)
-    ee_w = _wrap(the - np.arctan2(-ye, -xe))
-    ee = em + _wrap(ee_w - em)
+    # as the kernel: where theta_d turns by a small angle over the sample, e changes by
+    # u2 tau less that angle (arctan of the cross over the dot product); else atan2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crs_m, dot_m = x * ym - y * xm, x * xm + y * ym
+        crs_e, dot_e = x * ye - y * xe, x * xe + y * ye
+        sm_m = (dot_m > 0.0) & (np.abs(crs_m) <= _kernel.SMALL_ANGLE * dot_m)
+        sm_e = (dot_e > 0.0) & (np.abs(crs_e) <= _kernel.SMALL_ANGLE * dot_e)
+        em = np.where(sm_m, e0 + 0.5 * u2 * tau - np.arctan(crs_m / dot_m),
+                      e0 + _wrap(_wrap(th + 0.5 * u2 * tau - np.arctan2(-ym, -xm)) - e0))
+        ee_s = e0 + u2 * tau - np.arctan(crs_e / dot_e)
+    ee_w = np.where(sm_e, _wrap(ee_s), _wrap(the - np.arctan2(-ye, -xe)))
+    ee = np.where(sm_e, ee_s, em + _wrap(ee_w - em))
     emax = np.maximum(np.maximum(np.abs(e0), np.abs(em)), np.abs(ee))
     small = emax < _kernel.E_SMALL
     ih = np.empty(x.shape)
@@ -390,16 +399,16 @@ def _sample_heading(x: F, y: F, th: F, c: F, s: F, q: F, r2: F, e0: F, u1: F, u2
     if small.any():
         ih[small] = _abs_quad_integral(e0[small], em[small], ee[small], tau[small])
     for i in np.flatnonzero(near):
-        ih[i] = _kernel.near_heading(x[i], y[i], th[i], c[i], s[i], u1[i], u2[i], tau[i],
-                                     e0[i], r0[i], r2[i], ee[i], re[i], r2e[i], r2min[i])
+        ih[i] = _kernel.near_heading(x[i], y[i], c[i], s[i], u1[i], u2[i], tau[i], e0[i],
+                                     r0[i], re[i], r2min[i])
     for i in np.flatnonzero(wraps):
         ih[i] = tau[i] * _kernel._quintic_abs_integral(e0[i], em[i], ee[i], d0[i], dm[i], d1[i])
-    return ih, ee_w, xe, ye, the, int(near.sum() + wraps.sum())
+    return ih, ee_w, xe, ye, the, ce, se, int(near.sum() + wraps.sum())
 
 
 # rows of the compacted state matrix
-_ROWS = ("x", "y", "th", "e", "u1h", "u2h", "t_last", "nup", "s", "ih", "k1", "k2", "eta",
-         "u1max", "u2max", "eps", "h", "kmax", "alpha", "gamma", "idx")
+_ROWS = ("x", "y", "th", "cos", "sin", "e", "u1h", "u2h", "t_last", "nup", "s", "ih", "k1",
+         "k2", "eta", "u1max", "u2max", "eps", "h", "kmax", "alpha", "gamma", "idx")
 _R = {name: i for i, name in enumerate(_ROWS)}
 
 
@@ -417,6 +426,7 @@ def _numpy_block(w: Workload) -> Outcome:
     e0 = _wrap(th0 - np.arctan2(-X0[:, 1], -X0[:, 0]))
     S = np.zeros((len(_ROWS), n))
     S[_R["x"]], S[_R["y"]], S[_R["th"]], S[_R["e"]] = X0[:, 0], X0[:, 1], th0, e0
+    S[_R["cos"]], S[_R["sin"]] = np.cos(th0), np.sin(th0)
     for name in ("k1", "k2", "eta", "u1max", "u2max", "eps", "h", "alpha", "gamma"):
         S[_R[name]] = getattr(w, name)
     S[_R["kmax"]] = np.ceil(w.t_max / w.h - 1e-9)
@@ -449,8 +459,7 @@ def _numpy_block(w: Workload) -> Outcome:
         x, y, th, e = S[_R["x"]], S[_R["y"]], S[_R["th"]], S[_R["e"]]
         h = S[_R["h"]]
         u1max, u2max = S[_R["u1max"]], S[_R["u2max"]]
-        c = np.cos(th)
-        s = np.sin(th)
+        c, s = S[_R["cos"]], S[_R["sin"]]  # carried along the arcs, as in the kernel
         p = x * c + y * s
         q = x * s - y * c
         # control (5) at the tick
@@ -485,12 +494,13 @@ def _numpy_block(w: Workload) -> Outcome:
         hit = tau >= 0.0
         tau_s = np.where(hit, tau, h)
         # the arc's end and int |e| dt over the sample
-        dih, ee_w, xe, ye, the, nh = _sample_heading(x, y, th, c, s, q, r2, e, u1h, u2h,
-                                                     tau_s)
+        dih, ee_w, xe, ye, the, ce, se, nh = _sample_heading(x, y, th, c, s, q, r2, e, u1h,
+                                                             u2h, tau_s)
         n_hard += nh
         S[_R["ih"]] += dih
         S[_R["s"]] += np.abs(u1h) * tau_s
         S[_R["x"]], S[_R["y"]], S[_R["th"]], S[_R["e"]] = xe, ye, the, ee_w
+        S[_R["cos"]], S[_R["sin"]] = ce, se
         r2 = xe * xe + ye * ye
         k += 1
         finish(hit, t + tau, k, _kernel.CONVERGED)

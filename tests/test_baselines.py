@@ -120,7 +120,9 @@ def test_vectorised_helpers_match_kernel_scalars() -> None:
     vec = B._quintic_abs_integral(e0[ok], em[ok], e1[ok], d0[ok], dm[ok], d1[ok])
     quint_ref = [_kernel._quintic_abs_integral(*v)
                  for v in zip(e0[ok], em[ok], e1[ok], d0[ok], dm[ok], d1[ok], strict=True)]
-    np.testing.assert_allclose(vec, quint_ref, rtol=1e-12, atol=1e-15)
+    # the kernel stops its root search after a Newton step below 1e-3 (an error of order
+    # 1e-12 |p'| in the integral, see _kernel._quintic_root); the vectorised one converges
+    np.testing.assert_allclose(vec, quint_ref, rtol=1e-10, atol=1e-13)
 
     # whole samples on real arcs: quintic, tiny-|e| quadratic, and the hard samples (near
     # the waypoint, |e| near pi) that the NumPy loop hands to the kernel's scalar helper
@@ -145,7 +147,8 @@ def test_vectorised_helpers_match_kernel_scalars() -> None:
     ref_out = np.array([_kernel.sample_heading(*v) for v in zip(
         x, y, th, c, s, q, r2, e_0, u1, u2, tau, strict=True)])
     assert 30 < n_hard < k - 200
-    for j, name in enumerate(("int|e|", "e_end", "x_end", "y_end", "theta_end")):
+    for j, name in enumerate(("int|e|", "e_end", "x_end", "y_end", "theta_end", "cos_end",
+                              "sin_end")):
         np.testing.assert_allclose(vec_out[j], ref_out[:, j], rtol=1e-12, atol=1e-15,
                                    err_msg=name)
 

@@ -92,6 +92,49 @@ def test_kernel_arc_point_equals_arc_step() -> None:
         assert abs(se - math.sin(Y[i, 2])) <= 1e-14
 
 
+def test_small_angle_series_match_libm() -> None:
+    """The series that replace libm for small angles are within an ulp of it, and call
+    libm itself beyond ``SMALL_ANGLE``."""
+    rng = np.random.default_rng(20)
+    lim = _kernel.SMALL_ANGLE
+    a = np.concatenate([rng.uniform(-lim, lim, 200_000), 10.0 ** rng.uniform(-300, -1, 1000),
+                        [0.0, -0.0, lim, -lim, np.nextafter(lim, 1.0), 0.5, -3.0, 40.0]])
+    for v in a:
+        sa, ca = _kernel.sincos_small(v)
+        assert abs(sa - math.sin(v)) <= np.spacing(abs(math.sin(v))) or sa == math.sin(v)
+        assert abs(ca - math.cos(v)) <= np.spacing(1.0)
+        at = _kernel.atan_small(v)
+        assert abs(at - math.atan(v)) <= np.spacing(abs(math.atan(v))) or at == math.atan(v)
+    for v in (0.5, -3.0, 40.0, np.nextafter(lim, 1.0)):  # beyond the series: libm's bits
+        assert _kernel.sincos_small(v) == (math.sin(v), math.cos(v))
+        assert _kernel.atan_small(v) == math.atan(v)
+
+
+def test_sample_heading_end_state_is_the_state_function() -> None:
+    """The engine carries ``(cos th, sin th)`` and ``e`` from sample to sample instead of
+    recomputing them from ``(x, y, th)``; over many samples, far from the waypoint and
+    close to it, they stay equal to what the state gives, to round-off."""
+    rng = np.random.default_rng(21)
+    worst_cs = worst_e = 0.0
+    for _ in range(40):
+        r = 10.0 ** rng.uniform(-1, 1.5)
+        phi, th = rng.uniform(-math.pi, math.pi, 2)
+        x, y = r * math.cos(phi), r * math.sin(phi)
+        c, s = math.cos(th), math.sin(th)
+        e = _kernel.wrap(th - math.atan2(-y, -x))
+        u1, u2 = rng.uniform(-0.5, 0.5), rng.uniform(-1.65, 1.65)
+        for _k in range(500):
+            q, r2 = x * s - y * c, x * x + y * y
+            if r2 < 1e-4:
+                break
+            _, e, x, y, th, c, s = _kernel.sample_heading(x, y, th, c, s, q, r2, e, u1, u2, 0.2)
+            worst_cs = max(worst_cs, abs(c - math.cos(th)), abs(s - math.sin(th)))
+            d = e - (th - math.atan2(-y, -x))
+            worst_e = max(worst_e, abs(d - 2.0 * math.pi * round(d / (2.0 * math.pi))))
+    assert worst_cs < 1e-13
+    assert worst_e < 1e-12
+
+
 # --- pieces of the engine -----------------------------------------------------------------
 
 

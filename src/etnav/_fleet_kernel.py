@@ -169,6 +169,8 @@ def init_fleet(X0, wp, rad, nwp, valid, rs_f, rs_i, sp_f, sp_i, leg_f):
         rs_f[i, RY] = y
         rs_f[i, RTH] = th
         rs_f[i, RE] = e
+        rs_f[i, RCOS] = math.cos(th)
+        rs_f[i, RSIN] = math.sin(th)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -236,7 +238,9 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
     eps2 = rr * rr
     wd = netf[2 * NL]
     tau0 = 0.0
-    fresh = True  # (RCOS, RSIN) hold cos/sin of th, computed for the last report
+    # (cos th, sin th), carried along the arcs as the single-robot engine does
+    c = rs_f[i, RCOS]
+    s = rs_f[i, RSIN]
     while True:
         # commands arriving at or before tau0, in arrival order
         nxt = _earliest(inbox_f, inbox_i, inbox_n, i, t0, h)
@@ -289,13 +293,6 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
             if tau0 >= h:
                 break
             continue
-        if fresh:
-            c = rs_f[i, RCOS]
-            s = rs_f[i, RSIN]
-            fresh = False
-        else:
-            c = math.cos(th)
-            s = math.sin(th)
         r2 = x * x + y * y
         tau = -1.0
         reach = rr + abs(u1h) * L
@@ -305,7 +302,7 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
             tau_s = L
         else:
             tau_s = tau
-        dih, ee_w, xe, ye, the = sample_heading(
+        dih, ee_w, xe, ye, the, c, s = sample_heading(
             x, y, th, c, s, x * s - y * c, r2, e, u1h, u2h, tau_s
         )
         ih += dih
@@ -366,6 +363,8 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
     rs_f[i, RY] = y
     rs_f[i, RTH] = th
     rs_f[i, RE] = e
+    rs_f[i, RCOS] = c
+    rs_f[i, RSIN] = s
     rs_f[i, RU1] = u1h
     rs_f[i, RU2] = u2h
     rs_f[i, RS] = s_leg
@@ -454,8 +453,6 @@ def advance(
                         rec_flag[i, k] = 4
                     continue
                 # 2. uplink: the state report of t_k
-                rs_f[i, RCOS] = math.cos(rs_f[i, RTH])
-                rs_f[i, RSIN] = math.sin(rs_f[i, RTH])
                 if use_draws:
                     rs_i[i, RGEUP] = _ge_step(rs_i[i, RGEUP], draws[kd, i, D_UGE], k,
                                               netf[U + L_PGB], netf[U + L_PBG], netf[U + L_BAD])
