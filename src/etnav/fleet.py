@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -72,7 +72,7 @@ class FleetResult:
     trigger: str
     h: float
     status: NDArray[np.int8]
-    messages: list[str]
+    messages: Sequence[str]
     x0: F
     final: F
     T: F
@@ -140,7 +140,7 @@ class FleetResult:
             return pd.DataFrame({
                 "robot": np.arange(len(self)),
                 "status": [MissionStatus(int(s)).name.lower() for s in self.status],
-                "message": self.messages,
+                "message": list(self.messages),
                 "x0": self.x0[:, 0], "y0": self.x0[:, 1], "theta0": self.x0[:, 2],
                 "waypoints": self.n_waypoints, "legs_done": self.legs_done,
                 "T": self.T, "s": self.s, "m_s": self.m_s, "m_d": self.m_d,
@@ -217,6 +217,46 @@ class FleetResult:
             out["periodic_messages"] = pm
             out["saved_vs_periodic"] = num(1.0 - msgs / pm) if pm > 0 else None
         return out
+
+
+class _Messages(Sequence[str]):
+    """The robots' status messages, each formatted when it is read (formatting all of
+    them up front was ~7 % of a 1,000-robot run)."""
+
+    def __init__(self, status: NDArray[np.int8], legs: I64, nwp: I64, tmax: F, rs_f: F,
+                 rs_i: I64, sent: I64, dropped: I64, X: F, bad: NDArray[np.bool_]) -> None:
+        self._a = (status, legs, nwp, tmax, rs_i[:, K.RWDCOUNT].copy(),
+                   rs_f[:, K.RWDTIME].copy(), rs_i[:, K.RNLOSTDN].copy(), sent, dropped, X, bad)
+
+    def __len__(self) -> int:
+        return len(self._a[0])
+
+    @overload
+    def __getitem__(self, i: int) -> str: ...
+    @overload
+    def __getitem__(self, i: slice) -> list[str]: ...
+    def __getitem__(self, i: int | slice) -> str | list[str]:
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        n = len(self)
+        j = i + n if i < 0 else i
+        if not 0 <= j < n:
+            raise IndexError(f"robot {i} out of range for {n} robots")
+        st, legs, nwp, tmax, wd, wdt, lost, sent, dropped, X, bad = self._a
+        return _status_message(int(st[j]), j, int(legs[j]), int(nwp[j]), float(tmax[j]),
+                               int(wd[j]), float(wdt[j]), int(lost[j]), int(sent[j]),
+                               int(dropped[j]),
+                               f"x0[{j}] = {X[j].tolist()} is not finite" if bad[j] else "")
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Sequence):
+            return list(self) == list(other)
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return repr(list(self))
 
 
 def _status_message(st: int, i: int, legs: int, m: int, tmax: float, wd: int, wdt: float,
@@ -374,19 +414,28 @@ def simulate_fleet(
     kind = _kernel.BUILTIN_KIND.get(rule, -1)
     decide = None if kind >= 0 else rule
     rng = np.random.default_rng(np.random.SeedSequence(int(seed)))
-    # float32 draws: half the generation time (a third of a lossy run's Python time)
-    # and 2^-24 resolution, far below any loss probability or jitter that matters
-    no_draws = np.ones((1, 1, K.ND), np.float32)
+    # The bit generator's raw 64-bit words, as two 32-bit draws each: a quarter of the
+    # time of float64 draws (they were a third of a lossy run's Python time). The kernel
+    # uses the top 24 bits (2^-24 resolution, far below any probability or jitter
+    # that matters).
+    bitgen = rng.bit_generator
+    dmap = K.draw_map(up, dn)
+    nd = int(dmap.max()) + 1
+    nd += nd % 2  # whole 64-bit words per tick: the numbers do not depend on chunk_ticks
+    no_draws = np.zeros((1, 1, max(nd, 1)), np.uint32)
     t_wall = time.perf_counter()
     k = 0
     active = n
     while k < ktot and active > 0:
         k_end = min(k + chunk_ticks, ktot)
-        draws = (rng.random((k_end - k, n, K.ND), dtype=np.float32) if use_draws
-                 else no_draws)
+        if use_draws:
+            words = bitgen.random_raw((k_end - k) * n * nd // 2)
+            draws = words.view(np.uint32).reshape(k_end - k, n, nd)
+        else:
+            draws = no_draws
         sent = np.zeros((n, k_end - k), np.int8)
         active = K.advance(
-            decide, kind, k, k_end, h, draws, use_draws, k1, k2, eta, u1max, u2max, gamma,
+            decide, kind, k, k_end, h, draws, dmap, use_draws, k1, k2, eta, u1max, u2max, gamma,
             tparams, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
             inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i, qstate,
             leg_f, leg_i, chan, sent, record, rec_X, rec_flag,
@@ -439,13 +488,8 @@ def _result(trigger: SampledTrigger, h: float, X: F, bad: NDArray[np.bool_],
     for a in (leg_T, leg_m_s, leg_m_d, leg_m_h, leg_s):
         a[~keep] = np.nan
     sent = updates + sp_i[:, K.SNKA] + sp_i[:, K.SNREP]
-    msgs = [
-        _status_message(int(status[i]), i, int(legs_done[i]), int(nwp[i]), float(tmax[i]),
-                        int(rs_i[i, K.RWDCOUNT]), float(rs_f[i, K.RWDTIME]),
-                        int(rs_i[i, K.RNLOSTDN]), int(sent[i]), int(sp_i[i, K.SNDROP]),
-                        f"x0[{i}] = {X[i].tolist()} is not finite" if bad[i] else "")
-        for i in range(n)
-    ]
+    msgs = _Messages(status, legs_done, nwp, tmax, rs_f, rs_i, sent,
+                     sp_i[:, K.SNDROP].copy(), X, bad)
     for a in (T, s, m_s, m_d, mean_iet, min_iet):
         a[bad] = np.nan
     final[bad] = np.nan

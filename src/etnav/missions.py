@@ -123,17 +123,15 @@ def pack_missions(missions: Sequence[Mission], x0: F, eps: F) -> tuple[F, F, NDA
     (N,), ``M`` the longest mission. Padding repeats the last waypoint.
     """
     n = len(missions)
-    lens = np.array([len(m) for m in missions], dtype=np.int64)
+    lens = np.fromiter((m.waypoints.shape[0] for m in missions), np.int64, n)
     mmax = int(lens.max())
-    if (lens == mmax).all():
+    if (lens == mmax).all():  # the common case, without a Python loop per waypoint
         wp = np.stack([m.waypoints for m in missions])
         rad = np.empty((n, mmax))
-        given = [m.radius is not None for m in missions]
-        if any(given):
-            for i, m in enumerate(missions):
-                rad[i] = m.radii(float(eps[i]))
-        else:
-            rad[:] = np.asarray(eps, dtype=np.float64)[:, None]
+        rad[:] = np.asarray(eps, dtype=np.float64)[:, None]
+        for i, m in enumerate(missions):
+            if m.radius is not None:
+                rad[i] = m.radius
         pt = np.stack([m.pass_through for m in missions]).astype(np.int8)
         return wp, rad, pt, lens
     wp = np.empty((n, mmax, 2))
