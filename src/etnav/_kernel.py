@@ -179,35 +179,49 @@ def first_entry(x, y, c, s, u1, u2, h, eps2):
     """Earliest ``tau`` in ``(0, h]`` with ``|p(tau)| <= eps``, or ``-1.0`` if none.
 
     The arc is split into pieces turning at most pi/2, on each of which ``|p|^2`` has at
-    most one critical point; a piece that ends outside but dips inside is found through
-    its minimum (the root of ``d|p|^2/dtau = 2 u1 p . heading``).
+    most one critical point. A piece that ends outside but comes closer in between is
+    searched by bisection on the sign of ``d|p|^2/dtau = 2 u1 p . heading``, which keeps
+    the closest point in the bracket, until a point inside is found (then the crossing
+    before it) or the bracket provably stays outside: a path of length ``L`` between
+    points at distances ``r_a`` and ``r_b`` from the waypoint comes no closer than
+    ``(r_a + r_b - L) / 2``.
     """
+    two_eps = 2.0 * math.sqrt(eps2)
+    speed = abs(u1)
     npieces = max(1, int(math.ceil(abs(u2) * h / (0.5 * PI))))  # noqa: RUF046
     dt = h / npieces
     t0 = 0.0
+    qx, qy, c0, s0 = x, y, c, s  # the piece's start (arc_point at 0 is the start itself)
     for _ in range(npieces):
         t1 = t0 + dt
         px, py, ce, se = arc_point(x, y, c, s, u1, u2, t1)
-        if px * px + py * py <= eps2:
+        r2b = px * px + py * py
+        if r2b <= eps2:
             return _root_in(x, y, c, s, u1, u2, t0, t1, eps2)
-        qx, qy, c0, s0 = arc_point(x, y, c, s, u1, u2, t0)
         d0 = u1 * (qx * c0 + qy * s0)
         d1 = u1 * (px * ce + py * se)
         if d0 < 0.0 and d1 > 0.0:
             lo, hi = t0, t1
-            for _it in range(100):
+            ra = math.sqrt(qx * qx + qy * qy)
+            rb = math.sqrt(r2b)
+            for _it in range(200):
+                if ra + rb - speed * (hi - lo) > two_eps:
+                    break
                 m = 0.5 * (lo + hi)
                 if m <= lo or m >= hi:
                     break
                 mx, my, mc, ms = arc_point(x, y, c, s, u1, u2, m)
+                r2m = mx * mx + my * my
+                if r2m <= eps2:
+                    return _root_in(x, y, c, s, u1, u2, t0, m, eps2)
                 if u1 * (mx * mc + my * ms) < 0.0:
                     lo = m
+                    ra = math.sqrt(r2m)
                 else:
                     hi = m
-            mx, my, _, _ = arc_point(x, y, c, s, u1, u2, hi)
-            if mx * mx + my * my <= eps2:
-                return _root_in(x, y, c, s, u1, u2, t0, hi, eps2)
+                    rb = math.sqrt(r2m)
         t0 = t1
+        qx, qy, c0, s0 = px, py, ce, se
     return -1.0
 
 
