@@ -32,7 +32,7 @@ from .simulate import SimulationResult, Status, Trajectory, default_t_max, initi
 from .triggers import Continuous, EventTriggered, Periodic, SampledTrigger, Trigger
 from .tuning import Priority, SweepResult, SweepSettings, pareto_front, score, sweep
 
-__version__ = "0.1.0"
+__version__ = "0.1.1"
 
 __all__ = [
     "ConfigError",
