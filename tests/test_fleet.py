@@ -60,6 +60,40 @@ def test_invalid_robot_is_marked_not_dropped():
     assert len(fr.to_pandas()) == 2
 
 
+def test_messages_read_like_a_list():
+    """``messages`` is formatted on access; it must still behave as a list of str."""
+    X0, W = _random_fleet(5, 8)
+    X0[1, 0] = np.nan
+    fr = simulate_fleet(X0, [Mission(w) for w in W], t_max=[60, 60, 60, 60, 0.3])
+    as_list = list(fr.messages)
+    assert len(fr.messages) == 5 and all(isinstance(m, str) and m for m in as_list)
+    assert fr.messages[-1] == as_list[4] and fr.messages[1:3] == as_list[1:3]
+    assert fr.messages == as_list and fr.messages != as_list[::-1]
+    assert as_list[0].startswith("completed") and "time limit" in as_list[4]
+    assert "invalid input" in as_list[1]
+    with pytest.raises(IndexError):
+        fr.messages[5]
+    assert fr.to_pandas()["message"].tolist() == as_list
+
+
+def test_only_enabled_network_features_draw_numbers():
+    """Draw slots of features that are off are not drawn (their neutral value is used);
+    the others get consecutive columns."""
+    from etnav import _fleet_kernel as K
+    from etnav.network import GilbertElliott
+
+    assert (K.draw_map(Link(), Link()) == -1).all()
+    m = K.draw_map(Link(jitter=0.01), Link(duplicate=0.1))
+    on = {K.D_UJIT: 0, K.D_DDUP: 1}
+    assert all(m[j] == on.get(j, -1) for j in range(K.ND))
+    full = Link(jitter=0.01, loss=0.1, burst=GilbertElliott(p_gb=0.1, p_bg=0.5),
+                duplicate=0.1, reorder=0.1)
+    assert sorted(K.draw_map(full, full)) == list(range(K.ND))
+    # a neutral value leaves the message untouched: never lost, no jitter, no duplicate
+    assert K.NEUTRAL[K.D_DLOSS] == 1.0 and K.NEUTRAL[K.D_DJIT] == 0.0
+    assert K.NEUTRAL[K.D_DDUP] == 1.0 and K.NEUTRAL[K.D_UREO] == 1.0
+
+
 def test_same_seed_same_bits_other_seed_differs():
     X0, W = _random_fleet(30, 5)
     ms = [Mission(w) for w in W]
