@@ -48,6 +48,7 @@ NEAR2 = NEAR * NEAR
 #: Below this heading error (rad) a sample is integrated with the quadratic through its
 #: three nodes (see :func:`sample_heading`).
 E_SMALL = 1e-5
+# antiderivative coefficients of the quintic rule are multiplied, not divided
 THIRD = 1.0 / 3.0
 SIXTH = 1.0 / 6.0
 
@@ -62,9 +63,10 @@ def sincos_small(a: float) -> tuple[float, float]:
     """``(sin a, cos a)``; Taylor series for ``|a| <= SMALL_ANGLE``.
 
     The arc's quarter turn ``u2 h / 4`` is at most 0.083 rad at the default limits, and
-    the libm call is a third of a sample's work. The first omitted terms,
+    libm's calls were a third of a sample's work. The first omitted terms,
     ``a^11 / 11!`` and ``a^12 / 12!``, are below ``2.3e-17 |a|`` and ``3e-20``: under
-    half an ulp, as libm's (``tests/test_kernel.py`` compares them on 1e6 angles).
+    half an ulp (``tests/test_kernel.py`` compares the results with libm's on 2e5
+    angles: within an ulp).
     """
     if abs(a) > SMALL_ANGLE:
         return math.sin(a), math.cos(a)
