@@ -5,8 +5,8 @@ Time is ticks ``t_k = k h``. One call of :func:`advance` runs ticks ``k_start`` 
 
 1. **robot**: move over the sample ``[t_{k-1}, t_k)`` on exact arcs, split at every
    command arrival and at the watchdog's firing time (piecewise sample-and-hold), with
-   the same scalar helpers (including the ``m_h`` rule ``sample_heading``) and the
-   same order of floating-point operations as
+   the same scalar step (:func:`etnav._kernel.advance_arc`: stop search, arc and the
+   ``m_h`` rule) and the same order of floating-point operations as
    :func:`etnav._kernel.run_batch`, so that a perfect network reproduces it bit for bit;
    leave a waypoint the moment the arc enters its radius;
 2. **uplink**: send the state report of ``t_k`` (lossy, late);
@@ -37,12 +37,11 @@ import numba as nb
 import numpy as np
 
 from ._kernel import (
+    advance_arc,
     arc_point,
     builtin_decide,
     control,
-    first_entry,
     lyap_W,
-    sample_heading,
     wrap,
 )
 
@@ -325,17 +324,8 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
             if tau0 >= h:
                 break
             continue
-        r2 = x * x + y * y
-        tau = -1.0
-        reach = rr + abs(u1h) * L
-        if r2 <= reach * reach:
-            tau = first_entry(x, y, c, s, u1h, u2h, L, eps2)
-        if tau < 0.0:
-            tau_s = L
-        else:
-            tau_s = tau
-        dih, ee_w, xe, ye, the, c, s = sample_heading(
-            x, y, th, c, s, x * s - y * c, r2, e, u1h, u2h, tau_s
+        tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
+            x, y, th, c, s, x * s - y * c, x * x + y * y, e, u1h, u2h, L, rr, True
         )
         ih += dih
         s_leg += abs(u1h) * tau_s
@@ -407,7 +397,7 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
 
 @nb.njit(parallel=True, cache=True, nogil=True, error_model="numpy")
 def advance(
-    decide, decide_kind, k_start, k_end, h, draws, dmap, use_draws,
+    decide, decide_kind, k_start, k_end, h, draws, dmap,
     k1, k2, eta, u1max, u2max, gamma, tparams, kmax,
     wp, rad, pthru, nwp,
     netf, neti, outages,
@@ -424,7 +414,7 @@ def advance(
     cache.
 
     ``sent`` is an (N, k_end - k_start) int8 scratch array. ``draws`` is
-    (k_end - k_start, N, D) uint32 random words when ``use_draws`` (tick-major, so
+    (k_end - k_start, N, D) uint32 random words (tick-major, so
     that the numbers do not depend on the chunk size; see :func:`_u`), ``dmap`` the
     column of each of the :data:`ND` slots (:func:`draw_map`; ``-1``: not drawn).
     State arrays are updated in place (layouts: the constants of this module).
@@ -487,18 +477,14 @@ def advance(
                         rec_flag[i, k] = 4
                     continue
                 # 2. uplink: the state report of t_k
-                if use_draws:
-                    rs_i[i, RGEUP] = _ge_step(rs_i[i, RGEUP], _u(draws, dmap, kd, i, D_UGE), k,
-                                              netf[U + L_PGB], netf[U + L_PBG], netf[U + L_BAD])
-                    rs_i[i, RGEDN] = _ge_step(rs_i[i, RGEDN], _u(draws, dmap, kd, i, D_DGE), k,
-                                              netf[D + L_PGB], netf[D + L_PBG], netf[D + L_BAD])
-                    ul = _u(draws, dmap, kd, i, D_ULOSS)
-                    uj = _u(draws, dmap, kd, i, D_UJIT)
-                    ur = _u(draws, dmap, kd, i, D_UREO)
-                else:
-                    ul = 1.0
-                    uj = 0.0
-                    ur = 1.0
+                # (a draw the network does not use is its neutral value, see _u)
+                rs_i[i, RGEUP] = _ge_step(rs_i[i, RGEUP], _u(draws, dmap, kd, i, D_UGE), k,
+                                          netf[U + L_PGB], netf[U + L_PBG], netf[U + L_BAD])
+                rs_i[i, RGEDN] = _ge_step(rs_i[i, RGEDN], _u(draws, dmap, kd, i, D_DGE), k,
+                                          netf[D + L_PGB], netf[D + L_PBG], netf[D + L_BAD])
+                ul = _u(draws, dmap, kd, i, D_ULOSS)
+                uj = _u(draws, dmap, kd, i, D_UJIT)
+                ur = _u(draws, dmap, kd, i, D_UREO)
                 if _cut(outages, i, t) or _lost(ul, rs_i[i, RGEUP], netf[U + L_LOSS],
                                                 netf[U + L_LG], netf[U + L_LB]):
                     rs_i[i, RNLOSTUP] += 1

@@ -578,6 +578,24 @@ def sample_heading(x, y, th, c, s, q, r2, e0, u1, u2, tau):
     return ih, ee_w, xe, ye, the, ce, se
 
 
+# inlined by Numba: as a real call (nine results) it cost the engine 20 %
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def advance_arc(x, y, th, c, s, q, r2, e, u1, u2, L, eps, search):
+    """Move over ``L`` seconds (a sample or a piece of one) under the held ``(u1, u2)``,
+    stopping at the first entry into the ``eps`` circle when ``search`` (only arcs that
+    can reach it are searched). Returns ``(tau, tau_s, *sample_heading(...))``: the
+    entry time or ``-1.0``, the time moved, then :func:`sample_heading`'s results.
+    Shared by both engines, which must stay bit-equal on a perfect network."""
+    tau = -1.0
+    if search:
+        reach = eps + abs(u1) * L
+        if r2 <= reach * reach:
+            tau = first_entry(x, y, c, s, u1, u2, L, eps * eps)
+    tau_s = L if tau < 0.0 else tau
+    dih, ee_w, xe, ye, the, ce, se = sample_heading(x, y, th, c, s, q, r2, e, u1, u2, tau_s)
+    return tau, tau_s, dih, ee_w, xe, ye, the, ce, se
+
+
 def _run_batch(
     decide,
     kind,
@@ -686,18 +704,8 @@ def _run_batch(
                     rec_U[i, k, 0] = u1h
                     rec_U[i, k, 1] = u2h
                     rec_sent[i, k] = send
-                # stop detection: only arcs that can reach the circle are searched
-                tau = -1.0
-                if not stop_at_tick:
-                    reach = eps[i] + abs(u1h) * hi_
-                    if r2 <= reach * reach:
-                        tau = first_entry(x, y, c, s, u1h, u2h, hi_, eps2)
-                if tau < 0.0:
-                    tau_s = hi_
-                else:
-                    tau_s = tau
-                dih, ee_w, xe, ye, the, c, s = sample_heading(
-                    x, y, th, c, s, q, r2, e, u1h, u2h, tau_s
+                tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
+                    x, y, th, c, s, q, r2, e, u1h, u2h, hi_, eps[i], not stop_at_tick
                 )
                 ih += dih
                 s_acc += abs(u1h) * tau_s

@@ -378,7 +378,6 @@ def simulate_fleet(
                      int(network.predict), int(network.discard_stale), qlim,
                      int(network.repair)], dtype=np.int64)
     outages = np.array([list(o) for o in network.outages], dtype=np.float64).reshape(-1, 3)
-    use_draws = dn.random or up.random
     B = 2 * (math.ceil(dn.max_delay / h) + 2) + 8
     R = math.ceil(up.max_delay / h) + 3
 
@@ -414,10 +413,10 @@ def simulate_fleet(
     kind = _kernel.BUILTIN_KIND.get(rule, -1)
     decide = None if kind >= 0 else rule
     rng = np.random.default_rng(np.random.SeedSequence(int(seed)))
-    # The bit generator's raw 64-bit words, as two 32-bit draws each: a quarter of the
-    # time of float64 draws (they were a third of a lossy run's Python time). The kernel
-    # uses the top 24 bits (2^-24 resolution, far below any probability or jitter
-    # that matters).
+    # The bit generator's raw 64-bit words, as two 32-bit draws each: half the time of
+    # float32 draws (which were a third of a lossy run's Python time). The kernel uses
+    # the top 24 bits (2^-24 resolution, far below any probability or jitter that
+    # matters). Only the draws of the network's features are made (none: a perfect one).
     bitgen = rng.bit_generator
     dmap = K.draw_map(up, dn)
     nd = int(dmap.max()) + 1
@@ -428,15 +427,15 @@ def simulate_fleet(
     active = n
     while k < ktot and active > 0:
         k_end = min(k + chunk_ticks, ktot)
-        if use_draws:
+        if nd:
             words = bitgen.random_raw((k_end - k) * n * nd // 2)
             draws = words.view(np.uint32).reshape(k_end - k, n, nd)
         else:
             draws = no_draws
         sent = np.zeros((n, k_end - k), np.int8)
         active = K.advance(
-            decide, kind, k, k_end, h, draws, dmap, use_draws, k1, k2, eta, u1max, u2max, gamma,
-            tparams, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
+            decide, kind, k, k_end, h, draws, dmap, k1, k2, eta, u1max, u2max, gamma, tparams,
+            kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
             inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i, qstate,
             leg_f, leg_i, chan, sent, record, rec_X, rec_flag,
         )
