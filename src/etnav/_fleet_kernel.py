@@ -36,6 +36,7 @@ import math
 import numba as nb
 import numpy as np
 
+from ._jit import CACHE
 from ._kernel import (
     advance_arc,
     arc_point,
@@ -103,7 +104,7 @@ def draw_map(up, dn) -> np.ndarray:
     return out
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def _u(draws, dmap, kd, i, slot):
     """Draw ``slot`` of robot ``i`` at chunk tick ``kd``: uniform on [0, 1) from the top
     24 bits of a raw 32-bit word, or the slot's neutral value where it is not drawn."""
@@ -119,7 +120,7 @@ N_NKA, N_CAP, N_POLICY, N_PREDICT, N_DISCARD, N_QLIM, N_REPAIR = range(7)
 
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def _ge_step(state, u, k, pgb, pbg, bad_fraction):
     """Gilbert-Elliott chain: stationary start at tick 0, then one transition per tick."""
     if k == 0:
@@ -129,14 +130,14 @@ def _ge_step(state, u, k, pgb, pbg, bad_fraction):
     return 0 if u < pbg else 1
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def _lost(u, state, loss, lg, lb):
     pstate = lb if state == 1 else lg
     p = 1.0 - (1.0 - loss) * (1.0 - pstate)
     return u < p
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def _cut(outages, i, t):
     for j in range(outages.shape[0]):
         r = outages[j, 0]
@@ -145,7 +146,7 @@ def _cut(outages, i, t):
     return False
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def init_fleet(X0, wp, rad, nwp, valid, rs_f, rs_i, sp_f, sp_i, leg_f):
     """Put every robot at its start, in the frame of its first waypoint; legs already
     inside their radius at ``t = 0`` are completed at once (zero length)."""
@@ -204,7 +205,7 @@ def init_fleet(X0, wp, rad, nwp, valid, rs_f, rs_i, sp_f, sp_i, leg_f):
         rs_f[i, RSIN] = math.sin(th)
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def _earliest(inbox_f, inbox_i, inbox_n, i, t0, h):
     """Index of the earliest inbox entry arriving before ``t0 + h`` (ties: lower seq)."""
     best = -1
@@ -220,7 +221,7 @@ def _earliest(inbox_f, inbox_i, inbox_n, i, t0, h):
     return best
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def _inbox_push(inbox_f, inbox_i, inbox_n, i, arr, u1, u2, seq, leg):
     b = inbox_n[i]
     if b >= inbox_f.shape[1]:
@@ -234,7 +235,7 @@ def _inbox_push(inbox_f, inbox_i, inbox_n, i, arr, u1, u2, seq, leg):
     return True
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def _transmit(i, t, mf, mi, netf, outages, rs_i, inbox_f, inbox_i, inbox_n):
     """Send one command (floats ``mf``, ints ``mi``) of robot ``i`` at tick time ``t``."""
     o = NL
@@ -252,7 +253,7 @@ def _transmit(i, t, mf, mi, netf, outages, rs_i, inbox_f, inbox_i, inbox_n):
         _inbox_push(inbox_f, inbox_i, inbox_n, i, t + d2, mf[0], mf[1], mi[1], mi[2])
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discard,
                    rs_f, rs_i, inbox_f, inbox_i, inbox_n, leg_f):
     """Move robot ``i`` over the sample ``[t0, t0 + h)`` (see the module doc)."""
@@ -395,7 +396,7 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
     rs_i[i, RNTICKS] += 1
 
 
-@nb.njit(parallel=True, cache=True, nogil=True, error_model="numpy")
+@nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")
 def advance(
     decide, decide_kind, k_start, k_end, h, draws, dmap,
     k1, k2, eta, u1max, u2max, gamma, tparams, kmax,

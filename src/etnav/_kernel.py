@@ -33,6 +33,8 @@ import math
 import numba as nb
 import numpy as np
 
+from ._jit import CACHE
+
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 INV_TWO_PI = 1.0 / TWO_PI  # a product, not a division, in the hot wrap()
@@ -58,7 +60,7 @@ SIXTH = 1.0 / 6.0
 SMALL_ANGLE = 0.125
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def sincos_small(a: float) -> tuple[float, float]:
     """``(sin a, cos a)``; Taylor series for ``|a| <= SMALL_ANGLE``.
 
@@ -78,7 +80,7 @@ def sincos_small(a: float) -> tuple[float, float]:
     return sa, ca
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def atan_small(z: float) -> float:
     """``atan z``; its series for ``|z| <= SMALL_ANGLE`` (first omitted term
     ``z^19 / 19``: below ``6e-18 |z|``), ``math.atan`` otherwise."""
@@ -89,13 +91,13 @@ def atan_small(z: float) -> float:
         1.0 / 11 - b * (1.0 / 13 - b * (1.0 / 15 - b * (1.0 / 17)))))))))
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def wrap(a: float) -> float:
     """Wrap into [-pi, pi) (same formula as :func:`etnav.dynamics.wrap_angle`)."""
     return a - TWO_PI * math.floor((a + PI) * INV_TWO_PI)
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def sat(s: float) -> float:
     if s > 1.0:
         return 1.0
@@ -104,7 +106,7 @@ def sat(s: float) -> float:
     return s
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def control(p, q, e, r2, k1, k2, eta, u1max, u2max):
     """Control (5) from ``p = x cos th + y sin th``, ``q = x sin th - y cos th``, ``e``."""
     u1 = -math.exp(-eta * e * e) * u1max * sat(k1 * p)
@@ -113,14 +115,14 @@ def control(p, q, e, r2, k1, k2, eta, u1max, u2max):
     return u1, u2
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def lyap_W(u1, u2, p, q, e, r2, gamma):
     """``W(X, U)`` of (3) for the control ``(u1, u2)``."""
     thd_dot = u1 * q / r2 if r2 > 0.0 else 0.0
     return 2.0 * u1 * p + 2.0 * gamma * e * (u2 - thd_dot)
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def arc_point(x, y, c, s, u1, u2, tau):
     """Position and heading direction after ``tau`` on the arc from ``(x, y)``, heading
     ``(c, s) = (cos th, sin th)``. Returns ``(px, py, cos th(tau), sin th(tau))``."""
@@ -133,7 +135,7 @@ def arc_point(x, y, c, s, u1, u2, tau):
     return x + L * cm, y + L * sm, cm * cb - sm * sb, sm * cb + cm * sb
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def _root_in(x, y, c, s, u1, u2, lo, hi, eps2):
     """First root of ``|p(tau)|^2 - eps^2`` in ``[lo, hi]``, with ``f(lo) > 0 >= f(hi)``.
 
@@ -176,7 +178,7 @@ def _root_in(x, y, c, s, u1, u2, lo, hi, eps2):
     return hi
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def first_entry(x, y, c, s, u1, u2, h, eps2):
     """Earliest ``tau`` in ``(0, h]`` with ``|p(tau)| <= eps``, or ``-1.0`` if none.
 
@@ -227,7 +229,7 @@ def first_entry(x, y, c, s, u1, u2, h, eps2):
     return -1.0
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def _poly_abs_int(e0, a, c, s0, s1):
     """Integral of ``|e0 + a s + c s^2|`` over ``[s0, s1]`` when it has no root inside."""
     F1 = s1 * (e0 + s1 * (0.5 * a + s1 * c / 3.0))
@@ -235,7 +237,7 @@ def _poly_abs_int(e0, a, c, s0, s1):
     return abs(F1 - F0)
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def abs_quad_integral(e0, em, e1, tau):
     """``int_0^tau |q(t)| dt`` for the quadratic ``q`` through ``(0, e0)``,
     ``(tau/2, em)``, ``(tau, e1)``, exact including the kinks at the roots of ``q``.
@@ -285,7 +287,7 @@ def abs_quad_integral(e0, em, e1, tau):
     return tau * total
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def _e_rate(x, y, th, c, s, u1, u2, t, e0):
     """Heading error (unwrapped to be continuous from ``e0``), its rate
     ``e' = u2 - u1 (x sin(theta) - y cos(theta)) / r^2`` and ``r^2`` at ``t`` on the arc."""
@@ -296,7 +298,7 @@ def _e_rate(x, y, th, c, s, u1, u2, t, e0):
     return e, rate, r2
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def _quintic_root(c0, c1, c2, c3, c4, c5, lo, flo, hi, fhi):
     """Root of the quintic (coefficients ``c0..c5``, shifted by its level) in
     ``[lo, hi]`` where it changes sign: Newton from the secant guess, kept in the bracket.
@@ -331,7 +333,7 @@ def _quintic_root(c0, c1, c2, c3, c4, c5, lo, flo, hi, fhi):
     return r
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def _quintic_abs_integral(f0, fm, f1, d0, dm, d1):
     """``int_0^1 |wrap(p(s))| ds`` for the quintic Hermite interpolant ``p`` with values
     ``f0, fm, f1`` and derivatives ``d0, dm, d1`` at ``s = 0, 1/2, 1``.
@@ -429,7 +431,7 @@ def _quintic_abs_integral(f0, fm, f1, d0, dm, d1):
     return total
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def near_heading(x, y, c, s, u1, u2, tau, e0, r0, re, r2min):
     """``int_0^tau |wrap(e)| dt`` for a sample close to the waypoint, where ``theta_d``
     turns fast: ``m`` equal pieces, each with path length at most :data:`NEAR` times
@@ -497,7 +499,7 @@ def near_heading(x, y, c, s, u1, u2, tau, e0, r0, re, r2min):
     return total
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def sample_heading(x, y, th, c, s, q, r2, e0, u1, u2, tau):
     """Advance one (partial) sample of length ``tau`` on the arc and integrate ``|e|``.
 
@@ -579,7 +581,7 @@ def sample_heading(x, y, th, c, s, q, r2, e0, u1, u2, tau):
 
 
 # inlined by Numba: as a real call (nine results) it cost the engine 20 %
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def advance_arc(x, y, th, c, s, q, r2, e, u1, u2, L, eps, search):
     """Move over ``L`` seconds (a sample or a piece of one) under the held ``(u1, u2)``,
     stopping at the first entry into the ``eps`` circle when ``search`` (only arcs that
@@ -741,7 +743,7 @@ def _run_batch(
             rec_X[i, k, 2] = th
 
 
-run_batch = nb.njit(parallel=True, cache=True, nogil=True, error_model="numpy")(_run_batch)
+run_batch = nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")(_run_batch)
 run_batch_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(_run_batch)
 
 
@@ -751,19 +753,19 @@ PERIODIC = 0
 EVENT = 1
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def decide_periodic(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn):
     """Periodic sample-and-hold: send at every tick."""
     return True
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def decide_event(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn):
     """Event trigger (9): send when ``W(X, U(t_k)) >= alpha W(X, U(t))``; ``p = [alpha]``."""
     return Wh >= p[0] * Wn
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def builtin_decide(kind, p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn):
     """The built-in rule number ``kind`` (:data:`PERIODIC` or :data:`EVENT`)."""
     if kind == PERIODIC:

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from . import _kernel
+from ._jit import CACHE
 from ._validate import check_choice, check_real, per_run, states
 from .dynamics import arc_step, wrap_angle
 from .errors import ValidationError
@@ -362,7 +363,7 @@ def _simulate_sampled(
     return status, T, s, ih, e_init, final, updates, min_iet, mean_iet, n_ticks, rec
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=CACHE)
 def _continuous_rhs(z, k1, k2, eta, u1max, u2max):  # pragma: no cover - compiled
     x, y, th = z[0], z[1], z[2]
     c, s = math.cos(th), math.sin(th)

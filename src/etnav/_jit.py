@@ -1,0 +1,40 @@
+"""Numba compilation options shared by every compiled module.
+
+``CACHE`` is whether Numba's on-disk cache can be used. Numba looks for a writable
+``__pycache__`` beside the sources, then for the user-wide cache folder
+(``NUMBA_CACHE_DIR`` or ``~/.cache``); on a read-only install with neither it refuses to
+decorate a ``cache=True`` function at all, which would make ``import etnav`` fail. We
+probe once, at import, and fall back to compiling in memory with one warning: every run
+then pays the compile time, but nothing breaks.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numba as nb
+
+__all__ = ["CACHE"]
+
+
+def _probe() -> int:  # pragma: no cover - compiled only if caching works
+    return 0
+
+
+def _cache_available() -> bool:
+    try:
+        nb.njit(cache=True)(_probe)
+    except RuntimeError as exc:  # "cannot cache function ...: no locator available"
+        warnings.warn(
+            f"etnav: Numba cannot write its cache ({exc}); compiling in memory on every "
+            "import instead. Set NUMBA_CACHE_DIR to a writable folder to keep compiled "
+            "kernels between runs.",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return False
+    return True
+
+
+#: True where Numba's disk cache is usable (see the module docstring).
+CACHE: bool = _cache_available()
