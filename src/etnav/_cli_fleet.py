@@ -153,7 +153,14 @@ def robustness(
     quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
 ) -> None:
     """Sweep loss rate x delay for a scenario; plot completion time and messages against
-    them, periodic and event-triggered side by side. Interrupted sweeps resume."""
+    them, periodic and event-triggered side by side.
+
+    Interrupted sweeps resume: OUT/<name>_robustness.jsonl keeps one row per finished
+    cell, keyed by a hash of every setting of the cell (scenario content, trigger,
+    loss, delay, mean burst, outages, seed...); only rows with a matching key are reused."""
+    import warnings
+
+    from ._atomic import atomic_path
     from .fleet_plots import plot_robustness
     from .robustness import robustness_sweep
     from .scenario import load_scenario
@@ -165,26 +172,38 @@ def robustness(
             fail(f"--{name} = {text!r} is not allowed; expected comma-separated numbers")
             return []
 
+    def show(message: Any, *args: Any, **kwargs: Any) -> None:
+        typer.echo(f"warning: {message}", err=True)
+
     try:
         sc = load_scenario(scenario)
         ls, ds = floats("loss", loss), floats("delay", delay)
-        out.mkdir(parents=True, exist_ok=True)
+        if out.exists() and not out.is_dir():
+            fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
         prog, task = _progress(quiet, 1.0, f"robustness {sc.name}")
-        with prog:
+        with prog, warnings.catch_warnings():
+            warnings.showwarning = show
+
             def cb(done: int, total: int) -> None:
                 prog.update(task, total=total, completed=done, info=f"{done}/{total} cells")
 
+            # validates the whole grid (and creates --out) before the first cell runs
             df = robustness_sweep(sc, losses=ls, delays=ds, mean_burst=mean_burst,
                                   out=out / f"{sc.name}_robustness.jsonl", progress=cb)
+        import matplotlib.pyplot as plt
+
+        with atomic_path(out / f"{sc.name}_robustness.parquet") as tmp:
+            df.to_parquet(tmp)
+        fig = plot_robustness(df)
+        with atomic_path(out / f"{sc.name}_robustness.png") as tmp:
+            fig.savefig(tmp, dpi=120, format="png")
+        plt.close(fig)
     except EtnavError as exc:
         fail(str(exc))
         return
-    df.to_parquet(out / f"{sc.name}_robustness.parquet")
-    import matplotlib.pyplot as plt
-
-    fig = plot_robustness(df)
-    fig.savefig(out / f"{sc.name}_robustness.png", dpi=120)
-    plt.close(fig)
+    except OSError as exc:
+        fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
+        return
     if json_out:
         typer.echo(df.to_json(orient="records"))
         return

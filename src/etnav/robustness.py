@@ -2,25 +2,46 @@
 and event-triggered side by side.
 
 Each cell (trigger, loss, delay) runs the whole scenario with bursty Gilbert-Elliott loss
-of that rate on both links (:meth:`Network.lossy`), keeping the scenario's capacity,
-policy and watchdog. Results are appended to a JSON-lines file as they come, so an
-interrupted sweep resumes where it stopped.
+of that rate on both links (:meth:`Network.lossy`), keeping every other network setting
+of the scenario (capacity, policy, watchdog, keepalives, outages...). Results are appended
+to a JSON-lines file as they come, so an interrupted sweep resumes where it stopped.
+
+Resume
+------
+Every row carries a ``key``: a hash of everything the cell's numbers depend on (the
+scenario's robots, missions, gains, limits, ``eps``, ``t_max`` and seed, the trigger with
+all its parameters, the cell's whole network -- loss, delay, ``mean_burst``, outages --,
+:data:`ROW_FORMAT` and the etnav version), as :attr:`etnav.tuning.SweepSettings.key` does
+for the gain sweeps. A rerun reuses only rows whose key matches; rows of other settings
+stay in the file and are ignored. The scenario's *name* is not part of the key. A torn
+last line (a write interrupted by a kill) is dropped with a warning and its cell is
+recomputed; an unreadable line elsewhere is an error naming the file and the line.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
+import os
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ._validate import check_real
-from .errors import ValidationError
+from .errors import ConfigError, ValidationError
 from .network import Network
 from .scenario import Scenario
 from .triggers import SampledTrigger
 
-__all__ = ["robustness_sweep"]
+__all__ = ["ROW_FORMAT", "cell_key", "robustness_sweep"]
+
+#: Version of the row layout; part of every cell key, so a change of the stored numbers'
+#: meaning invalidates stored rows.
+ROW_FORMAT = 2
 
 _KEYS = ("robots", "completed", "time_limit", "time_s", "mean_mission_s", "messages",
          "updates", "keepalives", "repairs", "messages_per_robot_s", "watchdog_stops",
@@ -28,11 +49,99 @@ _KEYS = ("robots", "completed", "time_limit", "time_s", "mean_mission_s", "messa
 
 
 def _network(base: Network, loss: float, delay: float, mean_burst: float) -> Network:
-    return Network.lossy(loss, delay, mean_burst=mean_burst, capacity=base.capacity,
-                         policy=base.policy, queue_limit=base.queue_limit,
-                         watchdog=base.watchdog, keepalive=base.keepalive,
-                         keepalive_ticks=base.keepalive_ticks, repair=base.repair,
-                         predict=base.predict, discard_stale=base.discard_stale)
+    # Only the links change: every other field of the scenario's network (outages
+    # included) is kept, whatever fields Network gains later.
+    lossy = Network.lossy(loss, delay, mean_burst=mean_burst)
+    return base.with_(downlink=lossy.downlink, uplink=lossy.uplink)
+
+
+def _canon(v: Any) -> Any:
+    """A JSON-ready, exact and deterministic image of ``v`` (floats keep every bit)."""
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return {"type": f"{type(v).__module__}.{type(v).__qualname__}",
+                **{f.name: _canon(getattr(v, f.name)) for f in dataclasses.fields(v)}}
+    if isinstance(v, np.ndarray):
+        return {"shape": list(v.shape), "dtype": str(v.dtype), "data": _canon(v.tolist())}
+    if isinstance(v, np.generic):
+        return _canon(v.item())
+    if isinstance(v, float):
+        return float.hex(v)  # exact, and inf/nan are plain strings
+    if v is None or isinstance(v, bool | int | str):
+        return v
+    if isinstance(v, list | tuple):
+        return [_canon(x) for x in v]
+    if isinstance(v, dict):
+        return {str(k): _canon(x) for k, x in v.items()}
+    if hasattr(v, "__dict__"):  # e.g. a user trigger that is not a dataclass
+        return {"type": f"{type(v).__module__}.{type(v).__qualname__}",
+                **{k: _canon(x) for k, x in sorted(vars(v).items())}}
+    raise TypeError(f"cannot hash a {type(v).__name__} into a robustness cell key")
+
+
+def cell_key(scenario: Scenario, trigger: SampledTrigger, network: Network, *,
+             loss: float, delay: float, mean_burst: float) -> str:
+    """Hash of everything the numbers of one cell depend on (see the module docstring).
+
+    Equal settings give equal keys; the scenario's name, description and file path do
+    not enter.
+    """
+    from . import __version__
+
+    sc = {f: _canon(getattr(scenario, f))
+          for f in ("x0", "missions", "gains", "limits", "eps", "t_max", "seed")}
+    blob = json.dumps({"scenario": sc, "trigger": _canon(trigger), "network": _canon(network),
+                       "loss": _canon(loss), "delay": _canon(delay),
+                       "mean_burst": _canon(mean_burst), "format": ROW_FORMAT,
+                       "etnav": __version__}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _params(trigger: SampledTrigger) -> str:
+    """The trigger's parameters as text, e.g. ``alpha=0.5, gamma=1, rate_hz=5``."""
+    if not dataclasses.is_dataclass(trigger):
+        return ""
+
+    def fmt(v: Any) -> str:
+        a = np.asarray(v)
+        return f"{float(a):g}" if a.ndim == 0 else "[" + ", ".join(f"{x:g}" for x in a) + "]"
+
+    return ", ".join(f"{f.name}={fmt(getattr(trigger, f.name))}"
+                     for f in dataclasses.fields(trigger))
+
+
+def _load(path: Path) -> dict[str, dict[str, Any]]:
+    """Rows of the JSON-lines file by key. A torn last line is cut off the file (so that
+    new rows start on a line of their own) with a warning; a bad line elsewhere raises
+    :class:`ConfigError` naming the file and the line."""
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    done: dict[str, dict[str, Any]] = {}
+    good_end = 0  # byte offset after the last line that parsed
+    for no, line in enumerate(lines, start=1):
+        last = no == len(lines) or (no == len(lines) - 1 and lines[-1] == b"")
+        if line.strip():
+            try:
+                row = json.loads(line)
+                if not isinstance(row, dict):
+                    raise ValueError("not an object")
+            except ValueError:
+                if not last:
+                    raise ConfigError(f"line {no}", line[:60].decode(errors="replace"),
+                                      "one JSON object per line (delete the line or the "
+                                      "file to recompute)", where=str(path)) from None
+                warnings.warn(f"{path}: line {no} is incomplete (an interrupted write); "
+                              "dropped, its cell is recomputed", stacklevel=3)
+                with path.open("r+b") as fh:
+                    fh.truncate(good_end)
+                break
+            if isinstance(row.get("key"), str):
+                done[row["key"]] = row
+        good_end += len(line) + 1
+    else:
+        if data and not data.endswith(b"\n"):  # a complete last row without its newline
+            with path.open("ab") as fh:
+                fh.write(b"\n")
+    return done
 
 
 def robustness_sweep(
@@ -50,7 +159,7 @@ def robustness_sweep(
     Parameters
     ----------
     scenario : Scenario
-        The scenario; its network's capacity, policy and watchdog are kept.
+        The scenario; every network setting but the links' loss and delay is kept.
     losses : sequence of float
         Stationary loss rates in [0, 1) (bursty, both links).
     delays : sequence of float
@@ -60,45 +169,66 @@ def robustness_sweep(
     triggers : sequence of SampledTrigger, optional
         Default: the periodic controller at the scenario's rate and the scenario's trigger.
     out : path, optional
-        JSON-lines file: rows are appended as cells finish; rows already there are reused.
+        JSON-lines file: rows are appended as cells finish; rows already there are reused
+        when their ``key`` matches the cell's (see the module docstring).
     progress : callable, optional
         ``progress(done, total)`` after each cell.
 
     Returns
     -------
     pandas.DataFrame
-        One row per (trigger, loss, delay) with the fleet summary's numbers.
+        One row per (trigger, loss, delay), in that order, with the fleet summary's
+        numbers, the trigger's parameters (``params``) and the cell's ``key``.
+
+    Raises
+    ------
+    ValidationError
+        For any bad value of the grid, before any cell runs.
     """
     import pandas as pd
 
+    # The whole grid is validated (and every cell's network built) before anything runs.
     ls = [float(check_real("losses", v, low=0.0, high=1.0, low_open=False, high_open=True))
           for v in losses]
     ds = [float(check_real("delays", v, low=0.0, low_open=False)) for v in delays]
     if not ls or not ds:
         raise ValidationError("losses/delays", (losses, delays), "non-empty sequences")
+    mb = float(check_real("mean_burst", mean_burst, low=1.0, low_open=False))
     trigs = list(triggers) if triggers is not None else [scenario.periodic(), scenario.trigger]
-    done: dict[tuple[str, float, float], dict[str, Any]] = {}
+    for j, t in enumerate(trigs):
+        if not isinstance(t, SampledTrigger):
+            raise ValidationError(f"triggers[{j}]", t, "an etnav SampledTrigger (periodic or "
+                                  "event)")
+    if not trigs:
+        raise ValidationError("triggers", triggers, "a non-empty sequence")
+    cells = []
+    for trig in trigs:
+        for lo in ls:
+            for d in ds:
+                net = _network(scenario.network, lo, d, mb)
+                key = cell_key(scenario, trig, net, loss=lo, delay=d, mean_burst=mb)
+                cells.append((trig, lo, d, net, key))
     path = Path(out) if out is not None else None
-    if path is not None and path.exists():
-        for line in path.read_text().splitlines():
-            if line.strip():
-                row = json.loads(line)
-                if row.get("scenario") == scenario.name:
-                    done[(row["trigger"], row["loss"], row["delay"])] = row
-    cells = [(t, lo, d) for t in trigs for lo in ls for d in ds]
+    done: dict[str, dict[str, Any]] = {}
+    if path is not None:
+        if path.exists():
+            done = _load(path)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
     rows = []
-    for j, (trig, lo, d) in enumerate(cells):
-        key = (trig.name, lo, d)
+    for j, (trig, lo, d, net, key) in enumerate(cells):
         if key not in done:
-            res = scenario.run(trigger=trig, network=_network(scenario.network, lo, d, mean_burst))
-            s = res.summary()
-            row = {"scenario": scenario.name, "trigger": trig.name, "loss": lo, "delay": d,
-                   **{k: s[k] for k in _KEYS}}
+            s = scenario.run(trigger=trig, network=net).summary()
+            row = {"scenario": scenario.name, "trigger": trig.name, "params": _params(trig),
+                   "loss": lo, "delay": d, "mean_burst": mb, **{k: s[k] for k in _KEYS},
+                   "key": key}
             done[key] = row
             if path is not None:
                 with path.open("a") as fh:
                     fh.write(json.dumps(row) + "\n")
-        rows.append(done[key])
+                    fh.flush()
+                    os.fsync(fh.fileno())
+        rows.append({**done[key], "scenario": scenario.name})
         if progress is not None:
             progress(j + 1, len(cells))
     return pd.DataFrame(rows)
