@@ -91,21 +91,42 @@ def tune(
 
 @app.command()
 def reproduce(
-    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path(
-        "etnav-reproduce"),
+    out: Annotated[str, typer.Option("--out", "-o", help="Output folder.")] = "etnav-reproduce",
     settings: _Settings = None,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Replace the settings of a folder that holds other results (its "
+                        "old outputs are deleted; stored chunks are kept).")] = False,
     scheduler: _Sched = None,
     local_cluster: _Local = None,
     quiet: _Quiet = False,
 ) -> None:
     """Reproduce Sections V-VI: sweeps, Figure 1, Table I, Pareto view, in one folder.
 
-    Stored chunks are reused: an interrupted run continues where it stopped."""
+    Stored chunks are reused: an interrupted run (Ctrl-C, kill) continues where it
+    stopped when rerun with the same --out. Without --settings, a folder that already
+    has a settings.toml is continued with those settings (said on stderr); --settings
+    that differ from the folder's are refused unless --force. One process at a time
+    writes into a folder (OUT/.lock); report.json is written last, beside complete
+    outputs only."""
+    import shlex
+
     from .reproduce import reproduce as run
 
+    if not out.strip():
+        fail(f"--out = {out!r} is not allowed; expected a folder path (not empty)")
+
+    def note(message: str) -> None:
+        typer.echo(message, err=True)
+
     try:
-        rep = run(out, _settings(settings), scheduler=scheduler, local_cluster=local_cluster,
-                  progress=_progress(quiet))
+        rep = run(out, _settings(settings) if settings is not None else None,
+                  scheduler=scheduler, local_cluster=local_cluster,
+                  progress=_progress(quiet), force=force, notify=note)
+    except KeyboardInterrupt:
+        # Typer would turn this into a silent exit 130: say what is kept and how to go on
+        typer.echo(f"interrupted: finished chunks are kept in {Path(out) / 'chunks'}; resume "
+                   f"with: etnav reproduce --out {shlex.quote(out)}", err=True)
+        raise typer.Exit(code=130) from None
     except EtnavError as exc:
         fail(str(exc))
     except OSError as exc:

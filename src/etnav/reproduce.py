@@ -12,6 +12,19 @@ way (disk full, OS crash before the data reached the disk) is recomputed.
 ``manifest.json`` beside the chunks lists what is done (informational; the folders are
 the truth). A run that is killed loses at most the chunks in flight.
 
+Output folder
+-------------
+One ``etnav reproduce`` at a time writes into a folder: it holds ``<out>/.lock`` (the
+writer's pid) while it runs; a second live process is refused with
+:class:`FolderInUseError`, and a lock left by a dead process is taken over. The folder's
+``settings.toml`` is the truth about what its outputs mean: without explicit settings a
+rerun follows it (and says so through ``notify``); explicit settings that differ are
+refused unless ``force=True``, which deletes the old outputs and replaces
+``settings.toml`` (stored chunks of both settings are kept: their folder names are the
+settings' keys). Every top-level output is written to a hidden temporary name and
+renamed into place, and ``report.json`` -- deleted when a run starts -- is written last,
+so it never stands beside a missing or partial output.
+
 Executors
 ---------
 In-process by default (the compiled engine already uses every core). With a Dask
@@ -39,13 +52,24 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .errors import ValidationError
+from ._atomic import atomic_path, atomic_write_text
+from .errors import ConfigError, EtnavError, ValidationError
 from .tuning import SweepResult, SweepSettings, assemble, pareto_table, run_chunk, tradeoff
 
-__all__ = ["ChunkStore", "ReproduceReport", "compute_chunks", "reproduce"]
+__all__ = ["ChunkStore", "FolderInUseError", "ReproduceReport", "compute_chunks",
+           "reproduce"]
 
 Tables = tuple[pd.DataFrame, pd.DataFrame]
 _PARTS = ("gains", "event")
+
+#: Every top-level output :func:`reproduce` may write (``report.json`` apart).
+OUTPUTS = ("runs.parquet", "event_runs.parquet", "best.parquet", "best.csv", "table1.csv",
+           "table1.md", "table1_comparison.csv", "pareto.csv", "tradeoff.csv",
+           "figure1.png", "figure1.svg", "pareto.png", "pareto.svg")
+
+
+class FolderInUseError(EtnavError, RuntimeError):
+    """Another live process is writing into the output folder (it holds the lock)."""
 
 
 class ChunkStore:
@@ -128,9 +152,7 @@ class ChunkStore:
         data = {"key": self.key, "n_chunks": self.settings.n_conditions,
                 "done": sorted(done), "computed_this_run": sorted(computed),
                 "settings": self.settings.to_dict()}
-        tmp = self.dir / f".manifest-{os.getpid()}.json"
-        tmp.write_text(json.dumps(data, indent=1))
-        os.replace(tmp, self.dir / "manifest.json")
+        atomic_write_text(self.dir / "manifest.json", json.dumps(data, indent=1))
 
 
 def _alive(pid: int) -> bool:
@@ -143,6 +165,77 @@ def _alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
+
+
+def _check_executor(scheduler: str | None, local_cluster: int | None) -> None:
+    if scheduler is not None and local_cluster is not None:
+        raise ValidationError("scheduler", scheduler, "not together with local_cluster")
+    if local_cluster is not None and (isinstance(local_cluster, bool) or not isinstance(
+            local_cluster, int) or local_cluster < 1):
+        raise ValidationError("local_cluster", local_cluster, "an integer >= 1")
+    if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
+        raise ValidationError("scheduler", scheduler, "an address like tcp://host:8786")
+
+
+def _lock_pid(lock: Path) -> int | None:
+    """The pid in a lock file; ``None`` if there is no lock, -1 if it is unreadable."""
+    try:
+        return int(lock.read_text().strip())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError):
+        return -1
+
+
+@contextlib.contextmanager
+def _folder_lock(folder: Path) -> Iterator[Path]:
+    """Hold ``folder/.lock`` (created exclusively, holding our pid) for the block."""
+    lock = folder / ".lock"
+    me = os.getpid()
+    for _ in range(10):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            pid = _lock_pid(lock)
+            if pid is None:  # released meanwhile
+                continue
+            if pid == -1:
+                # being written by its owner (microseconds) or left torn by a dead one
+                with contextlib.suppress(FileNotFoundError):
+                    if time.time() - lock.stat().st_mtime < 10.0:
+                        time.sleep(0.1)
+                        continue
+            elif pid == me or _alive(pid):
+                raise FolderInUseError(
+                    f"{folder} is in use by another etnav reproduce (pid {pid}, lock file "
+                    f"{lock}); wait for it to finish or use another --out (delete the lock "
+                    "file only if no such process is running)") from None
+            # a dead owner's lock: take it over unless someone else did meanwhile
+            if _lock_pid(lock) == pid:
+                with contextlib.suppress(FileNotFoundError):
+                    lock.unlink()
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"{me}\n")
+        break
+    else:
+        raise FolderInUseError(f"{folder}: could not take the lock file {lock}; retry")
+    try:
+        yield lock
+    finally:
+        if _lock_pid(lock) == me:
+            with contextlib.suppress(FileNotFoundError):
+                lock.unlink()
+
+
+def _differences(a: SweepSettings, b: SweepSettings) -> list[str]:
+    """Names (``table.key``) of the settings that differ between ``a`` and ``b``."""
+    da, db = a.to_dict(), b.to_dict()
+    out = []
+    for t in sorted(set(da) | set(db)):
+        ta, tb = da.get(t, {}), db.get(t, {})
+        out += [f"{t}.{k}" for k in sorted(set(ta) | set(tb)) if ta.get(k) != tb.get(k)]
+    return out
 
 
 @contextlib.contextmanager
@@ -183,13 +276,7 @@ def compute_chunks(
     Returns ``(tables, stats)`` with ``stats = {"chunks", "computed", "reused",
     "computed_ids", "executor"}``.
     """
-    if scheduler is not None and local_cluster is not None:
-        raise ValidationError("scheduler", scheduler, "not together with local_cluster")
-    if local_cluster is not None and (isinstance(local_cluster, bool) or not isinstance(
-            local_cluster, int) or local_cluster < 1):
-        raise ValidationError("local_cluster", local_cluster, "an integer >= 1")
-    if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
-        raise ValidationError("scheduler", scheduler, "an address like tcp://host:8786")
+    _check_executor(scheduler, local_cluster)
     n = settings.n_conditions
     cs = ChunkStore(store, settings) if store is not None else None
     todo = cs.missing() if cs is not None else list(range(n))
@@ -268,63 +355,141 @@ def reproduce(
     local_cluster: int | None = None,
     progress: bool = False,
     figures: bool = True,
+    force: bool = False,
+    notify: Callable[[str], None] | None = None,
 ) -> ReproduceReport:
     """Run Sections V-VI and write the paper's outputs into ``out``.
 
     Files (see ``docs/reproduce.md``): ``settings.toml``, ``runs.parquet``,
     ``event_runs.parquet``, ``best.parquet``, ``best.csv``, ``table1.csv``, ``table1.md``,
     ``table1_comparison.csv``, ``tradeoff.csv``, ``pareto.csv``, ``figure1.png/.svg``,
-    ``pareto.png/.svg``, ``report.json``, and the chunk store ``chunks/``.
+    ``pareto.png/.svg``, ``report.json`` (written last), and the chunk store ``chunks/``.
     Re-running with the same settings reuses the stored chunks.
+
+    Parameters
+    ----------
+    out : path
+        Output folder (created if needed; not an empty string).
+    settings : SweepSettings, optional
+        ``None``: the settings saved in ``out/settings.toml`` if there are any (a resume;
+        ``notify`` is told), else the defaults. Settings that differ from the folder's are
+        refused (:class:`~etnav.errors.ValidationError`) unless ``force``.
+    scheduler, local_cluster, progress
+        See :func:`compute_chunks`.
+    figures : bool, default True
+        Write Figure 1 and the Pareto figure.
+    force : bool, default False
+        Replace the folder's settings with ``settings``: the old outputs are deleted
+        before the run (stored chunks are kept, under their own settings key).
+    notify : callable, optional
+        ``notify(message)`` for what the user should know (e.g. which settings are used).
+
+    Raises
+    ------
+    FolderInUseError
+        Another live process is writing into ``out``.
     """
+    t0 = time.perf_counter()
+    if isinstance(out, str) and not out.strip():
+        raise ValidationError("out", out, "a folder path (not empty)")
+    if settings is not None and not isinstance(settings, SweepSettings):
+        raise ValidationError("settings", settings, "an etnav.tuning.SweepSettings")
+    _check_executor(scheduler, local_cluster)
+    o = Path(out)
+    if o.exists() and not o.is_dir():
+        raise ValidationError("out", str(o), "a folder (this is a file)")
+    o.mkdir(parents=True, exist_ok=True)
+    with _folder_lock(o):
+        saved = o / "settings.toml"
+        folder_s: SweepSettings | None = None
+        if saved.exists():
+            try:
+                folder_s = SweepSettings.from_toml(saved)
+            except ConfigError:
+                if not force:
+                    raise
+        if settings is None:
+            s = folder_s if folder_s is not None else SweepSettings()
+            if folder_s is not None and notify is not None:
+                notify(f"using the settings saved in {saved} (key {s.key})")
+        else:
+            s = settings
+            if folder_s is not None and folder_s != s and not force:
+                diff = ", ".join(_differences(folder_s, s)) or "the key"
+                raise ValidationError(
+                    "settings", f"key {s.key}",
+                    f"the settings of {saved} (key {folder_s.key}; they differ in {diff}): "
+                    "use another --out, or --force to replace that folder's results")
+        # report.json goes first: while outputs are being (re)written none claims success
+        with contextlib.suppress(FileNotFoundError):
+            (o / "report.json").unlink()
+        if saved.exists() and folder_s != s:  # force: no output of other settings survives
+            for name in OUTPUTS:
+                with contextlib.suppress(FileNotFoundError):
+                    (o / name).unlink()
+        with atomic_path(saved) as tmp:
+            s.to_toml(tmp)
+        return _run(o, s, t0, scheduler=scheduler, local_cluster=local_cluster,
+                    progress=progress, figures=figures)
+
+
+def _run(o: Path, s: SweepSettings, t0: float, *, scheduler: str | None,
+         local_cluster: int | None, progress: bool, figures: bool) -> ReproduceReport:
     from . import table1 as t1
 
-    t0 = time.perf_counter()
-    s = settings if settings is not None else SweepSettings()
-    if not isinstance(s, SweepSettings):
-        raise ValidationError("settings", s, "an etnav.tuning.SweepSettings")
-    o = Path(out)
-    o.mkdir(parents=True, exist_ok=True)
-    s.to_toml(o / "settings.toml")
     chunks, stats = compute_chunks(s, store=o, scheduler=scheduler,
                                    local_cluster=local_cluster, progress=progress)
     t_sweep = time.perf_counter()
     res = assemble(s, chunks, stats)
     files: dict[str, Path] = {"settings": o / "settings.toml"}
 
-    def put(name: str, fn: str) -> Path:
+    @contextlib.contextmanager
+    def put(name: str, fn: str) -> Iterator[Path]:
+        # every output under a temporary name, renamed into place when complete
         files[name] = o / fn
-        return files[name]
+        with atomic_path(files[name]) as tmp:
+            yield tmp
 
-    res.runs.to_parquet(put("runs", "runs.parquet"), index=False)
-    res.event_runs.to_parquet(put("event_runs", "event_runs.parquet"), index=False)
-    res.best.to_parquet(put("best", "best.parquet"), index=False)
-    res.best.to_csv(put("best_csv", "best.csv"), index=False)
+    with put("runs", "runs.parquet") as p:
+        res.runs.to_parquet(p, index=False)
+    with put("event_runs", "event_runs.parquet") as p:
+        res.event_runs.to_parquet(p, index=False)
+    with put("best", "best.parquet") as p:
+        res.best.to_parquet(p, index=False)
+    with put("best_csv", "best.csv") as p:
+        res.best.to_csv(p, index=False)
     ours = t1.table1(res)
     cmp = t1.compare(ours, t1.paper_table1()) if t1.comparable(res) else None
-    t1.write_csv(ours, put("table1_csv", "table1.csv"))
-    put("table1_md", "table1.md").write_text(t1.to_markdown(ours, cmp))
+    with put("table1_csv", "table1.csv") as p:
+        t1.write_csv(ours, p)
+    with put("table1_md", "table1.md") as p:
+        p.write_text(t1.to_markdown(ours, cmp))
     if cmp is not None:
-        cmp.to_csv(put("table1_comparison", "table1_comparison.csv"), index=False)
+        with put("table1_comparison", "table1_comparison.csv") as p:
+            cmp.to_csv(p, index=False)
     par = pareto_table(res)
-    par.to_csv(put("pareto_csv", "pareto.csv"), index=False)
+    with put("pareto_csv", "pareto.csv") as p:
+        par.to_csv(p, index=False)
     trade = tradeoff(res)
-    trade.to_csv(put("tradeoff", "tradeoff.csv"), index=False)
+    with put("tradeoff", "tradeoff.csv") as p:
+        trade.to_csv(p, index=False)
     t_tables = time.perf_counter()
     if figures:
         from . import figures as fg
 
         for name, fig in (("figure1", fg.figure1(res)), ("pareto", fg.pareto_figure(par))):
             for ext in ("png", "svg"):
-                fig.savefig(put(f"{name}_{ext}", f"{name}.{ext}"), dpi=120,
-                            metadata=_fig_meta(ext))
+                # the temporary name has no suffix: the format is given explicitly
+                with put(f"{name}_{ext}", f"{name}.{ext}") as p:
+                    fig.savefig(p, dpi=120, format=ext, metadata=_fig_meta(ext))
                 fig.set_layout_engine("none")  # keep the layout of the first save
     t_end = time.perf_counter()
     stats = {**stats, "key": s.key, "sweep_s": t_sweep - t0,
              "tables_s": t_tables - t_sweep, "figures_s": t_end - t_tables,
              "total_s": t_end - t0}
     report = {"stats": stats, "files": {k: v.name for k, v in files.items()}}
-    (o / "report.json").write_text(json.dumps(report, indent=1))
+    # last: report.json exists only beside complete outputs
+    atomic_write_text(o / "report.json", json.dumps(report, indent=1))
     files["report"] = o / "report.json"
     return ReproduceReport(out=o, files=files, stats=stats, result=res)
 
