@@ -5,6 +5,9 @@ trigger of Efimov, Khalili and Liu, "Global event-triggered regulation of unicyc
 dynamics by bounded control", with an exact sampled-data simulator.
 """
 
+# First: Numba reads NUMBA_NUM_THREADS at import; a bad value is reported as one line.
+from . import _env  # noqa: F401, I001
+
 from .control import (
     control_law,
     desired_heading,
