@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
+from ._atomic import atomic_path, atomic_write_text
 from .cli import app, fail
 from .errors import EtnavError
 
@@ -54,8 +55,8 @@ def fleet(
                                                  "(warehouse20, scale1000).")],
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON "
                                                           "object.")] = False,
-    out: Annotated[Path | None, typer.Option(help="Folder for Parquet results, plots and "
-                                                  "the animation.")] = None,
+    out: Annotated[str | None, typer.Option(help="Folder for Parquet results, plots and "
+                                                 "the animation.")] = None,
     compare: Annotated[bool, typer.Option(help="Also run the periodic controller on the "
                                                "same scenario (messages saved).")] = True,
     animation: Annotated[bool, typer.Option(help="Write the animation (GIF; MP4 where "
@@ -64,22 +65,28 @@ def fleet(
     quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json)."""
+    from .cli import check_out_folder
     from .scenario import load_scenario
 
     try:
         sc = load_scenario(scenario)
         if seed is not None and seed < 0:
             fail(f"--seed = {seed} is not allowed; expected an integer >= 0")
-        record = out is not None
+        runs = [("event" if sc.trigger.name == "event" else sc.trigger.name, sc.trigger)]
+        if compare and sc.trigger.name != "periodic":
+            runs.append(("periodic", sc.periodic()))
+        out_dir = None
+        if out is not None:
+            # checked before the run: a bad --out must not cost the run
+            out_dir = check_out_folder("--out", out)
+            _check_outputs(out, out_dir, _outputs(sc.name, [r[0] for r in runs], animation))
+        record = out_dir is not None
         import numpy as np
 
         from .simulate import default_t_max
 
         tmax = sc.t_max if sc.t_max is not None else float(np.max(default_t_max(
             [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max)))
-        runs = [("event" if sc.trigger.name == "event" else sc.trigger.name, sc.trigger)]
-        if compare and sc.trigger.name != "periodic":
-            runs.append(("periodic", sc.periodic()))
         results = {}
         prog, _ = _progress(quiet, 1.0, "")
         with prog:
@@ -95,10 +102,13 @@ def fleet(
         main = results[runs[0][0]]
         summary = main.summary(results.get("periodic") if len(runs) > 1 else None)
         summary["scenario"] = sc.name
-        if out is not None:
-            _write(out, sc.name, results, runs[0][0], summary, animation)
+        if out_dir is not None:
+            _write(out_dir, sc.name, results, runs[0][0], summary, animation)
     except EtnavError as exc:
         fail(str(exc))
+        return
+    except OSError as exc:  # e.g. the disk filled up while writing
+        fail(f"--out = {out!r} could not be written: {exc}")
         return
     if json_out:
         typer.echo(json.dumps(summary))
@@ -115,30 +125,55 @@ def fleet(
     bad = [m for m, st in zip(main.messages, main.status, strict=True) if st != 0]
     for m in bad[:10]:
         typer.echo(f"  {m}")
-    if out is not None:
-        typer.echo(f"results written to {out}")
+    if out_dir is not None:
+        typer.echo(f"results written to {out_dir}")
+
+
+def _outputs(name: str, labels: list[str], anim: bool) -> list[str]:
+    """The file names ``fleet --out`` writes (in the order :func:`_write` writes them)."""
+    names = [f"{name}_{label}_{table}.parquet" for label in labels for table in ("robots", "legs")]
+    names += [f"{name}_summary.json", f"{name}_paths.png", f"{name}_channel.png"]
+    return names + ([f"{name}.gif"] if anim else [])
+
+
+def _check_outputs(value: str, out: Path, names: list[str]) -> None:
+    """An output name taken by a folder would fail only after the run: refuse it first."""
+    from .errors import ValidationError
+
+    for n in names:
+        if (out / n).is_dir():
+            raise ValidationError("--out", value, f"a folder where {n} can be written "
+                                  f"({out / n} is a folder)")
+
+
+def _save_png(fig: Any, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    try:
+        with atomic_path(path) as temp:
+            fig.savefig(temp, dpi=120, format="png")
+    finally:
+        plt.close(fig)
 
 
 def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: dict[str, Any],
            anim: bool) -> None:
-    import matplotlib.pyplot as plt
-
+    """Write every output; each file appears complete or not at all (a kill while
+    writing leaves a hidden ``.<name>.tmp-<pid>``, never a truncated result)."""
     from . import fleet_plots
 
     out.mkdir(parents=True, exist_ok=True)
     for label, res in results.items():
-        res.to_pandas("robot").to_parquet(out / f"{name}_{label}_robots.parquet")
-        res.to_pandas("leg").to_parquet(out / f"{name}_{label}_legs.parquet")
-    (out / f"{name}_summary.json").write_text(json.dumps(summary, indent=2))
+        for table, kind in (("robots", "robot"), ("legs", "leg")):
+            with atomic_path(out / f"{name}_{label}_{table}.parquet") as temp:
+                res.to_pandas(kind).to_parquet(temp)
+    atomic_write_text(out / f"{name}_summary.json", json.dumps(summary, indent=2))
     r = results[main]
-    fig = fleet_plots.plot_paths(r)
-    fig.savefig(out / f"{name}_paths.png", dpi=120)
-    plt.close(fig)
-    fig = fleet_plots.plot_channel(r, results.get("periodic") if main != "periodic" else None)
-    fig.savefig(out / f"{name}_channel.png", dpi=120)
-    plt.close(fig)
+    _save_png(fleet_plots.plot_paths(r), out / f"{name}_paths.png")
+    _save_png(fleet_plots.plot_channel(r, results.get("periodic") if main != "periodic" else None),
+              out / f"{name}_channel.png")
     if anim:
-        fleet_plots.animate(r, out / f"{name}.gif")
+        fleet_plots.animate(r, out / f"{name}.gif")  # atomic inside animate
 
 
 @app.command()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import warnings
@@ -12,8 +13,10 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
+from ._atomic import atomic_path
 from ._validate import check_choice, check_real
-from .cli import app, fail
+from .cli import app, check_out_file, fail
+from .config import decode_utf8
 from .errors import ConfigError, GainBoundWarning, ValidationError
 from .params import Gains, Limits
 from .simulate import initial_pose, simulate
@@ -25,6 +28,21 @@ CASE_COLUMNS = (
     "trigger", "alpha", "gamma", "rate", "eps", "stop", "t_max",
 )
 _TEXT = ("trigger", "stop")
+#: The pose columns of a ``--cases`` file: one of these sets, complete (or the same
+#: options on the command line), so that no row runs from a silently defaulted pose.
+POSE_COLUMNS = (("distance", "heading"), ("x", "y", "theta"))
+#: Options that only some triggers use: given with another trigger they are errors,
+#: not silently ignored.
+_ONLY_FOR = {"alpha": ("event",), "gamma": ("event",), "rate": ("periodic", "event")}
+
+
+def _check_applicable(trigger: str, given: dict[str, Any], prefix: str, where: str) -> None:
+    """Reject ``alpha``/``gamma``/``rate`` given for a trigger that does not use them."""
+    for key, kinds in _ONLY_FOR.items():
+        if given.get(key) is not None and trigger not in kinds:
+            raise ValidationError(f"{prefix}{key}", given[key],
+                                  f"{prefix}{key} only with {prefix}trigger "
+                                  f"{' or '.join(kinds)} ({where} is {trigger})")
 
 
 def _pose(o: dict[str, Any]) -> np.ndarray:
@@ -95,24 +113,81 @@ def _fmt(v: Any, unit: str = "") -> str:
     return "n/a" if v is None else f"{v:.4f}{unit}"
 
 
-def _read_cases(path: Path) -> list[dict[str, Any]]:
+def _read_cases(path: Path, cli: set[str]) -> tuple[list[dict[str, str]], tuple[str, ...]]:
+    """Read and check a ``--cases`` file as a whole before any row runs.
+
+    Parameters
+    ----------
+    path
+        The CSV file: UTF-8 text (a byte-order mark is accepted), a header row of
+        known, distinct column names, then one or more rows with exactly as many cells.
+    cli
+        Names of the options given on the command line (they stand in for a column).
+
+    Returns
+    -------
+    rows
+        One ``{column: cell}`` dict per row, cells stripped.
+    required
+        The pose columns every row must fill (``distance, heading`` or ``x, y, theta``).
+
+    Raises
+    ------
+    ConfigError
+        Anything malformed about the file: the CLI exits with code 2, running nothing.
+    """
+    if path.is_dir():
+        raise ConfigError("--cases", str(path), "a CSV file, not a folder")
     try:
-        fh = path.open(newline="")
-    except OSError:
-        raise ConfigError("--cases", str(path), "a readable CSV file") from None
-    with fh:
-        reader = csv.DictReader(fh)
-        cols = reader.fieldnames or []
-        if not cols:
-            raise ConfigError("--cases", str(path), "a CSV file with a header row")
-        for c in cols:
-            if c.strip() not in CASE_COLUMNS:
-                raise ConfigError(f"{path}: column {c!r}", c, "one of " + ", ".join(CASE_COLUMNS))
-        rows = []
-        for row in reader:
-            rows.append({k.strip(): (v.strip() if isinstance(v, str) else v)
-                         for k, v in row.items() if k is not None})
-    return rows
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError("--cases", str(path), f"a readable CSV file ({exc.strerror})") from None
+    text = decode_utf8(raw, str(path), "CSV", field="--cases")
+    reader = csv.reader(io.StringIO(text, newline=""), strict=True)
+    records: list[tuple[int, list[str]]] = []
+    try:
+        for rec in reader:
+            if rec:  # a blank line is no row (as csv.DictReader has it)
+                records.append((reader.line_num, rec))
+    except csv.Error as exc:
+        raise ConfigError("CSV", str(exc), "well-formed CSV",
+                          where=f"{path} line {reader.line_num}") from None
+    if not records:
+        raise ConfigError("--cases", str(path), "a CSV file with a header row")
+    cols = [c.strip() for c in records[0][1]]
+    for c in cols:
+        if c not in CASE_COLUMNS:
+            raise ConfigError(f"{path}: column {c!r}", c, "one of " + ", ".join(CASE_COLUMNS))
+        if cols.count(c) > 1:
+            raise ConfigError(f"{path}: column {c!r}", c,
+                              f"each column once (it appears {cols.count(c)} times)")
+    required = _required_pose(path, set(cols), cli)
+    rows = []
+    for line, rec in records[1:]:
+        if len(rec) != len(cols):
+            raise ConfigError("cells", len(rec), f"{len(cols)}, one per header column",
+                              where=f"{path} line {line}")
+        rows.append({k: v.strip() for k, v in zip(cols, rec, strict=True)})
+    if not rows:
+        raise ConfigError("rows", 0, "at least one row below the header", where=str(path))
+    return rows, required
+
+
+def _required_pose(path: Path, cols: set[str], cli: set[str]) -> tuple[str, ...]:
+    """The pose columns a cases file must have: one complete form, named by the header
+    or by command-line options."""
+    polar, cart = (set(f) for f in POSE_COLUMNS)
+    if cols & polar and cols & cart:
+        raise ConfigError(f"{path}: columns", ", ".join(sorted(cols & (polar | cart))),
+                          "either distance, heading or x, y, theta, not both")
+    form = POSE_COLUMNS[1] if cols & cart or (cli & cart and not cols & polar) else POSE_COLUMNS[0]
+    for k in form:
+        if k not in cols and k not in cli:
+            raise ConfigError("columns", ", ".join(sorted(cols)),
+                              "the pose of every row: columns distance and heading, or x, y "
+                              f"and theta ({k!r} is missing; or give --{k} on the command line)",
+                              where=str(path))
+    return form
 
 
 def _parse_cell(name: str, text: str | None) -> Any:
@@ -148,7 +223,7 @@ def simulate_cmd(
     strict: Annotated[bool, typer.Option(help="Gains violating (7)/(8) are an error.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     cases: Annotated[Path | None, typer.Option(help="CSV of runs, one per row; columns are option names.")] = None,  # noqa: E501
-    plot: Annotated[Path | None, typer.Option(help="Save path, heading error, V and controls (PNG/SVG).")] = None,  # noqa: E501
+    plot: Annotated[str | None, typer.Option(help="Save path, heading error, V and controls (PNG, SVG, PDF...).")] = None,  # noqa: E501
 ) -> None:
     """Simulate one robot regulated to a waypoint at the origin (or a CSV batch)."""
     opts = {"distance": distance, "heading": heading, "x": x, "y": y, "theta": theta,
@@ -157,13 +232,21 @@ def simulate_cmd(
             "stop": stop, "t_max": t_max}
     if trigger is not None and trigger not in TRIGGERS:
         fail(f"--trigger = {trigger!r} is not allowed; expected one of {', '.join(TRIGGERS)}")
+    plot_path = None
     try:
+        if trigger is not None:
+            _check_applicable(trigger, opts, "--", "--trigger")
+        if plot is not None:
+            if cases is not None:
+                raise ValidationError("--plot", plot, "--plot only for one run, not with --cases")
+            # checked before the run: a bad name must not cost the run (or print a traceback)
+            plot_path = check_out_file("--plot", plot, _plot_suffixes())
         if cases is not None:
             _run_cases(cases, opts, strict)
             return
         args = _build(opts)
         problems = _gain_warnings(args, strict)
-        res = simulate(record=plot is not None, **args)
+        res = simulate(record=plot_path is not None, **args)
     except ValidationError as exc:
         fail(str(exc))
         return
@@ -175,14 +258,29 @@ def simulate_cmd(
         for p in problems:
             typer.echo(f"warning: {p}", err=True)
         _print_table(summary, args)
-    if plot is not None:
+    if plot_path is not None:
+        import matplotlib.pyplot as plt
+
         from .plots import plot_run
 
         fig = plot_run(res.trajectory(0), eps=args["eps"], gains=args["gains"],
                        limits=args["limits"], title=f"{res.trigger} trigger")
-        fig.savefig(plot, dpi=120)
+        try:
+            with atomic_path(plot_path) as temp:
+                fig.savefig(temp, dpi=120, format=plot_path.suffix[1:].lower())
+        except (OSError, ValueError) as exc:  # full disk, a format the backend lacks
+            fail(f"--plot = {plot!r} could not be written: {exc}")
+        finally:
+            plt.close(fig)
         if not as_json:
-            typer.echo(f"saved {plot}")
+            typer.echo(f"saved {plot_path}")
+
+
+def _plot_suffixes() -> tuple[str, ...]:
+    """File extensions Matplotlib can save (``.png``, ``.svg``, ``.pdf``...)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return tuple(f".{e}" for e in sorted(FigureCanvasBase.get_supported_filetypes()))
 
 
 def _run_cases(path: Path, defaults: dict[str, Any], strict: bool) -> None:
@@ -190,15 +288,27 @@ def _run_cases(path: Path, defaults: dict[str, Any], strict: bool) -> None:
 
     Exit code 1 if any row was invalid, 0 otherwise.
     """
-    rows = _read_cases(path)
+    cli = {k for k, v in defaults.items() if v is not None}
+    rows, required = _read_cases(path, cli)
     n_bad = 0
     for i, row in enumerate(rows, start=1):
         try:
             o = dict(defaults)
+            own = {}
             for k, v in row.items():
                 parsed = _parse_cell(k, v)
                 if parsed is not None:
-                    o[k] = parsed
+                    o[k] = own[k] = parsed
+            for k in required:
+                if o.get(k) is None:
+                    raise ValidationError(k, row.get(k, ""),
+                                          f"a number (the {k} column is required; "
+                                          "this cell is empty)")
+            # the row's own alpha/gamma/rate must suit its trigger; a command-line value
+            # is a default for the rows whose trigger uses it
+            trig = str(o.get("trigger") or "event")
+            if trig in TRIGGERS:  # an unknown name is reported by _build
+                _check_applicable(trig, own, "", "this row's trigger")
             args = _build(o)
             problems = _gain_warnings(args, strict)
             res = simulate(**args)

@@ -52,9 +52,9 @@ def tune(
     settings: _Settings = None,
     w_c: Annotated[float | None, typer.Option(
         "--w-c", help="Communication weight for every priority.")] = None,
-    out: Annotated[Path | None, typer.Option(
+    out: Annotated[str | None, typer.Option(
         "--out", "-o", help="Write every run (.parquet or .csv).")] = None,
-    store: Annotated[Path | None, typer.Option(
+    store: Annotated[str | None, typer.Option(
         "--store", help="Folder for resumable chunk storage.")] = None,
     as_json: Annotated[bool, typer.Option(
         "--json", help="Print the best parameters as JSON.")] = False,
@@ -63,13 +63,16 @@ def tune(
     quiet: _Quiet = False,
 ) -> None:
     """Sweep k1, k2/k2_min, eta/eta_min (then alpha, gamma) per condition; print the best."""
+    from ._atomic import atomic_path
+    from .cli import check_out_file, check_out_folder
     from .tuning import sweep
 
     try:
-        if out is not None and out.suffix not in (".parquet", ".csv"):
-            fail(f"--out = {str(out)!r} is not allowed; expected a .parquet or .csv file")
+        # outputs are checked before the sweep, so a bad name does not cost the sweep
+        out_path = None if out is None else check_out_file("--out", out, (".parquet", ".csv"))
+        store_path = None if store is None else check_out_folder("--store", store)
         s = _with_w_c(_settings(settings, distances=distance, headings_deg=heading), w_c)
-        res = sweep(s, store=store, scheduler=scheduler, local_cluster=local_cluster,
+        res = sweep(s, store=store_path, scheduler=scheduler, local_cluster=local_cluster,
                     progress=_progress(quiet))
     except EtnavError as exc:
         fail(str(exc))
@@ -78,11 +81,15 @@ def tune(
     cols = ["d", "heading_deg", "priority", "controller", "k1", "k2", "eta", "alpha", "gamma",
             "m_s", "m_d", "m_h", "tf", "messages_saved"]
     best = res.best[cols]
-    if out is not None:
-        if out.suffix == ".csv":
-            res.runs.to_csv(out, index=False)
-        else:
-            res.runs.to_parquet(out, index=False)
+    if out_path is not None:
+        try:
+            with atomic_path(out_path) as temp:  # a killed write leaves no half file
+                if out_path.suffix.lower() == ".csv":
+                    res.runs.to_csv(temp, index=False)
+                else:
+                    res.runs.to_parquet(temp, index=False)
+        except OSError as exc:
+            fail(f"--out = {out!r} could not be written: {exc}")
     if as_json:
         typer.echo(json.dumps(json.loads(best.to_json(orient="records")), indent=1))
     else:

@@ -7,7 +7,10 @@ exit with code 2 (no traceback).
 
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
+from pathlib import Path
 
 import typer
 
@@ -26,11 +29,105 @@ def fail(message: str) -> None:
     raise typer.Exit(code=2)
 
 
+def _writable_folder(option: str, value: str, folder: Path) -> None:
+    """Raise unless a file can be created in ``folder`` (tried, not guessed: ``os.access``
+    says yes to root on a read-only file system)."""
+    from .errors import ValidationError
+
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".etnav-probe-", dir=folder)
+    except OSError as exc:
+        raise ValidationError(option, value, f"a writable folder (cannot create a file in "
+                              f"{folder}: {exc.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def check_out_file(option: str, value: str, suffixes: tuple[str, ...]) -> Path:
+    """Validate an output file name before any work is done, so a long run is not lost.
+
+    Parameters
+    ----------
+    option
+        The option's name (``"--out"``), for the message.
+    value
+        The name as given.
+    suffixes
+        Allowed extensions, lower case with the dot (``(".csv", ".parquet")``).
+
+    Returns
+    -------
+    Path
+        The path. Its folder exists and is writable; it is not itself a folder. An
+        existing file is overwritten.
+
+    Raises
+    ------
+    ValidationError
+        Empty name, another extension, a folder, or a folder that is missing or
+        read-only.
+    """
+    from .errors import ValidationError
+
+    allowed = "a file name ending in " + ", ".join(suffixes)
+    if not value.strip():
+        raise ValidationError(option, value, allowed)
+    p = Path(value)
+    if p.suffix.lower() not in suffixes:
+        raise ValidationError(option, value, allowed)
+    if p.is_dir():
+        raise ValidationError(option, value, "a file name, not a folder")
+    parent = p.parent
+    if not parent.is_dir():
+        raise ValidationError(option, value, f"a file in an existing folder ({parent} "
+                              f"{'is not a folder' if parent.exists() else 'does not exist'})")
+    _writable_folder(option, value, parent)
+    return p
+
+
+def check_out_folder(option: str, value: str) -> Path:
+    """Validate an output folder before any work is done (it is created later, by the writer).
+
+    Parameters
+    ----------
+    option
+        The option's name (``"--out"``), for the message.
+    value
+        The folder as given.
+
+    Returns
+    -------
+    Path
+        The folder: an existing writable folder, or a name whose nearest existing
+        ancestor is a writable folder.
+
+    Raises
+    ------
+    ValidationError
+        Empty name, an existing file, a file on the way, or a read-only place.
+    """
+    from .errors import ValidationError
+
+    if not value.strip():
+        raise ValidationError(option, value, "a folder name")
+    p = Path(value)
+    if p.exists() and not p.is_dir():
+        raise ValidationError(option, value, "a folder (this is an existing file)")
+    base = p.absolute()
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise ValidationError(option, value, f"a folder ({base} is a file, not a folder)")
+    _writable_folder(option, value, base)
+    return p
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``etnav`` script.
 
     Usage errors (unknown option, bad value type) and etnav validation errors print one
-    line ``error: ...`` and exit with code 2.
+    line ``error: ...`` and exit with code 2. A bad ``NUMBA_NUM_THREADS`` is reported
+    the same way, by :mod:`etnav._env` when the package is imported (before this runs).
     """
     from . import errors
 
@@ -48,6 +145,8 @@ def main(argv: list[str] | None = None) -> None:
             typer.echo(f"error: {exc.format_message()}", err=True)
             sys.exit(2)
         raise
+    if rv == 130:  # Typer turns Ctrl-C into Exit(130), which comes back here as a code
+        typer.echo("error: interrupted", err=True)
     sys.exit(rv if isinstance(rv, int) else 0)
 
 

@@ -14,28 +14,74 @@ from typing import Any, TypeVar
 import numpy as np
 import tomli_w
 
+from ._atomic import atomic_write_text
 from .errors import ConfigError, ValidationError
 
-__all__ = ["construct", "dump_toml", "from_table", "load_toml", "to_table"]
+__all__ = ["construct", "decode_utf8", "dump_toml", "from_table", "load_toml", "to_table"]
 
 T = TypeVar("T")
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file; a missing or malformed file raises :class:`ConfigError`."""
+    """Read a TOML file; a missing, unreadable or malformed file raises :class:`ConfigError`.
+
+    TOML is UTF-8 by definition: a file in another encoding (latin-1, UTF-16) or a
+    binary file is reported as such, with the offset of the first bad byte.
+    """
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError("file", str(p), "a TOML file, not a folder")
     try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
+        raw = p.read_bytes()
     except FileNotFoundError:
         raise ConfigError("file", str(p), "an existing TOML file") from None
+    except OSError as exc:
+        raise ConfigError("file", str(p), f"a readable TOML file ({exc.strerror})") from None
+    text = decode_utf8(raw, str(p), "TOML")
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("file", str(p), f"valid TOML ({exc})") from None
 
 
+def decode_utf8(raw: bytes, name: str, kind: str, *, field: str = "file") -> str:
+    """Decode a text file's bytes as UTF-8 (a leading byte-order mark is accepted).
+
+    Parameters
+    ----------
+    raw
+        The file's content.
+    name
+        The file name, for the message.
+    kind
+        What the file should be (``"TOML"``, ``"CSV"``), for the message.
+    field
+        The field the message names (``"file"``, ``"--cases"``).
+
+    Raises
+    ------
+    ConfigError
+        The bytes are not UTF-8 text (another encoding, or a binary file).
+    """
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise ConfigError(field, name, f"a UTF-8 {kind} file (this one is UTF-16)")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(field, name, f"a UTF-8 {kind} file (byte 0x{raw[exc.start]:02x} at "
+                          f"offset {exc.start} is not UTF-8: another encoding, or not text)"
+                          ) from None
+    if "\x00" in text:
+        raise ConfigError(field, name, f"a UTF-8 {kind} file (it holds NUL bytes: not text)")
+    return text
+
+
 def dump_toml(data: dict[str, Any], path: str | Path) -> None:
-    """Write ``data`` as TOML (NumPy scalars and arrays become plain numbers/lists)."""
-    Path(path).write_text(tomli_w.dumps(_plain(data)))
+    """Write ``data`` as UTF-8 TOML (NumPy scalars and arrays become plain numbers/lists).
+
+    The file is written atomically: a killed run leaves the old file or none, never half.
+    """
+    atomic_write_text(path, tomli_w.dumps(_plain(data)))
 
 
 def _plain(v: Any) -> Any:

@@ -82,14 +82,27 @@ def builtin_scenarios() -> list[str]:
 
 
 def _resolve(name_or_path: str | Path) -> Path:
+    """The file of a scenario given by path or by built-in name.
+
+    An existing *file* is taken as given; otherwise a built-in name wins, so that a
+    folder that happens to share the name (``--out warehouse20``) does not hide the
+    built-in scenario. A folder that is no built-in name is an error, as is a name
+    that is neither.
+    """
     p = Path(name_or_path)
-    if p.exists() or p.suffix == ".toml":
+    if p.is_file():
         return p
     names = builtin_scenarios()
     if str(name_or_path) in names:
         return Path(str(resources.files("etnav") / "scenarios" / f"{name_or_path}.toml"))
-    raise ConfigError("scenario", str(name_or_path),
-                      "a TOML file or a built-in scenario (" + ", ".join(names) + ")")
+    known = "a scenario TOML file or a built-in scenario (" + ", ".join(names) + ")"
+    if p.is_dir():
+        raise ConfigError("scenario", str(name_or_path), f"{known}; this is a folder")
+    if p.exists():
+        raise ConfigError("scenario", str(name_or_path), f"{known}; this is not a regular file")
+    if p.suffix == ".toml":
+        raise ConfigError("scenario", str(name_or_path), f"{known}; no such file")
+    raise ConfigError("scenario", str(name_or_path), known)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -159,9 +172,24 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
             t_max = np.array([base if v is None else v for v in tmax_list])
     else:
         x0, missions = _grid(c, data["grid"], seed)
+    n = int(x0.shape[0])
+    _per_robot_lengths(c, data, n)
+    for j, o in enumerate(network.outages):
+        if not -1 <= o[0] < n:
+            raise c.err(f"network.outages[{j}].robot", o[0],
+                        f"-1 (all robots) or a robot index 0..{n - 1} ({n} robots)")
     return Scenario(name=name, x0=x0, missions=missions, gains=gains, limits=limits,
                     trigger=trigger, network=network, eps=float(eps), t_max=t_max, seed=seed,
                     description=str(data.get("description", "")), source=where)
+
+
+def _per_robot_lengths(c: _Ctx, data: dict[str, Any], n: int) -> None:
+    """A per-robot list (``alpha = [0.5, 0.7]``) must give one value per robot."""
+    for table in ("gains", "limits", "trigger"):
+        for key, v in data.get(table, {}).items():
+            if isinstance(v, list) and len(v) != n:
+                raise c.err(f"{table}.{key}", v, f"a number or a list of {n} numbers, one per "
+                            f"robot ({n} robots; the list has {len(v)})")
 
 
 def _trigger(c: _Ctx, t: Any) -> SampledTrigger:
