@@ -399,15 +399,18 @@ def _fleet_out(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Path:
 def test_fleet_outputs_are_renamed_into_place(tmp_path, monkeypatch, capsys):
     import etnav._atomic
 
-    moved: list[tuple[str, str]] = []
+    moved_paths: list[tuple[Path, Path]] = []
     real = os.replace
 
     def spy(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
-        moved.append((Path(src).name, Path(dst).name))
+        moved_paths.append((Path(src), Path(dst)))
         real(src, dst)
 
+    # os.replace is patched process-wide: Numba's cache writes (cold cache, as in CI)
+    # go through it too, so keep only the moves into the output folder
     monkeypatch.setattr(etnav._atomic.os, "replace", spy)
     out = _fleet_out(tmp_path, capsys)
+    moved = [(s.name, d.name) for s, d in moved_paths if d.parent == out]
     written = sorted(p.name for p in out.iterdir())
     assert written == sorted(["two_event_robots.parquet", "two_event_legs.parquet",
                               "two_periodic_robots.parquet", "two_periodic_legs.parquet",
