@@ -189,13 +189,36 @@ def test_table1_trends_and_format(tiny_out):
     assert "↘" in md and "↗" in md and "(0.9979," in md
 
 
+# Typed from the paper's Table I (Efimov, Khalili, Liu), independently of any CSV file:
+# (d, priority, controller) -> m_s 5, m_s 175, m_d 5, m_d 175, m_h 5, m_h 175, avg TF
+PAPER_TYPED = {
+    (0.5, "speed", "periodic"): (0.9884, 0.4027, 1.0003, 1.1523, 0.1040, 0.9611, None),
+    (2.0, "distance", "et"): (0.9993, 0.7219, 1.0001, 1.0130, 0.1009, 0.9242, 3.49),
+    (5.0, "distance", "periodic"): (0.9990, 0.9245, 1.0000, 1.0055, 0.1003, 0.8701, None),
+}
+PAPER_TYPED_TF = {(0.5, "speed"): 3.07, (0.5, "distance"): 3.70, (2.0, "speed"): 3.41,
+                  (2.0, "distance"): 3.49, (5.0, "speed"): 2.88, (5.0, "distance"): 2.50}
+
+
 def test_paper_table_matches_shared_copy():
+    """The packaged copy (etnav/data/paper_table1.csv) is the paper's Table I: equal to
+    the project's shared copy where one exists beside the repository, and to values
+    typed from the paper's text everywhere (so the test can fail in a clone too)."""
     ours = t1.paper_table1()
     assert ours.shape == (12, 10)
+    assert list(ours.columns) == ["d_m", "priority", "controller", "m_s_5", "m_s_175",
+                                  "m_d_5", "m_d_175", "m_h_5", "m_h_175", "avg_tf_hz"]
     if PAPER_CSV.exists():
         frames_identical(ours, pd.read_csv(PAPER_CSV, comment="#"))
-    assert ours.loc[(ours.d_m == 5) & (ours.controller == "et") &
-                    (ours.priority == "distance"), "avg_tf_hz"].item() == 2.50
+    for (d, pr, ctl), vals in PAPER_TYPED.items():
+        row = ours[(ours.d_m == d) & (ours.priority == pr) & (ours.controller == ctl)]
+        assert len(row) == 1, (d, pr, ctl)
+        got = row.iloc[0, 3:].tolist()
+        assert got[:6] == list(vals[:6]), (d, pr, ctl)
+        assert (np.isnan(got[6]) if vals[6] is None else got[6] == vals[6]), (d, pr, ctl)
+    et = ours[ours.controller == "et"]
+    assert {(r.d_m, r.priority): r.avg_tf_hz for r in et.itertuples()} == PAPER_TYPED_TF
+    assert ours[ours.controller == "periodic"].avg_tf_hz.isna().all()
 
 
 def test_rerun_from_settings_file_is_served_and_same_bits(tiny_out, tmp_path):

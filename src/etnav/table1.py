@@ -18,27 +18,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .data import paper_table1_text
 from .tuning import SweepResult
 
 __all__ = ["PAPER_TABLE1_CSV", "comparable", "compare", "paper_table1", "table1",
            "to_markdown", "write_csv"]
 
-#: The paper's Table I (min and max of each metric over 5..175 deg), as published.
-PAPER_TABLE1_CSV = """\
-d_m,priority,controller,m_s_5,m_s_175,m_d_5,m_d_175,m_h_5,m_h_175,avg_tf_hz
-0.5,speed,periodic,0.9884,0.4027,1.0003,1.1523,0.1040,0.9611,
-0.5,speed,et,0.9969,0.3711,1.0003,1.1596,0.1049,0.9183,3.07
-0.5,distance,periodic,0.9884,0.3324,1.0003,1.0159,0.1040,0.9273,
-0.5,distance,et,0.9969,0.3099,1.0003,1.0002,0.1049,0.9209,3.70
-2,speed,periodic,0.9979,0.7684,1.0001,1.0747,0.1009,0.9224,
-2,speed,et,0.9993,0.7953,1.0001,1.0776,0.1009,0.9248,3.41
-2,distance,periodic,0.9979,0.7236,1.0001,1.0144,0.1009,0.9254,
-2,distance,et,0.9993,0.7219,1.0001,1.0130,0.1009,0.9242,3.49
-5,speed,periodic,0.9990,0.8926,1.0000,1.0300,0.1003,0.9205,
-5,speed,et,0.9998,0.9108,1.0000,1.0300,0.1003,0.9205,2.88
-5,distance,periodic,0.9990,0.9245,1.0000,1.0055,0.1003,0.8701,
-5,distance,et,0.9998,0.8702,1.0000,1.0055,0.1003,0.9224,2.50
-"""
+#: The paper's Table I (min and max of each metric over 5..175 deg), as published:
+#: the packaged ``etnav/data/paper_table1.csv`` (comment lines included).
+PAPER_TABLE1_CSV = paper_table1_text()
 
 _KEYS = ["d_m", "priority", "controller"]
 _METRICS = ("m_s", "m_d", "m_h")
