@@ -33,3 +33,205 @@ def test_paper_table_is_package_data():
     assert "0.5,speed,et,0.9969,0.3711,1.0003,1.1596,0.1049,0.9183,3.07" in t1.PAPER_TABLE1_CSV
     pyproject = (ROOT / "pyproject.toml").read_text()
     assert '"data/*.csv"' in pyproject
+
+
+# --- figures --------------------------------------------------------------------------------
+
+import warnings  # noqa: E402
+
+import matplotlib  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+
+import etnav  # noqa: E402
+from etnav import figures, fleet_plots  # noqa: E402
+from etnav.fleet import simulate_fleet  # noqa: E402
+from etnav.missions import Mission  # noqa: E402
+from etnav.plots import plot_run  # noqa: E402
+from etnav.tuning import SweepSettings, pareto_table, sweep  # noqa: E402
+
+SMALL = SweepSettings(
+    distances=(0.5, 2.0), headings_deg=(5.0, 95.0, 175.0), k1=(2.0, 4.0, 6.0, 8.0),
+    k2_ratio=(1.0, 2.0, 3.0), eta_ratio=(1.0, 1.5, 2.0), alpha=(0.5, 1.0), gamma=(1.0, 10.0),
+)
+
+
+@pytest.fixture(scope="module")
+def small_sweep():
+    return sweep(SMALL)
+
+
+def _renderer(fig):
+    return FigureCanvasAgg(fig).get_renderer()
+
+
+def test_figure1_units_and_honest_y_range(small_sweep):
+    fig = figures.figure1(small_sweep)
+    axes = np.array(fig.axes).reshape(3 * len(SMALL.priorities), len(SMALL.distances))
+    units = ["(1/s)", "(1/s)", "1/rad"]
+    for r, row in enumerate(axes):
+        assert units[r % 3] in row[0].get_ylabel(), row[0].get_ylabel()
+        lims = {ax.get_ylim() for ax in row}
+        assert len(lims) == 1, "the panels of a row share one y-range"
+        lo, hi = lims.pop()
+        top = max(float(np.max(np.abs(line.get_ydata()))) for ax in row for line in ax.lines)
+        assert hi - lo >= 0.25 * top - 1e-12, (r, lo, hi, top)
+        assert figures.MIN_SPAN >= 0.1
+    assert "(deg)" in axes[-1][0].get_xlabel()
+
+
+def _pareto_frame() -> pd.DataFrame:
+    """A front crowded near the chosen pair, as the real 2 m and 5 m panels are."""
+    rows = []
+    for pr in ("speed", "distance"):
+        for d in (0.5, 2.0):
+            tfs = [1.6, 1.8, 2.0, 2.1, 4.4, 4.5, 4.6, 4.7, 4.8, 4.9, 5.0]
+            for i, tf in enumerate(tfs):
+                rows.append({"d": d, "priority": pr, "alpha": round(0.1 * (i % 10 + 1), 1),
+                             "gamma": float(i + 1), "motion_score": -3.0 + 0.28 * i, "tf": tf,
+                             "converged": 1.0, "pareto": True, "chosen": i == len(tfs) - 1})
+            rows.append({"d": d, "priority": pr, "alpha": 0.5, "gamma": 20.0,
+                         "motion_score": -3.5, "tf": 2.3, "converged": 1.0, "pareto": False,
+                         "chosen": False})
+    return pd.DataFrame(rows)
+
+
+def test_pareto_labels_do_not_pile_up_and_axes_are_explained(small_sweep):
+    for par in (_pareto_frame(), pareto_table(small_sweep)):
+        fig = figures.pareto_figure(par)
+        rend = _renderer(fig)
+        fig.canvas.draw()
+        for ax in fig.axes:
+            assert "(Hz)" in ax.get_xlabel()  # every panel, the top row included
+            texts = [t for t in ax.texts if t.get_visible()]
+            chosen = [t for t in texts if t.get_text().startswith("chosen")]
+            assert len(chosen) == 1
+            boxes = [t.get_window_extent(rend) for t in texts]
+            for i in range(len(boxes)):
+                for j in range(i + 1, len(boxes)):
+                    assert not boxes[i].overlaps(boxes[j]), (texts[i].get_text(),
+                                                             texts[j].get_text())
+            star = next(ln for ln in ax.lines if ln.get_marker() == "*")
+            sx, sy = ax.transData.transform(np.column_stack(star.get_data())[0])
+            for t, b in zip(texts, boxes, strict=True):
+                if t not in chosen:  # no front label sits on the star
+                    assert not (b.x0 - 6 < sx < b.x1 + 6 and b.y0 - 6 < sy < b.y1 + 6), \
+                        t.get_text()
+        assert "higher is better" in fig.axes[0].get_ylabel()
+        assert any("Score (11)" in t.get_text() for t in fig.texts)
+
+
+@pytest.fixture(scope="module")
+def event_run():
+    x0 = etnav.initial_pose(2.0, np.deg2rad(120))
+    gains = etnav.Gains(k1=5.0, k2=3.0, eta=0.85)
+    res = etnav.simulate(x0, gains=gains, trigger=etnav.EventTriggered(alpha=0.5), record=True)
+    return res, gains
+
+
+def test_plot_run_held_command_is_a_step_and_v_is_explained(event_run):
+    res, gains = event_run
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = plot_run(res.trajectory(0), gains=gains)
+    _, _, a_v, a_u = fig.axes
+    held = [ln for ln in a_u.lines if "held" in str(ln.get_label())]
+    assert len(held) == 2 and all(ln.get_drawstyle() == "steps-post" for ln in held)
+    fresh = [ln for ln in a_u.lines if "not sent" in str(ln.get_label())]
+    assert len(fresh) == 2 and all(ln.get_linestyle() == ":" for ln in fresh)
+    assert "m/s" in a_u.get_ylabel() and "rad/s" in a_u.get_ylabel()
+    assert "m²" in a_v.get_ylabel()
+    ticks = [ln for ln in a_v.lines if "tick" in str(ln.get_label())]
+    assert len(ticks) == 1 and len(ticks[0].get_xdata()) == len(res.trajectory(0).t) - 1
+    assert any("rise" in t.get_text() for t in a_v.texts)  # why V is not monotone
+    matplotlib.pyplot.close(fig)
+
+
+@pytest.mark.parametrize("with_gains", [True, False])
+def test_plot_run_continuous_has_no_empty_panel_or_warning(with_gains):
+    gains = etnav.Gains()
+    res = etnav.simulate(etnav.initial_pose(2.0, 1.0), gains=gains,
+                         trigger=etnav.Continuous(), record=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = plot_run(res.trajectory(0), gains=gains if with_gains else None)
+        fig.canvas.draw()
+    a_u = fig.axes[3]
+    assert "continuous" in a_u.get_title()
+    if with_gains:
+        assert len(a_u.lines) == 2 and a_u.get_legend() is not None
+    else:
+        assert any("no messages" in t.get_text() for t in a_u.texts)
+    matplotlib.pyplot.close(fig)
+
+
+@pytest.fixture(scope="module")
+def small_fleet():
+    x0 = np.array([[0.0, 2.0 * i, 0.0] for i in range(5)])
+    # legs of different lengths: every robot sends a different number of messages, so
+    # the histogram's counts are 0 and 1 (fractional ticks without an integer locator)
+    ms = [Mission([[3.0 + 2.0 * i, 2.0 * i], [3.0 + 2.0 * i, 2.0 * i + 1.0]]) for i in range(5)]
+    return simulate_fleet(x0, ms, trigger=etnav.EventTriggered(), record=True)
+
+
+def test_fleet_paths_say_how_many_are_drawn(small_fleet):
+    fig = fleet_plots.plot_paths(small_fleet)
+    ax = fig.axes[0]
+    assert "5/5" in ax.get_title() and "all drawn" in ax.get_title()
+    fig = fleet_plots.plot_paths(small_fleet, max_robots=3)
+    assert "3 of 5 drawn" in fig.axes[0].get_title()
+    assert fig.axes[0].get_xlabel() == "x (m)"
+
+
+def test_fleet_channel_counts_have_integer_ticks(small_fleet):
+    fig = fleet_plots.plot_channel(small_fleet)
+    fig.canvas.draw()
+    for ax in fig.axes:
+        ticks = ax.get_yticks()
+        assert np.allclose(ticks, np.round(ticks)), ticks
+
+
+def test_robustness_completed_fraction_on_a_fixed_axis():
+    rows = [{"trigger": trig, "loss": loss, "delay": d, "time_s": 100 + 50 * loss,
+             "messages_per_robot_s": 2.0, "completed": 20, "robots": 20}
+            for trig in ("periodic", "event") for loss in (0.0, 0.3) for d in (0.0, 0.1)]
+    fig = fleet_plots.plot_robustness(pd.DataFrame(rows))
+    lo, hi = fig.axes[2].get_ylim()
+    assert lo == 0.0 and 1.0 <= hi <= 1.1
+    assert "(s)" in fig.axes[0].get_ylabel()
+
+
+def test_animation_has_axes_time_and_trails(small_fleet, tmp_path, monkeypatch):
+    seen = []
+    close = fleet_plots.plt.close
+    monkeypatch.setattr(fleet_plots.plt, "close", lambda fig: (seen.append(fig), close(fig)))
+    out = fleet_plots.animate(small_fleet, tmp_path / "f.gif", max_frames=6, mp4=False)
+    assert out == [tmp_path / "f.gif"]
+    assert (tmp_path / "f.gif").read_bytes()[:6] == b"GIF89a"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.gif"]  # no temporary left
+    ax = seen[0].axes[0]
+    assert ax.get_xlabel() == "x (m)" and ax.get_ylabel() == "y (m)"
+    assert "t = " in ax.get_title() and " s" in ax.get_title()
+    trails = [c for c in ax.collections if isinstance(c, LineCollection)]
+    assert len(trails) == 1 and len(trails[0].get_segments()) == len(small_fleet)
+    assert max(len(s) for s in trails[0].get_segments()) > 1
+
+
+def test_animation_is_atomic(small_fleet, tmp_path, monkeypatch):
+    """A writer killed half-way leaves the previous file, not a truncated GIF."""
+    target = tmp_path / "f.gif"
+    target.write_bytes(b"previous result")
+
+    def broken_finish(self):
+        with open(self.outfile, "wb") as fh:
+            fh.write(b"GIF89a truncated")
+        raise RuntimeError("killed while writing")
+
+    monkeypatch.setattr(matplotlib.animation.PillowWriter, "finish", broken_finish)
+    with pytest.raises(RuntimeError, match="killed"):
+        fleet_plots.animate(small_fleet, target, max_frames=4, mp4=False)
+    assert target.read_bytes() == b"previous result"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.gif"]

@@ -9,45 +9,74 @@ import matplotlib
 matplotlib.use("Agg")
 matplotlib.rcParams["svg.hashsalt"] = "etnav"  # stable SVG ids: same results, same file
 
+from typing import Any  # noqa: E402
+
 import pandas as pd  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.transforms import Bbox  # noqa: E402
 
 from .tuning import SweepResult  # noqa: E402
 
 __all__ = ["figure1", "pareto_figure"]
 
-_GAINS = (("k1", r"$k_1$"), ("k2", r"$k_2$"), ("eta", r"$\eta$"))
+#: (column, symbol, unit) of the gains of (5); units as in docs/notation.md
+_GAINS = (("k1", r"$k_1$", "1/s"), ("k2", r"$k_2$", "1/s"), ("eta", r"$\eta$", r"1/rad$^2$"))
+
+#: Smallest y-range of a Figure 1 panel, as a fraction of the largest gain drawn in its
+#: row: a nearly constant gain must look nearly constant, not like an oscillation.
+MIN_SPAN = 0.25
+
+
+def _span_at_least(lo: float, hi: float, span: float) -> tuple[float, float]:
+    """``(lo, hi)`` widened symmetrically to at least ``span``."""
+    if hi - lo >= span:
+        return lo, hi
+    mid = 0.5 * (lo + hi)
+    return mid - 0.5 * span, mid + 0.5 * span
 
 
 def figure1(result: SweepResult) -> Figure:
     """Figure 1: the best ``k1``, ``k2``, ``eta`` against the initial heading error.
 
     One panel per gain and distance: columns are the distances, rows the gains, first
-    for the first priority (speed: top), then for the next (distance: below).
+    for the first priority (speed: top), then for the next (distance: below). The panels
+    of a row share one y-range, at least :data:`MIN_SPAN` times the row's largest gain
+    wide, so rows compare across distances and a gain that barely changes looks flat.
     """
     s = result.settings
     best = result.best[result.best.controller == "periodic"]
     nr, nc = 3 * len(s.priorities), len(s.distances)
-    fig = Figure(figsize=(3.2 * nc + 1.0, 1.9 * nr + 0.8))
-    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.05, top=0.94, wspace=0.28, hspace=0.12)
-    axes = fig.subplots(nr, nc, squeeze=False, sharex=True)
+    fig = Figure(figsize=(3.2 * nc + 1.2, 1.9 * nr + 0.8))
+    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.05, top=0.94, wspace=0.12, hspace=0.12)
+    axes = fig.subplots(nr, nc, squeeze=False, sharex=True, sharey="row")
     for ip, pr in enumerate(s.priority_names):
-        for ig, (col, label) in enumerate(_GAINS):
+        for ig, (col, label, unit) in enumerate(_GAINS):
             r = 3 * ip + ig
+            row = best[best.priority == pr][col]
+            lo, hi = float(row.min()), float(row.max())
+            pad = 0.06 * (hi - lo)
+            lo, hi = _span_at_least(lo - pad, hi + pad, MIN_SPAN * max(abs(lo), abs(hi)))
             for ic, d in enumerate(s.distances):
                 ax = axes[r][ic]
                 sel = best[(best.priority == pr) & (best.d == d)].sort_values("heading_deg")
                 ax.plot(sel.heading_deg, sel[col], "o-", ms=3, lw=1,
                         color="C0" if ip == 0 else "C3")
                 ax.grid(alpha=0.3)
+                ax.set_ylim(lo, hi)
                 if r == 0:
                     ax.set_title(f"d = {d:g} m")
                 if ic == 0:
-                    ax.set_ylabel(f"{pr}: {label}")
+                    ax.set_ylabel(f"{pr}: {label} ({unit})")
                 if r == nr - 1:
-                    ax.set_xlabel(r"$\tilde\theta_{init}$ (deg)")
-    fig.suptitle("Best gains by (11): " + " (top) / ".join(s.priority_names) + " (bottom)")
+                    ax.set_xlabel(r"initial heading error $\tilde\theta_{init}$ (deg)")
+    fig.suptitle("Best gains by score (11), periodic 5 Hz: "
+                 + " (top) / ".join(s.priority_names) + " priority (bottom)")
     return fig
+
+
+def _overlaps(box: Any, boxes: list[Any]) -> bool:
+    return any(box.overlaps(b) for b in boxes)
 
 
 def pareto_figure(pareto: pd.DataFrame) -> Figure:
@@ -59,14 +88,16 @@ def pareto_figure(pareto: pd.DataFrame) -> Figure:
         :func:`etnav.tuning.pareto_table` output (means over the headings).
 
     One panel per priority (rows) and distance (columns): all pairs in grey, the
-    non-dominated front in colour (labelled ``alpha/gamma``), the pair chosen with the
-    settings' ``w_c`` as a star.
+    non-dominated front in colour, the pair chosen with the settings' ``w_c`` as a
+    labelled star. Front points are labelled ``alpha/gamma`` only where the label does
+    not overlap another label, the star or its label.
     """
     dists = sorted(pareto.d.unique())
     prs = list(dict.fromkeys(pareto.priority.astype(str)))
-    fig = Figure(figsize=(4.0 * len(dists) + 0.5, 3.3 * len(prs) + 0.5))
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.1, top=0.9, wspace=0.22, hspace=0.35)
+    fig = Figure(figsize=(4.2 * len(dists) + 0.5, 3.4 * len(prs) + 1.3))
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.17, top=0.9, wspace=0.22, hspace=0.45)
     axes = fig.subplots(len(prs), len(dists), squeeze=False)
+    renderer = FigureCanvasAgg(fig).get_renderer()
     for i, pr in enumerate(prs):
         for j, d in enumerate(dists):
             ax = axes[i][j]
@@ -74,22 +105,41 @@ def pareto_figure(pareto: pd.DataFrame) -> Figure:
             ax.scatter(g.tf, g.motion_score, s=6, color="0.7", label="all (alpha, gamma)")
             f = g[g.pareto].sort_values("tf")
             ax.plot(f.tf, f.motion_score, "o-", ms=4, color="C2", label="Pareto front")
-            span = max(float(g.tf.max() - g.tf.min()), 1e-9)
-            last = -float("inf")
-            for r in f.itertuples():  # label front points at least 6 % of the axis apart
-                if r.tf - last < 0.06 * span:
-                    continue
-                last = r.tf
-                ax.annotate(f"{r.alpha:g}/{r.gamma:g}", (r.tf, r.motion_score), fontsize=6,
-                            xytext=(2, 2), textcoords="offset points")
             c = g[g.chosen]
             ax.plot(c.tf, c.motion_score, "*", ms=12, color="C3", label="chosen")
             ax.grid(alpha=0.3)
             ax.set_title(f"{pr}, d = {d:g} m", fontsize=10)
-            if i == len(prs) - 1:
-                ax.set_xlabel("mean triggering frequency (Hz)")
+            ax.margins(x=0.07, y=0.08)  # the star stays inside the frame
+            ax.autoscale_view()  # final limits before label positions are measured
+            ax.set_xlabel("mean triggering frequency (Hz)", fontsize=9)
             if j == 0:
-                ax.set_ylabel("mean motion score (11)")
+                ax.set_ylabel("mean score (11)\n(higher is better)", fontsize=9)
+            taken: list[Any] = []
+            for r in c.itertuples():  # the star's label first: it is never skipped
+                t = ax.annotate(f"chosen {r.alpha:g}/{r.gamma:g}", (r.tf, r.motion_score),
+                                fontsize=7, color="C3", xytext=(-6, -6),
+                                textcoords="offset points", ha="right", va="top",
+                                bbox={"boxstyle": "round,pad=0.15", "fc": "white",
+                                      "ec": "none", "alpha": 0.8})
+                taken.append(t.get_window_extent(renderer).expanded(1.05, 1.2))
+            star = ax.transData.transform(c[["tf", "motion_score"]].to_numpy(float))
+            for p in star:
+                taken.append(Bbox.from_bounds(p[0] - 8, p[1] - 8, 16, 16))
+            for r in f[~f.chosen].itertuples():
+                t = ax.annotate(f"{r.alpha:g}/{r.gamma:g}", (r.tf, r.motion_score),
+                                fontsize=6, xytext=(3, 3), textcoords="offset points")
+                box = t.get_window_extent(renderer).expanded(1.1, 1.3)
+                if _overlaps(box, taken):
+                    t.remove()
+                else:
+                    taken.append(box)
     axes[0][0].legend(fontsize=7, loc="lower right")
     fig.suptitle("Event trigger: motion quality against messages (labels alpha/gamma)")
+    fig.text(0.07, 0.02,
+             "Score (11) of a candidate: w_s m_s / max m_s - w_d m_d / min m_d - w_h m_h / "
+             "min m_h, the max and min over the converged candidates of its condition, "
+             "weights of the priority.\nEach point is one (alpha, gamma) pair: its mean "
+             "score and mean triggering frequency over the headings. The largest possible "
+             "score is w_s - w_d - w_h\n(speed: -0.2, distance: -0.6 with the default "
+             "weights); the periodic controller sends at 5 Hz.", fontsize=8, va="bottom")
     return fig
