@@ -11,10 +11,27 @@
 
 from __future__ import annotations
 
+import importlib.util
+import json
+import re
+import warnings
 from importlib import resources
 from pathlib import Path
 
+import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+
+import etnav
+from etnav import figures, fleet_plots
 from etnav import table1 as t1
+from etnav.fleet import simulate_fleet
+from etnav.missions import Mission
+from etnav.plots import plot_run
+from etnav.tuning import SweepSettings, pareto_table, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,21 +54,6 @@ def test_paper_table_is_package_data():
 
 # --- figures --------------------------------------------------------------------------------
 
-import warnings  # noqa: E402
-
-import matplotlib  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import pytest  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-
-import etnav  # noqa: E402
-from etnav import figures, fleet_plots  # noqa: E402
-from etnav.fleet import simulate_fleet  # noqa: E402
-from etnav.missions import Mission  # noqa: E402
-from etnav.plots import plot_run  # noqa: E402
-from etnav.tuning import SweepSettings, pareto_table, sweep  # noqa: E402
 
 SMALL = SweepSettings(
     distances=(0.5, 2.0), headings_deg=(5.0, 95.0, 175.0), k1=(2.0, 4.0, 6.0, 8.0),
@@ -235,3 +237,140 @@ def test_animation_is_atomic(small_fleet, tmp_path, monkeypatch):
         fleet_plots.animate(small_fleet, target, max_frames=4, mp4=False)
     assert target.read_bytes() == b"previous result"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.gif"]
+
+
+# --- the docs quote generated numbers --------------------------------------------------------
+
+
+def _load_doc_numbers():
+    path = ROOT / "scripts" / "doc_numbers.py"
+    spec = importlib.util.spec_from_file_location("doc_numbers", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+dn = _load_doc_numbers()
+NUMBERS = json.loads((ROOT / "docs" / "numbers.json").read_text(encoding="utf-8"))
+_NUM = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def same_output(a: str, b: str, rel: float = 1e-9) -> bool:
+    """Equal text, numbers equal to ``rel`` (the last bits of a float's repr may differ
+    between machines; the rounded numbers the docs print may not)."""
+    if _NUM.sub("#", a) != _NUM.sub("#", b):
+        return False
+    return all(x == y or abs(float(x) - float(y)) <= rel * max(abs(float(x)), abs(float(y)))
+               for x, y in zip(_NUM.findall(a), _NUM.findall(b), strict=True))
+
+
+def test_docs_quote_the_generated_numbers():
+    problems = dn.check(NUMBERS)
+    assert problems == [], "\n".join(problems)
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    repro = (ROOT / "docs" / "reproduce.md").read_text(encoding="utf-8")
+    assert "<!--table:table1-->" in readme and "<!--table:table1-->" in repro
+    assert "<!--table:tradeoff_speed-->" in repro
+    # the numbers issue 8 found stale are generated now, with their true values
+    for key, shown in [("table1.0.5.speed.et.avg_tf_hz", "3.1912"),
+                       ("table1.0.5.distance.et.m_h_175", "0.9303"),
+                       ("tradeoff.speed.0.0.5.saved_pct", "38.2"),
+                       ("tradeoff.speed.0.05.0.5.saved_pct", "56.9"),
+                       ("tradeoff.speed.0.05.0.5.m_d", "1.035")]:
+        assert dn.fmt_like(NUMBERS["values"][key], shown) == shown, key
+    assert "3.1919" not in repro and "37.5 %" not in repro and "56.6 %" not in repro
+    n_marks = sum(len(dn.NUM_RE.findall(p.read_text(encoding="utf-8"))) for p in dn.DOCS)
+    assert n_marks >= 40
+
+
+def test_marker_check_catches_a_stale_number(tmp_path, monkeypatch):
+    page = tmp_path / "page.md"
+    page.write_text("TF <!--n:table1.0.5.speed.et.avg_tf_hz-->3.1919 Hz\n\n<!--table:table1-->\n"
+                    + "\n".join(NUMBERS["tables"]["table1"]["header"]) + "\n"
+                    + NUMBERS["tables"]["table1"]["rows"][1].replace("3.1912", "3.1919") + "\n",
+                    encoding="utf-8")
+    monkeypatch.setattr(dn, "ROOT", tmp_path)
+    problems = dn.check_page(page, NUMBERS)
+    assert len(problems) == 2 and "3.1912" in problems[0] and "row differs" in problems[1]
+    dn.check_page(page, NUMBERS, fix=True)
+    assert dn.check_page(page, NUMBERS) == []
+
+
+def test_numbers_json_is_what_the_reproduction_gives():
+    """The whole default sweep (the chunks of `etnav reproduce`, ~2 s once compiled)."""
+    fresh = dn.compute()
+    assert fresh["tables"] == NUMBERS["tables"]
+    assert fresh["values"].keys() == NUMBERS["values"].keys()
+    for k, v in fresh["values"].items():
+        assert v == pytest.approx(NUMBERS["values"][k], rel=1e-12, abs=1e-12), k
+
+
+@pytest.fixture(scope="module")
+def doc_runs():
+    """Every page's runnable snippets and commands, run now (fresh interpreters)."""
+    return {p.relative_to(ROOT).as_posix(): (dn.blocks(p.read_text(encoding="utf-8")),
+                                             dn.run_blocks(p))
+            for p in dn.DOCS if dn.blocks(p.read_text(encoding="utf-8"))}
+
+
+def test_doc_snippets_print_what_the_docs_show(doc_runs):
+    assert {"README.md", "docs/user-guide.md"} <= set(doc_runs)
+    for page, (bs, got) in doc_runs.items():
+        shown = [b for b in bs if b["shown"] is not None]
+        assert shown, page
+        for b, out in zip(bs, got, strict=True):
+            if b["shown"] is not None:
+                assert out.strip(), (page, b["code"][:60])
+                assert same_output(out, b["shown"]), (page, out, b["shown"])
+        for out, saved in zip(got, NUMBERS["outputs"][page], strict=True):
+            assert same_output(out, saved), page
+
+
+def test_readme_python_and_cli_are_the_same_run(doc_runs):
+    bs, got = doc_runs["README.md"]
+    py = next(o for b, o in zip(bs, got, strict=True) if b["group"] == "readme")
+    cli = next(o for b, o in zip(bs, got, strict=True) if b["group"] == "readme-cli")
+    assert "--k1 5 --k2 3 --eta 0.85 --alpha 0.5" in next(
+        b["code"] for b in bs if b["group"] == "readme-cli")
+    cols = py.split("\n")[0].split()
+    vals = dict(zip(cols, py.split("\n")[1].split()[1:], strict=True))
+    assert vals["status"] == "converged"
+
+    def row(name: str) -> str:
+        line = next(ln for ln in cli.splitlines() if name in ln)
+        return line.split("│")[2].strip()
+
+    assert float(row("T (time to eps circle)").split()[0]) == float(vals["T"])
+    assert float(row("s (path length)").split()[0]) == float(vals["s"])
+    assert float(row("m_h (heading)")) == float(vals["m_h"])
+    assert int(row("messages sent")) == int(vals["updates"])
+    assert float(row("triggering frequency").split()[0]) == float(vals["tf"])
+    assert "5, 3, 0.85" in row("gains k1, k2, eta")
+
+
+def test_user_guide_states_every_default():
+    guide = (ROOT / "docs" / "user-guide.md").read_text(encoding="utf-8")
+    quoted = {m.group(1) for m in dn.NUM_RE.finditer(guide)}
+    defaults = {k for k in NUMBERS["values"] if k.startswith("default.")}
+    assert {"default.gains.k1", "default.event.alpha", "default.simulate.eps"} <= defaults
+    assert defaults <= quoted
+    assert "## Defaults" in guide and "EventTriggered()" in guide
+
+
+def test_docs_cite_the_paper_not_the_projects_private_folders():
+    texts = {p: p.read_text(encoding="utf-8") for p in
+             [*dn.DOCS, *sorted((ROOT / "src" / "etnav").rglob("*.py"))]}
+    for p, t in texts.items():
+        assert "shared/" not in t, p
+        assert not re.search(r"\bissues? \d", t), p
+    notation = texts[ROOT / "docs" / "notation.md"]
+    assert "Global event-triggered regulation" in notation and "Efimov" in notation
+
+
+def test_notation_describes_the_kernels_heading_rule():
+    notation = (ROOT / "docs" / "notation.md").read_text(encoding="utf-8")
+    kernel = (ROOT / "src" / "etnav" / "_kernel.py").read_text(encoding="utf-8")
+    assert "quintic Hermite" in kernel  # the rule the engine uses ...
+    m_h = notation[notation.index("**`m_h ="):notation.index("`m_h` is NaN")]
+    assert "quintic Hermite" in m_h  # ... is the rule the notation page describes
+    assert "integrated exactly on\n  the quadratic through" not in notation

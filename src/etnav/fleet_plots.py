@@ -53,7 +53,7 @@ def plot_paths(result: FleetResult, *, max_robots: int | None = None) -> Figure:
     n = n_all if max_robots is None else min(n_all, int(max_robots))
     lo = np.nanmin(pos[:n, :, :2], axis=(0, 1))
     hi = np.nanmax(pos[:n, :, :2], axis=(0, 1))
-    fig, ax = plt.subplots(figsize=_fleet_figsize(lo, hi))
+    fig, ax = plt.subplots(figsize=_fleet_figsize(lo, hi), layout="constrained")
     cmap = plt.get_cmap("tab20")
     lw, ms = (0.8, 3.0) if n <= 100 else (0.4, 1.5)
     for i in range(n):
@@ -76,7 +76,6 @@ def plot_paths(result: FleetResult, *, max_robots: int | None = None) -> Figure:
     ax.set_title(f"{result.trigger}: {int(result.completed.sum())}/{n_all} missions "
                  f"completed ({drawn})", fontsize=10)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0)
-    fig.tight_layout()
     return fig
 
 
@@ -160,7 +159,7 @@ def animate(result: FleetResult, path: str | Path, *, fps: int = 10,
     frames = list(range(0, k, step))
     lo = np.nanmin(pos[:, :, :2], axis=(0, 1)) - 1.0
     hi = np.nanmax(pos[:, :, :2], axis=(0, 1)) + 1.0
-    fig, ax = plt.subplots(figsize=_fleet_figsize(lo, hi, 7.0))
+    fig, ax = plt.subplots(figsize=_fleet_figsize(lo, hi, 7.0), layout="constrained")
     n = len(result)
     for i in range(n):
         m = int(result.n_waypoints[i])
@@ -183,7 +182,8 @@ def animate(result: FleetResult, path: str | Path, *, fps: int = 10,
                 f"(trails: last {TRAIL_S:g} s)")
 
     title = ax.set_title(stamp(frames[-1]), fontsize=9)  # the layout leaves room for it
-    fig.tight_layout()
+    fig.canvas.draw()  # lay out once, then keep it: frames must not jump
+    fig.set_layout_engine("none")
 
     def update(f: int) -> Any:
         sc.set_offsets(pos[:, f, :2])
