@@ -42,6 +42,15 @@ INV_TWO_PI = 1.0 / TWO_PI  # a product, not a division, in the hot wrap()
 CONVERGED = 0
 TIME_LIMIT = 1
 INVALID_INPUT = 2
+#: No progress towards the waypoint over the stall window (only with the default time
+#: limit; see :func:`etnav.simulate`). New codes go after the existing ones: the fleet
+#: engine imports these.
+STALLED = 3
+
+#: Beyond this magnitude :func:`wrap` first reduces its argument exactly by ``fmod``: the
+#: product form's ``floor`` loses the period (and Numba's integer ``floor`` overflows
+#: past 9.2e18), while below it the product form is within an ulp of ``|a|``.
+WRAP_BIG = 1048576.0
 
 #: Largest path length of one quintic piece of the heading integral, as a fraction of
 #: the distance to the waypoint at its nodes (``theta_d`` turns fast close to it).
@@ -93,8 +102,21 @@ def atan_small(z: float) -> float:
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def wrap(a: float) -> float:
-    """Wrap into [-pi, pi) (same formula as :func:`etnav.dynamics.wrap_angle`)."""
-    return a - TWO_PI * math.floor((a + PI) * INV_TWO_PI)
+    """Wrap into [-pi, pi) (same steps as :func:`etnav.dynamics.wrap_angle`, bit for bit).
+
+    Any finite ``a`` gives a value in ``[-pi, pi)``: beyond :data:`WRAP_BIG` the
+    argument is first reduced exactly by ``fmod`` (rare: the engine's angles stay
+    within a few pi), and the last two tests move a result that round-off left on the
+    wrong side of the boundary by one period (which is exact there).
+    """
+    if abs(a) > WRAP_BIG:
+        a = np.fmod(a, TWO_PI)  # exact (math.fmod is not in Numba)
+    w = a - TWO_PI * math.floor((a + PI) * INV_TWO_PI)
+    if w >= PI:
+        w -= TWO_PI
+    elif w < -PI:
+        w += TWO_PI
+    return w
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
@@ -611,6 +633,8 @@ def _run_batch(
     eps,
     h,
     t_max,
+    stall_k,
+    stall_shrink2,
     gamma,
     tparams,
     stop_at_tick,
@@ -645,6 +669,12 @@ def _run_batch(
     Inputs are 1-D float64 arrays of length N (``X0`` is (N, 3), ``tparams`` (N, P));
     outputs are written in place. ``rec_*`` are written only when ``record`` is true and
     must then have room for ``ceil(max(t_max) / h) + 1`` ticks.
+
+    Stall rule: a run whose squared distance has not fallen below ``stall_shrink2`` times
+    its value at the last mark within ``stall_k[i]`` ticks stops with :data:`STALLED`
+    (a mark is set at the start and whenever it does fall below). ``stall_k[i]`` above
+    the run's tick count switches the rule off. Two comparisons a tick; the run's other
+    results do not depend on it.
     """
     n = X0.shape[0]
     for j in nb.prange(n):
@@ -670,6 +700,9 @@ def _run_batch(
         kmax = int(math.ceil(t_max[i] / hi_ - 1e-9))  # noqa: RUF046
         r2 = x * x + y * y
         k = 0
+        r2_mark = r2 * stall_shrink2
+        k_mark = 0
+        win = stall_k[i]
         c = math.cos(th)
         s = math.sin(th)
         if r2 <= eps2:
@@ -724,6 +757,12 @@ def _run_batch(
                 t = k * hi_
                 if stop_at_tick and r2 <= eps2:
                     st = CONVERGED
+                    break
+                if r2 < r2_mark:
+                    r2_mark = r2 * stall_shrink2
+                    k_mark = k
+                elif k - k_mark >= win:
+                    st = STALLED
                     break
         status[i] = st
         T[i] = t

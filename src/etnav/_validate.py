@@ -63,8 +63,9 @@ def check_real(
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValidationError(field, value, "an array of numbers", where=where) from None
-    if arr.ndim != 1:
-        raise ValidationError(f"{field}.shape", arr.shape, "a scalar or a 1-D array", where=where)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValidationError(f"{field}.shape", arr.shape, "a scalar or a non-empty 1-D array",
+                              where=where)
     with np.errstate(invalid="ignore"):
         bad = ~np.isfinite(arr)
         if low is not None:
@@ -112,5 +113,7 @@ def per_run(name: str, v: Any, n: int, *, what: str = "runs") -> np.ndarray:
     """
     a = np.asarray(v, dtype=np.float64)
     if a.ndim > 1 or (a.ndim == 1 and a.shape[0] not in (1, n)):
-        raise ValidationError(f"{name}.shape", a.shape, f"a scalar or ({n},) for {n} {what}")
+        given = f"{a.shape[0]} values" if a.ndim == 1 else f"shape {a.shape}"
+        raise ValidationError(f"{name}.shape", a.shape,
+                              f"a scalar or ({n},) for {n} {what} (got {given})")
     return np.require(np.broadcast_to(a, (n,)), np.float64, ["C", "W", "O"])

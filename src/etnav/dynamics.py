@@ -13,17 +13,26 @@ __all__ = ["arc_step", "unicycle_rhs", "wrap_angle"]
 
 _TWO_PI = 2.0 * np.pi
 _INV_TWO_PI = 1.0 / _TWO_PI
+_WRAP_BIG = 1048576.0  # = etnav._kernel.WRAP_BIG (not imported: no Numba at this level)
 
 
 def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
     """Wrap angles into ``[-pi, pi)``.
 
-    The formula ``a - 2 pi floor((a + pi) (1 / (2 pi)))`` (the same as the compiled
-    engine's) is deterministic on the boundary: ``pi`` maps to ``-pi`` (the paper's
-    convention ``theta in [-pi, pi)``).
+    The formula ``a - 2 pi floor((a + pi) (1 / (2 pi)))`` (the same steps as the compiled
+    engine's, which agrees bit for bit) is deterministic on the boundary: ``pi`` maps to
+    ``-pi`` (the paper's convention ``theta in [-pi, pi)``). Every finite angle lands in
+    ``[-pi, pi)``: magnitudes above ``2**20`` are first reduced exactly by ``fmod`` (the
+    product form loses the period there), and a result that round-off leaves on the
+    wrong side of the boundary is moved by one period.
     """
     a = np.asarray(a, dtype=np.float64)
-    return a - _TWO_PI * np.floor((a + np.pi) * _INV_TWO_PI)
+    big = np.abs(a) > _WRAP_BIG
+    if big.any():
+        a = np.where(big, np.fmod(a, _TWO_PI), a)
+    w = a - _TWO_PI * np.floor((a + np.pi) * _INV_TWO_PI)
+    w = np.where(w >= np.pi, w - _TWO_PI, np.where(w < -np.pi, w + _TWO_PI, w))
+    return w[()] if w.ndim == 0 else w  # a NumPy scalar for a scalar, as before
 
 
 def unicycle_rhs(X: ArrayLike, U: ArrayLike) -> NDArray[np.float64]:

@@ -38,7 +38,9 @@ class ValidationError(EtnavError, ValueError):
         self.allowed = allowed
         self.where = where
         prefix = f"{where}: " if where else ""
-        super().__init__(f"{prefix}{field} = {value!r} is not allowed; expected {allowed}")
+        super().__init__(
+            f"{prefix}{field} = {_brief(value)} is not allowed; expected {_one_line(allowed)}"
+        )
 
 
 class ConfigError(ValidationError):
@@ -61,3 +63,29 @@ class GainBoundError(ValidationError):
 
 class GainBoundWarning(UserWarning):
     """Gains violate (7) or (8): convergence is no longer guaranteed by Theorem 1."""
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _brief(value: object, limit: int = 200) -> str:
+    """``repr(value)`` on one line: an array (anything with a shape) of more than 6
+    elements is summarised by its shape and first values; any other repr that spans
+    lines is joined into one and cut at about ``limit`` characters (a string's repr is
+    one line already and is kept whole)."""
+    if isinstance(value, str | bytes):
+        return repr(value)
+    shape = getattr(value, "shape", None)
+    size = getattr(value, "size", None)
+    if isinstance(shape, tuple) and isinstance(size, int) and size > 6:
+        try:
+            head = ", ".join(f"{v:.6g}" for v in value.ravel()[:3])  # type: ignore[attr-defined]
+        except (TypeError, ValueError, AttributeError):
+            head = "..."
+        return f"array of shape {shape} [{head}, ...]"
+    text = repr(value)
+    if "\n" not in text:
+        return text
+    text = _one_line(text)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -84,17 +84,17 @@ class Gains:
 
     def k2_min(self, limits: Limits | None = None) -> Number:
         """Bound (8) on ``k2`` for these ``k1`` and ``limits``."""
-        lim = limits or Limits()
+        lim = _limits(limits, "Gains.k2_min")
         return _num(control.k2_min(self.k1, lim.u1max, lim.u2max))
 
     def eta_min(self, limits: Limits | None = None) -> Number:
         """Bound (7) on ``eta`` for these ``k1``, ``k2`` and ``limits``."""
-        lim = limits or Limits()
+        lim = _limits(limits, "Gains.eta_min")
         return _num(control.eta_min(self.k1, self.k2, lim.u1max, lim.u2max))
 
     def kappa_max(self, limits: Limits | None = None) -> Number:
         """Lemma 1's ``kappa_max = sqrt(2) k1 u1max``."""
-        lim = limits or Limits()
+        lim = _limits(limits, "Gains.kappa_max")
         return _num(control.kappa_max(self.k1, lim.u1max))
 
     @classmethod
@@ -103,14 +103,19 @@ class Gains:
     ) -> Gains:
         """Gains ``k2 = k2_ratio k2_min(k1)`` and ``eta = eta_ratio eta_min(k1, k2)``.
 
-        (7) and (8) are strict: a ratio of exactly 1 is nudged up by ``1e-9`` relative so
-        that the resulting gains satisfy them.
+        Ratios must be at least 1 (a smaller ratio violates (8) or (7): a
+        :class:`ValidationError`). (7) and (8) are strict, so a ratio in
+        ``[1, 1 + 1e-9)`` is nudged up to ``1 + 1e-9`` to give gains that satisfy them.
         """
-        lim = limits or Limits()
-        k2r = np.maximum(np.asarray(k2_ratio, dtype=np.float64), 1.0 + 1e-9)
-        er = np.maximum(np.asarray(eta_ratio, dtype=np.float64), 1.0 + 1e-9)
-        k2 = k2r * control.k2_min(k1, lim.u1max, lim.u2max)
-        eta = er * control.eta_min(k1, k2, lim.u1max, lim.u2max)
+        lim = _limits(limits, "Gains.from_ratios")
+        k1 = check_real("k1", k1, low=0.0, where="Gains.from_ratios", allow_array=True)
+        ratios = []
+        for name, v in (("k2_ratio", k2_ratio), ("eta_ratio", eta_ratio)):
+            r = check_real(name, v, low=1.0, low_open=False, where="Gains.from_ratios",
+                           allow_array=True)
+            ratios.append(np.maximum(r, 1.0 + 1e-9))  # moves only ratios in [1, 1 + 1e-9)
+        k2 = ratios[0] * control.k2_min(k1, lim.u1max, lim.u2max)
+        eta = ratios[1] * control.eta_min(k1, k2, lim.u1max, lim.u2max)
         return cls(k1=_num(np.asarray(k1, dtype=np.float64)), k2=_num(k2), eta=_num(eta))
 
     def check(self, limits: Limits | None = None, *, strict: bool = False) -> list[str]:
@@ -118,9 +123,11 @@ class Gains:
 
         Returns the list of violations (empty when both hold). Each violation is also
         issued as a :class:`GainBoundWarning`, or raised as :class:`GainBoundError` when
-        ``strict`` is true. The message names the bound and the margin.
+        ``strict`` is true. The message names the bound and the margin. Once checked
+        against ``limits``, these gains are not warned about again by
+        :func:`etnav.simulate` with equal limits.
         """
-        lim = limits or Limits()
+        lim = _limits(limits, "Gains.check")
         problems: list[str] = []
         k2m = np.asarray(control.k2_min(self.k1, lim.u1max, lim.u2max))
         etam = np.asarray(control.eta_min(self.k1, self.k2, lim.u1max, lim.u2max))
@@ -144,6 +151,7 @@ class Gains:
                 f"condition (7) violated{_at(int(i), bad7)}: eta = {a:.6g} must exceed "
                 f"eta_min = {b:.6g} (margin {a - b:+.3g})"
             )
+        object.__setattr__(self, "_checked", lim)  # reported: simulate() stays quiet
         if problems and strict:
             first = problems[0]
             field = "k2" if "(8)" in first else "eta"
@@ -151,6 +159,21 @@ class Gains:
         for p in problems:
             warnings.warn(p, GainBoundWarning, stacklevel=2)
         return problems
+
+    def _checked_against(self, limits: Limits) -> bool:
+        """Whether :meth:`check` already ran on these gains with limits equal to these."""
+        done = getattr(self, "_checked", None)
+        return done is not None and bool(done == limits)
+
+
+def _limits(limits: Any, where: str) -> Limits:
+    if limits is None:
+        return Limits()
+    if not isinstance(limits, Limits):
+        from .errors import ValidationError
+
+        raise ValidationError("limits", limits, "an etnav.Limits or None", where=where)
+    return limits
 
 
 def _at(i: int, mask: np.ndarray) -> str:

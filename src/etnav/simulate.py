@@ -6,6 +6,7 @@ controller runs through SciPy's ``solve_ivp`` with a terminal event at ``r = eps
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -20,12 +21,22 @@ from scipy.integrate import solve_ivp
 from . import _kernel
 from ._jit import CACHE
 from ._validate import check_choice, check_real, per_run, states
+from .control import eta_min, k2_min
 from .dynamics import arc_step, wrap_angle
-from .errors import ValidationError
+from .errors import GainBoundWarning, ValidationError
 from .params import Gains, Limits, resolve
 from .triggers import Continuous, EventTriggered, SampledTrigger, Trigger, params_matrix
 
-__all__ = ["SimulationResult", "Status", "Trajectory", "default_t_max", "initial_pose", "simulate"]
+__all__ = [
+    "SimulationResult",
+    "Status",
+    "Trajectory",
+    "default_t_cap",
+    "default_t_max",
+    "initial_pose",
+    "simulate",
+    "stall_window",
+]
 
 F = NDArray[np.float64]
 
@@ -36,6 +47,7 @@ class Status(IntEnum):
     CONVERGED = _kernel.CONVERGED
     TIME_LIMIT = _kernel.TIME_LIMIT
     INVALID_INPUT = _kernel.INVALID_INPUT
+    STALLED = _kernel.STALLED
 
     @property
     def message(self) -> str:
@@ -46,7 +58,27 @@ _MESSAGES = {
     Status.CONVERGED: "converged: reached the eps circle around the waypoint",
     Status.TIME_LIMIT: "time limit reached before the eps circle (raise t_max)",
     Status.INVALID_INPUT: "invalid input",
+    Status.STALLED: "stalled: no progress towards the waypoint over the stall window",
 }
+
+#: Most ticks one run may be given (its time limit times its rate): beyond it the tick
+#: count would take hours to run and, near 9.2e18, overflow the engine's int64 counter.
+MAX_TICKS = 10**12
+
+#: The default time limit's factor on the straight-run time ``r0 / u1max`` (see
+#: :func:`default_t_cap`); the slowest converging event-triggered runs measured take
+#: about 5 times it.
+CAP_FACTOR = 100.0
+
+#: Stall rule with the default time limit: a run stops as ``STALLED`` when its distance
+#: to the waypoint has not fallen by this fraction within the stall window
+#: (:func:`stall_window`).
+STALL_FRACTION = 1e-3
+
+#: Runs per call of the compiled engine are limited so that a call does about this many
+#: robot-samples (estimated; about a second on two cores): Ctrl-C is handled between
+#: calls, and the results do not depend on the split.
+CHUNK_WORK = 10_000_000
 
 
 def initial_pose(distance: ArrayLike, heading_error: ArrayLike) -> F:
@@ -55,17 +87,91 @@ def initial_pose(distance: ArrayLike, heading_error: ArrayLike) -> F:
 
     The robot stands at ``(-d, 0)`` so that ``theta_d = 0`` and its heading equals the
     heading error. Returns a ``(..., 3)`` array.
+
+    Raises
+    ------
+    ValidationError
+        For a distance that is negative or not a finite number, or a heading error
+        outside ``[-pi, pi]`` (radians: convert degrees with ``np.deg2rad``).
     """
-    d = np.asarray(distance, dtype=np.float64)
-    e = np.asarray(heading_error, dtype=np.float64)
-    d, e = np.broadcast_arrays(d, e)
+    d = _finite_array("distance", distance, "a finite distance >= 0, m")
+    e = _finite_array("heading_error", heading_error, "a finite angle in [-pi, pi], rad")
+    _first_bad("distance", d, d < 0.0, "a finite distance >= 0, m")
+    _first_bad("heading_error", e, np.abs(e) > math.pi,
+               "an angle in [-pi, pi], rad (degrees? pass np.deg2rad(heading))")
+    try:
+        d, e = np.broadcast_arrays(d, e)
+    except ValueError:
+        raise ValidationError("heading_error.shape", e.shape,
+                              f"a shape that broadcasts with distance.shape = {d.shape}") from None
     return np.stack([-d, np.zeros_like(d), e], axis=-1)
 
 
+def _finite_array(field: str, value: Any, allowed: str) -> F:
+    """``value`` as a float64 array of finite numbers, else a one-line ValidationError."""
+    if isinstance(value, str | bytes):
+        raise ValidationError(field, value, allowed)
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValidationError(field, value, allowed) from None
+    _first_bad(field, a, ~np.isfinite(a), allowed)
+    return a
+
+
+def _first_bad(field: str, a: F, bad: NDArray[np.bool_], allowed: str) -> None:
+    """Raise for the first true entry of ``bad``, naming its index (``field[2, 0]``)."""
+    if not bad.any():
+        return
+    if a.ndim == 0:
+        raise ValidationError(field, float(a), allowed)
+    idx = np.unravel_index(int(np.argmax(bad)), bad.shape)
+    raise ValidationError(f"{field}[{', '.join(map(str, idx))}]", float(a[idx]), allowed)
+
+
 def default_t_max(r0: ArrayLike, u1max: ArrayLike) -> F:
-    """Default time limit, s: ``30 + 4 r0 / u1max``, long enough for any run to finish
-    (the straight run takes ``r0 / u1max``; turning and slowing down cost the rest)."""
+    """The fixed time limit of 0.1.1, s: ``30 + 4 r0 / u1max`` (the straight run takes
+    ``r0 / u1max``; turning and slowing down cost the rest).
+
+    :func:`simulate` uses it only for the continuous trigger now; sampled runs get
+    :func:`default_t_cap` plus the stall rule. The fleet engine still uses it.
+    """
     return 30.0 + 4.0 * np.asarray(r0, dtype=np.float64) / np.asarray(u1max, dtype=np.float64)
+
+
+def default_t_cap(r0: ArrayLike, u1max: ArrayLike, u2max: ArrayLike, k1: ArrayLike = 2.0,
+                  eps: ArrayLike = 0.1) -> F:
+    """Default time limit of a sampled run, s:
+    ``30 + 100 r0 / u1max + 40 pi / u2max + 20 ln(1 + r0 / eps) / (k1 u1max)``.
+
+    A safety net, not the expected time (:func:`simulate` caps it at :data:`MAX_TICKS`
+    samples): runs that stop making progress end earlier, by the stall rule
+    (:func:`stall_window`). The terms cover, many times over, the straight run, the
+    half turn, and the approach within ``1 / k1`` of the waypoint, where ``r`` decays
+    like ``exp(-k1 u1max t)`` at best. The slowest event-triggered runs with gains that
+    satisfy (7)-(8) measured (``alpha`` down to 0.01) take about ``30 r0 / u1max``
+    (``tests/test_trust_engine.py`` checks a random sample).
+    """
+    r0 = np.asarray(r0, dtype=np.float64)
+    u1 = np.asarray(u1max, dtype=np.float64)
+    u2 = np.asarray(u2max, dtype=np.float64)
+    near = np.log1p(r0 / np.asarray(eps, np.float64)) / (np.asarray(k1, np.float64) * u1)
+    return 30.0 + CAP_FACTOR * r0 / u1 + 40.0 * math.pi / u2 + 20.0 * near
+
+
+def stall_window(k1: ArrayLike, u1max: ArrayLike, u2max: ArrayLike, h: ArrayLike) -> F:
+    """Stall window, s: ``60 + 20 (pi / u2max + 1 / (k1 u1max)) + 100 h``.
+
+    With the default time limit a run stops as ``STALLED`` when its distance to the
+    waypoint has not fallen by :data:`STALL_FRACTION` (0.1 %) of its value within this
+    window. The window is many times the slowest progress of a converging run: a half
+    turn takes ``pi / u2max``; close to the waypoint ``r`` decays like
+    ``exp(-k1 u1max t)`` at best; and a held control lasts some samples ``h``.
+    """
+    k1 = np.asarray(k1, dtype=np.float64)
+    u1 = np.asarray(u1max, dtype=np.float64)
+    u2 = np.asarray(u2max, dtype=np.float64)
+    return 60.0 + 20.0 * (math.pi / u2 + 1.0 / (k1 * u1)) + 100.0 * np.asarray(h, np.float64)
 
 
 @dataclass(frozen=True)
@@ -238,7 +344,13 @@ def simulate(
         ``"crossing"`` ends each run at the exact moment its arc enters the ``eps`` circle;
         ``"tick"`` at the first tick found inside it.
     t_max : float or (N,) array, optional
-        Time limit, s. Default :func:`default_t_max` of the initial distance.
+        Hard time limit, s: a sampled run ends ``TIME_LIMIT`` at the first tick at or
+        after it (so ``T < t_max + 1 / rate_hz``; a rate whose period exceeds ``t_max``
+        is rejected). Default (``None``): sampled runs get the generous cap
+        :func:`default_t_cap` and stop early only on evidence, as ``STALLED``, when
+        their distance to the waypoint has not fallen by 0.1 % within
+        :func:`stall_window`; the message names the likely cause. The continuous
+        trigger's default is :func:`default_t_max`.
     record : bool
         Keep the tick-by-tick trajectory (see :meth:`SimulationResult.trajectory`).
     throw : bool, optional
@@ -248,12 +360,31 @@ def simulate(
     Returns
     -------
     SimulationResult
+
+    Warns
+    -----
+    GainBoundWarning
+        When gains violate (7) or (8) for some run (one warning for the batch), unless
+        these gains were already checked against these limits by :meth:`Gains.check`.
+
+    Notes
+    -----
+    ``tf = updates / T``, except that a run that ends within its first sample counts
+    one sample period (its one message was that sample's), so ``tf`` never exceeds
+    ``rate_hz`` there instead of growing like ``1 / T``. ``m_d = s / |displacement|`` is
+    at least 1 (values a few ulps below 1 from round-off are set to 1), and NaN when
+    the displacement is below ``1e-9`` of the distances involved (round-off would then
+    dominate it). A batch is run in parts of about :data:`CHUNK_WORK` robot-samples, so
+    that Ctrl-C stops it within about a second; the results do not depend on the parts.
     """
     gains, limits = resolve(gains, limits)
     trigger = EventTriggered() if trigger is None else trigger
     if not isinstance(trigger, Trigger):
         raise ValidationError("trigger", trigger, "an etnav trigger (Continuous, Periodic, ...)")
     stop = check_choice("stop", stop, ("crossing", "tick"))  # type: ignore[assignment]
+    record = _check_flag("record", record)
+    if throw is not None:
+        throw = _check_flag("throw", throw)
     eps_v = check_real("eps", eps, low=0.0, allow_array=True)
     X, single = states(x0)
     n = X.shape[0]
@@ -273,15 +404,17 @@ def simulate(
     u2max = per_run("u2max", limits.u2max, n)
     eps_a = per_run("eps", eps_v, n)
     r0 = np.hypot(Xrun[:, 0], Xrun[:, 1])
-    if t_max is None:
-        tmax = default_t_max(r0, u1max)
-    else:
-        tmax = per_run("t_max", check_real("t_max", t_max, low=0.0, allow_array=True), n)
     k1 = per_run("k1", gains.k1, n)
     k2 = per_run("k2", gains.k2, n)
     eta = per_run("eta", gains.eta, n)
+    _warn_gains(gains, limits, k1, k2, eta, u1max, u2max)
+    user_tmax = t_max is not None
+    if user_tmax:
+        tmax = per_run("t_max", check_real("t_max", t_max, low=0.0, allow_array=True), n)
 
     if isinstance(trigger, Continuous):
+        if not user_tmax:
+            tmax = default_t_max(r0, u1max)
         out = _simulate_continuous(Xrun, k1, k2, eta, u1max, u2max, eps_a, tmax, record)
         h = None
     elif isinstance(trigger, SampledTrigger):
@@ -293,9 +426,19 @@ def simulate(
             "gamma", check_real("gamma", trigger.gamma_value, low=0.0, allow_array=True, where=w),
             n,
         )
+        if user_tmax:
+            stall_k = np.full(n, np.iinfo(np.int64).max)  # never: a given t_max is the rule
+        else:
+            _check_distance(r0, u1max, h, bad, single)
+            # the cap is a safety net: at most MAX_TICKS samples (tiny u2max)
+            tmax = np.minimum(default_t_cap(r0, u1max, u2max, k1, eps_a), MAX_TICKS * h)
+            with np.errstate(over="ignore", invalid="ignore"):
+                win = np.minimum(np.ceil(stall_window(k1, u1max, u2max, h) / h), 2.0**62)
+            stall_k = win.astype(np.int64)
+        _check_ticks(tmax, h, user_tmax, bad, single)
         out = _simulate_sampled(
-            trigger, Xrun, k1, k2, eta, u1max, u2max, eps_a, h, tmax, gamma, stop == "tick",
-            record,
+            trigger, Xrun, k1, k2, eta, u1max, u2max, eps_a, h, tmax, stall_k, gamma,
+            stop == "tick", record,
         )
     else:
         raise ValidationError("trigger", trigger, "Continuous or a SampledTrigger subclass")
@@ -303,12 +446,34 @@ def simulate(
     status, T, s, ih, e_init, final, updates, min_iet, mean_iet, n_ticks, rec = out
     status[bad] = Status.INVALID_INPUT
     for i in np.flatnonzero(~bad & (status == Status.TIME_LIMIT)):
-        messages[i] = f"{_MESSAGES[Status.TIME_LIMIT]}: t_max = {tmax[i]:.6g} s"
+        if user_tmax:
+            messages[i] = f"{_MESSAGES[Status.TIME_LIMIT]}: t_max = {tmax[i]:.6g} s"
+        else:
+            messages[i] = (
+                f"time limit reached before the eps circle: the default cap t_max = "
+                f"{tmax[i]:.6g} s (see default_t_cap) ran out while the run still made "
+                "progress; pass a larger t_max"
+            )
+            cause = None if h is None else _likely_cause(
+                k1[i], k2[i], eta[i], u1max[i], u2max[i], float(h[i]), eps_a[i], stop)
+            if cause is not None:
+                messages[i] += f"; likely cause: {cause}"
+    for i in np.flatnonzero(~bad & (status == Status.STALLED)):
+        assert h is not None  # only sampled runs stall
+        messages[i] = _stall_message(
+            trigger, final[i], T[i], float(h[i]), k1[i], k2[i], eta[i], u1max[i],
+            u2max[i], eps_a[i], stop,
+        )
     with np.errstate(divide="ignore", invalid="ignore"):
         m_s = s / (T * u1max)
-        m_d = s / np.hypot(final[:, 0] - Xrun[:, 0], final[:, 1] - Xrun[:, 1])
+        disp = np.hypot(final[:, 0] - Xrun[:, 0], final[:, 1] - Xrun[:, 1])
+        scale = np.maximum(r0, np.hypot(final[:, 0], final[:, 1]))
+        # a path is never shorter than its chord: below 1 is round-off; a displacement
+        # within 1e-9 of the distances is round-off itself (NaN, see Notes)
+        m_d = np.where(disp > 1e-9 * scale, np.maximum(s / disp, 1.0), np.nan)
+        span = T if h is None else np.maximum(T, h)  # a run within one sample: one period
+        tf = np.where(T > 0, updates / span, np.nan)
         m_h = ih / e_init
-        tf = np.where(T > 0, updates / T, np.nan)
     for a in (T, s, m_s, m_d, m_h, tf, min_iet, mean_iet):
         a[bad] = np.nan
     final[bad] = np.nan
@@ -319,6 +484,120 @@ def simulate(
         m_h=m_h, updates=updates, tf=tf, min_iet=min_iet, mean_iet=mean_iet, x0=X,
         final=final, n_ticks=n_ticks, _record=rec,
     )
+
+
+def _check_flag(field: str, value: Any) -> bool:
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise ValidationError(field, value, "True or False")
+
+
+def _warn_gains(gains: Gains, limits: Limits, k1: F, k2: F, eta: F, u1max: F,
+                u2max: F) -> None:
+    """One :class:`GainBoundWarning` for the runs whose gains violate (8) or (7), unless
+    ``gains.check(limits)`` already reported them (the CLI does, in its own words)."""
+    if gains._checked_against(limits):
+        return
+    with np.errstate(all="ignore"):
+        k2m = k2_min(k1, u1max, u2max)
+        etam = eta_min(k1, k2, u1max, u2max)
+    bad8 = ~(k2 > k2m)
+    bad7 = ~(eta > etam)
+    nbad = int((bad8 | bad7).sum())
+    if nbad == 0:
+        return
+    n = len(k1)
+    where = "" if n == 1 else f" in {nbad} of {n} runs"
+    if bad8.any():
+        i = int(np.argmax(bad8))
+        at = "" if n == 1 else f" (first at index {i})"
+        text = (f"condition (8) violated{where}{at}: k2 = {k2[i]:.6g} must exceed "
+                f"k2_min = sqrt(2) k1 u1max / u2max = {k2m[i]:.6g}")
+    else:
+        i = int(np.argmax(bad7))
+        at = "" if n == 1 else f" (first at index {i})"
+        text = (f"condition (7) violated{where}{at}: eta = {eta[i]:.6g} must exceed "
+                f"eta_min = {etam[i]:.6g}")
+    warnings.warn(text + "; convergence is not guaranteed by Theorem 1", GainBoundWarning,
+                  stacklevel=3)
+
+
+def _check_distance(r0: F, u1max: F, h: F, bad: NDArray[np.bool_], single: bool) -> None:
+    """Reject distances the robot could not cover within :data:`MAX_TICKS` samples."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        far = ~(r0 / (u1max * h) <= MAX_TICKS) & ~bad
+    if far.any():
+        i = int(np.argmax(far))
+        at = "" if single else f"[{i}]"
+        raise ValidationError(
+            f"x0{at} distance", float(r0[i]),
+            f"a distance the robot covers within {MAX_TICKS:.0e} samples at u1max = "
+            f"{u1max[i]:.6g} m/s and rate_hz = {1.0 / h[i]:.6g}: at most "
+            f"{MAX_TICKS * u1max[i] * h[i]:.6g} m",
+        )
+
+
+def _check_ticks(tmax: F, h: F, user_tmax: bool, bad: NDArray[np.bool_], single: bool) -> None:
+    """Reject time limits shorter than a sample or longer than :data:`MAX_TICKS` samples."""
+    short = (h > tmax) & ~bad
+    if short.any():
+        i = int(np.argmax(short))
+        at = "" if single else f"[{i}]"
+        which = "t_max" if user_tmax else "the default time limit"
+        raise ValidationError(
+            f"rate_hz{at}", float(1.0 / h[i]),
+            f"a rate whose sample period does not exceed {which} = {tmax[i]:.6g} s: "
+            f"rate_hz >= {1.0 / tmax[i]:.6g} Hz",
+        )
+    with np.errstate(over="ignore", invalid="ignore"):
+        over = ~(tmax / h <= MAX_TICKS) & ~bad
+    if over.any():  # only a given t_max: the default is capped
+        i = int(np.argmax(over))
+        at = "" if single else f"[{i}]"
+        raise ValidationError(
+            f"t_max{at}", float(tmax[i]),
+            f"at most {MAX_TICKS:.0e} samples at rate_hz = {1.0 / h[i]:.6g}: "
+            f"t_max <= {MAX_TICKS * h[i]:.6g} s",
+        )
+
+
+def _likely_cause(k1: float, k2: float, eta: float, u1max: float, u2max: float, h: float,
+                  eps: float, stop: str) -> str | None:
+    """Why a sampled run may fail to converge, in words, or None when nothing in its
+    settings explains it (the checks are in order of likelihood)."""
+    if not (k2 > k2_min(k1, u1max, u2max)) or not (eta > eta_min(k1, k2, u1max, u2max)):
+        return "the gains violate (7) or (8) (see Gains.check)"
+    # one sample of the held control overshoots: the linear zone of u1 (k1 u1max h),
+    # the heading loop (k2 h) or a turn of more than a radian per sample
+    if k1 * u1max * h > 1.0 or k2 * h > 2.0 or u2max * h > 1.0:
+        return (
+            f"rate_hz = {1 / h:.4g} Hz is too low for the gains (k1 u1max h = "
+            f"{k1 * u1max * h:.3g}, k2 h = {k2 * h:.3g}, u2max h = {u2max * h:.3g} rad per "
+            "sample; about 1 or less works): raise rate_hz or lower the gains"
+        )
+    if stop == "tick" and eps < u1max * h:
+        return (
+            f"stop='tick' with eps = {eps:.4g} m below the step u1max h = {u1max * h:.4g} m "
+            "(the ticks can jump over the circle): use stop='crossing' or a larger eps"
+        )
+    return None
+
+
+def _stall_message(trigger: Trigger, final: F, T: float, h: float, k1: float,
+                   k2: float, eta: float, u1max: float, u2max: float, eps: float,
+                   stop: str) -> str:
+    """The one-line message of a ``STALLED`` run, with its likely cause."""
+    r = float(np.hypot(final[0], final[1]))
+    win = float(stall_window(k1, u1max, u2max, h))
+    cause = _likely_cause(k1, k2, eta, u1max, u2max, h, eps, stop)
+    if cause is None:
+        cause = (
+            "the held control chatters (the event trigger sends too rarely: raise alpha, "
+            "gamma or rate_hz)" if isinstance(trigger, EventTriggered)
+            else "the sampled control chatters: raise rate_hz or lower the gains"
+        )
+    return (f"stalled at T = {T:.6g} s: the distance to the waypoint ({r:.4g} m) did not "
+            f"fall by {100 * STALL_FRACTION:g} % in {win:.4g} s; likely cause: {cause}")
 
 
 def _mixed_order(n: int) -> NDArray[np.int64]:
@@ -332,7 +611,7 @@ def _mixed_order(n: int) -> NDArray[np.int64]:
 
 def _simulate_sampled(
     trigger: SampledTrigger, X: F, k1: F, k2: F, eta: F, u1max: F, u2max: F, eps: F, h: F,
-    tmax: F, gamma: F, stop_at_tick: bool, record: bool,
+    tmax: F, stall_k: NDArray[np.int64], gamma: F, stop_at_tick: bool, record: bool,
 ) -> tuple[Any, ...]:
     n = X.shape[0]
     tparams = params_matrix(trigger, n)
@@ -342,25 +621,61 @@ def _simulate_sampled(
     updates = np.empty(n, np.int64)
     min_iet, first, last = (np.empty(n) for _ in range(3))
     n_ticks = np.empty(n, np.int64)
-    if record:
-        kmax = int(np.max(np.ceil(tmax / h - 1e-9))) + 1
-        rec_X = np.full((n, kmax + 1, 3), np.nan)
-        rec_U = np.full((n, kmax, 2), np.nan)
-        rec_sent = np.zeros((n, kmax), np.bool_)
-    else:
-        rec_X, rec_U, rec_sent = np.empty((1, 1, 3)), np.empty((1, 1, 2)), np.empty((1, 1), bool)
+    kmax = np.ceil(tmax / h - 1e-9)
     rule = type(trigger).decide
     kind = _kernel.BUILTIN_KIND.get(rule, -1)
     kernel = _kernel.run_batch if kind >= 0 else _kernel.run_batch_uncached
-    kernel(
-        None if kind >= 0 else rule, kind, _mixed_order(n), np.ascontiguousarray(X), k1, k2,
-        eta, u1max, u2max, eps, h, tmax, gamma, tparams, stop_at_tick, record, status, T, s,
-        ih, e_init, final, updates, min_iet, first, last, n_ticks, rec_X, rec_U, rec_sent,
-    )
+    X = np.ascontiguousarray(X)
+    shrink2 = (1.0 - STALL_FRACTION) ** 2
+
+    def run(rec_X: F, rec_U: F, rec_sent: NDArray[np.bool_], record: bool) -> None:
+        for a, b in _chunks(X, u1max, u2max, h, kmax):
+            r = (slice(a, b),) if record else (slice(0, 1),)
+            kernel(
+                None if kind >= 0 else rule, kind, _mixed_order(b - a), X[a:b], k1[a:b],
+                k2[a:b], eta[a:b], u1max[a:b], u2max[a:b], eps[a:b], h[a:b], tmax[a:b],
+                stall_k[a:b], shrink2, gamma[a:b], tparams[a:b], stop_at_tick, record,
+                status[a:b], T[a:b], s[a:b], ih[a:b], e_init[a:b], final[a:b], updates[a:b],
+                min_iet[a:b], first[a:b], last[a:b], n_ticks[a:b], rec_X[r], rec_U[r],
+                rec_sent[r],
+            )
+
+    no_rec = np.empty((1, 1, 3)), np.empty((1, 1, 2)), np.empty((1, 1), bool)
+    rec = None
+    if record:
+        kk = int(kmax.max()) + 1 if n else 1
+        if n * kk * 48 > 2**28:
+            # a long limit (the default cap): run once to learn the ticks each run
+            # takes, then again with room for exactly those (same inputs, same bits)
+            run(*no_rec, False)
+            kk = int(n_ticks.max()) + 1
+        rec_X = np.full((n, kk + 1, 3), np.nan)
+        rec_U = np.full((n, kk, 2), np.nan)
+        rec_sent = np.zeros((n, kk), np.bool_)
+        run(rec_X, rec_U, rec_sent, True)
+        rec = ("sampled", rec_X, rec_U, rec_sent, h, gamma)
+    else:
+        run(*no_rec, False)
     with np.errstate(divide="ignore", invalid="ignore"):
         mean_iet = np.where(updates > 1, (last - first) / (updates - 1), np.nan)
-    rec = ("sampled", rec_X, rec_U, rec_sent, h, gamma) if record else None
     return status, T, s, ih, e_init, final, updates, min_iet, mean_iet, n_ticks, rec
+
+
+def _chunks(X: F, u1max: F, u2max: F, h: F, kmax: F) -> list[tuple[int, int]]:
+    """Contiguous ``[a, b)`` parts of the batch of about :data:`CHUNK_WORK` estimated
+    robot-samples each (a run is estimated at twice its straight run plus a half turn,
+    at most its tick limit)."""
+    n = X.shape[0]
+    if n == 0:
+        return []
+    r = np.hypot(X[:, 0], X[:, 1])
+    est = np.minimum(kmax, (2.0 * r / u1max + math.pi / u2max + 1.0) / h)
+    cum = np.cumsum(est)
+    if cum[-1] <= CHUNK_WORK:
+        return [(0, n)]
+    cuts = np.searchsorted(cum, np.arange(CHUNK_WORK, cum[-1], CHUNK_WORK), side="right")
+    edges = np.unique(np.concatenate(([0], np.minimum(cuts, n), [n])))
+    return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]
 
 
 @nb.njit(cache=CACHE)

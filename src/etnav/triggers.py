@@ -26,6 +26,7 @@ import numpy as np
 
 from . import _kernel
 from ._validate import Number, check_real
+from .errors import ValidationError
 from .params import _eq
 
 __all__ = ["Continuous", "EventTriggered", "Periodic", "SampledTrigger", "Trigger"]
@@ -52,6 +53,9 @@ class SampledTrigger(Trigger):
 
     rate_hz: Number
     decide: ClassVar[Any]
+    #: Names of the values :meth:`params` returns, for error messages (``p0, p1...``
+    #: when empty).
+    param_names: ClassVar[tuple[str, ...]] = ()
 
     @property
     def gamma_value(self) -> Number:
@@ -112,6 +116,7 @@ class EventTriggered(SampledTrigger):
     rate_hz: Number = 5.0
     name: ClassVar[str] = "event"
     decide: ClassVar[Any] = _kernel.decide_event
+    param_names: ClassVar[tuple[str, ...]] = ("alpha",)
 
     def __post_init__(self) -> None:
         w = "EventTriggered"
@@ -151,8 +156,25 @@ def make_trigger(name: str, **kwargs: Any) -> Trigger:
 
 
 def params_matrix(trigger: SampledTrigger, n: int) -> np.ndarray:
-    """Stack ``trigger.params()`` into a C-contiguous (n, P) float64 array (P >= 1)."""
-    vals = [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in trigger.params()]
+    """Stack ``trigger.params()`` into a C-contiguous (n, P) float64 array (P >= 1).
+
+    Each value must be a scalar or have one entry per run (or exactly one); otherwise a
+    :class:`ValidationError` names the field, the length given and the length needed.
+    """
+    from ._validate import per_run
+
+    names = tuple(getattr(trigger, "param_names", ()))
+    where = type(trigger).__name__
+    vals = []
+    for j, v in enumerate(trigger.params()):
+        field = names[j] if j < len(names) else f"params()[{j}]"
+        try:
+            vals.append(per_run(field, v, n))
+        except ValidationError as exc:
+            raise ValidationError(exc.field, exc.value, exc.allowed, where=where) from None
+        except (TypeError, ValueError):
+            raise ValidationError(field, v, "a number or an array of numbers",
+                                  where=where) from None
     if not vals:
         return np.zeros((n, 1))
     return np.ascontiguousarray(np.stack(vals, axis=1))
