@@ -80,6 +80,10 @@ STALL_FRACTION = 1e-3
 #: calls, and the results do not depend on the split.
 CHUNK_WORK = 10_000_000
 
+#: With ``record=True``, a record larger than this (bytes) for the time limit is not
+#: allocated up front: the batch runs once to learn its tick counts, then again.
+REC_BYTES = 2**28
+
 
 def initial_pose(distance: ArrayLike, heading_error: ArrayLike) -> F:
     """The paper's initial condition: distance ``d`` (m) from the waypoint at the origin
@@ -503,23 +507,21 @@ def _warn_gains(gains: Gains, limits: Limits, k1: F, k2: F, eta: F, u1max: F,
         etam = eta_min(k1, k2, u1max, u2max)
     bad8 = ~(k2 > k2m)
     bad7 = ~(eta > etam)
-    nbad = int((bad8 | bad7).sum())
-    if nbad == 0:
+    if not (bad8.any() or bad7.any()):
         return
     n = len(k1)
-    where = "" if n == 1 else f" in {nbad} of {n} runs"
-    if bad8.any():
-        i = int(np.argmax(bad8))
-        at = "" if n == 1 else f" (first at index {i})"
-        text = (f"condition (8) violated{where}{at}: k2 = {k2[i]:.6g} must exceed "
-                f"k2_min = sqrt(2) k1 u1max / u2max = {k2m[i]:.6g}")
-    else:
-        i = int(np.argmax(bad7))
-        at = "" if n == 1 else f" (first at index {i})"
-        text = (f"condition (7) violated{where}{at}: eta = {eta[i]:.6g} must exceed "
-                f"eta_min = {etam[i]:.6g}")
-    warnings.warn(text + "; convergence is not guaranteed by Theorem 1", GainBoundWarning,
-                  stacklevel=3)
+    parts = []
+    for bad, cond, name, val, bound, bound_name in (
+        (bad8, 8, "k2", k2, k2m, "k2_min = sqrt(2) k1 u1max / u2max"),
+        (bad7, 7, "eta", eta, etam, "eta_min"),
+    ):
+        if bad.any():
+            i = int(np.argmax(bad))
+            where = "" if n == 1 else f" in {int(bad.sum())} of {n} runs (first at index {i})"
+            parts.append(f"condition ({cond}) violated{where}: {name} = {val[i]:.6g} must "
+                         f"exceed {bound_name} = {bound[i]:.6g}")
+    warnings.warn("; ".join(parts) + "; convergence is not guaranteed by Theorem 1",
+                  GainBoundWarning, stacklevel=3)
 
 
 def _check_distance(r0: F, u1max: F, h: F, bad: NDArray[np.bool_], single: bool) -> None:
@@ -644,7 +646,7 @@ def _simulate_sampled(
     rec = None
     if record:
         kk = int(kmax.max()) + 1 if n else 1
-        if n * kk * 48 > 2**28:
+        if n * kk * 48 > REC_BYTES:
             # a long limit (the default cap): run once to learn the ticks each run
             # takes, then again with room for exactly those (same inputs, same bits)
             run(*no_rec, False)
@@ -670,7 +672,7 @@ def _chunks(X: F, u1max: F, u2max: F, h: F, kmax: F) -> list[tuple[int, int]]:
         return []
     r = np.hypot(X[:, 0], X[:, 1])
     est = np.minimum(kmax, (2.0 * r / u1max + math.pi / u2max + 1.0) / h)
-    cum = np.cumsum(est)
+    cum = np.cumsum(np.nan_to_num(est, nan=1.0))
     if cum[-1] <= CHUNK_WORK:
         return [(0, n)]
     cuts = np.searchsorted(cum, np.arange(CHUNK_WORK, cum[-1], CHUNK_WORK), side="right")
