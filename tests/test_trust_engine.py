@@ -201,6 +201,11 @@ def test_wrap_lands_in_range_and_kernel_matches_numpy_bit_for_bit() -> None:
     assert (w >= -math.pi).all() and (w < math.pi).all()
     assert abs(_kernel.wrap(1e20)) < math.pi and abs(_kernel.wrap(1e16)) < math.pi
     assert wrap_angle(math.pi) == -math.pi and isinstance(wrap_angle(1.0), np.floating)
+    # the engine's per-sample fast path is the same product form on ordinary angles
+    small = a[np.abs(a) < 10.0]
+    fast = np.array([_kernel.wrap_fast(float(v)) for v in small])
+    inside = (fast >= -math.pi) & (fast < math.pi)
+    assert inside.mean() > 0.999 and fast[inside].tobytes() == w[np.abs(a) < 10.0][inside].tobytes()
 
 
 def test_wrap_of_huge_angles_is_an_exact_reduction() -> None:
@@ -321,7 +326,7 @@ def test_per_run_trigger_parameters_of_the_wrong_length() -> None:
     with pytest.raises(ValidationError, match=r"EventTriggered: alpha\.shape = \(2,\) .*\(3,\) "
                                               r"for 3 runs \(got 2 values\)"):
         simulate(x0, trigger=etnav.EventTriggered(alpha=[0.5, 1.0]))
-    with pytest.raises(ValidationError, match=r"EventTriggered: alpha\.shape = \(0,\) "):
+    with pytest.raises(ValidationError, match=r"^EventTriggered: alpha = \[\] .*non-empty"):
         etnav.EventTriggered(alpha=[])
     with pytest.raises(ValidationError, match=r"gamma\.shape = \(2,\)"):
         simulate(x0, trigger=etnav.EventTriggered(gamma=[1.0, 2.0]))

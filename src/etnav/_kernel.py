@@ -37,7 +37,7 @@ from ._jit import CACHE
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
-INV_TWO_PI = 1.0 / TWO_PI  # a product, not a division, in the hot wrap()
+INV_TWO_PI = 1.0 / TWO_PI  # a product, not a division, in the hot wrap_fast()
 
 CONVERGED = 0
 TIME_LIMIT = 1
@@ -101,13 +101,24 @@ def atan_small(z: float) -> float:
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def wrap_fast(a: float) -> float:
+    """The product form of :func:`wrap` alone, for the engine's per-sample angles, which
+    stay within a few pi (a wrapped heading plus one sample's turn, differences of
+    wrapped angles). It is 0.1.1's ``wrap``, bit for bit; the checks of :func:`wrap`
+    cost the engine about 2 % there (measured on one thread)."""
+    return a - TWO_PI * math.floor((a + PI) * INV_TWO_PI)
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def wrap(a: float) -> float:
     """Wrap into [-pi, pi) (same steps as :func:`etnav.dynamics.wrap_angle`, bit for bit).
 
     Any finite ``a`` gives a value in ``[-pi, pi)``: beyond :data:`WRAP_BIG` the
-    argument is first reduced exactly by ``fmod`` (rare: the engine's angles stay
-    within a few pi), and the last two tests move a result that round-off left on the
-    wrong side of the boundary by one period (which is exact there).
+    argument is first reduced exactly by ``fmod`` (the product form loses the period
+    there, and Numba's integer ``floor`` overflows past 9.2e18), then the product form
+    (:func:`wrap_fast`), and a result that round-off left just outside the interval is
+    moved by one period (exact there). Used on inputs (the initial heading) and where
+    the argument is not bounded by construction.
     """
     if abs(a) > WRAP_BIG:
         a = np.fmod(a, TWO_PI)  # exact (math.fmod is not in Numba)
@@ -277,7 +288,7 @@ def abs_quad_integral(e0, em, e1, tau):
         for j in range(n + 1):
             sj = j / n
             w = 1.0 if (j == 0 or j == n) else (4.0 if j % 2 == 1 else 2.0)
-            acc += w * abs(wrap(e0 + sj * (a + sj * c)))
+            acc += w * abs(wrap_fast(e0 + sj * (a + sj * c)))
         return tau * acc / (3.0 * n)
     # roots of q(s) = e0 + a s + c s^2 in (0, 1)
     r1 = 2.0
@@ -314,7 +325,7 @@ def _e_rate(x, y, th, c, s, u1, u2, t, e0):
     """Heading error (unwrapped to be continuous from ``e0``), its rate
     ``e' = u2 - u1 (x sin(theta) - y cos(theta)) / r^2`` and ``r^2`` at ``t`` on the arc."""
     px, py, ct, st = arc_point(x, y, c, s, u1, u2, t)
-    e = e0 + wrap(wrap(th + u2 * t - math.atan2(-py, -px)) - e0)
+    e = e0 + wrap_fast(wrap_fast(th + u2 * t - math.atan2(-py, -px)) - e0)
     r2 = px * px + py * py
     rate = u2 - (u1 * (px * st - py * ct) / r2 if r2 > 0.0 else 0.0)
     return e, rate, r2
@@ -570,16 +581,16 @@ def sample_heading(x, y, th, c, s, q, r2, e0, u1, u2, tau):
     if dot > 0.0 and abs(crs) <= SMALL_ANGLE * dot:
         em = e0 + 0.5 * u2 * tau - atan_small(crs / dot)
     else:
-        em = e0 + wrap(wrap(th + 0.5 * u2 * tau - math.atan2(-ym, -xm)) - e0)
-    the = wrap(th + u2 * tau)
+        em = e0 + wrap_fast(wrap_fast(th + 0.5 * u2 * tau - math.atan2(-ym, -xm)) - e0)
+    the = wrap_fast(th + u2 * tau)
     crs = x * ye - y * xe
     dot = x * xe + y * ye
     if dot > 0.0 and abs(crs) <= SMALL_ANGLE * dot:
         ee = e0 + u2 * tau - atan_small(crs / dot)
-        ee_w = wrap(ee)
+        ee_w = wrap_fast(ee)
     else:
-        ee_w = wrap(the - math.atan2(-ye, -xe))
-        ee = em + wrap(ee_w - em)
+        ee_w = wrap_fast(the - math.atan2(-ye, -xe))
+        ee = em + wrap_fast(ee_w - em)
     if max(abs(e0), abs(em), abs(ee)) < E_SMALL:
         # |e| this small contributes at most E_SMALL * tau: the kink-exact quadratic
         # (relative error ~1e-4 of that) is ample and cheaper than locating roots

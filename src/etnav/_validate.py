@@ -63,9 +63,10 @@ def check_real(
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValidationError(field, value, "an array of numbers", where=where) from None
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValidationError(f"{field}.shape", arr.shape, "a scalar or a non-empty 1-D array",
-                              where=where)
+    if arr.ndim != 1:
+        raise ValidationError(f"{field}.shape", arr.shape, "a scalar or a 1-D array", where=where)
+    if arr.size == 0:
+        raise ValidationError(field, value, "a scalar or a non-empty 1-D array", where=where)
     with np.errstate(invalid="ignore"):
         bad = ~np.isfinite(arr)
         if low is not None:
