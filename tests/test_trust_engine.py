@@ -168,7 +168,11 @@ def test_a_tick_count_beyond_the_engine_is_rejected() -> None:
         simulate(initial_pose(1e30, 0.0))
     X = initial_pose(np.array([2.0, 1e30]), 0.0)
     with pytest.raises(ValidationError, match=r"x0\[1\] distance"):
-        simulate(X, throw=False)
+        simulate(X, throw=True)
+    res = simulate(X)  # in a batch: that row is invalid, the others run
+    assert res.status.tolist() == [Status.CONVERGED, Status.INVALID_INPUT]
+    assert res.messages[1].startswith("invalid input: x0[1] distance = 1e+30")
+    assert np.isnan(res.T[1]) and np.isnan(res.final[1]).all()
     with pytest.raises(ValidationError, match=r"^t_max = 1e\+30 .*t_max <= "):
         simulate([-2.0, 0.0, 0.0], t_max=1e30)
     assert MAX_TICKS * 0.2 < 1e30

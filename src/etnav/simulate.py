@@ -433,7 +433,11 @@ def simulate(
         if user_tmax:
             stall_k = np.full(n, np.iinfo(np.int64).max)  # never: a given t_max is the rule
         else:
-            _check_distance(r0, u1max, h, bad, single)
+            far = _far_starts(r0, u1max, h, bad, single, throw, messages)
+            if far.any():  # marked INVALID_INPUT (throw=False): run a neutral state
+                bad |= far
+                Xrun[far] = [1.0, 0.0, 0.0]
+                r0[far] = 1.0
             # the cap is a safety net: at most MAX_TICKS samples (tiny u2max)
             tmax = np.minimum(default_t_cap(r0, u1max, u2max, k1, eps_a), MAX_TICKS * h)
             with np.errstate(over="ignore", invalid="ignore"):
@@ -524,19 +528,23 @@ def _warn_gains(gains: Gains, limits: Limits, k1: F, k2: F, eta: F, u1max: F,
                   GainBoundWarning, stacklevel=3)
 
 
-def _check_distance(r0: F, u1max: F, h: F, bad: NDArray[np.bool_], single: bool) -> None:
-    """Reject distances the robot could not cover within :data:`MAX_TICKS` samples."""
+def _far_starts(r0: F, u1max: F, h: F, bad: NDArray[np.bool_], single: bool, throw: bool,
+                messages: list[str]) -> NDArray[np.bool_]:
+    """Initial states too far to cover within :data:`MAX_TICKS` samples: raised (with
+    ``throw``) or given an ``invalid input`` message, like a non-finite state."""
     with np.errstate(over="ignore", invalid="ignore"):
         far = ~(r0 / (u1max * h) <= MAX_TICKS) & ~bad
-    if far.any():
-        i = int(np.argmax(far))
-        at = "" if single else f"[{i}]"
-        raise ValidationError(
-            f"x0{at} distance", float(r0[i]),
+    for i in np.flatnonzero(far):
+        err = ValidationError(
+            f"x0{'' if single else f'[{i}]'} distance", float(r0[i]),
             f"a distance the robot covers within {MAX_TICKS:.0e} samples at u1max = "
             f"{u1max[i]:.6g} m/s and rate_hz = {1.0 / h[i]:.6g}: at most "
             f"{MAX_TICKS * u1max[i] * h[i]:.6g} m",
         )
+        if throw:
+            raise err
+        messages[i] = f"invalid input: {err}"
+    return far
 
 
 def _check_ticks(tmax: F, h: F, user_tmax: bool, bad: NDArray[np.bool_], single: bool) -> None:
