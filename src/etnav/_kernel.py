@@ -37,11 +37,20 @@ from ._jit import CACHE
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
-INV_TWO_PI = 1.0 / TWO_PI  # a product, not a division, in the hot wrap()
+INV_TWO_PI = 1.0 / TWO_PI  # a product, not a division, in the hot wrap_fast()
 
 CONVERGED = 0
 TIME_LIMIT = 1
 INVALID_INPUT = 2
+#: No progress towards the waypoint over the stall window (only with the default time
+#: limit; see :func:`etnav.simulate`). New codes go after the existing ones: the fleet
+#: engine imports these.
+STALLED = 3
+
+#: Beyond this magnitude :func:`wrap` first reduces its argument exactly by ``fmod``: the
+#: product form's ``floor`` loses the period (and Numba's integer ``floor`` overflows
+#: past 9.2e18), while below it the product form is within an ulp of ``|a|``.
+WRAP_BIG = 1048576.0
 
 #: Largest path length of one quintic piece of the heading integral, as a fraction of
 #: the distance to the waypoint at its nodes (``theta_d`` turns fast close to it).
@@ -92,9 +101,33 @@ def atan_small(z: float) -> float:
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def wrap(a: float) -> float:
-    """Wrap into [-pi, pi) (same formula as :func:`etnav.dynamics.wrap_angle`)."""
+def wrap_fast(a: float) -> float:
+    """The product form of :func:`wrap` alone, for the engine's per-sample angles, which
+    stay within a few pi (a wrapped heading plus one sample's turn, differences of
+    wrapped angles). It is 0.1.1's ``wrap``, bit for bit; the checks of :func:`wrap`
+    cost the engine about 2 % there (measured on one thread)."""
     return a - TWO_PI * math.floor((a + PI) * INV_TWO_PI)
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def wrap(a: float) -> float:
+    """Wrap into [-pi, pi) (same steps as :func:`etnav.dynamics.wrap_angle`, bit for bit).
+
+    Any finite ``a`` gives a value in ``[-pi, pi)``: beyond :data:`WRAP_BIG` the
+    argument is first reduced exactly by ``fmod`` (the product form loses the period
+    there, and Numba's integer ``floor`` overflows past 9.2e18), then the product form
+    (:func:`wrap_fast`), and a result that round-off left just outside the interval is
+    moved by one period (exact there). Used on inputs (the initial heading) and where
+    the argument is not bounded by construction.
+    """
+    if abs(a) > WRAP_BIG:
+        a = np.fmod(a, TWO_PI)  # exact (math.fmod is not in Numba)
+    w = a - TWO_PI * math.floor((a + PI) * INV_TWO_PI)
+    if w >= PI:
+        w -= TWO_PI
+    elif w < -PI:
+        w += TWO_PI
+    return w
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
@@ -255,7 +288,7 @@ def abs_quad_integral(e0, em, e1, tau):
         for j in range(n + 1):
             sj = j / n
             w = 1.0 if (j == 0 or j == n) else (4.0 if j % 2 == 1 else 2.0)
-            acc += w * abs(wrap(e0 + sj * (a + sj * c)))
+            acc += w * abs(wrap_fast(e0 + sj * (a + sj * c)))
         return tau * acc / (3.0 * n)
     # roots of q(s) = e0 + a s + c s^2 in (0, 1)
     r1 = 2.0
@@ -292,7 +325,7 @@ def _e_rate(x, y, th, c, s, u1, u2, t, e0):
     """Heading error (unwrapped to be continuous from ``e0``), its rate
     ``e' = u2 - u1 (x sin(theta) - y cos(theta)) / r^2`` and ``r^2`` at ``t`` on the arc."""
     px, py, ct, st = arc_point(x, y, c, s, u1, u2, t)
-    e = e0 + wrap(wrap(th + u2 * t - math.atan2(-py, -px)) - e0)
+    e = e0 + wrap_fast(wrap_fast(th + u2 * t - math.atan2(-py, -px)) - e0)
     r2 = px * px + py * py
     rate = u2 - (u1 * (px * st - py * ct) / r2 if r2 > 0.0 else 0.0)
     return e, rate, r2
@@ -548,16 +581,16 @@ def sample_heading(x, y, th, c, s, q, r2, e0, u1, u2, tau):
     if dot > 0.0 and abs(crs) <= SMALL_ANGLE * dot:
         em = e0 + 0.5 * u2 * tau - atan_small(crs / dot)
     else:
-        em = e0 + wrap(wrap(th + 0.5 * u2 * tau - math.atan2(-ym, -xm)) - e0)
-    the = wrap(th + u2 * tau)
+        em = e0 + wrap_fast(wrap_fast(th + 0.5 * u2 * tau - math.atan2(-ym, -xm)) - e0)
+    the = wrap_fast(th + u2 * tau)
     crs = x * ye - y * xe
     dot = x * xe + y * ye
     if dot > 0.0 and abs(crs) <= SMALL_ANGLE * dot:
         ee = e0 + u2 * tau - atan_small(crs / dot)
-        ee_w = wrap(ee)
+        ee_w = wrap_fast(ee)
     else:
-        ee_w = wrap(the - math.atan2(-ye, -xe))
-        ee = em + wrap(ee_w - em)
+        ee_w = wrap_fast(the - math.atan2(-ye, -xe))
+        ee = em + wrap_fast(ee_w - em)
     if max(abs(e0), abs(em), abs(ee)) < E_SMALL:
         # |e| this small contributes at most E_SMALL * tau: the kink-exact quadratic
         # (relative error ~1e-4 of that) is ample and cheaper than locating roots
@@ -611,6 +644,8 @@ def _run_batch(
     eps,
     h,
     t_max,
+    stall_k,
+    stall_shrink2,
     gamma,
     tparams,
     stop_at_tick,
@@ -645,6 +680,12 @@ def _run_batch(
     Inputs are 1-D float64 arrays of length N (``X0`` is (N, 3), ``tparams`` (N, P));
     outputs are written in place. ``rec_*`` are written only when ``record`` is true and
     must then have room for ``ceil(max(t_max) / h) + 1`` ticks.
+
+    Stall rule: a run whose squared distance has not fallen below ``stall_shrink2`` times
+    its value at the last mark within ``stall_k[i]`` ticks stops with :data:`STALLED`
+    (a mark is set at the start and whenever it does fall below). ``stall_k[i]`` above
+    the run's tick count switches the rule off. Two comparisons a tick; the run's other
+    results do not depend on it.
     """
     n = X0.shape[0]
     for j in nb.prange(n):
@@ -670,6 +711,9 @@ def _run_batch(
         kmax = int(math.ceil(t_max[i] / hi_ - 1e-9))  # noqa: RUF046
         r2 = x * x + y * y
         k = 0
+        r2_mark = r2 * stall_shrink2
+        k_mark = 0
+        win = stall_k[i]
         c = math.cos(th)
         s = math.sin(th)
         if r2 <= eps2:
@@ -724,6 +768,12 @@ def _run_batch(
                 t = k * hi_
                 if stop_at_tick and r2 <= eps2:
                     st = CONVERGED
+                    break
+                if r2 < r2_mark:
+                    r2_mark = r2 * stall_shrink2
+                    k_mark = k
+                elif k - k_mark >= win:
+                    st = STALLED
                     break
         status[i] = st
         T[i] = t
