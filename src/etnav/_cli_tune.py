@@ -133,7 +133,8 @@ def reproduce(
         # Typer would turn this into a silent exit 130: say what is kept and how to go on
         typer.echo(f"interrupted: finished chunks are kept in {Path(out) / 'chunks'}; resume "
                    f"with: etnav reproduce --out {shlex.quote(out)}", err=True)
-        raise typer.Exit(code=130) from None
+        # SystemExit, not typer.Exit: cli.main would add its generic "interrupted" line
+        raise SystemExit(130) from None
     except EtnavError as exc:
         fail(str(exc))
     except OSError as exc:
