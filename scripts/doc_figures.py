@@ -23,10 +23,11 @@ def main() -> int:
     import numpy as np
 
     import etnav
-    from etnav import figures, fleet_plots
-    from etnav.plots import plot_run
+    from etnav.plots import fleet as fleet_plots
+    from etnav.plots import paper as figures
+    from etnav.plots.run import plot_run
     from etnav.scenario import load_scenario
-    from etnav.tuning import SweepSettings, pareto_table, sweep
+    from etnav.study.settings import SweepSettings, pareto_table, sweep
 
     IMG.mkdir(parents=True, exist_ok=True)
     meta = {"Software": None}  # no version or date: same results, same file

@@ -16,10 +16,10 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from etnav import table1 as t1
 from etnav.cli import app
-from etnav.reproduce import ChunkStore, compute_chunks, reproduce
-from etnav.tuning import SweepSettings, run_chunk, sweep
+from etnav.study import table1 as t1
+from etnav.study.reproduce import ChunkStore, compute_chunks, reproduce
+from etnav.study.settings import SweepSettings, run_chunk, sweep
 
 TINY = SweepSettings(
     distances=(0.5, 2.0, 5.0),
@@ -86,7 +86,7 @@ RESUME = SweepSettings(
 def test_resume_after_sigkill_recomputes_only_missing_chunks(tmp_path):
     s = RESUME
     s.to_toml(tmp_path / "settings.toml")
-    code = ("import sys; from etnav.tuning import SweepSettings, sweep; "
+    code = ("import sys; from etnav.study.settings import SweepSettings, sweep; "
             "sweep(SweepSettings.from_toml(sys.argv[1]), store=sys.argv[2])")
     proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "settings.toml"),
                              str(tmp_path)])

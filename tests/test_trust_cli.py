@@ -84,16 +84,16 @@ def one_line(code: int, err: str, *needles: str) -> str:
 @pytest.fixture
 def no_compute(monkeypatch: pytest.MonkeyPatch) -> None:
     """Fail the test if any command starts computing (outputs must be checked first)."""
-    import etnav._cli_simulate
+    import etnav.cli.simulate
     import etnav.scenario
-    import etnav.tuning
+    import etnav.study.settings
 
     def boom(*_a: object, **_k: object) -> None:
         raise AssertionError("computed before the bad argument was reported")
 
-    monkeypatch.setattr(etnav._cli_simulate, "simulate", boom)
+    monkeypatch.setattr(etnav.cli.simulate, "simulate", boom)
     monkeypatch.setattr(etnav.scenario.Scenario, "run", boom)
-    monkeypatch.setattr(etnav.tuning, "sweep", boom)
+    monkeypatch.setattr(etnav.study.settings, "sweep", boom)
 
 
 # --------------------------------------------------------------------------- simulate --plot

@@ -26,12 +26,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 
 import etnav
-from etnav import figures, fleet_plots
-from etnav import table1 as t1
 from etnav.fleet import simulate_fleet
 from etnav.missions import Mission
-from etnav.plots import plot_run
-from etnav.tuning import SweepSettings, pareto_table, sweep
+from etnav.plots import fleet as fleet_plots
+from etnav.plots import paper as figures
+from etnav.plots.run import plot_run
+from etnav.study import table1 as t1
+from etnav.study.settings import SweepSettings, pareto_table, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -19,15 +19,15 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from etnav import robustness as rb
 from etnav._atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from etnav.cli import app
 from etnav.errors import ConfigError, ValidationError
 from etnav.network import Network
-from etnav.reproduce import ChunkStore, FolderInUseError, reproduce
 from etnav.scenario import Scenario, parse_scenario
+from etnav.study import robustness as rb
+from etnav.study.reproduce import ChunkStore, FolderInUseError, reproduce
+from etnav.study.settings import SweepSettings
 from etnav.triggers import EventTriggered
-from etnav.tuning import SweepSettings
 
 runner = CliRunner()
 SRC = Path(__file__).resolve().parents[1] / "src"

@@ -1,4 +1,4 @@
-"""Tests of etnav.tuning: the score (11), tie-breaking, the Pareto front, the sweeps'
+"""Tests of etnav.study.settings: the score (11), tie-breaking, the Pareto front, the sweeps'
 choices against brute force with an independent scoring, and the settings."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pytest
 
 from etnav import EventTriggered, Gains, Limits, Periodic, initial_pose, simulate
 from etnav.errors import ConfigError, ValidationError
-from etnav.tuning import (
+from etnav.study.settings import (
     Priority,
     SweepSettings,
     best_index,

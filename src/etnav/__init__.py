@@ -28,12 +28,12 @@ from .fleet import FleetResult, MissionStatus, simulate_fleet
 from .missions import Mission
 from .network import GilbertElliott, Link, Network
 from .params import Gains, Limits
-from .reproduce import ReproduceReport, reproduce
-from .robustness import robustness_sweep
 from .scenario import Scenario, builtin_scenarios, load_scenario
 from .simulate import SimulationResult, Status, Trajectory, default_t_max, initial_pose, simulate
 from .triggers import Continuous, EventTriggered, Periodic, SampledTrigger, Trigger
-from .tuning import Priority, SweepResult, SweepSettings, pareto_front, score, sweep
+from .study.reproduce import ReproduceReport, reproduce
+from .study.robustness import robustness_sweep
+from .study.settings import Priority, SweepResult, SweepSettings, pareto_front, score, sweep
 
 __version__ = "0.1.1"
 

@@ -22,8 +22,8 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from .errors import ValidationError
-from .fleet import FleetResult
+from ..errors import ValidationError
+from ..fleet import FleetResult
 
 __all__ = ["animate", "plot_channel", "plot_paths", "plot_robustness"]
 

@@ -9,12 +9,12 @@ from typing import Annotated, Any
 
 import typer
 
-from .cli import app, fail
-from .errors import EtnavError
+from ..errors import EtnavError
+from .app import app, fail
 
 
 def _settings(path: Path | None, **changes: Any) -> Any:
-    from .tuning import SweepSettings
+    from ..study.settings import SweepSettings
 
     s = SweepSettings.from_toml(path) if path is not None else SweepSettings()
     changes = {k: v for k, v in changes.items() if v}
@@ -63,9 +63,9 @@ def tune(
     quiet: _Quiet = False,
 ) -> None:
     """Sweep k1, k2/k2_min, eta/eta_min (then alpha, gamma) per condition; print the best."""
-    from ._atomic import atomic_path
-    from .cli import check_out_file, check_out_folder
-    from .tuning import sweep
+    from .._atomic import atomic_path
+    from ..study.settings import sweep
+    from .app import check_out_file, check_out_folder
 
     try:
         # outputs are checked before the sweep, so a bad name does not cost the sweep
@@ -117,7 +117,7 @@ def reproduce(
     outputs only."""
     import shlex
 
-    from .reproduce import reproduce as run
+    from ..study.reproduce import reproduce as run
 
     if not out.strip():
         fail(f"--out = {out!r} is not allowed; expected a folder path (not empty)")

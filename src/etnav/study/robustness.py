@@ -31,11 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from ._validate import check_real
-from .errors import ConfigError, ValidationError
-from .network import Network
-from .scenario import Scenario
-from .triggers import SampledTrigger
+from .._validate import check_real
+from ..errors import ConfigError, ValidationError
+from ..network import Network
+from ..scenario import Scenario
+from ..triggers import SampledTrigger
 
 __all__ = ["ROW_FORMAT", "cell_key", "robustness_sweep"]
 
@@ -85,7 +85,7 @@ def cell_key(scenario: Scenario, trigger: SampledTrigger, network: Network, *,
     Equal settings give equal keys; the scenario's name, description and file path do
     not enter.
     """
-    from . import __version__
+    from .. import __version__
 
     sc = {f: _canon(getattr(scenario, f))
           for f in ("x0", "missions", "gains", "limits", "eps", "t_max", "seed")}

@@ -13,14 +13,14 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from ._atomic import atomic_path
-from ._validate import check_choice, check_real
-from .cli import app, check_out_file, fail
-from .config import decode_utf8
-from .errors import ConfigError, GainBoundWarning, ValidationError
-from .params import Gains, Limits
-from .simulate import initial_pose, simulate
-from .triggers import TRIGGERS, make_trigger
+from .._atomic import atomic_path
+from .._validate import check_choice, check_real
+from ..config import decode_utf8
+from ..errors import ConfigError, GainBoundWarning, ValidationError
+from ..params import Gains, Limits
+from ..simulate import initial_pose, simulate
+from ..triggers import TRIGGERS, make_trigger
+from .app import app, check_out_file, fail
 
 #: Columns accepted in ``--cases`` files (the option names, with ``-`` as ``_``).
 CASE_COLUMNS = (
@@ -261,7 +261,7 @@ def simulate_cmd(
     if plot_path is not None:
         import matplotlib.pyplot as plt
 
-        from .plots import plot_run
+        from ..plots.run import plot_run
 
         fig = plot_run(res.trajectory(0), eps=args["eps"], gains=args["gains"],
                        limits=args["limits"], title=f"{res.trigger} trigger")

@@ -42,12 +42,12 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import check_choice, check_real
-from .config import construct, dump_toml, load_toml
-from .errors import ConfigError, ValidationError
-from .params import Gains, Limits
-from .simulate import SimulationResult, Status, initial_pose, simulate
-from .triggers import EventTriggered, Periodic
+from .._validate import check_choice, check_real
+from ..config import construct, dump_toml, load_toml
+from ..errors import ConfigError, ValidationError
+from ..params import Gains, Limits
+from ..simulate import SimulationResult, Status, initial_pose, simulate
+from ..triggers import EventTriggered, Periodic
 
 __all__ = [
     "CHUNK_FORMAT",
@@ -311,7 +311,7 @@ class SweepSettings:
     def key(self) -> str:
         """Hash of the settings and :data:`CHUNK_FORMAT` (and the etnav version): the
         name under which chunks are stored. Equal settings give equal keys."""
-        from . import __version__
+        from .. import __version__
 
         blob = json.dumps({"settings": self.to_dict(), "format": CHUNK_FORMAT,
                            "etnav": __version__}, sort_keys=True)

@@ -8,9 +8,9 @@ from typing import Annotated, Any
 
 import typer
 
-from ._atomic import atomic_path, atomic_write_text
-from .cli import app, fail
-from .errors import EtnavError
+from .._atomic import atomic_path, atomic_write_text
+from ..errors import EtnavError
+from .app import app, fail
 
 _SHOW = (
     ("robots", "robots"), ("completed", "missions completed"),
@@ -65,8 +65,8 @@ def fleet(
     quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json)."""
-    from .cli import check_out_folder
-    from .scenario import load_scenario
+    from ..scenario import load_scenario
+    from .app import check_out_folder
 
     try:
         sc = load_scenario(scenario)
@@ -83,7 +83,7 @@ def fleet(
         record = out_dir is not None
         import numpy as np
 
-        from .simulate import default_t_max
+        from ..simulate import default_t_max
 
         tmax = sc.t_max if sc.t_max is not None else float(np.max(default_t_max(
             [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max)))
@@ -138,7 +138,7 @@ def _outputs(name: str, labels: list[str], anim: bool) -> list[str]:
 
 def _check_outputs(value: str, out: Path, names: list[str]) -> None:
     """An output name taken by a folder would fail only after the run: refuse it first."""
-    from .errors import ValidationError
+    from ..errors import ValidationError
 
     for n in names:
         if (out / n).is_dir():
@@ -160,7 +160,7 @@ def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: di
            anim: bool) -> None:
     """Write every output; each file appears complete or not at all (a kill while
     writing leaves a hidden ``.<name>.tmp-<pid>``, never a truncated result)."""
-    from . import fleet_plots
+    from ..plots import fleet as fleet_plots
 
     out.mkdir(parents=True, exist_ok=True)
     for label, res in results.items():
@@ -195,10 +195,10 @@ def robustness(
     loss, delay, mean burst, outages, seed...); only rows with a matching key are reused."""
     import warnings
 
-    from ._atomic import atomic_path
-    from .fleet_plots import plot_robustness
-    from .robustness import robustness_sweep
-    from .scenario import load_scenario
+    from .._atomic import atomic_path
+    from ..plots.fleet import plot_robustness
+    from ..scenario import load_scenario
+    from ..study.robustness import robustness_sweep
 
     def floats(name: str, text: str) -> list[float]:
         try:

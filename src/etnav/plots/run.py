@@ -11,9 +11,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .control import control_law, heading_error, lyapunov_V
-from .params import Gains, Limits
-from .simulate import Trajectory
+from ..control import control_law, heading_error, lyapunov_V
+from ..params import Gains, Limits
+from ..simulate import Trajectory
 
 __all__ = ["plot_run"]
 

@@ -52,9 +52,9 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ._atomic import atomic_path, atomic_write_text
-from .errors import ConfigError, EtnavError, ValidationError
-from .tuning import SweepResult, SweepSettings, assemble, pareto_table, run_chunk, tradeoff
+from .._atomic import atomic_path, atomic_write_text
+from ..errors import ConfigError, EtnavError, ValidationError
+from .settings import SweepResult, SweepSettings, assemble, pareto_table, run_chunk, tradeoff
 
 __all__ = ["ChunkStore", "FolderInUseError", "ReproduceReport", "compute_chunks",
            "reproduce"]
@@ -475,7 +475,7 @@ def _run(o: Path, s: SweepSettings, t0: float, *, scheduler: str | None,
         trade.to_csv(p, index=False)
     t_tables = time.perf_counter()
     if figures:
-        from . import figures as fg
+        from ..plots import paper as fg
 
         for name, fig in (("figure1", fg.figure1(res)), ("pareto", fg.pareto_figure(par))):
             for ext in ("png", "svg"):

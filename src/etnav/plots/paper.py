@@ -16,7 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.transforms import Bbox  # noqa: E402
 
-from .tuning import SweepResult  # noqa: E402
+from ..study.settings import SweepResult  # noqa: E402
 
 __all__ = ["figure1", "pareto_figure"]
 

@@ -32,7 +32,7 @@ def fail(message: str) -> None:
 def _writable_folder(option: str, value: str, folder: Path) -> None:
     """Raise unless a file can be created in ``folder`` (tried, not guessed: ``os.access``
     says yes to root on a read-only file system)."""
-    from .errors import ValidationError
+    from ..errors import ValidationError
 
     try:
         fd, probe = tempfile.mkstemp(prefix=".etnav-probe-", dir=folder)
@@ -67,7 +67,7 @@ def check_out_file(option: str, value: str, suffixes: tuple[str, ...]) -> Path:
         Empty name, another extension, a folder, or a folder that is missing or
         read-only.
     """
-    from .errors import ValidationError
+    from ..errors import ValidationError
 
     allowed = "a file name ending in " + ", ".join(suffixes)
     if not value.strip():
@@ -106,7 +106,7 @@ def check_out_folder(option: str, value: str) -> Path:
     ValidationError
         Empty name, an existing file, a file on the way, or a read-only place.
     """
-    from .errors import ValidationError
+    from ..errors import ValidationError
 
     if not value.strip():
         raise ValidationError(option, value, "a folder name")
@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> None:
     line ``error: ...`` and exit with code 2. A bad ``NUMBA_NUM_THREADS`` is reported
     the same way, by :mod:`etnav._env` when the package is imported (before this runs).
     """
-    from . import errors
+    from .. import errors
 
     try:
         rv = app(args=argv, standalone_mode=False)
@@ -157,7 +157,7 @@ def _root() -> None:
 
 # Commands live in their own modules; importing them registers them on ``app``.
 from . import (  # noqa: E402
-    _cli_fleet,  # noqa: F401
-    _cli_simulate,  # noqa: F401
-    _cli_tune,  # noqa: F401
+    fleet,  # noqa: F401
+    simulate,  # noqa: F401
+    study,  # noqa: F401
 )

@@ -1,0 +1,1 @@
+"""Figures: each function takes computed results and returns a Matplotlib figure."""

@@ -1,0 +1,1 @@
+"""Sections V-VI and the studies beyond them: sweeps, score, reproduce, tables."""
