@@ -6,7 +6,7 @@ Each measurement is a fresh subprocess running ``etnav reproduce --quiet``:
 - ``warm_s``: the same, now-filled Numba cache, a new empty output folder;
 - ``cached_s``: the warm folder again: every chunk is served from the store;
 - ``engine_s``: baseline measured in the same run, a subprocess timing only the compute of
-  all chunks in-process (:func:`etnav.study.settings.run_chunk`, warm cache, no I/O, no figures);
+  all chunks in-process (:func:`etnav.study.chunk.run_chunk`, warm cache, no I/O, no figures);
   ``warm_over_engine`` is the pipeline's overhead factor over it.
 
 ``peak_rss_mb`` is the largest maximum resident set size of the reproduce subprocesses.
@@ -26,7 +26,8 @@ from pathlib import Path
 
 ENGINE = """
 import sys, time
-from etnav.study.settings import SweepSettings, run_chunk
+from etnav.study.chunk import run_chunk
+from etnav.study.settings import SweepSettings
 s = SweepSettings.from_toml(sys.argv[1]) if len(sys.argv) > 1 else SweepSettings()
 run_chunk(s.replace(distances=(0.5,), headings_deg=(45.0,), k1=(2.0,)), 0)  # compile/load
 t = time.perf_counter()

@@ -27,7 +27,9 @@ def main() -> int:
     from etnav.plots import paper as figures
     from etnav.plots.run import plot_run
     from etnav.scenario import load_scenario
-    from etnav.study.settings import SweepSettings, pareto_table, sweep
+    from etnav.study.analysis import pareto_table
+    from etnav.study.settings import SweepSettings
+    from etnav.study.sweep import sweep
 
     IMG.mkdir(parents=True, exist_ok=True)
     meta = {"Software": None}  # no version or date: same results, same file

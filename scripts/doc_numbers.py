@@ -4,7 +4,7 @@
     python scripts/doc_numbers.py --update-docs   # ... and rewrite the marked numbers
     python scripts/doc_numbers.py --check         # exit 1 if a doc disagrees
 
-The numbers come from the default reproduction (``etnav.study.settings.sweep`` with the default
+The numbers come from the default reproduction (``etnav.study.sweep.sweep`` with the default
 ``SweepSettings``: the same chunks as ``etnav reproduce``, ~2 s once compiled) and from
 running the docs' own snippets. Markers in the Markdown (HTML comments, invisible when
 rendered) say what is generated:
@@ -60,7 +60,9 @@ def compute(result: Any = None) -> dict[str, Any]:
     sys.path.insert(0, str(ROOT / "src"))
     import etnav
     from etnav.study import table1 as t1
-    from etnav.study.settings import SweepSettings, sweep, tradeoff
+    from etnav.study.analysis import tradeoff
+    from etnav.study.settings import SweepSettings
+    from etnav.study.sweep import sweep
 
     s = SweepSettings()
     res = sweep(s) if result is None else result

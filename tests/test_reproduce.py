@@ -1,6 +1,6 @@
-"""Tests of etnav.reproduce and the output folder: the chunk store, resume after a real
-SIGKILL, Dask against in-process (bit for bit), a reduced-resolution reproduce with
-Table I's trends, Table I's format, and the CLI."""
+"""Tests of etnav.study.reproduce and etnav.study.store: the output folder, the chunk
+store, resume after a real SIGKILL, Dask against in-process (bit for bit), a
+reduced-resolution reproduce with Table I's trends, Table I's format, and the CLI."""
 
 from __future__ import annotations
 
@@ -18,8 +18,11 @@ from typer.testing import CliRunner
 
 from etnav.cli import app
 from etnav.study import table1 as t1
-from etnav.study.reproduce import ChunkStore, compute_chunks, reproduce
-from etnav.study.settings import SweepSettings, run_chunk, sweep
+from etnav.study.chunk import run_chunk
+from etnav.study.reproduce import reproduce
+from etnav.study.settings import SweepSettings
+from etnav.study.store import ChunkStore, compute_chunks
+from etnav.study.sweep import sweep
 
 TINY = SweepSettings(
     distances=(0.5, 2.0, 5.0),
@@ -86,7 +89,7 @@ RESUME = SweepSettings(
 def test_resume_after_sigkill_recomputes_only_missing_chunks(tmp_path):
     s = RESUME
     s.to_toml(tmp_path / "settings.toml")
-    code = ("import sys; from etnav.study.settings import SweepSettings, sweep; "
+    code = ("import sys; from etnav import SweepSettings, sweep; "
             "sweep(SweepSettings.from_toml(sys.argv[1]), store=sys.argv[2])")
     proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "settings.toml"),
                              str(tmp_path)])

@@ -86,14 +86,14 @@ def no_compute(monkeypatch: pytest.MonkeyPatch) -> None:
     """Fail the test if any command starts computing (outputs must be checked first)."""
     import etnav.cli.simulate
     import etnav.scenario
-    import etnav.study.settings
+    import etnav.study.sweep
 
     def boom(*_a: object, **_k: object) -> None:
         raise AssertionError("computed before the bad argument was reported")
 
     monkeypatch.setattr(etnav.cli.simulate, "simulate", boom)
     monkeypatch.setattr(etnav.scenario.Scenario, "run", boom)
-    monkeypatch.setattr(etnav.study.settings, "sweep", boom)
+    monkeypatch.setattr(etnav.study.sweep, "sweep", boom)
 
 
 # --------------------------------------------------------------------------- simulate --plot

@@ -32,7 +32,9 @@ from etnav.plots import fleet as fleet_plots
 from etnav.plots import paper as figures
 from etnav.plots.run import plot_run
 from etnav.study import table1 as t1
-from etnav.study.settings import SweepSettings, pareto_table, sweep
+from etnav.study.analysis import pareto_table
+from etnav.study.settings import SweepSettings
+from etnav.study.sweep import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

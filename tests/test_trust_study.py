@@ -25,8 +25,9 @@ from etnav.errors import ConfigError, ValidationError
 from etnav.network import Network
 from etnav.scenario import Scenario, parse_scenario
 from etnav.study import robustness as rb
-from etnav.study.reproduce import ChunkStore, FolderInUseError, reproduce
+from etnav.study.reproduce import FolderInUseError, reproduce
 from etnav.study.settings import SweepSettings
+from etnav.study.store import ChunkStore
 from etnav.triggers import EventTriggered
 
 runner = CliRunner()

@@ -1,5 +1,6 @@
-"""Tests of etnav.study.settings: the score (11), tie-breaking, the Pareto front, the sweeps'
-choices against brute force with an independent scoring, and the settings."""
+"""Tests of etnav.study (settings, score, chunk, sweep, analysis): the score (11),
+tie-breaking, the Pareto front, the sweeps' choices against brute force with an
+independent scoring, and the settings."""
 
 from __future__ import annotations
 
@@ -11,17 +12,11 @@ import pytest
 
 from etnav import EventTriggered, Gains, Limits, Periodic, initial_pose, simulate
 from etnav.errors import ConfigError, ValidationError
-from etnav.study.settings import (
-    Priority,
-    SweepSettings,
-    best_index,
-    pareto_front,
-    pareto_table,
-    run_chunk,
-    score,
-    sweep,
-    tradeoff,
-)
+from etnav.study.analysis import pareto_table, tradeoff
+from etnav.study.chunk import run_chunk
+from etnav.study.score import best_index, pareto_front, score
+from etnav.study.settings import Priority, SweepSettings
+from etnav.study.sweep import sweep
 
 SMALL = SweepSettings(
     distances=(0.5, 2.0),

@@ -31,11 +31,12 @@ from .params import Gains, Limits
 from .scenario import Scenario, builtin_scenarios, load_scenario
 from .simulate import SimulationResult, Status, Trajectory, default_t_max, initial_pose, simulate
 from .triggers import Continuous, EventTriggered, Periodic, SampledTrigger, Trigger
+from ._version import __version__
 from .study.reproduce import ReproduceReport, reproduce
 from .study.robustness import robustness_sweep
-from .study.settings import Priority, SweepResult, SweepSettings, pareto_front, score, sweep
-
-__version__ = "0.1.1"
+from .study.score import pareto_front, score
+from .study.settings import Priority, SweepSettings
+from .study.sweep import SweepResult, sweep
 
 __all__ = [
     "ConfigError",

@@ -64,7 +64,7 @@ def tune(
 ) -> None:
     """Sweep k1, k2/k2_min, eta/eta_min (then alpha, gamma) per condition; print the best."""
     from .._atomic import atomic_path
-    from ..study.settings import sweep
+    from ..study.sweep import sweep
     from .app import check_out_file, check_out_folder
 
     try:

@@ -109,7 +109,7 @@ def plot_channel(result: FleetResult, baseline: FleetResult | None = None) -> Fi
 def plot_robustness(df: Any) -> Figure:
     """Completion time and messages against the loss rate, one line per delay, periodic
     (dashed) and event-triggered (solid) side by side. ``df`` is the DataFrame of
-    :func:`etnav.robustness.robustness_sweep`. The completed fraction is drawn on a
+    :func:`etnav.study.robustness.robustness_sweep`. The completed fraction is drawn on a
     fixed ``[0, 1]`` axis, so "all completed" reads as full and not as noise."""
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.3))
     delays = sorted(df["delay"].unique())

@@ -16,7 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.transforms import Bbox  # noqa: E402
 
-from ..study.settings import SweepResult  # noqa: E402
+from ..study.sweep import SweepResult  # noqa: E402
 
 __all__ = ["figure1", "pareto_figure"]
 
@@ -85,7 +85,7 @@ def pareto_figure(pareto: pd.DataFrame) -> Figure:
     Parameters
     ----------
     pareto : DataFrame
-        :func:`etnav.tuning.pareto_table` output (means over the headings).
+        :func:`etnav.study.analysis.pareto_table` output (means over the headings).
 
     One panel per priority (rows) and distance (columns): all pairs in grey, the
     non-dominated front in colour, the pair chosen with the settings' ``w_c`` as a

@@ -1,1 +1,16 @@
-"""Sections V-VI and the studies beyond them: sweeps, score, reproduce, tables."""
+"""Sections V-VI and the studies beyond them, in layers (each imports only those above):
+
+* :mod:`etnav.study.settings`: what determines a sweep (:class:`SweepSettings`,
+  :class:`Priority`), its TOML form and its key.
+* :mod:`etnav.study.score`: the score (11), tie-breaking, the Pareto front.
+* :mod:`etnav.study.chunk`: one condition's runs (:func:`run_chunk`).
+* :mod:`etnav.study.store`: the chunk store and the executors (in-process, Dask).
+* :mod:`etnav.study.sweep`: :func:`sweep` and :class:`SweepResult`.
+* :mod:`etnav.study.analysis`: the Pareto table and the communication trade-off.
+* :mod:`etnav.study.table1`: the paper's Table I and the comparison with it.
+* :mod:`etnav.study.reproduce`: the output folder of ``etnav reproduce``.
+* :mod:`etnav.study.robustness`: loss rate x delay sweeps of a fleet scenario.
+
+The public names are re-exported by :mod:`etnav`; this package re-exports nothing, so
+that ``etnav.study.sweep`` and ``etnav.study.reproduce`` stay the modules.
+"""

@@ -11,7 +11,7 @@ Resume
 Every row carries a ``key``: a hash of everything the cell's numbers depend on (the
 scenario's robots, missions, gains, limits, ``eps``, ``t_max`` and seed, the trigger with
 all its parameters, the cell's whole network -- loss, delay, ``mean_burst``, outages --,
-:data:`ROW_FORMAT` and the etnav version), as :attr:`etnav.tuning.SweepSettings.key` does
+:data:`ROW_FORMAT` and the etnav version), as :attr:`etnav.study.settings.SweepSettings.key` does
 for the gain sweeps. A rerun reuses only rows whose key matches; rows of other settings
 stay in the file and are ignored. The scenario's *name* is not part of the key. A torn
 last line (a write interrupted by a kill) is dropped with a warning and its cell is
@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from .._validate import check_real
+from .._version import __version__
 from ..errors import ConfigError, ValidationError
 from ..network import Network
 from ..scenario import Scenario
@@ -85,8 +86,6 @@ def cell_key(scenario: Scenario, trigger: SampledTrigger, network: Network, *,
     Equal settings give equal keys; the scenario's name, description and file path do
     not enter.
     """
-    from .. import __version__
-
     sc = {f: _canon(getattr(scenario, f))
           for f in ("x0", "missions", "gains", "limits", "eps", "t_max", "seed")}
     blob = json.dumps({"scenario": sc, "trigger": _canon(trigger), "network": _canon(network),

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ..data import paper_table1_text
-from .settings import SweepResult
+from .sweep import SweepResult
 
 __all__ = ["PAPER_TABLE1_CSV", "comparable", "compare", "paper_table1", "table1",
            "to_markdown", "write_csv"]

@@ -1,0 +1,229 @@
+"""Chunks stored as they finish, and the executors that compute the missing ones.
+
+Chunk store
+-----------
+``<root>/chunks/<settings.key>/chunk-0007/{gains,event}.parquet``: one folder per chunk
+(= condition, see :mod:`etnav.study.settings`). A chunk is written into a temporary
+folder and renamed into place (an atomic ``rename``), so after a killed process a chunk
+folder is either complete or absent; each Parquet file also carries the settings key and
+the chunk id in its metadata, checked (with the row count) on reuse, so a file damaged
+in any other way (disk full, OS crash before the data reached the disk) is recomputed.
+``manifest.json`` beside the chunks lists what is done (informational; the folders are
+the truth). A run that is killed loses at most the chunks in flight.
+
+Executors
+---------
+In-process by default (the compiled engine already uses every core). With a Dask
+scheduler address or a local cluster, one task per missing chunk is submitted
+(``pure=True``, ``retries=2``: a worker that dies costs only its chunk's rerun) and each
+result is written as it arrives. Chunks are pure functions of the settings and the chunk
+id, so every executor gives the same bits.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .._atomic import atomic_write_text
+from .._progress import on_terminal, progress_bar
+from ..errors import ValidationError
+from .chunk import Tables, run_chunk
+from .settings import SweepSettings
+
+__all__ = ["ChunkStore", "check_executor", "compute_chunks", "pid_alive"]
+
+_PARTS = ("gains", "event")
+
+
+class ChunkStore:
+    """Chunks of one settings key under ``root/chunks/<key>/``.
+
+    Parameters
+    ----------
+    root : path
+        Output folder (created if needed).
+    settings : SweepSettings
+        Determines the key (folder name) and the expected row counts.
+    """
+
+    def __init__(self, root: str | Path, settings: SweepSettings) -> None:
+        self.settings = settings
+        self.key = settings.key
+        self.dir = Path(root) / "chunks" / self.key
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self._clean_stale_tmp()
+
+    def path(self, chunk: int) -> Path:
+        """Folder of chunk ``chunk``."""
+        return self.dir / f"chunk-{chunk:04d}"
+
+    def _clean_stale_tmp(self) -> None:
+        for p in self.dir.glob(".tmp-*"):
+            try:
+                pid = int(p.name.split("-")[2])
+            except (IndexError, ValueError):
+                pid = -1
+            if pid != os.getpid() and not pid_alive(pid):
+                shutil.rmtree(p, ignore_errors=True)
+
+    def valid(self, chunk: int) -> bool:
+        """Whether chunk ``chunk`` is stored completely for these settings."""
+        folder = self.path(chunk)
+        try:
+            for part in _PARTS:
+                meta = pq.read_metadata(folder / f"{part}.parquet").metadata or {}
+                if meta.get(b"etnav.key") != self.key.encode() or meta.get(
+                    b"etnav.chunk"
+                ) != str(chunk).encode():
+                    return False
+            nrows = pq.read_metadata(folder / "gains.parquet").num_rows
+        except (OSError, pa.ArrowException):
+            return False
+        return bool(nrows == self.settings.n_gains)
+
+    def missing(self) -> list[int]:
+        """Chunk ids not validly stored, in order."""
+        return [c for c in range(self.settings.n_conditions) if not self.valid(c)]
+
+    def write(self, chunk: int, tables: Tables) -> None:
+        """Store chunk ``chunk`` atomically (temporary folder + rename)."""
+        final = self.path(chunk)
+        tmp = self.dir / f".tmp-{chunk:04d}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        tmp.mkdir()
+        meta = {b"etnav.key": self.key.encode(), b"etnav.chunk": str(chunk).encode()}
+        for part, df in zip(_PARTS, tables, strict=True):
+            table = pa.Table.from_pandas(df, preserve_index=False)
+            table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
+            pq.write_table(table, tmp / f"{part}.parquet")
+        if final.exists():  # an invalid leftover (e.g. other settings): replace it
+            shutil.rmtree(final)
+        try:
+            os.rename(tmp, final)
+        except OSError:  # another writer finished it first
+            shutil.rmtree(tmp, ignore_errors=True)
+            if not self.valid(chunk):
+                raise
+
+    def read(self, chunk: int) -> Tables:
+        """The two tables of a stored chunk."""
+        folder = self.path(chunk)
+        g, e = (pq.read_table(folder / f"{p}.parquet").to_pandas() for p in _PARTS)
+        return g, e
+
+    def write_manifest(self, done: list[int], computed: list[int]) -> None:
+        """Record which chunks are done (atomic write)."""
+        data = {"key": self.key, "n_chunks": self.settings.n_conditions,
+                "done": sorted(done), "computed_this_run": sorted(computed),
+                "settings": self.settings.to_dict()}
+        atomic_write_text(self.dir / "manifest.json", json.dumps(data, indent=1))
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (a lock or temporary folder of a dead one is stale)."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def check_executor(scheduler: str | None, local_cluster: int | None) -> None:
+    if scheduler is not None and local_cluster is not None:
+        raise ValidationError("scheduler", scheduler, "not together with local_cluster")
+    if local_cluster is not None and (isinstance(local_cluster, bool) or not isinstance(
+            local_cluster, int) or local_cluster < 1):
+        raise ValidationError("local_cluster", local_cluster, "an integer >= 1")
+    if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
+        raise ValidationError("scheduler", scheduler, "an address like tcp://host:8786")
+
+@contextlib.contextmanager
+def _dask_client(scheduler: str | None, local_cluster: int | None) -> Iterator[Any]:
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler) as client:
+            yield client
+    else:
+        with LocalCluster(n_workers=local_cluster, processes=True, threads_per_worker=1,
+                          dashboard_address=None) as cluster, Client(cluster) as client:
+            yield client
+
+
+def compute_chunks(
+    settings: SweepSettings,
+    *,
+    store: str | Path | None = None,
+    scheduler: str | None = None,
+    local_cluster: int | None = None,
+    progress: bool = False,
+) -> tuple[list[Tables], dict[str, Any]]:
+    """Every chunk's tables, in chunk order: read from ``store`` where present, computed
+    (in-process or on Dask) and stored where missing.
+
+    Returns ``(tables, stats)`` with ``stats = {"chunks", "computed", "reused",
+    "computed_ids", "executor"}``.
+    """
+    check_executor(scheduler, local_cluster)
+    n = settings.n_conditions
+    cs = ChunkStore(store, settings) if store is not None else None
+    todo = cs.missing() if cs is not None else list(range(n))
+    results: dict[int, Tables] = {}
+    computed: list[int] = []
+    todo_set = set(todo)
+    done = [c for c in range(n) if c not in todo_set]
+
+    def finish(c: int, tables: Tables) -> None:
+        if cs is not None:
+            cs.write(c, tables)
+            done.append(c)
+            computed.append(c)
+            cs.write_manifest(done, computed)
+        else:
+            computed.append(c)
+        results[c] = tables
+
+    executor = "local"
+    with progress_bar(on_terminal(progress), counts=True) as bar:
+        task = bar.add_task("sweep chunks", total=n)
+
+        def advance() -> None:
+            bar.advance(task)
+
+        for _ in done:
+            advance()
+        if todo and (scheduler is not None or local_cluster is not None):
+            from distributed import as_completed
+
+            executor = scheduler or f"local-cluster[{local_cluster}]"
+            with _dask_client(scheduler, local_cluster) as client:
+                futs = {client.submit(run_chunk, settings, c, pure=True, retries=2,
+                                      key=f"etnav-chunk-{settings.key}-{c}"): c for c in todo}
+                for fut in as_completed(futs):
+                    finish(futs[fut], fut.result())
+                    fut.release()
+                    advance()
+        else:
+            for c in todo:
+                finish(c, run_chunk(settings, c))
+                advance()
+    if cs is not None:
+        for c in range(n):
+            if c not in results:
+                results[c] = cs.read(c)
+    stats = {"chunks": n, "computed": len(computed), "reused": n - len(computed),
+             "computed_ids": sorted(computed), "executor": executor}
+    return [results[c] for c in range(n)], stats
