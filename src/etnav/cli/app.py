@@ -1,18 +1,27 @@
-"""Command-line interface: ``etnav simulate``, ``etnav tune``, ``etnav reproduce``,
-``etnav fleet``, ``etnav robustness``.
+"""The Typer app of the ``etnav`` script, and what its commands share: :func:`command`
+(registration with the one place where user errors become ``error: ...`` and exit code
+2), :func:`fail`, the checks of output names, and :func:`main`.
 
-Each command module registers itself on :data:`app`; user errors print one line and
-exit with code 2 (no traceback).
+The commands live in :mod:`etnav.cli.simulate`, :mod:`etnav.cli.fleet` and
+:mod:`etnav.cli.study`; they import this module, and :mod:`etnav.cli` imports them all
+(so registering a command is no import loop).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, NoReturn, TypeVar
 
 import typer
+
+from ..errors import EtnavError, ValidationError
+
+_F = TypeVar("_F", bound=Callable[..., Any])
 
 app = typer.Typer(
     name="etnav",
@@ -23,17 +32,42 @@ app = typer.Typer(
 )
 
 
-def fail(message: str) -> None:
+def fail(message: str) -> NoReturn:
     """Print ``error: message`` on one line to stderr and exit with code 2."""
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code=2)
 
 
+def command(name: str | None = None) -> Callable[[_F], _F]:
+    """Register a command on :data:`app`, with the user errors handled here, once.
+
+    An :class:`~etnav.errors.EtnavError` prints ``error: <message>``, an ``OSError``
+    ``error: <type>: <message>`` (a command that can name the file at fault catches its
+    own), both with exit code 2 and no traceback; the same under ``main`` and under
+    Typer's test runner.
+    """
+
+    def register(fn: _F) -> _F:
+        @functools.wraps(fn)  # Typer reads the options from the wrapped signature
+        def run(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return fn(*args, **kwargs)
+            except EtnavError as exc:
+                fail(str(exc))
+            except BrokenPipeError:  # stdout closed by the reader (| head): click's case
+                raise
+            except OSError as exc:
+                fail(f"{type(exc).__name__}: {exc}")
+
+        app.command(name)(run)
+        return fn
+
+    return register
+
+
 def _writable_folder(option: str, value: str, folder: Path) -> None:
     """Raise unless a file can be created in ``folder`` (tried, not guessed: ``os.access``
     says yes to root on a read-only file system)."""
-    from ..errors import ValidationError
-
     try:
         fd, probe = tempfile.mkstemp(prefix=".etnav-probe-", dir=folder)
     except OSError as exc:
@@ -67,8 +101,6 @@ def check_out_file(option: str, value: str, suffixes: tuple[str, ...]) -> Path:
         Empty name, another extension, a folder, or a folder that is missing or
         read-only.
     """
-    from ..errors import ValidationError
-
     allowed = "a file name ending in " + ", ".join(suffixes)
     if not value.strip():
         raise ValidationError(option, value, allowed)
@@ -106,8 +138,6 @@ def check_out_folder(option: str, value: str) -> Path:
     ValidationError
         Empty name, an existing file, a file on the way, or a read-only place.
     """
-    from ..errors import ValidationError
-
     if not value.strip():
         raise ValidationError(option, value, "a folder name")
     p = Path(value)
@@ -125,17 +155,13 @@ def check_out_folder(option: str, value: str) -> Path:
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``etnav`` script.
 
-    Usage errors (unknown option, bad value type) and etnav validation errors print one
-    line ``error: ...`` and exit with code 2. A bad ``NUMBA_NUM_THREADS`` is reported
-    the same way, by :mod:`etnav._env` when the package is imported (before this runs).
+    Usage errors (unknown option, bad value type) print one line ``error: ...`` and exit
+    with code 2, as etnav's own errors do (:func:`command`). A bad ``NUMBA_NUM_THREADS``
+    is reported the same way, by :mod:`etnav._env` when the package is imported (before
+    this runs).
     """
-    from .. import errors
-
     try:
         rv = app(args=argv, standalone_mode=False)
-    except errors.EtnavError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        sys.exit(2)
     except typer.Abort:
         typer.echo("error: aborted", err=True)
         sys.exit(130)
@@ -154,10 +180,3 @@ def main(argv: list[str] | None = None) -> None:
 def _root() -> None:
     """Event-triggered bounded navigation of unicycle robots (etnav)."""
 
-
-# Commands live in their own modules; importing them registers them on ``app``.
-from . import (  # noqa: E402
-    fleet,  # noqa: F401
-    simulate,  # noqa: F401
-    study,  # noqa: F401
-)

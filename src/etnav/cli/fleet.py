@@ -9,8 +9,9 @@ from typing import Annotated, Any
 import typer
 
 from .._atomic import atomic_path, atomic_write_text
-from ..errors import EtnavError
-from .app import app, fail
+from .._progress import progress_bar
+from ._output import fmt
+from .app import check_out_folder, command, fail
 
 _SHOW = (
     ("robots", "robots"), ("completed", "missions completed"),
@@ -30,26 +31,7 @@ _SHOW = (
 )
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
-
-
-def _progress(quiet: bool, total: float, label: str) -> Any:
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    prog = Progress(TextColumn("{task.description}"), BarColumn(),
-                    TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
-                    console=Console(stderr=True), disable=quiet, transient=False)
-    task = prog.add_task(label, total=total, info="")
-    return prog, task
-
-
-@app.command()
+@command()
 def fleet(
     scenario: Annotated[str, typer.Argument(help="Scenario TOML file, or a built-in name "
                                                  "(warehouse20, scale1000).")],
@@ -66,7 +48,6 @@ def fleet(
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json)."""
     from ..scenario import load_scenario
-    from .app import check_out_folder
 
     try:
         sc = load_scenario(scenario)
@@ -88,7 +69,8 @@ def fleet(
         tmax = sc.t_max if sc.t_max is not None else float(np.max(default_t_max(
             [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max)))
         results = {}
-        prog, _ = _progress(quiet, 1.0, "")
+        # as in 0.1.1: drawn unless --quiet (on a pipe, Rich writes the last state)
+        prog = progress_bar(not quiet)
         with prog:
             for label, trig in runs:
                 task = prog.add_task(f"{sc.name} ({label})", total=float(np.max(tmax)),
@@ -104,12 +86,8 @@ def fleet(
         summary["scenario"] = sc.name
         if out_dir is not None:
             _write(out_dir, sc.name, results, runs[0][0], summary, animation)
-    except EtnavError as exc:
-        fail(str(exc))
-        return
     except OSError as exc:  # e.g. the disk filled up while writing
         fail(f"--out = {out!r} could not be written: {exc}")
-        return
     if json_out:
         typer.echo(json.dumps(summary))
         return
@@ -120,7 +98,7 @@ def fleet(
     tbl.add_column("quantity")
     tbl.add_column("value", justify="right")
     for key, lab in _SHOW:
-        tbl.add_row(lab, _fmt(summary.get(key)))
+        tbl.add_row(lab, fmt(summary.get(key)))
     Console().print(tbl)
     bad = [m for m, st in zip(main.messages, main.status, strict=True) if st != 0]
     for m in bad[:10]:
@@ -176,7 +154,7 @@ def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: di
         fleet_plots.animate(r, out / f"{name}.gif")  # atomic inside animate
 
 
-@app.command()
+@command()
 def robustness(
     scenario: Annotated[str, typer.Argument(help="Scenario TOML file or built-in name.")],
     loss: Annotated[str, typer.Option(help="Loss rates, comma separated.")] = "0,0.1,0.2,0.3",
@@ -195,7 +173,6 @@ def robustness(
     loss, delay, mean burst, outages, seed...); only rows with a matching key are reused."""
     import warnings
 
-    from .._atomic import atomic_path
     from ..plots.fleet import plot_robustness
     from ..scenario import load_scenario
     from ..study.robustness import robustness_sweep
@@ -205,7 +182,6 @@ def robustness(
             return [float(v) for v in text.split(",") if v.strip()]
         except ValueError:
             fail(f"--{name} = {text!r} is not allowed; expected comma-separated numbers")
-            return []
 
     def show(message: Any, *args: Any, **kwargs: Any) -> None:
         typer.echo(f"warning: {message}", err=True)
@@ -215,7 +191,8 @@ def robustness(
         ls, ds = floats("loss", loss), floats("delay", delay)
         if out.exists() and not out.is_dir():
             fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
-        prog, task = _progress(quiet, 1.0, f"robustness {sc.name}")
+        prog = progress_bar(not quiet)
+        task = prog.add_task(f"robustness {sc.name}", total=1.0, info="")
         with prog, warnings.catch_warnings():
             warnings.showwarning = show
 
@@ -233,12 +210,8 @@ def robustness(
         with atomic_path(out / f"{sc.name}_robustness.png") as tmp:
             fig.savefig(tmp, dpi=120, format="png")
         plt.close(fig)
-    except EtnavError as exc:
-        fail(str(exc))
-        return
     except OSError as exc:
         fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
-        return
     if json_out:
         typer.echo(df.to_json(orient="records"))
         return

@@ -20,7 +20,8 @@ from ..errors import ConfigError, GainBoundWarning, ValidationError
 from ..params import Gains, Limits
 from ..simulate import initial_pose, simulate
 from ..triggers import TRIGGERS, make_trigger
-from .app import app, check_out_file, fail
+from ._output import fmt
+from .app import check_out_file, command, fail
 
 #: Columns accepted in ``--cases`` files (the option names, with ``-`` as ``_``).
 CASE_COLUMNS = (
@@ -97,20 +98,16 @@ def _print_table(summary: dict[str, Any], args: dict[str, Any]) -> None:
         ("status", summary["message"]),
         ("T (time to eps circle)", f"{summary['T']:.4f} s"),
         ("s (path length)", f"{summary['s']:.4f} m"),
-        ("m_s (speed)", _fmt(summary["m_s"])),
-        ("m_d (distance)", _fmt(summary["m_d"])),
-        ("m_h (heading)", _fmt(summary["m_h"])),
+        ("m_s (speed)", fmt(summary["m_s"], ".4f", missing="n/a")),
+        ("m_d (distance)", fmt(summary["m_d"], ".4f", missing="n/a")),
+        ("m_h (heading)", fmt(summary["m_h"], ".4f", missing="n/a")),
         ("messages sent", str(summary["updates"])),
-        ("triggering frequency", _fmt(summary["tf"], " Hz")),
+        ("triggering frequency", fmt(summary["tf"], ".4f", unit=" Hz", missing="n/a")),
         ("final x, y, theta", f"{summary['x']:.4f}, {summary['y']:.4f}, {summary['theta']:.4f}"),
     ]
     for r in rows:
         tbl.add_row(*r)
     Console().print(tbl)
-
-
-def _fmt(v: Any, unit: str = "") -> str:
-    return "n/a" if v is None else f"{v:.4f}{unit}"
 
 
 def _read_cases(path: Path, cli: set[str]) -> tuple[list[dict[str, str]], tuple[str, ...]]:
@@ -201,7 +198,7 @@ def _parse_cell(name: str, text: str | None) -> Any:
         raise ValidationError(name, text, "a number") from None
 
 
-@app.command("simulate")
+@command("simulate")
 def simulate_cmd(
     distance: Annotated[float | None, typer.Option(help="Initial distance to the waypoint, m (default 2).")] = None,  # noqa: E501
     heading: Annotated[float | None, typer.Option(help="Initial heading error, deg, in [-180, 180] (default 90).")] = None,  # noqa: E501
@@ -233,23 +230,19 @@ def simulate_cmd(
     if trigger is not None and trigger not in TRIGGERS:
         fail(f"--trigger = {trigger!r} is not allowed; expected one of {', '.join(TRIGGERS)}")
     plot_path = None
-    try:
-        if trigger is not None:
-            _check_applicable(trigger, opts, "--", "--trigger")
-        if plot is not None:
-            if cases is not None:
-                raise ValidationError("--plot", plot, "--plot only for one run, not with --cases")
-            # checked before the run: a bad name must not cost the run (or print a traceback)
-            plot_path = check_out_file("--plot", plot, _plot_suffixes())
+    if trigger is not None:
+        _check_applicable(trigger, opts, "--", "--trigger")
+    if plot is not None:
         if cases is not None:
-            _run_cases(cases, opts, strict)
-            return
-        args = _build(opts)
-        problems = _gain_warnings(args, strict)
-        res = simulate(record=plot_path is not None, **args)
-    except ValidationError as exc:
-        fail(str(exc))
+            raise ValidationError("--plot", plot, "--plot only for one run, not with --cases")
+        # checked before the run: a bad name must not cost the run (or print a traceback)
+        plot_path = check_out_file("--plot", plot, _plot_suffixes())
+    if cases is not None:
+        _run_cases(cases, opts, strict)
         return
+    args = _build(opts)
+    problems = _gain_warnings(args, strict)
+    res = simulate(record=plot_path is not None, **args)
     summary = res.summary(0)
     if as_json:
         summary["warnings"] = problems

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from ..errors import EtnavError
-from .app import app, fail
+from .._progress import on_terminal
+from .app import check_out_file, check_out_folder, command, fail
 
 
 def _settings(path: Path | None, **changes: Any) -> Any:
@@ -29,10 +28,6 @@ def _with_w_c(s: Any, w_c: float | None) -> Any:
     return s.replace(priorities=tuple(dataclasses.replace(p, w_c=w_c) for p in s.priorities))
 
 
-def _progress(quiet: bool) -> bool:
-    return not quiet and sys.stderr.isatty()
-
-
 _Sched = Annotated[str | None, typer.Option(
     "--scheduler", help="Dask scheduler address, tcp://HOST:PORT.")]
 _Local = Annotated[int | None, typer.Option(
@@ -42,7 +37,7 @@ _Settings = Annotated[Path | None, typer.Option(
     "--settings", help="Sweep settings TOML (e.g. a saved settings.toml).")]
 
 
-@app.command()
+@command()
 def tune(
     distance: Annotated[list[float] | None, typer.Option(
         "--distance", "-d", help="Initial distance(s) d, m (repeat; default 0.5 2 5).")] = None,
@@ -65,19 +60,13 @@ def tune(
     """Sweep k1, k2/k2_min, eta/eta_min (then alpha, gamma) per condition; print the best."""
     from .._atomic import atomic_path
     from ..study.sweep import sweep
-    from .app import check_out_file, check_out_folder
 
-    try:
-        # outputs are checked before the sweep, so a bad name does not cost the sweep
-        out_path = None if out is None else check_out_file("--out", out, (".parquet", ".csv"))
-        store_path = None if store is None else check_out_folder("--store", store)
-        s = _with_w_c(_settings(settings, distances=distance, headings_deg=heading), w_c)
-        res = sweep(s, store=store_path, scheduler=scheduler, local_cluster=local_cluster,
-                    progress=_progress(quiet))
-    except EtnavError as exc:
-        fail(str(exc))
-    except OSError as exc:
-        fail(f"{type(exc).__name__}: {exc}")
+    # outputs are checked before the sweep, so a bad name does not cost the sweep
+    out_path = None if out is None else check_out_file("--out", out, (".parquet", ".csv"))
+    store_path = None if store is None else check_out_folder("--store", store)
+    s = _with_w_c(_settings(settings, distances=distance, headings_deg=heading), w_c)
+    res = sweep(s, store=store_path, scheduler=scheduler, local_cluster=local_cluster,
+                progress=on_terminal(not quiet))
     cols = ["d", "heading_deg", "priority", "controller", "k1", "k2", "eta", "alpha", "gamma",
             "m_s", "m_d", "m_h", "tf", "messages_saved"]
     best = res.best[cols]
@@ -96,7 +85,7 @@ def tune(
         typer.echo(best.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
 
 
-@app.command()
+@command()
 def reproduce(
     out: Annotated[str, typer.Option("--out", "-o", help="Output folder.")] = "etnav-reproduce",
     settings: _Settings = None,
@@ -128,17 +117,13 @@ def reproduce(
     try:
         rep = run(out, _settings(settings) if settings is not None else None,
                   scheduler=scheduler, local_cluster=local_cluster,
-                  progress=_progress(quiet), force=force, notify=note)
+                  progress=on_terminal(not quiet), force=force, notify=note)
     except KeyboardInterrupt:
         # Typer would turn this into a silent exit 130: say what is kept and how to go on
         typer.echo(f"interrupted: finished chunks are kept in {Path(out) / 'chunks'}; resume "
                    f"with: etnav reproduce --out {shlex.quote(out)}", err=True)
         # SystemExit, not typer.Exit: cli.main would add its generic "interrupted" line
         raise SystemExit(130) from None
-    except EtnavError as exc:
-        fail(str(exc))
-    except OSError as exc:
-        fail(f"{type(exc).__name__}: {exc}")
     st = rep.stats
     if not quiet:
         typer.echo(rep.files["table1_md"].read_text())
