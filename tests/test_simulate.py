@@ -419,7 +419,11 @@ def test_bad_object_arguments() -> None:
     with pytest.raises(ValidationError, match="limits"):
         simulate([1.0, 0.0, 0.0], limits=(0.5, 1.65))
     with pytest.raises(ValidationError, match="trigger"):
-        simulate([1.0, 0.0, 0.0], trigger="event")
+        simulate([1.0, 0.0, 0.0], trigger=("event",))  # a name is a registry name now
+    with pytest.raises(ValidationError, match="trigger"):
+        simulate([1.0, 0.0, 0.0], trigger="sometimes")
+    with pytest.raises(ValidationError, match="controller"):
+        simulate([1.0, 0.0, 0.0], controller=object())
 
 
 @pytest.mark.parametrize("name", ["u1max", "k1", "eps", "t_max", "rate_hz"])

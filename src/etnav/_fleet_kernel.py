@@ -37,14 +37,8 @@ import numba as nb
 import numpy as np
 
 from ._jit import CACHE
-from ._kernel import (
-    advance_arc,
-    arc_point,
-    builtin_decide,
-    control,
-    lyap_W,
-    wrap,
-)
+from ._kernel import advance_arc, arc_point, wrap
+from ._step import book_send, decision
 
 RUNNING = -1
 COMPLETED = 0
@@ -60,8 +54,10 @@ NRF = 16
  RNLOSTUP, RNLOSTDN, RNTICKS, RLASTK) = range(15)
 NRI = 15
 # supervisor float state
-SX, SY, STH, SU1R, SU2R, STREP, SU1H, SU2H, STLAST, STFIRST, SMIET, SC, SS, SE = range(14)
-NSF = 14
+# (SXL, SYL, STHL: the observation at the last send, for the trigger)
+(SX, SY, STH, SU1R, SU2R, STREP, SU1H, SU2H, STLAST, STFIRST, SMIET, SC, SS, SE, SXL, SYL,
+ STHL) = range(17)
+NSF = 17
 # supervisor int state
 (SHAS, STICK, SLEG, SDONE, SNEW, SLEGEVAL, SKLASTTX, SSEQ, SNUP, SNKA, SNDROP, SOUT,
  SNREP) = range(13)
@@ -162,6 +158,9 @@ def init_fleet(X0, wp, rad, nwp, valid, rs_f, rs_i, sp_f, sp_i, leg_f):
         sp_f[i, STLAST] = np.nan
         sp_f[i, STFIRST] = np.nan
         sp_f[i, SMIET] = np.inf
+        sp_f[i, SXL] = np.nan
+        sp_f[i, SYL] = np.nan
+        sp_f[i, STHL] = np.nan
         rs_f[i, RTACC] = -np.inf
         if not valid[i]:
             rs_i[i, RSTATUS] = INVALID
@@ -396,10 +395,9 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
     rs_i[i, RNTICKS] += 1
 
 
-@nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")
-def advance(
-    decide, decide_kind, k_start, k_end, h, draws, dmap,
-    k1, k2, eta, u1max, u2max, gamma, tparams, kmax,
+def _advance(
+    law_u, law_w, law_id, lawp, decide, decide_kind, k_start, k_end, h, draws, dmap,
+    u1max, u2max, tparams, tstate, kmax,
     wp, rad, pthru, nwp,
     netf, neti, outages,
     rs_f, rs_i, inbox_f, inbox_i, inbox_n,
@@ -410,9 +408,11 @@ def advance(
 ):
     """Run ticks ``k_start .. k_end - 1``; return the number of robots still active.
 
-    ``decide`` is a trigger's compiled rule, or ``None`` to use the built-in rule number
-    ``decide_kind`` (:data:`etnav._kernel.BUILTIN_KIND`), which keeps the kernel in Numba's
-    cache.
+    The law (``law_u``, ``law_w``, ``law_id``, parameters ``lawp``) and the trigger
+    (``decide``, ``decide_kind``, ``tparams``, state ``tstate``) are those of
+    :func:`etnav._kernel.run_batch`, and the supervisor's tick is the same inlined
+    :func:`etnav._step.decision`: ``None`` rules are the built-ins by id (cached
+    :data:`advance`), user rules go through :data:`advance_uncached`.
 
     ``sent`` is an (N, k_end - k_start) int8 scratch array. ``draws`` is
     (k_end - k_start, N, D) uint32 random words (tick-major, so
@@ -564,34 +564,29 @@ def advance(
                         c = sp_f[i, SC]
                         s = sp_f[i, SS]
                         e = sp_f[i, SE]
-                    p = x * c + y * s
-                    q = x * s - y * c
                     r2 = x * x + y * y
-                    u1n, u2n = control(p, q, e, r2, k1[i], k2[i], eta[i], u1max[i], u2max[i])
                     leg = sp_i[i, SLEG]
-                    if sp_i[i, SLEGEVAL] != leg:
-                        send = True
+                    forced = sp_i[i, SLEGEVAL] != leg
+                    if forced:
                         sp_i[i, SLEGEVAL] = leg
-                    else:
-                        Wh = lyap_W(sp_f[i, SU1H], sp_f[i, SU2H], p, q, e, r2, gamma[i])
-                        Wn = lyap_W(u1n, u2n, p, q, e, r2, gamma[i])
-                        if decide is None:
-                            send = builtin_decide(decide_kind, tparams[i], t, sp_f[i, STLAST],
-                                                   sp_f[i, SU1H], sp_f[i, SU2H], u1n, u2n, Wh, Wn)
-                        else:
-                            send = decide(tparams[i], t, sp_f[i, STLAST], sp_f[i, SU1H],
-                                          sp_f[i, SU2H], u1n, u2n, Wh, Wn)
+                    send, u1n, u2n = decision(
+                        law_u, law_w, law_id, lawp[i], decide, decide_kind, tparams[i],
+                        tstate[i], forced, t, sp_f[i, STLAST], x, y, th, c, s, e, r2,
+                        u1max[i], u2max[i], sp_f[i, SU1H], sp_f[i, SU2H], sp_f[i, SXL],
+                        sp_f[i, SYL], sp_f[i, STHL],
+                    )
                     if send:
-                        if sp_i[i, SNUP] > 0:
-                            dd = t - sp_f[i, STLAST]
-                            if dd < sp_f[i, SMIET]:
-                                sp_f[i, SMIET] = dd
-                        else:
-                            sp_f[i, STFIRST] = t
-                        sp_f[i, STLAST] = t
-                        sp_i[i, SNUP] += 1
+                        nup, t_first, t_last, miet = book_send(
+                            t, sp_i[i, SNUP], sp_f[i, STFIRST], sp_f[i, STLAST], sp_f[i, SMIET])
+                        sp_i[i, SNUP] = nup
+                        sp_f[i, STFIRST] = t_first
+                        sp_f[i, STLAST] = t_last
+                        sp_f[i, SMIET] = miet
                         sp_f[i, SU1H] = u1n
                         sp_f[i, SU2H] = u2n
+                        sp_f[i, SXL] = x
+                        sp_f[i, SYL] = y
+                        sp_f[i, STHL] = th
                         sp_i[i, SSEQ] += 1
                         leg_i[i, leg, LUPD] += 1
                         kind = 0
@@ -703,3 +698,7 @@ def advance(
                 qstate[3] = last
             return 0
     return active
+
+
+advance = nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")(_advance)
+advance_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(_advance)

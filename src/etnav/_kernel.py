@@ -34,6 +34,18 @@ import numba as nb
 import numpy as np
 
 from ._jit import CACHE
+from ._step import (  # noqa: F401 - control, lyap_W, sat: the scalar law (5), (3) here too
+    EVENT,
+    PERIODIC,
+    book_send,
+    builtin_decide,
+    control,
+    decide_event,
+    decide_periodic,
+    decision,
+    lyap_W,
+    sat,
+)
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
@@ -128,31 +140,6 @@ def wrap(a: float) -> float:
     elif w < -PI:
         w += TWO_PI
     return w
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def sat(s: float) -> float:
-    if s > 1.0:
-        return 1.0
-    if s < -1.0:
-        return -1.0
-    return s
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def control(p, q, e, r2, k1, k2, eta, u1max, u2max):
-    """Control (5) from ``p = x cos th + y sin th``, ``q = x sin th - y cos th``, ``e``."""
-    u1 = -math.exp(-eta * e * e) * u1max * sat(k1 * p)
-    thd_dot = u1 * q / r2 if r2 > 0.0 else 0.0
-    u2 = -u2max * sat(k2 * e - thd_dot / u2max)
-    return u1, u2
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def lyap_W(u1, u2, p, q, e, r2, gamma):
-    """``W(X, U)`` of (3) for the control ``(u1, u2)``."""
-    thd_dot = u1 * q / r2 if r2 > 0.0 else 0.0
-    return 2.0 * u1 * p + 2.0 * gamma * e * (u2 - thd_dot)
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
@@ -632,13 +619,14 @@ def advance_arc(x, y, th, c, s, q, r2, e, u1, u2, L, eps, search):
 
 
 def _run_batch(
+    law_u,
+    law_w,
+    law_id,
+    lawp,
     decide,
     kind,
     order,
     X0,
-    k1,
-    k2,
-    eta,
     u1max,
     u2max,
     eps,
@@ -646,8 +634,8 @@ def _run_batch(
     t_max,
     stall_k,
     stall_shrink2,
-    gamma,
     tparams,
+    tstate,
     stop_at_tick,
     record,
     status,
@@ -671,15 +659,18 @@ def _run_batch(
     so a well-mixed order balances the load when the batch is sorted (a sweep's short
     runs first, long ones last). Results do not depend on it.
 
-    ``decide`` is a user trigger's compiled rule, or ``None`` for the built-in rule number
-    ``kind`` (:data:`PERIODIC`, :data:`EVENT`). A dispatcher argument makes the kernel's
-    type differ in every process, so Numba's on-disk cache could never be reused: the
-    built-ins go through ``None`` (cached kernel), user rules through
-    :data:`run_batch_uncached` (compiled once per process).
+    ``law_u``/``law_w`` are a user law's compiled rules (or ``None`` for the built-in law
+    ``law_id``), ``decide`` a user trigger's (or ``None`` for the built-in rule ``kind``),
+    see :mod:`etnav._step`. A dispatcher argument makes the kernel's type differ in every
+    process, so Numba's on-disk cache could never be reused: the built-ins go through
+    ``None`` (cached kernel), user rules through :data:`run_batch_uncached` (compiled once
+    per process).
 
-    Inputs are 1-D float64 arrays of length N (``X0`` is (N, 3), ``tparams`` (N, P));
-    outputs are written in place. ``rec_*`` are written only when ``record`` is true and
-    must then have room for ``ceil(max(t_max) / h) + 1`` ticks.
+    Inputs are 1-D float64 arrays of length N (``X0`` is (N, 3), ``lawp`` (N, PL) the
+    law's parameters, ``tparams`` (N, P) the trigger's, ``tstate`` (N, S) the trigger's
+    state, updated in place); outputs are written in place. ``rec_*`` are written only
+    when ``record`` is true and must then have room for ``ceil(max(t_max) / h) + 1``
+    ticks.
 
     Stall rule: a run whose squared distance has not fallen below ``stall_shrink2`` times
     its value at the last mark within ``stall_k[i]`` ticks stops with :data:`STALLED`
@@ -696,6 +687,10 @@ def _run_batch(
         hi_ = h[i]
         eps2 = eps[i] * eps[i]
         p_i = tparams[i]
+        s_i = tstate[i]
+        l_i = lawp[i]
+        u1m = u1max[i]
+        u2m = u2max[i]
         e = wrap(th - math.atan2(-y, -x))
         e_init[i] = abs(e)
         t = 0.0
@@ -707,6 +702,9 @@ def _run_batch(
         miet = np.inf
         u1h = 0.0
         u2h = 0.0
+        xl = np.nan  # observation at the last send
+        yl = np.nan
+        thl = np.nan
         st = TIME_LIMIT
         kmax = int(math.ceil(t_max[i] / hi_ - 1e-9))  # noqa: RUF046
         r2 = x * x + y * y
@@ -720,29 +718,18 @@ def _run_batch(
             st = CONVERGED
         else:
             while k < kmax:
-                p = x * c + y * s
                 q = x * s - y * c
-                u1n, u2n = control(p, q, e, r2, k1[i], k2[i], eta[i], u1max[i], u2max[i])
-                if k == 0:
-                    send = True
-                else:
-                    Wh = lyap_W(u1h, u2h, p, q, e, r2, gamma[i])
-                    Wn = lyap_W(u1n, u2n, p, q, e, r2, gamma[i])
-                    if decide is None:
-                        send = builtin_decide(kind, p_i, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn)
-                    else:
-                        send = decide(p_i, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn)
+                send, u1n, u2n = decision(
+                    law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t, t_last,
+                    x, y, th, c, s, e, r2, u1m, u2m, u1h, u2h, xl, yl, thl,
+                )
                 if send:
-                    if nup > 0:
-                        d = t - t_last
-                        if d < miet:
-                            miet = d
-                    else:
-                        t_first = t
-                    t_last = t
-                    nup += 1
+                    nup, t_first, t_last, miet = book_send(t, nup, t_first, t_last, miet)
                     u1h = u1n
                     u2h = u2n
+                    xl = x
+                    yl = y
+                    thl = th
                 if record:
                     rec_X[i, k, 0] = x
                     rec_X[i, k, 1] = y
@@ -795,32 +782,6 @@ def _run_batch(
 
 run_batch = nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")(_run_batch)
 run_batch_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(_run_batch)
-
-
-# --- built-in trigger rules (see etnav.triggers for the interface) --------------------
-
-PERIODIC = 0
-EVENT = 1
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def decide_periodic(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn):
-    """Periodic sample-and-hold: send at every tick."""
-    return True
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def decide_event(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn):
-    """Event trigger (9): send when ``W(X, U(t_k)) >= alpha W(X, U(t))``; ``p = [alpha]``."""
-    return Wh >= p[0] * Wn
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def builtin_decide(kind, p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn):
-    """The built-in rule number ``kind`` (:data:`PERIODIC` or :data:`EVENT`)."""
-    if kind == PERIODIC:
-        return decide_periodic(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn)
-    return decide_event(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn)
 
 
 #: Built-in rules by identity, for callers that pick ``decide=None`` plus a ``kind``.

@@ -20,14 +20,22 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _fleet_kernel as K
-from . import _kernel
 from ._validate import check_real, per_run, states
 from .errors import ValidationError
+from .laws import Law, law_rules, resolve_law
 from .missions import Mission, pack_missions
 from .network import Network
 from .params import Gains, Limits, resolve
+from .registry import get_trigger
 from .simulate import default_t_max
-from .triggers import EventTriggered, SampledTrigger, Trigger, params_matrix
+from .triggers import (
+    EventTriggered,
+    SampledTrigger,
+    Trigger,
+    params_matrix,
+    rule_of,
+    state_matrix,
+)
 
 __all__ = ["FleetResult", "MissionStatus", "simulate_fleet"]
 
@@ -277,7 +285,7 @@ def simulate_fleet(
     *,
     gains: Gains | None = None,
     limits: Limits | None = None,
-    trigger: Trigger | None = None,
+    trigger: Trigger | str | None = None,
     network: Network | None = None,
     eps: ArrayLike = 0.1,
     t_max: ArrayLike | None = None,
@@ -285,6 +293,7 @@ def simulate_fleet(
     record: bool = False,
     progress: Callable[[float, int], None] | None = None,
     chunk_ticks: int = 50,
+    controller: Law | str | None = None,
 ) -> FleetResult:
     """Simulate N robots, each with its mission, guided by one supervisor over a network.
 
@@ -295,10 +304,12 @@ def simulate_fleet(
     missions : Mission or sequence of N Missions
         One mission per robot (a single one is shared by all).
     gains, limits : Gains, Limits, optional
-        Controller gains and velocity bounds; fields may be (N,) arrays.
-    trigger : SampledTrigger, optional
-        :class:`~etnav.Periodic`, :class:`~etnav.EventTriggered` (default) or your own;
-        ``rate_hz`` is the supervisor's tick rate and must be one scalar for the fleet.
+        Gains of the paper's law (5) (short for ``controller=Efimov(gains=gains)``) and
+        velocity bounds; fields may be (N,) arrays.
+    trigger : SampledTrigger or str, optional
+        :class:`~etnav.Periodic`, :class:`~etnav.EventTriggered` (default), your own, or
+        a registered name; ``rate_hz`` is the supervisor's tick rate and must be one
+        scalar for the fleet.
     network : Network, optional
         Network settings; default a perfect network.
     eps : float or (N,) array, default 0.1
@@ -314,13 +325,18 @@ def simulate_fleet(
     chunk_ticks : int, default 50
         Ticks per compiled call (random numbers are drawn per chunk; results do not
         depend on it).
+    controller : Law or str, optional
+        The control law (:mod:`etnav.laws`), as in :func:`etnav.simulate`.
 
     Returns
     -------
     FleetResult
     """
-    gains, limits = resolve(gains, limits)
+    _, limits = resolve(None, limits)
+    law = resolve_law(controller, gains, "simulate_fleet")
     trigger = EventTriggered() if trigger is None else trigger
+    if isinstance(trigger, str):
+        trigger = get_trigger(trigger)
     network = Network() if network is None else network
     if not isinstance(trigger, SampledTrigger):
         raise ValidationError("trigger", trigger,
@@ -353,11 +369,17 @@ def simulate_fleet(
     Xrun = np.where(bad[:, None], 0.0, X)
     u1max = per_run("u1max", limits.u1max, n, what="robots")
     u2max = per_run("u2max", limits.u2max, n, what="robots")
-    k1 = per_run("k1", gains.k1, n, what="robots")
-    k2 = per_run("k2", gains.k2, n, what="robots")
-    eta = per_run("eta", gains.eta, n, what="robots")
-    gamma = per_run("gamma", trigger.gamma_value, n, what="robots")
+    vw = trigger.v_weight()
+    if vw is not None:  # the trigger's gamma sets the law's V weight (0.1.1's API)
+        law = law.with_v_weight(vw)
+    if trigger.needs_W and not law.has_W:
+        raise ValidationError("trigger", trigger.name, f"a trigger that does not need W: the "
+                              f"law {law.name!r} has no Lyapunov function")
+    for name, v in zip(law.param_names, law.params(), strict=False):
+        per_run(name, v, n, what="robots")  # the length check in the robots' words
+    lawp = params_matrix(law, n)
     tparams = params_matrix(trigger, n)
+    tstate = state_matrix(trigger, n)
     wp, rad, pthru, nwp = pack_missions(missions, Xrun, eps_a)
     mmax = wp.shape[1]
     # mission length: start -> waypoints (padding repeats the last waypoint: adds 0)
@@ -409,9 +431,9 @@ def simulate_fleet(
     K.init_fleet(np.ascontiguousarray(Xrun), wp, rad, nwp, ~bad, rs_f, rs_i, sp_f, sp_i, leg_f)
 
     # built-in rules by number (cached kernel), a user's rule as a compiled argument
-    rule = type(trigger).decide
-    kind = _kernel.BUILTIN_KIND.get(rule, -1)
-    decide = None if kind >= 0 else rule
+    decide, kind = rule_of(trigger)
+    law_u, law_w, law_id = law_rules(law)
+    kernel = K.advance if decide is None and law_u is None else K.advance_uncached
     rng = np.random.default_rng(np.random.SeedSequence(int(seed)))
     # The bit generator's raw 64-bit words, as two 32-bit draws each: half the time of
     # float32 draws (which were a third of a lossy run's Python time). The kernel uses
@@ -433,9 +455,9 @@ def simulate_fleet(
         else:
             draws = no_draws
         sent = np.zeros((n, k_end - k), np.int8)
-        active = K.advance(
-            decide, kind, k, k_end, h, draws, dmap, k1, k2, eta, u1max, u2max, gamma, tparams,
-            kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
+        active = kernel(
+            law_u, law_w, law_id, lawp, decide, kind, k, k_end, h, draws, dmap, u1max, u2max,
+            tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
             inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i, qstate,
             leg_f, leg_i, chan, sent, record, rec_X, rec_flag,
         )

@@ -18,14 +18,24 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from . import _kernel
+from . import _kernel, _step
 from ._jit import CACHE
 from ._validate import check_choice, check_real, per_run, states
 from .control import eta_min, k2_min
 from .dynamics import arc_step, wrap_angle
 from .errors import GainBoundWarning, ValidationError
+from .laws import Efimov, Law, efimov_cause, law_rules, resolve_law
 from .params import Gains, Limits, resolve
-from .triggers import Continuous, EventTriggered, SampledTrigger, Trigger, params_matrix
+from .registry import get_trigger
+from .triggers import (
+    Continuous,
+    EventTriggered,
+    SampledTrigger,
+    Trigger,
+    params_matrix,
+    rule_of,
+    state_matrix,
+)
 
 __all__ = [
     "SimulationResult",
@@ -322,26 +332,30 @@ def simulate(
     *,
     gains: Gains | None = None,
     limits: Limits | None = None,
-    trigger: Trigger | None = None,
+    trigger: Trigger | str | None = None,
     eps: ArrayLike = 0.1,
     stop: Literal["crossing", "tick"] = "crossing",
     t_max: ArrayLike | None = None,
     record: bool = False,
     throw: bool | None = None,
+    controller: Law | str | None = None,
 ) -> SimulationResult:
-    """Simulate the closed loop (1), (5) under a trigger, from one or N initial states.
+    """Simulate the closed loop (1) under a control law and a trigger, from one or N
+    initial states.
 
     Parameters
     ----------
     x0 : (3,) or (N, 3) array
         Initial states ``[x, y, theta]`` (m, m, rad) relative to the waypoint (origin).
     gains : Gains, optional
-        Controller gains; fields may be (N,) arrays. Default :class:`Gains`.
+        Gains of the paper's law (5); fields may be (N,) arrays. Default :class:`Gains`.
+        Short for ``controller=Efimov(gains=gains)``.
     limits : Limits, optional
         Velocity bounds; fields may be (N,) arrays. Default :class:`Limits` (0.5, 1.65).
-    trigger : Trigger, optional
+    trigger : Trigger or str, optional
         :class:`~etnav.Continuous`, :class:`~etnav.Periodic`, :class:`~etnav.EventTriggered`
-        (the default, ``alpha = 1``, ``gamma = 1``, 5 Hz) or your own ``SampledTrigger``.
+        (the default, ``alpha = 1``, ``gamma = 1``, 5 Hz), your own ``SampledTrigger``, or
+        a name registered in :mod:`etnav.registry` (``"event"``: default parameters).
     eps : float or (N,) array, default 0.1
         Radius of the target circle, m (> 0).
     stop : {"crossing", "tick"}
@@ -360,6 +374,9 @@ def simulate(
     throw : bool, optional
         Raise on an invalid initial state. Default: raise for a single run; in a batch,
         mark the row ``INVALID_INPUT`` (with a message) and simulate the others.
+    controller : Law or str, optional
+        The control law (:mod:`etnav.laws`): a law object or a registered name. Default
+        the paper's law (5), :class:`~etnav.laws.Efimov` with ``gains``.
 
     Returns
     -------
@@ -381,8 +398,11 @@ def simulate(
     dominate it). A batch is run in parts of about :data:`CHUNK_WORK` robot-samples, so
     that Ctrl-C stops it within about a second; the results do not depend on the parts.
     """
-    gains, limits = resolve(gains, limits)
+    _, limits = resolve(None, limits)
+    law = resolve_law(controller, gains)
     trigger = EventTriggered() if trigger is None else trigger
+    if isinstance(trigger, str):
+        trigger = get_trigger(trigger)
     if not isinstance(trigger, Trigger):
         raise ValidationError("trigger", trigger, "an etnav trigger (Continuous, Periodic, ...)")
     stop = check_choice("stop", stop, ("crossing", "tick"))  # type: ignore[assignment]
@@ -408,10 +428,18 @@ def simulate(
     u2max = per_run("u2max", limits.u2max, n)
     eps_a = per_run("eps", eps_v, n)
     r0 = np.hypot(Xrun[:, 0], Xrun[:, 1])
-    k1 = per_run("k1", gains.k1, n)
-    k2 = per_run("k2", gains.k2, n)
-    eta = per_run("eta", gains.eta, n)
-    _warn_gains(gains, limits, k1, k2, eta, u1max, u2max)
+    efimov = isinstance(law, Efimov)
+    if isinstance(law, Efimov):
+        gains = law.gains
+        k1 = per_run("k1", gains.k1, n)
+        k2 = per_run("k2", gains.k2, n)
+        eta = per_run("eta", gains.eta, n)
+        _warn_gains(gains, limits, k1, k2, eta, u1max, u2max)
+        again = k1
+    else:
+        law.warn(limits, u1max, u2max)
+        again = per_run("approach_gain()", law.approach_gain(), n)
+        k1 = k2 = eta = np.full(n, np.nan)  # (5)'s gains: unused by another law
     user_tmax = t_max is not None
     if user_tmax:
         tmax = per_run("t_max", check_real("t_max", t_max, low=0.0, allow_array=True), n)
@@ -419,17 +447,20 @@ def simulate(
     if isinstance(trigger, Continuous):
         if not user_tmax:
             tmax = default_t_max(r0, u1max)
-        out = _simulate_continuous(Xrun, k1, k2, eta, u1max, u2max, eps_a, tmax, record)
+        out = _simulate_continuous(Xrun, law, u1max, u2max, eps_a, tmax, record)
         h = None
     elif isinstance(trigger, SampledTrigger):
         # re-checked here: a user's own SampledTrigger may not validate its fields
         w = type(trigger).__name__
         rate = check_real("rate_hz", trigger.rate_hz, low=0.0, allow_array=True, where=w)
         h = 1.0 / per_run("rate_hz", rate, n)
-        gamma = per_run(
-            "gamma", check_real("gamma", trigger.gamma_value, low=0.0, allow_array=True, where=w),
-            n,
-        )
+        vw = trigger.v_weight()
+        if vw is not None:  # the trigger's gamma sets the law's V weight (0.1.1's API)
+            law = law.with_v_weight(check_real("gamma", vw, low=0.0, allow_array=True, where=w))
+        if trigger.needs_W and not law.has_W:
+            raise ValidationError("trigger", trigger.name,
+                                  f"a trigger that does not need W: the law {law.name!r} has "
+                                  "no Lyapunov function")
         if user_tmax:
             stall_k = np.full(n, np.iinfo(np.int64).max)  # never: a given t_max is the rule
         else:
@@ -439,14 +470,13 @@ def simulate(
                 Xrun[far] = [1.0, 0.0, 0.0]
                 r0[far] = 1.0
             # the cap is a safety net: at most MAX_TICKS samples (tiny u2max)
-            tmax = np.minimum(default_t_cap(r0, u1max, u2max, k1, eps_a), MAX_TICKS * h)
+            tmax = np.minimum(default_t_cap(r0, u1max, u2max, again, eps_a), MAX_TICKS * h)
             with np.errstate(over="ignore", invalid="ignore"):
-                win = np.minimum(np.ceil(stall_window(k1, u1max, u2max, h) / h), 2.0**62)
+                win = np.minimum(np.ceil(stall_window(again, u1max, u2max, h) / h), 2.0**62)
             stall_k = win.astype(np.int64)
         _check_ticks(tmax, h, user_tmax, bad, single)
         out = _simulate_sampled(
-            trigger, Xrun, k1, k2, eta, u1max, u2max, eps_a, h, tmax, stall_k, gamma,
-            stop == "tick", record,
+            trigger, law, Xrun, u1max, u2max, eps_a, h, tmax, stall_k, stop == "tick", record,
         )
     else:
         raise ValidationError("trigger", trigger, "Continuous or a SampledTrigger subclass")
@@ -462,16 +492,19 @@ def simulate(
                 f"{tmax[i]:.6g} s (see default_t_cap) ran out while the run still made "
                 "progress; pass a larger t_max"
             )
-            cause = None if h is None else _likely_cause(
-                k1[i], k2[i], eta[i], u1max[i], u2max[i], float(h[i]), eps_a[i], stop)
+            cause = None if h is None else (
+                _likely_cause(k1[i], k2[i], eta[i], u1max[i], u2max[i], float(h[i]),
+                              eps_a[i], stop) if efimov else
+                _law_cause(law, int(i), u1max[i], u2max[i], float(h[i]), eps_a[i], stop))
             if cause is not None:
                 messages[i] += f"; likely cause: {cause}"
     for i in np.flatnonzero(~bad & (status == Status.STALLED)):
         assert h is not None  # only sampled runs stall
-        messages[i] = _stall_message(
-            trigger, final[i], T[i], float(h[i]), k1[i], k2[i], eta[i], u1max[i],
-            u2max[i], eps_a[i], stop,
-        )
+        hi = float(h[i])
+        cause = (_likely_cause(k1[i], k2[i], eta[i], u1max[i], u2max[i], hi, eps_a[i], stop)
+                 if efimov else _law_cause(law, int(i), u1max[i], u2max[i], hi, eps_a[i], stop))
+        messages[i] = _stall_message(trigger, final[i], T[i], hi, again[i], u1max[i],
+                                     u2max[i], cause)
     with np.errstate(divide="ignore", invalid="ignore"):
         m_s = s / (T * u1max)
         disp = np.hypot(final[:, 0] - Xrun[:, 0], final[:, 1] - Xrun[:, 1])
@@ -573,18 +606,20 @@ def _check_ticks(tmax: F, h: F, user_tmax: bool, bad: NDArray[np.bool_], single:
 
 def _likely_cause(k1: float, k2: float, eta: float, u1max: float, u2max: float, h: float,
                   eps: float, stop: str) -> str | None:
-    """Why a sampled run may fail to converge, in words, or None when nothing in its
-    settings explains it (the checks are in order of likelihood)."""
-    if not (k2 > k2_min(k1, u1max, u2max)) or not (eta > eta_min(k1, k2, u1max, u2max)):
-        return "the gains violate (7) or (8) (see Gains.check)"
-    # one sample of the held control overshoots: the linear zone of u1 (k1 u1max h),
-    # the heading loop (k2 h) or a turn of more than a radian per sample
-    if k1 * u1max * h > 1.0 or k2 * h > 2.0 or u2max * h > 1.0:
-        return (
-            f"rate_hz = {1 / h:.4g} Hz is too low for the gains (k1 u1max h = "
-            f"{k1 * u1max * h:.3g}, k2 h = {k2 * h:.3g}, u2max h = {u2max * h:.3g} rad per "
-            "sample; about 1 or less works): raise rate_hz or lower the gains"
-        )
+    """Why a sampled run of (5) may fail to converge, in words, or None when nothing in
+    its settings explains it (the checks are in order of likelihood)."""
+    cause = efimov_cause(k1, k2, eta, u1max, u2max, h)
+    return cause if cause is not None else _tick_cause(u1max, h, eps, stop)
+
+
+def _law_cause(law: Law, i: int, u1max: float, u2max: float, h: float, eps: float,
+               stop: str) -> str | None:
+    """:func:`_likely_cause` for any law: the law's own reasons, then the stop rule's."""
+    cause = law.likely_cause(i, u1max, u2max, h)
+    return cause if cause is not None else _tick_cause(u1max, h, eps, stop)
+
+
+def _tick_cause(u1max: float, h: float, eps: float, stop: str) -> str | None:
     if stop == "tick" and eps < u1max * h:
         return (
             f"stop='tick' with eps = {eps:.4g} m below the step u1max h = {u1max * h:.4g} m "
@@ -593,13 +628,11 @@ def _likely_cause(k1: float, k2: float, eta: float, u1max: float, u2max: float, 
     return None
 
 
-def _stall_message(trigger: Trigger, final: F, T: float, h: float, k1: float,
-                   k2: float, eta: float, u1max: float, u2max: float, eps: float,
-                   stop: str) -> str:
+def _stall_message(trigger: Trigger, final: F, T: float, h: float, again: float,
+                   u1max: float, u2max: float, cause: str | None) -> str:
     """The one-line message of a ``STALLED`` run, with its likely cause."""
     r = float(np.hypot(final[0], final[1]))
-    win = float(stall_window(k1, u1max, u2max, h))
-    cause = _likely_cause(k1, k2, eta, u1max, u2max, h, eps, stop)
+    win = float(stall_window(again, u1max, u2max, h))
     if cause is None:
         cause = (
             "the held control chatters (the event trigger sends too rarely: raise alpha, "
@@ -620,11 +653,13 @@ def _mixed_order(n: int) -> NDArray[np.int64]:
 
 
 def _simulate_sampled(
-    trigger: SampledTrigger, X: F, k1: F, k2: F, eta: F, u1max: F, u2max: F, eps: F, h: F,
-    tmax: F, stall_k: NDArray[np.int64], gamma: F, stop_at_tick: bool, record: bool,
+    trigger: SampledTrigger, law: Law, X: F, u1max: F, u2max: F, eps: F, h: F, tmax: F,
+    stall_k: NDArray[np.int64], stop_at_tick: bool, record: bool,
 ) -> tuple[Any, ...]:
     n = X.shape[0]
     tparams = params_matrix(trigger, n)
+    tstate = state_matrix(trigger, n)
+    lawp = params_matrix(law, n)
     status = np.empty(n, np.int8)
     T, s, ih, e_init = (np.empty(n) for _ in range(4))
     final = np.empty((n, 3))
@@ -632,22 +667,24 @@ def _simulate_sampled(
     min_iet, first, last = (np.empty(n) for _ in range(3))
     n_ticks = np.empty(n, np.int64)
     kmax = np.ceil(tmax / h - 1e-9)
-    rule = type(trigger).decide
-    kind = _kernel.BUILTIN_KIND.get(rule, -1)
-    kernel = _kernel.run_batch if kind >= 0 else _kernel.run_batch_uncached
+    decide, kind = rule_of(trigger)
+    law_u, law_w, law_id = law_rules(law)
+    builtin = decide is None and law_u is None
+    kernel = _kernel.run_batch if builtin else _kernel.run_batch_uncached
     X = np.ascontiguousarray(X)
     shrink2 = (1.0 - STALL_FRACTION) ** 2
+    state0 = tstate.copy()  # a second pass (record) starts from the same state
 
     def run(rec_X: F, rec_U: F, rec_sent: NDArray[np.bool_], record: bool) -> None:
+        tstate[:] = state0
         for a, b in _chunks(X, u1max, u2max, h, kmax):
             r = (slice(a, b),) if record else (slice(0, 1),)
             kernel(
-                None if kind >= 0 else rule, kind, _mixed_order(b - a), X[a:b], k1[a:b],
-                k2[a:b], eta[a:b], u1max[a:b], u2max[a:b], eps[a:b], h[a:b], tmax[a:b],
-                stall_k[a:b], shrink2, gamma[a:b], tparams[a:b], stop_at_tick, record,
-                status[a:b], T[a:b], s[a:b], ih[a:b], e_init[a:b], final[a:b], updates[a:b],
-                min_iet[a:b], first[a:b], last[a:b], n_ticks[a:b], rec_X[r], rec_U[r],
-                rec_sent[r],
+                law_u, law_w, law_id, lawp[a:b], decide, kind, _mixed_order(b - a), X[a:b],
+                u1max[a:b], u2max[a:b], eps[a:b], h[a:b], tmax[a:b], stall_k[a:b], shrink2,
+                tparams[a:b], tstate[a:b], stop_at_tick, record, status[a:b], T[a:b], s[a:b],
+                ih[a:b], e_init[a:b], final[a:b], updates[a:b], min_iet[a:b], first[a:b],
+                last[a:b], n_ticks[a:b], rec_X[r], rec_U[r], rec_sent[r],
             )
 
     no_rec = np.empty((1, 1, 3)), np.empty((1, 1, 2)), np.empty((1, 1), bool)
@@ -663,7 +700,7 @@ def _simulate_sampled(
         rec_U = np.full((n, kk, 2), np.nan)
         rec_sent = np.zeros((n, kk), np.bool_)
         run(rec_X, rec_U, rec_sent, True)
-        rec = ("sampled", rec_X, rec_U, rec_sent, h, gamma)
+        rec = ("sampled", rec_X, rec_U, rec_sent, h, np.full(n, law.v_weight()))
     else:
         run(*no_rec, False)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -688,13 +725,15 @@ def _chunks(X: F, u1max: F, u2max: F, h: F, kmax: F) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]
 
 
-@nb.njit(cache=CACHE)
-def _continuous_rhs(z, k1, k2, eta, u1max, u2max):  # pragma: no cover - compiled
+def _rhs(law_u, law_id, z, lp, u1max, u2max):  # pragma: no cover - compiled
     x, y, th = z[0], z[1], z[2]
     c, s = math.cos(th), math.sin(th)
     r2 = x * x + y * y
     e = _kernel.wrap(th - math.atan2(-y, -x))
-    u1, u2 = _kernel.control(x * c + y * s, x * s - y * c, e, r2, k1, k2, eta, u1max, u2max)
+    if law_u is None:
+        u1, u2 = _step.builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max)
+    else:
+        u1, u2 = law_u(lp, x, y, th, c, s, e, r2, u1max, u2max)
     out = np.empty(5)
     out[0] = u1 * c
     out[1] = u1 * s
@@ -704,8 +743,14 @@ def _continuous_rhs(z, k1, k2, eta, u1max, u2max):  # pragma: no cover - compile
     return out
 
 
+#: Right-hand side of (1) with the law's control and the ``s``, ``int |e|`` integrands:
+#: cached for the built-in laws (``law_u=None``), compiled per process for a user law.
+_continuous_rhs = nb.njit(cache=CACHE)(_rhs)
+_continuous_rhs_user = nb.njit(_rhs)
+
+
 def _simulate_continuous(
-    X: F, k1: F, k2: F, eta: F, u1max: F, u2max: F, eps: F, tmax: F, record: bool
+    X: F, law: Law, u1max: F, u2max: F, eps: F, tmax: F, record: bool
 ) -> tuple[Any, ...]:
     n = X.shape[0]
     status = np.full(n, Status.TIME_LIMIT, np.int8)
@@ -713,6 +758,9 @@ def _simulate_continuous(
     e_init = np.abs(wrap_angle(X[:, 2] - np.arctan2(-X[:, 1], -X[:, 0])))
     final = X.copy()
     traj = []
+    lawp = params_matrix(law, n)
+    law_u, _, law_id = law_rules(law)
+    rhs = _continuous_rhs if law_u is None else _continuous_rhs_user
     for i in range(n):
         z0 = np.array([*X[i], 0.0, 0.0])
         e2 = eps[i] ** 2
@@ -720,7 +768,7 @@ def _simulate_continuous(
             status[i] = Status.CONVERGED
             traj.append((np.zeros(1), X[i : i + 1].copy()))
             continue
-        args = (k1[i], k2[i], eta[i], u1max[i], u2max[i])
+        args = (law_u, law_id, lawp[i], u1max[i], u2max[i])
 
         def reach(t: float, z: F, *_: Any, e2: float = e2) -> float:
             return z[0] * z[0] + z[1] * z[1] - e2
@@ -730,7 +778,7 @@ def _simulate_continuous(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             sol = solve_ivp(
-                lambda t, z, *a: _continuous_rhs(z, *a), (0.0, tmax[i]), z0, args=args,
+                lambda t, z, u, j, *a: rhs(u, j, z, *a), (0.0, tmax[i]), z0, args=args,
                 events=reach, rtol=1e-10, atol=1e-12, dense_output=False,
             )
         zf = sol.y[:, -1] if sol.t_events[0].size == 0 else sol.y_events[0][0]

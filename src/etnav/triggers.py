@@ -1,17 +1,24 @@
 """When the planner sends a new control: continuous, periodic and event-triggered.
 
 A sampled trigger is checked at the ticks ``t_k = k / rate_hz``. At each tick after the
-first, the engine computes the fresh control ``U(t) = U(X(t))`` of (5) and the Lyapunov
-derivatives ``W_held = W(X, U(t_k))`` and ``W_now = W(X, U(t))`` of (3), then calls the
-trigger's compiled ``decide`` function:
+first, the engine computes the fresh command ``U(t)`` of the control law (:mod:`etnav.laws`;
+(5) by default) and the law's Lyapunov derivatives ``W_held = W(X, U(t_k))`` and
+``W_now = W(X, U(t))`` ((3) for (5)), then calls the trigger's compiled ``decide``:
 
-``decide(p, t, t_last, u1_held, u2_held, u1_now, u2_now, W_held, W_now) -> bool``
+``decide(p, state, t, t_last, x, y, th, x_last, y_last, th_last, u1_held, u2_held,
+u1_now, u2_now, W_held, W_now) -> bool``
 
-where ``p`` is the float64 array returned by :meth:`SampledTrigger.params` and
-``t_last`` the time of the last message. Returning true sends ``U(t)`` (one message).
-The first tick always sends. To add a trigger, subclass :class:`SampledTrigger`, give it
-a ``numba.njit`` ``decide`` and a ``params`` method (see ``docs/user-guide.md``); the
-engine then runs it at full compiled speed.
+where ``p`` is the run's row of :meth:`SampledTrigger.params`, ``state`` the run's
+writable float64 row of ``state_size`` values (initial values :meth:`SampledTrigger.state`,
+kept from tick to tick: a counter, Girard's internal variable, a next send time...),
+``t_last`` the time of the last message, ``(x, y, th)`` the observation now and
+``(x_last, y_last, th_last)`` at the last message, whose command is the held one.
+Returning true sends ``U(t)`` (one message). The first tick always sends (without a
+call). To add a trigger, subclass :class:`SampledTrigger`, give it a ``numba.njit``
+``decide`` and a ``params`` method (see ``docs/user-guide.md``) and register it
+(:func:`etnav.registry.register_trigger`); the engine then runs it at full compiled
+speed. 0.1.1's 9-argument rules ``decide(p, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn)``
+still work (wrapped by :func:`rule_of`).
 
 Messages are counted the same way for every trigger: the initial command and every
 re-send count, the final zero command at the ``eps`` circle does not.
@@ -19,17 +26,22 @@ re-send count, the final zero command at the ``eps`` circle does not.
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import numba as nb
 import numpy as np
 
 from . import _kernel
 from ._validate import Number, check_real
 from .errors import ValidationError
 from .params import _eq
+from .registry import get_trigger, register_trigger
 
-__all__ = ["Continuous", "EventTriggered", "Periodic", "SampledTrigger", "Trigger"]
+__all__ = ["Continuous", "EventTriggered", "Periodic", "SampledTrigger", "Trigger", "make_trigger",
+           "rule_of", "state_matrix"]
 
 
 class Trigger:
@@ -56,15 +68,30 @@ class SampledTrigger(Trigger):
     #: Names of the values :meth:`params` returns, for error messages (``p0, p1...``
     #: when empty).
     param_names: ClassVar[tuple[str, ...]] = ()
+    #: Length of the per-run state row ``state`` passed to ``decide``.
+    state_size: ClassVar[int] = 0
+    #: Whether ``decide`` reads ``W`` (a law without ``W`` can run only triggers that don't).
+    needs_W: ClassVar[bool] = True
 
     @property
     def gamma_value(self) -> Number:
-        """Weight ``gamma`` of the heading term of ``V`` used to compute ``W``."""
+        """Weight ``gamma`` of the heading term of ``V`` used to compute ``W`` (1.0
+        unless the trigger has a ``gamma``)."""
         return getattr(self, "gamma", 1.0)
+
+    def v_weight(self) -> Number | None:
+        """The weight of the law's ``V`` this trigger sets (its ``gamma`` field, as in
+        0.1.1), or None to keep the law's own."""
+        return getattr(self, "gamma", None)
 
     def params(self) -> tuple[Number, ...]:
         """Values passed to ``decide`` as the array ``p`` (scalars or per-run arrays)."""
         return ()
+
+    def state(self) -> tuple[Number, ...]:
+        """Initial values of the state row (scalars or per-run arrays); ``state_size``
+        zeros by default."""
+        return (0.0,) * self.state_size
 
     def _check_rate(self, where: str) -> None:
         object.__setattr__(
@@ -86,6 +113,7 @@ class Periodic(SampledTrigger):
     rate_hz: Number = 5.0
     name: ClassVar[str] = "periodic"
     decide: ClassVar[Any] = _kernel.decide_periodic
+    needs_W: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         self._check_rate("Periodic")
@@ -106,7 +134,10 @@ class EventTriggered(SampledTrigger):
     alpha : float, default 1.0
         Admissible decay fraction, in (0, 1]; larger is stricter (more messages).
     gamma : float, default 1.0
-        Weight of the heading term in ``V = x^2 + y^2 + gamma e^2`` (> 0).
+        Weight of the heading term in ``V = x^2 + y^2 + gamma e^2`` (> 0). ``gamma`` is
+        a parameter of the law's ``V`` (:attr:`etnav.laws.Efimov.gamma`); it stays here
+        for 0.1.1's API, the sweeps and the CLI, and replaces the law's own weight
+        (laws without one ignore it).
     rate_hz : float, default 5.0
         Rate at which (9) is checked, Hz (> 0).
     """
@@ -141,32 +172,96 @@ TRIGGERS: dict[str, type[Trigger]] = {
     "periodic": Periodic,
     "event": EventTriggered,
 }
+for _name, _cls in TRIGGERS.items():
+    register_trigger(_name, _cls)
 
 
 def make_trigger(name: str, **kwargs: Any) -> Trigger:
-    """Build a built-in trigger by name (``continuous``, ``periodic``, ``event``),
-    ignoring keyword values that are ``None``; unknown names are errors."""
+    """Build a registered trigger by name (:mod:`etnav.registry`; built-in:
+    ``continuous``, ``periodic``, ``event``), ignoring keyword values that are ``None``
+    and names that are not fields of that trigger; unknown names are errors."""
     from ._validate import check_choice
+    from .registry import triggers
 
-    check_choice("trigger", name, tuple(TRIGGERS))
-    cls = TRIGGERS[name]
-    fields = {"continuous": (), "periodic": ("rate_hz",), "event": ("alpha", "gamma", "rate_hz")}
-    use = {k: v for k, v in kwargs.items() if v is not None and k in fields[name]}
-    return cls(**use)
+    table = triggers()
+    check_choice("trigger", name, tuple(table))
+    cls = table[name]
+    fields = ({f.name for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls)
+              else set(kwargs))
+    use = {k: v for k, v in kwargs.items() if v is not None and k in fields}
+    return get_trigger(name, **use)  # type: ignore[no-any-return]
 
 
-def params_matrix(trigger: SampledTrigger, n: int) -> np.ndarray:
-    """Stack ``trigger.params()`` into a C-contiguous (n, P) float64 array (P >= 1).
+#: 0.1.1-style rules wrapped into the new interface, by rule (see :func:`rule_of`).
+_ADAPTED: dict[Any, Any] = {}
+
+
+def _adapt(old: Any) -> Any:
+    """A 16-argument rule calling a 0.1.1-style 9-argument one (compiled, inlined)."""
+    if old not in _ADAPTED:
+        @nb.njit(nogil=True, error_model="numpy")
+        def rule(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+            return old(tp, t, t_last, u1h, u2h, u1n, u2n, Wh, Wn)
+
+        _ADAPTED[old] = rule
+    return _ADAPTED[old]
+
+
+def rule_of(trigger: SampledTrigger) -> tuple[Any, int]:
+    """``(decide, kind)`` for the engines: ``(None, id)`` for a built-in rule (cached
+    kernels), else the compiled rule (a 0.1.1-style one wrapped) and ``-1``."""
+    rule = type(trigger).decide
+    kind = _kernel.BUILTIN_KIND.get(rule, -1)
+    if kind >= 0:
+        return None, kind
+    fn = getattr(rule, "py_func", None)
+    if fn is None:
+        raise ValidationError("decide", rule, "a numba.njit function",
+                              where=type(trigger).__name__)
+    try:
+        nargs = len(inspect.signature(fn).parameters)
+    except (TypeError, ValueError):
+        nargs = 16
+    if nargs == 9:
+        return _adapt(rule), -1
+    if nargs != 16:
+        raise ValidationError("decide", f"a rule of {nargs} arguments",
+                              "16 arguments (see etnav.triggers) or 0.1.1's 9",
+                              where=type(trigger).__name__)
+    return rule, -1
+
+
+def state_matrix(trigger: SampledTrigger, n: int) -> np.ndarray:
+    """The trigger's initial state, a writable C-contiguous (n, S) float64 array
+    (S >= 1; ``state_size`` columns are the trigger's)."""
+    size = int(getattr(trigger, "state_size", 0))
+    vals = tuple(trigger.state()) if size else ()
+    if len(vals) != size:
+        raise ValidationError("state()", f"{len(vals)} values", f"state_size = {size}",
+                              where=type(trigger).__name__)
+    return _matrix(trigger, vals, tuple(f"state()[{j}]" for j in range(size)), n)
+
+
+def params_matrix(trigger: Any, n: int) -> np.ndarray:
+    """Stack ``trigger.params()`` into a C-contiguous (n, P) float64 array (P >= 1); the
+    same for a law's (:class:`etnav.laws.Law`, whose ``params()`` feed its compiled rule).
 
     Each value must be a scalar or have one entry per run (or exactly one); otherwise a
     :class:`ValidationError` names the field, the length given and the length needed.
     """
-    from ._validate import per_run
 
     names = tuple(getattr(trigger, "param_names", ()))
-    where = type(trigger).__name__
+    return _matrix(trigger, tuple(trigger.params()), names, n)
+
+
+def _matrix(obj: Any, values: tuple[Any, ...], names: tuple[str, ...], n: int) -> np.ndarray:
+    """Stack per-run ``values`` into a fresh, C-contiguous (n, len >= 1) float64 array;
+    a bad value is a :class:`ValidationError` naming ``names[j]`` (``params()[j]``)."""
+    from ._validate import per_run
+
+    where = type(obj).__name__
     vals = []
-    for j, v in enumerate(trigger.params()):
+    for j, v in enumerate(values):
         field = names[j] if j < len(names) else f"params()[{j}]"
         try:
             vals.append(per_run(field, v, n))

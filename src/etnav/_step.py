@@ -1,0 +1,166 @@
+"""The compiled decision step shared by both engines: control law, ``W``, trigger, send.
+
+A tick of the supervisor, in :mod:`etnav._kernel` (one robot) and in
+:mod:`etnav._fleet_kernel` (a fleet) alike, is :func:`decision` followed, when it sends,
+by :func:`book_send`. Both are inlined (``inline="always"``) into the two engines, as
+:func:`etnav._kernel.advance_arc` is for the motion: the engines cannot drift apart, and a
+perfect network reproduces :func:`etnav.simulate` bit for bit by construction.
+
+**Laws.** A law's compiled rule is
+``control(lp, x, y, th, c, s, e, r2, u1max, u2max) -> (u1, u2)`` where ``lp`` is the
+run's row of the law's parameter matrix, ``(x, y, th)`` the observed state relative to
+the waypoint, ``(c, s) = (cos th, sin th)``, ``e`` the heading error and ``r2 = x^2 +
+y^2`` (the engine carries these exactly, so every law sees the same bits). Its ``W`` is
+``W(lp, x, y, th, c, s, e, r2, u1, u2) -> float``: the derivative of the law's Lyapunov
+function along the motion under the command ``(u1, u2)``.
+
+**Triggers.** A trigger's compiled rule is
+``decide(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn) -> bool``:
+its parameter row ``tp``, its writable per-run state row ``ts``, the tick time and the
+last send's time, the observation now and at the last send, the held command (the one
+sent last) and the fresh one, and ``W`` under each. Returning true sends the fresh
+command. It is not called at a forced send (the first tick of a run or of a leg).
+
+Built-in laws and triggers are dispatched here by small integer ids (the engines pass
+``None`` for the rule and an id): a compiled function as an argument gives the kernel a
+type that differs in every process, so Numba's disk cache could not be reused. User rules
+are compiled first-class arguments of the uncached kernels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from ._jit import CACHE
+
+#: Built-in law ids (see :mod:`etnav.laws`).
+EFIMOV = 0
+#: Built-in trigger ids (see :mod:`etnav.triggers`).
+PERIODIC = 0
+EVENT = 1
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def sat(s: float) -> float:
+    if s > 1.0:
+        return 1.0
+    if s < -1.0:
+        return -1.0
+    return s
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def control(p, q, e, r2, k1, k2, eta, u1max, u2max):
+    """Control (5) from ``p = x cos th + y sin th``, ``q = x sin th - y cos th``, ``e``."""
+    u1 = -math.exp(-eta * e * e) * u1max * sat(k1 * p)
+    thd_dot = u1 * q / r2 if r2 > 0.0 else 0.0
+    u2 = -u2max * sat(k2 * e - thd_dot / u2max)
+    return u1, u2
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def lyap_W(u1, u2, p, q, e, r2, gamma):
+    """``W(X, U)`` of (3) for the control ``(u1, u2)``."""
+    thd_dot = u1 * q / r2 if r2 > 0.0 else 0.0
+    return 2.0 * u1 * p + 2.0 * gamma * e * (u2 - thd_dot)
+
+
+# --- built-in laws ---------------------------------------------------------------------
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def efimov_control(lp, x, y, th, c, s, e, r2, u1max, u2max):
+    """The paper's law (5); ``lp = [k1, k2, eta, gamma]``."""
+    return control(x * c + y * s, x * s - y * c, e, r2, lp[0], lp[1], lp[2], u1max, u2max)
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def efimov_W(lp, x, y, th, c, s, e, r2, u1, u2):
+    """``W`` (3) of ``V = x^2 + y^2 + gamma e^2``, ``gamma = lp[3]``."""
+    return lyap_W(u1, u2, x * c + y * s, x * s - y * c, e, r2, lp[3])
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max):
+    """The built-in law number ``law_id`` (only :data:`EFIMOV` so far)."""
+    return efimov_control(lp, x, y, th, c, s, e, r2, u1max, u2max)
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1, u2):
+    """``W`` of the built-in law number ``law_id``."""
+    return efimov_W(lp, x, y, th, c, s, e, r2, u1, u2)
+
+
+# --- built-in trigger rules ------------------------------------------------------------
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def decide_periodic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+    """Periodic sample-and-hold: send at every tick."""
+    return True
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def decide_event(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+    """Event trigger (9): send when ``W(X, U(t_k)) >= alpha W(X, U(t))``; ``tp = [alpha]``."""
+    return Wh >= tp[0] * Wn
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
+                   Wn):
+    """The built-in rule number ``kind`` (:data:`PERIODIC` or :data:`EVENT`)."""
+    if kind == PERIODIC:
+        return decide_periodic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
+                               Wh, Wn)
+    return decide_event(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn)
+
+
+# --- the shared tick -------------------------------------------------------------------
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def decision(law_u, law_w, law_id, lp, decide, kind, tp, ts, forced, t, t_last,
+             x, y, th, c, s, e, r2, u1max, u2max, u1h, u2h, xl, yl, thl):
+    """One tick of the supervisor: the fresh command from the observation and whether to
+    send it. Returns ``(send, u1n, u2n)``.
+
+    ``law_u``/``law_w`` are a user law's compiled rules, or ``None`` for the built-in law
+    ``law_id``; ``decide`` a user trigger's, or ``None`` for the built-in rule ``kind``.
+    ``forced`` sends without asking the trigger (first tick of a run or a leg)."""
+    if law_u is None:
+        u1n, u2n = builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max)
+    else:
+        u1n, u2n = law_u(lp, x, y, th, c, s, e, r2, u1max, u2max)
+    if forced:
+        send = True
+    else:
+        if law_w is None:
+            Wh = builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h)
+            Wn = builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1n, u2n)
+        else:
+            Wh = law_w(lp, x, y, th, c, s, e, r2, u1h, u2h)
+            Wn = law_w(lp, x, y, th, c, s, e, r2, u1n, u2n)
+        if decide is None:
+            send = builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h,
+                                  u1n, u2n, Wh, Wn)
+        else:
+            send = decide(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
+                          Wn)
+    return send, u1n, u2n
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def book_send(t, nup, t_first, t_last, miet):
+    """Message bookkeeping of a send at ``t``: returns the new ``(nup, t_first, t_last,
+    miet)`` (count, first and last send times, shortest inter-event time)."""
+    if nup > 0:
+        d = t - t_last
+        if d < miet:
+            miet = d
+    else:
+        t_first = t
+    return nup + 1, t_first, t, miet

@@ -1,0 +1,95 @@
+"""One registry of control laws and triggers by name.
+
+Python (``simulate(controller="efimov", trigger="event")``), :func:`etnav.triggers.make_trigger`
+and, next, the command line and the TOML scenarios look laws and triggers up here. A
+name maps to a class (or any callable) that builds the object from keyword parameters:
+
+>>> from etnav import registry
+>>> registry.get_law("efimov", k1=3.0).params()[0]
+3.0
+>>> sorted(registry.triggers())
+['continuous', 'event', 'periodic']
+
+Adding a law or a trigger is one file plus one line, ``register_law("name", MyLaw)`` or
+``register_trigger("name", MyTrigger)`` (see ``docs/developer.md``). The built-ins
+register themselves when :mod:`etnav.laws` and :mod:`etnav.triggers` are imported; this
+module imports nothing of etnav at import time, so that those modules can use it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from .errors import ValidationError
+
+__all__ = ["get_law", "get_trigger", "laws", "register_law", "register_trigger", "triggers"]
+
+_LAWS: dict[str, Callable[..., Any]] = {}
+_TRIGGERS: dict[str, Callable[..., Any]] = {}
+
+
+def _builtins() -> None:
+    # imported here, not at the top: laws and triggers import this module to register
+    from . import laws, triggers  # noqa: F401
+
+
+def _register(table: dict[str, Callable[..., Any]], kind: str, name: str,
+              factory: Callable[..., Any], replace: bool) -> None:
+    if not isinstance(name, str) or not name or name != name.strip():
+        raise ValidationError(f"{kind} name", name, "a non-empty name without spaces around it")
+    if not callable(factory):
+        raise ValidationError(f"{kind} {name!r}", factory, "a class or callable")
+    if name in table and table[name] is not factory and not replace:
+        raise ValidationError(f"{kind} name", name,
+                              f"a name not yet registered (pass replace=True to replace "
+                              f"{table[name]!r})")
+    table[name] = factory
+
+
+def register_law(name: str, factory: Callable[..., Any], *, replace: bool = False) -> None:
+    """Register a control law: ``factory(**params)`` builds it (usually its class).
+
+    Registering the same factory again is a no-op; another factory under a taken name is
+    a :class:`ValidationError` unless ``replace``."""
+    _register(_LAWS, "law", name, factory, replace)
+
+
+def register_trigger(name: str, factory: Callable[..., Any], *, replace: bool = False) -> None:
+    """Register a trigger: ``factory(**params)`` builds it (usually its class)."""
+    _register(_TRIGGERS, "trigger", name, factory, replace)
+
+
+def _get(table: dict[str, Callable[..., Any]], kind: str, name: str, params: dict[str, Any]
+         ) -> Any:
+    _builtins()
+    if name not in table:
+        raise ValidationError(kind, name, f"one of {', '.join(sorted(table))}")
+    factory = table[name]
+    build = getattr(factory, "from_params", factory)
+    try:
+        return build(**params)
+    except TypeError as exc:  # an unknown parameter name
+        raise ValidationError(f"{kind} {name!r} parameters", sorted(params), str(exc)) from None
+
+
+def get_law(name: str, **params: Any) -> Any:
+    """The law registered as ``name``, built with ``params`` (by name)."""
+    return _get(_LAWS, "controller", name, params)
+
+
+def get_trigger(name: str, **params: Any) -> Any:
+    """The trigger registered as ``name``, built with ``params`` (by name)."""
+    return _get(_TRIGGERS, "trigger", name, params)
+
+
+def laws() -> dict[str, Callable[..., Any]]:
+    """Registered laws, name -> factory (a copy)."""
+    _builtins()
+    return dict(_LAWS)
+
+
+def triggers() -> dict[str, Callable[..., Any]]:
+    """Registered triggers, name -> factory (a copy)."""
+    _builtins()
+    return dict(_TRIGGERS)
