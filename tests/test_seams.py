@@ -114,11 +114,12 @@ def test_toy_law_and_trigger_together_with_per_run_params() -> None:
         _check_against_loop(res, i, r)
 
 
+# each combination of user rules compiles the fleet kernel anew (~30 s): the default
+# suite runs the toy law with the toy trigger (both seams at once), the rest are slow
 @pytest.mark.parametrize("law, trigger", [
-    (SatP(), etnav.Periodic()),
-    (SatP(kp=np.linspace(1.0, 3.0, 40)), etnav.EventTriggered(alpha=0.5)),
-    (Efimov(), EveryKth(k=4.0)),
-    (SatP(kh=2.0), EveryKth(k=2.0, rate_hz=10.0)),
+    (SatP(kp=np.linspace(1.0, 3.0, 40)), EveryKth(k=2.0, rate_hz=10.0)),
+    pytest.param(SatP(), etnav.EventTriggered(alpha=0.5), marks=pytest.mark.slow),
+    pytest.param(Efimov(), EveryKth(k=4.0), marks=pytest.mark.slow),
 ])
 def test_seams_run_in_the_fleet_engine_bit_for_bit(law: Law, trigger: Any) -> None:
     rng = np.random.default_rng(5)

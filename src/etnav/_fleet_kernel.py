@@ -440,6 +440,11 @@ def _advance(
         ka = k_start if cap == 0 else k_start + kk
         kb = k_end if cap == 0 else ka + 1
         for i in nb.prange(n):
+            # the robot's rows, once per chunk, not per tick (each view is a reference
+            # count update, atomic between threads)
+            lp_i = lawp[i]
+            tp_i = tparams[i]
+            ts_i = tstate[i]
             for k in range(ka, kb):
                 t = k * h
                 kd = k - k_start
@@ -570,8 +575,8 @@ def _advance(
                     if forced:
                         sp_i[i, SLEGEVAL] = leg
                     send, u1n, u2n = decision(
-                        law_u, law_w, law_id, lawp[i], decide, decide_kind, tparams[i],
-                        tstate[i], forced, t, sp_f[i, STLAST], x, y, th, c, s, e, r2,
+                        law_u, law_w, law_id, lp_i, decide, decide_kind, tp_i, ts_i,
+                        forced, t, sp_f[i, STLAST], x, y, th, c, s, e, r2,
                         u1max[i], u2max[i], sp_f[i, SU1H], sp_f[i, SU2H], sp_f[i, SXL],
                         sp_f[i, SYL], sp_f[i, STHL],
                     )

@@ -24,7 +24,9 @@ command. It is not called at a forced send (the first tick of a run or of a leg)
 Built-in laws and triggers are dispatched here by small integer ids (the engines pass
 ``None`` for the rule and an id): a compiled function as an argument gives the kernel a
 type that differs in every process, so Numba's disk cache could not be reused. User rules
-are compiled first-class arguments of the uncached kernels.
+are compiled first-class arguments of the uncached kernels. The built-ins take array
+rows (``lp``, ``tp``, ``ts``) and are therefore inlined (``inline="always"``): a real call
+would update the rows' reference counts, atomically, at every tick.
 """
 
 from __future__ import annotations
@@ -70,25 +72,25 @@ def lyap_W(u1, u2, p, q, e, r2, gamma):
 # --- built-in laws ---------------------------------------------------------------------
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def efimov_control(lp, x, y, th, c, s, e, r2, u1max, u2max):
     """The paper's law (5); ``lp = [k1, k2, eta, gamma]``."""
     return control(x * c + y * s, x * s - y * c, e, r2, lp[0], lp[1], lp[2], u1max, u2max)
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def efimov_W(lp, x, y, th, c, s, e, r2, u1, u2):
     """``W`` (3) of ``V = x^2 + y^2 + gamma e^2``, ``gamma = lp[3]``."""
     return lyap_W(u1, u2, x * c + y * s, x * s - y * c, e, r2, lp[3])
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max):
     """The built-in law number ``law_id`` (only :data:`EFIMOV` so far)."""
     return efimov_control(lp, x, y, th, c, s, e, r2, u1max, u2max)
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1, u2):
     """``W`` of the built-in law number ``law_id``."""
     return efimov_W(lp, x, y, th, c, s, e, r2, u1, u2)
@@ -97,19 +99,19 @@ def builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1, u2):
 # --- built-in trigger rules ------------------------------------------------------------
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def decide_periodic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
     """Periodic sample-and-hold: send at every tick."""
     return True
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def decide_event(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
     """Event trigger (9): send when ``W(X, U(t_k)) >= alpha W(X, U(t))``; ``tp = [alpha]``."""
     return Wh >= tp[0] * Wn
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
                    Wn):
     """The built-in rule number ``kind`` (:data:`PERIODIC` or :data:`EVENT`)."""
