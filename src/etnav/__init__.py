@@ -25,6 +25,7 @@ from .control import (
 from .dynamics import arc_step, unicycle_rhs, wrap_angle
 from .errors import ConfigError, EtnavError, GainBoundError, GainBoundWarning, ValidationError
 from .fleet import FleetResult, MissionStatus, simulate_fleet
+from .laws import Efimov, Law
 from .missions import Mission
 from .network import GilbertElliott, Link, Network
 from .params import Gains, Limits
@@ -40,6 +41,7 @@ __version__ = "0.1.1"
 __all__ = [
     "ConfigError",
     "Continuous",
+    "Efimov",
     "EtnavError",
     "EventTriggered",
     "FleetResult",
@@ -47,6 +49,7 @@ __all__ = [
     "GainBoundWarning",
     "Gains",
     "GilbertElliott",
+    "Law",
     "Limits",
     "Link",
     "Mission",

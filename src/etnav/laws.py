@@ -160,10 +160,8 @@ class Efimov(Law):
         return float(np.asarray(self.gamma).ravel()[0])
 
     def likely_cause(self, row: int, u1max: float, u2max: float, h: float) -> str | None:
-        from ._validate import per_run
-
-        k1, k2, eta = (float(per_run(n, v, row + 1)[row]) for n, v in
-                       (("k1", self.gains.k1), ("k2", self.gains.k2), ("eta", self.gains.eta)))
+        g = self.gains
+        k1, k2, eta = (_at(v, row) for v in (g.k1, g.k2, g.eta))
         return efimov_cause(k1, k2, eta, u1max, u2max, h)
 
     def mirror(self, X: ArrayLike, u1max: ArrayLike = 0.5, u2max: ArrayLike = 1.65) -> F:
@@ -175,6 +173,12 @@ class Efimov(Law):
 
     def W(self, X: ArrayLike, U: ArrayLike) -> F:
         return control.lyapunov_W(X, U, self.gamma)
+
+
+def _at(v: Number, row: int) -> float:
+    """Run ``row``'s value of a scalar-or-per-run field."""
+    a = np.asarray(v, dtype=np.float64)
+    return float(a if a.ndim == 0 else a[row])
 
 
 def efimov_cause(k1: float, k2: float, eta: float, u1max: float, u2max: float,
