@@ -213,6 +213,9 @@ def test_event_trigger_gamma_sets_the_law_v_weight() -> None:
     c = etnav.simulate(POSES, trigger=etnav.EventTriggered(gamma=3.0), record=True)
     assert b.trajectory(0).gamma == 3.0
     np.testing.assert_array_equal(b.T, c.T)
+    d = etnav.simulate(POSES[:2], trigger=etnav.EventTriggered(gamma=np.array([2.0, 3.0])),
+                       record=True)
+    assert [d.trajectory(i).gamma for i in range(2)] == [2.0, 3.0]
 
 
 def test_continuous_runs_a_user_law() -> None:

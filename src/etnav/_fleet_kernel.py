@@ -10,9 +10,10 @@ Time is ticks ``t_k = k h``. One call of :func:`advance` runs ticks ``k_start`` 
    :func:`etnav._kernel.run_batch`, so that a perfect network reproduces it bit for bit;
    leave a waypoint the moment the arc enters its radius;
 2. **uplink**: send the state report of ``t_k`` (lossy, late);
-3. **supervisor**: take the newest report that has arrived, compute the control (5) in
-   the frame of the report's waypoint, ask the trigger's ``decide`` (forced on the first
-   report of each leg), or send a keepalive; a command is one message;
+3. **supervisor**: take the newest report that has arrived, compute the law's command
+   in the frame of the report's waypoint and ask the trigger (forced on the first report
+   of each leg): the same inlined :func:`etnav._step.decision` as the single-robot
+   engine; or send a keepalive; a command is one message;
 4. **downlink** (unlimited capacity): draw the command's fate (loss, delay, duplicate,
    reorder) and put it in the robot's inbox with its arrival time.
 

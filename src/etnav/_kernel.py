@@ -8,9 +8,10 @@ checks them against each other and against a pure-Python reference engine.
 
 Per sample of length ``h`` the engine:
 
-1. computes the control (5) from the state at the tick and, for the trigger, ``W`` of
-   (3) under the held and the fresh control;
-2. asks the trigger's ``decide`` function whether to send the fresh control;
+1. computes the control law's command (5 by default) from the state at the tick and,
+   for the trigger, the law's ``W`` (3) under the held and the fresh command;
+2. asks the trigger's ``decide`` function whether to send the fresh command (steps 1-2
+   are :func:`etnav._step.decision`, inlined here and in the fleet engine);
 3. moves the robot on the exact arc (half-angle form, no branch at ``u2 = 0``);
 4. looks for the first entry into the ``eps`` circle along the arc (a root of
    ``|p(tau)|^2 - eps^2``; an arc may enter and leave the circle within one sample);

@@ -77,8 +77,9 @@ class Law:
         unchanged). :class:`~etnav.EventTriggered` sets it (see there)."""
         return self
 
-    def v_weight(self) -> float:
-        """Scalar weight of the heading term of ``V`` for plots (1 when none)."""
+    def v_weight(self) -> Number:
+        """Weight of the heading term of ``V`` (scalar or per run), for the trajectory's
+        plots (1 when none)."""
         return 1.0
 
     def likely_cause(self, row: int, u1max: float, u2max: float, h: float) -> str | None:
@@ -156,8 +157,8 @@ class Efimov(Law):
     def with_v_weight(self, gamma: Number) -> Efimov:
         return dataclasses.replace(self, gamma=gamma)
 
-    def v_weight(self) -> float:
-        return float(np.asarray(self.gamma).ravel()[0])
+    def v_weight(self) -> Number:
+        return self.gamma
 
     def likely_cause(self, row: int, u1max: float, u2max: float, h: float) -> str | None:
         g = self.gains

@@ -700,7 +700,7 @@ def _simulate_sampled(
         rec_U = np.full((n, kk, 2), np.nan)
         rec_sent = np.zeros((n, kk), np.bool_)
         run(rec_X, rec_U, rec_sent, True)
-        rec = ("sampled", rec_X, rec_U, rec_sent, h, np.full(n, law.v_weight()))
+        rec = ("sampled", rec_X, rec_U, rec_sent, h, per_run("gamma", law.v_weight(), n))
     else:
         run(*no_rec, False)
     with np.errstate(divide="ignore", invalid="ignore"):
