@@ -575,7 +575,7 @@ def _advance(
                     forced = sp_i[i, SLEGEVAL] != leg
                     if forced:
                         sp_i[i, SLEGEVAL] = leg
-                    send, u1n, u2n = decision(
+                    send, u1n, u2n, xo, yo, tho = decision(
                         law_u, law_w, law_id, lp_i, decide, decide_kind, tp_i, ts_i,
                         forced, t, sp_f[i, STLAST], x, y, th, c, s, e, r2,
                         u1max[i], u2max[i], sp_f[i, SU1H], sp_f[i, SU2H], sp_f[i, SXL],
@@ -590,9 +590,9 @@ def _advance(
                         sp_f[i, SMIET] = miet
                         sp_f[i, SU1H] = u1n
                         sp_f[i, SU2H] = u2n
-                        sp_f[i, SXL] = x
-                        sp_f[i, SYL] = y
-                        sp_f[i, STHL] = th
+                        sp_f[i, SXL] = xo
+                        sp_f[i, SYL] = yo
+                        sp_f[i, STHL] = tho
                         sp_i[i, SSEQ] += 1
                         leg_i[i, leg, LUPD] += 1
                         kind = 0

@@ -720,7 +720,7 @@ def _run_batch(
         else:
             while k < kmax:
                 q = x * s - y * c
-                send, u1n, u2n = decision(
+                send, u1n, u2n, xo, yo, tho = decision(
                     law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t, t_last,
                     x, y, th, c, s, e, r2, u1m, u2m, u1h, u2h, xl, yl, thl,
                 )
@@ -728,9 +728,9 @@ def _run_batch(
                     nup, t_first, t_last, miet = book_send(t, nup, t_first, t_last, miet)
                     u1h = u1n
                     u2h = u2n
-                    xl = x
-                    yl = y
-                    thl = th
+                    xl = xo
+                    yl = yo
+                    thl = tho
                 if record:
                     rec_X[i, k, 0] = x
                     rec_X[i, k, 1] = y

@@ -125,14 +125,27 @@ def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def measure(x, y, th, c, s, e, r2):
+    """The measurement stage: what the supervisor observes of the state at the tick.
+    Identity for now (the observation is the true state, with the engine's carried
+    ``cos``, ``sin`` and heading error); a noise model or an observer goes here, with its
+    own id and parameter row as the laws have. Compiled away: it costs nothing."""
+    return x, y, th, c, s, e, r2
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def decision(law_u, law_w, law_id, lp, decide, kind, tp, ts, forced, t, t_last,
              x, y, th, c, s, e, r2, u1max, u2max, u1h, u2h, xl, yl, thl):
     """One tick of the supervisor: the fresh command from the observation and whether to
-    send it. Returns ``(send, u1n, u2n)``.
+    send it.
 
     ``law_u``/``law_w`` are a user law's compiled rules, or ``None`` for the built-in law
     ``law_id``; ``decide`` a user trigger's, or ``None`` for the built-in rule ``kind``.
-    ``forced`` sends without asking the trigger (first tick of a run or a leg)."""
+    ``forced`` sends without asking the trigger (first tick of a run or a leg).
+    ``(x, y, th, c, s, e, r2)`` is the state at the tick; the law and the trigger see its
+    :func:`measure` (the observation). Returns ``(send, u1n, u2n, xo, yo, tho)``: the
+    observation too, which the caller keeps as ``(xl, yl, thl)`` when it sends."""
+    x, y, th, c, s, e, r2 = measure(x, y, th, c, s, e, r2)
     if law_u is None:
         u1n, u2n = builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max)
     else:
@@ -152,7 +165,7 @@ def decision(law_u, law_w, law_id, lp, decide, kind, tp, ts, forced, t, t_last,
         else:
             send = decide(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
                           Wn)
-    return send, u1n, u2n
+    return send, u1n, u2n, x, y, th
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
