@@ -12,8 +12,10 @@ name maps to a class (or any callable) that builds the object from keyword param
 
 Adding a law or a trigger is one file plus one line, ``register_law("name", MyLaw)`` or
 ``register_trigger("name", MyTrigger)`` (see ``docs/developer.md``). The built-ins
-register themselves when :mod:`etnav.laws` and :mod:`etnav.triggers` are imported; this
-module imports nothing of etnav at import time, so that those modules can use it.
+register themselves when :mod:`etnav.laws` and :mod:`etnav.triggers` are imported, which
+``etnav/__init__.py`` does before any submodule (this one included) can be used; this
+module imports nothing of etnav but its errors, so that those modules can use it without
+an import loop.
 """
 
 from __future__ import annotations
@@ -27,11 +29,6 @@ __all__ = ["get_law", "get_trigger", "laws", "register_law", "register_trigger",
 
 _LAWS: dict[str, Callable[..., Any]] = {}
 _TRIGGERS: dict[str, Callable[..., Any]] = {}
-
-
-def _builtins() -> None:
-    # imported here, not at the top: laws and triggers import this module to register
-    from . import laws, triggers  # noqa: F401
 
 
 def _register(table: dict[str, Callable[..., Any]], kind: str, name: str,
@@ -62,7 +59,6 @@ def register_trigger(name: str, factory: Callable[..., Any], *, replace: bool = 
 
 def _get(table: dict[str, Callable[..., Any]], kind: str, name: str, params: dict[str, Any]
          ) -> Any:
-    _builtins()
     if name not in table:
         raise ValidationError(kind, name, f"one of {', '.join(sorted(table))}")
     factory = table[name]
@@ -85,11 +81,9 @@ def get_trigger(name: str, **params: Any) -> Any:
 
 def laws() -> dict[str, Callable[..., Any]]:
     """Registered laws, name -> factory (a copy)."""
-    _builtins()
     return dict(_LAWS)
 
 
 def triggers() -> dict[str, Callable[..., Any]]:
     """Registered triggers, name -> factory (a copy)."""
-    _builtins()
     return dict(_TRIGGERS)
