@@ -1,0 +1,45 @@
+"""The redesign keeps 0.1.1's results: the reproduction's tables and the fleet on a
+perfect network are the same bits as 0.1.1 (references in ``tests/data/v011.json``,
+written by ``scripts/golden_v011.py`` from 0.1.1's source tree)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+REF = json.loads((ROOT / "tests" / "data" / "v011.json").read_text())
+
+
+def _golden() -> Any:
+    path = ROOT / "scripts" / "golden_v011.py"
+    spec = importlib.util.spec_from_file_location("golden_v011", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_references_come_from_0_1_1() -> None:
+    assert REF["etnav_version"] == "0.1.1"
+
+
+def test_reproduce_tables_equal_0_1_1() -> None:
+    got = _golden().reproduce_digests()
+    assert got == REF["reproduce"]
+
+
+@pytest.mark.parametrize("case", sorted(REF["fleet"]))
+def test_perfect_network_fleet_summary_equals_0_1_1(case: str) -> None:
+    name, kind = case.split("/")
+    import etnav
+
+    sc = etnav.load_scenario(name)
+    trig = sc.trigger if kind == "event" else etnav.Periodic(rate_hz=sc.trigger.rate_hz)
+    s = sc.run(trigger=trig, network=etnav.Network()).summary()
+    got = {k: v for k, v in s.items() if k not in _golden().UNTIMED}
+    assert got == REF["fleet"][case]
