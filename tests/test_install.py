@@ -45,6 +45,13 @@ def test_read_only_install_imports_and_runs_without_disk_cache() -> None:
     cmd = [sys.executable, "-W", "always", "-c", code]
     if os.geteuid() == 0:  # root may write anywhere: run as nobody so the bits count
         cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
+        probe = subprocess.run([*cmd[:-1], "import numba, numpy, scipy"], env=env,
+                               capture_output=True, timeout=120, cwd=home)
+        if probe.returncode != 0:
+            shutil.rmtree(tmp_path, ignore_errors=True)
+            pytest.skip("this interpreter's packages are not readable by the unprivileged "
+                        "user the test needs (root ignores read-only bits); .ci/run makes "
+                        "its venv readable so that CI runs this test")
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600, cwd=home)
     assert out.returncode == 0, out.stderr
     cache, status, where = out.stdout.split()
@@ -54,6 +61,18 @@ def test_read_only_install_imports_and_runs_without_disk_cache() -> None:
     shutil.rmtree(tmp_path, ignore_errors=True)
     # and the fallback is taken only where it is needed: a writable cache keeps caching
     assert __import__("etnav._jit", fromlist=["CACHE"]).CACHE is True
+
+
+def test_cache_probe_falls_back_when_numba_refuses(monkeypatch: pytest.MonkeyPatch) -> None:
+    """In-process check of the probe itself: Numba's refusal becomes one warning and False."""
+    import etnav._jit as jit
+
+    def refuse(**kw: object) -> object:
+        raise RuntimeError("cannot cache function '_probe': no locator available for file 'x'")
+
+    monkeypatch.setattr(jit.nb, "njit", refuse)
+    with pytest.warns(RuntimeWarning, match="compiling in memory"):
+        assert jit._cache_available() is False
 
 
 def test_every_import_is_declared() -> None:
