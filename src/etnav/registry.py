@@ -20,12 +20,14 @@ an import loop.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from typing import Any
 
 from .errors import ValidationError
 
-__all__ = ["get_law", "get_trigger", "laws", "register_law", "register_trigger", "triggers"]
+__all__ = ["get_law", "get_trigger", "law_parameters", "laws", "register_law",
+           "register_trigger", "trigger_parameters", "triggers"]
 
 _LAWS: dict[str, Callable[..., Any]] = {}
 _TRIGGERS: dict[str, Callable[..., Any]] = {}
@@ -87,3 +89,39 @@ def laws() -> dict[str, Callable[..., Any]]:
 def triggers() -> dict[str, Callable[..., Any]]:
     """Registered triggers, name -> factory (a copy)."""
     return dict(_TRIGGERS)
+
+
+def _parameters(factory: Callable[..., Any]) -> tuple[str, ...]:
+    """The parameter names ``factory`` is built from, in order.
+
+    The names its builder (``from_params`` where the class defines its own, else the
+    factory, a dataclass's ``__init__``) takes by keyword; a builder that takes only
+    ``**params`` (:meth:`etnav.laws.Efimov.from_params`) names them in ``param_names``.
+    """
+    own = "from_params" in getattr(factory, "__dict__", {})
+    build = factory.from_params if own else factory  # type: ignore[attr-defined]
+    try:
+        sig = inspect.signature(build)
+    except (TypeError, ValueError):  # a builtin without a signature
+        return tuple(getattr(factory, "param_names", ()))
+    kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    names = [p.name for p in sig.parameters.values() if p.kind in kinds]
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in sig.parameters.values()):
+        names += [n for n in getattr(factory, "param_names", ()) if n not in names]
+    return tuple(names)
+
+
+def law_parameters(name: str) -> tuple[str, ...]:
+    """Names of the parameters of the law registered as ``name`` (what
+    :func:`get_law`, ``etnav simulate --param`` and a scenario's ``[controller]`` take)."""
+    if name not in _LAWS:
+        raise ValidationError("controller", name, f"one of {', '.join(sorted(_LAWS))}")
+    return _parameters(_LAWS[name])
+
+
+def trigger_parameters(name: str) -> tuple[str, ...]:
+    """Names of the parameters of the trigger registered as ``name`` (what
+    :func:`get_trigger`, ``etnav simulate --tparam`` and a scenario's ``[trigger]`` take)."""
+    if name not in _TRIGGERS:
+        raise ValidationError("trigger", name, f"one of {', '.join(sorted(_TRIGGERS))}")
+    return _parameters(_TRIGGERS[name])

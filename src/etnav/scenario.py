@@ -17,9 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from . import registry
 from .config import from_table, load_toml
 from .errors import ConfigError, ValidationError
 from .fleet import FleetResult, simulate_fleet
+from .laws import Efimov, Law
 from .missions import Mission
 from .network import GilbertElliott, Link, Network
 from .params import Gains, Limits
@@ -27,11 +29,10 @@ from .triggers import EventTriggered, Periodic, SampledTrigger
 
 __all__ = ["Scenario", "builtin_scenarios", "load_scenario"]
 
-_TOP = {"name", "description", "seed", "eps", "t_max", "limits", "gains", "trigger", "network",
-        "robots", "grid"}
+_TOP = {"name", "description", "seed", "eps", "t_max", "limits", "gains", "controller",
+        "trigger", "network", "robots", "grid"}
 _ROBOT = {"pose", "waypoints", "radius", "pass_through", "t_max"}
 _GRID = {"rows", "cols", "spacing", "origin", "heading", "route", "radius", "pass_through"}
-_TRIGGER = {"kind", "alpha", "gamma", "rate_hz"}
 _NETWORK = {f.name for f in dataclasses.fields(Network)}
 _LINK = {f.name for f in dataclasses.fields(Link)}
 _BURST = {"loss_rate", "mean_burst", "p_gb", "p_bg", "loss_good", "loss_bad"}
@@ -39,7 +40,12 @@ _BURST = {"loss_rate", "mean_burst", "p_gb", "p_bg", "loss_good", "loss_bad"}
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
-    """A fleet scenario: everything :func:`~etnav.fleet.simulate_fleet` needs."""
+    """A fleet scenario: everything :func:`~etnav.fleet.simulate_fleet` needs.
+
+    ``controller`` is the control law (a ``[controller]`` table; the efimov law with
+    ``gains`` when None, as a ``[gains]`` table or neither gives); ``gains`` are the
+    efimov law's gains (default ones for another law).
+    """
 
     name: str
     x0: np.ndarray
@@ -53,6 +59,7 @@ class Scenario:
     seed: int = 0
     description: str = ""
     source: str = ""
+    controller: Law | None = None
 
     @property
     def n_robots(self) -> int:
@@ -66,8 +73,13 @@ class Scenario:
             seed: int | None = None, record: bool = False,
             progress: Callable[[float, int], None] | None = None) -> FleetResult:
         """Simulate the scenario, optionally with another trigger, network or seed."""
+        law = self.controller
+        # gains are the efimov law's (they replace its own, as simulate_fleet has it)
+        kw: dict[str, Any] = ({"controller": law} if law is not None
+                              and not isinstance(law, Efimov) else
+                              {"gains": self.gains, "controller": law})
         return simulate_fleet(
-            self.x0, self.missions, gains=self.gains, limits=self.limits,
+            self.x0, self.missions, limits=self.limits, **kw,
             trigger=self.trigger if trigger is None else trigger,
             network=self.network if network is None else network, eps=self.eps,
             t_max=self.t_max, seed=self.seed if seed is None else seed, record=record,
@@ -119,9 +131,13 @@ class _Ctx:
     def err(self, fld: str, value: Any, allowed: str) -> ConfigError:
         return ConfigError(fld, value, allowed, where=self.where)
 
-    def keys(self, table: Any, allowed: set[str], name: str) -> dict[str, Any]:
+    def table(self, table: Any, name: str) -> dict[str, Any]:
         if not isinstance(table, dict):
             raise self.err(name, table, "a table of key = value pairs")
+        return table
+
+    def keys(self, table: Any, allowed: set[str], name: str) -> dict[str, Any]:
+        self.table(table, name)
         for k in table:
             if k not in allowed:
                 raise self.err(f"{name}.{k}" if name else k, table[k],
@@ -158,6 +174,14 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
         raise c.err("t_max", t_max, "a number > 0 (s)")
     limits = from_table(Limits, data.get("limits", {}), where=f"{where} [limits]")
     gains = from_table(Gains, data.get("gains", {}), where=f"{where} [gains]")
+    law = None
+    if "controller" in data:
+        if "gains" in data:
+            raise c.err("gains", data["gains"], "no [gains] table with [controller] (the "
+                        "efimov law's gains go into [controller]: kind = \"efimov\", k1 = ...)")
+        law = _controller(c, data["controller"])
+        if isinstance(law, Efimov):
+            gains = law.gains
     trigger = _trigger(c, data.get("trigger", {}))
     network = _network(c, data.get("network", {}))
     if ("robots" in data) == ("grid" in data):
@@ -180,29 +204,57 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
                         f"-1 (all robots) or a robot index 0..{n - 1} ({n} robots)")
     return Scenario(name=name, x0=x0, missions=missions, gains=gains, limits=limits,
                     trigger=trigger, network=network, eps=float(eps), t_max=t_max, seed=seed,
-                    description=str(data.get("description", "")), source=where)
+                    description=str(data.get("description", "")), source=where,
+                    controller=law)
 
 
 def _per_robot_lengths(c: _Ctx, data: dict[str, Any], n: int) -> None:
     """A per-robot list (``alpha = [0.5, 0.7]``) must give one value per robot."""
-    for table in ("gains", "limits", "trigger"):
+    for table in ("gains", "controller", "limits", "trigger"):
         for key, v in data.get(table, {}).items():
             if isinstance(v, list) and len(v) != n:
                 raise c.err(f"{table}.{key}", v, f"a number or a list of {n} numbers, one per "
                             f"robot ({n} robots; the list has {len(v)})")
 
 
+def _kind(c: _Ctx, t: dict[str, Any], table: str, names: dict[str, Any], default: str,
+          fit: Callable[[Any], bool], what: str) -> str:
+    """The ``kind`` of a ``[controller]`` or ``[trigger]`` table: a registered name."""
+    kind = t.pop("kind", default)
+    ok = [n for n in names if fit(names[n])]
+    if not isinstance(kind, str) or kind not in ok:
+        raise c.err(f"{table}.kind", kind, " or ".join(map(repr, ok)) + f" (a registered {what})")
+    return kind
+
+
+def _controller(c: _Ctx, t: Any) -> Law:
+    """The law of a ``[controller]`` table: ``kind`` (default "efimov") and its
+    parameters by name (:func:`etnav.registry.law_parameters`)."""
+    t = dict(c.table(t, "controller"))
+    kind = _kind(c, t, "controller", registry.laws(), "efimov", lambda f: True, "control law")
+    c.keys(t, set(registry.law_parameters(kind)) | {"kind"}, "controller")
+    law = c.build("controller", registry.get_law, kind, **t)
+    if not isinstance(law, Law):
+        raise c.err("controller.kind", kind, "a law (the registered factory built "
+                    f"{type(law).__name__})")
+    return law
+
+
 def _trigger(c: _Ctx, t: Any) -> SampledTrigger:
-    t = dict(c.keys(t, _TRIGGER, "trigger"))
-    kind = t.pop("kind", "event")
-    if kind == "periodic":
-        if "alpha" in t or "gamma" in t:
-            bad = "alpha" if "alpha" in t else "gamma"
-            raise c.err(f"trigger.{bad}", t[bad], "no such key for kind = 'periodic'")
-        return c.build("trigger", Periodic, **t)  # type: ignore[no-any-return]
-    if kind == "event":
-        return c.build("trigger", EventTriggered, **t)  # type: ignore[no-any-return]
-    raise c.err("trigger.kind", kind, "'periodic' or 'event'")
+    """The trigger of a ``[trigger]`` table: ``kind`` (default "event"), a registered
+    sampled trigger, and its parameters by name."""
+    t = dict(c.table(t, "trigger"))
+
+    def sampled(f: Any) -> bool:
+        return isinstance(f, type) and issubclass(f, SampledTrigger)
+
+    kind = _kind(c, t, "trigger", registry.triggers(), "event", sampled, "sampled trigger")
+    allowed = set(registry.trigger_parameters(kind))
+    for k in t:
+        if k not in allowed:
+            raise c.err(f"trigger.{k}", t[k], f"no such key for kind = {kind!r} (its keys: "
+                        f"kind, {', '.join(sorted(allowed))})")
+    return c.build("trigger", registry.get_trigger, kind, **t)  # type: ignore[no-any-return]
 
 
 def _link(c: _Ctx, t: Any, name: str) -> Link:

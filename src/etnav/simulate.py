@@ -265,6 +265,8 @@ class SimulationResult:
     final: F
     n_ticks: NDArray[np.int64]
     _record: tuple[Any, ...] | None = field(default=None, repr=False)
+    #: Registered name of the control law that ran (``"efimov"``: the paper's (5)).
+    controller: str = "efimov"
 
     def __len__(self) -> int:
         return len(self.T)
@@ -523,7 +525,7 @@ def simulate(
     return SimulationResult(
         trigger=trigger.name, status=status, messages=messages, T=T, s=s, m_s=m_s, m_d=m_d,
         m_h=m_h, updates=updates, tf=tf, min_iet=min_iet, mean_iet=mean_iet, x0=X,
-        final=final, n_ticks=n_ticks, _record=rec,
+        final=final, n_ticks=n_ticks, _record=rec, controller=law.name,
     )
 
 

@@ -1,10 +1,10 @@
-"""How the commands print numbers (one formatter for every table)."""
+"""How the commands print numbers (one formatter for every table) and name the law."""
 
 from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["fmt"]
+__all__ = ["fmt", "with_controller"]
 
 
 def fmt(value: Any, spec: str = ".4g", *, unit: str = "", missing: str = "-") -> str:
@@ -19,3 +19,15 @@ def fmt(value: Any, spec: str = ".4g", *, unit: str = "", missing: str = "-") ->
     if isinstance(value, float):
         return f"{value:{spec}}{unit}"
     return f"{value}{unit}"
+
+
+def with_controller(summary: dict[str, Any], controller: str) -> dict[str, Any]:
+    """``summary`` with ``"controller"`` (the law's registered name) after ``"trigger"``
+    (the JSON of ``etnav simulate`` and ``etnav fleet``)."""
+    out: dict[str, Any] = {}
+    for k, v in summary.items():
+        out[k] = v
+        if k == "trigger":
+            out["controller"] = controller
+    out.setdefault("controller", controller)
+    return out

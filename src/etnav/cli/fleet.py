@@ -10,7 +10,7 @@ import typer
 
 from .._atomic import atomic_path, atomic_write_text
 from .._progress import progress_bar
-from ._output import fmt
+from ._output import fmt, with_controller
 from .app import check_out_folder, command, fail
 
 _SHOW = (
@@ -82,7 +82,9 @@ def fleet(
                 results[label] = sc.run(trigger=trig, seed=seed, record=record, progress=cb)
                 prog.update(task, completed=float(np.max(tmax)))
         main = results[runs[0][0]]
-        summary = main.summary(results.get("periodic") if len(runs) > 1 else None)
+        summary = with_controller(
+            main.summary(results.get("periodic") if len(runs) > 1 else None),
+            "efimov" if sc.controller is None else sc.controller.name)
         summary["scenario"] = sc.name
         if out_dir is not None:
             _write(out_dir, sc.name, results, runs[0][0], summary, animation)
@@ -94,7 +96,8 @@ def fleet(
     from rich.console import Console
     from rich.table import Table
 
-    tbl = Table(title=f"etnav fleet {sc.name} ({summary['trigger']} trigger)")
+    law = "" if summary["controller"] == "efimov" else f", {summary['controller']} law"
+    tbl = Table(title=f"etnav fleet {sc.name} ({summary['trigger']} trigger{law})")
     tbl.add_column("quantity")
     tbl.add_column("value", justify="right")
     for key, lab in _SHOW:

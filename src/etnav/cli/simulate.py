@@ -13,37 +13,64 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
+from .. import registry
 from .._atomic import atomic_path
 from .._validate import check_choice, check_real
 from ..config import decode_utf8
 from ..errors import ConfigError, GainBoundWarning, ValidationError
-from ..params import Gains, Limits
+from ..laws import Efimov
+from ..params import Limits
 from ..simulate import initial_pose, simulate
-from ..triggers import TRIGGERS, make_trigger
-from ._output import fmt
+from ._output import fmt, with_controller
 from .app import check_out_file, command, fail
 
-#: Columns accepted in ``--cases`` files (the option names, with ``-`` as ``_``).
+#: Columns accepted in every ``--cases`` file (the option names, with ``-`` as ``_``);
+#: the parameters of the registered laws and triggers are columns too, by their names
+#: (:func:`case_columns`).
 CASE_COLUMNS = (
     "distance", "heading", "x", "y", "theta", "k1", "k2", "eta", "u1max", "u2max",
-    "trigger", "alpha", "gamma", "rate", "eps", "stop", "t_max",
+    "controller", "trigger", "alpha", "gamma", "rate", "eps", "stop", "t_max",
 )
-_TEXT = ("trigger", "stop")
+_TEXT = ("controller", "trigger", "stop")
 #: The pose columns of a ``--cases`` file: one of these sets, complete (or the same
 #: options on the command line), so that no row runs from a silently defaulted pose.
 POSE_COLUMNS = (("distance", "heading"), ("x", "y", "theta"))
-#: Options that only some triggers use: given with another trigger they are errors,
-#: not silently ignored.
-_ONLY_FOR = {"alpha": ("event",), "gamma": ("event",), "rate": ("periodic", "event")}
+#: 0.1.1's options for parameters of the law (``--k1 --k2 --eta``: the efimov law's) and
+#: of the trigger (``--rate`` is ``rate_hz``): option name -> parameter name.
+_LAW_OPTS = {"k1": "k1", "k2": "k2", "eta": "eta"}
+_TRIG_OPTS = {"alpha": "alpha", "gamma": "gamma", "rate": "rate_hz"}
+#: Not columns by their parameter name: ``rate`` is the trigger's ``rate_hz``, and a
+#: ``gamma`` column is the trigger's (the event trigger sets the weight of the law's V).
+_NOT_COLUMNS = ("rate_hz",)
 
 
-def _check_applicable(trigger: str, given: dict[str, Any], prefix: str, where: str) -> None:
-    """Reject ``alpha``/``gamma``/``rate`` given for a trigger that does not use them."""
-    for key, kinds in _ONLY_FOR.items():
-        if given.get(key) is not None and trigger not in kinds:
-            raise ValidationError(f"{prefix}{key}", given[key],
-                                  f"{prefix}{key} only with {prefix}trigger "
-                                  f"{' or '.join(kinds)} ({where} is {trigger})")
+def case_columns() -> tuple[str, ...]:
+    """Columns a ``--cases`` file may have now: :data:`CASE_COLUMNS`, then the
+    parameters of every registered law and trigger by name (``kp``, ``k``...)."""
+    extra: list[str] = []
+    for names in [registry.law_parameters(n) for n in registry.laws()] + [
+            registry.trigger_parameters(n) for n in registry.triggers()]:
+        extra += [p for p in names if p not in CASE_COLUMNS and p not in extra
+                  and p not in _NOT_COLUMNS]
+    return CASE_COLUMNS + tuple(extra)
+
+
+def parse_pairs(option: str, texts: list[str] | None) -> dict[str, float]:
+    """``NAME=VALUE`` pairs of repeated ``option`` values, each one pair or a comma list
+    (``--param k1=3 --param k2=2,eta=1``); a name given twice is an error."""
+    out: dict[str, float] = {}
+    for text in texts or ():
+        for item in text.split(","):
+            name, sep, value = (s.strip() for s in item.partition("="))
+            if not sep or not name or not value:
+                raise ValidationError(option, text, "NAME=VALUE pairs (k1=3 or k1=3,k2=2)")
+            if name in out:
+                raise ValidationError(option, text, f"each name once ({name} is given twice)")
+            try:
+                out[name] = float(value)
+            except ValueError:
+                raise ValidationError(f"{option} {name}", value, "a number") from None
+    return out
 
 
 def _pose(o: dict[str, Any]) -> np.ndarray:
@@ -63,37 +90,140 @@ def _pose(o: dict[str, Any]) -> np.ndarray:
     return initial_pose(d, math.radians(hd))
 
 
-def _build(o: dict[str, Any]) -> dict[str, Any]:
-    """Validated simulate() arguments from option values (None = default)."""
-    g = Gains(**{k: o[k] for k in ("k1", "k2", "eta") if o.get(k) is not None})
+def _kinds_with(param: str, table: dict[str, Any], names: Any) -> str:
+    """The registered names whose parameters include ``param`` (``periodic or event``)."""
+    return " or ".join(n for n in table if param in names(n)) or "none"
+
+
+def _named(o: dict[str, Any], own: set[str], row: bool
+           ) -> tuple[str, dict[str, Any], str, dict[str, Any]]:
+    """The law's and the trigger's names and parameters from option values ``o``.
+
+    ``--k1 --k2 --eta`` (efimov only), ``--param`` and law-parameter columns feed the
+    law; ``--alpha --gamma --rate``, ``--tparam`` and trigger-parameter columns the
+    trigger (a column naming a parameter of both feeds the trigger). A value that does
+    not apply is an error when it is in ``own`` (given for this run or row) and skipped
+    otherwise (a command-line default for the rows of a ``--cases`` file that use it).
+    """
+    prefix = "" if row else "--"
+    ctrl = str(o.get("controller") or "efimov")
+    trig = str(o.get("trigger") or "event")
+    check_choice(f"{prefix}controller", ctrl, tuple(registry.laws()))
+    check_choice(f"{prefix}trigger", trig, tuple(registry.triggers()))
+    lnames, tnames = registry.law_parameters(ctrl), registry.trigger_parameters(trig)
+    lp: dict[str, Any] = {}
+    tp: dict[str, Any] = {}
+
+    given: dict[str, bool] = {}  # parameter -> whether its value is the run's own
+
+    def put(dest: dict[str, Any], key: str, name: str, value: Any, mine: bool) -> None:
+        tag = f"{'law' if dest is lp else 'trigger'} {name}"
+        if tag in given:
+            if given[tag] == mine:
+                raise ValidationError(f"{prefix}{key}", value, f"one value for {name} (it is "
+                                      "also given by another option or column)")
+            if not mine:  # a command-line default under a row's own value
+                return
+        given[tag] = mine
+        dest[name] = value
+
+    for key, name in _LAW_OPTS.items():
+        if o.get(key) is None:
+            continue
+        if name in lnames:
+            put(lp, key, name, o[key], key in own)
+        elif key in own:
+            raise ValidationError(f"{prefix}{key}", o[key], f"{prefix}{key} only with "
+                                  f"{prefix}controller {_kinds_with(name, registry.laws(), registry.law_parameters)} "  # noqa: E501
+                                  f"({_which(row, 'controller')} is {ctrl})")
+    for key, name in _TRIG_OPTS.items():
+        if o.get(key) is None:
+            continue
+        if name in tnames:
+            put(tp, key, name, o[key], key in own)
+        elif key in own:
+            raise ValidationError(f"{prefix}{key}", o[key], f"{prefix}{key} only with "
+                                  f"{prefix}trigger {_kinds_with(name, registry.triggers(), registry.trigger_parameters)} "  # noqa: E501
+                                  f"({_which(row, 'trigger')} is {trig})")
+    for name, v in (o.get("columns") or {}).items():  # parameter columns of a cases row
+        if name in tnames:
+            put(tp, name, name, v, True)
+        elif name in lnames:
+            put(lp, name, name, v, True)
+        else:
+            raise ValidationError(name, v, f"a column for a controller or trigger that has "
+                                  f"{name!r} (this row's controller is {ctrl}: "
+                                  f"{', '.join(lnames) or 'no parameters'}; trigger {trig}: "
+                                  f"{', '.join(tnames) or 'no parameters'})")
+    for opt, dest, names, kind, name_ in (("param", lp, lnames, "controller", ctrl),
+                                          ("tparam", tp, tnames, "trigger", trig)):
+        for name, v in (o.get(opt) or {}).items():
+            if name in names:
+                put(dest, f"{opt} {name}", name, v, opt in own)
+            elif opt in own:
+                raise ValidationError(f"--{opt} {name}", v, f"a parameter of {kind} {name_!r}: "
+                                      f"{', '.join(names) or 'it has none'}")
+    return ctrl, lp, trig, tp
+
+
+def _which(row: bool, kind: str) -> str:
+    return f"this row's {kind}" if row else f"--{kind}"
+
+
+def _build(o: dict[str, Any], own: set[str] | None = None, row: bool = False
+           ) -> dict[str, Any]:
+    """Validated simulate() arguments from option values (None = default); ``own``: the
+    keys given for this run (default: every key with a value)."""
+    if own is None:
+        own = {k for k, v in o.items() if v is not None}
+    ctrl, lp, trig, tp = _named(o, own, row)
+    trigger = registry.get_trigger(trig, **tp)
+    if "gamma" in lp and getattr(trigger, "v_weight", lambda: None)() is not None:
+        raise ValidationError("--param gamma", lp["gamma"],
+                              f"no --param gamma with the {trig} trigger: it sets the weight "
+                              "of V itself (give --gamma)")
+    law = registry.get_law(ctrl, **lp)
     lim = Limits(**{k: o[k] for k in ("u1max", "u2max") if o.get(k) is not None})
-    trig = make_trigger(o.get("trigger") or "event", alpha=o.get("alpha"),
-                        gamma=o.get("gamma"), rate_hz=o.get("rate"))
     eps = check_real("eps", 0.1 if o.get("eps") is None else o["eps"], low=0.0)
     stop = check_choice("stop", o.get("stop") or "crossing", ("crossing", "tick"))
     t_max = None if o.get("t_max") is None else check_real("t_max", o["t_max"], low=0.0)
-    return {"x0": _pose(o), "gains": g, "limits": lim, "trigger": trig, "eps": eps,
-            "stop": stop, "t_max": t_max}
+    return {"x0": _pose(o), "controller": law, "limits": lim, "trigger": trigger,
+            "eps": eps, "stop": stop, "t_max": t_max}
 
 
 def _gain_warnings(args: dict[str, Any], strict: bool) -> list[str]:
+    """(7)-(8) of the efimov law's gains, in words (``strict``: an error); other laws
+    have no such check."""
+    law = args["controller"]
+    if not isinstance(law, Efimov):
+        return []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GainBoundWarning)
-        return args["gains"].check(args["limits"], strict=strict)
+        return law.gains.check(args["limits"], strict=strict)
+
+
+def _law_text(law: Any) -> tuple[str, str]:
+    """The table row naming the law and its parameters."""
+    if isinstance(law, Efimov):
+        g = law.gains
+        return "gains k1, k2, eta", f"{g.k1:.4g}, {g.k2:.4g}, {g.eta:.4g}"
+    names = registry.law_parameters(law.name)
+    vals = ", ".join(f"{n}={fmt(getattr(law, n, None))}" for n in names if hasattr(law, n))
+    return f"controller {law.name}", vals or "-"
 
 
 def _print_table(summary: dict[str, Any], args: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    g, lim = args["gains"], args["limits"]
+    lim = args["limits"]
     tbl = Table(title=f"etnav simulate ({summary['trigger']} trigger)", show_header=True)
     tbl.add_column("quantity")
     tbl.add_column("value", justify="right")
     x0 = args["x0"]
     rows = [
         ("initial pose x, y, theta", f"{x0[0]:.4g} m, {x0[1]:.4g} m, {x0[2]:.4g} rad"),
-        ("gains k1, k2, eta", f"{g.k1:.4g}, {g.k2:.4g}, {g.eta:.4g}"),
+        _law_text(args["controller"]),
         ("limits u1max, u2max", f"{lim.u1max:.4g} m/s, {lim.u2max:.4g} rad/s"),
         ("status", summary["message"]),
         ("T (time to eps circle)", f"{summary['T']:.4f} s"),
@@ -152,9 +282,10 @@ def _read_cases(path: Path, cli: set[str]) -> tuple[list[dict[str, str]], tuple[
     if not records:
         raise ConfigError("--cases", str(path), "a CSV file with a header row")
     cols = [c.strip() for c in records[0][1]]
+    known = case_columns()
     for c in cols:
-        if c not in CASE_COLUMNS:
-            raise ConfigError(f"{path}: column {c!r}", c, "one of " + ", ".join(CASE_COLUMNS))
+        if c not in known:
+            raise ConfigError(f"{path}: column {c!r}", c, "one of " + ", ".join(known))
         if cols.count(c) > 1:
             raise ConfigError(f"{path}: column {c!r}", c,
                               f"each column once (it appears {cols.count(c)} times)")
@@ -205,33 +336,55 @@ def simulate_cmd(
     x: Annotated[float | None, typer.Option(help="Initial x, m (instead of --distance).")] = None,
     y: Annotated[float | None, typer.Option(help="Initial y, m.")] = None,
     theta: Annotated[float | None, typer.Option(help="Initial heading, rad.")] = None,
-    k1: Annotated[float | None, typer.Option(help="Gain k1 > 0 (default 2).")] = None,
-    k2: Annotated[float | None, typer.Option(help="Gain k2 > 0 (default 1.5).")] = None,
-    eta: Annotated[float | None, typer.Option(help="Gain eta > 0 (default 0.25).")] = None,
+    controller: Annotated[str | None, typer.Option(help="Control law, a registered name (default efimov, the paper's (5)).")] = None,  # noqa: E501
+    param: Annotated[list[str] | None, typer.Option(help="Law parameter NAME=VALUE (repeatable, or a comma list); efimov: k1, k2, eta, gamma.")] = None,  # noqa: E501
+    k1: Annotated[float | None, typer.Option(help="Gain k1 > 0 of efimov (default 2).")] = None,
+    k2: Annotated[float | None, typer.Option(help="Gain k2 > 0 of efimov (default 1.5).")] = None,
+    eta: Annotated[float | None, typer.Option(help="Gain eta > 0 of efimov (default 0.25).")] = None,  # noqa: E501
     u1max: Annotated[float | None, typer.Option(help="Max linear speed, m/s (0.5).")] = None,
     u2max: Annotated[float | None, typer.Option(help="Max turn rate, rad/s (1.65).")] = None,
-    trigger: Annotated[str | None, typer.Option(help="continuous, periodic or event (default event).")] = None,  # noqa: E501
+    trigger: Annotated[str | None, typer.Option(help="A registered trigger: continuous, periodic, event (default) or your own.")] = None,  # noqa: E501
+    tparam: Annotated[list[str] | None, typer.Option(help="Trigger parameter NAME=VALUE (repeatable, or a comma list); event: alpha, gamma, rate_hz.")] = None,  # noqa: E501
     alpha: Annotated[float | None, typer.Option(help="Event trigger alpha in (0, 1] (1).")] = None,
     gamma: Annotated[float | None, typer.Option(help="Weight gamma > 0 of V (1).")] = None,
     rate: Annotated[float | None, typer.Option(help="Tick rate, Hz (5).")] = None,
     eps: Annotated[float | None, typer.Option(help="Target radius, m (0.1).")] = None,
     stop: Annotated[str | None, typer.Option(help="crossing (exact) or tick.")] = None,
     t_max: Annotated[float | None, typer.Option("--t-max", help="Time limit, s.")] = None,
-    strict: Annotated[bool, typer.Option(help="Gains violating (7)/(8) are an error.")] = False,
+    strict: Annotated[bool, typer.Option(help="Gains violating (7)/(8) are an error (efimov).")] = False,  # noqa: E501
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-    cases: Annotated[Path | None, typer.Option(help="CSV of runs, one per row; columns are option names.")] = None,  # noqa: E501
+    cases: Annotated[Path | None, typer.Option(help="CSV of runs, one per row; columns are option names and law/trigger parameters.")] = None,  # noqa: E501
     plot: Annotated[str | None, typer.Option(help="Save path, heading error, V and controls (PNG, SVG, PDF...).")] = None,  # noqa: E501
 ) -> None:
     """Simulate one robot regulated to a waypoint at the origin (or a CSV batch)."""
-    opts = {"distance": distance, "heading": heading, "x": x, "y": y, "theta": theta,
+    opts: dict[str, Any] = {
+            "distance": distance, "heading": heading, "x": x, "y": y, "theta": theta,
+            "controller": controller, "param": parse_pairs("--param", param) or None,
             "k1": k1, "k2": k2, "eta": eta, "u1max": u1max, "u2max": u2max,
-            "trigger": trigger, "alpha": alpha, "gamma": gamma, "rate": rate, "eps": eps,
+            "trigger": trigger, "tparam": parse_pairs("--tparam", tparam) or None,
+            "alpha": alpha, "gamma": gamma, "rate": rate, "eps": eps,
             "stop": stop, "t_max": t_max}
-    if trigger is not None and trigger not in TRIGGERS:
-        fail(f"--trigger = {trigger!r} is not allowed; expected one of {', '.join(TRIGGERS)}")
+    if cases is None or controller is not None or trigger is not None:
+        # checked before any run: an unknown name, or an option the chosen (or default)
+        # law or trigger does not take; with --cases, only against names given here
+        given = {k for k, v in opts.items() if v is not None}
+        if cases is not None:
+            given -= {k for k in _LAW_OPTS if controller is None}
+            given -= {"param"} if controller is None else set()
+            given -= {k for k in _TRIG_OPTS if trigger is None}
+            given -= {"tparam"} if trigger is None else set()
+        _named(opts, given, row=False)
+    for opt, names in (("param", registry.law_parameters), ("tparam", registry.trigger_parameters)):
+        table = registry.laws() if opt == "param" else registry.triggers()
+        for name in opts[opt] or ():
+            if not any(name in names(n) for n in table):
+                raise ValidationError(f"--{opt} {name}", opts[opt][name],
+                                      f"a parameter of a registered {'law' if opt == 'param' else 'trigger'} "  # noqa: E501
+                                      f"({'; '.join(f'{n}: ' + (', '.join(names(n)) or '-') for n in table)})")  # noqa: E501
+    if strict and controller is not None and controller != "efimov":
+        raise ValidationError("--strict", True, "--strict only with --controller efimov (the "
+                              f"bounds (7)-(8) are its own; --controller is {controller})")
     plot_path = None
-    if trigger is not None:
-        _check_applicable(trigger, opts, "--", "--trigger")
     if plot is not None:
         if cases is not None:
             raise ValidationError("--plot", plot, "--plot only for one run, not with --cases")
@@ -243,7 +396,7 @@ def simulate_cmd(
     args = _build(opts)
     problems = _gain_warnings(args, strict)
     res = simulate(record=plot_path is not None, **args)
-    summary = res.summary(0)
+    summary = with_controller(res.summary(0), res.controller)
     if as_json:
         summary["warnings"] = problems
         typer.echo(json.dumps(summary))
@@ -256,7 +409,9 @@ def simulate_cmd(
 
         from ..plots.run import plot_run
 
-        fig = plot_run(res.trajectory(0), eps=args["eps"], gains=args["gains"],
+        law = args["controller"]
+        fig = plot_run(res.trajectory(0), eps=args["eps"],
+                       gains=law.gains if isinstance(law, Efimov) else None,
                        limits=args["limits"], title=f"{res.trigger} trigger")
         try:
             with atomic_path(plot_path) as temp:
@@ -287,25 +442,30 @@ def _run_cases(path: Path, defaults: dict[str, Any], strict: bool) -> None:
     for i, row in enumerate(rows, start=1):
         try:
             o = dict(defaults)
-            own = {}
+            own: set[str] = set()
+            columns: dict[str, Any] = {}
             for k, v in row.items():
                 parsed = _parse_cell(k, v)
-                if parsed is not None:
-                    o[k] = own[k] = parsed
+                if parsed is None:
+                    continue
+                if k in CASE_COLUMNS:
+                    o[k] = parsed
+                    own.add(k)
+                else:  # a law's or a trigger's parameter by its name
+                    columns[k] = parsed
+            o["columns"] = columns
             for k in required:
                 if o.get(k) is None:
                     raise ValidationError(k, row.get(k, ""),
                                           f"a number (the {k} column is required; "
                                           "this cell is empty)")
-            # the row's own alpha/gamma/rate must suit its trigger; a command-line value
-            # is a default for the rows whose trigger uses it
-            trig = str(o.get("trigger") or "event")
-            if trig in TRIGGERS:  # an unknown name is reported by _build
-                _check_applicable(trig, own, "", "this row's trigger")
-            args = _build(o)
+            # the row's own values must suit its law and trigger; a command-line value
+            # is a default for the rows whose law or trigger uses it
+            args = _build(o, own, row=True)
             problems = _gain_warnings(args, strict)
             res = simulate(**args)
-            out = {"row": i, **res.summary(0), "warnings": problems}
+            out = {"row": i, **with_controller(res.summary(0), res.controller),
+                   "warnings": problems}
         except ValidationError as exc:
             n_bad += 1
             out = {"row": i, "converged": False, "status": "invalid_input",

@@ -11,13 +11,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..params import Gains
+from .. import registry
 from ..simulate import SimulationResult, Status, initial_pose, simulate
-from ..triggers import EventTriggered, Periodic
 from .score import best_index, score
 from .settings import SweepSettings
 
 __all__ = ["Tables", "run_chunk"]
+
+#: Registered names of what a chunk runs: the paper's law (5), its periodic baseline and
+#: the event trigger (9) (looked up in :mod:`etnav.registry`, like the CLI's names).
+LAW, PERIODIC, EVENT = "efimov", "periodic", "event"
 
 #: The two tables of one chunk: ``(gains, event)`` (see :func:`run_chunk`).
 Tables = tuple[pd.DataFrame, pd.DataFrame]
@@ -51,7 +54,9 @@ def run_chunk(settings: SweepSettings, chunk: int) -> tuple[pd.DataFrame, pd.Dat
     n = k1.size
     x0 = initial_pose(np.full(n, d), np.full(n, np.deg2rad(head)))
     lim = settings.limits
-    per = simulate(x0, gains=gains, limits=lim, trigger=Periodic(settings.rate_hz),
+    law = registry.get_law(LAW, k1=gains.k1, k2=gains.k2, eta=gains.eta)
+    per = simulate(x0, controller=law, limits=lim,
+                   trigger=registry.get_trigger(PERIODIC, rate_hz=settings.rate_hz),
                    eps=settings.eps, stop=settings.stop)  # type: ignore[arg-type]
     ok = per.converged
     cols: dict[str, Any] = {
@@ -77,11 +82,13 @@ def run_chunk(settings: SweepSettings, chunk: int) -> tuple[pd.DataFrame, pd.Dat
     if nn:
         et = simulate(
             initial_pose(np.full(nn, d), np.full(nn, np.deg2rad(head))),
-            gains=Gains(np.asarray(gains.k1)[idx], np.asarray(gains.k2)[idx],
-                        np.asarray(gains.eta)[idx]),
+            controller=registry.get_law(LAW, k1=np.asarray(gains.k1)[idx],
+                                        k2=np.asarray(gains.k2)[idx],
+                                        eta=np.asarray(gains.eta)[idx]),
             limits=lim,
-            trigger=EventTriggered(alpha=np.tile(a, len(winners)),
-                                   gamma=np.tile(g, len(winners)), rate_hz=settings.rate_hz),
+            trigger=registry.get_trigger(EVENT, alpha=np.tile(a, len(winners)),
+                                         gamma=np.tile(g, len(winners)),
+                                         rate_hz=settings.rate_hz),
             eps=settings.eps, stop=settings.stop,  # type: ignore[arg-type]
         )
         metrics = _metrics(et)
