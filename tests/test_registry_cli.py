@@ -242,6 +242,8 @@ def test_controller_table_equals_gains_table() -> None:
     a = scenario('[gains]\nk1 = 3.0\nk2 = 2.0\neta = 0.5')
     b = scenario('[controller]\nkind = "efimov"\nk1 = 3.0\nk2 = 2.0\neta = 0.5')
     assert isinstance(b.controller, Efimov) and b.gains == etnav.Gains(3.0, 2.0, 0.5)
+    periodic = scenario('[controller]\ngamma = 2.0', 'kind = "periodic"')  # V's weight kept
+    assert periodic.controller.gamma == 2.0 and periodic.trigger == etnav.Periodic()
     ra, rb = timeless(a.run().summary()), timeless(b.run().summary())
     assert ra == rb and ra["completed"] == 2
 
@@ -267,6 +269,8 @@ def test_controller_table_user_law_and_registered_trigger_kind() -> None:
         ('[controller]\nkind = "efimov"\nk1 = -1.0', EVENT, ["controller", "k1 = -1.0"]),
         ('[controller]\nkind = "satp"\nkp = [1.0, 2.0, 3.0]', EVENT,
          ["controller.kp", "2 robots"]),
+        ('[controller]\nkind = "efimov"\ngamma = 2.0', EVENT,
+         ["controller.gamma", "kind = 'event'", "trigger.gamma"]),
         ("", 'kind = "continuous"', ["trigger.kind", "'periodic' or 'event'"]),
         ("", 'kind = "every-kth"\nalpha = 0.5', ["trigger.alpha", "kind = 'every-kth'",
                                                  "k, rate_hz"]),

@@ -183,6 +183,11 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
         if isinstance(law, Efimov):
             gains = law.gains
     trigger = _trigger(c, data.get("trigger", {}))
+    if "gamma" in data.get("controller", {}) and trigger.v_weight() is not None:
+        # the event trigger's gamma replaces the law's (0.1.1's API): refuse, not ignore
+        raise c.err("controller.gamma", data["controller"]["gamma"],
+                    f"no gamma in [controller] with trigger kind = {trigger.name!r} (its "
+                    "gamma sets the weight of V: give trigger.gamma)")
     network = _network(c, data.get("network", {}))
     if ("robots" in data) == ("grid" in data):
         raise c.err("robots", "both" if "robots" in data else "neither",
