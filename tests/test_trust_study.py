@@ -19,6 +19,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
+import etnav
 from etnav._atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from etnav.cli import app
 from etnav.errors import ConfigError, ValidationError
@@ -127,10 +128,18 @@ def test_robustness_key_covers_robots_seed_and_t_max():
     k = rb.cell_key(sc, sc.trigger, net, loss=0.1, delay=0.0, mean_burst=4.0)
     x0 = sc.x0.copy()
     x0[1, 2] = np.nextafter(x0[1, 2], 2.0)  # one ulp of one heading
+    law = etnav.Efimov(gains=etnav.Gains(k1=3.0, k2=6.0, eta=3.0))
+    other_law = etnav.Efimov(gains=etnav.Gains(k1=3.0, k2=6.0, eta=np.nextafter(3.0, 4.0)))
     for changed in (dataclasses.replace(sc, seed=1), dataclasses.replace(sc, t_max=99.0),
-                    dataclasses.replace(sc, x0=x0), dataclasses.replace(sc, eps=0.2)):
+                    dataclasses.replace(sc, x0=x0), dataclasses.replace(sc, eps=0.2),
+                    dataclasses.replace(sc, controller=law)):
         assert rb.cell_key(changed, changed.trigger, net, loss=0.1, delay=0.0,
                            mean_burst=4.0) != k
+    # a control law's parameters enter the key, to the last bit
+    assert (rb.cell_key(dataclasses.replace(sc, controller=law), sc.trigger, net, loss=0.1,
+                        delay=0.0, mean_burst=4.0)
+            != rb.cell_key(dataclasses.replace(sc, controller=other_law), sc.trigger, net,
+                           loss=0.1, delay=0.0, mean_burst=4.0))
     renamed = dataclasses.replace(sc, name="other", source="elsewhere.toml")
     assert rb.cell_key(renamed, sc.trigger, net, loss=0.1, delay=0.0, mean_burst=4.0) == k
 

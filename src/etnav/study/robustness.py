@@ -9,13 +9,14 @@ to a JSON-lines file as they come, so an interrupted sweep resumes where it stop
 Resume
 ------
 Every row carries a ``key``: a hash of everything the cell's numbers depend on (the
-scenario's robots, missions, gains, limits, ``eps``, ``t_max`` and seed, the trigger with
-all its parameters, the cell's whole network -- loss, delay, ``mean_burst``, outages --,
-:data:`ROW_FORMAT` and the etnav version), as :attr:`etnav.study.settings.SweepSettings.key` does
-for the gain sweeps. A rerun reuses only rows whose key matches; rows of other settings
-stay in the file and are ignored. The scenario's *name* is not part of the key. A torn
-last line (a write interrupted by a kill) is dropped with a warning and its cell is
-recomputed; an unreadable line elsewhere is an error naming the file and the line.
+scenario's robots, missions, gains or control law, limits, ``eps``, ``t_max`` and seed,
+the trigger with all its parameters, the cell's whole network -- loss, delay,
+``mean_burst``, outages --, :data:`ROW_FORMAT` and the etnav version), as
+:attr:`etnav.study.settings.SweepSettings.key` does for the gain sweeps. A rerun reuses
+only rows whose key matches; rows of other settings stay in the file and are ignored.
+The scenario's *name* is not part of the key. A torn last line (a write interrupted by a
+kill) is dropped with a warning and its cell is recomputed; an unreadable line elsewhere
+is an error naming the file and the line.
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ def cell_key(scenario: Scenario, trigger: SampledTrigger, network: Network, *,
     not enter.
     """
     sc = {f: _canon(getattr(scenario, f))
-          for f in ("x0", "missions", "gains", "limits", "eps", "t_max", "seed")}
+          for f in ("x0", "missions", "gains", "controller", "limits", "eps", "t_max", "seed")}
     blob = json.dumps({"scenario": sc, "trigger": _canon(trigger), "network": _canon(network),
                        "loss": _canon(loss), "delay": _canon(delay),
                        "mean_burst": _canon(mean_burst), "format": ROW_FORMAT,
