@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 import etnav
-from etnav import _kernel
+from etnav.engine import kernel as _kernel
 
 F = NDArray[np.float64]
 

@@ -20,8 +20,8 @@ import time
 
 import numpy as np
 
-from etnav.network import Network
-from etnav.scenario import load_scenario
+from etnav.fleet.network import Network
+from etnav.fleet.scenario import load_scenario
 
 
 def _measure(sc, network, repeats):

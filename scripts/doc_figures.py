@@ -23,10 +23,10 @@ def main() -> int:
     import numpy as np
 
     import etnav
+    from etnav.fleet.scenario import load_scenario
     from etnav.plots import fleet as fleet_plots
     from etnav.plots import paper as figures
     from etnav.plots.run import plot_run
-    from etnav.scenario import load_scenario
     from etnav.study.analysis import pareto_table
     from etnav.study.settings import SweepSettings
     from etnav.study.sweep import sweep

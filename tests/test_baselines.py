@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from etnav import _kernel
+from etnav.engine import kernel as _kernel
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 

@@ -13,8 +13,8 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from etnav import _kernel
-from etnav.control import (
+from etnav.engine import kernel as _kernel
+from etnav.laws.efimov_math import (
     control_law,
     desired_heading,
     desired_heading_rate,
@@ -28,7 +28,7 @@ from etnav.control import (
     rho,
     saturate,
 )
-from etnav.params import Gains, Limits
+from etnav.laws.gains import Gains, Limits
 
 EPS = np.finfo(float).eps
 
@@ -152,7 +152,7 @@ def test_W_matches_time_derivative_of_V(r, phi, e, u1, u2, gamma) -> None:
     X = _pose(r, phi, e)
     ew = float(heading_error(X))
     assume(abs(abs(ew) - math.pi) > 1e-3)  # V is not differentiable at |e| = pi
-    from etnav.dynamics import arc_step
+    from etnav.model.unicycle import arc_step
 
     h = 1e-5 * min(1.0, r)
     Vp = lyapunov_V(arc_step(X, [u1, u2], h), gamma)

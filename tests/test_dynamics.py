@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from etnav.dynamics import arc_step, unicycle_rhs, wrap_angle
+from etnav.model.unicycle import arc_step, unicycle_rhs, wrap_angle
 
 finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
 angle = st.floats(-50.0, 50.0, allow_nan=False)

@@ -6,10 +6,10 @@ import pytest
 
 import etnav
 from etnav.errors import ValidationError
-from etnav.fleet import MissionStatus, simulate_fleet
-from etnav.missions import Mission
-from etnav.network import Link, Network
-from etnav.scenario import load_scenario
+from etnav.fleet.missions import Mission
+from etnav.fleet.network import Link, Network
+from etnav.fleet.scenario import load_scenario
+from etnav.fleet.simulate import MissionStatus, simulate_fleet
 
 
 def _random_fleet(n, seed):
@@ -79,8 +79,8 @@ def test_messages_read_like_a_list():
 def test_only_enabled_network_features_draw_numbers():
     """Draw slots of features that are off are not drawn (their neutral value is used);
     the others get consecutive columns."""
-    from etnav import _fleet_kernel as K
-    from etnav.network import GilbertElliott
+    from etnav.engine import fleet_kernel as K
+    from etnav.fleet.network import GilbertElliott
 
     assert (K.draw_map(Link(), Link()) == -1).all()
     m = K.draw_map(Link(jitter=0.01), Link(duplicate=0.1))

@@ -23,12 +23,12 @@ import numpy as np
 import pytest
 import reference as ref
 
-from etnav import _kernel
-from etnav.control import control_law, heading_error, k2_min, lyapunov_W
-from etnav.dynamics import arc_step, wrap_angle
-from etnav.params import Gains, Limits
+from etnav.engine import kernel as _kernel
+from etnav.laws.efimov_math import control_law, heading_error, k2_min, lyapunov_W
+from etnav.laws.gains import Gains, Limits
+from etnav.model.unicycle import arc_step, wrap_angle
 from etnav.simulate import default_t_max, simulate
-from etnav.triggers import EventTriggered, Periodic
+from etnav.triggers.base import EventTriggered, Periodic
 
 # --- scalar kernel helpers equal the NumPy array functions ----------------------------
 

@@ -18,7 +18,8 @@ MAX_LINES = 500
 #: Modules allowed over MAX_LINES for now: the compiled kernels and the two front doors
 #: are being reworked (issue 9, items 1-4); the lead moves and splits them next, into
 #: engine/ and fleet/.
-TOO_LONG_FOR_NOW = {"etnav._kernel", "etnav._fleet_kernel", "etnav.simulate", "etnav.fleet"}
+TOO_LONG_FOR_NOW = {"etnav.engine.kernel", "etnav.engine.fleet_kernel", "etnav.simulate",
+                    "etnav.fleet.simulate"}
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:

@@ -5,8 +5,8 @@ import pytest
 
 import etnav
 from etnav.errors import ValidationError
-from etnav.fleet import simulate_fleet
-from etnav.missions import Mission, pack_missions
+from etnav.fleet.missions import Mission, pack_missions
+from etnav.fleet.simulate import simulate_fleet
 
 
 def test_mission_validation_names_field():

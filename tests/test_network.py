@@ -6,9 +6,9 @@ import pytest
 
 import etnav
 from etnav.errors import ValidationError
-from etnav.fleet import simulate_fleet
-from etnav.missions import Mission
-from etnav.network import GilbertElliott, Link, Network
+from etnav.fleet.missions import Mission
+from etnav.fleet.network import GilbertElliott, Link, Network
+from etnav.fleet.simulate import simulate_fleet
 
 
 def test_validation_names_field_and_range():

@@ -9,7 +9,8 @@ import warnings
 import numpy as np
 import pytest
 
-from etnav import GainBoundError, GainBoundWarning, Gains, Limits, ValidationError, control
+from etnav import GainBoundError, GainBoundWarning, Gains, Limits, ValidationError
+from etnav.laws import efimov_math as control
 
 BAD = [0.0, -1.0, math.nan, math.inf, -math.inf]
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from etnav.errors import ConfigError
-from etnav.scenario import builtin_scenarios, load_scenario
+from etnav.fleet.scenario import builtin_scenarios, load_scenario
 
 GOOD = """
 name = "tiny"

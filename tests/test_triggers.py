@@ -23,7 +23,7 @@ from etnav import (
     initial_pose,
     simulate,
 )
-from etnav.triggers import make_trigger, params_matrix
+from etnav.triggers.base import make_trigger, params_matrix
 
 
 @numba.njit(cache=True)
@@ -96,7 +96,7 @@ def test_event_trigger_sends_fewer_with_small_alpha() -> None:
 
 def test_event_sends_exactly_when_rule_9_holds() -> None:
     """Each tick's decision is W(X, U(t_k)) >= alpha W(X, U(t)), recomputed here."""
-    from etnav.control import control_law, lyapunov_W
+    from etnav.laws.efimov_math import control_law, lyapunov_W
 
     alpha, gamma = 0.6, 4.0
     res = simulate(POSES, trigger=EventTriggered(alpha=alpha, gamma=gamma), record=True)

@@ -85,14 +85,14 @@ def one_line(code: int, err: str, *needles: str) -> str:
 def no_compute(monkeypatch: pytest.MonkeyPatch) -> None:
     """Fail the test if any command starts computing (outputs must be checked first)."""
     import etnav.cli.simulate
-    import etnav.scenario
+    import etnav.fleet.scenario
     import etnav.study.sweep
 
     def boom(*_a: object, **_k: object) -> None:
         raise AssertionError("computed before the bad argument was reported")
 
     monkeypatch.setattr(etnav.cli.simulate, "simulate", boom)
-    monkeypatch.setattr(etnav.scenario.Scenario, "run", boom)
+    monkeypatch.setattr(etnav.fleet.scenario.Scenario, "run", boom)
     monkeypatch.setattr(etnav.study.sweep, "sweep", boom)
 
 
@@ -291,7 +291,7 @@ def test_per_robot_list_must_match_the_robot_count(tmp_path, capsys, no_compute)
 
 
 def test_per_robot_list_of_the_right_length_loads(tmp_path):
-    from etnav.scenario import load_scenario
+    from etnav.fleet.scenario import load_scenario
 
     f = tmp_path / "two.toml"
     f.write_text(TWO.replace("alpha = 0.5", "alpha = [0.5, 0.6]"))
@@ -300,7 +300,7 @@ def test_per_robot_list_of_the_right_length_loads(tmp_path):
 
 
 def test_outage_for_a_missing_robot_is_an_error(tmp_path, capsys, no_compute):
-    from etnav.scenario import load_scenario
+    from etnav.fleet.scenario import load_scenario
 
     f = tmp_path / "two.toml"
     f.write_text(TWO + "[network]\noutages = [[2, 0.0, 1.0]]\n")
@@ -312,7 +312,7 @@ def test_outage_for_a_missing_robot_is_an_error(tmp_path, capsys, no_compute):
 
 
 def test_builtin_name_wins_over_a_folder_of_that_name(tmp_path, monkeypatch, capsys):
-    from etnav.scenario import load_scenario
+    from etnav.fleet.scenario import load_scenario
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "warehouse20").mkdir()

@@ -26,8 +26,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 
 import etnav
-from etnav.fleet import simulate_fleet
-from etnav.missions import Mission
+from etnav.fleet.missions import Mission
+from etnav.fleet.simulate import simulate_fleet
 from etnav.plots import fleet as fleet_plots
 from etnav.plots import paper as figures
 from etnav.plots.run import plot_run

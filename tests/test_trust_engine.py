@@ -25,9 +25,10 @@ import numpy as np
 import pytest
 
 import etnav
-from etnav import _kernel, control
-from etnav.dynamics import wrap_angle
+from etnav.engine import kernel as _kernel
 from etnav.errors import GainBoundWarning, ValidationError
+from etnav.laws import efimov_math as control
+from etnav.model.unicycle import wrap_angle
 from etnav.simulate import (
     MAX_TICKS,
     Status,

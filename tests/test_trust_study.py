@@ -22,13 +22,13 @@ from typer.testing import CliRunner
 from etnav._atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from etnav.cli import app
 from etnav.errors import ConfigError, ValidationError
-from etnav.network import Network
-from etnav.scenario import Scenario, parse_scenario
+from etnav.fleet.network import Network
+from etnav.fleet.scenario import Scenario, parse_scenario
 from etnav.study import robustness as rb
 from etnav.study.reproduce import FolderInUseError, reproduce
 from etnav.study.settings import SweepSettings
 from etnav.study.store import ChunkStore
-from etnav.triggers import EventTriggered
+from etnav.triggers.base import EventTriggered
 
 runner = CliRunner()
 SRC = Path(__file__).resolve().parents[1] / "src"

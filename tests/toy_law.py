@@ -11,8 +11,8 @@ from typing import Any, ClassVar
 import numba
 import numpy as np
 
-from etnav.control import heading_error, lyapunov_V, lyapunov_W
-from etnav.laws import Law
+from etnav.laws.base import Law
+from etnav.laws.efimov_math import heading_error, lyapunov_V, lyapunov_W
 from etnav.registry import register_law
 
 

@@ -9,7 +9,7 @@ from typing import Any, ClassVar
 import numba
 
 from etnav.registry import register_trigger
-from etnav.triggers import SampledTrigger
+from etnav.triggers.base import SampledTrigger
 
 
 @numba.njit(cache=True)

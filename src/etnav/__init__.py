@@ -8,7 +8,7 @@ dynamics by bounded control", with an exact sampled-data simulator.
 # First: Numba reads NUMBA_NUM_THREADS at import; a bad value is reported as one line.
 from . import _env  # noqa: F401, I001
 
-from .control import (
+from .laws.efimov_math import (
     control_law,
     desired_heading,
     desired_heading_rate,
@@ -22,16 +22,16 @@ from .control import (
     rho,
     saturate,
 )
-from .dynamics import arc_step, unicycle_rhs, wrap_angle
+from .model.unicycle import arc_step, unicycle_rhs, wrap_angle
 from .errors import ConfigError, EtnavError, GainBoundError, GainBoundWarning, ValidationError
-from .fleet import FleetResult, MissionStatus, simulate_fleet
-from .laws import Efimov, Law
-from .missions import Mission
-from .network import GilbertElliott, Link, Network
-from .params import Gains, Limits
-from .scenario import Scenario, builtin_scenarios, load_scenario
+from .fleet.simulate import FleetResult, MissionStatus, simulate_fleet
+from .laws.base import Efimov, Law
+from .fleet.missions import Mission
+from .fleet.network import GilbertElliott, Link, Network
+from .laws.gains import Gains, Limits
+from .fleet.scenario import Scenario, builtin_scenarios, load_scenario
 from .simulate import SimulationResult, Status, Trajectory, default_t_max, initial_pose, simulate
-from .triggers import Continuous, EventTriggered, Periodic, SampledTrigger, Trigger
+from .triggers.base import Continuous, EventTriggered, Periodic, SampledTrigger, Trigger
 from ._version import __version__
 from .study.reproduce import ReproduceReport, reproduce
 from .study.robustness import robustness_sweep

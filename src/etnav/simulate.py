@@ -18,16 +18,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from . import _kernel, _step
-from ._jit import CACHE
 from ._validate import check_choice, check_real, per_run, states
-from .control import eta_min, k2_min
-from .dynamics import arc_step, wrap_angle
+from .engine import kernel as _kernel
+from .engine import step as _step
+from .engine.jit import CACHE
 from .errors import GainBoundWarning, ValidationError
-from .laws import Efimov, Law, efimov_cause, law_rules, resolve_law
-from .params import Gains, Limits, resolve
+from .laws.base import Efimov, Law, efimov_cause, law_rules, resolve_law
+from .laws.efimov_math import eta_min, k2_min
+from .laws.gains import Gains, Limits, resolve
+from .model.unicycle import arc_step, wrap_angle
 from .registry import get_trigger
-from .triggers import (
+from .triggers.base import (
     Continuous,
     EventTriggered,
     SampledTrigger,

@@ -47,7 +47,7 @@ def fleet(
     quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json)."""
-    from ..scenario import load_scenario
+    from ..fleet.scenario import load_scenario
 
     try:
         sc = load_scenario(scenario)
@@ -173,8 +173,8 @@ def robustness(
     loss, delay, mean burst, outages, seed...); only rows with a matching key are reused."""
     import warnings
 
+    from ..fleet.scenario import load_scenario
     from ..plots.fleet import plot_robustness
-    from ..scenario import load_scenario
     from ..study.robustness import robustness_sweep
 
     def floats(name: str, text: str) -> list[float]:

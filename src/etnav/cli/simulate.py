@@ -17,9 +17,9 @@ from .._atomic import atomic_path
 from .._validate import check_choice, check_real
 from ..config import decode_utf8
 from ..errors import ConfigError, GainBoundWarning, ValidationError
-from ..params import Gains, Limits
+from ..laws.gains import Gains, Limits
 from ..simulate import initial_pose, simulate
-from ..triggers import TRIGGERS, make_trigger
+from ..triggers.base import TRIGGERS, make_trigger
 from ._output import fmt
 from .app import check_out_file, command, fail
 

@@ -23,7 +23,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from ..errors import ValidationError
-from ..fleet import FleetResult
+from ..fleet.simulate import FleetResult
 
 __all__ = ["animate", "plot_channel", "plot_paths", "plot_robustness"]
 

@@ -11,8 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..control import control_law, heading_error, lyapunov_V
-from ..params import Gains, Limits
+from ..laws.efimov_math import control_law, heading_error, lyapunov_V
+from ..laws.gains import Gains, Limits
 from ..simulate import Trajectory
 
 __all__ = ["plot_run"]

@@ -11,9 +11,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..params import Gains
+from ..laws.gains import Gains
 from ..simulate import SimulationResult, Status, initial_pose, simulate
-from ..triggers import EventTriggered, Periodic
+from ..triggers.base import EventTriggered, Periodic
 from .score import best_index, score
 from .settings import SweepSettings
 

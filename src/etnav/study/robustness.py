@@ -34,9 +34,9 @@ import numpy as np
 from .._validate import check_real
 from .._version import __version__
 from ..errors import ConfigError, ValidationError
-from ..network import Network
-from ..scenario import Scenario
-from ..triggers import SampledTrigger
+from ..fleet.network import Network
+from ..fleet.scenario import Scenario
+from ..triggers.base import SampledTrigger
 
 __all__ = ["ROW_FORMAT", "cell_key", "robustness_sweep"]
 

@@ -23,8 +23,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ._validate import check_choice, check_real
-from .errors import ValidationError
+from .._validate import check_choice, check_real
+from ..errors import ValidationError
 
 __all__ = ["GilbertElliott", "Link", "Network"]
 

@@ -3,7 +3,7 @@
 A scenario lists its robots one by one (``[[robots]]``) or generates them on a grid
 (``[grid]``); see ``docs/fleet.md`` for every key. Errors name the file, the field and
 what is allowed (:class:`~etnav.errors.ConfigError`). Built-in scenarios (shipped in
-``etnav/scenarios``) load by name: ``load_scenario("warehouse20")``.
+``etnav/fleet/scenarios``) load by name: ``load_scenario("warehouse20")``.
 """
 
 from __future__ import annotations
@@ -17,13 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from .config import from_table, load_toml
-from .errors import ConfigError, ValidationError
-from .fleet import FleetResult, simulate_fleet
+from ..config import from_table, load_toml
+from ..errors import ConfigError, ValidationError
+from ..laws.gains import Gains, Limits
+from ..triggers.base import EventTriggered, Periodic, SampledTrigger
 from .missions import Mission
 from .network import GilbertElliott, Link, Network
-from .params import Gains, Limits
-from .triggers import EventTriggered, Periodic, SampledTrigger
+from .simulate import FleetResult, simulate_fleet
 
 __all__ = ["Scenario", "builtin_scenarios", "load_scenario"]
 
@@ -77,7 +77,7 @@ class Scenario:
 
 def builtin_scenarios() -> list[str]:
     """Names of the scenarios shipped with etnav."""
-    d = resources.files("etnav") / "scenarios"
+    d = resources.files("etnav.fleet") / "scenarios"
     return sorted(p.name[:-5] for p in d.iterdir() if p.name.endswith(".toml"))
 
 
@@ -94,7 +94,7 @@ def _resolve(name_or_path: str | Path) -> Path:
         return p
     names = builtin_scenarios()
     if str(name_or_path) in names:
-        return Path(str(resources.files("etnav") / "scenarios" / f"{name_or_path}.toml"))
+        return Path(str(resources.files("etnav.fleet") / "scenarios" / f"{name_or_path}.toml"))
     known = "a scenario TOML file or a built-in scenario (" + ", ".join(names) + ")"
     if p.is_dir():
         raise ConfigError("scenario", str(name_or_path), f"{known}; this is a folder")

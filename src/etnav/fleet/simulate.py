@@ -19,16 +19,14 @@ from typing import Any, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _fleet_kernel as K
-from ._validate import check_real, per_run, states
-from .errors import ValidationError
-from .laws import Law, law_rules, resolve_law
-from .missions import Mission, pack_missions
-from .network import Network
-from .params import Gains, Limits, resolve
-from .registry import get_trigger
-from .simulate import default_t_max
-from .triggers import (
+from .._validate import check_real, per_run, states
+from ..engine import fleet_kernel as K
+from ..errors import ValidationError
+from ..laws.base import Law, law_rules, resolve_law
+from ..laws.gains import Gains, Limits, resolve
+from ..registry import get_trigger
+from ..simulate import default_t_max
+from ..triggers.base import (
     EventTriggered,
     SampledTrigger,
     Trigger,
@@ -36,6 +34,8 @@ from .triggers import (
     rule_of,
     state_matrix,
 )
+from .missions import Mission, pack_missions
+from .network import Network
 
 __all__ = ["FleetResult", "MissionStatus", "simulate_fleet"]
 

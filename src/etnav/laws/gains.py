@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from . import control
-from ._validate import Number, check_real, same
-from .errors import GainBoundError, GainBoundWarning
+from .._validate import Number, check_real, same
+from ..errors import GainBoundError, GainBoundWarning
+from . import efimov_math as control
 
 __all__ = ["Gains", "Limits", "resolve"]
 
@@ -170,7 +170,7 @@ def _limits(limits: Any, where: str) -> Limits:
     if limits is None:
         return Limits()
     if not isinstance(limits, Limits):
-        from .errors import ValidationError
+        from ..errors import ValidationError
 
         raise ValidationError("limits", limits, "an etnav.Limits or None", where=where)
     return limits
@@ -187,7 +187,7 @@ def _num(a: Any) -> Number:
 
 def resolve(gains: Gains | None, limits: Limits | None) -> tuple[Gains, Limits]:
     """The defaults for ``None``, and a clear error for anything but the right objects."""
-    from .errors import ValidationError
+    from ..errors import ValidationError
 
     gains = Gains() if gains is None else gains
     limits = Limits() if limits is None else limits

@@ -35,7 +35,7 @@ import math
 
 import numba as nb
 
-from ._jit import CACHE
+from .jit import CACHE
 
 #: Built-in law ids (see :mod:`etnav.laws`).
 EFIMOV = 0

@@ -29,11 +29,12 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _step, control
-from ._validate import Number, check_real
-from .errors import ValidationError
-from .params import Gains, Limits, _eq
-from .registry import get_law, register_law
+from .._validate import Number, check_real
+from ..engine import step as _step
+from ..errors import ValidationError
+from ..registry import get_law, register_law
+from . import efimov_math as control
+from .gains import Gains, Limits, _eq
 
 __all__ = ["Efimov", "Law", "resolve_law"]
 

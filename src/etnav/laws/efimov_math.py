@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .dynamics import wrap_angle
+from ..model.unicycle import wrap_angle
 
 __all__ = [
     "control_law",

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import check_real
-from .errors import ValidationError
+from .._validate import check_real
+from ..errors import ValidationError
 
 __all__ = ["Mission", "pack_missions"]
 

@@ -37,9 +37,9 @@ import math
 import numba as nb
 import numpy as np
 
-from ._jit import CACHE
-from ._kernel import advance_arc, arc_point, wrap
-from ._step import book_send, decision
+from .jit import CACHE
+from .kernel import advance_arc, arc_point, wrap
+from .step import book_send, decision
 
 RUNNING = -1
 COMPLETED = 0

@@ -34,8 +34,8 @@ import math
 import numba as nb
 import numpy as np
 
-from ._jit import CACHE
-from ._step import (  # noqa: F401 - control, lyap_W, sat: the scalar law (5), (3) here too
+from .jit import CACHE
+from .step import (  # noqa: F401 - control, lyap_W, sat: the scalar law (5), (3) here too
     EVENT,
     PERIODIC,
     book_send,

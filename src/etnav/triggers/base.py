@@ -34,11 +34,11 @@ from typing import Any, ClassVar
 import numba as nb
 import numpy as np
 
-from . import _kernel
-from ._validate import Number, check_real
-from .errors import ValidationError
-from .params import _eq
-from .registry import get_trigger, register_trigger
+from .._validate import Number, check_real
+from ..engine import kernel as _kernel
+from ..errors import ValidationError
+from ..laws.gains import _eq
+from ..registry import get_trigger, register_trigger
 
 __all__ = ["Continuous", "EventTriggered", "Periodic", "SampledTrigger", "Trigger", "make_trigger",
            "rule_of", "state_matrix"]
@@ -180,8 +180,8 @@ def make_trigger(name: str, **kwargs: Any) -> Trigger:
     """Build a registered trigger by name (:mod:`etnav.registry`; built-in:
     ``continuous``, ``periodic``, ``event``), ignoring keyword values that are ``None``
     and names that are not fields of that trigger; unknown names are errors."""
-    from ._validate import check_choice
-    from .registry import triggers
+    from .._validate import check_choice
+    from ..registry import triggers
 
     table = triggers()
     check_choice("trigger", name, tuple(table))
@@ -257,7 +257,7 @@ def params_matrix(trigger: Any, n: int) -> np.ndarray:
 def _matrix(obj: Any, values: tuple[Any, ...], names: tuple[str, ...], n: int) -> np.ndarray:
     """Stack per-run ``values`` into a fresh, C-contiguous (n, len >= 1) float64 array;
     a bad value is a :class:`ValidationError` naming ``names[j]`` (``params()[j]``)."""
-    from ._validate import per_run
+    from .._validate import per_run
 
     where = type(obj).__name__
     vals = []

@@ -1,0 +1,5 @@
+"""The robot: the unicycle (1), its exact arcs and its velocity bounds (NumPy)."""
+
+from .unicycle import arc_step, unicycle_rhs, wrap_angle
+
+__all__ = ["arc_step", "unicycle_rhs", "wrap_angle"]
