@@ -1,7 +1,7 @@
 """Reference implementations of etnav's sampled-data loop, for the engine benchmark.
 
 Both baselines do the same work per robot-sample as the compiled engine
-(:mod:`etnav._kernel`): the control (5) and the Lyapunov derivatives (3) at the tick,
+(:mod:`etnav.engine.kernel`): the control (5) and the Lyapunov derivatives (3) at the tick,
 the event-trigger check (9), the move over the sample, the first entry into the
 ``eps`` circle (the run ends there) and the metric integrals ``s = int |u1| dt`` and
 ``int |e| dt``. ``tests/test_baselines.py`` checks that they reproduce
@@ -35,7 +35,16 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 import etnav
-from etnav.engine import kernel as _kernel
+
+try:  # the layout of issue 9
+    from etnav.engine import arcs as _arcs
+    from etnav.engine import heading as _heading
+    from etnav.engine import kernel as _kernel
+    from etnav.engine import step as _step
+except ImportError:  # a 0.1.1 source tree (benchmarks/ab.py runs both): one flat module
+    from etnav import _kernel
+
+    _arcs = _heading = _step = _kernel
 
 F = NDArray[np.float64]
 
@@ -160,7 +169,7 @@ def _wrap(a: F) -> F:
 
 
 def _arc_point(x: F, y: F, c: F, s: F, u1: F, u2: F, tau: Any) -> tuple[F, F, F, F]:
-    """Vectorised :func:`etnav._kernel.arc_point` (half-angle form)."""
+    """Vectorised :func:`etnav._arcs.arc_point` (half-angle form)."""
     hb = 0.5 * u2 * tau
     sb = np.sin(hb)
     cb = np.cos(hb)
@@ -173,7 +182,7 @@ def _arc_point(x: F, y: F, c: F, s: F, u1: F, u2: F, tau: Any) -> tuple[F, F, F,
 
 
 def _root_in(x: F, y: F, c: F, s: F, u1: F, u2: F, lo: F, hi: F, eps2: F) -> F:
-    """Vectorised :func:`etnav._kernel._root_in` (Illinois with bisection every 8th)."""
+    """Vectorised :func:`etnav._arcs._root_in` (Illinois with bisection every 8th)."""
     lo = lo.copy()
     hi = hi.copy()
     px, py, _, _ = _arc_point(x, y, c, s, u1, u2, lo)
@@ -205,7 +214,7 @@ def _root_in(x: F, y: F, c: F, s: F, u1: F, u2: F, lo: F, hi: F, eps2: F) -> F:
 
 
 def _first_entry(x: F, y: F, c: F, s: F, u1: F, u2: F, h: F, eps2: F) -> F:
-    """Vectorised :func:`etnav._kernel.first_entry`: earliest ``tau`` in ``(0, h]`` with
+    """Vectorised :func:`etnav._arcs.first_entry`: earliest ``tau`` in ``(0, h]`` with
     ``|p(tau)| <= eps``, ``-1`` where none."""
     npieces = np.maximum(1, np.ceil(np.abs(u2) * h / (0.5 * PI))).astype(np.int64)
     dt = h / npieces
@@ -248,7 +257,7 @@ def _first_entry(x: F, y: F, c: F, s: F, u1: F, u2: F, h: F, eps2: F) -> F:
 
 
 def _abs_quad_integral(e0: F, em: F, e1: F, tau: F) -> F:
-    """Vectorised :func:`etnav._kernel.abs_quad_integral`."""
+    """Vectorised :func:`etnav._heading.abs_quad_integral`."""
     c = 2.0 * (e1 - 2.0 * em + e0)
     a = (e1 - e0) - c
     r1 = np.full(e0.shape, 2.0)
@@ -301,7 +310,7 @@ def _abs_quad_integral(e0: F, em: F, e1: F, tau: F) -> F:
 
 
 def _quintic_abs_integral(f0: F, fm: F, f1: F, d0: F, dm: F, d1: F) -> F:
-    """Vectorised :func:`etnav._kernel._quintic_abs_integral`: ``int_0^1 |p|`` for the
+    """Vectorised :func:`etnav._heading._quintic_abs_integral`: ``int_0^1 |p|`` for the
     quintic Hermite interpolant, sign changes bracketed on 4 panels and refined by
     safeguarded Newton, then integrated exactly piece by piece."""
     c0 = f0
@@ -351,14 +360,14 @@ def _quintic_abs_integral(f0: F, fm: F, f1: F, d0: F, dm: F, d1: F) -> F:
 
 def _sample_heading(x: F, y: F, th: F, c: F, s: F, q: F, r2: F, e0: F, u1: F, u2: F,
                     tau: F) -> tuple[F, F, F, F, F, F, F, int]:
-    """Vectorised :func:`etnav._kernel.sample_heading`: the arc's end and the sample's
+    """Vectorised :func:`etnav._heading.sample_heading`: the arc's end and the sample's
     ``int |e| dt``: the quintic Hermite through ``e`` and ``e'`` at 0, tau/2, tau,
     integrated exactly with its kinks (the kink-exact quadratic where ``|e| < E_SMALL``).
 
     Two kinds of rare sample go run by run through the kernel's compiled scalar code,
     since they do not vectorise: those close to the waypoint (cut into pieces by
-    :func:`etnav._kernel.near_heading`) and those where ``e`` may cross ``+-pi``
-    (:func:`etnav._kernel._quintic_abs_integral` with its three levels). The last value
+    :func:`etnav._heading.near_heading`) and those where ``e`` may cross ``+-pi``
+    (:func:`etnav._heading._quintic_abs_integral` with its three levels). The last value
     returned is the number of such samples.
     """
     xm, ym, cm, sm = _arc_point(x, y, c, s, u1, u2, 0.5 * tau)
@@ -369,15 +378,15 @@ def _sample_heading(x: F, y: F, th: F, c: F, s: F, q: F, r2: F, e0: F, u1: F, u2
     with np.errstate(divide="ignore", invalid="ignore"):
         crs_m, dot_m = x * ym - y * xm, x * xm + y * ym
         crs_e, dot_e = x * ye - y * xe, x * xe + y * ye
-        sm_m = (dot_m > 0.0) & (np.abs(crs_m) <= _kernel.SMALL_ANGLE * dot_m)
-        sm_e = (dot_e > 0.0) & (np.abs(crs_e) <= _kernel.SMALL_ANGLE * dot_e)
+        sm_m = (dot_m > 0.0) & (np.abs(crs_m) <= _arcs.SMALL_ANGLE * dot_m)
+        sm_e = (dot_e > 0.0) & (np.abs(crs_e) <= _arcs.SMALL_ANGLE * dot_e)
         em = np.where(sm_m, e0 + 0.5 * u2 * tau - np.arctan(crs_m / dot_m),
                       e0 + _wrap(_wrap(th + 0.5 * u2 * tau - np.arctan2(-ym, -xm)) - e0))
         ee_s = e0 + u2 * tau - np.arctan(crs_e / dot_e)
     ee_w = np.where(sm_e, _wrap(ee_s), _wrap(the - np.arctan2(-ye, -xe)))
     ee = np.where(sm_e, ee_s, em + _wrap(ee_w - em))
     emax = np.maximum(np.maximum(np.abs(e0), np.abs(em)), np.abs(ee))
-    small = emax < _kernel.E_SMALL
+    small = emax < _heading.E_SMALL
     ih = np.empty(x.shape)
     with np.errstate(divide="ignore", invalid="ignore"):
         r2m = xm * xm + ym * ym
@@ -390,7 +399,7 @@ def _sample_heading(x: F, y: F, th: F, c: F, s: F, q: F, r2: F, e0: F, u1: F, u2
     along = np.where(u1 > 0.0, -p0, p0)
     sig = np.minimum(np.maximum(along, 0.0), np.abs(step))
     r2min = np.minimum(np.minimum(r2 - 2.0 * sig * along + sig * sig, r2m), r2e)
-    near = ~small & (step * step > _kernel.NEAR2 * r2min)
+    near = ~small & (step * step > _heading.NEAR2 * r2min)
     d0, dm, d1 = tau * r0, tau * rm, tau * re
     half_d = 0.5 * np.maximum(np.maximum(np.abs(d0), np.abs(dm)), np.abs(d1))
     wraps = ~small & ~near & (emax + half_d >= PI)
@@ -399,10 +408,10 @@ def _sample_heading(x: F, y: F, th: F, c: F, s: F, q: F, r2: F, e0: F, u1: F, u2
     if small.any():
         ih[small] = _abs_quad_integral(e0[small], em[small], ee[small], tau[small])
     for i in np.flatnonzero(near):
-        ih[i] = _kernel.near_heading(x[i], y[i], c[i], s[i], u1[i], u2[i], tau[i], e0[i],
+        ih[i] = _heading.near_heading(x[i], y[i], c[i], s[i], u1[i], u2[i], tau[i], e0[i],
                                      r0[i], re[i], r2min[i])
     for i in np.flatnonzero(wraps):
-        ih[i] = tau[i] * _kernel._quintic_abs_integral(e0[i], em[i], ee[i], d0[i], dm[i], d1[i])
+        ih[i] = tau[i] * _heading._quintic_abs_integral(e0[i], em[i], ee[i], d0[i], dm[i], d1[i])
     return ih, ee_w, xe, ye, the, ce, se, int(near.sum() + wraps.sum())
 
 
@@ -561,7 +570,7 @@ def run_solve_ivp(w: Workload, rtol: float = 1e-8, atol: float = 1e-11) -> Outco
 
         circle.terminal = True  # type: ignore[attr-defined]
         circle.direction = -1  # type: ignore[attr-defined]
-        e = _kernel.wrap(th - math.atan2(-y, -x))
+        e = _arcs.wrap(th - math.atan2(-y, -x))
         e_init[i] = abs(e)
         t = s_acc = ih = 0.0
         u1h = u2h = 0.0
@@ -574,8 +583,8 @@ def run_solve_ivp(w: Workload, rtol: float = 1e-8, atol: float = 1e-11) -> Outco
             c, s = math.cos(th), math.sin(th)
             p, q = x * c + y * s, x * s - y * c
             r2 = x * x + y * y
-            u1n, u2n = _kernel.control(p, q, e, r2, k1, k2, eta, u1max, u2max)
-            if k == 0 or _kernel.lyap_W(u1h, u2h, p, q, e, r2, gamma) >= alpha * _kernel.lyap_W(
+            u1n, u2n = _step.control(p, q, e, r2, k1, k2, eta, u1max, u2max)
+            if k == 0 or _step.lyap_W(u1h, u2h, p, q, e, r2, gamma) >= alpha * _step.lyap_W(
                 u1n, u2n, p, q, e, r2, gamma
             ):
                 nup += 1
@@ -586,10 +595,10 @@ def run_solve_ivp(w: Workload, rtol: float = 1e-8, atol: float = 1e-11) -> Outco
             )
             hit = sol.t_events[0].size > 0
             z = sol.y_events[0][0] if hit else sol.y[:, -1]
-            x, y, th = float(z[0]), float(z[1]), _kernel.wrap(float(z[2]))
+            x, y, th = float(z[0]), float(z[1]), _arcs.wrap(float(z[2]))
             s_acc += float(z[3])
             ih += float(z[4])
-            e = _kernel.wrap(th - math.atan2(-y, -x))
+            e = _arcs.wrap(th - math.atan2(-y, -x))
             if hit:
                 t = k * h + float(sol.t_events[0][0])
                 st = _kernel.CONVERGED

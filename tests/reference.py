@@ -1,7 +1,7 @@
 """A slow, obviously correct pure-Python sampled-data engine, for checking the kernel.
 
 Everything is plain :mod:`math` on Python floats, one robot at a time, one loop over
-ticks, written from the paper rather than from :mod:`etnav._kernel`:
+ticks, written from the paper rather than from :mod:`etnav.engine.kernel`:
 
 * the control (5) and ``W`` of (3) straight from the formulas;
 * the exact arc from the complex form ``z' = u1 exp(i theta(t))``,

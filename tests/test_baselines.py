@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from etnav.engine import kernel as _kernel
+from etnav.engine import arcs, heading, kernel
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
@@ -69,10 +69,10 @@ def _same_discrete(a: Any, b: Any) -> None:
 
 
 def test_edge_cases_are_exercised(reference: Any) -> None:
-    assert np.all(reference.status[0:9] == _kernel.TIME_LIMIT)
+    assert np.all(reference.status[0:9] == kernel.TIME_LIMIT)
     assert reference.T[8] == pytest.approx(1.6)  # ceil(1.55 / 0.2) = 8 samples
     assert np.all(reference.T[9:11] == 0.0)
-    assert np.all(reference.status[9:] == _kernel.CONVERGED)
+    assert np.all(reference.status[9:] == kernel.CONVERGED)
     assert reference.robot_samples > 200 * 10
 
 
@@ -108,7 +108,7 @@ def test_vectorised_helpers_match_kernel_scalars() -> None:
     em[:20] = 0.5 * (e0[:20] + e1[:20])  # exactly linear
     tau = rng.uniform(0.01, 0.2, n)
     vec = B._abs_quad_integral(e0, em, e1, tau)
-    quad_ref = [_kernel.abs_quad_integral(*v) for v in zip(e0, em, e1, tau, strict=True)]
+    quad_ref = [heading.abs_quad_integral(*v) for v in zip(e0, em, e1, tau, strict=True)]
     np.testing.assert_allclose(vec, quad_ref, rtol=1e-13, atol=1e-16)
 
     # the quintic Hermite rule, with sign changes inside (the vectorised version handles
@@ -118,10 +118,10 @@ def test_vectorised_helpers_match_kernel_scalars() -> None:
     ok = np.max(np.abs([e0, em, e1]), axis=0) + half_d < math.pi
     assert ok.sum() > 100
     vec = B._quintic_abs_integral(e0[ok], em[ok], e1[ok], d0[ok], dm[ok], d1[ok])
-    quint_ref = [_kernel._quintic_abs_integral(*v)
+    quint_ref = [heading._quintic_abs_integral(*v)
                  for v in zip(e0[ok], em[ok], e1[ok], d0[ok], dm[ok], d1[ok], strict=True)]
     # the kernel stops its root search after a Newton step below 1e-3 (an error of order
-    # 1e-12 |p'| in the integral, see _kernel._quintic_root); the vectorised one converges
+    # 1e-12 |p'| in the integral, see heading._quintic_root); the vectorised one converges
     np.testing.assert_allclose(vec, quint_ref, rtol=1e-10, atol=1e-13)
 
     # whole samples on real arcs: quintic, tiny-|e| quadratic, and the hard samples (near
@@ -144,7 +144,7 @@ def test_vectorised_helpers_match_kernel_scalars() -> None:
     tau = rng.uniform(0.02, 0.2, k)
     e_0 = B._wrap(th - np.arctan2(-y, -x))
     *vec_out, n_hard = B._sample_heading(x, y, th, c, s, q, r2, e_0, u1, u2, tau)
-    ref_out = np.array([_kernel.sample_heading(*v) for v in zip(
+    ref_out = np.array([heading.sample_heading(*v) for v in zip(
         x, y, th, c, s, q, r2, e_0, u1, u2, tau, strict=True)])
     assert 30 < n_hard < k - 200
     for j, name in enumerate(("int|e|", "e_end", "x_end", "y_end", "theta_end", "cos_end",
@@ -164,7 +164,7 @@ def test_vectorised_helpers_match_kernel_scalars() -> None:
     h = np.full(m, 0.2)
     eps2 = np.full(m, 0.01)
     vec = B._first_entry(x, y, c, s, u1, u2, h, eps2)
-    ref = np.array([_kernel.first_entry(*v) for v in zip(x, y, c, s, u1, u2, h, eps2,
+    ref = np.array([arcs.first_entry(*v) for v in zip(x, y, c, s, u1, u2, h, eps2,
                                                             strict=True)])
     px, py, _, _ = B._arc_point(x, y, c, s, u1, u2, h)
     enters_and_leaves = (ref >= 0) & (px * px + py * py > eps2)

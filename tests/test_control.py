@@ -1,7 +1,7 @@
 """The bounded law (5), identities (2), Lyapunov decay (3) and Lemmas 1-2 (Hypothesis).
 
 The properties are the paper's claims; they are checked on the NumPy functions of
-:mod:`etnav.control` and, for the bounds, on the compiled scalar ``_kernel.control``.
+:mod:`etnav.laws.efimov_math` and, for the bounds, on the compiled scalar ``step.control``.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from etnav.engine import kernel as _kernel
+from etnav.engine import arcs, step
 from etnav.laws.efimov_math import (
     control_law,
     desired_heading,
@@ -28,7 +28,8 @@ from etnav.laws.efimov_math import (
     rho,
     saturate,
 )
-from etnav.laws.gains import Gains, Limits
+from etnav.laws.gains import Gains
+from etnav.model.limits import Limits
 
 EPS = np.finfo(float).eps
 
@@ -57,8 +58,8 @@ def test_control_is_bounded(x, y, th, k1, k2, eta, u1max, u2max) -> None:
     assert abs(U[1]) <= u2max
     # the compiled scalar law obeys the same bounds
     c, s = math.cos(th), math.sin(th)
-    e = _kernel.wrap(th - math.atan2(-y, -x))
-    u1, u2 = _kernel.control(x * c + y * s, x * s - y * c, e, x * x + y * y,
+    e = arcs.wrap(th - math.atan2(-y, -x))
+    u1, u2 = step.control(x * c + y * s, x * s - y * c, e, x * x + y * y,
                              k1, k2, eta, u1max, u2max)
     assert abs(u1) <= u1max and abs(u2) <= u2max
 

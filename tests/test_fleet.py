@@ -79,16 +79,17 @@ def test_messages_read_like_a_list():
 def test_only_enabled_network_features_draw_numbers():
     """Draw slots of features that are off are not drawn (their neutral value is used);
     the others get consecutive columns."""
-    from etnav.engine import fleet_kernel as K
+    from etnav.engine import fleet_state as K
+    from etnav.engine.fleet_network import draw_map
     from etnav.fleet.network import GilbertElliott
 
-    assert (K.draw_map(Link(), Link()) == -1).all()
-    m = K.draw_map(Link(jitter=0.01), Link(duplicate=0.1))
+    assert (draw_map(Link(), Link()) == -1).all()
+    m = draw_map(Link(jitter=0.01), Link(duplicate=0.1))
     on = {K.D_UJIT: 0, K.D_DDUP: 1}
     assert all(m[j] == on.get(j, -1) for j in range(K.ND))
     full = Link(jitter=0.01, loss=0.1, burst=GilbertElliott(p_gb=0.1, p_bg=0.5),
                 duplicate=0.1, reorder=0.1)
-    assert sorted(K.draw_map(full, full)) == list(range(K.ND))
+    assert sorted(draw_map(full, full)) == list(range(K.ND))
     # a neutral value leaves the message untouched: never lost, no jitter, no duplicate
     assert K.NEUTRAL[K.D_DLOSS] == 1.0 and K.NEUTRAL[K.D_DJIT] == 0.0
     assert K.NEUTRAL[K.D_DDUP] == 1.0 and K.NEUTRAL[K.D_UREO] == 1.0

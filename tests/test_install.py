@@ -38,7 +38,7 @@ def test_read_only_install_imports_and_runs_without_disk_cache() -> None:
     env.update(HOME=str(home), PYTHONPATH=str(site), PYTHONDONTWRITEBYTECODE="1",
                XDG_CACHE_HOME=str(home / ".cache"))
     code = (
-        "import warnings, etnav, etnav._jit as j\n"
+        "import warnings, etnav, etnav.engine.jit as j\n"
         "r = etnav.simulate(etnav.initial_pose(1.0, 0.5))\n"
         "print(j.CACHE, etnav.Status(int(r.status.ravel()[0])).name, etnav.__file__)\n"
     )
@@ -53,7 +53,7 @@ def test_read_only_install_imports_and_runs_without_disk_cache() -> None:
     assert "compiling in memory" in out.stderr
     shutil.rmtree(tmp_path, ignore_errors=True)
     # and the fallback is taken only where it is needed: a writable cache keeps caching
-    assert __import__("etnav._jit", fromlist=["CACHE"]).CACHE is True
+    assert __import__("etnav.engine.jit", fromlist=["CACHE"]).CACHE is True
 
 
 def test_every_import_is_declared() -> None:

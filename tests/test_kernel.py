@@ -23,12 +23,13 @@ import numpy as np
 import pytest
 import reference as ref
 
-from etnav.engine import kernel as _kernel
+from etnav.engine import arcs, heading, step
 from etnav.laws.efimov_math import control_law, heading_error, k2_min, lyapunov_W
-from etnav.laws.gains import Gains, Limits
+from etnav.laws.gains import Gains
+from etnav.model.limits import Limits
 from etnav.model.unicycle import arc_step, wrap_angle
 from etnav.simulate import default_t_max, simulate
-from etnav.triggers.base import EventTriggered, Periodic
+from etnav.triggers import EventTriggered, Periodic
 
 # --- scalar kernel helpers equal the NumPy array functions ----------------------------
 
@@ -45,7 +46,7 @@ def test_kernel_wrap_equals_wrap_angle() -> None:
     a = np.concatenate([rng.uniform(-100, 100, 2000), [math.pi, -math.pi, 0.0, 3 * math.pi]])
     w = wrap_angle(a)
     for ai, wi in zip(a, w, strict=True):
-        assert abs(_kernel.wrap(ai) - wi) <= 1e-14
+        assert abs(arcs.wrap(ai) - wi) <= 1e-14
 
 
 def test_kernel_control_and_W_equal_numpy() -> None:
@@ -63,12 +64,12 @@ def test_kernel_control_and_W_equal_numpy() -> None:
         x, y, th = X[i]
         c, s = math.cos(th), math.sin(th)
         p, q, r2 = x * c + y * s, x * s - y * c, x * x + y * y
-        u1, u2 = _kernel.control(p, q, e[i], r2, k1[i], k2[i], eta[i], u1max[i], u2max[i])
+        u1, u2 = step.control(p, q, e[i], r2, k1[i], k2[i], eta[i], u1max[i], u2max[i])
         assert abs(u1 - U[i, 0]) <= 1e-14 * u1max[i]
         assert abs(u2 - U[i, 1]) <= 1e-14 * u2max[i]
-        w = _kernel.lyap_W(u1, u2, p, q, e[i], r2, gamma[i])
+        w = step.lyap_W(u1, u2, p, q, e[i], r2, gamma[i])
         assert abs(w - Wn[i]) <= 1e-14 * (1 + abs(Wn[i]))
-        w = _kernel.lyap_W(Ur[i, 0], Ur[i, 1], p, q, e[i], r2, gamma[i])
+        w = step.lyap_W(Ur[i, 0], Ur[i, 1], p, q, e[i], r2, gamma[i])
         assert abs(w - Wr[i]) <= 1e-14 * (1 + abs(Wr[i]))
 
 
@@ -83,7 +84,7 @@ def test_kernel_arc_point_equals_arc_step() -> None:
     Y = arc_step(X, U, tau)
     for i in range(n):
         x, y, th = X[i]
-        px, py, ce, se = _kernel.arc_point(x, y, math.cos(th), math.sin(th), U[i, 0], U[i, 1],
+        px, py, ce, se = arcs.arc_point(x, y, math.cos(th), math.sin(th), U[i, 0], U[i, 1],
                                            tau[i])
         scale = 1 + abs(x) + abs(y)
         assert abs(px - Y[i, 0]) <= 1e-14 * scale
@@ -96,18 +97,18 @@ def test_small_angle_series_match_libm() -> None:
     """The series that replace libm for small angles are within an ulp of it, and call
     libm itself beyond ``SMALL_ANGLE``."""
     rng = np.random.default_rng(20)
-    lim = _kernel.SMALL_ANGLE
+    lim = arcs.SMALL_ANGLE
     a = np.concatenate([rng.uniform(-lim, lim, 200_000), 10.0 ** rng.uniform(-300, -1, 1000),
                         [0.0, -0.0, lim, -lim, np.nextafter(lim, 1.0), 0.5, -3.0, 40.0]])
     for v in a:
-        sa, ca = _kernel.sincos_small(v)
+        sa, ca = arcs.sincos_small(v)
         assert abs(sa - math.sin(v)) <= np.spacing(abs(math.sin(v))) or sa == math.sin(v)
         assert abs(ca - math.cos(v)) <= np.spacing(1.0)
-        at = _kernel.atan_small(v)
+        at = arcs.atan_small(v)
         assert abs(at - math.atan(v)) <= np.spacing(abs(math.atan(v))) or at == math.atan(v)
     for v in (0.5, -3.0, 40.0, np.nextafter(lim, 1.0)):  # beyond the series: libm's bits
-        assert _kernel.sincos_small(v) == (math.sin(v), math.cos(v))
-        assert _kernel.atan_small(v) == math.atan(v)
+        assert arcs.sincos_small(v) == (math.sin(v), math.cos(v))
+        assert arcs.atan_small(v) == math.atan(v)
 
 
 def test_sample_heading_end_state_is_the_state_function() -> None:
@@ -121,13 +122,13 @@ def test_sample_heading_end_state_is_the_state_function() -> None:
         phi, th = rng.uniform(-math.pi, math.pi, 2)
         x, y = r * math.cos(phi), r * math.sin(phi)
         c, s = math.cos(th), math.sin(th)
-        e = _kernel.wrap(th - math.atan2(-y, -x))
+        e = arcs.wrap(th - math.atan2(-y, -x))
         u1, u2 = rng.uniform(-0.5, 0.5), rng.uniform(-1.65, 1.65)
         for _k in range(500):
             q, r2 = x * s - y * c, x * x + y * y
             if r2 < 1e-4:
                 break
-            _, e, x, y, th, c, s = _kernel.sample_heading(x, y, th, c, s, q, r2, e, u1, u2, 0.2)
+            _, e, x, y, th, c, s = heading.sample_heading(x, y, th, c, s, q, r2, e, u1, u2, 0.2)
             worst_cs = max(worst_cs, abs(c - math.cos(th)), abs(s - math.sin(th)))
             d = e - (th - math.atan2(-y, -x))
             worst_e = max(worst_e, abs(d - 2.0 * math.pi * round(d / (2.0 * math.pi))))
@@ -149,7 +150,7 @@ def test_first_entry_matches_reference_scan() -> None:
         r = rng.uniform(eps, eps + abs(u1) * h)
         phi, th = rng.uniform(-math.pi, math.pi, 2)
         x, y = r * math.cos(phi), r * math.sin(phi)
-        got = _kernel.first_entry(x, y, math.cos(th), math.sin(th), u1, u2, h, eps * eps)
+        got = arcs.first_entry(x, y, math.cos(th), math.sin(th), u1, u2, h, eps * eps)
         want = ref.first_entry(x, y, th, u1, u2, h, eps)
         if want is None:
             assert got == -1.0, (x, y, th, u1, u2)
@@ -181,7 +182,7 @@ def test_abs_quad_integral_exact_for_quadratics(seed: int) -> None:
                       if abs(r.imag) < 1e-12 and 0 < r.real < 1)
         edges = [0.0, *cuts, 1.0]
         want = tau * sum(abs(F(b) - F(a)) for a, b in itertools.pairwise(edges))
-        got = _kernel.abs_quad_integral(*nodes, tau)
+        got = heading.abs_quad_integral(*nodes, tau)
         assert got == pytest.approx(want, rel=1e-12, abs=1e-16), (nodes.tolist(), tau)
 
 

@@ -15,11 +15,8 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src"
 MAX_LINES = 500
 
-#: Modules allowed over MAX_LINES for now: the compiled kernels and the two front doors
-#: are being reworked (issue 9, items 1-4); the lead moves and splits them next, into
-#: engine/ and fleet/.
-TOO_LONG_FOR_NOW = {"etnav.engine.kernel", "etnav.engine.fleet_kernel", "etnav.simulate",
-                    "etnav.fleet.simulate"}
+#: Modules allowed over MAX_LINES (none since the layout move of issue 9).
+TOO_LONG_FOR_NOW: set[str] = set()
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:

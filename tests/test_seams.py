@@ -22,7 +22,7 @@ from etnav import registry
 from etnav.errors import ValidationError
 from etnav.fleet.missions import Mission
 from etnav.fleet.simulate import simulate_fleet
-from etnav.laws.base import Efimov, Law
+from etnav.laws import Efimov, Law
 
 POSES = etnav.initial_pose(np.array([0.6, 1.5, 3.0, 2.0, 4.0, 1.0]),
                            np.array([0.2, -1.0, 0.5, 2.0, -0.3, 1.2]))

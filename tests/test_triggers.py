@@ -23,7 +23,7 @@ from etnav import (
     initial_pose,
     simulate,
 )
-from etnav.triggers.base import make_trigger, params_matrix
+from etnav.triggers import make_trigger, params_matrix
 
 
 @numba.njit(cache=True)

@@ -372,7 +372,7 @@ def test_docs_cite_the_paper_not_the_projects_private_folders():
 
 def test_notation_describes_the_kernels_heading_rule():
     notation = (ROOT / "docs" / "notation.md").read_text(encoding="utf-8")
-    kernel = (ROOT / "src" / "etnav" / "_kernel.py").read_text(encoding="utf-8")
+    kernel = (ROOT / "src" / "etnav" / "engine" / "heading.py").read_text(encoding="utf-8")
     assert "quintic Hermite" in kernel  # the rule the engine uses ...
     m_h = notation[notation.index("**`m_h ="):notation.index("`m_h` is NaN")]
     assert "quintic Hermite" in m_h  # ... is the rule the notation page describes

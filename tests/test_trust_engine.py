@@ -25,10 +25,11 @@ import numpy as np
 import pytest
 
 import etnav
-from etnav.engine import kernel as _kernel
+from etnav.engine import arcs, kernel
 from etnav.errors import GainBoundWarning, ValidationError
 from etnav.laws import efimov_math as control
 from etnav.model.unicycle import wrap_angle
+from etnav.results import likely_cause
 from etnav.simulate import (
     MAX_TICKS,
     Status,
@@ -122,10 +123,10 @@ def test_stall_rule_stops_early_and_names_the_cause() -> None:
 
 
 def test_likely_cause_names_gains_before_rate() -> None:
-    cause = SIM._likely_cause(5.0, 0.5, 0.25, 0.5, 1.65, 0.2, 0.1, "crossing")
+    cause = likely_cause(5.0, 0.5, 0.25, 0.5, 1.65, 0.2, 0.1, "crossing")
     assert cause is not None and "(7) or (8)" in cause
-    assert SIM._likely_cause(2.0, 1.5, 0.25, 0.5, 1.65, 0.2, 0.1, "crossing") is None
-    cause = SIM._likely_cause(2.0, 1.5, 0.25, 0.5, 1.65, 0.2, 0.05, "tick")
+    assert likely_cause(2.0, 1.5, 0.25, 0.5, 1.65, 0.2, 0.1, "crossing") is None
+    cause = likely_cause(2.0, 1.5, 0.25, 0.5, 1.65, 0.2, 0.05, "tick")
     assert cause is not None and "stop='tick'" in cause
 
 
@@ -140,8 +141,8 @@ def test_stall_rule_leaves_converging_runs_bit_identical() -> None:
 
 
 def test_status_codes_are_appended_not_renumbered() -> None:
-    assert (_kernel.CONVERGED, _kernel.TIME_LIMIT, _kernel.INVALID_INPUT) == (0, 1, 2)
-    assert Status.STALLED == _kernel.STALLED == 3
+    assert (kernel.CONVERGED, kernel.TIME_LIMIT, kernel.INVALID_INPUT) == (0, 1, 2)
+    assert Status.STALLED == kernel.STALLED == 3
 
 
 # --- item 2: tick counts, rates and T -----------------------------------------------
@@ -198,17 +199,17 @@ def _wrap_inputs() -> np.ndarray:
 
 
 def test_wrap_lands_in_range_and_kernel_matches_numpy_bit_for_bit() -> None:
-    """0.1.1: ``_kernel.wrap(1e20)`` = 1.6e20, ``wrap(1e16)`` outside [-pi, pi)."""
+    """0.1.1: ``arcs.wrap(1e20)`` = 1.6e20, ``wrap(1e16)`` outside [-pi, pi)."""
     a = _wrap_inputs()
     w = wrap_angle(a)
-    k = np.array([_kernel.wrap(float(v)) for v in a])
+    k = np.array([arcs.wrap(float(v)) for v in a])
     assert w.tobytes() == k.tobytes()
     assert (w >= -math.pi).all() and (w < math.pi).all()
-    assert abs(_kernel.wrap(1e20)) < math.pi and abs(_kernel.wrap(1e16)) < math.pi
+    assert abs(arcs.wrap(1e20)) < math.pi and abs(arcs.wrap(1e16)) < math.pi
     assert wrap_angle(math.pi) == -math.pi and isinstance(wrap_angle(1.0), np.floating)
     # the engine's per-sample fast path is the same product form on ordinary angles
     small = a[np.abs(a) < 10.0]
-    fast = np.array([_kernel.wrap_fast(float(v)) for v in small])
+    fast = np.array([arcs.wrap_fast(float(v)) for v in small])
     inside = (fast >= -math.pi) & (fast < math.pi)
     assert inside.mean() > 0.999 and fast[inside].tobytes() == w[np.abs(a) < 10.0][inside].tobytes()
 
@@ -218,8 +219,8 @@ def test_wrap_of_huge_angles_is_an_exact_reduction() -> None:
     integer ``n``; below, within an ulp of ``|a|`` of that."""
     two_pi = Fraction(2.0 * math.pi)
     for v in _wrap_inputs()[:4000]:
-        n = (Fraction(float(v)) - Fraction(_kernel.wrap(float(v)))) / two_pi
-        if abs(v) > _kernel.WRAP_BIG:
+        n = (Fraction(float(v)) - Fraction(arcs.wrap(float(v)))) / two_pi
+        if abs(v) > arcs.WRAP_BIG:
             assert n.denominator == 1, v
         else:
             assert abs(n - round(n)) * two_pi <= Fraction(np.spacing(abs(v) + 4.0)), v

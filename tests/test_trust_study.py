@@ -28,7 +28,7 @@ from etnav.study import robustness as rb
 from etnav.study.reproduce import FolderInUseError, reproduce
 from etnav.study.settings import SweepSettings
 from etnav.study.store import ChunkStore
-from etnav.triggers.base import EventTriggered
+from etnav.triggers import EventTriggered
 
 runner = CliRunner()
 SRC = Path(__file__).resolve().parents[1] / "src"

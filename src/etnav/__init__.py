@@ -8,6 +8,11 @@ dynamics by bounded control", with an exact sampled-data simulator.
 # First: Numba reads NUMBA_NUM_THREADS at import; a bad value is reported as one line.
 from . import _env  # noqa: F401, I001
 
+# the layers bottom up: the robot, the laws (the paper's formulas among them), the
+# triggers (registering themselves), the front doors and their results, fleets, studies
+from .model import Limits, arc_step, unicycle_rhs, wrap_angle
+from .errors import ConfigError, EtnavError, GainBoundError, GainBoundWarning, ValidationError
+from .laws import Efimov, Gains, Law
 from .laws.efimov_math import (
     control_law,
     desired_heading,
@@ -22,16 +27,21 @@ from .laws.efimov_math import (
     rho,
     saturate,
 )
-from .model.unicycle import arc_step, unicycle_rhs, wrap_angle
-from .errors import ConfigError, EtnavError, GainBoundError, GainBoundWarning, ValidationError
-from .fleet.simulate import FleetResult, MissionStatus, simulate_fleet
-from .laws.base import Efimov, Law
-from .fleet.missions import Mission
-from .fleet.network import GilbertElliott, Link, Network
-from .laws.gains import Gains, Limits
-from .fleet.scenario import Scenario, builtin_scenarios, load_scenario
-from .simulate import SimulationResult, Status, Trajectory, default_t_max, initial_pose, simulate
-from .triggers.base import Continuous, EventTriggered, Periodic, SampledTrigger, Trigger
+from .triggers import Continuous, EventTriggered, Periodic, SampledTrigger, Trigger
+from .results import SimulationResult, Status, Trajectory
+from .simulate import default_t_max, initial_pose, simulate
+from .fleet import (
+    FleetResult,
+    GilbertElliott,
+    Link,
+    Mission,
+    MissionStatus,
+    Network,
+    Scenario,
+    builtin_scenarios,
+    load_scenario,
+    simulate_fleet,
+)
 from ._version import __version__
 from .study.reproduce import ReproduceReport, reproduce
 from .study.robustness import robustness_sweep

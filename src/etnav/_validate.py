@@ -3,6 +3,7 @@ that names the field, the value and the allowed range."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -92,6 +93,13 @@ def same(a: Number, b: Number) -> bool:
     return bool(np.array_equal(np.asarray(a), np.asarray(b)))
 
 
+def dataclass_eq(a: Any, b: Any) -> bool:
+    """``__eq__`` of the frozen parameter objects: same type, every field :func:`same`."""
+    if type(a) is not type(b):
+        return NotImplemented
+    return all(same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
+
+
 def states(x0: Any, *, what: str = "run", min_rows: int = 0) -> tuple[np.ndarray, bool]:
     """Initial states as an (N, 3) float64 array, and whether one (3,) state was given."""
     try:
@@ -118,3 +126,10 @@ def per_run(name: str, v: Any, n: int, *, what: str = "runs") -> np.ndarray:
         raise ValidationError(f"{name}.shape", a.shape,
                               f"a scalar or ({n},) for {n} {what} (got {given})")
     return np.require(np.broadcast_to(a, (n,)), np.float64, ["C", "W", "O"])
+
+
+def check_flag(field: str, value: Any) -> bool:
+    """``value`` as a bool; anything but True or False (NumPy's too) is an error."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise ValidationError(field, value, "True or False")

@@ -1,42 +1,33 @@
 """The front door: :func:`simulate` one robot or a batch of N, and its result.
 
-Sampled triggers run in the compiled engine (:mod:`etnav._kernel`); the continuous
-controller runs through SciPy's ``solve_ivp`` with a terminal event at ``r = eps``.
+Sampled triggers run in the compiled engine (:mod:`etnav.engine.kernel`); the continuous
+controller runs through SciPy's ``solve_ivp`` with a terminal event at ``r = eps``
+(:mod:`etnav.engine.continuous`). The result types are in :mod:`etnav.results`.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-import warnings
-from dataclasses import dataclass, field
-from enum import IntEnum
 from typing import Any, Literal
 
-import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_ivp
 
-from ._validate import check_choice, check_real, per_run, states
-from .engine import kernel as _kernel
-from .engine import step as _step
-from .engine.jit import CACHE
-from .errors import GainBoundWarning, ValidationError
-from .laws.base import Efimov, Law, efimov_cause, law_rules, resolve_law
-from .laws.efimov_math import eta_min, k2_min
-from .laws.gains import Gains, Limits, resolve
-from .model.unicycle import arc_step, wrap_angle
+from ._validate import check_choice, check_flag, check_real, per_run, states
+from .engine.continuous import simulate_continuous
+from .engine.kernel import mixed_order, run_batch, run_batch_uncached
+from .errors import ValidationError
+from .laws.base import Law, law_rules
+from .laws.efimov import Efimov
+from .laws.gains import Gains, resolve, warn_gains
+from .laws.resolve import resolve_law
+from .model.limits import Limits
 from .registry import get_trigger
-from .triggers.base import (
-    Continuous,
-    EventTriggered,
-    SampledTrigger,
-    Trigger,
-    params_matrix,
-    rule_of,
-    state_matrix,
-)
+from .results import _MESSAGES, SimulationResult, Status, Trajectory, law_cause, likely_cause
+from .triggers.base import SampledTrigger, Trigger, params_matrix, rule_of, state_matrix
+from .triggers.continuous import Continuous
+from .triggers.event import EventTriggered
 
 __all__ = [
     "SimulationResult",
@@ -51,26 +42,6 @@ __all__ = [
 
 F = NDArray[np.float64]
 
-
-class Status(IntEnum):
-    """Outcome of one run."""
-
-    CONVERGED = _kernel.CONVERGED
-    TIME_LIMIT = _kernel.TIME_LIMIT
-    INVALID_INPUT = _kernel.INVALID_INPUT
-    STALLED = _kernel.STALLED
-
-    @property
-    def message(self) -> str:
-        return _MESSAGES[self]
-
-
-_MESSAGES = {
-    Status.CONVERGED: "converged: reached the eps circle around the waypoint",
-    Status.TIME_LIMIT: "time limit reached before the eps circle (raise t_max)",
-    Status.INVALID_INPUT: "invalid input",
-    Status.STALLED: "stalled: no progress towards the waypoint over the stall window",
-}
 
 #: Most ticks one run may be given (its time limit times its rate): beyond it the tick
 #: count would take hours to run and, near 9.2e18, overflow the engine's int64 counter.
@@ -189,145 +160,6 @@ def stall_window(k1: ArrayLike, u1max: ArrayLike, u2max: ArrayLike, h: ArrayLike
     return 60.0 + 20.0 * (math.pi / u2 + 1.0 / (k1 * u1)) + 100.0 * np.asarray(h, np.float64)
 
 
-@dataclass(frozen=True)
-class Trajectory:
-    """Tick-by-tick record of one sampled run.
-
-    Attributes
-    ----------
-    t : (K + 1,) array
-        Tick times, s; the last entry is the end time ``T`` (the ``eps`` crossing).
-    X : (K + 1, 3) array
-        States at those times.
-    U : (K, 2) array
-        Control held over each sample.
-    sent : (K,) bool array
-        Whether a message was sent at each tick.
-    """
-
-    t: F
-    X: F
-    U: F
-    sent: NDArray[np.bool_]
-    gamma: float = 1.0
-
-    @property
-    def event_times(self) -> F:
-        """Times at which a control message was sent, s."""
-        return self.t[:-1][self.sent]
-
-    def dense(self, dt: float = 0.01) -> tuple[F, F]:
-        """States every ``dt`` seconds (plus the tick times), from the exact arcs.
-
-        Returns ``(t, X)`` with shapes ``(M,)`` and ``(M, 3)``.
-        """
-        dt = float(check_real("dt", dt, low=0.0, where="Trajectory.dense"))
-        ts, xs = [], []
-        for k in range(len(self.U)):
-            t0, t1 = self.t[k], self.t[k + 1]
-            tau = np.arange(0.0, t1 - t0, dt)
-            ts.append(t0 + tau)
-            xs.append(arc_step(np.broadcast_to(self.X[k], (len(tau), 3)), self.U[k], tau))
-        ts.append(self.t[-1:])
-        xs.append(self.X[-1:])
-        return np.concatenate(ts), np.concatenate(xs)
-
-
-@dataclass(frozen=True, eq=False)
-class SimulationResult:
-    """Per-run outcomes of :func:`simulate`; every array has length N.
-
-    Attributes
-    ----------
-    status : (N,) int8
-        :class:`Status` code of each run; ``messages[i]`` says why in words.
-    T : end time, s (the ``eps`` crossing, or the tick, or the time limit).
-    s : path length ``int |u1| dt``, m.
-    m_s, m_d, m_h : the paper's speed, distance and heading indicators.
-    updates : control messages sent (initial one included, final zero command not).
-    tf : triggering frequency ``updates / T``, Hz.
-    min_iet, mean_iet : shortest and mean time between two messages, s (NaN with < 2).
-    x0, final : (N, 3) initial and final states.
-    """
-
-    trigger: str
-    status: NDArray[np.int8]
-    messages: list[str]
-    T: F
-    s: F
-    m_s: F
-    m_d: F
-    m_h: F
-    updates: NDArray[np.int64]
-    tf: F
-    min_iet: F
-    mean_iet: F
-    x0: F
-    final: F
-    n_ticks: NDArray[np.int64]
-    _record: tuple[Any, ...] | None = field(default=None, repr=False)
-
-    def __len__(self) -> int:
-        return len(self.T)
-
-    @property
-    def converged(self) -> NDArray[np.bool_]:
-        """Boolean mask of runs that reached the ``eps`` circle."""
-        return self.status == Status.CONVERGED
-
-    def to_pandas(self) -> Any:
-        """One row per run: status, metrics, message counts and final state."""
-        import pandas as pd
-
-        return pd.DataFrame(
-            {
-                "status": [Status(int(s)).name.lower() for s in self.status],
-                "message": self.messages,
-                "x0": self.x0[:, 0], "y0": self.x0[:, 1], "theta0": self.x0[:, 2],
-                "T": self.T, "s": self.s, "m_s": self.m_s, "m_d": self.m_d, "m_h": self.m_h,
-                "updates": self.updates, "tf": self.tf,
-                "min_iet": self.min_iet, "mean_iet": self.mean_iet,
-                "x": self.final[:, 0], "y": self.final[:, 1], "theta": self.final[:, 2],
-            }
-        )
-
-    def summary(self, i: int = 0) -> dict[str, Any]:
-        """A JSON-ready dict for run ``i``."""
-
-        def num(v: Any) -> Any:
-            v = float(v)
-            return v if math.isfinite(v) else None
-
-        return {
-            "converged": bool(self.status[i] == Status.CONVERGED),
-            "status": Status(int(self.status[i])).name.lower(),
-            "message": self.messages[i],
-            "trigger": self.trigger,
-            "T": num(self.T[i]), "s": num(self.s[i]),
-            "m_s": num(self.m_s[i]), "m_d": num(self.m_d[i]), "m_h": num(self.m_h[i]),
-            "updates": int(self.updates[i]), "tf": num(self.tf[i]),
-            "min_iet": num(self.min_iet[i]), "mean_iet": num(self.mean_iet[i]),
-            "x": num(self.final[i, 0]), "y": num(self.final[i, 1]),
-            "theta": num(self.final[i, 2]),
-        }
-
-    def trajectory(self, i: int = 0) -> Trajectory:
-        """Tick-by-tick record of run ``i`` (needs ``simulate(..., record=True)``)."""
-        if self._record is None:
-            raise ValidationError("record", False, "True: call simulate(..., record=True)")
-        kind = self._record[0]
-        if kind == "continuous":
-            t, X = self._record[1][i]
-            return Trajectory(t=t, X=X, U=np.zeros((0, 2)), sent=np.zeros(0, bool))
-        _, rec_X, rec_U, rec_sent, h, gamma = self._record
-        k = int(self.n_ticks[i])
-        t = np.append(np.arange(k) * h[i], self.T[i])
-        return Trajectory(
-            t=t, X=rec_X[i, : k + 1].copy(), U=rec_U[i, :k].copy(), sent=rec_sent[i, :k].copy(),
-            gamma=float(gamma[i]),
-        )
-
-
 def simulate(
     x0: ArrayLike,
     *,
@@ -407,9 +239,9 @@ def simulate(
     if not isinstance(trigger, Trigger):
         raise ValidationError("trigger", trigger, "an etnav trigger (Continuous, Periodic, ...)")
     stop = check_choice("stop", stop, ("crossing", "tick"))  # type: ignore[assignment]
-    record = _check_flag("record", record)
+    record = check_flag("record", record)
     if throw is not None:
-        throw = _check_flag("throw", throw)
+        throw = check_flag("throw", throw)
     eps_v = check_real("eps", eps, low=0.0, allow_array=True)
     X, single = states(x0)
     n = X.shape[0]
@@ -435,7 +267,7 @@ def simulate(
         k1 = per_run("k1", gains.k1, n)
         k2 = per_run("k2", gains.k2, n)
         eta = per_run("eta", gains.eta, n)
-        _warn_gains(gains, limits, k1, k2, eta, u1max, u2max)
+        warn_gains(gains, limits, k1, k2, eta, u1max, u2max)
         again = k1
     else:
         law.warn(limits, u1max, u2max)
@@ -448,7 +280,9 @@ def simulate(
     if isinstance(trigger, Continuous):
         if not user_tmax:
             tmax = default_t_max(r0, u1max)
-        out = _simulate_continuous(Xrun, law, u1max, u2max, eps_a, tmax, record)
+        law_u, _, law_id = law_rules(law)
+        out = simulate_continuous(Xrun, law_u, law_id, params_matrix(law, n), u1max, u2max,
+                                  eps_a, tmax, record)
         h = None
     elif isinstance(trigger, SampledTrigger):
         # re-checked here: a user's own SampledTrigger may not validate its fields
@@ -494,16 +328,16 @@ def simulate(
                 "progress; pass a larger t_max"
             )
             cause = None if h is None else (
-                _likely_cause(k1[i], k2[i], eta[i], u1max[i], u2max[i], float(h[i]),
+                likely_cause(k1[i], k2[i], eta[i], u1max[i], u2max[i], float(h[i]),
                               eps_a[i], stop) if efimov else
-                _law_cause(law, int(i), u1max[i], u2max[i], float(h[i]), eps_a[i], stop))
+                law_cause(law, int(i), u1max[i], u2max[i], float(h[i]), eps_a[i], stop))
             if cause is not None:
                 messages[i] += f"; likely cause: {cause}"
     for i in np.flatnonzero(~bad & (status == Status.STALLED)):
         assert h is not None  # only sampled runs stall
         hi = float(h[i])
-        cause = (_likely_cause(k1[i], k2[i], eta[i], u1max[i], u2max[i], hi, eps_a[i], stop)
-                 if efimov else _law_cause(law, int(i), u1max[i], u2max[i], hi, eps_a[i], stop))
+        cause = (likely_cause(k1[i], k2[i], eta[i], u1max[i], u2max[i], hi, eps_a[i], stop)
+                 if efimov else law_cause(law, int(i), u1max[i], u2max[i], hi, eps_a[i], stop))
         messages[i] = _stall_message(trigger, final[i], T[i], hi, again[i], u1max[i],
                                      u2max[i], cause)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -526,40 +360,6 @@ def simulate(
         m_h=m_h, updates=updates, tf=tf, min_iet=min_iet, mean_iet=mean_iet, x0=X,
         final=final, n_ticks=n_ticks, _record=rec,
     )
-
-
-def _check_flag(field: str, value: Any) -> bool:
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    raise ValidationError(field, value, "True or False")
-
-
-def _warn_gains(gains: Gains, limits: Limits, k1: F, k2: F, eta: F, u1max: F,
-                u2max: F) -> None:
-    """One :class:`GainBoundWarning` for the runs whose gains violate (8) or (7), unless
-    ``gains.check(limits)`` already reported them (the CLI does, in its own words)."""
-    if gains._checked_against(limits):
-        return
-    with np.errstate(all="ignore"):
-        k2m = k2_min(k1, u1max, u2max)
-        etam = eta_min(k1, k2, u1max, u2max)
-    bad8 = ~(k2 > k2m)
-    bad7 = ~(eta > etam)
-    if not (bad8.any() or bad7.any()):
-        return
-    n = len(k1)
-    parts = []
-    for bad, cond, name, val, bound, bound_name in (
-        (bad8, 8, "k2", k2, k2m, "k2_min = sqrt(2) k1 u1max / u2max"),
-        (bad7, 7, "eta", eta, etam, "eta_min"),
-    ):
-        if bad.any():
-            i = int(np.argmax(bad))
-            where = "" if n == 1 else f" in {int(bad.sum())} of {n} runs (first at index {i})"
-            parts.append(f"condition ({cond}) violated{where}: {name} = {val[i]:.6g} must "
-                         f"exceed {bound_name} = {bound[i]:.6g}")
-    warnings.warn("; ".join(parts) + "; convergence is not guaranteed by Theorem 1",
-                  GainBoundWarning, stacklevel=3)
 
 
 def _far_starts(r0: F, u1max: F, h: F, bad: NDArray[np.bool_], single: bool, throw: bool,
@@ -605,30 +405,6 @@ def _check_ticks(tmax: F, h: F, user_tmax: bool, bad: NDArray[np.bool_], single:
         )
 
 
-def _likely_cause(k1: float, k2: float, eta: float, u1max: float, u2max: float, h: float,
-                  eps: float, stop: str) -> str | None:
-    """Why a sampled run of (5) may fail to converge, in words, or None when nothing in
-    its settings explains it (the checks are in order of likelihood)."""
-    cause = efimov_cause(k1, k2, eta, u1max, u2max, h)
-    return cause if cause is not None else _tick_cause(u1max, h, eps, stop)
-
-
-def _law_cause(law: Law, i: int, u1max: float, u2max: float, h: float, eps: float,
-               stop: str) -> str | None:
-    """:func:`_likely_cause` for any law: the law's own reasons, then the stop rule's."""
-    cause = law.likely_cause(i, u1max, u2max, h)
-    return cause if cause is not None else _tick_cause(u1max, h, eps, stop)
-
-
-def _tick_cause(u1max: float, h: float, eps: float, stop: str) -> str | None:
-    if stop == "tick" and eps < u1max * h:
-        return (
-            f"stop='tick' with eps = {eps:.4g} m below the step u1max h = {u1max * h:.4g} m "
-            "(the ticks can jump over the circle): use stop='crossing' or a larger eps"
-        )
-    return None
-
-
 def _stall_message(trigger: Trigger, final: F, T: float, h: float, again: float,
                    u1max: float, u2max: float, cause: str | None) -> str:
     """The one-line message of a ``STALLED`` run, with its likely cause."""
@@ -642,15 +418,6 @@ def _stall_message(trigger: Trigger, final: F, T: float, h: float, again: float,
         )
     return (f"stalled at T = {T:.6g} s: the distance to the waypoint ({r:.4g} m) did not "
             f"fall by {100 * STALL_FRACTION:g} % in {win:.4g} s; likely cause: {cause}")
-
-
-def _mixed_order(n: int) -> NDArray[np.int64]:
-    """A fixed, well-mixed permutation of ``range(n)`` (multiplicative hashing), so
-    that the engine's threads get balanced work whatever the order of the batch."""
-    step = 2654435761 % max(n, 1) or 1
-    while math.gcd(step, n) != 1:
-        step += 1
-    return (np.arange(n, dtype=np.int64) * step) % max(n, 1)
 
 
 def _simulate_sampled(
@@ -671,7 +438,7 @@ def _simulate_sampled(
     decide, kind = rule_of(trigger)
     law_u, law_w, law_id = law_rules(law)
     builtin = decide is None and law_u is None
-    kernel = _kernel.run_batch if builtin else _kernel.run_batch_uncached
+    kernel = run_batch if builtin else run_batch_uncached
     X = np.ascontiguousarray(X)
     shrink2 = (1.0 - STALL_FRACTION) ** 2
     state0 = tstate.copy()  # a second pass (record) starts from the same state
@@ -681,7 +448,7 @@ def _simulate_sampled(
         for a, b in _chunks(X, u1max, u2max, h, kmax):
             r = (slice(a, b),) if record else (slice(0, 1),)
             kernel(
-                law_u, law_w, law_id, lawp[a:b], decide, kind, _mixed_order(b - a), X[a:b],
+                law_u, law_w, law_id, lawp[a:b], decide, kind, mixed_order(b - a), X[a:b],
                 u1max[a:b], u2max[a:b], eps[a:b], h[a:b], tmax[a:b], stall_k[a:b], shrink2,
                 tparams[a:b], tstate[a:b], stop_at_tick, record, status[a:b], T[a:b], s[a:b],
                 ih[a:b], e_init[a:b], final[a:b], updates[a:b], min_iet[a:b], first[a:b],
@@ -726,71 +493,3 @@ def _chunks(X: F, u1max: F, u2max: F, h: F, kmax: F) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]
 
 
-def _rhs(law_u, law_id, z, lp, u1max, u2max):  # pragma: no cover - compiled
-    x, y, th = z[0], z[1], z[2]
-    c, s = math.cos(th), math.sin(th)
-    r2 = x * x + y * y
-    e = _kernel.wrap(th - math.atan2(-y, -x))
-    if law_u is None:
-        u1, u2 = _step.builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max)
-    else:
-        u1, u2 = law_u(lp, x, y, th, c, s, e, r2, u1max, u2max)
-    out = np.empty(5)
-    out[0] = u1 * c
-    out[1] = u1 * s
-    out[2] = u2
-    out[3] = abs(u1)
-    out[4] = abs(e)
-    return out
-
-
-#: Right-hand side of (1) with the law's control and the ``s``, ``int |e|`` integrands:
-#: cached for the built-in laws (``law_u=None``), compiled per process for a user law.
-_continuous_rhs = nb.njit(cache=CACHE)(_rhs)
-_continuous_rhs_user = nb.njit(_rhs)
-
-
-def _simulate_continuous(
-    X: F, law: Law, u1max: F, u2max: F, eps: F, tmax: F, record: bool
-) -> tuple[Any, ...]:
-    n = X.shape[0]
-    status = np.full(n, Status.TIME_LIMIT, np.int8)
-    T, s, ih = np.zeros(n), np.zeros(n), np.zeros(n)
-    e_init = np.abs(wrap_angle(X[:, 2] - np.arctan2(-X[:, 1], -X[:, 0])))
-    final = X.copy()
-    traj = []
-    lawp = params_matrix(law, n)
-    law_u, _, law_id = law_rules(law)
-    rhs = _continuous_rhs if law_u is None else _continuous_rhs_user
-    for i in range(n):
-        z0 = np.array([*X[i], 0.0, 0.0])
-        e2 = eps[i] ** 2
-        if z0[0] ** 2 + z0[1] ** 2 <= e2:
-            status[i] = Status.CONVERGED
-            traj.append((np.zeros(1), X[i : i + 1].copy()))
-            continue
-        args = (law_u, law_id, lawp[i], u1max[i], u2max[i])
-
-        def reach(t: float, z: F, *_: Any, e2: float = e2) -> float:
-            return z[0] * z[0] + z[1] * z[1] - e2
-
-        reach.terminal = True  # type: ignore[attr-defined]
-        reach.direction = -1  # type: ignore[attr-defined]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            sol = solve_ivp(
-                lambda t, z, u, j, *a: rhs(u, j, z, *a), (0.0, tmax[i]), z0, args=args,
-                events=reach, rtol=1e-10, atol=1e-12, dense_output=False,
-            )
-        zf = sol.y[:, -1] if sol.t_events[0].size == 0 else sol.y_events[0][0]
-        tf_ = sol.t[-1] if sol.t_events[0].size == 0 else sol.t_events[0][0]
-        if sol.t_events[0].size:
-            status[i] = Status.CONVERGED
-        T[i], s[i], ih[i] = tf_, zf[3], zf[4]
-        final[i] = [zf[0], zf[1], float(wrap_angle(zf[2]))]
-        if record:
-            traj.append((np.append(sol.t, tf_), np.vstack([sol.y[:3].T, zf[:3]])))
-    nan = np.full(n, np.nan)
-    rec = ("continuous", traj) if record else None
-    return (status, T, s, ih, e_init, final, np.zeros(n, np.int64), nan.copy(), nan.copy(),
-            np.zeros(n, np.int64), rec)

@@ -17,9 +17,10 @@ from .._atomic import atomic_path
 from .._validate import check_choice, check_real
 from ..config import decode_utf8
 from ..errors import ConfigError, GainBoundWarning, ValidationError
-from ..laws.gains import Gains, Limits
+from ..laws.gains import Gains
+from ..model.limits import Limits
 from ..simulate import initial_pose, simulate
-from ..triggers.base import TRIGGERS, make_trigger
+from ..triggers import TRIGGERS, make_trigger
 from ._output import fmt
 from .app import check_out_file, command, fail
 

@@ -5,14 +5,14 @@ Time is ticks ``t_k = k h``. One call of :func:`advance` runs ticks ``k_start`` 
 
 1. **robot**: move over the sample ``[t_{k-1}, t_k)`` on exact arcs, split at every
    command arrival and at the watchdog's firing time (piecewise sample-and-hold), with
-   the same scalar step (:func:`etnav._kernel.advance_arc`: stop search, arc and the
+   the same scalar step (:func:`etnav.engine.kernel.advance_arc`: stop search, arc and the
    ``m_h`` rule) and the same order of floating-point operations as
-   :func:`etnav._kernel.run_batch`, so that a perfect network reproduces it bit for bit;
+   :func:`etnav.engine.kernel.run_batch`, so that a perfect network reproduces it bit for bit;
    leave a waypoint the moment the arc enters its radius;
 2. **uplink**: send the state report of ``t_k`` (lossy, late);
 3. **supervisor**: take the newest report that has arrived, compute the law's command
    in the frame of the report's waypoint and ask the trigger (forced on the first report
-   of each leg): the same inlined :func:`etnav._step.decision` as the single-robot
+   of each leg): the same inlined :func:`etnav.engine.step.decision` as the single-robot
    engine; or send a keepalive; a command is one message;
 4. **downlink** (unlimited capacity): draw the command's fate (loss, delay, duplicate,
    reorder) and put it in the robot's inbox with its arrival time.
@@ -35,365 +35,112 @@ from __future__ import annotations
 import math
 
 import numba as nb
-import numpy as np
 
+from .arcs import arc_point, wrap
+from .fleet_network import _cut, _ge_step, _lost, _transmit, _u
+from .fleet_robot import _advance_robot
+from .fleet_state import (
+    COMPLETED,
+    D_DDUP,
+    D_DDUPJIT,
+    D_DGE,
+    D_DJIT,
+    D_DLOSS,
+    D_DREO,
+    D_UGE,
+    D_UJIT,
+    D_ULOSS,
+    D_UREO,
+    L_BAD,
+    L_DELAY,
+    L_JIT,
+    L_LB,
+    L_LG,
+    L_LOSS,
+    L_PBG,
+    L_PGB,
+    L_REO,
+    L_REOD,
+    LKA,
+    LREP,
+    LUPD,
+    N_CAP,
+    N_DISCARD,
+    N_NKA,
+    N_POLICY,
+    N_PREDICT,
+    N_QLIM,
+    N_REPAIR,
+    NL,
+    NMF,
+    NMI,
+    PARR,
+    PC,
+    PDONE,
+    PE,
+    PLEG,
+    PS,
+    PT,
+    PTH,
+    PTICK,
+    PU1,
+    PU2,
+    PUSED,
+    PX,
+    PY,
+    RCOS,
+    RE,
+    RGEDN,
+    RGEUP,
+    RLASTK,
+    RLEG,
+    RNLOSTUP,
+    RRETIRED,
+    RSIN,
+    RSTATUS,
+    RT,
+    RTH,
+    RU1,
+    RU2,
+    RUNNING,
+    RWDSINCE,
+    RWDSTOP,
+    RWDTIME,
+    RX,
+    RY,
+    SC,
+    SDONE,
+    SE,
+    SHAS,
+    SKLASTTX,
+    SLEG,
+    SLEGEVAL,
+    SMIET,
+    SNDROP,
+    SNEW,
+    SNKA,
+    SNREP,
+    SNUP,
+    SS,
+    SSEQ,
+    STFIRST,
+    STH,
+    STHL,
+    STICK,
+    STLAST,
+    STREP,
+    SU1H,
+    SU1R,
+    SU2H,
+    SU2R,
+    SX,
+    SXL,
+    SY,
+    SYL,
+    TIME_LIMIT,
+)
 from .jit import CACHE
-from .kernel import advance_arc, arc_point, wrap
 from .step import book_send, decision
-
-RUNNING = -1
-COMPLETED = 0
-TIME_LIMIT = 1
-INVALID = 2
-
-# robot float state
-(RX, RY, RTH, RE, RU1, RU2, RTACC, RS, RIH, RWDSINCE, RWDTIME, RT, RU1MAX, RU2MAX, RCOS,
- RSIN) = range(16)
-NRF = 16
-# robot int state
-(RLEG, RSTATUS, RSEQ, RARMED, RWDSTOP, RWDCOUNT, RGEUP, RGEDN, RRETIRED, RNDELIV, RNIGN,
- RNLOSTUP, RNLOSTDN, RNTICKS, RLASTK) = range(15)
-NRI = 15
-# supervisor float state
-# (SXL, SYL, STHL: the observation at the last send, for the trigger)
-(SX, SY, STH, SU1R, SU2R, STREP, SU1H, SU2H, STLAST, STFIRST, SMIET, SC, SS, SE, SXL, SYL,
- STHL) = range(17)
-NSF = 17
-# supervisor int state
-(SHAS, STICK, SLEG, SDONE, SNEW, SLEGEVAL, SKLASTTX, SSEQ, SNUP, SNKA, SNDROP, SOUT,
- SNREP) = range(13)
-NSI = 13
-# outbox / queue message: floats u1, u2, d_loss, d_jit, d_dup, d_dupjit, d_reo; ints robot,
-# seq, leg, kind
-NMF = 7
-NMI = 4
-# per-leg outputs
-LT0, LT1, LS, LIH, LEINIT, LX0, LY0, LX1, LY1 = range(9)
-NLF = 9
-LUPD, LKA, LREP = range(3)
-NLI = 3
-# report buffer fields
-PARR, PX, PY, PTH, PU1, PU2, PT, PC, PS, PE = range(10)
-NPF = 10
-PUSED, PTICK, PLEG, PDONE = range(4)
-NPI = 4
-# inbox fields
-IARR, IU1, IU2 = range(3)
-ISEQ, ILEG = range(2)
-# draws
-D_UGE, D_ULOSS, D_UJIT, D_UREO, D_DGE, D_DLOSS, D_DJIT, D_DDUP, D_DDUPJIT, D_DREO = range(10)
-ND = 10
-#: The value a draw takes where its feature is off and no number is drawn for it (see
-#: :func:`draw_map`): never lost, duplicated or reordered; no jitter.
-NEUTRAL = np.array([1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0, 1.0])
-
-
-def draw_map(up, dn) -> np.ndarray:
-    """Column of ``draws`` for each of the :data:`ND` draw slots, ``-1`` where the
-    feature is off for this network (its number would never matter): only the numbers
-    that can change a result are drawn."""
-    need = [up.burst is not None, up.loss > 0.0 or up.burst is not None, up.jitter > 0.0,
-            up.reorder > 0.0, dn.burst is not None, dn.loss > 0.0 or dn.burst is not None,
-            dn.jitter > 0.0, dn.duplicate > 0.0, dn.duplicate > 0.0 and dn.jitter > 0.0,
-            dn.reorder > 0.0]
-    out = np.full(ND, -1, np.int64)
-    out[np.flatnonzero(need)] = np.arange(int(np.sum(need)))
-    return out
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def _u(draws, dmap, kd, i, slot):
-    """Draw ``slot`` of robot ``i`` at chunk tick ``kd``: uniform on [0, 1) from the top
-    24 bits of a raw 32-bit word, or the slot's neutral value where it is not drawn."""
-    j = dmap[slot]
-    if j < 0:
-        return NEUTRAL[slot]
-    return float(draws[kd, i, j] >> np.uint32(8)) * (1.0 / 16777216.0)
-# packed link settings (network.Link._packed) and network ints
-L_DELAY, L_JIT, L_LOSS, L_PGB, L_PBG, L_LG, L_LB, L_REO, L_REOD, L_DUP, L_BAD = range(11)
-NL = 11
-N_NKA, N_CAP, N_POLICY, N_PREDICT, N_DISCARD, N_QLIM, N_REPAIR = range(7)
-
-
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def _ge_step(state, u, k, pgb, pbg, bad_fraction):
-    """Gilbert-Elliott chain: stationary start at tick 0, then one transition per tick."""
-    if k == 0:
-        return 1 if u < bad_fraction else 0
-    if state == 0:
-        return 1 if u < pgb else 0
-    return 0 if u < pbg else 1
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def _lost(u, state, loss, lg, lb):
-    pstate = lb if state == 1 else lg
-    p = 1.0 - (1.0 - loss) * (1.0 - pstate)
-    return u < p
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def _cut(outages, i, t):
-    for j in range(outages.shape[0]):
-        r = outages[j, 0]
-        if (r < 0.0 or r == i) and outages[j, 1] <= t < outages[j, 2]:
-            return True
-    return False
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def init_fleet(X0, wp, rad, nwp, valid, rs_f, rs_i, sp_f, sp_i, leg_f):
-    """Put every robot at its start, in the frame of its first waypoint; legs already
-    inside their radius at ``t = 0`` are completed at once (zero length)."""
-    n = X0.shape[0]
-    for i in range(n):
-        rs_i[i, RLEG] = 0
-        rs_i[i, RSEQ] = -1
-        sp_i[i, STICK] = -1
-        sp_i[i, SLEG] = -1
-        sp_i[i, SLEGEVAL] = -1
-        sp_i[i, SKLASTTX] = -1
-        sp_i[i, SSEQ] = -1
-        sp_f[i, STLAST] = np.nan
-        sp_f[i, STFIRST] = np.nan
-        sp_f[i, SMIET] = np.inf
-        sp_f[i, SXL] = np.nan
-        sp_f[i, SYL] = np.nan
-        sp_f[i, STHL] = np.nan
-        rs_f[i, RTACC] = -np.inf
-        if not valid[i]:
-            rs_i[i, RSTATUS] = INVALID
-            rs_i[i, RRETIRED] = 1
-            rs_f[i, RT] = np.nan
-            continue
-        rs_i[i, RSTATUS] = RUNNING
-        x = X0[i, 0] - wp[i, 0, 0]
-        y = X0[i, 1] - wp[i, 0, 1]
-        th = wrap(X0[i, 2])
-        e = wrap(th - math.atan2(-y, -x))
-        leg_f[i, 0, LT0] = 0.0
-        leg_f[i, 0, LX0] = x
-        leg_f[i, 0, LY0] = y
-        leg_f[i, 0, LEINIT] = abs(e)
-        j = 0
-        while x * x + y * y <= rad[i, j] * rad[i, j]:
-            leg_f[i, j, LT1] = 0.0
-            leg_f[i, j, LS] = 0.0
-            leg_f[i, j, LIH] = 0.0
-            leg_f[i, j, LX1] = x
-            leg_f[i, j, LY1] = y
-            if j == nwp[i] - 1:
-                rs_i[i, RSTATUS] = COMPLETED
-                rs_f[i, RT] = 0.0
-                break
-            x = x + (wp[i, j, 0] - wp[i, j + 1, 0])
-            y = y + (wp[i, j, 1] - wp[i, j + 1, 1])
-            e = wrap(th - math.atan2(-y, -x))
-            j += 1
-            leg_f[i, j, LT0] = 0.0
-            leg_f[i, j, LX0] = x
-            leg_f[i, j, LY0] = y
-            leg_f[i, j, LEINIT] = abs(e)
-        rs_i[i, RLEG] = j
-        rs_f[i, RX] = x
-        rs_f[i, RY] = y
-        rs_f[i, RTH] = th
-        rs_f[i, RE] = e
-        rs_f[i, RCOS] = math.cos(th)
-        rs_f[i, RSIN] = math.sin(th)
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def _earliest(inbox_f, inbox_i, inbox_n, i, t0, h):
-    """Index of the earliest inbox entry arriving before ``t0 + h`` (ties: lower seq)."""
-    best = -1
-    for b in range(inbox_n[i]):
-        a = inbox_f[i, b, IARR]
-        if a - t0 < h:
-            if best < 0:
-                best = b
-            else:
-                ab = inbox_f[i, best, IARR]
-                if a < ab or (a == ab and inbox_i[i, b, ISEQ] < inbox_i[i, best, ISEQ]):
-                    best = b
-    return best
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def _inbox_push(inbox_f, inbox_i, inbox_n, i, arr, u1, u2, seq, leg):
-    b = inbox_n[i]
-    if b >= inbox_f.shape[1]:
-        return False
-    inbox_f[i, b, IARR] = arr
-    inbox_f[i, b, IU1] = u1
-    inbox_f[i, b, IU2] = u2
-    inbox_i[i, b, ISEQ] = seq
-    inbox_i[i, b, ILEG] = leg
-    inbox_n[i] = b + 1
-    return True
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def _transmit(i, t, mf, mi, netf, outages, rs_i, inbox_f, inbox_i, inbox_n):
-    """Send one command (floats ``mf``, ints ``mi``) of robot ``i`` at tick time ``t``."""
-    o = NL
-    if _cut(outages, i, t) or _lost(mf[2], rs_i[i, RGEDN], netf[o + L_LOSS], netf[o + L_LG],
-                                     netf[o + L_LB]):
-        rs_i[i, RNLOSTDN] += 1
-        return
-    d = netf[o + L_DELAY] + netf[o + L_JIT] * mf[3]
-    if mf[6] < netf[o + L_REO]:
-        d += netf[o + L_REOD]
-    if not _inbox_push(inbox_f, inbox_i, inbox_n, i, t + d, mf[0], mf[1], mi[1], mi[2]):
-        rs_i[i, RNLOSTDN] += 1
-    if mf[4] < netf[o + L_DUP]:
-        d2 = netf[o + L_DELAY] + netf[o + L_JIT] * mf[5]
-        _inbox_push(inbox_f, inbox_i, inbox_n, i, t + d2, mf[0], mf[1], mi[1], mi[2])
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discard,
-                   rs_f, rs_i, inbox_f, inbox_i, inbox_n, leg_f):
-    """Move robot ``i`` over the sample ``[t0, t0 + h)`` (see the module doc)."""
-    x = rs_f[i, RX]
-    y = rs_f[i, RY]
-    th = rs_f[i, RTH]
-    e = rs_f[i, RE]
-    u1h = rs_f[i, RU1]
-    u2h = rs_f[i, RU2]
-    s_leg = rs_f[i, RS]
-    ih = rs_f[i, RIH]
-    leg = rs_i[i, RLEG]
-    rr = rad[i, leg]
-    eps2 = rr * rr
-    wd = netf[2 * NL]
-    tau0 = 0.0
-    # (cos th, sin th), carried along the arcs as the single-robot engine does
-    c = rs_f[i, RCOS]
-    s = rs_f[i, RSIN]
-    while True:
-        # commands arriving at or before tau0, in arrival order
-        nxt = _earliest(inbox_f, inbox_i, inbox_n, i, t0, h)
-        while nxt >= 0 and inbox_f[i, nxt, IARR] - t0 <= tau0:
-            arr = inbox_f[i, nxt, IARR]
-            seq = inbox_i[i, nxt, ISEQ]
-            if inbox_i[i, nxt, ILEG] == leg and (discard == 0 or seq >= rs_i[i, RSEQ]):
-                u1h = inbox_f[i, nxt, IU1]
-                u2h = inbox_f[i, nxt, IU2]
-                rs_i[i, RSEQ] = seq
-                rs_f[i, RTACC] = arr
-                rs_i[i, RARMED] = 1
-                rs_i[i, RNDELIV] += 1
-                if rs_i[i, RWDSTOP] == 1:
-                    rs_f[i, RWDTIME] += arr - rs_f[i, RWDSINCE]
-                    rs_i[i, RWDSTOP] = 0
-                if abs(u1h) > rs_f[i, RU1MAX]:
-                    rs_f[i, RU1MAX] = abs(u1h)
-                if abs(u2h) > rs_f[i, RU2MAX]:
-                    rs_f[i, RU2MAX] = abs(u2h)
-            else:
-                rs_i[i, RNIGN] += 1
-            last = inbox_n[i] - 1
-            for f in range(3):
-                inbox_f[i, nxt, f] = inbox_f[i, last, f]
-            for f in range(2):
-                inbox_i[i, nxt, f] = inbox_i[i, last, f]
-            inbox_n[i] = last
-            nxt = _earliest(inbox_f, inbox_i, inbox_n, i, t0, h)
-        # watchdog
-        if rs_i[i, RARMED] == 1 and rs_f[i, RTACC] + wd - t0 <= tau0:
-            u1h = 0.0
-            u2h = 0.0
-            rs_i[i, RARMED] = 0
-            rs_i[i, RWDSTOP] = 1
-            rs_i[i, RWDCOUNT] += 1
-            rs_f[i, RWDSINCE] = rs_f[i, RTACC] + wd
-        nxt_off = h
-        if nxt >= 0:
-            a = inbox_f[i, nxt, IARR] - t0
-            if a < nxt_off:
-                nxt_off = a
-        if rs_i[i, RARMED] == 1:
-            fo = rs_f[i, RTACC] + wd - t0
-            if fo < nxt_off:
-                nxt_off = fo
-        L = nxt_off - tau0
-        if L <= 0.0:
-            tau0 = nxt_off
-            if tau0 >= h:
-                break
-            continue
-        tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
-            x, y, th, c, s, x * s - y * c, x * x + y * y, e, u1h, u2h, L, rr, True
-        )
-        ih += dih
-        s_leg += abs(u1h) * tau_s
-        x = xe
-        y = ye
-        th = the
-        e = ee_w
-        if tau < 0.0:
-            tau0 = nxt_off
-            if tau0 >= h:
-                break
-            continue
-        # entered the radius of waypoint `leg`
-        tau0 = tau0 + tau
-        tc = t0 + tau0
-        done = False
-        while True:
-            leg_f[i, leg, LT1] = tc
-            leg_f[i, leg, LS] = s_leg
-            leg_f[i, leg, LIH] = ih
-            leg_f[i, leg, LX1] = x
-            leg_f[i, leg, LY1] = y
-            if leg == nwp[i] - 1:
-                done = True
-                break
-            x = x + (wp[i, leg, 0] - wp[i, leg + 1, 0])
-            y = y + (wp[i, leg, 1] - wp[i, leg + 1, 1])
-            e = wrap(th - math.atan2(-y, -x))
-            if pthru[i, leg] == 0:
-                u1h = 0.0
-                u2h = 0.0
-                rs_i[i, RARMED] = 0
-            leg += 1
-            rr = rad[i, leg]
-            eps2 = rr * rr
-            s_leg = 0.0
-            ih = 0.0
-            leg_f[i, leg, LT0] = tc
-            leg_f[i, leg, LX0] = x
-            leg_f[i, leg, LY0] = y
-            leg_f[i, leg, LEINIT] = abs(e)
-            if x * x + y * y > eps2:
-                break
-        if done:
-            rs_i[i, RSTATUS] = COMPLETED
-            rs_f[i, RT] = tc
-            u1h = 0.0
-            u2h = 0.0
-            rs_i[i, RARMED] = 0
-            if rs_i[i, RWDSTOP] == 1:
-                rs_f[i, RWDTIME] += tc - rs_f[i, RWDSINCE]
-                rs_i[i, RWDSTOP] = 0
-            break
-        if tau0 >= h:
-            break
-    rs_f[i, RX] = x
-    rs_f[i, RY] = y
-    rs_f[i, RTH] = th
-    rs_f[i, RE] = e
-    rs_f[i, RCOS] = c
-    rs_f[i, RSIN] = s
-    rs_f[i, RU1] = u1h
-    rs_f[i, RU2] = u2h
-    rs_f[i, RS] = s_leg
-    rs_f[i, RIH] = ih
-    rs_i[i, RLEG] = leg
-    rs_i[i, RNTICKS] += 1
 
 
 def _advance(
@@ -411,8 +158,8 @@ def _advance(
 
     The law (``law_u``, ``law_w``, ``law_id``, parameters ``lawp``) and the trigger
     (``decide``, ``decide_kind``, ``tparams``, state ``tstate``) are those of
-    :func:`etnav._kernel.run_batch`, and the supervisor's tick is the same inlined
-    :func:`etnav._step.decision`: ``None`` rules are the built-ins by id (cached
+    :func:`etnav.engine.kernel.run_batch`, and the supervisor's tick is the same inlined
+    :func:`etnav.engine.step.decision`: ``None`` rules are the built-ins by id (cached
     :data:`advance`), user rules go through :data:`advance_uncached`.
 
     ``sent`` is an (N, k_end - k_start) int8 scratch array. ``draws`` is

@@ -1,9 +1,9 @@
 """The compiled decision step shared by both engines: control law, ``W``, trigger, send.
 
-A tick of the supervisor, in :mod:`etnav._kernel` (one robot) and in
-:mod:`etnav._fleet_kernel` (a fleet) alike, is :func:`decision` followed, when it sends,
+A tick of the supervisor, in :mod:`etnav.engine.kernel` (one robot) and in
+:mod:`etnav.engine.fleet_kernel` (a fleet) alike, is :func:`decision` followed, when it sends,
 by :func:`book_send`. Both are inlined (``inline="always"``) into the two engines, as
-:func:`etnav._kernel.advance_arc` is for the motion: the engines cannot drift apart, and a
+:func:`etnav.engine.kernel.advance_arc` is for the motion: the engines cannot drift apart, and a
 perfect network reproduces :func:`etnav.simulate` bit for bit by construction.
 
 **Laws.** A law's compiled rule is

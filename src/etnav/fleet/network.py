@@ -138,7 +138,7 @@ class Link:
         object.__setattr__(self, "reorder", _prob("reorder", self.reorder, w))
         object.__setattr__(self, "reorder_delay", _nonneg("reorder_delay", self.reorder_delay, w))
         if self.burst is not None and not isinstance(self.burst, GilbertElliott):
-            raise ValidationError("burst", self.burst, "None or an etnav.network.GilbertElliott",
+            raise ValidationError("burst", self.burst, "None or an etnav.GilbertElliott",
                                   where=w)
 
     @property
@@ -222,7 +222,7 @@ class Network:
         w = "Network"
         for name in ("downlink", "uplink"):
             if not isinstance(getattr(self, name), Link):
-                raise ValidationError(name, getattr(self, name), "an etnav.network.Link", where=w)
+                raise ValidationError(name, getattr(self, name), "an etnav.Link", where=w)
         if self.uplink.duplicate != 0.0:
             raise ValidationError("uplink.duplicate", self.uplink.duplicate,
                                   "0 (a duplicated state report changes nothing)", where=w)

@@ -19,8 +19,9 @@ import numpy as np
 
 from ..config import from_table, load_toml
 from ..errors import ConfigError, ValidationError
-from ..laws.gains import Gains, Limits
-from ..triggers.base import EventTriggered, Periodic, SampledTrigger
+from ..laws.gains import Gains
+from ..model.limits import Limits
+from ..triggers import EventTriggered, Periodic, SampledTrigger
 from .missions import Mission
 from .network import GilbertElliott, Link, Network
 from .simulate import FleetResult, simulate_fleet

@@ -6,7 +6,7 @@ All functions are pure and batch-first: states ``X`` are ``(..., 3)`` arrays
 m/s and rad/s. Scalar parameters broadcast against the leading axes. The waypoint is
 the origin (shift coordinates to regulate to another point).
 
-The compiled engine (:mod:`etnav._kernel`) evaluates the same formulas in scalar form;
+The compiled engine (:mod:`etnav.engine.kernel`) evaluates the same formulas in scalar form;
 the tests check the two against each other.
 """
 

@@ -1,4 +1,5 @@
-"""Frozen, validated parameter objects: velocity limits and controller gains.
+"""The gains of the paper's law (5), a frozen, validated parameter object, and the
+warning about gains that void (7)-(8).
 
 Numeric fields accept a scalar or a 1-D array (one value per run of a batch); arrays
 are validated element by element and stored read-only. Derived quantities of the
@@ -7,49 +8,21 @@ paper are properties (``k2_min``, ``eta_min``...).
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from .._validate import Number, check_real, same
+from .._validate import Number, check_real, dataclass_eq
 from ..errors import GainBoundError, GainBoundWarning
+from ..model.limits import Limits
 from . import efimov_math as control
 
-__all__ = ["Gains", "Limits", "resolve"]
+__all__ = ["Gains", "resolve", "warn_gains"]
 
-
-def _eq(a: Any, b: Any) -> bool:
-    if type(a) is not type(b):
-        return NotImplemented
-    return all(same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
-
-
-@dataclass(frozen=True, eq=False)
-class Limits:
-    """Velocity bounds of (1).
-
-    Parameters
-    ----------
-    u1max : float, default 0.5
-        Largest linear speed ``|u1|``, m/s (> 0). The paper's value.
-    u2max : float, default 1.65
-        Largest turn rate ``|u2|``, rad/s (> 0). Not given by the paper; 1.65 reproduces
-        Table I (see the docs, "Reading the paper").
-    """
-
-    u1max: Number = 0.5
-    u2max: Number = 1.65
-
-    def __post_init__(self) -> None:
-        for name in ("u1max", "u2max"):
-            v = check_real(name, getattr(self, name), low=0.0, where="Limits", allow_array=True)
-            object.__setattr__(self, name, v)
-
-    __eq__ = _eq  # type: ignore[assignment]
-    __hash__ = None  # type: ignore[assignment]
+F = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,7 +52,7 @@ class Gains:
             v = check_real(name, getattr(self, name), low=0.0, where="Gains", allow_array=True)
             object.__setattr__(self, name, v)
 
-    __eq__ = _eq  # type: ignore[assignment]
+    __eq__ = dataclass_eq  # type: ignore[assignment]
     __hash__ = None  # type: ignore[assignment]
 
     def k2_min(self, limits: Limits | None = None) -> Number:
@@ -196,3 +169,31 @@ def resolve(gains: Gains | None, limits: Limits | None) -> tuple[Gains, Limits]:
     if not isinstance(limits, Limits):
         raise ValidationError("limits", limits, "an etnav.Limits")
     return gains, limits
+
+
+def warn_gains(gains: Gains, limits: Limits, k1: F, k2: F, eta: F, u1max: F,
+                u2max: F) -> None:
+    """One :class:`GainBoundWarning` for the runs whose gains violate (8) or (7), unless
+    ``gains.check(limits)`` already reported them (the CLI does, in its own words)."""
+    if gains._checked_against(limits):
+        return
+    with np.errstate(all="ignore"):
+        k2m = control.k2_min(k1, u1max, u2max)
+        etam = control.eta_min(k1, k2, u1max, u2max)
+    bad8 = ~(k2 > k2m)
+    bad7 = ~(eta > etam)
+    if not (bad8.any() or bad7.any()):
+        return
+    n = len(k1)
+    parts = []
+    for bad, cond, name, val, bound, bound_name in (
+        (bad8, 8, "k2", k2, k2m, "k2_min = sqrt(2) k1 u1max / u2max"),
+        (bad7, 7, "eta", eta, etam, "eta_min"),
+    ):
+        if bad.any():
+            i = int(np.argmax(bad))
+            where = "" if n == 1 else f" in {int(bad.sum())} of {n} runs (first at index {i})"
+            parts.append(f"condition ({cond}) violated{where}: {name} = {val[i]:.6g} must "
+                         f"exceed {bound_name} = {bound[i]:.6g}")
+    warnings.warn("; ".join(parts) + "; convergence is not guaranteed by Theorem 1",
+                  GainBoundWarning, stacklevel=3)

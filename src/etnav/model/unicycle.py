@@ -13,7 +13,7 @@ __all__ = ["arc_step", "unicycle_rhs", "wrap_angle"]
 
 _TWO_PI = 2.0 * np.pi
 _INV_TWO_PI = 1.0 / _TWO_PI
-_WRAP_BIG = 1048576.0  # = etnav._kernel.WRAP_BIG (not imported: no Numba at this level)
+_WRAP_BIG = 1048576.0  # = etnav.engine.arcs.WRAP_BIG (not imported: no Numba at this level)
 
 
 def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:

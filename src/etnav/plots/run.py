@@ -12,7 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..laws.efimov_math import control_law, heading_error, lyapunov_V
-from ..laws.gains import Gains, Limits
+from ..laws.gains import Gains
+from ..model.limits import Limits
 from ..simulate import Trajectory
 
 __all__ = ["plot_run"]

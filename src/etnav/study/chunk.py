@@ -13,7 +13,7 @@ import pandas as pd
 
 from ..laws.gains import Gains
 from ..simulate import SimulationResult, Status, initial_pose, simulate
-from ..triggers.base import EventTriggered, Periodic
+from ..triggers import EventTriggered, Periodic
 from .score import best_index, score
 from .settings import SweepSettings
 

@@ -37,7 +37,8 @@ from .._validate import check_choice, check_real
 from .._version import __version__
 from ..config import construct, dump_toml, load_toml
 from ..errors import ConfigError, ValidationError
-from ..laws.gains import Gains, Limits
+from ..laws.gains import Gains
+from ..model.limits import Limits
 
 __all__ = ["CHUNK_FORMAT", "DISTANCE", "SPEED", "Priority", "SweepSettings"]
 

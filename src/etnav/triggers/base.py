@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numba as nb
@@ -37,26 +36,15 @@ import numpy as np
 from .._validate import Number, check_real
 from ..engine import kernel as _kernel
 from ..errors import ValidationError
-from ..laws.gains import _eq
-from ..registry import get_trigger, register_trigger
+from ..registry import get_trigger
 
-__all__ = ["Continuous", "EventTriggered", "Periodic", "SampledTrigger", "Trigger", "make_trigger",
-           "rule_of", "state_matrix"]
+__all__ = ["SampledTrigger", "Trigger", "make_trigger", "params_matrix", "rule_of", "state_matrix"]
 
 
 class Trigger:
     """Base of all triggers (a marker class with a ``name``)."""
 
     name: ClassVar[str] = "trigger"
-
-
-@dataclass(frozen=True, eq=False)
-class Continuous(Trigger):
-    """Ideal continuous feedback: ``U(t) = U(X(t))`` at every instant (``solve_ivp``)."""
-
-    name: ClassVar[str] = "continuous"
-    __eq__ = _eq  # type: ignore[assignment]
-    __hash__ = None  # type: ignore[assignment]
 
 
 class SampledTrigger(Trigger):
@@ -98,82 +86,6 @@ class SampledTrigger(Trigger):
             self, "rate_hz", check_real("rate_hz", self.rate_hz, low=0.0, where=where,
                                         allow_array=True)
         )
-
-
-@dataclass(frozen=True, eq=False)
-class Periodic(SampledTrigger):
-    """Periodic sample-and-hold: a new control at every tick.
-
-    Parameters
-    ----------
-    rate_hz : float, default 5.0
-        Tick rate, Hz (> 0). The paper's controller runs at 5 Hz.
-    """
-
-    rate_hz: Number = 5.0
-    name: ClassVar[str] = "periodic"
-    decide: ClassVar[Any] = _kernel.decide_periodic
-    needs_W: ClassVar[bool] = False
-
-    def __post_init__(self) -> None:
-        self._check_rate("Periodic")
-
-    __eq__ = _eq  # type: ignore[assignment]
-    __hash__ = None  # type: ignore[assignment]
-
-
-@dataclass(frozen=True, eq=False)
-class EventTriggered(SampledTrigger):
-    """The event trigger (9)-(10), checked at ``rate_hz``.
-
-    A new control is sent when ``W(X, U(t_k)) >= alpha W(X, U(t))``: the decay of ``V``
-    under the held control has fallen below the fraction ``alpha`` of the nominal decay.
-
-    Parameters
-    ----------
-    alpha : float, default 1.0
-        Admissible decay fraction, in (0, 1]; larger is stricter (more messages).
-    gamma : float, default 1.0
-        Weight of the heading term in ``V = x^2 + y^2 + gamma e^2`` (> 0). ``gamma`` is
-        a parameter of the law's ``V`` (:attr:`etnav.laws.Efimov.gamma`); it stays here
-        for 0.1.1's API, the sweeps and the CLI, and replaces the law's own weight
-        (laws without one ignore it).
-    rate_hz : float, default 5.0
-        Rate at which (9) is checked, Hz (> 0).
-    """
-
-    alpha: Number = 1.0
-    gamma: Number = 1.0
-    rate_hz: Number = 5.0
-    name: ClassVar[str] = "event"
-    decide: ClassVar[Any] = _kernel.decide_event
-    param_names: ClassVar[tuple[str, ...]] = ("alpha",)
-
-    def __post_init__(self) -> None:
-        w = "EventTriggered"
-        object.__setattr__(
-            self, "alpha", check_real("alpha", self.alpha, low=0.0, high=1.0, where=w,
-                                      allow_array=True)
-        )
-        object.__setattr__(
-            self, "gamma", check_real("gamma", self.gamma, low=0.0, where=w, allow_array=True)
-        )
-        self._check_rate(w)
-
-    def params(self) -> tuple[Number, ...]:
-        return (self.alpha,)
-
-    __eq__ = _eq  # type: ignore[assignment]
-    __hash__ = None  # type: ignore[assignment]
-
-
-TRIGGERS: dict[str, type[Trigger]] = {
-    "continuous": Continuous,
-    "periodic": Periodic,
-    "event": EventTriggered,
-}
-for _name, _cls in TRIGGERS.items():
-    register_trigger(_name, _cls)
 
 
 def make_trigger(name: str, **kwargs: Any) -> Trigger:

@@ -1,0 +1,129 @@
+"""The fleet engine's state, declared once: status codes, the columns of the robot,
+supervisor, message, leg, report and inbox arrays, the draw slots and the packed network
+settings (:meth:`etnav.fleet.network.Link._packed`), and :func:`init_fleet`.
+
+The constants are module globals, so Numba compiles them in as literals.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .arcs import wrap
+from .jit import CACHE
+
+RUNNING = -1
+COMPLETED = 0
+TIME_LIMIT = 1
+INVALID = 2
+
+# robot float state
+(RX, RY, RTH, RE, RU1, RU2, RTACC, RS, RIH, RWDSINCE, RWDTIME, RT, RU1MAX, RU2MAX, RCOS,
+ RSIN) = range(16)
+NRF = 16
+# robot int state
+(RLEG, RSTATUS, RSEQ, RARMED, RWDSTOP, RWDCOUNT, RGEUP, RGEDN, RRETIRED, RNDELIV, RNIGN,
+ RNLOSTUP, RNLOSTDN, RNTICKS, RLASTK) = range(15)
+NRI = 15
+# supervisor float state
+# (SXL, SYL, STHL: the observation at the last send, for the trigger)
+(SX, SY, STH, SU1R, SU2R, STREP, SU1H, SU2H, STLAST, STFIRST, SMIET, SC, SS, SE, SXL, SYL,
+ STHL) = range(17)
+NSF = 17
+# supervisor int state
+(SHAS, STICK, SLEG, SDONE, SNEW, SLEGEVAL, SKLASTTX, SSEQ, SNUP, SNKA, SNDROP, SOUT,
+ SNREP) = range(13)
+NSI = 13
+# outbox / queue message: floats u1, u2, d_loss, d_jit, d_dup, d_dupjit, d_reo; ints robot,
+# seq, leg, kind
+NMF = 7
+NMI = 4
+# per-leg outputs
+LT0, LT1, LS, LIH, LEINIT, LX0, LY0, LX1, LY1 = range(9)
+NLF = 9
+LUPD, LKA, LREP = range(3)
+NLI = 3
+# report buffer fields
+PARR, PX, PY, PTH, PU1, PU2, PT, PC, PS, PE = range(10)
+NPF = 10
+PUSED, PTICK, PLEG, PDONE = range(4)
+NPI = 4
+# inbox fields
+IARR, IU1, IU2 = range(3)
+ISEQ, ILEG = range(2)
+# draws
+D_UGE, D_ULOSS, D_UJIT, D_UREO, D_DGE, D_DLOSS, D_DJIT, D_DDUP, D_DDUPJIT, D_DREO = range(10)
+ND = 10
+#: The value a draw takes where its feature is off and no number is drawn for it (see
+#: :func:`draw_map`): never lost, duplicated or reordered; no jitter.
+NEUTRAL = np.array([1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0, 1.0])
+
+# packed link settings (network.Link._packed) and network ints
+L_DELAY, L_JIT, L_LOSS, L_PGB, L_PBG, L_LG, L_LB, L_REO, L_REOD, L_DUP, L_BAD = range(11)
+NL = 11
+N_NKA, N_CAP, N_POLICY, N_PREDICT, N_DISCARD, N_QLIM, N_REPAIR = range(7)
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+def init_fleet(X0, wp, rad, nwp, valid, rs_f, rs_i, sp_f, sp_i, leg_f):
+    """Put every robot at its start, in the frame of its first waypoint; legs already
+    inside their radius at ``t = 0`` are completed at once (zero length)."""
+    n = X0.shape[0]
+    for i in range(n):
+        rs_i[i, RLEG] = 0
+        rs_i[i, RSEQ] = -1
+        sp_i[i, STICK] = -1
+        sp_i[i, SLEG] = -1
+        sp_i[i, SLEGEVAL] = -1
+        sp_i[i, SKLASTTX] = -1
+        sp_i[i, SSEQ] = -1
+        sp_f[i, STLAST] = np.nan
+        sp_f[i, STFIRST] = np.nan
+        sp_f[i, SMIET] = np.inf
+        sp_f[i, SXL] = np.nan
+        sp_f[i, SYL] = np.nan
+        sp_f[i, STHL] = np.nan
+        rs_f[i, RTACC] = -np.inf
+        if not valid[i]:
+            rs_i[i, RSTATUS] = INVALID
+            rs_i[i, RRETIRED] = 1
+            rs_f[i, RT] = np.nan
+            continue
+        rs_i[i, RSTATUS] = RUNNING
+        x = X0[i, 0] - wp[i, 0, 0]
+        y = X0[i, 1] - wp[i, 0, 1]
+        th = wrap(X0[i, 2])
+        e = wrap(th - math.atan2(-y, -x))
+        leg_f[i, 0, LT0] = 0.0
+        leg_f[i, 0, LX0] = x
+        leg_f[i, 0, LY0] = y
+        leg_f[i, 0, LEINIT] = abs(e)
+        j = 0
+        while x * x + y * y <= rad[i, j] * rad[i, j]:
+            leg_f[i, j, LT1] = 0.0
+            leg_f[i, j, LS] = 0.0
+            leg_f[i, j, LIH] = 0.0
+            leg_f[i, j, LX1] = x
+            leg_f[i, j, LY1] = y
+            if j == nwp[i] - 1:
+                rs_i[i, RSTATUS] = COMPLETED
+                rs_f[i, RT] = 0.0
+                break
+            x = x + (wp[i, j, 0] - wp[i, j + 1, 0])
+            y = y + (wp[i, j, 1] - wp[i, j + 1, 1])
+            e = wrap(th - math.atan2(-y, -x))
+            j += 1
+            leg_f[i, j, LT0] = 0.0
+            leg_f[i, j, LX0] = x
+            leg_f[i, j, LY0] = y
+            leg_f[i, j, LEINIT] = abs(e)
+        rs_i[i, RLEG] = j
+        rs_f[i, RX] = x
+        rs_f[i, RY] = y
+        rs_f[i, RTH] = th
+        rs_f[i, RE] = e
+        rs_f[i, RCOS] = math.cos(th)
+        rs_f[i, RSIN] = math.sin(th)

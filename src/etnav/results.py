@@ -1,0 +1,209 @@
+"""The outcome of :func:`etnav.simulate`: :class:`SimulationResult` (per-run arrays,
+tables, summaries), the tick-by-tick :class:`Trajectory` of a recorded run, the run
+:class:`Status` codes and the words that explain a run that did not converge.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validate import check_real
+from .engine import kernel
+from .errors import ValidationError
+from .laws.base import Law
+from .laws.efimov import efimov_cause
+from .model.unicycle import arc_step
+
+__all__ = ["SimulationResult", "Status", "Trajectory"]
+
+F = NDArray[np.float64]
+
+
+class Status(IntEnum):
+    """Outcome of one run."""
+
+    CONVERGED = kernel.CONVERGED
+    TIME_LIMIT = kernel.TIME_LIMIT
+    INVALID_INPUT = kernel.INVALID_INPUT
+    STALLED = kernel.STALLED
+
+    @property
+    def message(self) -> str:
+        return _MESSAGES[self]
+
+
+_MESSAGES = {
+    Status.CONVERGED: "converged: reached the eps circle around the waypoint",
+    Status.TIME_LIMIT: "time limit reached before the eps circle (raise t_max)",
+    Status.INVALID_INPUT: "invalid input",
+    Status.STALLED: "stalled: no progress towards the waypoint over the stall window",
+}
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Tick-by-tick record of one sampled run.
+
+    Attributes
+    ----------
+    t : (K + 1,) array
+        Tick times, s; the last entry is the end time ``T`` (the ``eps`` crossing).
+    X : (K + 1, 3) array
+        States at those times.
+    U : (K, 2) array
+        Control held over each sample.
+    sent : (K,) bool array
+        Whether a message was sent at each tick.
+    """
+
+    t: F
+    X: F
+    U: F
+    sent: NDArray[np.bool_]
+    gamma: float = 1.0
+
+    @property
+    def event_times(self) -> F:
+        """Times at which a control message was sent, s."""
+        return self.t[:-1][self.sent]
+
+    def dense(self, dt: float = 0.01) -> tuple[F, F]:
+        """States every ``dt`` seconds (plus the tick times), from the exact arcs.
+
+        Returns ``(t, X)`` with shapes ``(M,)`` and ``(M, 3)``.
+        """
+        dt = float(check_real("dt", dt, low=0.0, where="Trajectory.dense"))
+        ts, xs = [], []
+        for k in range(len(self.U)):
+            t0, t1 = self.t[k], self.t[k + 1]
+            tau = np.arange(0.0, t1 - t0, dt)
+            ts.append(t0 + tau)
+            xs.append(arc_step(np.broadcast_to(self.X[k], (len(tau), 3)), self.U[k], tau))
+        ts.append(self.t[-1:])
+        xs.append(self.X[-1:])
+        return np.concatenate(ts), np.concatenate(xs)
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Per-run outcomes of :func:`simulate`; every array has length N.
+
+    Attributes
+    ----------
+    status : (N,) int8
+        :class:`Status` code of each run; ``messages[i]`` says why in words.
+    T : end time, s (the ``eps`` crossing, or the tick, or the time limit).
+    s : path length ``int |u1| dt``, m.
+    m_s, m_d, m_h : the paper's speed, distance and heading indicators.
+    updates : control messages sent (initial one included, final zero command not).
+    tf : triggering frequency ``updates / T``, Hz.
+    min_iet, mean_iet : shortest and mean time between two messages, s (NaN with < 2).
+    x0, final : (N, 3) initial and final states.
+    """
+
+    trigger: str
+    status: NDArray[np.int8]
+    messages: list[str]
+    T: F
+    s: F
+    m_s: F
+    m_d: F
+    m_h: F
+    updates: NDArray[np.int64]
+    tf: F
+    min_iet: F
+    mean_iet: F
+    x0: F
+    final: F
+    n_ticks: NDArray[np.int64]
+    _record: tuple[Any, ...] | None = field(default=None, repr=False)
+
+    def __len__(self) -> int:
+        return len(self.T)
+
+    @property
+    def converged(self) -> NDArray[np.bool_]:
+        """Boolean mask of runs that reached the ``eps`` circle."""
+        return self.status == Status.CONVERGED
+
+    def to_pandas(self) -> Any:
+        """One row per run: status, metrics, message counts and final state."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            {
+                "status": [Status(int(s)).name.lower() for s in self.status],
+                "message": self.messages,
+                "x0": self.x0[:, 0], "y0": self.x0[:, 1], "theta0": self.x0[:, 2],
+                "T": self.T, "s": self.s, "m_s": self.m_s, "m_d": self.m_d, "m_h": self.m_h,
+                "updates": self.updates, "tf": self.tf,
+                "min_iet": self.min_iet, "mean_iet": self.mean_iet,
+                "x": self.final[:, 0], "y": self.final[:, 1], "theta": self.final[:, 2],
+            }
+        )
+
+    def summary(self, i: int = 0) -> dict[str, Any]:
+        """A JSON-ready dict for run ``i``."""
+
+        def num(v: Any) -> Any:
+            v = float(v)
+            return v if math.isfinite(v) else None
+
+        return {
+            "converged": bool(self.status[i] == Status.CONVERGED),
+            "status": Status(int(self.status[i])).name.lower(),
+            "message": self.messages[i],
+            "trigger": self.trigger,
+            "T": num(self.T[i]), "s": num(self.s[i]),
+            "m_s": num(self.m_s[i]), "m_d": num(self.m_d[i]), "m_h": num(self.m_h[i]),
+            "updates": int(self.updates[i]), "tf": num(self.tf[i]),
+            "min_iet": num(self.min_iet[i]), "mean_iet": num(self.mean_iet[i]),
+            "x": num(self.final[i, 0]), "y": num(self.final[i, 1]),
+            "theta": num(self.final[i, 2]),
+        }
+
+    def trajectory(self, i: int = 0) -> Trajectory:
+        """Tick-by-tick record of run ``i`` (needs ``simulate(..., record=True)``)."""
+        if self._record is None:
+            raise ValidationError("record", False, "True: call simulate(..., record=True)")
+        kind = self._record[0]
+        if kind == "continuous":
+            t, X = self._record[1][i]
+            return Trajectory(t=t, X=X, U=np.zeros((0, 2)), sent=np.zeros(0, bool))
+        _, rec_X, rec_U, rec_sent, h, gamma = self._record
+        k = int(self.n_ticks[i])
+        t = np.append(np.arange(k) * h[i], self.T[i])
+        return Trajectory(
+            t=t, X=rec_X[i, : k + 1].copy(), U=rec_U[i, :k].copy(), sent=rec_sent[i, :k].copy(),
+            gamma=float(gamma[i]),
+        )
+
+
+def likely_cause(k1: float, k2: float, eta: float, u1max: float, u2max: float, h: float,
+                  eps: float, stop: str) -> str | None:
+    """Why a sampled run of (5) may fail to converge, in words, or None when nothing in
+    its settings explains it (the checks are in order of likelihood)."""
+    cause = efimov_cause(k1, k2, eta, u1max, u2max, h)
+    return cause if cause is not None else tick_cause(u1max, h, eps, stop)
+
+
+def law_cause(law: Law, i: int, u1max: float, u2max: float, h: float, eps: float,
+               stop: str) -> str | None:
+    """:func:`likely_cause` for any law: the law's own reasons, then the stop rule's."""
+    cause = law.likely_cause(i, u1max, u2max, h)
+    return cause if cause is not None else tick_cause(u1max, h, eps, stop)
+
+
+def tick_cause(u1max: float, h: float, eps: float, stop: str) -> str | None:
+    if stop == "tick" and eps < u1max * h:
+        return (
+            f"stop='tick' with eps = {eps:.4g} m below the step u1max h = {u1max * h:.4g} m "
+            "(the ticks can jump over the circle): use stop='crossing' or a larger eps"
+        )
+    return None
