@@ -125,3 +125,44 @@ def test_no_module_over_500_lines() -> None:
     assert len(sizes) > 30  # the walk found the package
     too_long = {m: n for m, n in sizes.items() if n > MAX_LINES and m not in TOO_LONG_FOR_NOW}
     assert too_long == {}
+
+
+#: The package's layers, bottom up (issue 9: "the folders show the layers"); a module may
+#: import its own layer and those below. Layer 0 are the helpers every layer uses.
+LAYERS = (
+    {"errors", "_validate", "registry", "config", "_atomic", "_progress", "_version", "data",
+     "_env"},
+    {"model"},  # the robot: unicycle, arcs, velocity bounds (NumPy)
+    {"engine"},  # compiled kernels
+    {"laws", "triggers"},  # the seams, side by side
+    {"results"},
+    {"simulate"},  # the single-robot front door
+    {"fleet"},
+    {"study", "plots"},  # the paper's figures take a sweep; reproduce draws them
+    {"cli", "__main__"},
+)
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """``(importer, imported)`` pairs where a module imports a higher layer's module
+    (the package ``etnav`` itself, the front door of everything, is exempt)."""
+    rank = {name: i for i, layer in enumerate(LAYERS) for name in layer}
+
+    def layer(m: str) -> int:
+        return rank[m.split(".")[1]]
+
+    return sorted((a, b) for a, deps in graph.items() if a != "etnav"
+                  for b in deps if b != "etnav" and layer(b) > layer(a))
+
+
+def test_layer_check_finds_an_upward_import() -> None:
+    assert upward_imports({"etnav.engine.kernel": {"etnav.laws.base"}}) == [
+        ("etnav.engine.kernel", "etnav.laws.base")]
+    assert upward_imports({"etnav.laws.base": {"etnav.engine.step"}}) == []
+
+
+def test_modules_import_only_their_layer_and_below() -> None:
+    g = import_graph()
+    tops = {m.split(".")[1] for m in g if m != "etnav"}
+    assert tops <= set().union(*LAYERS)  # every top-level module has a layer
+    assert upward_imports(g) == []
