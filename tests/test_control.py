@@ -1,7 +1,7 @@
 """The bounded law (5), identities (2), Lyapunov decay (3) and Lemmas 1-2 (Hypothesis).
 
 The properties are the paper's claims; they are checked on the NumPy functions of
-:mod:`etnav.control` and, for the bounds, on the compiled scalar ``_kernel.control``.
+:mod:`etnav.laws.efimov_math` and, for the bounds, on the compiled scalar ``step.control``.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from etnav import _kernel
-from etnav.control import (
+from etnav.engine import arcs, step
+from etnav.laws.efimov_math import (
     control_law,
     desired_heading,
     desired_heading_rate,
@@ -28,7 +28,8 @@ from etnav.control import (
     rho,
     saturate,
 )
-from etnav.params import Gains, Limits
+from etnav.laws.gains import Gains
+from etnav.model.limits import Limits
 
 EPS = np.finfo(float).eps
 
@@ -57,8 +58,8 @@ def test_control_is_bounded(x, y, th, k1, k2, eta, u1max, u2max) -> None:
     assert abs(U[1]) <= u2max
     # the compiled scalar law obeys the same bounds
     c, s = math.cos(th), math.sin(th)
-    e = _kernel.wrap(th - math.atan2(-y, -x))
-    u1, u2 = _kernel.control(x * c + y * s, x * s - y * c, e, x * x + y * y,
+    e = arcs.wrap(th - math.atan2(-y, -x))
+    u1, u2 = step.control(x * c + y * s, x * s - y * c, e, x * x + y * y,
                              k1, k2, eta, u1max, u2max)
     assert abs(u1) <= u1max and abs(u2) <= u2max
 
@@ -152,7 +153,7 @@ def test_W_matches_time_derivative_of_V(r, phi, e, u1, u2, gamma) -> None:
     X = _pose(r, phi, e)
     ew = float(heading_error(X))
     assume(abs(abs(ew) - math.pi) > 1e-3)  # V is not differentiable at |e| = pi
-    from etnav.dynamics import arc_step
+    from etnav.model.unicycle import arc_step
 
     h = 1e-5 * min(1.0, r)
     Vp = lyapunov_V(arc_step(X, [u1, u2], h), gamma)

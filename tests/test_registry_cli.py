@@ -19,8 +19,8 @@ import etnav
 from etnav import registry
 from etnav.cli import app, main
 from etnav.errors import ConfigError
+from etnav.fleet.scenario import load_scenario, parse_scenario
 from etnav.laws import Efimov
-from etnav.scenario import load_scenario, parse_scenario
 from etnav.study.chunk import run_chunk
 from etnav.study.settings import SweepSettings
 
@@ -233,7 +233,7 @@ def timeless(summary: dict) -> dict:
     return {k: v for k, v in summary.items() if k not in ("wall_time_s", "realtime_factor")}
 
 
-def scenario(law: str = "", trig: str = EVENT) -> etnav.scenario.Scenario:
+def scenario(law: str = "", trig: str = EVENT) -> etnav.fleet.scenario.Scenario:
     return parse_scenario(__import__("tomllib").loads(TOML.format(law=law, trig=trig)),
                           where="two.toml")
 

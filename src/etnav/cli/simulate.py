@@ -19,7 +19,7 @@ from .._validate import check_choice, check_real
 from ..config import decode_utf8
 from ..errors import ConfigError, GainBoundWarning, ValidationError
 from ..laws import Efimov
-from ..params import Limits
+from ..model.limits import Limits
 from ..simulate import initial_pose, simulate
 from ._output import fmt, with_controller
 from .app import check_out_file, command, fail

@@ -1,0 +1,248 @@
+"""The compiled sampled-data engine (Numba).
+
+One robot per ``prange`` iteration; each robot runs its own loop over samples and
+leaves it as soon as it stops, so finished robots cost nothing (see
+``docs/performance.md``). The scalar formulas here are the same as the array
+functions of :mod:`etnav.laws.efimov_math` and :mod:`etnav.model.unicycle`; ``tests/test_kernel.py``
+checks them against each other and against a pure-Python reference engine.
+
+Per sample of length ``h`` the engine:
+
+1. computes the control law's command (5 by default) from the state at the tick and,
+   for the trigger, the law's ``W`` (3) under the held and the fresh command;
+2. asks the trigger's ``decide`` function whether to send the fresh command (steps 1-2
+   are :func:`etnav.engine.step.decision`, inlined here and in the fleet engine);
+3. moves the robot on the exact arc (half-angle form, no branch at ``u2 = 0``;
+   :mod:`etnav.engine.arcs`);
+4. looks for the first entry into the ``eps`` circle along the arc (a root of
+   ``|p(tau)|^2 - eps^2``; an arc may enter and leave the circle within one sample);
+5. accumulates ``s`` and the heading integral ``int |e| dt``: the quintic Hermite
+   interpolant of ``e`` from its values and rates at the start, middle and end of the
+   arc, integrated exactly with its kinks where ``e`` crosses 0 or ``+-pi``
+   (:func:`etnav.engine.heading.sample_heading`).
+
+The heading's ``(cos, sin)`` is carried from sample to sample by the arc's rotation
+instead of being recomputed, and the arc's quarter-turn and the turn of ``theta_d``
+over a sample use short series (:func:`~etnav.engine.arcs.sincos_small`,
+:func:`~etnav.engine.arcs.atan_small`) where their
+arguments are small, as they are away from the waypoint: the libm calls were most of a
+sample's cost (``docs/performance.md``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+from .arcs import first_entry, wrap
+from .heading import sample_heading
+from .jit import CACHE
+from .step import EVENT, PERIODIC, book_send, decide_event, decide_periodic, decision
+
+CONVERGED = 0
+TIME_LIMIT = 1
+INVALID_INPUT = 2
+#: No progress towards the waypoint over the stall window (only with the default time
+#: limit; see :func:`etnav.simulate`). New codes go after the existing ones: the fleet
+#: engine imports these.
+STALLED = 3
+
+
+# inlined by Numba: as a real call (nine results) it cost the engine 20 %
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def advance_arc(x, y, th, c, s, q, r2, e, u1, u2, L, eps, search):
+    """Move over ``L`` seconds (a sample or a piece of one) under the held ``(u1, u2)``,
+    stopping at the first entry into the ``eps`` circle when ``search`` (only arcs that
+    can reach it are searched). Returns ``(tau, tau_s, *sample_heading(...))``: the
+    entry time or ``-1.0``, the time moved, then :func:`sample_heading`'s results.
+    Shared by both engines, which must stay bit-equal on a perfect network."""
+    tau = -1.0
+    if search:
+        reach = eps + abs(u1) * L
+        if r2 <= reach * reach:
+            tau = first_entry(x, y, c, s, u1, u2, L, eps * eps)
+    tau_s = L if tau < 0.0 else tau
+    dih, ee_w, xe, ye, the, ce, se = sample_heading(x, y, th, c, s, q, r2, e, u1, u2, tau_s)
+    return tau, tau_s, dih, ee_w, xe, ye, the, ce, se
+
+
+def mixed_order(n: int) -> NDArray[np.int64]:
+    """A fixed, well-mixed permutation of ``range(n)`` (multiplicative hashing), so
+    that the engine's threads get balanced work whatever the order of the batch."""
+    step = 2654435761 % max(n, 1) or 1
+    while math.gcd(step, n) != 1:
+        step += 1
+    return (np.arange(n, dtype=np.int64) * step) % max(n, 1)
+
+
+def _run_batch(
+    law_u,
+    law_w,
+    law_id,
+    lawp,
+    decide,
+    kind,
+    order,
+    X0,
+    u1max,
+    u2max,
+    eps,
+    h,
+    t_max,
+    stall_k,
+    stall_shrink2,
+    tparams,
+    tstate,
+    stop_at_tick,
+    record,
+    status,
+    T,
+    s_out,
+    ih_out,
+    e_init,
+    final,
+    updates,
+    min_iet,
+    first_send,
+    last_send,
+    n_ticks,
+    rec_X,
+    rec_U,
+    rec_sent,
+):
+    """Advance every robot to the ``eps`` circle or its time limit (see module doc).
+
+    ``order`` is a permutation of the runs: the threads take contiguous blocks of it,
+    so a well-mixed order balances the load when the batch is sorted (a sweep's short
+    runs first, long ones last). Results do not depend on it.
+
+    ``law_u``/``law_w`` are a user law's compiled rules (or ``None`` for the built-in law
+    ``law_id``), ``decide`` a user trigger's (or ``None`` for the built-in rule ``kind``),
+    see :mod:`etnav.engine.step`. A dispatcher argument makes the kernel's type differ in every
+    process, so Numba's on-disk cache could never be reused: the built-ins go through
+    ``None`` (cached kernel), user rules through :data:`run_batch_uncached` (compiled once
+    per process).
+
+    Inputs are 1-D float64 arrays of length N (``X0`` is (N, 3), ``lawp`` (N, PL) the
+    law's parameters, ``tparams`` (N, P) the trigger's, ``tstate`` (N, S) the trigger's
+    state, updated in place); outputs are written in place. ``rec_*`` are written only
+    when ``record`` is true and must then have room for ``ceil(max(t_max) / h) + 1``
+    ticks.
+
+    Stall rule: a run whose squared distance has not fallen below ``stall_shrink2`` times
+    its value at the last mark within ``stall_k[i]`` ticks stops with :data:`STALLED`
+    (a mark is set at the start and whenever it does fall below). ``stall_k[i]`` above
+    the run's tick count switches the rule off. Two comparisons a tick; the run's other
+    results do not depend on it.
+    """
+    n = X0.shape[0]
+    for j in nb.prange(n):
+        i = order[j]
+        x = X0[i, 0]
+        y = X0[i, 1]
+        th = wrap(X0[i, 2])
+        hi_ = h[i]
+        eps2 = eps[i] * eps[i]
+        p_i = tparams[i]
+        s_i = tstate[i]
+        l_i = lawp[i]
+        u1m = u1max[i]
+        u2m = u2max[i]
+        e = wrap(th - math.atan2(-y, -x))
+        e_init[i] = abs(e)
+        t = 0.0
+        s_acc = 0.0
+        ih = 0.0
+        nup = 0
+        t_first = np.nan
+        t_last = np.nan
+        miet = np.inf
+        u1h = 0.0
+        u2h = 0.0
+        xl = np.nan  # observation at the last send
+        yl = np.nan
+        thl = np.nan
+        st = TIME_LIMIT
+        kmax = int(math.ceil(t_max[i] / hi_ - 1e-9))  # noqa: RUF046
+        r2 = x * x + y * y
+        k = 0
+        r2_mark = r2 * stall_shrink2
+        k_mark = 0
+        win = stall_k[i]
+        c = math.cos(th)
+        s = math.sin(th)
+        if r2 <= eps2:
+            st = CONVERGED
+        else:
+            while k < kmax:
+                q = x * s - y * c
+                send, u1n, u2n, xo, yo, tho = decision(
+                    law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t, t_last,
+                    x, y, th, c, s, e, r2, u1m, u2m, u1h, u2h, xl, yl, thl,
+                )
+                if send:
+                    nup, t_first, t_last, miet = book_send(t, nup, t_first, t_last, miet)
+                    u1h = u1n
+                    u2h = u2n
+                    xl = xo
+                    yl = yo
+                    thl = tho
+                if record:
+                    rec_X[i, k, 0] = x
+                    rec_X[i, k, 1] = y
+                    rec_X[i, k, 2] = th
+                    rec_U[i, k, 0] = u1h
+                    rec_U[i, k, 1] = u2h
+                    rec_sent[i, k] = send
+                tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
+                    x, y, th, c, s, q, r2, e, u1h, u2h, hi_, eps[i], not stop_at_tick
+                )
+                ih += dih
+                s_acc += abs(u1h) * tau_s
+                k += 1
+                x = xe
+                y = ye
+                th = the
+                e = ee_w
+                r2 = x * x + y * y
+                if tau >= 0.0:
+                    t = (k - 1) * hi_ + tau
+                    st = CONVERGED
+                    break
+                t = k * hi_
+                if stop_at_tick and r2 <= eps2:
+                    st = CONVERGED
+                    break
+                if r2 < r2_mark:
+                    r2_mark = r2 * stall_shrink2
+                    k_mark = k
+                elif k - k_mark >= win:
+                    st = STALLED
+                    break
+        status[i] = st
+        T[i] = t
+        s_out[i] = s_acc
+        ih_out[i] = ih
+        final[i, 0] = x
+        final[i, 1] = y
+        final[i, 2] = th
+        updates[i] = nup
+        min_iet[i] = miet if nup > 1 else np.nan
+        first_send[i] = t_first
+        last_send[i] = t_last
+        n_ticks[i] = k
+        if record:
+            rec_X[i, k, 0] = x
+            rec_X[i, k, 1] = y
+            rec_X[i, k, 2] = th
+
+
+run_batch = nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")(_run_batch)
+run_batch_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(_run_batch)
+
+
+#: Built-in rules by identity, for callers that pick ``decide=None`` plus a ``kind``.
+BUILTIN_KIND = {decide_periodic: PERIODIC, decide_event: EVENT}

@@ -1,0 +1,232 @@
+"""The fleet front door: :func:`simulate_fleet` N robots with their missions, a central
+supervisor and a lossy network, as one batch in the compiled engine.
+
+With a perfect network (:meth:`Network.perfect`, the default) and one waypoint per
+robot the run equals :func:`etnav.simulate` of every robot bit for bit (``T``, ``s``,
+metrics, ``updates``, final state), ``stop="crossing"`` at the last waypoint. The rules
+(timing, supervisor, watchdog, keepalives, capacity) are in ``docs/fleet.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import check_real, per_run, states
+from ..engine import fleet_kernel as K
+from ..engine import fleet_state as S
+from ..engine.fleet_network import draw_map
+from ..errors import ValidationError
+from ..laws.base import Law, law_rules
+from ..laws.gains import Gains, resolve
+from ..laws.resolve import resolve_law
+from ..model.limits import Limits
+from ..registry import get_trigger
+from ..simulate import default_t_max
+from ..triggers.base import SampledTrigger, Trigger, params_matrix, rule_of, state_matrix
+from ..triggers.event import EventTriggered
+from .missions import Mission, pack_missions
+from .network import Network
+from .result import FleetResult, MissionStatus, collect_result
+
+__all__ = ["FleetResult", "MissionStatus", "simulate_fleet"]
+
+F = NDArray[np.float64]
+I64 = NDArray[np.int64]
+
+def simulate_fleet(
+    x0: ArrayLike,
+    missions: Mission | Sequence[Mission],
+    *,
+    gains: Gains | None = None,
+    limits: Limits | None = None,
+    trigger: Trigger | str | None = None,
+    network: Network | None = None,
+    eps: ArrayLike = 0.1,
+    t_max: ArrayLike | None = None,
+    seed: int = 0,
+    record: bool = False,
+    progress: Callable[[float, int], None] | None = None,
+    chunk_ticks: int = 50,
+    controller: Law | str | None = None,
+) -> FleetResult:
+    """Simulate N robots, each with its mission, guided by one supervisor over a network.
+
+    Parameters
+    ----------
+    x0 : (N, 3) array
+        Initial poses ``[x, y, theta]`` (m, m, rad), world frame.
+    missions : Mission or sequence of N Missions
+        One mission per robot (a single one is shared by all).
+    gains, limits : Gains, Limits, optional
+        Gains of the paper's law (5) (short for ``controller=Efimov(gains=gains)``) and
+        velocity bounds; fields may be (N,) arrays.
+    trigger : SampledTrigger or str, optional
+        :class:`~etnav.Periodic`, :class:`~etnav.EventTriggered` (default), your own, or
+        a registered name; ``rate_hz`` is the supervisor's tick rate and must be one
+        scalar for the fleet.
+    network : Network, optional
+        Network settings; default a perfect network.
+    eps : float or (N,) array, default 0.1
+        Radius of waypoints whose mission gives none, m (> 0).
+    t_max : float or (N,) array, optional
+        Time limit per robot, s. Default :func:`etnav.default_t_max` of the mission length.
+    seed : int, default 0
+        Seed of the network's random numbers (same seed, same bits).
+    record : bool
+        Keep every robot's pose at every tick (:attr:`FleetResult.positions`).
+    progress : callable, optional
+        Called as ``progress(sim_time_s, active_robots)`` after each chunk of ticks.
+    chunk_ticks : int, default 50
+        Ticks per compiled call (random numbers are drawn per chunk; results do not
+        depend on it).
+    controller : Law or str, optional
+        The control law (:mod:`etnav.laws`), as in :func:`etnav.simulate`.
+
+    Returns
+    -------
+    FleetResult
+    """
+    _, limits = resolve(None, limits)
+    law = resolve_law(controller, gains, "simulate_fleet")
+    trigger = EventTriggered() if trigger is None else trigger
+    if isinstance(trigger, str):
+        trigger = get_trigger(trigger)
+    network = Network() if network is None else network
+    if not isinstance(trigger, SampledTrigger):
+        raise ValidationError("trigger", trigger,
+                              "a sampled trigger (Periodic, EventTriggered, ...): the supervisor "
+                              "works at a tick rate")
+    if np.ndim(trigger.rate_hz) != 0:
+        raise ValidationError("trigger.rate_hz", trigger.rate_hz,
+                              "one scalar rate for the whole fleet")
+    if not isinstance(network, Network):
+        raise ValidationError("network", network, "an etnav.Network")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValidationError("seed", seed, "an integer >= 0")
+    if isinstance(chunk_ticks, bool) or not isinstance(chunk_ticks, int) or chunk_ticks < 1:
+        raise ValidationError("chunk_ticks", chunk_ticks, "an integer >= 1")
+    X, _ = states(x0, what="robot", min_rows=1)
+    n = X.shape[0]
+    if isinstance(missions, Mission):
+        missions = [missions] * n
+    missions = list(missions)
+    if len(missions) != n:
+        raise ValidationError("missions", f"{len(missions)} missions", f"{n}, one per robot")
+    for j, m in enumerate(missions):
+        if not isinstance(m, Mission):
+            raise ValidationError(f"missions[{j}]", m, "an etnav.Mission")
+    eps_a = per_run("eps", check_real("eps", eps, low=0.0, allow_array=True), n,
+                    what="robots")
+    h = 1.0 / float(trigger.rate_hz)
+
+    bad: NDArray[np.bool_] = np.asarray(~np.isfinite(X).all(axis=1))
+    Xrun = np.where(bad[:, None], 0.0, X)
+    u1max = per_run("u1max", limits.u1max, n, what="robots")
+    u2max = per_run("u2max", limits.u2max, n, what="robots")
+    vw = trigger.v_weight()
+    if vw is not None:  # the trigger's gamma sets the law's V weight (0.1.1's API)
+        law = law.with_v_weight(vw)
+    if trigger.needs_W and not law.has_W:
+        raise ValidationError("trigger", trigger.name, f"a trigger that does not need W: the "
+                              f"law {law.name!r} has no Lyapunov function")
+    for name, v in zip(law.param_names, law.params(), strict=False):
+        per_run(name, v, n, what="robots")  # the length check in the robots' words
+    lawp = params_matrix(law, n)
+    tparams = params_matrix(trigger, n)
+    tstate = state_matrix(trigger, n)
+    wp, rad, pthru, nwp = pack_missions(missions, Xrun, eps_a)
+    mmax = wp.shape[1]
+    # mission length: start -> waypoints (padding repeats the last waypoint: adds 0)
+    lengths = np.hypot(*(wp[:, 0] - Xrun[:, :2]).T) + np.sum(
+        np.hypot(*np.moveaxis(np.diff(wp, axis=1), 2, 0)), axis=1)
+    if t_max is None:
+        tmax = default_t_max(lengths, u1max)
+    else:
+        tmax = per_run("t_max", check_real("t_max", t_max, low=0.0, allow_array=True), n,
+                       what="robots")
+    kmax = np.ceil(tmax / h - 1e-9).astype(np.int64)
+
+    dn, up = network.downlink, network.uplink
+    netf = np.array(up._packed() + dn._packed() + [network.watchdog])
+    qlim = network.queue_limit or 8 * n
+    neti = np.array([network.keepalive_period(h), network.capacity or 0,
+                     0 if network.policy == "queue" else 1,
+                     int(network.predict), int(network.discard_stale), qlim,
+                     int(network.repair)], dtype=np.int64)
+    outages = np.array([list(o) for o in network.outages], dtype=np.float64).reshape(-1, 3)
+    B = 2 * (math.ceil(dn.max_delay / h) + 2) + 8
+    R = math.ceil(up.max_delay / h) + 3
+
+    rs_f = np.zeros((n, S.NRF))
+    rs_i = np.zeros((n, S.NRI), np.int64)
+    sp_f = np.zeros((n, S.NSF))
+    sp_i = np.zeros((n, S.NSI), np.int64)
+    inbox_f = np.zeros((n, B, 3))
+    inbox_i = np.zeros((n, B, 2), np.int64)
+    inbox_n = np.zeros(n, np.int64)
+    rep_f = np.zeros((n, R, S.NPF))
+    rep_i = np.zeros((n, R, S.NPI), np.int64)
+    out_f = np.zeros((n, S.NMF))
+    out_i = np.full((n, S.NMI), -1, np.int64)
+    qn = qlim if network.capacity else 1
+    queue_f = np.zeros((qn, S.NMF))
+    queue_i = np.zeros((qn, S.NMI), np.int64)
+    qstate = np.zeros(4, np.int64)
+    leg_f = np.full((n, mmax, S.NLF), np.nan)
+    leg_i = np.zeros((n, mmax, S.NLI), np.int64)
+    ktot = int(kmax.max()) + 2
+    chan = np.zeros((ktot, 4), np.int64)
+    if record:
+        rec_X = np.full((n, ktot, 3), np.nan)
+        rec_flag = np.zeros((n, ktot), np.int8)
+    else:
+        rec_X = np.zeros((1, 1, 3))
+        rec_flag = np.zeros((1, 1), np.int8)
+    S.init_fleet(np.ascontiguousarray(Xrun), wp, rad, nwp, ~bad, rs_f, rs_i, sp_f, sp_i, leg_f)
+
+    # built-in rules by number (cached kernel), a user's rule as a compiled argument
+    decide, kind = rule_of(trigger)
+    law_u, law_w, law_id = law_rules(law)
+    kernel = K.advance if decide is None and law_u is None else K.advance_uncached
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed)))
+    # The bit generator's raw 64-bit words, as two 32-bit draws each: half the time of
+    # float32 draws (which were a third of a lossy run's Python time). The kernel uses
+    # the top 24 bits (2^-24 resolution, far below any probability or jitter that
+    # matters). Only the draws of the network's features are made (none: a perfect one).
+    bitgen = rng.bit_generator
+    dmap = draw_map(up, dn)
+    nd = int(dmap.max()) + 1
+    nd += nd % 2  # whole 64-bit words per tick: the numbers do not depend on chunk_ticks
+    no_draws = np.zeros((1, 1, max(nd, 1)), np.uint32)
+    t_wall = time.perf_counter()
+    k = 0
+    active = n
+    while k < ktot and active > 0:
+        k_end = min(k + chunk_ticks, ktot)
+        if nd:
+            words = bitgen.random_raw((k_end - k) * n * nd // 2)
+            draws = words.view(np.uint32).reshape(k_end - k, n, nd)
+        else:
+            draws = no_draws
+        sent = np.zeros((n, k_end - k), np.int8)
+        active = kernel(
+            law_u, law_w, law_id, lawp, decide, kind, k, k_end, h, draws, dmap, u1max, u2max,
+            tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
+            inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i, qstate,
+            leg_f, leg_i, chan, sent, record, rec_X, rec_flag,
+        )
+        k = k_end
+        if progress is not None:
+            progress(k * h, int(active))
+    wall = time.perf_counter() - t_wall
+    nt = int(np.max(rs_i[:, S.RNTICKS])) + 1 if n else 0
+    return collect_result(trigger, h, X, bad, missions, rs_f, rs_i, sp_f, sp_i, leg_f, leg_i,
+                          wp, nwp, lengths, u1max, tmax, chan[: max(int(qstate[3]), 1)],
+                          network, wall, record, rec_X, rec_flag, nt)
+
+
