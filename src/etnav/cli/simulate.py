@@ -127,24 +127,21 @@ def _named(o: dict[str, Any], own: set[str], row: bool
         given[tag] = mine
         dest[name] = value
 
-    for key, name in _LAW_OPTS.items():
-        if o.get(key) is None:
-            continue
-        if name in lnames:
-            put(lp, key, name, o[key], key in own)
-        elif key in own:
-            raise ValidationError(f"{prefix}{key}", o[key], f"{prefix}{key} only with "
-                                  f"{prefix}controller {_kinds_with(name, registry.laws(), registry.law_parameters)} "  # noqa: E501
-                                  f"({_which(row, 'controller')} is {ctrl})")
-    for key, name in _TRIG_OPTS.items():
-        if o.get(key) is None:
-            continue
-        if name in tnames:
-            put(tp, key, name, o[key], key in own)
-        elif key in own:
-            raise ValidationError(f"{prefix}{key}", o[key], f"{prefix}{key} only with "
-                                  f"{prefix}trigger {_kinds_with(name, registry.triggers(), registry.trigger_parameters)} "  # noqa: E501
-                                  f"({_which(row, 'trigger')} is {trig})")
+    # the named options of the law (--k1 ...) and of the trigger (--alpha ...), alike
+    seams = ((_LAW_OPTS, lnames, lp, "controller", registry.laws(), registry.law_parameters,
+              ctrl),
+             (_TRIG_OPTS, tnames, tp, "trigger", registry.triggers(),
+              registry.trigger_parameters, trig))
+    for opts, names, dest, what, table, parameters, chosen in seams:
+        for key, name in opts.items():
+            if o.get(key) is None:
+                continue
+            if name in names:
+                put(dest, key, name, o[key], key in own)
+            elif key in own:
+                raise ValidationError(f"{prefix}{key}", o[key], f"{prefix}{key} only with "
+                                      f"{prefix}{what} {_kinds_with(name, table, parameters)} "
+                                      f"({_which(row, what)} is {chosen})")
     for name, v in (o.get("columns") or {}).items():  # parameter columns of a cases row
         if name in tnames:
             put(tp, name, name, v, True)
