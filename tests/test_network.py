@@ -129,3 +129,29 @@ def test_duplicates_delivered_twice_without_changing_motion():
                        seed=2)
     np.testing.assert_array_equal(a.final, b.final)  # zero delay: same command, same time
     assert b.delivered.sum() > 1.3 * a.delivered.sum()
+
+
+def test_record_flags_name_the_engine_bits():
+    # the named kinds and bits are the engine's (the record is read back by the plots)
+    from etnav.engine import fleet_state as S
+    from etnav.fleet import MessageKind, TickFlag
+    assert [int(m) for m in MessageKind] == [S.MSG_COMMAND, S.MSG_KEEPALIVE, S.MSG_REPAIR]
+    assert [int(f) for f in TickFlag] == [S.FLAG_WATCHDOG, S.FLAG_SENT, S.FLAG_RETIRED] == [1, 2, 4]
+    x0 = np.array([[0.0, 0.0, 0.0], [0.0, 5.0, 0.0]])
+    ms = [Mission([30.0, 0.0]), Mission([30.0, 5.0])]
+    fr = simulate_fleet(x0, ms, network=Network(outages=((0, 2.0, 4.0),)),
+                        trigger=etnav.EventTriggered(), record=True)
+    assert fr.flags is not None
+    fl, t = fr.flags, fr.times
+    # one downlink message at most per robot and tick, each one flagged
+    assert ((fl & TickFlag.SENT) != 0).sum(axis=1).tolist() == fr.n_messages.tolist()
+    # the watchdog's stop, on the cut robot only, about as long as it was counted
+    stopped = (fl & TickFlag.WATCHDOG) != 0
+    assert not stopped[1].any() and stopped[0].any()
+    assert stopped[0].sum() * fr.h == pytest.approx(fr.watchdog_time[0], abs=2 * fr.h)
+    assert ((t[stopped[0]] > 2.0) & (t[stopped[0]] <= 4.0 + fr.h)).all()
+    # retired from the end of the mission on, never before; retired robots send nothing
+    for i in range(2):
+        ret = (fl[i] & TickFlag.RETIRED) != 0
+        assert ret[-1] and not ret[t < fr.T[i]].any()
+        assert np.all(ret[np.argmax(ret):]) and not (fl[i][ret] & TickFlag.SENT).any()

@@ -51,6 +51,9 @@ from .fleet_state import (
     D_UJIT,
     D_ULOSS,
     D_UREO,
+    FLAG_RETIRED,
+    FLAG_SENT,
+    FLAG_WATCHDOG,
     L_BAD,
     L_DELAY,
     L_JIT,
@@ -64,6 +67,10 @@ from .fleet_state import (
     LKA,
     LREP,
     LUPD,
+    MSG_COMMAND,
+    MSG_KEEPALIVE,
+    MSG_NONE,
+    MSG_REPAIR,
     N_CAP,
     N_DISCARD,
     N_NKA,
@@ -204,7 +211,7 @@ def _advance(
                         rec_X[i, k, 0] = rs_f[i, RX] + wp[i, lg, 0]
                         rec_X[i, k, 1] = rs_f[i, RY] + wp[i, lg, 1]
                         rec_X[i, k, 2] = rs_f[i, RTH]
-                        rec_flag[i, k] = 4
+                        rec_flag[i, k] = FLAG_RETIRED
                     continue
                 # 1. robot moves over the previous sample
                 if k > 0 and rs_i[i, RSTATUS] == RUNNING:
@@ -228,7 +235,7 @@ def _advance(
                     rs_i[i, RRETIRED] = 1
                     rs_i[i, RLASTK] = k
                     if record:
-                        rec_flag[i, k] = 4
+                        rec_flag[i, k] = FLAG_RETIRED
                     continue
                 # 2. uplink: the state report of t_k
                 # (a draw the network does not use is its neutral value, see _u)
@@ -293,9 +300,9 @@ def _advance(
                     rs_i[i, RRETIRED] = 1
                     rs_i[i, RLASTK] = k
                     if record:
-                        rec_flag[i, k] = 4
+                        rec_flag[i, k] = FLAG_RETIRED
                     continue
-                kind = -1
+                kind = MSG_NONE
                 fresh_rep = False
                 if sp_i[i, SHAS] == 1 and sp_i[i, SNEW] == 1:
                     sp_i[i, SNEW] = 0
@@ -342,23 +349,23 @@ def _advance(
                         sp_f[i, STHL] = tho
                         sp_i[i, SSEQ] += 1
                         leg_i[i, leg, LUPD] += 1
-                        kind = 0
+                        kind = MSG_COMMAND
                 # repair: the report shows the robot not holding the last command although
                 # that command had time to arrive (lost, or the watchdog stopped it)
-                if (kind < 0 and repair == 1 and fresh_rep and sp_i[i, SNUP] > 0
+                if (kind == MSG_NONE and repair == 1 and fresh_rep and sp_i[i, SNUP] > 0
                         and sp_i[i, SLEG] == sp_i[i, SLEGEVAL]
                         and (sp_f[i, SU1R] != sp_f[i, SU1H] or sp_f[i, SU2R] != sp_f[i, SU2H])
                         and sp_f[i, STREP] >= sp_i[i, SKLASTTX] * h + dmax):
-                    kind = 2
+                    kind = MSG_REPAIR
                     sp_i[i, SNREP] += 1
                     leg_i[i, sp_i[i, SLEGEVAL], LREP] += 1
-                if (kind < 0 and nka > 0 and sp_i[i, SNUP] > 0
+                if (kind == MSG_NONE and nka > 0 and sp_i[i, SNUP] > 0
                         and k - sp_i[i, SKLASTTX] >= nka):
-                    kind = 1
+                    kind = MSG_KEEPALIVE
                     sp_i[i, SNKA] += 1
                     leg_i[i, sp_i[i, SLEGEVAL], LKA] += 1
-                if kind >= 0:
-                    flag |= 2
+                if kind != MSG_NONE:
+                    flag |= FLAG_SENT
                     sent[i, kd] = 1
                     sp_i[i, SKLASTTX] = k
                     out_f[i, 0] = sp_f[i, SU1H]
@@ -378,7 +385,7 @@ def _advance(
                                   inbox_n)
                 if record:
                     if rs_i[i, RWDSTOP] == 1:
-                        flag |= 1
+                        flag |= FLAG_WATCHDOG
                     rec_flag[i, k] = flag
         for k in range(ka, kb):
             kd = k - k_start

@@ -1,6 +1,7 @@
 """The fleet engine's state, declared once: status codes, the columns of the robot,
-supervisor, message, leg, report and inbox arrays, the draw slots and the packed network
-settings (:meth:`etnav.fleet.network.Link._packed`), and :func:`init_fleet`.
+supervisor, message, leg, report and inbox arrays, the downlink message kinds, the bits of
+the per-tick record flags, the draw slots and the packed network settings
+(:meth:`etnav.fleet.network.Link._packed`), and :func:`init_fleet`.
 
 The constants are module globals, so Numba compiles them in as literals.
 """
@@ -41,6 +42,15 @@ NSI = 13
 # seq, leg, kind
 NMF = 7
 NMI = 4
+# downlink message kinds (the message's int field ``kind``; :class:`etnav.fleet.MessageKind`)
+MSG_NONE = -1  # no message this tick
+MSG_COMMAND = 0  # a new command, sent by the trigger
+MSG_KEEPALIVE = 1  # the held command again, for the robot's watchdog
+MSG_REPAIR = 2  # the held command again: the robot's report showed it without it
+# bits of the per-tick record flags (FleetResult.flags; :class:`etnav.fleet.TickFlag`)
+FLAG_WATCHDOG = 1  # the watchdog holds the robot stopped
+FLAG_SENT = 2  # the supervisor emitted a downlink message for the robot
+FLAG_RETIRED = 4  # the robot's mission is over (done, time limit or invalid)
 # per-leg outputs
 LT0, LT1, LS, LIH, LEINIT, LX0, LY0, LX1, LY1 = range(9)
 NLF = 9

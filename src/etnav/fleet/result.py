@@ -1,6 +1,7 @@
 """The outcome of a fleet run: :class:`FleetResult` (per robot and per leg, with its
-summary and tables), :class:`MissionStatus`, the robots' status messages, and
-:func:`collect_result`, which reads them off the fleet engine's state arrays
+summary and tables), :class:`MissionStatus`, :class:`MessageKind` and :class:`TickFlag`
+(the names of the engine's message kinds and record flag bits), the robots' status
+messages, and :func:`collect_result`, which reads them off the fleet engine's state arrays
 (:mod:`etnav.engine.fleet_state`).
 """
 
@@ -9,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from enum import IntEnum
+from enum import IntEnum, IntFlag
 from typing import Any, overload
 
 import numpy as np
@@ -21,7 +22,7 @@ from ..triggers.base import SampledTrigger
 from .missions import Mission
 from .network import Network
 
-__all__ = ["FleetResult", "MissionStatus", "collect_result"]
+__all__ = ["FleetResult", "MessageKind", "MissionStatus", "TickFlag", "collect_result"]
 
 F = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -33,6 +34,26 @@ class MissionStatus(IntEnum):
     COMPLETED = S.COMPLETED
     TIME_LIMIT = S.TIME_LIMIT
     INVALID_INPUT = S.INVALID
+
+
+class MessageKind(IntEnum):
+    """Kind of a downlink message the supervisor emits (counted in
+    :attr:`FleetResult.updates`, :attr:`~FleetResult.keepalives` and
+    :attr:`~FleetResult.repairs`); the engine's ``MSG_*`` constants."""
+
+    COMMAND = S.MSG_COMMAND
+    KEEPALIVE = S.MSG_KEEPALIVE
+    REPAIR = S.MSG_REPAIR
+
+
+class TickFlag(IntFlag):
+    """Bits of :attr:`FleetResult.flags` (one int8 per robot and tick, with
+    ``record=True``); the engine's ``FLAG_*`` constants. Test a bit with
+    ``result.flags & TickFlag.WATCHDOG``."""
+
+    WATCHDOG = S.FLAG_WATCHDOG  #: the watchdog holds the robot stopped
+    SENT = S.FLAG_SENT  #: the supervisor emitted a downlink message for the robot
+    RETIRED = S.FLAG_RETIRED  #: the robot's mission is over
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +80,9 @@ class FleetResult:
     max_u1, max_u2 : largest ``|u1|``, ``|u2|`` the robot ever applied.
     leg_T, leg_s, leg_m_s, leg_m_d, leg_m_h, leg_updates, leg_keepalives : per leg.
     channel : (ticks, 4) int64: commands offered, sent, queued after the tick, dropped.
+    positions : (N, ticks, 3) poses at every tick, with ``record=True`` (else None).
+    flags : (N, ticks) int8 :class:`TickFlag` bits at every tick, with ``record=True``
+        (else None).
     """
 
     trigger: str

@@ -23,6 +23,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from ..errors import ValidationError
+from ..fleet.result import TickFlag
 from ..fleet.simulate import FleetResult
 
 __all__ = ["animate", "plot_channel", "plot_paths", "plot_robustness"]
@@ -63,7 +64,7 @@ def plot_paths(result: FleetResult, *, max_robots: int | None = None) -> Figure:
         ax.plot(result.waypoints[i, :m, 0], result.waypoints[i, :m, 1], "o", ms=ms,
                 mfc="none", color=col)
         if result.flags is not None:
-            st = (result.flags[i] & 1).astype(bool)
+            st = (result.flags[i] & TickFlag.WATCHDOG).astype(bool)
             ax.plot(pos[i, st, 0], pos[i, st, 1], "x", ms=ms, color="k", lw=0.5)
     ax.plot(result.x0[:n, 0], result.x0[:n, 1], "k^", ms=ms + 1, label="start")
     ax.plot([], [], "o", ms=3, mfc="none", color="0.4", label="waypoint")
@@ -187,10 +188,13 @@ def animate(result: FleetResult, path: str | Path, *, fps: int = 10,
 
     def update(f: int) -> Any:
         sc.set_offsets(pos[:, f, :2])
-        cols = np.where((result.flags[:, f] & 1).astype(bool), "red",
-                        np.where((result.flags[:, f] & 4).astype(bool), "green", "tab:blue")) \
-            if result.flags is not None else "tab:blue"
-        sc.set_color(cols)  # type: ignore[arg-type]
+        if result.flags is None:
+            cols: Any = "tab:blue"
+        else:
+            fl = result.flags[:, f]
+            cols = np.where((fl & TickFlag.WATCHDOG).astype(bool), "red",
+                            np.where((fl & TickFlag.RETIRED).astype(bool), "green", "tab:blue"))
+        sc.set_color(cols)
         trails.set_segments(list(pos[:, max(0, f - trail_ticks):f + 1, :2]))
         title.set_text(stamp(f))
         return sc, trails, title
