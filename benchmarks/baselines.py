@@ -41,8 +41,9 @@ try:  # the layout of issue 9
     from etnav.engine import heading as _heading
     from etnav.engine import kernel as _kernel
     from etnav.engine import step as _step
+    from etnav.laws.efimov_math import heading_error
 except ImportError:  # a 0.1.1 source tree (benchmarks/ab.py runs both): one flat module
-    from etnav import _kernel
+    from etnav import _kernel, heading_error
 
     _arcs = _heading = _step = _kernel
 
@@ -154,7 +155,7 @@ def run_etnav(w: Workload) -> Outcome:
         trigger=etnav.EventTriggered(alpha=w.alpha, gamma=w.gamma, rate_hz=1.0 / w.h),
         eps=w.eps, t_max=w.t_max,
     )
-    e0 = np.abs(etnav.heading_error(w.X0))
+    e0 = np.abs(heading_error(w.X0))
     return Outcome(
         status=r.status, T=r.T, s=r.s, ih=r.m_h * e0, e_init=e0, final=r.final,
         updates=r.updates, n_ticks=r.n_ticks, x0=w.X0, u1max=w.u1max,

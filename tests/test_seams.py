@@ -23,6 +23,7 @@ from etnav.errors import ValidationError
 from etnav.fleet.missions import Mission
 from etnav.fleet.simulate import simulate_fleet
 from etnav.laws import Efimov, Law
+from etnav.laws.efimov_math import heading_error
 
 POSES = etnav.initial_pose(np.array([0.6, 1.5, 3.0, 2.0, 4.0, 1.0]),
                            np.array([0.2, -1.0, 0.5, 2.0, -0.3, 1.2]))
@@ -157,7 +158,7 @@ def test_compiled_law_equals_numpy_mirror(make: Any, x: float, y: float, th: flo
     lp = np.array([float(v) for v in law.params()])
     X = np.array([x, y, th])
     cs, sn = math.cos(th), math.sin(th)
-    e = float(etnav.heading_error(X))
+    e = float(heading_error(X))
     r2 = x * x + y * y
     u1, u2 = type(law).control(lp, x, y, th, cs, sn, e, r2, u1max, u2max)
     U = law.mirror(X, u1max, u2max)
