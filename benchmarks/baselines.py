@@ -170,7 +170,7 @@ def _wrap(a: F) -> F:
 
 
 def _arc_point(x: F, y: F, c: F, s: F, u1: F, u2: F, tau: Any) -> tuple[F, F, F, F]:
-    """Vectorised :func:`etnav._arcs.arc_point` (half-angle form)."""
+    """Vectorised :func:`etnav.engine.arcs.arc_point` (half-angle form)."""
     hb = 0.5 * u2 * tau
     sb = np.sin(hb)
     cb = np.cos(hb)
@@ -183,7 +183,7 @@ def _arc_point(x: F, y: F, c: F, s: F, u1: F, u2: F, tau: Any) -> tuple[F, F, F,
 
 
 def _root_in(x: F, y: F, c: F, s: F, u1: F, u2: F, lo: F, hi: F, eps2: F) -> F:
-    """Vectorised :func:`etnav._arcs._root_in` (Illinois with bisection every 8th)."""
+    """Vectorised :func:`etnav.engine.arcs._root_in` (Illinois with bisection every 8th)."""
     lo = lo.copy()
     hi = hi.copy()
     px, py, _, _ = _arc_point(x, y, c, s, u1, u2, lo)
@@ -215,7 +215,7 @@ def _root_in(x: F, y: F, c: F, s: F, u1: F, u2: F, lo: F, hi: F, eps2: F) -> F:
 
 
 def _first_entry(x: F, y: F, c: F, s: F, u1: F, u2: F, h: F, eps2: F) -> F:
-    """Vectorised :func:`etnav._arcs.first_entry`: earliest ``tau`` in ``(0, h]`` with
+    """Vectorised :func:`etnav.engine.arcs.first_entry`: earliest ``tau`` in ``(0, h]`` with
     ``|p(tau)| <= eps``, ``-1`` where none."""
     npieces = np.maximum(1, np.ceil(np.abs(u2) * h / (0.5 * PI))).astype(np.int64)
     dt = h / npieces
@@ -258,7 +258,7 @@ def _first_entry(x: F, y: F, c: F, s: F, u1: F, u2: F, h: F, eps2: F) -> F:
 
 
 def _abs_quad_integral(e0: F, em: F, e1: F, tau: F) -> F:
-    """Vectorised :func:`etnav._heading.abs_quad_integral`."""
+    """Vectorised :func:`etnav.engine.heading.abs_quad_integral`."""
     c = 2.0 * (e1 - 2.0 * em + e0)
     a = (e1 - e0) - c
     r1 = np.full(e0.shape, 2.0)
@@ -311,7 +311,7 @@ def _abs_quad_integral(e0: F, em: F, e1: F, tau: F) -> F:
 
 
 def _quintic_abs_integral(f0: F, fm: F, f1: F, d0: F, dm: F, d1: F) -> F:
-    """Vectorised :func:`etnav._heading._quintic_abs_integral`: ``int_0^1 |p|`` for the
+    """Vectorised :func:`etnav.engine.heading._quintic_abs_integral`: ``int_0^1 |p|`` for the
     quintic Hermite interpolant, sign changes bracketed on 4 panels and refined by
     safeguarded Newton, then integrated exactly piece by piece."""
     c0 = f0
@@ -361,14 +361,14 @@ def _quintic_abs_integral(f0: F, fm: F, f1: F, d0: F, dm: F, d1: F) -> F:
 
 def _sample_heading(x: F, y: F, th: F, c: F, s: F, q: F, r2: F, e0: F, u1: F, u2: F,
                     tau: F) -> tuple[F, F, F, F, F, F, F, int]:
-    """Vectorised :func:`etnav._heading.sample_heading`: the arc's end and the sample's
+    """Vectorised :func:`etnav.engine.heading.sample_heading`: the arc's end and the sample's
     ``int |e| dt``: the quintic Hermite through ``e`` and ``e'`` at 0, tau/2, tau,
     integrated exactly with its kinks (the kink-exact quadratic where ``|e| < E_SMALL``).
 
     Two kinds of rare sample go run by run through the kernel's compiled scalar code,
     since they do not vectorise: those close to the waypoint (cut into pieces by
-    :func:`etnav._heading.near_heading`) and those where ``e`` may cross ``+-pi``
-    (:func:`etnav._heading._quintic_abs_integral` with its three levels). The last value
+    :func:`etnav.engine.heading.near_heading`) and those where ``e`` may cross ``+-pi``
+    (:func:`etnav.engine.heading._quintic_abs_integral` with its three levels). The last value
     returned is the number of such samples.
     """
     xm, ym, cm, sm = _arc_point(x, y, c, s, u1, u2, 0.5 * tau)
