@@ -77,3 +77,19 @@ def test_progress_bar_on_stderr_and_off_when_asked() -> None:
         counted.advance(task)
     assert counted.tasks[0].completed == 1
     assert on_terminal(False) is False  # quiet wins everywhere
+
+
+def test_version_and_short_help() -> None:
+    import subprocess
+    import sys
+
+    import etnav
+
+    run = [sys.executable, "-m", "etnav"]
+    out = subprocess.run([*run, "--version"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == f"etnav {etnav.__version__}"
+    long = subprocess.run([*run, "--help"], capture_output=True, text=True, timeout=120)
+    short = subprocess.run([*run, "-h"], capture_output=True, text=True, timeout=120)
+    assert short.returncode == 0 and short.stdout == long.stdout and "Commands" in short.stdout
+    sub = subprocess.run([*run, "simulate", "-h"], capture_output=True, text=True, timeout=120)
+    assert sub.returncode == 0 and "--controller" in sub.stdout

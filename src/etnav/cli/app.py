@@ -29,6 +29,8 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # -h as well as --help, on every command (the convention of the tools people know)
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 
 
@@ -176,7 +178,18 @@ def main(argv: list[str] | None = None) -> None:
     sys.exit(rv if isinstance(rv, int) else 0)
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from .._version import __version__
+
+        typer.echo(f"etnav {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: bool = typer.Option(False, "--version", help="Print etnav's version and exit.",
+                                 is_eager=True, callback=_print_version),
+) -> None:
     """Event-triggered bounded navigation of unicycle robots (etnav)."""
 
