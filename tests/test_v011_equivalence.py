@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 REF = json.loads((ROOT / "tests" / "data" / "v011.json").read_text())
 
 
-def _golden() -> Any:
+def _load_golden() -> Any:
     path = ROOT / "scripts" / "golden_v011.py"
     spec = importlib.util.spec_from_file_location("golden_v011", path)
     assert spec is not None and spec.loader is not None
@@ -24,12 +24,15 @@ def _golden() -> Any:
     return mod
 
 
+GOLDEN = _load_golden()
+
+
 def test_references_come_from_0_1_1() -> None:
     assert REF["etnav_version"] == "0.1.1"
 
 
 def test_reproduce_tables_equal_0_1_1() -> None:
-    got = _golden().reproduce_digests()
+    got = GOLDEN.reproduce_digests()
     assert got == REF["reproduce"]
 
 
@@ -41,5 +44,5 @@ def test_perfect_network_fleet_summary_equals_0_1_1(case: str) -> None:
     sc = etnav.load_scenario(name)
     trig = sc.trigger if kind == "event" else etnav.Periodic(rate_hz=sc.trigger.rate_hz)
     s = sc.run(trigger=trig, network=etnav.Network()).summary()
-    got = {k: v for k, v in s.items() if k not in _golden().UNTIMED}
+    got = {k: v for k, v in s.items() if k not in GOLDEN.UNTIMED}
     assert got == REF["fleet"][case]
