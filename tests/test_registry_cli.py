@@ -61,7 +61,7 @@ def no_compute(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_parameter_names_of_the_registered_kinds() -> None:
     assert registry.law_parameters("efimov") == ("k1", "k2", "eta", "gamma")
     assert registry.law_parameters("satp") == ("kp", "kh")
-    assert registry.trigger_parameters("event") == ("alpha", "gamma", "rate_hz")
+    assert registry.trigger_parameters("event") == ("alpha", "gamma", "rate_hz", "tie")
     assert registry.trigger_parameters("periodic") == ("rate_hz",)
     assert registry.trigger_parameters("continuous") == ()
     assert registry.trigger_parameters("every-kth") == ("k", "rate_hz")

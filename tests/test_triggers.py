@@ -221,7 +221,7 @@ def test_make_trigger_and_params_matrix() -> None:
         make_trigger("sometimes")
     assert exc.value.field == "trigger" and "'event'" in str(exc.value)
     P = params_matrix(EventTriggered(alpha=np.array([0.2, 0.4, 0.6])), 3)
-    assert P.shape == (3, 1) and P.flags.c_contiguous
+    assert P.shape == (3, 2) and P.flags.c_contiguous
     np.testing.assert_array_equal(P[:, 0], [0.2, 0.4, 0.6])
     assert params_matrix(Periodic(), 4).shape == (4, 1)
 
@@ -229,3 +229,18 @@ def test_make_trigger_and_params_matrix() -> None:
 def test_time_limit_with_user_trigger() -> None:
     res = simulate(initial_pose(50.0, 1.0), trigger=EveryNth(n=2.0), t_max=2.0)
     assert res.status[0] == Status.TIME_LIMIT and res.updates[0] == 5
+
+
+def test_tie_hold_is_the_strict_reading_of_9() -> None:
+    # at the paper's tuning most ticks are exact ties W_held == alpha W_now (alpha = 1):
+    # the strict reading keeps the held command there, so it sends fewer messages, and
+    # every message it sends is one that (9) as printed would also have sent
+    from etnav import EventTriggered, initial_pose, simulate
+    X0 = initial_pose(np.array([2.0, 5.0]), np.deg2rad([95.0, 95.0]))
+    send = simulate(X0, trigger=EventTriggered(alpha=1.0, tie="send"))
+    hold = simulate(X0, trigger=EventTriggered(alpha=1.0, tie="hold"))
+    assert (hold.updates <= send.updates).all() and hold.updates.sum() < send.updates.sum()
+    assert (hold.status == 0).all() and (send.status == 0).all()
+    with pytest.raises(ValidationError) as exc:
+        EventTriggered(tie="strict")
+    assert exc.value.field == "tie" and "'hold'" in str(exc.value)

@@ -107,7 +107,10 @@ def decide_periodic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def decide_event(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
-    """Event trigger (9): send when ``W(X, U(t_k)) >= alpha W(X, U(t))``; ``tp = [alpha]``."""
+    """Event trigger (9): send when ``W(X, U(t_k)) >= alpha W(X, U(t))``; ``tp = [alpha,
+    tie]``, ``tie = 1`` the strict reading ``>`` (a tie holds)."""
+    if tp[1] != 0.0:
+        return Wh > tp[0] * Wn
     return Wh >= tp[0] * Wn
 
 
