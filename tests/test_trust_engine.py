@@ -40,7 +40,7 @@ from etnav.simulate import (
     stall_window,
 )
 
-SIM = sys.modules["etnav.simulate"]  # the module (the package exports the function)
+SAMPLED = sys.modules["etnav._sampled"]  # where the batch is cut into parts
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 FIELDS = ("status", "T", "s", "m_s", "m_d", "m_h", "updates", "tf", "min_iet", "mean_iet",
@@ -383,8 +383,8 @@ def test_chunked_batch_equals_one_call_bit_for_bit(monkeypatch, record) -> None:
     X[5] = [np.nan, 0.0, 0.0]
     trig = etnav.EventTriggered(alpha=rng.uniform(0.2, 1.0, 90))
     one = simulate(X, trigger=trig, record=record, throw=False)
-    monkeypatch.setattr(SIM, "CHUNK_WORK", 500)
-    assert len(SIM._chunks(X, np.full(90, 0.5), np.full(90, 1.65), np.full(90, 0.2),
+    monkeypatch.setattr(SAMPLED, "CHUNK_WORK", 500)
+    assert len(SAMPLED._chunks(X, np.full(90, 0.5), np.full(90, 1.65), np.full(90, 0.2),
                            np.full(90, 1e4))) > 10
     parts = simulate(X, trigger=trig, record=record, throw=False)
     _same_bits(one, parts)
@@ -399,7 +399,7 @@ def test_record_with_a_long_default_limit_runs_twice_to_the_same_bits(monkeypatc
     tick counts, then again with exactly that room."""
     X = initial_pose(np.array([3.0, 8.0, 1.0]), np.array([0.3, -2.0, 1.0]))
     plain = simulate(X)
-    monkeypatch.setattr(SIM, "REC_BYTES", 1000)
+    monkeypatch.setattr(SAMPLED, "REC_BYTES", 1000)
     rec = simulate(X, record=True)
     _same_bits(plain, rec)
     assert rec._record is not None and rec._record[1].shape[1] == plain.n_ticks.max() + 2

@@ -60,6 +60,13 @@ class Trajectory:
         Control held over each sample.
     sent : (K,) bool array
         Whether a message was sent at each tick.
+    observed : (K, 3) array or None
+        With stages (:mod:`etnav.stages`): the state the law and the trigger used at each
+        tick (the observer's estimate, predicted over the input delay).
+    estimate : (K, 3) array or None
+        With stages: the observer's estimate of the state at each tick.
+    covariance : (K, 3, 3) array or None
+        With the ``ekf`` observer: the estimate's covariance (zeros otherwise).
     """
 
     t: F
@@ -67,6 +74,11 @@ class Trajectory:
     U: F
     sent: NDArray[np.bool_]
     gamma: float = 1.0
+    observed: F | None = None
+    estimate: F | None = None
+    covariance: F | None = None
+    #: Whether the robot applied the held ``U`` (no actuator stage): :meth:`dense` needs it.
+    applies_U: bool = True
 
     @property
     def event_times(self) -> F:
@@ -79,6 +91,10 @@ class Trajectory:
         Returns ``(t, X)`` with shapes ``(M,)`` and ``(M, 3)``.
         """
         dt = float(check_real("dt", dt, low=0.0, where="Trajectory.dense"))
+        if not self.applies_U:
+            raise ValidationError("dense", "a run with an actuator stage",
+                                  "a run whose robot applied the held U (no slip, disturbance "
+                                  "or delay): use the tick states X")
         ts, xs = [], []
         for k in range(len(self.U)):
             t0, t1 = self.t[k], self.t[k + 1]
@@ -125,6 +141,9 @@ class SimulationResult:
     _record: tuple[Any, ...] | None = field(default=None, repr=False)
     #: Registered name of the control law that ran (``"efimov"``: the paper's (5)).
     controller: str = "efimov"
+    #: With an actuator stage: (N, 2) largest applied ``|u1|`` (m/s), ``|u2|`` (rad/s);
+    #: the commanded values stay within the limits, the applied ones may not.
+    u_applied_max: F | None = None
 
     def __len__(self) -> int:
         return len(self.T)
@@ -178,12 +197,21 @@ class SimulationResult:
         if kind == "continuous":
             t, X = self._record[1][i]
             return Trajectory(t=t, X=X, U=np.zeros((0, 2)), sent=np.zeros(0, bool))
-        _, rec_X, rec_U, rec_sent, h, gamma = self._record
+        _, rec_X, rec_U, rec_sent, h, gamma, rec_obs = self._record
         k = int(self.n_ticks[i])
         t = np.append(np.arange(k) * h[i], self.T[i])
+        extra: dict[str, Any] = {}
+        if rec_obs is not None:
+            o = rec_obs[i, :k]
+            cov = np.empty((k, 3, 3))
+            for (r, c), j in zip(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)),
+                                 range(6, 12), strict=True):
+                cov[:, r, c] = cov[:, c, r] = o[:, j]
+            extra = {"observed": o[:, :3].copy(), "estimate": o[:, 3:6].copy(),
+                     "covariance": cov, "applies_U": self.u_applied_max is None}
         return Trajectory(
             t=t, X=rec_X[i, : k + 1].copy(), U=rec_U[i, :k].copy(), sent=rec_sent[i, :k].copy(),
-            gamma=float(gamma[i]),
+            gamma=float(gamma[i]), **extra,
         )
 
 

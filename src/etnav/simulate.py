@@ -7,16 +7,15 @@ controller runs through SciPy's ``solve_ivp`` with a terminal event at ``r = eps
 
 from __future__ import annotations
 
-import itertools
 import math
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._sampled import CHUNK_WORK, REC_BYTES, simulate_sampled
 from ._validate import check_choice, check_flag, check_real, per_run, states
 from .engine.continuous import simulate_continuous
-from .engine.kernel import mixed_order, run_batch, run_batch_uncached
 from .errors import ValidationError
 from .laws.base import Law, law_rules
 from .laws.efimov import Efimov
@@ -25,11 +24,14 @@ from .laws.resolve import resolve_law
 from .model.limits import Limits
 from .registry import get_trigger
 from .results import _MESSAGES, SimulationResult, Status, Trajectory, law_cause, likely_cause
-from .triggers.base import SampledTrigger, Trigger, params_matrix, rule_of, state_matrix
+from .stages import Actuator, Observer, Sensor, check_seed
+from .triggers.base import SampledTrigger, Trigger, params_matrix
 from .triggers.continuous import Continuous
 from .triggers.event import EventTriggered
 
 __all__ = [
+    "CHUNK_WORK",
+    "REC_BYTES",
     "SimulationResult",
     "Status",
     "Trajectory",
@@ -57,14 +59,6 @@ CAP_FACTOR = 100.0
 #: (:func:`stall_window`).
 STALL_FRACTION = 1e-3
 
-#: Runs per call of the compiled engine are limited so that a call does about this many
-#: robot-samples (estimated; about a second on two cores): Ctrl-C is handled between
-#: calls, and the results do not depend on the split.
-CHUNK_WORK = 10_000_000
-
-#: With ``record=True``, a record larger than this (bytes) for the time limit is not
-#: allocated up front: the batch runs once to learn its tick counts, then again.
-REC_BYTES = 2**28
 
 
 def initial_pose(distance: ArrayLike, heading_error: ArrayLike) -> F:
@@ -172,6 +166,10 @@ def simulate(
     record: bool = False,
     throw: bool | None = None,
     controller: Law | str | None = None,
+    sensor: Sensor | None = None,
+    actuator: Actuator | None = None,
+    observer: Observer | str | None = None,
+    seed: int = 0,
 ) -> SimulationResult:
     """Simulate the closed loop (1) under a control law and a trigger, from one or N
     initial states.
@@ -210,6 +208,15 @@ def simulate(
     controller : Law or str, optional
         The control law (:mod:`etnav.laws`): a law object or a registered name. Default
         the paper's law (5), :class:`~etnav.laws.Efimov` with ``gains``.
+    sensor, actuator, observer : optional
+        The stages between the robot and the supervisor (:mod:`etnav.stages`): a noisy
+        :class:`~etnav.stages.Sensor`, an :class:`~etnav.stages.Actuator` with slip,
+        disturbance and delay, an :class:`~etnav.stages.Observer` (or its kind,
+        ``"none"``, ``"predictor"``, ``"ekf"``). Default: the identity (the stage-free
+        run, bit for bit). Sampled triggers only.
+    seed : int, default 0
+        Seed of the stages' random numbers, in [0, 2**53). A draw depends only on the
+        seed, the run's index in the batch, the tick and its slot: same seed, same bits.
 
     Returns
     -------
@@ -239,6 +246,10 @@ def simulate(
     if not isinstance(trigger, Trigger):
         raise ValidationError("trigger", trigger, "an etnav trigger (Continuous, Periodic, ...)")
     stop = check_choice("stop", stop, ("crossing", "tick"))  # type: ignore[assignment]
+    stages = _stages(sensor, actuator, observer, seed)
+    if stages is not None and not isinstance(trigger, SampledTrigger):
+        raise ValidationError("trigger", trigger.name, "a sampled trigger with sensor, "
+                              "actuator or observer stages")
     record = check_flag("record", record)
     if throw is not None:
         throw = check_flag("throw", throw)
@@ -310,13 +321,15 @@ def simulate(
                 win = np.minimum(np.ceil(stall_window(again, u1max, u2max, h) / h), 2.0**62)
             stall_k = win.astype(np.int64)
         _check_ticks(tmax, h, user_tmax, bad, single)
-        out = _simulate_sampled(
+        out = simulate_sampled(
             trigger, law, Xrun, u1max, u2max, eps_a, h, tmax, stall_k, stop == "tick", record,
+            stages,
         )
     else:
         raise ValidationError("trigger", trigger, "Continuous or a SampledTrigger subclass")
 
-    status, T, s, ih, e_init, final, updates, min_iet, mean_iet, n_ticks, rec = out
+    status, T, s, ih, e_init, final, updates, min_iet, mean_iet, n_ticks, rec = out[:11]
+    u_app = out[11] if len(out) > 11 else None
     status[bad] = Status.INVALID_INPUT
     for i in np.flatnonzero(~bad & (status == Status.TIME_LIMIT)):
         if user_tmax:
@@ -359,7 +372,23 @@ def simulate(
         trigger=trigger.name, status=status, messages=messages, T=T, s=s, m_s=m_s, m_d=m_d,
         m_h=m_h, updates=updates, tf=tf, min_iet=min_iet, mean_iet=mean_iet, x0=X,
         final=final, n_ticks=n_ticks, _record=rec, controller=law.name,
+        u_applied_max=None if u_app is None or stages is None or stages[1].is_identity
+        else u_app,
     )
+
+
+def _stages(sensor: Any, actuator: Any, observer: Any, seed: Any
+            ) -> tuple[Sensor, Actuator, Observer, int] | None:
+    """Validated stages, or None when all are the identity (the stage-free engine)."""
+    seed = check_seed(seed)
+    if isinstance(observer, str):
+        observer = Observer(observer)
+    for name, v, cls in (("sensor", sensor, Sensor), ("actuator", actuator, Actuator),
+                         ("observer", observer, Observer)):
+        if v is not None and not isinstance(v, cls):
+            raise ValidationError(name, v, f"an etnav.stages.{cls.__name__} or None")
+    st = (sensor or Sensor(), actuator or Actuator(), observer or Observer(), seed)
+    return None if all(x.is_identity for x in st[:3]) else st
 
 
 def _far_starts(r0: F, u1max: F, h: F, bad: NDArray[np.bool_], single: bool, throw: bool,
@@ -418,78 +447,3 @@ def _stall_message(trigger: Trigger, final: F, T: float, h: float, again: float,
         )
     return (f"stalled at T = {T:.6g} s: the distance to the waypoint ({r:.4g} m) did not "
             f"fall by {100 * STALL_FRACTION:g} % in {win:.4g} s; likely cause: {cause}")
-
-
-def _simulate_sampled(
-    trigger: SampledTrigger, law: Law, X: F, u1max: F, u2max: F, eps: F, h: F, tmax: F,
-    stall_k: NDArray[np.int64], stop_at_tick: bool, record: bool,
-) -> tuple[Any, ...]:
-    n = X.shape[0]
-    tparams = params_matrix(trigger, n)
-    tstate = state_matrix(trigger, n)
-    lawp = params_matrix(law, n)
-    status = np.empty(n, np.int8)
-    T, s, ih, e_init = (np.empty(n) for _ in range(4))
-    final = np.empty((n, 3))
-    updates = np.empty(n, np.int64)
-    min_iet, first, last = (np.empty(n) for _ in range(3))
-    n_ticks = np.empty(n, np.int64)
-    kmax = np.ceil(tmax / h - 1e-9)
-    decide, kind = rule_of(trigger)
-    law_u, law_w, law_id = law_rules(law)
-    builtin = decide is None and law_u is None
-    kernel = run_batch if builtin else run_batch_uncached
-    X = np.ascontiguousarray(X)
-    shrink2 = (1.0 - STALL_FRACTION) ** 2
-    state0 = tstate.copy()  # a second pass (record) starts from the same state
-
-    def run(rec_X: F, rec_U: F, rec_sent: NDArray[np.bool_], record: bool) -> None:
-        tstate[:] = state0
-        for a, b in _chunks(X, u1max, u2max, h, kmax):
-            r = (slice(a, b),) if record else (slice(0, 1),)
-            kernel(
-                law_u, law_w, law_id, lawp[a:b], decide, kind, mixed_order(b - a), X[a:b],
-                u1max[a:b], u2max[a:b], eps[a:b], h[a:b], tmax[a:b], stall_k[a:b], shrink2,
-                tparams[a:b], tstate[a:b], stop_at_tick, record, status[a:b], T[a:b], s[a:b],
-                ih[a:b], e_init[a:b], final[a:b], updates[a:b], min_iet[a:b], first[a:b],
-                last[a:b], n_ticks[a:b], rec_X[r], rec_U[r], rec_sent[r],
-            )
-
-    no_rec = np.empty((1, 1, 3)), np.empty((1, 1, 2)), np.empty((1, 1), bool)
-    rec = None
-    if record:
-        kk = int(kmax.max()) + 1 if n else 1
-        if n * kk * 48 > REC_BYTES:
-            # a long limit (the default cap): run once to learn the ticks each run
-            # takes, then again with room for exactly those (same inputs, same bits)
-            run(*no_rec, False)
-            kk = int(n_ticks.max()) + 1
-        rec_X = np.full((n, kk + 1, 3), np.nan)
-        rec_U = np.full((n, kk, 2), np.nan)
-        rec_sent = np.zeros((n, kk), np.bool_)
-        run(rec_X, rec_U, rec_sent, True)
-        rec = ("sampled", rec_X, rec_U, rec_sent, h, per_run("gamma", law.v_weight(), n))
-    else:
-        run(*no_rec, False)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        mean_iet = np.where(updates > 1, (last - first) / (updates - 1), np.nan)
-    return status, T, s, ih, e_init, final, updates, min_iet, mean_iet, n_ticks, rec
-
-
-def _chunks(X: F, u1max: F, u2max: F, h: F, kmax: F) -> list[tuple[int, int]]:
-    """Contiguous ``[a, b)`` parts of the batch of about :data:`CHUNK_WORK` estimated
-    robot-samples each (a run is estimated at twice its straight run plus a half turn,
-    at most its tick limit)."""
-    n = X.shape[0]
-    if n == 0:
-        return []
-    r = np.hypot(X[:, 0], X[:, 1])
-    est = np.minimum(kmax, (2.0 * r / u1max + math.pi / u2max + 1.0) / h)
-    cum = np.cumsum(np.nan_to_num(est, nan=1.0))
-    if cum[-1] <= CHUNK_WORK:
-        return [(0, n)]
-    cuts = np.searchsorted(cum, np.arange(CHUNK_WORK, cum[-1], CHUNK_WORK), side="right")
-    edges = np.unique(np.concatenate(([0], np.minimum(cuts, n), [n])))
-    return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]
-
-

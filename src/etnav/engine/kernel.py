@@ -40,6 +40,27 @@ from numpy.typing import NDArray
 from .arcs import first_entry, wrap
 from .heading import sample_heading
 from .jit import CACHE
+from .stages import (
+    BTH,
+    BX,
+    BY,
+    NTH,
+    NXY,
+    OBS,
+    OBS_EKF,
+    OBS_NONE,
+    R_FLOOR,
+    TAU_A,
+    TAU_B,
+    applied,
+    arc_pose,
+    disturbance,
+    ekf_predict,
+    ekf_update,
+    held_at,
+    predict_delay,
+    sense,
+)
 from .step import EVENT, PERIODIC, book_send, decide_event, decide_periodic, decision
 
 CONVERGED = 0
@@ -112,6 +133,10 @@ def _run_batch(
     rec_X,
     rec_U,
     rec_sent,
+    sp,
+    n_hist,
+    u_app,
+    rec_obs,
 ):
     """Advance every robot to the ``eps`` circle or its time limit (see module doc).
 
@@ -131,6 +156,12 @@ def _run_batch(
     state, updated in place); outputs are written in place. ``rec_*`` are written only
     when ``record`` is true and must then have room for ``ceil(max(t_max) / h) + 1``
     ticks.
+
+    ``sp`` is ``None`` (no stages: Numba compiles them away) or the (N, C) stage rows of
+    :mod:`etnav.engine.stages` (sensor, observer, actuator); ``n_hist`` the length of the
+    ring of held commands the delay needs, ``u_app`` (N, 2) receives the largest applied
+    ``|u1|``, ``|u2|`` and ``rec_obs`` (when recording with stages) per tick the
+    observation, the estimate and its covariance's upper triangle.
 
     Stall rule: a run whose squared distance has not fallen below ``stall_shrink2`` times
     its value at the last mark within ``stall_k[i]`` ticks stops with :data:`STALLED`
@@ -174,15 +205,94 @@ def _run_batch(
         win = stall_k[i]
         c = math.cos(th)
         s = math.sin(th)
+        if sp is not None:
+            sp_i = sp[i]
+            hist = np.zeros((n_hist, 2))
+            P = np.zeros((3, 3))
+            Wk = np.empty((3, 3, 3))
+            obs_kind = int(sp_i[OBS])
+            exact = (sp_i[NXY] == 0.0 and sp_i[NTH] == 0.0 and sp_i[BX] == 0.0
+                     and sp_i[BY] == 0.0 and sp_i[BTH] == 0.0)
+            delayed = sp_i[TAU_A] > 0.0 or sp_i[TAU_B] > 0.0
+            ex = x
+            ey = y
+            eth = th
+            ec = c
+            es = s
+            ee = e
+            a1max = 0.0
+            a2max = 0.0
         if r2 <= eps2:
             st = CONVERGED
         else:
             while k < kmax:
                 q = x * s - y * c
-                send, u1n, u2n, xo, yo, tho = decision(
-                    law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t, t_last,
-                    x, y, th, c, s, e, r2, u1m, u2m, u1h, u2h, xl, yl, thl,
-                )
+                if sp is None:
+                    send, u1n, u2n, xo, yo, tho = decision(
+                        law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t,
+                        t_last, x, y, th, c, s, e, r2, u1m, u2m, u1h, u2h, xl, yl, thl,
+                    )
+                else:
+                    # sensor, then the observer's estimate at t_k (see engine.stages)
+                    zx, zy, zth, got = sense(sp_i, k, x, y, th)
+                    if k == 0:
+                        P[0, 0] = P[1, 1] = max(sp_i[NXY] * sp_i[NXY], R_FLOOR)
+                        P[2, 2] = max(sp_i[NTH] * sp_i[NTH], R_FLOOR)
+                    elif obs_kind != OBS_NONE:
+                        # dead-reckon the estimate over the last sample's pieces
+                        ta = int(sp_i[TAU_A])
+                        tb = sp_i[TAU_B]
+                        for piece in range(2):
+                            if piece == 0:
+                                if tb <= 0.0:
+                                    continue
+                                pu1, pu2 = held_at(hist, k - ta - 2)
+                                L = tb
+                            else:
+                                pu1, pu2 = held_at(hist, k - ta - 1)
+                                L = hi_ - tb
+                            if obs_kind == OBS_EKF:
+                                ex, ey, eth, ec, es, ee = ekf_predict(
+                                    sp_i, P, ex, ey, eth, ec, es, ee, pu1, pu2, L)
+                            elif k - ta - 2 + piece >= 0:  # else: standing still
+                                ex, ey, eth, ec, es, ee = arc_pose(
+                                    ex, ey, eth, ec, es, ee, pu1, pu2, L)
+                    if got:
+                        if obs_kind == OBS_EKF and k > 0:
+                            ex, ey, eth = ekf_update(sp_i, P, Wk, ex, ey, eth, zx, zy, zth)
+                            ec = math.cos(eth)
+                            es = math.sin(eth)
+                            ee = wrap(eth - math.atan2(-ey, -ex))
+                        elif exact:  # the true state, with the engine's carried values
+                            ex, ey, eth, ec, es, ee = x, y, th, c, s, e
+                        else:
+                            ex, ey, eth = zx, zy, zth
+                            ec = math.cos(eth)
+                            es = math.sin(eth)
+                            ee = wrap(eth - math.atan2(-ey, -ex))
+                    ox, oy, oth, oc, os_, oe = ex, ey, eth, ec, es, ee
+                    if delayed and obs_kind != OBS_NONE:
+                        ox, oy, oth, oc, os_, oe = predict_delay(sp_i, hist, k, hi_, ox, oy,
+                                                                 oth, oc, os_, oe)
+                    send, u1n, u2n, xo, yo, tho = decision(
+                        law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t,
+                        t_last, ox, oy, oth, oc, os_, oe, ox * ox + oy * oy, u1m, u2m,
+                        u1h, u2h, xl, yl, thl,
+                    )
+                    if record:
+                        ro = rec_obs[i, k]
+                        ro[0] = ox
+                        ro[1] = oy
+                        ro[2] = oth
+                        ro[3] = ex
+                        ro[4] = ey
+                        ro[5] = eth
+                        ro[6] = P[0, 0]
+                        ro[7] = P[0, 1]
+                        ro[8] = P[0, 2]
+                        ro[9] = P[1, 1]
+                        ro[10] = P[1, 2]
+                        ro[11] = P[2, 2]
                 if send:
                     nup, t_first, t_last, miet = book_send(t, nup, t_first, t_last, miet)
                     u1h = u1n
@@ -197,19 +307,62 @@ def _run_batch(
                     rec_U[i, k, 0] = u1h
                     rec_U[i, k, 1] = u2h
                     rec_sent[i, k] = send
-                tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
-                    x, y, th, c, s, q, r2, e, u1h, u2h, hi_, eps[i], not stop_at_tick
-                )
-                ih += dih
-                s_acc += abs(u1h) * tau_s
+                if sp is None:
+                    tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
+                        x, y, th, c, s, q, r2, e, u1h, u2h, hi_, eps[i], not stop_at_tick
+                    )
+                    ih += dih
+                    s_acc += abs(u1h) * tau_s
+                    x = xe
+                    y = ye
+                    th = the
+                    e = ee_w
+                    r2 = x * x + y * y
+                    t_in = 0.0
+                else:
+                    # the robot applies slip * u(t - tau) + d: one or two exact arcs
+                    hist[k % n_hist, 0] = u1h
+                    hist[k % n_hist, 1] = u2h
+                    d1, d2 = disturbance(sp_i, k)
+                    ta = int(sp_i[TAU_A])
+                    tb = sp_i[TAU_B]
+                    t_in = 0.0
+                    tau = -1.0
+                    for piece in range(2):
+                        if piece == 0:
+                            if tb <= 0.0:
+                                continue
+                            j = k - ta - 1
+                            L = tb
+                        else:
+                            j = k - ta
+                            L = hi_ - tb
+                        pu1, pu2 = held_at(hist, j)
+                        a1, a2 = applied(sp_i, pu1, pu2, d1, d2)
+                        a1max = max(a1max, abs(a1))
+                        a2max = max(a2max, abs(a2))
+                        if j < 0 and a1 == 0.0 and a2 == 0.0:
+                            # no command yet: the robot stands still, exactly
+                            ih += abs(e) * L
+                            t_in += L
+                            continue
+                        tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
+                            x, y, th, c, s, x * s - y * c, r2, e, a1, a2, L, eps[i],
+                            not stop_at_tick
+                        )
+                        ih += dih
+                        s_acc += abs(a1) * tau_s
+                        x = xe
+                        y = ye
+                        th = the
+                        e = ee_w
+                        r2 = x * x + y * y
+                        if tau >= 0.0:
+                            break
+                        t_in += L
                 k += 1
-                x = xe
-                y = ye
-                th = the
-                e = ee_w
-                r2 = x * x + y * y
                 if tau >= 0.0:
-                    t = (k - 1) * hi_ + tau
+                    t = (k - 1) * hi_ + t_in + tau
                     st = CONVERGED
                     break
                 t = k * hi_
@@ -234,6 +387,9 @@ def _run_batch(
         first_send[i] = t_first
         last_send[i] = t_last
         n_ticks[i] = k
+        if sp is not None:
+            u_app[i, 0] = a1max
+            u_app[i, 1] = a2max
         if record:
             rec_X[i, k, 0] = x
             rec_X[i, k, 1] = y

@@ -1,0 +1,78 @@
+"""Stages benchmark (issue 11): the engine with a noisy sensor and the EKF against the
+noise-free engine, on the engine benchmark's workload, in the same run.
+
+Rates are robot-samples (ticks) per second of wall time; the ratio ``noisy / clean`` is
+the median over ``--repeat`` rounds, each round timing the variants back to back.
+Target: the ratio for ``noise_ekf`` at least 0.5.
+
+Usage::
+
+    python benchmarks/stages.py --json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numba
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import baselines as B
+
+import etnav
+from etnav.stages import Actuator, Observer, Sensor
+
+VARIANTS: dict[str, dict[str, Any]] = {
+    "clean": {},
+    "noise": {"sensor": Sensor(noise_xy=0.02, noise_theta=0.02)},
+    "noise_ekf": {"sensor": Sensor(noise_xy=0.02, noise_theta=0.02), "observer": Observer("ekf")},
+    "noise_ekf_delay_predict": {"sensor": Sensor(noise_xy=0.02, noise_theta=0.02),
+                                "observer": Observer("ekf"),
+                                "actuator": Actuator(delay=0.3, disturbance=(0.02, 0.05))},
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=20_000)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+    w = B.workload(a.n)
+    gains = etnav.Gains(k1=w.k1, k2=w.k2, eta=w.eta)
+    trig = etnav.EventTriggered(alpha=1.0, gamma=1.0)
+
+    def run(kw: dict[str, Any]) -> tuple[float, int]:
+        t0 = time.perf_counter()
+        r = etnav.simulate(w.X0, gains=gains, trigger=trig, seed=1, **kw)
+        return time.perf_counter() - t0, int(r.n_ticks.sum())
+
+    for kw in VARIANTS.values():  # compile (or load from cache) outside the timing
+        run(kw)
+    rates: dict[str, list[float]] = {k: [] for k in VARIANTS}
+    for _ in range(a.repeat):
+        for name, kw in VARIANTS.items():
+            dt, ticks = run(kw)
+            rates[name].append(ticks / dt)
+    clean = rates["clean"]
+    out = {
+        "benchmark": "stages", "n": a.n, "repeat": a.repeat,
+        "threads": numba.get_num_threads(),
+        "robot_samples_per_s": {k: statistics.median(v) for k, v in rates.items()},
+        "ratio_vs_clean": {k: statistics.median(x / c for x, c in zip(v, clean, strict=True))
+                           for k, v in rates.items() if k != "clean"},
+    }
+    out["target_noise_ekf_ratio"] = 0.5
+    out["meets_target"] = out["ratio_vs_clean"]["noise_ekf"] >= 0.5
+    print(json.dumps(out) if a.json else json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
