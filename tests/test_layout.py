@@ -134,9 +134,9 @@ LAYERS = (
      "_env"},
     {"model"},  # the robot: unicycle, arcs, velocity bounds (NumPy)
     {"engine"},  # compiled kernels
-    {"laws", "triggers"},  # the seams, side by side
+    {"laws", "triggers", "stages"},  # the seams, side by side
     {"results"},
-    {"simulate"},  # the single-robot front door
+    {"simulate", "_sampled"},  # the single-robot front door
     {"fleet"},
     {"study", "plots"},  # the paper's figures take a sweep; reproduce draws them
     {"cli", "__main__"},
