@@ -7,8 +7,8 @@ name maps to a class (or any callable) that builds the object from keyword param
 >>> from etnav import registry
 >>> registry.get_law("efimov", k1=3.0).params()[0]
 3.0
->>> sorted(registry.triggers())
-['continuous', 'event', 'periodic']
+>>> {"continuous", "periodic", "event", "self"} <= set(registry.triggers())
+True
 
 Adding a law or a trigger is one file plus one line, ``register_law("name", MyLaw)`` or
 ``register_trigger("name", MyTrigger)`` (see ``docs/developer.md``). The built-ins

@@ -144,6 +144,9 @@ class SimulationResult:
     #: With an actuator stage: (N, 2) largest applied ``|u1|`` (m/s), ``|u2|`` (rad/s);
     #: the commanded values stay within the limits, the applied ones may not.
     u_applied_max: F | None = None
+    #: (N,) state reports the supervisor needed: one per tick, or one per send for the
+    #: self-triggered rule (None for the continuous controller).
+    reports: NDArray[np.int64] | None = None
 
     def __len__(self) -> int:
         return len(self.T)

@@ -374,6 +374,8 @@ def simulate(
         final=final, n_ticks=n_ticks, _record=rec, controller=law.name,
         u_applied_max=None if u_app is None or stages is None or stages[1].is_identity
         else u_app,
+        reports=None if h is None else (
+            n_ticks.copy() if getattr(trigger, "reports_every_tick", True) else updates.copy()),
     )
 
 

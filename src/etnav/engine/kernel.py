@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from .arcs import first_entry, wrap
 from .heading import sample_heading
 from .jit import CACHE
+from .selftrig import schedule
 from .stages import (
     BTH,
     BX,
@@ -61,7 +62,16 @@ from .stages import (
     predict_delay,
     sense,
 )
-from .step import EVENT, PERIODIC, book_send, decide_event, decide_periodic, decision
+from .step import (
+    EVENT,
+    PERIODIC,
+    SELF,
+    book_send,
+    decide_event,
+    decide_periodic,
+    decide_self,
+    decision,
+)
 
 CONVERGED = 0
 TIME_LIMIT = 1
@@ -232,6 +242,7 @@ def _run_batch(
                         law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t,
                         t_last, x, y, th, c, s, e, r2, u1m, u2m, u1h, u2h, xl, yl, thl,
                     )
+                    oc, os_, oe = c, s, e
                 else:
                     # sensor, then the observer's estimate at t_k (see engine.stages)
                     zx, zy, zth, got = sense(sp_i, k, x, y, th)
@@ -300,6 +311,10 @@ def _run_batch(
                     xl = xo
                     yl = yo
                     thl = tho
+                    if decide is None and kind == SELF:  # schedule the next send
+                        s_i[0] = schedule(law_u, law_w, law_id, l_i, p_i, k, hi_, kmax,
+                                          eps[i], not stop_at_tick, xo, yo, tho, oc, os_, oe,
+                                          u1h, u2h, u1m, u2m)
                 if record:
                     rec_X[i, k, 0] = x
                     rec_X[i, k, 1] = y
@@ -401,4 +416,4 @@ run_batch_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(_ru
 
 
 #: Built-in rules by identity, for callers that pick ``decide=None`` plus a ``kind``.
-BUILTIN_KIND = {decide_periodic: PERIODIC, decide_event: EVENT}
+BUILTIN_KIND = {decide_periodic: PERIODIC, decide_event: EVENT, decide_self: SELF}

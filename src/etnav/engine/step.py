@@ -42,6 +42,8 @@ EFIMOV = 0
 #: Built-in trigger ids (see :mod:`etnav.triggers`).
 PERIODIC = 0
 EVENT = 1
+#: The self-triggered rule (its scheduler is :mod:`etnav.engine.selftrig`).
+SELF = 9
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
@@ -115,9 +117,19 @@ def decide_event(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, W
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def decide_self(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+    """Self-triggered: send at the time ``ts[0]`` that the engine schedules at each send
+    (:func:`etnav.engine.selftrig.schedule`); ``tp = [alpha, tie]`` as (9)'s."""
+    return t >= ts[0]
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
                    Wn):
-    """The built-in rule number ``kind`` (:data:`PERIODIC` or :data:`EVENT`)."""
+    """The built-in rule number ``kind`` (:data:`PERIODIC`, :data:`EVENT`, :data:`SELF`)."""
+    if kind == SELF:
+        return decide_self(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
+                           Wn)
     if kind == PERIODIC:
         return decide_periodic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
                                Wh, Wn)

@@ -9,6 +9,7 @@ from .base import SampledTrigger, Trigger, make_trigger, params_matrix, rule_of,
 from .continuous import Continuous
 from .periodic import Periodic
 from .event import EventTriggered
+from .self_triggered import SelfTriggered
 # isort: on
 
 #: The built-in triggers by name (the registry may hold more: :func:`etnav.registry.triggers`).
@@ -16,7 +17,8 @@ TRIGGERS: dict[str, type[Trigger]] = {
     "continuous": Continuous,
     "periodic": Periodic,
     "event": EventTriggered,
+    "self": SelfTriggered,
 }
 
-__all__ = ["TRIGGERS", "Continuous", "EventTriggered", "Periodic", "SampledTrigger", "Trigger",
-           "make_trigger", "params_matrix", "rule_of", "state_matrix"]
+__all__ = ["TRIGGERS", "Continuous", "EventTriggered", "Periodic", "SampledTrigger",
+           "SelfTriggered", "Trigger", "make_trigger", "params_matrix", "rule_of", "state_matrix"]

@@ -60,6 +60,9 @@ class SampledTrigger(Trigger):
     state_size: ClassVar[int] = 0
     #: Whether ``decide`` reads ``W`` (a law without ``W`` can run only triggers that don't).
     needs_W: ClassVar[bool] = True
+    #: Whether the supervisor needs a state report at every tick (false: only at its
+    #: sends, as the self-triggered rule).
+    reports_every_tick: ClassVar[bool] = True
 
     @property
     def gamma_value(self) -> Number:
