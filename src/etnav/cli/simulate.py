@@ -22,6 +22,8 @@ from ..laws import Efimov
 from ..model.limits import Limits
 from ..simulate import initial_pose, simulate
 from ._output import fmt, with_controller
+from ._stages import stage_args as _stage_args
+from ._stages import with_stages as _with_stages
 from .app import check_out_file, command, fail
 
 #: Columns accepted in every ``--cases`` file (the option names, with ``-`` as ``_``);
@@ -30,8 +32,10 @@ from .app import check_out_file, command, fail
 CASE_COLUMNS = (
     "distance", "heading", "x", "y", "theta", "k1", "k2", "eta", "u1max", "u2max",
     "controller", "trigger", "alpha", "gamma", "rate", "eps", "stop", "t_max",
+    "noise_xy", "noise_theta", "p_drop", "delay", "disturbance", "slip", "observer", "seed",
 )
-_TEXT = ("controller", "trigger", "stop")
+_TEXT = ("controller", "trigger", "stop", "observer", "disturbance", "slip")
+
 #: The pose columns of a ``--cases`` file: one of these sets, complete (or the same
 #: options on the command line), so that no row runs from a silently defaulted pose.
 POSE_COLUMNS = (("distance", "heading"), ("x", "y", "theta"))
@@ -185,7 +189,7 @@ def _build(o: dict[str, Any], own: set[str] | None = None, row: bool = False
     stop = check_choice("stop", o.get("stop") or "crossing", ("crossing", "tick"))
     t_max = None if o.get("t_max") is None else check_real("t_max", o["t_max"], low=0.0)
     return {"x0": _pose(o), "controller": law, "limits": lim, "trigger": trigger,
-            "eps": eps, "stop": stop, "t_max": t_max}
+            "eps": eps, "stop": stop, "t_max": t_max, **_stage_args(o, row)}
 
 
 def _gain_warnings(args: dict[str, Any], strict: bool) -> list[str]:
@@ -352,6 +356,14 @@ def simulate_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     cases: Annotated[Path | None, typer.Option(help="CSV of runs, one per row; columns are option names and law/trigger parameters.")] = None,  # noqa: E501
     plot: Annotated[str | None, typer.Option(help="Save path, heading error, V and controls (PNG, SVG, PDF...).")] = None,  # noqa: E501
+    noise_xy: Annotated[float | None, typer.Option("--noise-xy", help="Sensor: std of the position noise on x and y, m (0).")] = None,  # noqa: E501
+    noise_theta: Annotated[float | None, typer.Option("--noise-theta", help="Sensor: std of the heading noise, rad (0).")] = None,  # noqa: E501
+    p_drop: Annotated[float | None, typer.Option("--p-drop", help="Sensor: probability in [0, 1) that a tick brings no measurement (0).")] = None,  # noqa: E501
+    delay: Annotated[float | None, typer.Option(help="Actuator: input delay, s (0).")] = None,
+    disturbance: Annotated[str | None, typer.Option(help="Actuator: bound of the uniform velocity disturbance, D or D1,D2 (m/s, rad/s) (0).")] = None,  # noqa: E501
+    slip: Annotated[str | None, typer.Option(help="Actuator: scale factor on u1 and u2, S or S1,S2 (1).")] = None,  # noqa: E501
+    observer: Annotated[str | None, typer.Option(help="none (the measurement), predictor or ekf (none).")] = None,  # noqa: E501
+    seed: Annotated[int | None, typer.Option(help="Seed of the stages' random numbers (0).")] = None,  # noqa: E501
 ) -> None:
     """Simulate one robot regulated to a waypoint at the origin (or a CSV batch)."""
     opts: dict[str, Any] = {
@@ -360,7 +372,9 @@ def simulate_cmd(
             "k1": k1, "k2": k2, "eta": eta, "u1max": u1max, "u2max": u2max,
             "trigger": trigger, "tparam": parse_pairs("--tparam", tparam) or None,
             "alpha": alpha, "gamma": gamma, "rate": rate, "eps": eps,
-            "stop": stop, "t_max": t_max}
+            "stop": stop, "t_max": t_max, "noise_xy": noise_xy, "noise_theta": noise_theta,
+            "p_drop": p_drop, "delay": delay, "disturbance": disturbance, "slip": slip,
+            "observer": observer, "seed": seed}
     if cases is None or controller is not None or trigger is not None:
         # checked before any run: an unknown name, or an option the chosen (or default)
         # law or trigger does not take; with --cases, only against names given here
@@ -393,7 +407,7 @@ def simulate_cmd(
     args = _build(opts)
     problems = _gain_warnings(args, strict)
     res = simulate(record=plot_path is not None, **args)
-    summary = with_controller(res.summary(0), res.controller)
+    summary = _with_stages(with_controller(res.summary(0), res.controller), res, args)
     if as_json:
         summary["warnings"] = problems
         typer.echo(json.dumps(summary))
@@ -461,8 +475,8 @@ def _run_cases(path: Path, defaults: dict[str, Any], strict: bool) -> None:
             args = _build(o, own, row=True)
             problems = _gain_warnings(args, strict)
             res = simulate(**args)
-            out = {"row": i, **with_controller(res.summary(0), res.controller),
-                   "warnings": problems}
+            out = {"row": i, **_with_stages(with_controller(res.summary(0), res.controller),
+                                            res, args), "warnings": problems}
         except ValidationError as exc:
             n_bad += 1
             out = {"row": i, "converged": False, "status": "invalid_input",
