@@ -114,7 +114,7 @@ def test_cli_commands_import_the_app_not_the_package() -> None:
     # the commands register on etnav.cli.app; importing etnav.cli (which imports them)
     # from a command would be the 0.1.1 loop through cli.py
     g = import_graph()
-    for cmd in ("etnav.cli.simulate", "etnav.cli.fleet", "etnav.cli.study"):
+    for cmd in ("etnav.cli.simulate", "etnav.cli.fleet", "etnav.cli.study", "etnav.cli.report"):
         assert "etnav.cli.app" in g[cmd]
         assert "etnav.cli" not in g[cmd]
 
@@ -131,7 +131,7 @@ def test_no_module_over_500_lines() -> None:
 #: import its own layer and those below. Layer 0 are the helpers every layer uses.
 LAYERS = (
     {"errors", "_validate", "registry", "config", "_atomic", "_progress", "_version", "data",
-     "_env"},
+     "_env", "_manifest"},
     {"model"},  # the robot: unicycle, arcs, velocity bounds (NumPy)
     {"engine"},  # compiled kernels
     {"laws", "triggers"},  # the seams, side by side
@@ -139,6 +139,7 @@ LAYERS = (
     {"simulate"},  # the single-robot front door
     {"fleet"},
     {"study", "plots"},  # the paper's figures take a sweep; reproduce draws them
+    {"report"},  # the page of an output folder: reads what study and fleet wrote
     {"cli", "__main__"},
 )
 

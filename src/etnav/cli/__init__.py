@@ -1,5 +1,5 @@
 """Command-line interface: ``etnav simulate``, ``etnav tune``, ``etnav reproduce``,
-``etnav fleet``, ``etnav robustness``.
+``etnav fleet``, ``etnav robustness``, ``etnav report``.
 
 :mod:`etnav.cli.app` holds the Typer app and what the commands share; the commands live
 in :mod:`etnav.cli.simulate`, :mod:`etnav.cli.fleet` (``fleet``, ``robustness``) and
@@ -9,7 +9,7 @@ all; user errors print one line and exit with code 2 (no traceback).
 
 from __future__ import annotations
 
-from . import fleet, simulate, study  # noqa: F401  (importing a command module registers it)
+from . import fleet, report, simulate, study  # noqa: F401  (importing a command module registers it)
 from .app import app, main
 
 __all__ = ["app", "main"]

@@ -1,0 +1,43 @@
+"""The report page of an output folder: ``etnav report DIR``.
+
+* :mod:`etnav.report.read`: which command wrote the folder, its tables (each cell
+  traced to its file), settings, manifest and the rerun command.
+* :mod:`etnav.report.figures`: the interactive Plotly figures of each kind of folder.
+* :mod:`etnav.report.html`: the self-contained page (plotly.js and the data embedded).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["make_report"]
+
+
+def make_report(folder: str | Path, out: str | Path | None = None) -> Path:
+    """Write the report page of an output folder of ``etnav reproduce``, ``compare``,
+    ``fleet --out`` or ``robustness --out``.
+
+    Parameters
+    ----------
+    folder
+        The output folder (its kind is found from the files in it).
+    out
+        The HTML file to write; default ``folder/report.html``.
+
+    Returns
+    -------
+    Path
+        The page written: one file that opens offline (nothing is fetched).
+
+    Raises
+    ------
+    ValidationError
+        Not an output folder of a known kind.
+    """
+    from .figures import figures
+    from .html import page, write
+    from .read import read_folder
+
+    f = read_folder(folder)
+    target = Path(folder) / "report.html" if out is None else Path(out)
+    return write(page(f, figures(f)), target)
