@@ -9,8 +9,10 @@ from typing import Annotated, Any
 import typer
 
 from .._atomic import atomic_path, atomic_write_text
+from .._manifest import write_manifest
 from .._progress import progress_bar
 from ._output import fmt, with_controller
+from ._video import check_video, write_fleet_video
 from .app import check_out_folder, command, fail
 
 _SHOW = (
@@ -45,6 +47,10 @@ def fleet(
                                                  "ffmpeg exists) into --out.")] = True,
     seed: Annotated[int | None, typer.Option(help="Override the scenario's seed.")] = None,
     quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
+    mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg "
+                                                 "comes with imageio-ffmpeg).")] = None,
+    fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in "
+                                            "real time).")] = 10.0,
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json)."""
     from ..fleet.scenario import load_scenario
@@ -61,7 +67,8 @@ def fleet(
             # checked before the run: a bad --out must not cost the run
             out_dir = check_out_folder("--out", out)
             _check_outputs(out, out_dir, _outputs(sc.name, [r[0] for r in runs], animation))
-        record = out_dir is not None
+        video = check_video(mp4, fps)
+        record = out_dir is not None or video is not None
         import numpy as np
 
         from ..simulate import default_t_max
@@ -88,6 +95,18 @@ def fleet(
         summary["scenario"] = sc.name
         if out_dir is not None:
             _write(out_dir, sc.name, results, runs[0][0], summary, animation)
+            from ..fleet.scenario import builtin_scenarios
+
+            copy = out_dir / f"{sc.name}_scenario.toml"  # the exact settings, kept
+            rerun = ["fleet", scenario if scenario in builtin_scenarios() else str(copy),
+                     "--out", out]
+            rerun += ([] if seed is None else ["--seed", str(seed)]) + (
+                [] if compare else ["--no-compare"])
+            write_manifest(out_dir, "fleet", rerun, scenario=sc.name,
+                           seed=sc.seed if seed is None else seed)
+            _copy_scenario(scenario, copy)
+        if video is not None:
+            write_fleet_video(main, sc.name, video, fps)
     except OSError as exc:  # e.g. the disk filled up while writing
         fail(f"--out = {out!r} could not be written: {exc}")
     if json_out:
@@ -113,7 +132,9 @@ def fleet(
 def _outputs(name: str, labels: list[str], anim: bool) -> list[str]:
     """The file names ``fleet --out`` writes (in the order :func:`_write` writes them)."""
     names = [f"{name}_{label}_{table}.parquet" for label in labels for table in ("robots", "legs")]
-    names += [f"{name}_summary.json", f"{name}_paths.png", f"{name}_channel.png"]
+    names += [f"{name}_{labels[0]}_ticks.parquet"]
+    names += [f"{name}_summary.json", f"{name}_paths.png", f"{name}_channel.png",
+              f"{name}_scenario.toml", "manifest.json"]
     return names + ([f"{name}.gif"] if anim else [])
 
 
@@ -125,6 +146,33 @@ def _check_outputs(value: str, out: Path, names: list[str]) -> None:
         if (out / n).is_dir():
             raise ValidationError("--out", value, f"a folder where {n} can be written "
                                   f"({out / n} is a folder)")
+
+
+def ticks_frame(r: Any) -> Any:
+    """One row per robot and tick of a recorded fleet run: ``robot, t`` (s), ``x, y``
+    (m), ``theta`` (rad) and the tick's flags ``watchdog, sent, retired``
+    (:class:`etnav.fleet.TickFlag`); what ``etnav report`` animates."""
+    import numpy as np
+    import pandas as pd
+
+    from ..fleet.result import TickFlag
+
+    n, k, _ = r.positions.shape
+    fl = r.flags.reshape(-1)
+    return pd.DataFrame({
+        "robot": np.repeat(np.arange(n), k), "t": np.tile(r.times, n),
+        "x": r.positions[:, :, 0].reshape(-1), "y": r.positions[:, :, 1].reshape(-1),
+        "theta": r.positions[:, :, 2].reshape(-1),
+        "watchdog": (fl & TickFlag.WATCHDOG).astype(bool),
+        "sent": (fl & TickFlag.SENT).astype(bool),
+        "retired": (fl & TickFlag.RETIRED).astype(bool)})
+
+
+def _copy_scenario(scenario: str, dest: Path) -> None:
+    """The scenario's TOML beside the results (the exact settings of the run)."""
+    from ..fleet.scenario import _resolve
+
+    atomic_write_text(dest, _resolve(scenario).read_text(encoding="utf-8"))
 
 
 def _save_png(fig: Any, path: Path) -> None:
@@ -148,8 +196,10 @@ def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: di
         for table, kind in (("robots", "robot"), ("legs", "leg")):
             with atomic_path(out / f"{name}_{label}_{table}.parquet") as temp:
                 res.to_pandas(kind).to_parquet(temp)
-    atomic_write_text(out / f"{name}_summary.json", json.dumps(summary, indent=2))
     r = results[main]
+    with atomic_path(out / f"{name}_{main}_ticks.parquet") as temp:
+        ticks_frame(r).to_parquet(temp)
+    atomic_write_text(out / f"{name}_summary.json", json.dumps(summary, indent=2))
     _save_png(fleet_plots.plot_paths(r), out / f"{name}_paths.png")
     _save_png(fleet_plots.plot_channel(r, results.get("periodic") if main != "periodic" else None),
               out / f"{name}_channel.png")
@@ -213,6 +263,10 @@ def robustness(
         with atomic_path(out / f"{sc.name}_robustness.png") as tmp:
             fig.savefig(tmp, dpi=120, format="png")
         plt.close(fig)
+        write_manifest(out, "robustness", ["robustness", scenario, "--loss", loss, "--delay",
+                                           delay, "--mean-burst", f"{mean_burst:g}", "--out",
+                                           str(out)], scenario=sc.name)
+        _copy_scenario(scenario, out / f"{sc.name}_scenario.toml")
     except OSError as exc:
         fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
     if json_out:

@@ -22,6 +22,7 @@ from ..laws import Efimov
 from ..model.limits import Limits
 from ..simulate import initial_pose, simulate
 from ._output import fmt, with_controller
+from ._video import check_video, write_run_video
 from .app import check_out_file, command, fail
 
 #: Columns accepted in every ``--cases`` file (the option names, with ``-`` as ``_``);
@@ -352,6 +353,8 @@ def simulate_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     cases: Annotated[Path | None, typer.Option(help="CSV of runs, one per row; columns are option names and law/trigger parameters.")] = None,  # noqa: E501
     plot: Annotated[str | None, typer.Option(help="Save path, heading error, V and controls (PNG, SVG, PDF...).")] = None,  # noqa: E501
+    mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg comes with imageio-ffmpeg).")] = None,  # noqa: E501
+    fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in real time).")] = 10.0,  # noqa: E501
 ) -> None:
     """Simulate one robot regulated to a waypoint at the origin (or a CSV batch)."""
     opts: dict[str, Any] = {
@@ -387,12 +390,15 @@ def simulate_cmd(
             raise ValidationError("--plot", plot, "--plot only for one run, not with --cases")
         # checked before the run: a bad name must not cost the run (or print a traceback)
         plot_path = check_out_file("--plot", plot, _plot_suffixes())
+    if mp4 is not None and cases is not None:
+        raise ValidationError("--mp4", mp4, "--mp4 only for one run, not with --cases")
+    video = check_video(mp4, fps)
     if cases is not None:
         _run_cases(cases, opts, strict)
         return
     args = _build(opts)
     problems = _gain_warnings(args, strict)
-    res = simulate(record=plot_path is not None, **args)
+    res = simulate(record=plot_path is not None or video is not None, **args)
     summary = with_controller(res.summary(0), res.controller)
     if as_json:
         summary["warnings"] = problems
@@ -419,6 +425,10 @@ def simulate_cmd(
             plt.close(fig)
         if not as_json:
             typer.echo(f"saved {plot_path}")
+    if video is not None:
+        write_run_video(res, args, video, fps)
+        if not as_json:
+            typer.echo(f"saved {video}")
 
 
 def _plot_suffixes() -> tuple[str, ...]:

@@ -124,6 +124,10 @@ def reproduce(
                    f"with: etnav reproduce --out {shlex.quote(out)}", err=True)
         # SystemExit, not typer.Exit: cli.main would add its generic "interrupted" line
         raise SystemExit(130) from None
+    from .._manifest import write_manifest
+
+    rerun = ["reproduce", "--out", out, "--settings", str(Path(out) / "settings.toml")]
+    write_manifest(rep.out, "reproduce", rerun, key=rep.stats["key"])
     st = rep.stats
     if not quiet:
         typer.echo(rep.files["table1_md"].read_text())

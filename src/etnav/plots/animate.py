@@ -1,0 +1,245 @@
+"""MP4 videos of a single run or a fleet run: frames drawn by Matplotlib, encoded by the
+ffmpeg that the ``imageio-ffmpeg`` wheel ships (so ``pip install etnav`` is enough).
+
+A frame shows the axes in metres, the simulated time, every robot as a dot with an
+arrow along its heading, its last :data:`TRAIL_S` seconds as a trail, the waypoints, and
+an orange ring around a robot for :data:`FLASH_S` seconds after each message sent to it
+(with the running count of messages). Frame ``i`` shows the simulated time ``i / fps``:
+the video plays in real time and has ``floor(duration * fps) + 1`` frames
+(:func:`frame_times`). Between recorded ticks, positions are interpolated linearly and
+headings along the shorter turn (a drawing aid: the samples themselves are exact).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+from .._validate import check_real
+from ..errors import ValidationError
+
+__all__ = ["FLASH_S", "TRAIL_S", "Motion", "frame_times", "motion_of_fleet", "motion_of_run",
+           "write_mp4"]
+
+#: Seconds of past path drawn behind each robot.
+TRAIL_S = 3.0
+#: Seconds a robot stays ringed after a message was sent to it.
+FLASH_S = 0.4
+#: Frame width in pixels (the height follows the scene; both multiples of 16, as H.264
+#: macro blocks want, so ffmpeg does not rescale).
+WIDTH_PX = 960
+
+
+@dataclass(frozen=True)
+class Motion:
+    """What a video shows.
+
+    Attributes
+    ----------
+    t : (K,) array
+        Sample times, s, increasing.
+    poses : (N, K, 3) array
+        ``x`` (m), ``y`` (m), ``theta`` (rad) of each robot at each sample.
+    waypoints : tuple of (M_i, 2) arrays
+        Each robot's waypoints, m.
+    sends : tuple of 1-D arrays
+        Each robot's message send times, s.
+    title : str
+        Shown above the time stamp.
+    radius : float
+        Radius of the target circle drawn around the last waypoint, m (0: none).
+    """
+
+    t: np.ndarray
+    poses: np.ndarray
+    waypoints: tuple[np.ndarray, ...]
+    sends: tuple[np.ndarray, ...]
+    title: str = ""
+    radius: float = 0.0
+
+    @property
+    def duration(self) -> float:
+        """Simulated time shown, s (last sample time minus the first)."""
+        return float(self.t[-1] - self.t[0])
+
+
+def motion_of_run(traj: Any, *, goal: tuple[float, float] = (0.0, 0.0), eps: float = 0.0,
+                  title: str = "") -> Motion:
+    """A :class:`Motion` of one run's :class:`~etnav.results.Trajectory` (dense exact arcs
+    every 0.02 s, the messages at the ticks where one was sent)."""
+    t, X = traj.dense(0.02)
+    keep = np.concatenate([[True], np.diff(t) > 1e-12])  # tick times repeat arc starts
+    return Motion(t=t[keep], poses=X[keep][None], waypoints=(np.array([goal], float),),
+                  sends=(np.asarray(traj.event_times, float),), title=title, radius=eps)
+
+
+def motion_of_fleet(result: Any, *, title: str = "") -> Motion:
+    """A :class:`Motion` of a fleet run recorded with ``record=True``."""
+    from ..fleet.result import TickFlag
+
+    if result.positions is None or result.flags is None:
+        raise ValidationError("record", False, "True: run the fleet with record=True "
+                              "to write a video")
+    t = result.times
+    sent = (result.flags & TickFlag.SENT).astype(bool)
+    wps = tuple(result.waypoints[i, :int(result.n_waypoints[i])] for i in range(len(result)))
+    return Motion(t=t, poses=result.positions, waypoints=wps,
+                  sends=tuple(t[s] for s in sent), title=title)
+
+
+def frame_times(duration: float, fps: float) -> np.ndarray:
+    """Simulated times of the frames: ``i / fps`` for ``i = 0 .. floor(duration fps)``."""
+    n = int(math.floor(duration * fps + 1e-9)) + 1
+    return np.arange(n) / fps
+
+
+def _at(m: Motion, tau: float) -> np.ndarray:
+    """Poses (N, 3) at time ``tau`` (linear in position, shorter turn in heading)."""
+    k = int(np.clip(np.searchsorted(m.t, tau, side="right") - 1, 0, len(m.t) - 1))
+    if k == len(m.t) - 1:
+        return m.poses[:, k]
+    a, b = m.poses[:, k], m.poses[:, k + 1]
+    w = (tau - m.t[k]) / (m.t[k + 1] - m.t[k])
+    dth = (b[:, 2] - a[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    xy = a[:, :2] + w * (b[:, :2] - a[:, :2])
+    return np.column_stack([xy, a[:, 2] + w * dth])
+
+
+def _scene(m: Motion) -> tuple[Figure, Any, dict[str, Any]]:
+    """The figure (fixed size and layout) and the artists each frame updates."""
+    pts = [m.poses[:, :, :2].reshape(-1, 2), *m.waypoints]
+    allp = np.concatenate([p for p in pts if len(p)])
+    lo, hi = np.nanmin(allp, axis=0), np.nanmax(allp, axis=0)
+    pad = 0.08 * max(float(np.max(hi - lo)), 1.0)
+    lo, hi = lo - pad, hi + pad
+    aspect = float(np.clip((hi[1] - lo[1]) / (hi[0] - lo[0]), 0.3, 1.6))
+    axes_w = WIDTH_PX * (1 - 0.08) - 230  # px, beside the legend
+    h_px = int(16 * math.ceil((axes_w * aspect + 125) / 16))  # 125 px: title and x label
+    dpi = 100
+    fig = Figure(figsize=(WIDTH_PX / dpi, h_px / dpi), dpi=dpi)
+    FigureCanvasAgg(fig)
+    axes_h = h_px - 125
+    ax = fig.add_axes((0.08, 65 / h_px, axes_w / WIDTH_PX, axes_h / h_px))
+    # equal scales: widen the range that is short for the axes' shape (limits fixed, so
+    # the frames do not jump)
+    c, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    half = np.maximum(half, half[::-1] * np.array([axes_w / axes_h, axes_h / axes_w]))
+    ax.set_xlim(c[0] - half[0], c[0] + half[0])
+    ax.set_ylim(c[1] - half[1], c[1] + half[1])
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(alpha=0.3)
+    for w in m.waypoints:
+        ax.plot(w[:, 0], w[:, 1], "o", ms=6, mfc="none", color="0.45")
+    if m.radius > 0:
+        for w in m.waypoints:
+            ax.add_patch(Circle(tuple(w[-1]), m.radius, fill=False, ls="--", color="0.45"))
+    n = m.poses.shape[0]
+    trails = LineCollection([], lw=1.0, colors="tab:blue", alpha=0.5)
+    ax.add_collection(trails)
+    ring = ax.scatter([], [], s=260 if n < 50 else 90, facecolors="none",
+                      edgecolors="tab:orange", linewidths=2.0, zorder=4)
+    dots = ax.scatter(m.poses[:, 0, 0], m.poses[:, 0, 1], s=28 if n < 50 else 10,
+                      color="tab:blue", zorder=5)
+    arrow_len = 0.05 * float(np.max(hi - lo))
+    quiv = ax.quiver(m.poses[:, 0, 0], m.poses[:, 0, 1], np.cos(m.poses[:, 0, 2]),
+                     np.sin(m.poses[:, 0, 2]), angles="xy", scale_units="xy",
+                     scale=1.0 / arrow_len, width=0.004, color="tab:blue", zorder=5)
+    ax.plot([], [], "o", ms=6, mfc="none", color="0.45", label="waypoint")
+    ax.plot([], [], "-", color="tab:blue", alpha=0.5, label=f"trail (last {TRAIL_S:g} s)")
+    ax.plot([], [], marker=r"$\rightarrow$", ls="none", ms=12, color="tab:blue",
+            label="robot, heading")
+    ax.scatter([], [], s=120, facecolors="none", edgecolors="tab:orange", linewidths=2.0,
+               label="message sent")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9, borderaxespad=0)
+    title = ax.set_title("", fontsize=11)
+    art = {"trails": trails, "ring": ring, "dots": dots, "quiv": quiv, "title": title}
+    for a in art.values():  # drawn on a saved background each frame (blitting)
+        a.set_animated(True)
+    return fig, ax, art
+
+
+def _draw(m: Motion, art: dict[str, Any], tau: float) -> None:
+    p = _at(m, tau)
+    art["dots"].set_offsets(p[:, :2])
+    art["quiv"].set_offsets(p[:, :2])
+    art["quiv"].set_UVC(np.cos(p[:, 2]), np.sin(p[:, 2]))
+    segs = []
+    for i in range(m.poses.shape[0]):
+        sel = (m.t > tau - TRAIL_S) & (m.t <= tau)
+        segs.append(np.vstack([m.poses[i, sel, :2], p[i:i + 1, :2]]))
+    art["trails"].set_segments(segs)
+    flash = [i for i, s in enumerate(m.sends) if np.any((s > tau - FLASH_S) & (s <= tau))]
+    art["ring"].set_offsets(p[flash, :2] if flash else np.zeros((0, 2)))
+    count = sum(int(np.count_nonzero(s <= tau)) for s in m.sends)
+    head = f"{m.title}\n" if m.title else ""
+    art["title"].set_text(f"{head}t = {tau:6.2f} s    messages sent: {count}")
+
+
+def write_mp4(motion: Motion, path: str | Path, *, fps: float = 10.0) -> Path:
+    """Write ``motion`` as an H.264 MP4 at ``path`` (atomically: a temporary name in the
+    same folder, renamed when complete) and return the path.
+
+    Parameters
+    ----------
+    motion
+        What to show (:func:`motion_of_run`, :func:`motion_of_fleet`).
+    path
+        The file to write (``.mp4``).
+    fps
+        Frames per second of video, > 0; the video has ``floor(duration fps) + 1``
+        frames and plays the simulated time in real time.
+
+    Raises
+    ------
+    ValidationError
+        ``fps`` not a positive number, or ``path`` not a ``.mp4`` name in a writable
+        folder.
+    """
+    import imageio_ffmpeg
+
+    fps = check_real("fps", fps, low=0.0, where="write_mp4")
+    p = Path(path)
+    if p.suffix.lower() != ".mp4":
+        raise ValidationError("path", str(path), "a file name ending in .mp4")
+    if not p.parent.is_dir():
+        raise ValidationError("path", str(path), f"a file in an existing folder ({p.parent} "
+                              "does not exist)")
+    fig, ax, art = _scene(motion)
+    canvas = fig.canvas
+    w, h = (int(v) for v in canvas.get_width_height())
+    canvas.draw()  # the still parts once: axes, grid, waypoints, legend
+    background = canvas.copy_from_bbox(fig.bbox)  # type: ignore[attr-defined]
+    tmp = p.with_name(f".{p.stem}.tmp-{os.getpid()}.mp4")
+    try:
+        gen = imageio_ffmpeg.write_frames(str(tmp), (w, h), fps=fps, codec="libx264",
+                                          pix_fmt_out="yuv420p", macro_block_size=16,
+                                          quality=7, ffmpeg_log_level="error")
+        gen.send(None)
+        try:
+            for tau in motion.t[0] + frame_times(motion.duration, fps):
+                _draw(motion, art, float(tau))
+                canvas.restore_region(background)  # type: ignore[attr-defined]
+                for a in art.values():
+                    ax.draw_artist(a)
+                rgb = np.asarray(canvas.buffer_rgba())[:, :, :3]  # type: ignore[attr-defined]
+                gen.send(np.ascontiguousarray(rgb).tobytes())
+        finally:
+            gen.close()
+        os.replace(tmp, p)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return p
