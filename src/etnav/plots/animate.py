@@ -3,8 +3,9 @@ ffmpeg that the ``imageio-ffmpeg`` wheel ships (so ``pip install etnav`` is enou
 
 A frame shows the axes in metres, the simulated time, every robot as a dot with an
 arrow along its heading, its last :data:`TRAIL_S` seconds as a trail, the waypoints, and
-an orange ring around a robot for :data:`FLASH_S` seconds after each message sent to it
-(with the running count of messages). Frame ``i`` shows the simulated time ``i / fps``:
+an orange ring around a robot in the frame after each message sent to it (a flash: the
+ring marks the messages of the last ``1 / fps`` seconds), with the running count of
+messages. Frame ``i`` shows the simulated time ``i / fps``:
 the video plays in real time and has ``floor(duration * fps) + 1`` frames
 (:func:`frame_times`). Between recorded ticks, positions are interpolated linearly and
 headings along the shorter turn (a drawing aid: the samples themselves are exact).
@@ -30,13 +31,11 @@ from matplotlib.patches import Circle
 from .._validate import check_real
 from ..errors import ValidationError
 
-__all__ = ["FLASH_S", "TRAIL_S", "Motion", "frame_times", "motion_of_fleet", "motion_of_run",
+__all__ = ["TRAIL_S", "Motion", "frame_times", "motion_of_fleet", "motion_of_run",
            "write_mp4"]
 
 #: Seconds of past path drawn behind each robot.
 TRAIL_S = 3.0
-#: Seconds a robot stays ringed after a message was sent to it.
-FLASH_S = 0.4
 #: Frame width in pixels (the height follows the scene; both multiples of 16, as H.264
 #: macro blocks want, so ffmpeg does not rescale).
 WIDTH_PX = 960
@@ -171,7 +170,7 @@ def _scene(m: Motion) -> tuple[Figure, Any, dict[str, Any]]:
     return fig, ax, art
 
 
-def _draw(m: Motion, art: dict[str, Any], tau: float) -> None:
+def _draw(m: Motion, art: dict[str, Any], tau: float, flash_s: float) -> None:
     p = _at(m, tau)
     art["dots"].set_offsets(p[:, :2])
     art["quiv"].set_offsets(p[:, :2])
@@ -181,7 +180,7 @@ def _draw(m: Motion, art: dict[str, Any], tau: float) -> None:
         sel = (m.t > tau - TRAIL_S) & (m.t <= tau)
         segs.append(np.vstack([m.poses[i, sel, :2], p[i:i + 1, :2]]))
     art["trails"].set_segments(segs)
-    flash = [i for i, s in enumerate(m.sends) if np.any((s > tau - FLASH_S) & (s <= tau))]
+    flash = [i for i, s in enumerate(m.sends) if np.any((s > tau - flash_s) & (s <= tau))]
     art["ring"].set_offsets(p[flash, :2] if flash else np.zeros((0, 2)))
     count = sum(int(np.count_nonzero(s <= tau)) for s in m.sends)
     head = f"{m.title}\n" if m.title else ""
@@ -230,7 +229,7 @@ def write_mp4(motion: Motion, path: str | Path, *, fps: float = 10.0) -> Path:
         gen.send(None)
         try:
             for tau in motion.t[0] + frame_times(motion.duration, fps):
-                _draw(motion, art, float(tau))
+                _draw(motion, art, float(tau), 1.0 / fps)
                 canvas.restore_region(background)  # type: ignore[attr-defined]
                 for a in art.values():
                     ax.draw_artist(a)

@@ -293,16 +293,16 @@ def _fleet_animation(f: Folder) -> Fig | None:
         g = by_t[t]
         state = np.where(g.watchdog, "watchdog stop", np.where(g.retired, "done", "moving"))
         color = np.where(g.watchdog, _COLORS[1], np.where(g.retired, _COLORS[2], _COLORS[0]))
-        # a triangle pointing along the heading (Plotly's angle: degrees clockwise from up)
+        # an arrow head along the heading (Plotly's angle: degrees clockwise from up)
         robots = go.Scatter(
-            x=g.x, y=g.y, mode="markers", name="robot (heading)",
-            marker={"symbol": "triangle-up", "size": 11, "color": color,
+            x=g.x, y=g.y, mode="markers", name="robot (arrow: heading)",
+            marker={"symbol": "arrow", "size": 15, "color": color,
                     "angle": 90.0 - np.degrees(g.theta.to_numpy())},
             customdata=np.column_stack([g.robot, g.theta, state]),
             hovertemplate="robot %{customdata[0]}<br>x = %{x:.2f} m<br>y = %{y:.2f} m<br>"
                           "theta = %{customdata[1]:.2f} rad<br>%{customdata[2]}<extra></extra>")
         s = g[g.sent]
-        sent = go.Scatter(x=s.x, y=s.y, mode="markers", name="message sent (this tick)",
+        sent = go.Scatter(x=s.x, y=s.y, mode="markers", name="message sent", showlegend=False,
                           marker={"symbol": "circle-open", "size": 20, "color": "#ff7f0e",
                                   "line": {"width": 2}}, hoverinfo="skip")
         xs: list[float | None] = []
@@ -324,6 +324,13 @@ def _fleet_animation(f: Folder) -> Fig | None:
     if legs is not None:
         fig.add_trace(go.Scatter(x=legs.wx, y=legs.wy, mode="markers", name="waypoint",
                                  marker={"size": 7, "symbol": "circle-open", "color": "#999"},
+                                 hoverinfo="skip"))
+    # legend entries that stay while the animated traces change (or are empty)
+    for name, marker in (("message sent (ring)", {"symbol": "circle-open", "size": 14,
+                                                  "color": "#ff7f0e", "line": {"width": 2}}),
+                         ("watchdog stop", {"symbol": "arrow", "size": 12, "color": _COLORS[1]}),
+                         ("mission done", {"symbol": "arrow", "size": 12, "color": _COLORS[2]})):
+        fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=name, marker=marker,
                                  hoverinfo="skip"))
     lo = ticks[["x", "y"]].min().to_numpy() - 1.0
     hi = ticks[["x", "y"]].max().to_numpy() + 1.0
@@ -347,9 +354,9 @@ def _fleet_animation(f: Folder) -> Fig | None:
     _layout(fig, f"{f.name}: the fleet over time ({f.summary.get('trigger', '')} trigger)", 640,
             legend={"orientation": "h", "y": 1.08, "x": 0})
     fig.update_layout(margin={"b": 140})
-    return ("Animation", "Press Play or drag the slider (simulated time). Triangles point "
-            "along each robot's heading (blue moving, red held by the watchdog, green done); "
-            "orange rings mark the robots sent a command at that tick.", fig)
+    return ("Animation", "Press Play or drag the slider (simulated time, s). Arrow heads "
+            "point along each robot's heading (blue moving, red held by the watchdog, green "
+            "done); orange rings mark the robots sent a command at that tick.", fig)
 
 
 def _fleet_robots(f: Folder) -> Fig | None:
