@@ -99,7 +99,7 @@ def fleet(
 
             copy = out_dir / f"{sc.name}_scenario.toml"  # the exact settings, kept
             rerun = ["fleet", scenario if scenario in builtin_scenarios() else str(copy),
-                     "--out", out]
+                     "--out", str(out)]
             rerun += ([] if seed is None else ["--seed", str(seed)]) + (
                 [] if compare else ["--no-compare"])
             write_manifest(out_dir, "fleet", rerun, scenario=sc.name,

@@ -100,7 +100,7 @@ def motion_of_fleet(result: Any, *, title: str = "") -> Motion:
 
 def frame_times(duration: float, fps: float) -> np.ndarray:
     """Simulated times of the frames: ``i / fps`` for ``i = 0 .. floor(duration fps)``."""
-    n = int(math.floor(duration * fps + 1e-9)) + 1
+    n = math.floor(duration * fps + 1e-9) + 1
     return np.arange(n) / fps
 
 
@@ -209,7 +209,7 @@ def write_mp4(motion: Motion, path: str | Path, *, fps: float = 10.0) -> Path:
     """
     import imageio_ffmpeg
 
-    fps = check_real("fps", fps, low=0.0, where="write_mp4")
+    fps = float(check_real("fps", fps, low=0.0, where="write_mp4"))
     p = Path(path)
     if p.suffix.lower() != ".mp4":
         raise ValidationError("path", str(path), "a file name ending in .mp4")

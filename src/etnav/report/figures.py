@@ -187,7 +187,7 @@ def _robustness(f: Folder) -> Fig | None:
     delays = sorted(df["delay"].unique())
     cols = ["trigger", "params", "loss", "delay", "mean_burst", "completed", "robots", "time_s",
             "messages_per_robot_s", "watchdog_stops", "lost_commands", "lost_reports"]
-    for k, trig in enumerate(sorted(df["trigger"].unique())):
+    for trig in sorted(df["trigger"].unique()):
         for j, d in enumerate(delays):
             s = df[(df["trigger"] == trig) & (df["delay"] == d)].sort_values("loss")
             cd, tmpl = _hover(s, cols)
@@ -196,7 +196,8 @@ def _robustness(f: Folder) -> Fig | None:
                 fig.add_trace(go.Scatter(
                     x=s["loss"], y=s[col], mode="lines+markers", name=name, legendgroup=name,
                     showlegend=(c == 0), marker={"size": 6, "color": _COLORS[j % 10]},
-                    line={"color": _COLORS[j % 10], "dash": "dash" if k == 0 else "solid"},
+                    line={"color": _COLORS[j % 10],
+                          "dash": "dash" if trig == "periodic" else "solid"},
                     customdata=cd, hovertemplate=tmpl), row=1, col=c + 1)
     for c, (_, lab) in enumerate(panels):
         fig.update_xaxes(title_text="loss rate (bursty, both links)", row=1, col=c + 1)
@@ -204,8 +205,8 @@ def _robustness(f: Folder) -> Fig | None:
     fig.update_yaxes(range=[0, 1.05], row=1, col=3)
     _layout(fig, f"{f.name}: robustness to loss and delay", 470,
             legend={"orientation": "h", "y": -0.28, "x": 0})
-    return ("Robustness", "One line per trigger and delay (each way); hover a point for its "
-            "cell's settings and results.", fig)
+    return ("Robustness", "One line per trigger and delay (each way; dashed: periodic, solid: "
+            "event-triggered); hover a point for its cell's settings and results.", fig)
 
 
 def _compare(f: Folder) -> Fig | None:
@@ -308,7 +309,7 @@ def _fleet_animation(f: Folder) -> Fig | None:
         xs: list[float | None] = []
         ys: list[float | None] = []
         if pos is not None:
-            k = int(round(t / h))
+            k = round(t / h)
             for i in range(n_rob):
                 seg = pos[i, max(0, k - trail_ticks):k + 1]
                 xs += [*seg[:, 0], None]
