@@ -414,7 +414,10 @@ def test_fleet_outputs_are_renamed_into_place(tmp_path, monkeypatch, capsys):
     written = sorted(p.name for p in out.iterdir())
     assert written == sorted(["two_event_robots.parquet", "two_event_legs.parquet",
                               "two_periodic_robots.parquet", "two_periodic_legs.parquet",
-                              "two_summary.json", "two_paths.png", "two_channel.png"])
+                              "two_summary.json", "two_paths.png", "two_channel.png",
+                              # for etnav report: the tick poses, the scenario, the manifest
+                              "two_event_ticks.parquet", "two_scenario.toml",
+                              "manifest.json"])
     assert sorted(d for _, d in moved) == written
     assert all(s == f".{d}.tmp-{os.getpid()}" for s, d in moved)
     assert (out / "two_paths.png").read_bytes()[:4] == b"\x89PNG"
