@@ -89,6 +89,13 @@ def test_fleet_mp4(tmp_path: Path) -> None:
     assert meta["size"][0] == 960
     _differ(frames)
 
+    # both missions end before the last frame: the robots are drawn green (done) then,
+    # blue before (the legend's green arrow is in every frame)
+    def green(f: np.ndarray) -> int:
+        return int(np.sum((f[..., 0] < 90) & (f[..., 1] > 130) & (f[..., 2] < 90)))
+
+    assert green(frames[-1]) > green(frames[0]) + 30
+
 
 def test_a_message_flashes(tmp_path: Path) -> None:
     # one still robot, one message at t = 1 s: only the frame just after it has the ring

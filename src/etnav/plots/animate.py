@@ -36,6 +36,8 @@ __all__ = ["TRAIL_S", "Motion", "frame_times", "motion_of_fleet", "motion_of_run
 
 #: Seconds of past path drawn behind each robot.
 TRAIL_S = 3.0
+#: Colours of a robot moving, held by the watchdog, done (:attr:`Motion.state`).
+_STATE_COLORS = ("tab:blue", "tab:red", "tab:green")
 #: Frame width in pixels (the height follows the scene; both multiples of 16, as H.264
 #: macro blocks want, so ffmpeg does not rescale).
 WIDTH_PX = 960
@@ -59,6 +61,9 @@ class Motion:
         Shown above the time stamp.
     radius : float
         Radius of the target circle drawn around the last waypoint, m (0: none).
+    state : (N, K) int8 array or None
+        Per robot and sample: 0 moving, 1 held stopped by the watchdog, 2 mission done
+        (drawn blue, red, green); ``None``: all moving.
     """
 
     t: np.ndarray
@@ -67,6 +72,7 @@ class Motion:
     sends: tuple[np.ndarray, ...]
     title: str = ""
     radius: float = 0.0
+    state: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -94,8 +100,10 @@ def motion_of_fleet(result: Any, *, title: str = "") -> Motion:
     t = result.times
     sent = (result.flags & TickFlag.SENT).astype(bool)
     wps = tuple(result.waypoints[i, :int(result.n_waypoints[i])] for i in range(len(result)))
+    state = np.where((result.flags & TickFlag.RETIRED).astype(bool), 2,
+                     np.where((result.flags & TickFlag.WATCHDOG).astype(bool), 1, 0))
     return Motion(t=t, poses=result.positions, waypoints=wps,
-                  sends=tuple(t[s] for s in sent), title=title)
+                  sends=tuple(t[s] for s in sent), title=title, state=state.astype(np.int8))
 
 
 def frame_times(duration: float, fps: float) -> np.ndarray:
@@ -162,6 +170,9 @@ def _scene(m: Motion) -> tuple[Figure, Any, dict[str, Any]]:
             label="robot, heading")
     ax.scatter([], [], s=120, facecolors="none", edgecolors="tab:orange", linewidths=2.0,
                label="message sent")
+    if m.state is not None:
+        for col, lab in ((_STATE_COLORS[1], "watchdog stop"), (_STATE_COLORS[2], "mission done")):
+            ax.plot([], [], marker=r"$\rightarrow$", ls="none", ms=12, color=col, label=lab)
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9, borderaxespad=0)
     title = ax.set_title("", fontsize=11)
     art = {"trails": trails, "ring": ring, "dots": dots, "quiv": quiv, "title": title}
@@ -175,6 +186,11 @@ def _draw(m: Motion, art: dict[str, Any], tau: float, flash_s: float) -> None:
     art["dots"].set_offsets(p[:, :2])
     art["quiv"].set_offsets(p[:, :2])
     art["quiv"].set_UVC(np.cos(p[:, 2]), np.sin(p[:, 2]))
+    if m.state is not None:  # the state of the last sample at or before tau
+        k = int(np.clip(np.searchsorted(m.t, tau, side="right") - 1, 0, len(m.t) - 1))
+        cols = np.asarray(_STATE_COLORS)[m.state[:, k]]
+        art["dots"].set_color(cols)
+        art["quiv"].set_color(cols)
     segs = []
     for i in range(m.poses.shape[0]):
         sel = (m.t > tau - TRAIL_S) & (m.t <= tau)
