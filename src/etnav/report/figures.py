@@ -236,7 +236,8 @@ def _compare(f: Folder) -> Fig | None:
         fig.add_trace(go.Scatter(x=g[x], y=g[y], mode="markers", name=label,
                                  marker={"size": 7, "color": _COLORS[k % 10]},
                                  customdata=cd, hovertemplate=tmpl))
-    unit = {"commands_per_s": " (1/s)", "tf": " (Hz)", "T": " (s)", "s": " (m)"}
+    unit = {"commands_per_s": " (1/s)", "reports_per_s": " (1/s)", "tf": " (Hz)",
+            "T": " (s)", "s": " (m)", "m_s": " (1)", "m_d": " (1)", "m_h": " (1)"}
     fig.update_xaxes(title_text=x + unit.get(x, ""))
     fig.update_yaxes(title_text=y + unit.get(y, ""))
     _layout(fig, f"Methods compared: {y} against {x}", 520,

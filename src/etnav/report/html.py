@@ -102,7 +102,8 @@ def page(folder: Folder, figs: list[tuple[str, str, Any]], *, title: str | None 
 
     from .._version import __version__
 
-    title = title or f"etnav {folder.kind}: {folder.name}"
+    title = title or (f"etnav {folder.kind}" + ("" if folder.name == folder.kind
+                                                 else f": {folder.name}"))
     parts = [f"<h1>{html.escape(title)}</h1>",
              f'<p class="note">Report of the folder <code>{html.escape(str(folder.path))}'
              f"</code> ({folder.kind}), made by etnav {__version__}. Figures are "

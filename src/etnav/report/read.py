@@ -300,7 +300,7 @@ def read_folder(folder: str | Path) -> Folder:
     """
     from ..errors import ConfigError
 
-    p = Path(folder)
+    p = Path(folder).absolute()  # the page and the rerun command name it in full
     kind = detect_kind(p)
     sources: dict[str, pd.DataFrame] = {}
     got = _READERS[kind](p, sources)
