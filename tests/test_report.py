@@ -351,3 +351,20 @@ def test_page_in_headless_chromium(browser, folders: dict[str, Path], kind: str)
                                        "._fullData[2].x)")
         assert len(before) == len(after) == 3 and before != after
         assert browser.get_log("browser") == []
+
+
+def test_an_older_fleet_folder_without_ticks_or_manifest(folders: dict[str, Path],
+                                                          tmp_path: Path) -> None:
+    # a folder of etnav 0.1.1's fleet --out: no tick poses, no manifest, no scenario copy
+    old = tmp_path / "old"
+    shutil.copytree(folders["fleet"], old)
+    for name in ("mini3_event_ticks.parquet", "manifest.json", "mini3_scenario.toml",
+                 "report.html"):
+        (old / name).unlink()
+    text = make_report(old).read_text()
+    assert "<h3>Animation</h3>" not in text and "<h3>Robots</h3>" in text
+    assert "Not recorded in this folder" in text
+    assert "etnav fleet mini3 --out" in text  # rebuilt from the summary
+    p = _Cells()
+    p.feed(text)
+    assert check_cells(old, p.cells) > 20
