@@ -20,7 +20,9 @@ from .read import Folder
 
 __all__ = ["FRAMES", "TRAIL_S", "figures"]
 
-Fig = tuple[str, str, go.Figure]
+#: ``(title, caption, figure)``; the figure a ``go.Figure`` or its dict (the animation:
+#: frames as plain dicts, written without validation).
+Fig = tuple[str, str, "go.Figure | dict[str, Any]"]
 
 #: Frames of the fleet animation at most (evenly spaced ticks).
 FRAMES = 120
@@ -291,38 +293,44 @@ def _fleet_animation(f: Folder) -> Fig | None:
         full = ticks.sort_values(["robot", "t"])
         pos = full[["x", "y"]].to_numpy().reshape(n_rob, len(times), 2)
 
-    def frame_data(t: float) -> list[go.Scatter]:
+    def frame_data(t: float) -> list[dict[str, Any]]:
+        """The three animated traces at tick time ``t``, as plain dicts: Plotly's
+        validation of 100+ frames of objects would take most of the report's time."""
         g = by_t[t]
         state = np.where(g.watchdog, "watchdog stop", np.where(g.retired, "done", "moving"))
         color = np.where(g.watchdog, _COLORS[1], np.where(g.retired, _COLORS[2], _COLORS[0]))
         # an arrow head along the heading (Plotly's angle: degrees clockwise from up)
-        robots = go.Scatter(
-            x=g.x, y=g.y, mode="markers", name="robot (arrow: heading)",
-            marker={"symbol": "arrow", "size": 15, "color": color,
-                    "angle": 90.0 - np.degrees(g.theta.to_numpy())},
-            customdata=np.column_stack([g.robot, g.theta, state]),
-            hovertemplate="robot %{customdata[0]}<br>x = %{x:.2f} m<br>y = %{y:.2f} m<br>"
-                          "theta = %{customdata[1]:.2f} rad<br>%{customdata[2]}<extra></extra>")
+        robots = {
+            "type": "scatter", "x": g.x.tolist(), "y": g.y.tolist(), "mode": "markers",
+            "name": "robot (arrow: heading)",
+            "marker": {"symbol": "arrow", "size": 15, "color": color.tolist(),
+                       "angle": (90.0 - np.degrees(g.theta.to_numpy())).tolist()},
+            "customdata": [[int(r), float(th), str(st)] for r, th, st
+                           in zip(g.robot, g.theta, state, strict=True)],
+            "hovertemplate": "robot %{customdata[0]}<br>x = %{x:.2f} m<br>y = %{y:.2f} m<br>"
+                             "theta = %{customdata[1]:.2f} rad<br>%{customdata[2]}"
+                             "<extra></extra>"}
         s = g[g.sent]
-        sent = go.Scatter(x=s.x, y=s.y, mode="markers", name="message sent", showlegend=False,
-                          marker={"symbol": "circle-open", "size": 20, "color": "#ff7f0e",
-                                  "line": {"width": 2}}, hoverinfo="skip")
+        sent = {"type": "scatter", "x": s.x.tolist(), "y": s.y.tolist(), "mode": "markers",
+                "name": "message sent", "showlegend": False, "hoverinfo": "skip",
+                "marker": {"symbol": "circle-open", "size": 20, "color": "#ff7f0e",
+                           "line": {"width": 2}}}
         xs: list[float | None] = []
         ys: list[float | None] = []
         if pos is not None:
             k = round(t / h)
             for i in range(n_rob):
                 seg = pos[i, max(0, k - trail_ticks):k + 1]
-                xs += [*seg[:, 0], None]
-                ys += [*seg[:, 1], None]
-        trail = go.Scatter(x=xs, y=ys, mode="lines", name=f"trail (last {TRAIL_S:g} s)",
-                           line={"color": _COLORS[0], "width": 1}, opacity=0.5,
-                           hoverinfo="skip")
+                xs += [*seg[:, 0].tolist(), None]
+                ys += [*seg[:, 1].tolist(), None]
+        trail = {"type": "scatter", "x": xs, "y": ys, "mode": "lines",
+                 "name": f"trail (last {TRAIL_S:g} s)", "opacity": 0.5, "hoverinfo": "skip",
+                 "line": {"color": _COLORS[0], "width": 1}}
         return [trail, sent, robots]
 
     legs = f.data.get(f"{f.summary.get('trigger', 'event')}_legs")
-    fig = go.Figure(data=frame_data(shown[0]), frames=[
-        go.Frame(data=frame_data(t), name=f"{t:.1f}", traces=[0, 1, 2]) for t in shown])
+    fig = go.Figure(data=[go.Scatter(**{k: v for k, v in d.items() if k != "type"})
+                          for d in frame_data(shown[0])])
     if legs is not None:
         fig.add_trace(go.Scatter(x=legs.wx, y=legs.wy, mode="markers", name="waypoint",
                                  marker={"size": 7, "symbol": "circle-open", "color": "#999"},
@@ -356,9 +364,12 @@ def _fleet_animation(f: Folder) -> Fig | None:
     _layout(fig, f"{f.name}: the fleet over time ({f.summary.get('trigger', '')} trigger)", 640,
             legend={"orientation": "h", "y": 1.08, "x": 0})
     fig.update_layout(margin={"b": 140})
+    out = fig.to_dict()
+    out["frames"] = [{"name": f"{t:.1f}", "data": frame_data(t), "traces": [0, 1, 2]}
+                     for t in shown]
     return ("Animation", "Press Play or drag the slider (simulated time, s). Arrow heads "
             "point along each robot's heading (blue moving, red held by the watchdog, green "
-            "done); orange rings mark the robots sent a command at that tick.", fig)
+            "done); orange rings mark the robots sent a command at that tick.", out)
 
 
 def _fleet_robots(f: Folder) -> Fig | None:

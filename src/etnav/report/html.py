@@ -98,6 +98,7 @@ def _kv(rows: dict[str, Any]) -> str:
 
 def page(folder: Folder, figs: list[tuple[str, str, Any]], *, title: str | None = None) -> str:
     """The report page of ``folder`` with ``figs`` (``(title, caption, plotly Figure)``)."""
+    import plotly.io as pio
     from plotly.offline import get_plotlyjs
 
     from .._version import __version__
@@ -113,9 +114,9 @@ def page(folder: Folder, figs: list[tuple[str, str, Any]], *, title: str | None 
              '<a href="#settings">Settings and versions</a><a href="#rerun">Rerun</a></nav>']
     parts.append('<h2 id="figures">Figures</h2>')
     for i, (ftitle, caption, fig) in enumerate(figs):
-        div = fig.to_html(full_html=False, include_plotlyjs=False, div_id=f"fig{i}",
+        div = pio.to_html(fig, full_html=False, include_plotlyjs=False, div_id=f"fig{i}",
                           config={"displaylogo": False, "responsive": True},
-                          auto_play=False)
+                          auto_play=False, validate=False)
         parts.append(f'<div class="fig"><h3>{html.escape(ftitle)}</h3>'
                      f'<p class="note">{html.escape(caption)}</p>{div}</div>')
     if not figs:
