@@ -71,5 +71,5 @@ def test_stage_columns_in_a_cases_file(tmp_path, capsys) -> None:
     (["--trigger", "continuous", "--noise-xy", "0.1"], "sampled trigger"),
 ])
 def test_bad_stage_options_name_the_option_value_and_range(argv, text, capsys) -> None:
-    code, out, err = run(["simulate", *argv], capsys)
+    code, _out, err = run(["simulate", *argv], capsys)
     assert code == 2 and text in err and "Traceback" not in err

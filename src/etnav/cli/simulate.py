@@ -24,6 +24,7 @@ from ..simulate import initial_pose, simulate
 from ._output import fmt, with_controller
 from ._stages import stage_args as _stage_args
 from ._stages import with_stages as _with_stages
+from ._video import check_video, write_run_video
 from .app import check_out_file, command, fail
 
 #: Columns accepted in every ``--cases`` file (the option names, with ``-`` as ``_``);
@@ -364,6 +365,8 @@ def simulate_cmd(
     slip: Annotated[str | None, typer.Option(help="Actuator: scale factor on u1 and u2, S or S1,S2 (1).")] = None,  # noqa: E501
     observer: Annotated[str | None, typer.Option(help="none (the measurement), predictor or ekf (none).")] = None,  # noqa: E501
     seed: Annotated[int | None, typer.Option(help="Seed of the stages' random numbers (0).")] = None,  # noqa: E501
+    mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg comes with imageio-ffmpeg).")] = None,  # noqa: E501
+    fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in real time).")] = 10.0,  # noqa: E501
 ) -> None:
     """Simulate one robot regulated to a waypoint at the origin (or a CSV batch)."""
     opts: dict[str, Any] = {
@@ -401,12 +404,15 @@ def simulate_cmd(
             raise ValidationError("--plot", plot, "--plot only for one run, not with --cases")
         # checked before the run: a bad name must not cost the run (or print a traceback)
         plot_path = check_out_file("--plot", plot, _plot_suffixes())
+    if mp4 is not None and cases is not None:
+        raise ValidationError("--mp4", mp4, "--mp4 only for one run, not with --cases")
+    video = check_video(mp4, fps)
     if cases is not None:
         _run_cases(cases, opts, strict)
         return
     args = _build(opts)
     problems = _gain_warnings(args, strict)
-    res = simulate(record=plot_path is not None, **args)
+    res = simulate(record=plot_path is not None or video is not None, **args)
     summary = _with_stages(with_controller(res.summary(0), res.controller), res, args)
     if as_json:
         summary["warnings"] = problems
@@ -433,6 +439,10 @@ def simulate_cmd(
             plt.close(fig)
         if not as_json:
             typer.echo(f"saved {plot_path}")
+    if video is not None:
+        write_run_video(res, args, video, fps)
+        if not as_json:
+            typer.echo(f"saved {video}")
 
 
 def _plot_suffixes() -> tuple[str, ...]:
