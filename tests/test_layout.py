@@ -139,6 +139,7 @@ LAYERS = (
     {"simulate"},  # the single-robot front door
     {"fleet"},
     {"study", "plots"},  # the paper's figures take a sweep; reproduce draws them
+    {"ros"},  # ROS 2 bags and the live link (issue 12)
     {"cli", "__main__"},
 )
 

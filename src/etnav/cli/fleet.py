@@ -45,6 +45,8 @@ def fleet(
                                                  "ffmpeg exists) into --out.")] = True,
     seed: Annotated[int | None, typer.Option(help="Override the scenario's seed.")] = None,
     quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
+    bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this "
+                                                 "new folder (rosbag2, MCAP).")] = None,
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json)."""
     from ..fleet.scenario import load_scenario
@@ -61,7 +63,11 @@ def fleet(
             # checked before the run: a bad --out must not cost the run
             out_dir = check_out_folder("--out", out)
             _check_outputs(out, out_dir, _outputs(sc.name, [r[0] for r in runs], animation))
-        record = out_dir is not None
+        if bag is not None:
+            from ..ros.bag import check_bag_path
+
+            check_bag_path("--bag", bag)
+        record = out_dir is not None or bag is not None
         import numpy as np
 
         from ..simulate import default_t_max
@@ -88,6 +94,10 @@ def fleet(
         summary["scenario"] = sc.name
         if out_dir is not None:
             _write(out_dir, sc.name, results, runs[0][0], summary, animation)
+        if bag is not None:
+            from ..ros.bag import write_fleet_bag
+
+            write_fleet_bag(bag, main, scenario=sc.name)
     except OSError as exc:  # e.g. the disk filled up while writing
         fail(f"--out = {out!r} could not be written: {exc}")
     if json_out:

@@ -352,6 +352,7 @@ def simulate_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     cases: Annotated[Path | None, typer.Option(help="CSV of runs, one per row; columns are option names and law/trigger parameters.")] = None,  # noqa: E501
     plot: Annotated[str | None, typer.Option(help="Save path, heading error, V and controls (PNG, SVG, PDF...).")] = None,  # noqa: E501
+    bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this new folder (rosbag2, MCAP; docs/ros.md).")] = None,  # noqa: E501
 ) -> None:
     """Simulate one robot regulated to a waypoint at the origin (or a CSV batch)."""
     opts: dict[str, Any] = {
@@ -387,12 +388,23 @@ def simulate_cmd(
             raise ValidationError("--plot", plot, "--plot only for one run, not with --cases")
         # checked before the run: a bad name must not cost the run (or print a traceback)
         plot_path = check_out_file("--plot", plot, _plot_suffixes())
+    bag_path = None
+    if bag is not None:
+        from ..ros.bag import check_bag_path
+
+        if cases is not None:
+            raise ValidationError("--bag", bag, "--bag only for one run, not with --cases")
+        bag_path = check_bag_path("--bag", bag)
     if cases is not None:
         _run_cases(cases, opts, strict)
         return
     args = _build(opts)
     problems = _gain_warnings(args, strict)
-    res = simulate(record=plot_path is not None, **args)
+    res = simulate(record=plot_path is not None or bag_path is not None, **args)
+    if bag_path is not None:
+        from ..ros.bag import write_run_bag
+
+        write_run_bag(bag_path, res)
     summary = with_controller(res.summary(0), res.controller)
     if as_json:
         summary["warnings"] = problems

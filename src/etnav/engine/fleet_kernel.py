@@ -150,6 +150,16 @@ from .jit import CACHE
 from .step import book_send, decision
 
 
+@nb.njit(cache=CACHE, inline="always")
+def _rec_velocity(rec_X, i, k, rs_f):
+    """With a 7-column record (``rec_X[..., 3:5]``): the velocity the robot holds at
+    tick ``k`` (the one its state report carries); columns 5:7 take the command the
+    supervisor emits at that tick (NaN where it emits none)."""
+    if rec_X.shape[2] >= 7:
+        rec_X[i, k, 3] = rs_f[i, RU1]
+        rec_X[i, k, 4] = rs_f[i, RU2]
+
+
 def _advance(
     law_u, law_w, law_id, lawp, decide, decide_kind, k_start, k_end, h, draws, dmap,
     u1max, u2max, tparams, tstate, kmax,
@@ -211,6 +221,7 @@ def _advance(
                         rec_X[i, k, 0] = rs_f[i, RX] + wp[i, lg, 0]
                         rec_X[i, k, 1] = rs_f[i, RY] + wp[i, lg, 1]
                         rec_X[i, k, 2] = rs_f[i, RTH]
+                        _rec_velocity(rec_X, i, k, rs_f)
                         rec_flag[i, k] = FLAG_RETIRED
                     continue
                 # 1. robot moves over the previous sample
@@ -231,6 +242,7 @@ def _advance(
                     rec_X[i, k, 0] = rs_f[i, RX] + wp[i, lg, 0]
                     rec_X[i, k, 1] = rs_f[i, RY] + wp[i, lg, 1]
                     rec_X[i, k, 2] = rs_f[i, RTH]
+                    _rec_velocity(rec_X, i, k, rs_f)
                 if st == TIME_LIMIT or (st != RUNNING and k >= kmax[i]):
                     rs_i[i, RRETIRED] = 1
                     rs_i[i, RLASTK] = k
@@ -379,6 +391,9 @@ def _advance(
                     out_i[i, 1] = sp_i[i, SSEQ]
                     out_i[i, 2] = sp_i[i, SLEGEVAL]
                     out_i[i, 3] = kind
+                    if record and rec_X.shape[2] >= 7:
+                        rec_X[i, k, 5] = out_f[i, 0]
+                        rec_X[i, k, 6] = out_f[i, 1]
                     # 4. downlink with unlimited capacity: straight into the robot's inbox
                     if cap == 0:
                         _transmit(i, t, out_f[i], out_i[i], netf, outages, rs_i, inbox_f, inbox_i,

@@ -83,6 +83,11 @@ class FleetResult:
     positions : (N, ticks, 3) poses at every tick, with ``record=True`` (else None).
     flags : (N, ticks) int8 :class:`TickFlag` bits at every tick, with ``record=True``
         (else None).
+    velocities : (N, ticks, 2) ``[u1, u2]`` (m/s, rad/s) the robot holds at every tick
+        (what its state report carries), with ``record=True`` (else None).
+    commands : (N, ticks, 2) ``[u1, u2]`` of the downlink message the supervisor emits
+        at each tick (NaN where it emits none: ``flags & TickFlag.SENT`` is 0), with
+        ``record=True`` (else None).
     """
 
     trigger: str
@@ -128,6 +133,8 @@ class FleetResult:
     u1max: F
     positions: F | None = field(default=None, repr=False)
     flags: NDArray[np.int8] | None = field(default=None, repr=False)
+    velocities: F | None = field(default=None, repr=False)
+    commands: F | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return len(self.T)
@@ -347,6 +354,8 @@ def collect_result(trigger: SampledTrigger, h: float, X: F, bad: NDArray[np.bool
         leg_repairs=leg_i[:, :, S.LREP].copy(),
         waypoints=wp, channel=chan.copy(), capacity=network.capacity, sim_time=sim_time,
         wall_time=wall, u1max=u1max,
-        positions=rec_X[:, :nt].copy() if record else None,
+        positions=rec_X[:, :nt, :3].copy() if record else None,
         flags=rec_flag[:, :nt].copy() if record else None,
+        velocities=rec_X[:, :nt, 3:5].copy() if record else None,
+        commands=rec_X[:, :nt, 5:7].copy() if record else None,
     )

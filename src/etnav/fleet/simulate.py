@@ -182,7 +182,8 @@ def simulate_fleet(
     ktot = int(kmax.max()) + 2
     chan = np.zeros((ktot, 4), np.int64)
     if record:
-        rec_X = np.full((n, ktot, 3), np.nan)
+        # pose, held velocity (3:5) and emitted command (5:7) per tick (fleet_kernel)
+        rec_X = np.full((n, ktot, 7), np.nan)
         rec_flag = np.zeros((n, ktot), np.int8)
     else:
         rec_X = np.zeros((1, 1, 3))

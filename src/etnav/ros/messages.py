@@ -1,0 +1,116 @@
+"""ROS 2 messages of etnav's runs, built and serialised (CDR) with ``rosbags``.
+
+The types are those of ROS 2 Jazzy (``rosbags.typesys.Stores.ROS2_JAZZY``):
+``geometry_msgs/msg/Twist`` (a command: ``linear.x = u1`` m/s, ``angular.z = u2`` rad/s,
+REP 103), ``nav_msgs/msg/Odometry`` (true pose and held velocity), ``geometry_msgs/msg/
+PoseStamped`` (a waypoint) and ``diagnostic_msgs/msg/DiagnosticArray`` (mission status).
+Poses are in the world frame, named ``odom`` (REP 105); a robot's body frame is
+``<robot>/base_link``. Times are simulated time, s, as ``builtin_interfaces/msg/Time``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+__all__ = ["DIAGNOSTIC_ARRAY", "ODOMETRY", "POSE_STAMPED", "TWIST", "WORLD_FRAME",
+           "diagnostic_array", "nanoseconds", "odometry", "pose_stamped", "serialize",
+           "twist", "type_hash", "typestore"]
+
+TWIST = "geometry_msgs/msg/Twist"
+ODOMETRY = "nav_msgs/msg/Odometry"
+POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+#: The world frame every pose is given in.
+WORLD_FRAME = "odom"
+#: diagnostic_msgs/msg/DiagnosticStatus levels
+OK, WARN, ERROR = 0, 1, 2
+
+
+@functools.cache
+def typestore() -> Any:
+    """The ``rosbags`` type store of ROS 2 Jazzy (built once; read-only afterwards)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def type_hash(msgtype: str) -> str:
+    """The type's ``RIHS01_<sha256>`` hash (REP 2011), as ROS 2 Iron+ computes it."""
+    return str(typestore().hash_rihs01(msgtype))
+
+
+def nanoseconds(t: float) -> int:
+    """Time ``t`` s as integer nanoseconds (rounded to the nearest)."""
+    return round(float(t) * 1e9)
+
+
+def _stamp(t: float) -> Any:
+    ns = nanoseconds(t)
+    return typestore().types["builtin_interfaces/msg/Time"](sec=ns // 10**9,
+                                                             nanosec=ns % 10**9)
+
+
+def _header(t: float, frame: str) -> Any:
+    return typestore().types["std_msgs/msg/Header"](stamp=_stamp(t), frame_id=frame)
+
+
+def _pose(x: float, y: float, theta: float) -> Any:
+    T = typestore().types
+    # yaw about z: q = (0, 0, sin(theta/2), cos(theta/2))
+    return T["geometry_msgs/msg/Pose"](
+        position=T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0),
+        orientation=T["geometry_msgs/msg/Quaternion"](
+            x=0.0, y=0.0, z=math.sin(float(theta) / 2), w=math.cos(float(theta) / 2)))
+
+
+def twist(u1: float, u2: float) -> Any:
+    """A ``Twist`` with ``linear.x = u1`` (m/s) and ``angular.z = u2`` (rad/s)."""
+    T = typestore().types
+    v3 = T["geometry_msgs/msg/Vector3"]
+    return T[TWIST](linear=v3(x=float(u1), y=0.0, z=0.0),
+                    angular=v3(x=0.0, y=0.0, z=float(u2)))
+
+
+def odometry(t: float, robot: str, x: float, y: float, theta: float, u1: float,
+             u2: float) -> Any:
+    """An ``Odometry`` at time ``t`` s: pose ``(x, y, theta)`` (m, m, rad) in the world
+    frame, twist ``(u1, u2)`` in the body frame ``<robot>/base_link`` (zero covariances:
+    the simulated pose is exact)."""
+    import numpy as np
+
+    T = typestore().types
+    cov = np.zeros(36, dtype=np.float64)
+    return T[ODOMETRY](
+        header=_header(t, WORLD_FRAME), child_frame_id=f"{robot}/base_link",
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(x, y, theta), covariance=cov),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=twist(u1, u2),
+                                                          covariance=cov.copy()))
+
+
+def pose_stamped(t: float, x: float, y: float, theta: float = 0.0) -> Any:
+    """A ``PoseStamped`` waypoint ``(x, y)`` m in the world frame, stamped ``t`` s."""
+    return typestore().types[POSE_STAMPED](header=_header(t, WORLD_FRAME),
+                                          pose=_pose(x, y, theta))
+
+
+def diagnostic_array(t: float, statuses: Sequence[tuple[int, str, str, Mapping[str, Any]]]
+                     ) -> Any:
+    """A ``DiagnosticArray`` at ``t`` s: one ``DiagnosticStatus`` per
+    ``(level, name, message, values)`` (level 0 OK, 1 WARN, 2 ERROR; ``values`` become
+    ``KeyValue`` pairs, formatted with ``str``)."""
+    T = typestore().types
+    kv = T["diagnostic_msgs/msg/KeyValue"]
+    st = T["diagnostic_msgs/msg/DiagnosticStatus"]
+    return T[DIAGNOSTIC_ARRAY](header=_header(t, ""), status=[
+        st(level=int(level), name=name, message=msg, hardware_id=name,
+           values=[kv(key=k, value=str(v)) for k, v in values.items()])
+        for level, name, msg, values in statuses])
+
+
+def serialize(msg: Any) -> bytes:
+    """The message in CDR (little endian, with its 4-byte encapsulation header), as
+    ROS 2 puts it on the wire and in a bag."""
+    return bytes(typestore().serialize_cdr(msg, msg.__msgtype__))
