@@ -9,7 +9,7 @@ all; user errors print one line and exit with code 2 (no traceback).
 
 from __future__ import annotations
 
-from . import fleet, simulate, study  # noqa: F401  (importing a command module registers it)
+from . import fleet, live, simulate, study  # noqa: F401  (importing a command module registers it)
 from .app import app, main
 
 __all__ = ["app", "main"]

@@ -1,0 +1,139 @@
+"""CLI commands ``etnav supervise``, ``etnav robot`` and ``etnav live``: the live link over
+Zenoh (registered on :data:`etnav.cli.app`; ``docs/ros.md``)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from typing import Annotated, Any
+
+import typer
+
+from ._output import fmt
+from .app import command, fail
+
+_PORT = typer.Option(help="Router port on 127.0.0.1.")
+_SCALE = typer.Option(help="Simulated seconds per wall-clock second.")
+_RUN = typer.Option(help="Run id (the control keys' prefix); the same for every process.")
+
+
+def _scale(k: float) -> float:
+    if not k > 0 or k != k or k == float("inf"):
+        fail(f"--time-scale = {k} is not allowed; expected a number > 0")
+    return k
+
+
+def _print(summary: dict[str, Any], title: str) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from .fleet import _SHOW
+
+    tbl = Table(title=title)
+    tbl.add_column("quantity")
+    tbl.add_column("value", justify="right")
+    for key, lab in _SHOW:
+        tbl.add_row(lab, fmt(summary.get(key)))
+    live = summary.get("live", {})
+    for key, lab in (("tick_lateness_ms", "supervisor tick lateness (ms)"),
+                     ("report_latency_ms", "odom latency (ms)"),
+                     ("command_latency_ms", "cmd_vel latency (ms)")):
+        d = live.get(key) or {}
+        tbl.add_row(f"{lab} p50 / p99 / max", " / ".join(fmt(d.get(q), ".3g")
+                                                          for q in ("p50", "p99", "max")))
+    Console().print(tbl)
+
+
+@command()
+def robot(
+    name: Annotated[str, typer.Option(help="Robot name: robot_<i> of the scenario.")],
+    scenario: Annotated[str, typer.Option(help="Scenario TOML file or built-in name.")],
+    port: Annotated[int, _PORT] = 7447,
+    time_scale: Annotated[float, _SCALE] = 1.0,
+    run: Annotated[str, _RUN] = "etnav",
+    json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+) -> None:
+    """Run one simulated robot: exact unicycle motion, watchdog, odometry every tick."""
+    from ..errors import ValidationError
+    from ..fleet.scenario import load_scenario
+    from ..ros.link import Endpoint
+    from ..ros.robot import run_robot
+    from ..ros.supervisor import robot_names
+    from ..simulate import default_t_max
+
+    sc = load_scenario(scenario)
+    names = robot_names(sc)
+    if name not in names:
+        raise ValidationError("--name", name, f"a robot of {sc.name}: robot_0 .. "
+                              f"robot_{len(names) - 1}")
+    i = names.index(name)
+    h = 1.0 / float(sc.trigger.rate_hz)
+    life = sc.t_max if sc.t_max is not None else float(default_t_max(
+        sc.missions[i].length(sc.x0[i]), float(sc.limits.u1max)))
+    rep = run_robot(name, sc.x0[i], h, Endpoint(port), run=run, time_scale=_scale(time_scale),
+                    watchdog=sc.network.watchdog, lifetime=1.5 * float(life) + 5.0)
+    if json_out:
+        typer.echo(json.dumps(asdict(rep)))
+    else:
+        typer.echo(f"{name}: {rep.ticks} ticks, {rep.commands} commands, "
+                   f"{rep.watchdog_stops} watchdog stops, ended by {rep.ended_by}")
+
+
+@command()
+def supervise(
+    scenario: Annotated[str, typer.Argument(help="Scenario TOML file or built-in name.")],
+    port: Annotated[int, _PORT] = 7447,
+    time_scale: Annotated[float, _SCALE] = 1.0,
+    run: Annotated[str, _RUN] = "etnav",
+    bag: Annotated[str | None, typer.Option(help="Record a ROS 2 bag into this new folder.")]
+    = None,
+    wait: Annotated[float, typer.Option(help="Wall-clock s to wait for the robots.")] = 120.0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
+    = False,
+) -> None:
+    """Supervise the scenario's live robots: missions and event trigger over Zenoh."""
+    from ..fleet.scenario import load_scenario
+    from ..ros.bag import check_bag_path, write_bag
+    from ..ros.link import Endpoint
+    from ..ros.supervisor import run_supervisor
+
+    sc = load_scenario(scenario)
+    bag_path = check_bag_path("--bag", bag) if bag is not None else None
+    res = run_supervisor(sc, Endpoint(port), run=run, time_scale=_scale(time_scale), wait=wait)
+    summary = res.summary()
+    summary["controller"] = "efimov" if sc.controller is None else sc.controller.name
+    summary["scenario"] = sc.name
+    if bag_path is not None:
+        write_bag(bag_path, res.tracks, res.diag_t, {"etnav_scenario": sc.name,
+                                                     "etnav_link": "live"})
+    if json_out:
+        typer.echo(json.dumps(summary))
+    else:
+        _print(summary, f"etnav supervise {sc.name} (live, x{time_scale:g})")
+
+
+@command()
+def live(
+    scenario: Annotated[str, typer.Argument(help="Scenario TOML file or built-in name.")],
+    time_scale: Annotated[float, _SCALE] = 1.0,
+    bag: Annotated[str | None, typer.Option(help="Record a ROS 2 bag into this new folder.")]
+    = None,
+    port: Annotated[int | None, typer.Option(help="Router port (default: a free one).")]
+    = None,
+    timeout: Annotated[float, typer.Option(help="Wall-clock limit, s.")] = 600.0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
+    = False,
+) -> None:
+    """Router, supervisor and one process per robot on loopback; the fleet's summary."""
+    from ..fleet.scenario import load_scenario
+    from ..ros.bag import check_bag_path
+    from ..ros.live import run_live
+
+    sc = load_scenario(scenario)
+    bag_path = check_bag_path("--bag", bag) if bag is not None else None
+    summary = run_live(scenario, sc.n_robots, time_scale=_scale(time_scale), bag=bag_path,
+                       port=port, timeout=timeout)
+    if json_out:
+        typer.echo(json.dumps(summary))
+    else:
+        _print(summary, f"etnav live {sc.name} (x{time_scale:g})")

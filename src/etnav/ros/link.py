@@ -1,0 +1,138 @@
+"""The live link's plumbing: Zenoh key expressions in ``rmw_zenoh``'s layout, loopback-only
+session configurations, the publication attachment, and the sim-time clock.
+
+Key expressions follow ``rmw_zenoh``'s design document (ros2/rmw_zenoh, ``docs/design.md``,
+"Topic and Service name mapping to Zenoh key expressions"):
+``<domain_id>/<fully_qualified_name>/<type_name>/<type_hash>``, the name without its
+leading ``/``, the type name as DDS spells it (``geometry_msgs::msg::dds_::Twist_``) and
+the REP 2011 hash ``RIHS01_<sha256 hex>``. Control-plane keys of etnav's own (start,
+ready, end) live under ``@etnav/<run>/`` (a verbatim chunk: no ROS 2 wildcard matches it).
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from .._validate import check_real
+from ..errors import ValidationError
+from . import messages as M
+
+__all__ = ["Clock", "Endpoint", "control_key", "dds_type_name", "decode_attachment",
+           "encode_attachment", "free_port", "session_config", "topic_key"]
+
+
+def dds_type_name(msgtype: str) -> str:
+    """``pkg/msg/Name`` as DDS (and ``rmw_zenoh``) names it: ``pkg::msg::dds_::Name_``."""
+    parts = msgtype.split("/")
+    if len(parts) != 3 or not all(parts):
+        raise ValidationError("msgtype", msgtype, "a ROS 2 type 'package/msg/Name'")
+    pkg, kind, name = parts
+    return f"{pkg}::{kind}::dds_::{name}_"
+
+
+def topic_key(topic: str, msgtype: str, domain_id: int = 0) -> str:
+    """The Zenoh key expression of a ROS 2 topic under ``rmw_zenoh``:
+    ``<domain_id>/<topic without the leading />/<DDS type name>/<RIHS01 type hash>``."""
+    if isinstance(domain_id, bool) or not isinstance(domain_id, int) or not 0 <= domain_id <= 232:
+        raise ValidationError("domain_id", domain_id, "an integer in [0, 232] (ROS_DOMAIN_ID)")
+    if not topic.startswith("/") or topic.endswith("/") or "//" in topic:
+        raise ValidationError("topic", topic, "a fully qualified ROS 2 name such as /robot_0/odom")
+    return f"{domain_id}/{topic[1:]}/{dds_type_name(msgtype)}/{M.type_hash(msgtype)}"
+
+
+def control_key(run: str, *parts: str) -> str:
+    """A key of etnav's control plane (start, ready, end) for the run ``run``."""
+    return "/".join(("@etnav", run, *parts))
+
+
+def encode_attachment(seq: int, t_ns: int, gid: bytes) -> bytes:
+    """The attachment of a publication, as ``rmw_zenoh`` lays it out: sequence number
+    (int64), source timestamp (int64, wall-clock ns since the Unix epoch) and the publisher's
+    16-byte GID, with Zenoh's serializer (``zenoh.ext.z_serialize``)."""
+    from zenoh import ext
+
+    return bytes(ext.z_serialize((ext.Int64(int(seq)), ext.Int64(int(t_ns)), bytes(gid)))
+                 .to_bytes())
+
+
+def decode_attachment(data: Any) -> tuple[int, int, bytes]:
+    """``(seq, t_ns, gid)`` of :func:`encode_attachment`."""
+    from zenoh import ZBytes, ext
+
+    z = data if isinstance(data, ZBytes) else ZBytes(bytes(data))
+    seq, t, gid = ext.z_deserialize(tuple[ext.Int64, ext.Int64, bytes], z)
+    return int(seq), int(t), bytes(gid)
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """Where the router listens: ``tcp/127.0.0.1:<port>`` (loopback only)."""
+
+    port: int
+
+    def __post_init__(self) -> None:
+        if isinstance(self.port, bool) or not isinstance(self.port, int) \
+                or not 1 <= self.port <= 65535:
+            raise ValidationError("port", self.port, "an integer in [1, 65535]")
+
+    @property
+    def locator(self) -> str:
+        return f"tcp/127.0.0.1:{self.port}"
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that is free now (the OS picks it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def session_config(mode: str, endpoint: Endpoint) -> Any:
+    """A Zenoh session configuration that stays on the machine.
+
+    ``mode="router"`` listens on ``tcp/127.0.0.1:<port>``; ``"client"`` connects there and
+    listens nowhere. Multicast and gossip scouting are off: no packet leaves loopback,
+    and no session finds another one except through the router."""
+    import zenoh
+
+    if mode not in ("router", "client"):
+        raise ValidationError("mode", mode, "'router' or 'client'")
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("scouting/gossip/enabled", "false")
+    if mode == "router":
+        c.insert_json5("listen/endpoints", json.dumps([endpoint.locator]))
+    else:
+        c.insert_json5("connect/endpoints", json.dumps([endpoint.locator]))
+        c.insert_json5("listen/endpoints", "[]")
+    return c
+
+
+@dataclass(frozen=True)
+class Clock:
+    """Simulated time from the wall clock: ``t = (time.time() - epoch) * time_scale``.
+
+    Every process of a live run shares ``epoch`` (Unix time, s, sent by the supervisor
+    at the start) and ``time_scale`` (simulated seconds per wall-clock second)."""
+
+    epoch: float
+    time_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "time_scale", float(check_real(
+            "time_scale", self.time_scale, low=0.0, where="Clock")))
+
+    def now(self) -> float:
+        """Simulated time now, s."""
+        return (time.time() - self.epoch) * self.time_scale
+
+    def sleep_until(self, t: float) -> None:
+        """Sleep until simulated time ``t`` s (returns at once when it has passed)."""
+        d = self.epoch + t / self.time_scale - time.time()
+        if d > 0:
+            time.sleep(d)

@@ -1,0 +1,93 @@
+"""``etnav live``: a Zenoh router (in this process), the supervisor and one process per
+robot, all on loopback; returns the supervisor's summary with the robots' figures.
+
+The router is a Zenoh session in ``router`` mode listening on ``tcp/127.0.0.1:<port>``
+(``zenohd`` is not on PyPI; ``eclipse-zenoh``'s Python session runs the same router
+code). The supervisor (``etnav supervise``) and the robots (``etnav robot``) are
+``client`` sessions connected to it; scouting is off (:func:`etnav.ros.link.session_config`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import EtnavError
+from .link import Endpoint, free_port, session_config
+
+__all__ = ["run_live"]
+
+
+def _pct(a: list[float]) -> dict[str, Any]:
+    if not a:
+        return {"p50": None, "p99": None, "max": None}
+    v = np.asarray(a)
+    return {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99)),
+            "max": float(v.max())}
+
+
+def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path | None = None,
+             port: int | None = None, timeout: float = 600.0) -> dict[str, Any]:
+    """Run ``scenario`` (a built-in name or a TOML path, with ``n_robots`` robots) live.
+
+    Starts the router here, then ``n_robots`` robot processes and the supervisor
+    process (``python -m etnav``), waits for them (at most ``timeout`` wall-clock s,
+    then kills them) and returns the supervisor's summary with ``watchdog_stops`` and
+    the command latency of the robots filled in."""
+    import zenoh
+
+    ep = Endpoint(port if port is not None else free_port())
+    run = uuid.uuid4().hex[:12]
+    router = zenoh.open(session_config("router", ep))
+    procs: list[subprocess.Popen[str]] = []
+    try:
+        common = ["--port", str(ep.port), "--time-scale", repr(float(time_scale)),
+                  "--run", run, "--json"]
+        env = dict(os.environ)
+        for i in range(n_robots):
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", "etnav", "robot", "--name", f"robot_{i}",
+                 "--scenario", scenario, *common], stdout=subprocess.PIPE, text=True, env=env))
+        sup_cmd = [sys.executable, "-m", "etnav", "supervise", scenario, *common]
+        if bag is not None:
+            sup_cmd += ["--bag", str(bag)]
+        sup = subprocess.Popen(sup_cmd, stdout=subprocess.PIPE, text=True, env=env)
+        procs.append(sup)
+        t0 = time.time()
+        outs = []
+        for p in [sup, *procs[:-1]]:
+            left = max(1.0, timeout - (time.time() - t0))
+            try:
+                out, _ = p.communicate(timeout=left)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                out, _ = p.communicate()
+            outs.append((p.returncode, out))
+        rc, out = outs[0]
+        if rc != 0:
+            raise EtnavError(f"the supervisor failed (exit code {rc})")
+        summary = json.loads(out.strip().splitlines()[-1])
+        robots = []
+        for rc_r, o in outs[1:]:
+            lines = o.strip().splitlines()
+            robots.append(json.loads(lines[-1]) if rc_r == 0 and lines else None)
+        summary["watchdog_stops"] = sum(r["watchdog_stops"] for r in robots if r)
+        lat = [v for r in robots if r for v in r["latency_ms"]]
+        summary["live"]["command_latency_ms"] = _pct(lat)
+        summary["live"]["robots_ok"] = sum(r is not None for r in robots)
+        summary["live"]["robots_ended_by"] = sorted({r["ended_by"] for r in robots if r})
+        return summary
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        router.close()

@@ -1,0 +1,147 @@
+"""One simulated robot on the live link (``etnav robot``): its exact unicycle motion
+under the held command, the watchdog, and its report every tick.
+
+The robot subscribes to ``/<name>/cmd_vel`` (``geometry_msgs/msg/Twist``) and publishes
+``/<name>/odom`` (``nav_msgs/msg/Odometry``: true pose, held velocity, stamped with the
+tick's simulated time) on ``rmw_zenoh``'s keys (:mod:`etnav.ros.link`). A command
+takes effect when it arrives (its arrival's simulated time); between events the pose
+follows the exact arc (:func:`etnav.model.unicycle.arc_step`). The watchdog stops the
+robot ``watchdog`` simulated seconds after the last command arrived. The robot ends by
+itself: on the supervisor's end message, or past its lifetime.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import os
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..model.unicycle import arc_step
+from . import messages as M
+from .link import (
+    Clock,
+    Endpoint,
+    control_key,
+    decode_attachment,
+    encode_attachment,
+    session_config,
+    topic_key,
+)
+
+__all__ = ["RobotReport", "run_robot"]
+
+
+@dataclass
+class RobotReport:
+    """What a robot process did (printed as JSON by ``etnav robot --json``)."""
+
+    name: str
+    ticks: int = 0
+    commands: int = 0
+    watchdog_stops: int = 0
+    ended_by: str = ""
+    final: list[float] = field(default_factory=list)
+    #: wall-clock latency of each command, ms: arrival minus the attachment's timestamp
+    latency_ms: list[float] = field(default_factory=list)
+
+
+def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: str = "etnav",
+              time_scale: float = 1.0, watchdog: float = 0.5, lifetime: float = 600.0,
+              wait: float = 60.0, domain_id: int = 0) -> RobotReport:
+    """Run robot ``name`` from pose ``x0`` (m, m, rad) with tick ``h`` s until the
+    supervisor ends the run or ``lifetime`` simulated seconds pass (or no start comes
+    within ``wait`` wall-clock seconds)."""
+    import zenoh
+
+    rep = RobotReport(name=name)
+    inbox: collections.deque[tuple[float, float, float]] = collections.deque()
+    start: list[float] = []
+    ended = threading.Event()
+
+    def on_cmd(sample: Any) -> None:
+        # the arrival instant is taken here, in Zenoh's thread, before anything else
+        t_ns = time.time_ns()
+        t_wall = t_ns * 1e-9
+        msg = M.typestore().deserialize_cdr(bytes(sample.payload.to_bytes()), M.TWIST)
+        inbox.append((t_wall, float(msg.linear.x), float(msg.angular.z)))
+        if sample.attachment is not None:
+            rep.latency_ms.append((t_ns - decode_attachment(sample.attachment)[1]) * 1e-6)
+
+    def on_start(sample: Any) -> None:
+        if not start:
+            start.append(float(json.loads(bytes(sample.payload.to_bytes()))["epoch"]))
+
+    def on_end(sample: Any) -> None:
+        ended.set()
+
+    session = zenoh.open(session_config("client", endpoint))
+    try:
+        subs = [session.declare_subscriber(topic_key(f"/{name}/cmd_vel", M.TWIST, domain_id),
+                                           on_cmd),
+                session.declare_subscriber(control_key(run, "start"), on_start),
+                session.declare_subscriber(control_key(run, "end"), on_end)]
+        odom_pub = session.declare_publisher(topic_key(f"/{name}/odom", M.ODOMETRY, domain_id))
+        gid = os.urandom(16)
+        ready = control_key(run, "ready", name)
+        t0 = time.time()
+        while not start and not ended.is_set():
+            session.put(ready, b"1")
+            if time.time() - t0 > wait:
+                rep.ended_by = "no start"
+                return rep
+            time.sleep(0.1)
+        clock = Clock(start[0] if start else time.time(), time_scale)
+        X = np.asarray(x0, dtype=np.float64).copy()
+        U = np.zeros(2)
+        t_cur = 0.0
+        t_cmd = 0.0  # arrival of the last command (simulated time)
+        k = 0
+        while not ended.is_set():
+            tk = k * h
+            if tk > lifetime:
+                rep.ended_by = "lifetime"
+                break
+            clock.sleep_until(tk)
+            # commands that arrived before this tick, in order, each at its instant
+            while inbox and (inbox[0][0] - clock.epoch) * time_scale <= tk:
+                tw, u1, u2 = inbox.popleft()
+                ta = max(t_cur, (tw - clock.epoch) * time_scale)
+                X, U = _move(X, U, t_cur, ta, t_cmd, watchdog, rep)
+                t_cur = ta
+                U = np.array([u1, u2])
+                t_cmd = ta
+                rep.commands += 1
+            X, U = _move(X, U, t_cur, tk, t_cmd, watchdog, rep)
+            t_cur = tk
+            odom = M.odometry(tk, name, X[0], X[1], X[2], U[0], U[1])
+            odom_pub.put(M.serialize(odom), attachment=encode_attachment(k, time.time_ns(), gid))
+            rep.ticks += 1
+            k += 1
+        if not rep.ended_by:
+            rep.ended_by = "end"
+        rep.final = [float(v) for v in X]
+        for s in subs:
+            s.undeclare()
+        return rep
+    finally:
+        session.close()
+
+
+def _move(X: np.ndarray, U: np.ndarray, t_from: float, t_to: float, t_cmd: float,
+          watchdog: float, rep: RobotReport) -> tuple[np.ndarray, np.ndarray]:
+    """Pose at ``t_to`` from the pose ``X`` at ``t_from`` under the held ``U``; the
+    watchdog stops the robot at ``t_cmd + watchdog`` (then ``U`` becomes zero and the
+    stop is counted). Returns ``(X, U)``."""
+    t_stop = t_cmd + watchdog
+    if t_to <= t_stop or not np.any(U != 0.0):
+        return arc_step(X, U, t_to - t_from), U
+    if t_from < t_stop:
+        X = arc_step(X, U, t_stop - t_from)
+    rep.watchdog_stops += 1
+    return X, np.zeros(2)

@@ -1,0 +1,341 @@
+"""The supervisor on the live link (``etnav supervise``): the missions and the event
+trigger (9) of a fleet scenario, against live robots.
+
+Every tick ``t_k = k h`` it waits for each active robot's report of ``t_k``
+(``/<robot>/odom``) until half a tick has passed, then, per robot with a fresh report:
+advances the mission when the pose is within the waypoint's radius (the last one: the
+mission is complete and a zero ``Twist`` stops the robot), computes the law's command on
+the pose relative to the waypoint (the law's NumPy mirror, :meth:`etnav.laws.Law.mirror`)
+and asks the trigger whether to send it (the first tick of a leg always sends); with
+nothing sent for the network's keepalive period it re-sends the held command (for the
+robot's watchdog), as the simulated fleet does (``docs/fleet.md``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ValidationError
+from ..fleet.missions import pack_missions
+from ..fleet.scenario import Scenario
+from ..laws import Efimov
+from ..laws.base import Law
+from ..laws.resolve import resolve_law
+from ..simulate import default_t_max
+from ..triggers import EventTriggered, Periodic
+from . import messages as M
+from .bag import RobotTrack
+from .link import Clock, Endpoint, control_key, encode_attachment, session_config, topic_key
+
+__all__ = ["LiveRun", "robot_names", "run_supervisor", "scenario_law"]
+
+
+def robot_names(sc: Scenario) -> list[str]:
+    """The scenario's robot names: ``robot_<i>``."""
+    return [f"robot_{i}" for i in range(sc.n_robots)]
+
+
+def scenario_law(sc: Scenario) -> Law:
+    """The scenario's law, with the trigger's weight of ``V`` (as :func:`simulate_fleet`)."""
+    law = sc.controller
+    if law is None or isinstance(law, Efimov):
+        law = resolve_law(law, sc.gains, "supervise")
+    vw = sc.trigger.v_weight()
+    return law.with_v_weight(vw) if vw is not None else law
+
+
+@dataclass
+class LiveRun:
+    """What the supervisor saw: per robot outcome and the bag's tracks."""
+
+    names: list[str]
+    h: float
+    status: list[str]
+    T: np.ndarray
+    updates: np.ndarray
+    keepalives: np.ndarray
+    stops: np.ndarray
+    missed_reports: np.ndarray
+    legs_done: np.ndarray
+    tracks: list[RobotTrack]
+    diag_t: np.ndarray
+    wall_time: float
+    tick_lateness_ms: np.ndarray
+    report_latency_ms: np.ndarray
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, Any]:
+        """The keys of :meth:`etnav.FleetResult.summary` that a live run has (the
+        channel's are None: loopback has no capacity model), plus ``live`` (jitter)."""
+        def num(v: Any) -> Any:
+            v = float(v)
+            return v if math.isfinite(v) else None
+
+        ok = np.array([s == "completed" for s in self.status])
+        msgs = int(self.updates.sum() + self.keepalives.sum())
+        robot_time = float(np.nansum(self.T))
+        sim_time = float(np.nanmax(self.T)) if len(self.T) else 0.0
+
+        def pct(a: np.ndarray) -> dict[str, Any]:
+            if a.size == 0:
+                return {"p50": None, "p99": None, "max": None}
+            return {"p50": num(np.percentile(a, 50)), "p99": num(np.percentile(a, 99)),
+                    "max": num(a.max())}
+
+        return {
+            "robots": len(self.names), "completed": int(ok.sum()),
+            "time_limit": int(sum(s == "time_limit" for s in self.status)), "invalid": 0,
+            "trigger": self.extra.get("trigger"),
+            "time_s": num(sim_time), "mean_mission_s": num(np.mean(self.T[ok])) if ok.any()
+            else None,
+            "messages": msgs, "updates": int(self.updates.sum()),
+            "keepalives": int(self.keepalives.sum()), "repairs": 0,
+            "messages_per_robot_s": num(msgs / robot_time) if robot_time > 0 else None,
+            "channel_mean_per_tick": None, "channel_max_per_tick": None,
+            "channel_capacity": None, "channel_max_queued": None, "dropped": 0,
+            "lost_commands": None, "lost_reports": int(self.missed_reports.sum()),
+            "watchdog_stops": self.extra.get("watchdog_stops"),
+            "watchdog_stopped_s": None,
+            "sim_time_s": num(sim_time), "wall_time_s": num(self.wall_time),
+            "realtime_factor": num(sim_time / self.wall_time) if self.wall_time > 0 else None,
+            "saved_vs_periodic": None, "periodic_messages": None,
+            "live": {"time_scale": self.extra.get("time_scale"),
+                     "stop_commands": int(self.stops.sum()),
+                     "tick_lateness_ms": pct(self.tick_lateness_ms),
+                     "report_latency_ms": pct(self.report_latency_ms),
+                     "command_latency_ms": self.extra.get("command_latency_ms")},
+        }
+
+
+def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
+                   time_scale: float = 1.0, wait: float = 120.0, domain_id: int = 0,
+                   start_delay: float = 0.5) -> LiveRun:
+    """Supervise the scenario's robots (``etnav robot`` processes, named
+    :func:`robot_names`) until every mission is over; then publish the end message.
+
+    Waits up to ``wait`` wall-clock seconds for every robot's ready message, then
+    publishes the start epoch ``start_delay`` s ahead."""
+    import zenoh
+
+    trig = sc.trigger
+    if not isinstance(trig, (EventTriggered, Periodic)):
+        raise ValidationError("trigger", trig.name, "event or periodic on the live link")
+    if np.ndim(trig.rate_hz) != 0:
+        raise ValidationError("trigger.rate_hz", trig.rate_hz, "one scalar rate")
+    law = scenario_law(sc)
+    names = robot_names(sc)
+    n = len(names)
+    h = 1.0 / float(trig.rate_hz)
+    wp, rad, _, nwp = pack_missions(sc.missions, sc.x0, np.full(n, float(sc.eps)))
+    u1max = np.broadcast_to(np.asarray(sc.limits.u1max, float), (n,)).copy()
+    u2max = np.broadcast_to(np.asarray(sc.limits.u2max, float), (n,)).copy()
+    lengths = np.array([m.length(sc.x0[i]) for i, m in enumerate(sc.missions)])
+    tmax = (np.broadcast_to(np.asarray(sc.t_max, float), (n,)).copy() if sc.t_max is not None
+            else np.asarray(default_t_max(lengths, u1max), float))
+    nka = sc.network.keepalive_period(h)
+    is_event = isinstance(trig, EventTriggered)
+    alpha = float(np.asarray(trig.alpha)) if isinstance(trig, EventTriggered) else 0.0
+    strict = isinstance(trig, EventTriggered) and trig.tie == "hold"
+
+    lock = threading.Condition()
+    latest: list[tuple[float, np.ndarray, np.ndarray] | None] = [None] * n
+    fresh = np.zeros(n, bool)
+    ready: set[str] = set()
+    odom_t: list[list[float]] = [[] for _ in range(n)]
+    odom_X: list[list[np.ndarray]] = [[] for _ in range(n)]
+    odom_V: list[list[np.ndarray]] = [[] for _ in range(n)]
+    rep_lat: list[float] = []
+    clock_box: list[Clock] = []
+    index = {nm: i for i, nm in enumerate(names)}
+
+    def on_odom(sample: Any) -> None:
+        tw = time.time()
+        name = str(sample.key_expr).split("/")[1]
+        i = index.get(name)
+        if i is None:
+            return
+        msg = M.typestore().deserialize_cdr(bytes(sample.payload.to_bytes()), M.ODOMETRY)
+        st = msg.header.stamp
+        t = st.sec + st.nanosec * 1e-9
+        q = msg.pose.pose.orientation
+        X = np.array([msg.pose.pose.position.x, msg.pose.pose.position.y,
+                      2.0 * math.atan2(q.z, q.w)])
+        V = np.array([msg.twist.twist.linear.x, msg.twist.twist.angular.z])
+        with lock:
+            odom_t[i].append(t)
+            odom_X[i].append(X)
+            odom_V[i].append(V)
+            if clock_box:
+                c = clock_box[0]
+                rep_lat.append((tw - (c.epoch + t / c.time_scale)) * 1e3)
+            cur = latest[i]
+            if cur is None or t > cur[0]:
+                latest[i] = (t, X, V)
+                fresh[i] = True
+            lock.notify_all()
+
+    def on_ready(sample: Any) -> None:
+        with lock:
+            ready.add(str(sample.key_expr).rsplit("/", 1)[1])
+            lock.notify_all()
+
+    session = zenoh.open(session_config("client", endpoint))
+    try:
+        subs = [session.declare_subscriber(topic_key("/*/odom", M.ODOMETRY, domain_id), on_odom),
+                session.declare_subscriber(control_key(run, "ready", "*"), on_ready)]
+        pubs = [session.declare_publisher(topic_key(f"/{nm}/cmd_vel", M.TWIST, domain_id))
+                for nm in names]
+        gid = os.urandom(16)
+        t_wait = time.time()
+        with lock:
+            while not set(names) <= ready:
+                if time.time() - t_wait > wait:
+                    missing = sorted(set(names) - ready)
+                    raise ValidationError("robots", f"{len(missing)} not ready: "
+                                          f"{', '.join(missing[:5])}",
+                                          f"every robot of the scenario within {wait} s")
+                lock.wait(0.1)
+        clock = Clock(time.time() + start_delay, time_scale)
+        session.put(control_key(run, "start"), json.dumps({"epoch": clock.epoch}).encode())
+        with lock:
+            clock_box.append(clock)
+        clock.sleep_until(0.0)
+        wall0 = time.perf_counter()
+
+        leg = np.zeros(n, np.int64)
+        leg_eval = np.full(n, -1, np.int64)
+        Uh = np.zeros((n, 2))
+        k_tx = np.zeros(n, np.int64)
+        done = np.zeros(n, bool)
+        status = ["running"] * n
+        T = np.full(n, np.nan)
+        updates = np.zeros(n, np.int64)
+        keepalives = np.zeros(n, np.int64)
+        stops = np.zeros(n, np.int64)
+        missed = np.zeros(n, np.int64)
+        cmd_t: list[list[float]] = [[] for _ in range(n)]
+        cmd_u: list[list[np.ndarray]] = [[] for _ in range(n)]
+        goal_t: list[list[float]] = [[] for _ in range(n)]
+        goals: list[list[np.ndarray]] = [[] for _ in range(n)]
+        diag: list[tuple[float, list[tuple[int, str, dict[str, Any]]]]] = []
+        late: list[float] = []
+        seq = 0
+
+        def send(i: int, u: np.ndarray, t: float) -> None:
+            nonlocal seq
+            pubs[i].put(M.serialize(M.twist(u[0], u[1])),
+                        attachment=encode_attachment(seq, time.time_ns(), gid))
+            seq += 1
+            cmd_t[i].append(t)
+            cmd_u[i].append(np.array(u, float))
+
+        k = 0
+        step = max(1, round(1.0 / h))
+        while not done.all():
+            tk = k * h
+            deadline = clock.epoch + (tk + 0.5 * h) / time_scale
+            with lock:
+                while True:
+                    waiting = [i for i in range(n) if not done[i]
+                               and (latest[i] is None or latest[i][0] < tk - 1e-9)]  # type: ignore[index]
+                    if not waiting or time.time() >= deadline:
+                        break
+                    lock.wait(max(0.0, min(deadline - time.time(), 0.05)))
+                late.append((time.time() - (clock.epoch + tk / time_scale)) * 1e3)
+                reps = [(i, latest[i]) for i in range(n) if fresh[i] and not done[i]]
+                for i, _ in reps:
+                    fresh[i] = False
+            for i in waiting:
+                missed[i] += 1
+            due = []
+            for i, r in reps:
+                assert r is not None
+                t_rep, X, _ = r
+                j = int(leg[i])
+                while not done[i] and math.hypot(X[0] - wp[i, j, 0], X[1] - wp[i, j, 1]) \
+                        <= rad[i, j]:
+                    if j + 1 >= nwp[i]:
+                        done[i] = True
+                        status[i] = "completed"
+                        T[i] = t_rep
+                        stops[i] += 1
+                        send(i, np.zeros(2), tk)
+                    else:
+                        j += 1
+                leg[i] = j
+                if not done[i]:
+                    due.append((i, X))
+            if due:
+                idx = np.array([d[0] for d in due])
+                Xr = np.array([d[1] for d in due])
+                Xr[:, 0] -= wp[idx, leg[idx], 0]
+                Xr[:, 1] -= wp[idx, leg[idx], 1]
+                Un = np.asarray(law.mirror(Xr, u1max[idx], u2max[idx]), float)
+                forced = (leg_eval[idx] != leg[idx]) | (updates[idx] == 0)
+                if is_event:
+                    Wh = np.asarray(law.W(Xr, Uh[idx]), float)
+                    Wn = np.asarray(law.W(Xr, Un), float)
+                    fire = (Wh > alpha * Wn) if strict else (Wh >= alpha * Wn)
+                else:
+                    fire = np.ones(len(idx), bool)
+                for a, i in enumerate(idx):
+                    if forced[a]:
+                        leg_eval[i] = leg[i]
+                        goal_t[i].append(tk)
+                        goals[i].append(wp[i, leg[i]].copy())
+                    if forced[a] or fire[a]:
+                        Uh[i] = Un[a]
+                        updates[i] += 1
+                        k_tx[i] = k
+                        send(int(i), Uh[i], tk)
+            for i in range(n):
+                if done[i]:
+                    continue
+                if tk >= tmax[i]:
+                    done[i] = True
+                    status[i] = "time_limit"
+                    T[i] = tk
+                    stops[i] += 1
+                    send(i, np.zeros(2), tk)
+                elif nka > 0 and updates[i] > 0 and k - k_tx[i] >= nka:
+                    keepalives[i] += 1
+                    k_tx[i] = k
+                    send(i, Uh[i], tk)
+            if k % step == 0 or done.all():
+                diag.append((tk, [(M.OK if s != "time_limit" else M.ERROR, s,
+                                   {"legs_done": int(leg[i]) + (s == "completed"),
+                                    "waypoints": int(nwp[i]),
+                                    "messages": len(cmd_t[i])})
+                                  for i, s in enumerate(status)]))
+            k += 1
+        wall = time.perf_counter() - wall0
+        session.put(control_key(run, "end"), b"1")
+        time.sleep(0.2)  # the end message and the last reports on their way
+        for s in subs:
+            s.undeclare()
+        with lock:
+            tracks = [RobotTrack(
+                name=nm, t=np.asarray(odom_t[i]), X=np.asarray(odom_X[i]).reshape(-1, 3),
+                V=np.asarray(odom_V[i]).reshape(-1, 2), cmd_t=np.asarray(cmd_t[i]),
+                cmd_u=np.asarray(cmd_u[i]).reshape(-1, 2), goal_t=np.asarray(goal_t[i]),
+                goals=np.asarray(goals[i]).reshape(-1, 2),
+                status=[d[1][i] for d in diag]) for i, nm in enumerate(names)]
+            rl = np.asarray(rep_lat)
+        return LiveRun(
+            names=names, h=h, status=status, T=T, updates=updates, keepalives=keepalives,
+            stops=stops, missed_reports=missed, legs_done=np.where(
+                np.array(status) == "completed", nwp, leg), tracks=tracks,
+            diag_t=np.array([d[0] for d in diag]), wall_time=wall,
+            tick_lateness_ms=np.asarray(late), report_latency_ms=rl,
+            extra={"trigger": trig.name, "time_scale": time_scale})
+    finally:
+        session.close()
+
