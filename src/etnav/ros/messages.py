@@ -17,7 +17,7 @@ from typing import Any
 
 __all__ = ["DIAGNOSTIC_ARRAY", "ODOMETRY", "POSE_STAMPED", "TWIST", "WORLD_FRAME",
            "diagnostic_array", "nanoseconds", "odometry", "pose_stamped", "serialize",
-           "twist", "type_hash", "typestore"]
+           "twist", "type_hash", "typestore", "warm_up"]
 
 TWIST = "geometry_msgs/msg/Twist"
 ODOMETRY = "nav_msgs/msg/Odometry"
@@ -35,6 +35,14 @@ def typestore() -> Any:
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_JAZZY)
+
+
+def warm_up() -> None:
+    """Build the type store and each message's (de)serialiser now (about 2 s the first
+    time): a live process does it before it reports ready, not at its first tick."""
+    ts = typestore()
+    for msg in (twist(0.0, 0.0), odometry(0.0, "r", 0.0, 0.0, 0.0, 0.0, 0.0)):
+        ts.deserialize_cdr(serialize(msg), msg.__msgtype__)
 
 
 def type_hash(msgtype: str) -> str:

@@ -80,6 +80,7 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
     def on_end(sample: Any) -> None:
         ended.set()
 
+    M.warm_up()
     session = zenoh.open(session_config("client", endpoint))
     try:
         subs = [session.declare_subscriber(topic_key(f"/{name}/cmd_vel", M.TWIST, domain_id),

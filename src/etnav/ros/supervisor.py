@@ -187,6 +187,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             ready.add(str(sample.key_expr).rsplit("/", 1)[1])
             lock.notify_all()
 
+    M.warm_up()
     session = zenoh.open(session_config("client", endpoint))
     try:
         subs = [session.declare_subscriber(topic_key("/*/odom", M.ODOMETRY, domain_id), on_odom),
