@@ -15,6 +15,23 @@ from .app import command, fail
 _PORT = typer.Option(help="Router port on 127.0.0.1.")
 _SCALE = typer.Option(help="Simulated seconds per wall-clock second.")
 _RUN = typer.Option(help="Run id (the control keys' prefix); the same for every process.")
+_SECURE = typer.Option(help="Folder of a security setup (TLS, logins, access control; "
+                            "docs/ros.md): connect over TLS and log in.")
+
+
+def _security(folder: str | None) -> Any:
+    if folder is None:
+        return None
+    from pathlib import Path
+
+    from ..errors import ValidationError
+    from ..ros.security import Security
+
+    sec = Security(Path(folder))
+    if not sec.users.is_file():
+        raise ValidationError("--secure", folder, "a folder made by etnav live --secure "
+                              "(or etnav.ros.security.make_security)")
+    return sec
 
 
 def _scale(k: float) -> float:
@@ -51,6 +68,7 @@ def robot(
     port: Annotated[int, _PORT] = 7447,
     time_scale: Annotated[float, _SCALE] = 1.0,
     run: Annotated[str, _RUN] = "etnav",
+    secure: Annotated[str | None, _SECURE] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
     """Run one simulated robot: exact unicycle motion, watchdog, odometry every tick."""
@@ -70,8 +88,10 @@ def robot(
     h = 1.0 / float(sc.trigger.rate_hz)
     life = sc.t_max if sc.t_max is not None else float(default_t_max(
         sc.missions[i].length(sc.x0[i]), float(sc.limits.u1max)))
-    rep = run_robot(name, sc.x0[i], h, Endpoint(port), run=run, time_scale=_scale(time_scale),
-                    watchdog=sc.network.watchdog, lifetime=1.5 * float(life) + 5.0)
+    sec = _security(secure)
+    rep = run_robot(name, sc.x0[i], h, Endpoint(port, tls=sec is not None), run=run,
+                    time_scale=_scale(time_scale), watchdog=sc.network.watchdog,
+                    lifetime=1.5 * float(life) + 5.0, security=sec)
     if json_out:
         typer.echo(json.dumps(asdict(rep)))
     else:
@@ -88,6 +108,7 @@ def supervise(
     bag: Annotated[str | None, typer.Option(help="Record a ROS 2 bag into this new folder.")]
     = None,
     wait: Annotated[float, typer.Option(help="Wall-clock s to wait for the robots.")] = 120.0,
+    secure: Annotated[str | None, _SECURE] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
@@ -99,7 +120,9 @@ def supervise(
 
     sc = load_scenario(scenario)
     bag_path = check_bag_path("--bag", bag) if bag is not None else None
-    res = run_supervisor(sc, Endpoint(port), run=run, time_scale=_scale(time_scale), wait=wait)
+    sec = _security(secure)
+    res = run_supervisor(sc, Endpoint(port, tls=sec is not None), run=run,
+                         time_scale=_scale(time_scale), wait=wait, security=sec)
     summary = res.summary()
     summary["controller"] = "efimov" if sc.controller is None else sc.controller.name
     summary["scenario"] = sc.name
@@ -121,6 +144,9 @@ def live(
     port: Annotated[int | None, typer.Option(help="Router port (default: a free one).")]
     = None,
     timeout: Annotated[float, typer.Option(help="Wall-clock limit, s.")] = 600.0,
+    secure: Annotated[bool, typer.Option(help="TLS, logins and access control, with a "
+                                               "CA and credentials made for this run.")]
+    = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
@@ -131,8 +157,16 @@ def live(
 
     sc = load_scenario(scenario)
     bag_path = check_bag_path("--bag", bag) if bag is not None else None
-    summary = run_live(scenario, sc.n_robots, time_scale=_scale(time_scale), bag=bag_path,
-                       port=port, timeout=timeout)
+    import tempfile
+
+    from ..ros.security import make_security
+
+    with tempfile.TemporaryDirectory(prefix="etnav-secure-") as tmp:
+        sec = make_security(tmp, [f"robot_{i}" for i in range(sc.n_robots)]) if secure \
+            else None
+        summary = run_live(scenario, sc.n_robots, time_scale=_scale(time_scale), bag=bag_path,
+                           port=port, timeout=timeout, security=sec)
+    summary["live"]["secure"] = secure
     if json_out:
         typer.echo(json.dumps(summary))
     else:

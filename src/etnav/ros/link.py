@@ -14,12 +14,14 @@ from __future__ import annotations
 import json
 import socket
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from .._validate import check_real
 from ..errors import ValidationError
 from . import messages as M
+from .security import Security, secure
 
 __all__ = ["Clock", "Endpoint", "control_key", "dds_type_name", "decode_attachment",
            "encode_attachment", "free_port", "session_config", "topic_key"]
@@ -70,9 +72,11 @@ def decode_attachment(data: Any) -> tuple[int, int, bytes]:
 
 @dataclass(frozen=True)
 class Endpoint:
-    """Where the router listens: ``tcp/127.0.0.1:<port>`` (loopback only)."""
+    """Where the router listens: ``tcp/127.0.0.1:<port>``, or ``tls/...`` with ``tls``
+    (loopback only)."""
 
     port: int
+    tls: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.port, bool) or not isinstance(self.port, int) \
@@ -81,7 +85,7 @@ class Endpoint:
 
     @property
     def locator(self) -> str:
-        return f"tcp/127.0.0.1:{self.port}"
+        return f"{'tls' if self.tls else 'tcp'}/127.0.0.1:{self.port}"
 
 
 def free_port() -> int:
@@ -91,12 +95,15 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def session_config(mode: str, endpoint: Endpoint) -> Any:
+def session_config(mode: str, endpoint: Endpoint, security: Security | None = None,
+                   user: str | None = None, robots: Sequence[str] = ()) -> Any:
     """A Zenoh session configuration that stays on the machine.
 
     ``mode="router"`` listens on ``tcp/127.0.0.1:<port>``; ``"client"`` connects there and
     listens nowhere. Multicast and gossip scouting are off: no packet leaves loopback,
-    and no session finds another one except through the router."""
+    and no session finds another one except through the router. With ``security``
+    (:mod:`etnav.ros.security`) the link is TLS, the client logs in as ``user`` and
+    the router enforces the access control of the supervisor and ``robots``."""
     import zenoh
 
     if mode not in ("router", "client"):
@@ -110,6 +117,10 @@ def session_config(mode: str, endpoint: Endpoint) -> Any:
     else:
         c.insert_json5("connect/endpoints", json.dumps([endpoint.locator]))
         c.insert_json5("listen/endpoints", "[]")
+    if security is not None:
+        if not endpoint.tls:
+            raise ValidationError("endpoint", endpoint.locator, "a tls endpoint with security")
+        secure(c, mode, security, user, robots)
     return c
 
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import EtnavError
 from .link import Endpoint, free_port, session_config
+from .security import Security
 
 __all__ = ["run_live"]
 
@@ -35,22 +36,28 @@ def _pct(a: list[float]) -> dict[str, Any]:
 
 
 def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path | None = None,
-             port: int | None = None, timeout: float = 600.0) -> dict[str, Any]:
+             port: int | None = None, timeout: float = 600.0,
+             security: Security | None = None) -> dict[str, Any]:
     """Run ``scenario`` (a built-in name or a TOML path, with ``n_robots`` robots) live.
 
     Starts the router here, then ``n_robots`` robot processes and the supervisor
     process (``python -m etnav``), waits for them (at most ``timeout`` wall-clock s,
     then kills them) and returns the supervisor's summary with ``watchdog_stops`` and
-    the command latency of the robots filled in."""
+    the command latency of the robots filled in. With ``security`` (a folder made by
+    :func:`etnav.ros.security.make_security`) the link is TLS with logins and access
+    control."""
     import zenoh
 
-    ep = Endpoint(port if port is not None else free_port())
+    ep = Endpoint(port if port is not None else free_port(), tls=security is not None)
     run = uuid.uuid4().hex[:12]
-    router = zenoh.open(session_config("router", ep))
+    names = [f"robot_{i}" for i in range(n_robots)]
+    router = zenoh.open(session_config("router", ep, security, robots=names))
     procs: list[subprocess.Popen[str]] = []
     try:
         common = ["--port", str(ep.port), "--time-scale", repr(float(time_scale)),
                   "--run", run, "--json"]
+        if security is not None:
+            common += ["--secure", str(security.folder)]
         env = dict(os.environ)
         for i in range(n_robots):
             procs.append(subprocess.Popen(

@@ -33,6 +33,7 @@ from .link import (
     session_config,
     topic_key,
 )
+from .security import Security
 
 __all__ = ["RobotReport", "run_robot"]
 
@@ -53,10 +54,11 @@ class RobotReport:
 
 def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: str = "etnav",
               time_scale: float = 1.0, watchdog: float = 0.5, lifetime: float = 600.0,
-              wait: float = 60.0, domain_id: int = 0) -> RobotReport:
+              wait: float = 60.0, domain_id: int = 0,
+              security: Security | None = None) -> RobotReport:
     """Run robot ``name`` from pose ``x0`` (m, m, rad) with tick ``h`` s until the
     supervisor ends the run or ``lifetime`` simulated seconds pass (or no start comes
-    within ``wait`` wall-clock seconds)."""
+    within ``wait`` wall-clock seconds). With ``security`` it logs in as ``name``."""
     import zenoh
 
     rep = RobotReport(name=name)
@@ -81,7 +83,7 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         ended.set()
 
     M.warm_up()
-    session = zenoh.open(session_config("client", endpoint))
+    session = zenoh.open(session_config("client", endpoint, security, name))
     try:
         subs = [session.declare_subscriber(topic_key(f"/{name}/cmd_vel", M.TWIST, domain_id),
                                            on_cmd),

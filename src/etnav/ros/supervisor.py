@@ -34,6 +34,7 @@ from ..triggers import EventTriggered, Periodic
 from . import messages as M
 from .bag import RobotTrack
 from .link import Clock, Endpoint, control_key, encode_attachment, session_config, topic_key
+from .security import SUPERVISOR, Security
 
 __all__ = ["LiveRun", "robot_names", "run_supervisor", "scenario_law"]
 
@@ -117,7 +118,7 @@ class LiveRun:
 
 def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                    time_scale: float = 1.0, wait: float = 120.0, domain_id: int = 0,
-                   start_delay: float = 0.5) -> LiveRun:
+                   start_delay: float = 0.5, security: Security | None = None) -> LiveRun:
     """Supervise the scenario's robots (``etnav robot`` processes, named
     :func:`robot_names`) until every mission is over; then publish the end message.
 
@@ -188,9 +189,13 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             lock.notify_all()
 
     M.warm_up()
-    session = zenoh.open(session_config("client", endpoint))
+    session = zenoh.open(session_config("client", endpoint, security, SUPERVISOR))
     try:
-        subs = [session.declare_subscriber(topic_key("/*/odom", M.ODOMETRY, domain_id), on_odom),
+        # one subscriber per robot on its exact key (a wildcard one would not pass the
+        # access control of a secured link: a robot may see only its own topics)
+        subs = [session.declare_subscriber(topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id),
+                                           on_odom) for nm in names]
+        subs += [
                 session.declare_subscriber(control_key(run, "ready", "*"), on_ready)]
         pubs = [session.declare_publisher(topic_key(f"/{nm}/cmd_vel", M.TWIST, domain_id))
                 for nm in names]
