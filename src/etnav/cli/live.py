@@ -166,7 +166,6 @@ def live(
             else None
         summary = run_live(scenario, sc.n_robots, time_scale=_scale(time_scale), bag=bag_path,
                            port=port, timeout=timeout, security=sec)
-    summary["live"]["secure"] = secure
     if json_out:
         typer.echo(json.dumps(summary))
     else:

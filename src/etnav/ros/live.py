@@ -90,6 +90,7 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         lat = [v for r in robots if r for v in r["latency_ms"]]
         summary["live"]["command_latency_ms"] = _pct(lat)
         summary["live"]["robots_ok"] = sum(r is not None for r in robots)
+        summary["live"]["secure"] = security is not None
         summary["live"]["robots_ended_by"] = sorted({r["ended_by"] for r in robots if r})
         return summary
     finally:

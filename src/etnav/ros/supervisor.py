@@ -102,7 +102,7 @@ class LiveRun:
             "messages_per_robot_s": num(msgs / robot_time) if robot_time > 0 else None,
             "channel_mean_per_tick": None, "channel_max_per_tick": None,
             "channel_capacity": None, "channel_max_queued": None, "dropped": 0,
-            "lost_commands": None, "lost_reports": int(self.missed_reports.sum()),
+            "lost_commands": None, "lost_reports": None,
             "watchdog_stops": self.extra.get("watchdog_stops"),
             "watchdog_stopped_s": None,
             "sim_time_s": num(sim_time), "wall_time_s": num(self.wall_time),
@@ -110,6 +110,9 @@ class LiveRun:
             "saved_vs_periodic": None, "periodic_messages": None,
             "live": {"time_scale": self.extra.get("time_scale"),
                      "stop_commands": int(self.stops.sum()),
+                     # reports not there half a tick after their tick (late, not lost:
+                     # loopback TCP loses nothing; the robot gets no decision that tick)
+                     "late_reports": int(self.missed_reports.sum()),
                      "tick_lateness_ms": pct(self.tick_lateness_ms),
                      "report_latency_ms": pct(self.report_latency_ms),
                      "command_latency_ms": self.extra.get("command_latency_ms")},
