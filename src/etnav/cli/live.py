@@ -69,6 +69,7 @@ def robot(
     time_scale: Annotated[float, _SCALE] = 1.0,
     run: Annotated[str, _RUN] = "etnav",
     secure: Annotated[str | None, _SECURE] = None,
+    wait: Annotated[float, typer.Option(help="Wall-clock s to wait for the start.")] = 120.0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
     """Run one simulated robot: exact unicycle motion, watchdog, odometry every tick."""
@@ -91,7 +92,7 @@ def robot(
     sec = _security(secure)
     rep = run_robot(name, sc.x0[i], h, Endpoint(port, tls=sec is not None), run=run,
                     time_scale=_scale(time_scale), watchdog=sc.network.watchdog,
-                    lifetime=1.5 * float(life) + 5.0, security=sec)
+                    lifetime=1.5 * float(life) + 5.0, wait=wait, security=sec)
     if json_out:
         typer.echo(json.dumps(asdict(rep)))
     else:
