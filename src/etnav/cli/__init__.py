@@ -1,5 +1,6 @@
 """Command-line interface: ``etnav simulate``, ``etnav tune``, ``etnav reproduce``,
-``etnav fleet``, ``etnav robustness``.
+``etnav fleet``, ``etnav robustness``, and the live link's ``etnav supervise``,
+``etnav robot`` and ``etnav live`` (:mod:`etnav.cli.live`).
 
 :mod:`etnav.cli.app` holds the Typer app and what the commands share; the commands live
 in :mod:`etnav.cli.simulate`, :mod:`etnav.cli.fleet` (``fleet``, ``robustness``) and
