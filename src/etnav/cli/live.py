@@ -110,6 +110,8 @@ def supervise(
     = None,
     wait: Annotated[float, typer.Option(help="Wall-clock s to wait for the robots.")] = 120.0,
     secure: Annotated[str | None, _SECURE] = None,
+    lost_after: Annotated[float, typer.Option(help="Mark a robot lost after this many "
+                                                   "simulated s without a report.")] = 30.0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
@@ -123,7 +125,8 @@ def supervise(
     bag_path = check_bag_path("--bag", bag) if bag is not None else None
     sec = _security(secure)
     res = run_supervisor(sc, Endpoint(port, tls=sec is not None), run=run,
-                         time_scale=_scale(time_scale), wait=wait, security=sec)
+                         time_scale=_scale(time_scale), wait=wait, security=sec,
+                         lost_after=lost_after)
     summary = res.summary()
     summary["controller"] = "efimov" if sc.controller is None else sc.controller.name
     summary["scenario"] = sc.name

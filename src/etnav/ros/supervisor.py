@@ -110,6 +110,8 @@ class LiveRun:
             "saved_vs_periodic": None, "periodic_messages": None,
             "live": {"time_scale": self.extra.get("time_scale"),
                      "stop_commands": int(self.stops.sum()),
+                     "lost_robots": [nm for nm, s in zip(self.names, self.status, strict=True)
+                                     if s == "lost"],
                      # reports not there half a tick after their tick (late, not lost:
                      # loopback TCP loses nothing; the robot gets no decision that tick)
                      "late_reports": int(self.missed_reports.sum()),
@@ -121,12 +123,16 @@ class LiveRun:
 
 def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                    time_scale: float = 1.0, wait: float = 120.0, domain_id: int = 0,
-                   start_delay: float = 0.5, security: Security | None = None) -> LiveRun:
+                   start_delay: float = 0.5, security: Security | None = None,
+                   lost_after: float = 30.0) -> LiveRun:
     """Supervise the scenario's robots (``etnav robot`` processes, named
     :func:`robot_names`) until every mission is over; then publish the end message.
 
     Waits up to ``wait`` wall-clock seconds for every robot's ready message, then
-    publishes the start epoch ``start_delay`` s ahead."""
+    publishes the start epoch ``start_delay`` s ahead. A robot whose newest report is
+    older than ``lost_after`` simulated seconds is marked ``"lost"`` and the others go
+    on (a killed robot process; the robot's own watchdog stops a robot that is only
+    cut off)."""
     import zenoh
 
     trig = sc.trigger
@@ -308,7 +314,12 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             for i in range(n):
                 if done[i]:
                     continue
-                if tk >= tmax[i]:
+                seen = latest[i][0] if latest[i] is not None else 0.0  # type: ignore[index]
+                if tk - seen > lost_after:
+                    done[i] = True
+                    status[i] = "lost"
+                    T[i] = seen
+                elif tk >= tmax[i]:
                     done[i] = True
                     status[i] = "time_limit"
                     T[i] = tk
@@ -319,7 +330,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                     k_tx[i] = k
                     send(i, Uh[i], tk)
             if k % step == 0 or done.all():
-                diag.append((tk, [(M.OK if s != "time_limit" else M.ERROR, s,
+                diag.append((tk, [(M.OK if s in ("running", "completed") else M.ERROR, s,
                                    {"legs_done": int(leg[i]) + (s == "completed"),
                                     "waypoints": int(nwp[i]),
                                     "messages": len(cmd_t[i])})
