@@ -139,7 +139,7 @@ LAYERS = (
     {"simulate", "_sampled"},  # the single-robot front door
     {"fleet"},
     {"study", "plots"},  # the paper's figures take a sweep; reproduce draws them
-    {"report"},  # the page of an output folder: reads what study and fleet wrote
+    {"report", "ros"},  # the page of an output folder; ROS 2 bags and the live link
     {"cli", "__main__"},
 )
 

@@ -51,6 +51,8 @@ def fleet(
                                                  "comes with imageio-ffmpeg).")] = None,
     fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in "
                                             "real time).")] = 10.0,
+    bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this "
+                                                 "new folder (rosbag2, MCAP).")] = None,
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json)."""
     from ..fleet.scenario import load_scenario
@@ -68,7 +70,11 @@ def fleet(
             out_dir = check_out_folder("--out", out)
             _check_outputs(out, out_dir, _outputs(sc.name, [r[0] for r in runs], animation))
         video = check_video(mp4, fps)
-        record = out_dir is not None or video is not None
+        if bag is not None:
+            from ..ros.bag import check_bag_path
+
+            check_bag_path("--bag", bag)
+        record = out_dir is not None or video is not None or bag is not None
         import numpy as np
 
         from ..simulate import default_t_max
@@ -107,6 +113,10 @@ def fleet(
             _copy_scenario(scenario, copy)
         if video is not None:
             write_fleet_video(main, sc.name, video, fps)
+        if bag is not None:
+            from ..ros.bag import write_fleet_bag
+
+            write_fleet_bag(bag, main, scenario=sc.name)
     except OSError as exc:  # e.g. the disk filled up while writing
         fail(f"--out = {out!r} could not be written: {exc}")
     if json_out:

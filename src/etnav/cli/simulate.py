@@ -21,9 +21,10 @@ from ..errors import ConfigError, GainBoundWarning, ValidationError
 from ..laws import Efimov
 from ..model.limits import Limits
 from ..simulate import initial_pose, simulate
-from ._output import fmt, with_controller
+from ._output import with_controller
 from ._stages import stage_args as _stage_args
 from ._stages import with_stages as _with_stages
+from ._table import print_table as _print_table
 from ._video import check_video, write_run_video
 from .app import check_out_file, command, fail
 
@@ -204,44 +205,6 @@ def _gain_warnings(args: dict[str, Any], strict: bool) -> list[str]:
         return law.gains.check(args["limits"], strict=strict)
 
 
-def _law_text(law: Any) -> tuple[str, str]:
-    """The table row naming the law and its parameters."""
-    if isinstance(law, Efimov):
-        g = law.gains
-        return "gains k1, k2, eta", f"{g.k1:.4g}, {g.k2:.4g}, {g.eta:.4g}"
-    names = registry.law_parameters(law.name)
-    vals = ", ".join(f"{n}={fmt(getattr(law, n, None))}" for n in names if hasattr(law, n))
-    return f"controller {law.name}", vals or "-"
-
-
-def _print_table(summary: dict[str, Any], args: dict[str, Any]) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    lim = args["limits"]
-    tbl = Table(title=f"etnav simulate ({summary['trigger']} trigger)", show_header=True)
-    tbl.add_column("quantity")
-    tbl.add_column("value", justify="right")
-    x0 = args["x0"]
-    rows = [
-        ("initial pose x, y, theta", f"{x0[0]:.4g} m, {x0[1]:.4g} m, {x0[2]:.4g} rad"),
-        _law_text(args["controller"]),
-        ("limits u1max, u2max", f"{lim.u1max:.4g} m/s, {lim.u2max:.4g} rad/s"),
-        ("status", summary["message"]),
-        ("T (time to eps circle)", f"{summary['T']:.4f} s"),
-        ("s (path length)", f"{summary['s']:.4f} m"),
-        ("m_s (speed)", fmt(summary["m_s"], ".4f", missing="n/a")),
-        ("m_d (distance)", fmt(summary["m_d"], ".4f", missing="n/a")),
-        ("m_h (heading)", fmt(summary["m_h"], ".4f", missing="n/a")),
-        ("messages sent", str(summary["updates"])),
-        ("triggering frequency", fmt(summary["tf"], ".4f", unit=" Hz", missing="n/a")),
-        ("final x, y, theta", f"{summary['x']:.4f}, {summary['y']:.4f}, {summary['theta']:.4f}"),
-    ]
-    for r in rows:
-        tbl.add_row(*r)
-    Console().print(tbl)
-
-
 def _read_cases(path: Path, cli: set[str]) -> tuple[list[dict[str, str]], tuple[str, ...]]:
     """Read and check a ``--cases`` file as a whole before any row runs.
 
@@ -367,6 +330,7 @@ def simulate_cmd(
     seed: Annotated[int | None, typer.Option(help="Seed of the stages' random numbers (0).")] = None,  # noqa: E501
     mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg comes with imageio-ffmpeg).")] = None,  # noqa: E501
     fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in real time).")] = 10.0,  # noqa: E501
+    bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this new folder (rosbag2, MCAP; docs/ros.md).")] = None,  # noqa: E501
 ) -> None:
     """Simulate one robot regulated to a waypoint at the origin (or a CSV batch)."""
     opts: dict[str, Any] = {
@@ -407,12 +371,24 @@ def simulate_cmd(
     if mp4 is not None and cases is not None:
         raise ValidationError("--mp4", mp4, "--mp4 only for one run, not with --cases")
     video = check_video(mp4, fps)
+    bag_path = None
+    if bag is not None:
+        from ..ros.bag import check_bag_path
+
+        if cases is not None:
+            raise ValidationError("--bag", bag, "--bag only for one run, not with --cases")
+        bag_path = check_bag_path("--bag", bag)
     if cases is not None:
         _run_cases(cases, opts, strict)
         return
     args = _build(opts)
     problems = _gain_warnings(args, strict)
-    res = simulate(record=plot_path is not None or video is not None, **args)
+    res = simulate(record=plot_path is not None or video is not None or bag_path is not None,
+                   **args)
+    if bag_path is not None:
+        from ..ros.bag import write_run_bag
+
+        write_run_bag(bag_path, res)
     summary = _with_stages(with_controller(res.summary(0), res.controller), res, args)
     if as_json:
         summary["warnings"] = problems
