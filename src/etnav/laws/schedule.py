@@ -10,7 +10,7 @@ from the pose at the start of the leg (:func:`etnav.study.mission.run_missions`)
 
 Interpolation
 -------------
-Bilinear in ``(d, |heading error|)`` on the tuned grid (SciPy's
+Bilinear in ``(d, |heading error|)`` (m, rad) on the tuned grid (SciPy's
 ``RegularGridInterpolator``, ``method="linear"``), each of ``k1, k2, eta, alpha, gamma``
 on its own. Outside the grid the query is clamped to its edge: distances below the
 smallest (above the largest) tuned distance take the gains of the smallest (largest);
@@ -184,7 +184,10 @@ class GainSchedule:
                     f"heading {h[j]:g} deg, u1max = {self.u1max:g}, u2max = {self.u2max:g}",
                     where=_W)
         vals = np.stack([getattr(self, f) for f in self.fields], axis=-1)
-        s(self, "_interp", RegularGridInterpolator((d, h), vals, method="linear"))
+        # the heading axis in radians, so that a query deg2rad(node) hits the node exactly
+        s(self, "_h_rad", np.deg2rad(h))
+        s(self, "_interp", RegularGridInterpolator((d, self._h_rad), vals,  # type: ignore[attr-defined]
+                                                   method="linear"))
 
     __eq__ = dataclass_eq  # type: ignore[assignment]
     __hash__ = None  # type: ignore[assignment]
@@ -239,9 +242,9 @@ class GainSchedule:
             raise ValidationError("heading_error.shape", np.shape(e),
                                   f"a shape that broadcasts with distance {np.shape(d)}",
                                   where=_W) from None
+        hr = self._h_rad  # type: ignore[attr-defined]
         pts = np.stack([np.clip(da, self.distances[0], self.distances[-1]),
-                        np.clip(np.rad2deg(np.abs(ea)), self.headings_deg[0],
-                                self.headings_deg[-1])], axis=-1)
+                        np.clip(np.abs(ea), hr[0], hr[-1])], axis=-1)
         v = self._interp(pts)  # type: ignore[attr-defined]
         out = {f: np.ascontiguousarray(v[:, i]) for i, f in enumerate(self.fields)}
         lim = self.limits if limits is None else limits
@@ -369,7 +372,8 @@ class GainSchedule:
             raise ConfigError("rows", 0, "one row per node", where=w)
         meta = {}
         for c in ("priority", "u1max", "u2max"):
-            u = t[c].fillna("").astype(str).unique() if c == "priority" else t[c].unique()
+            col = t[c].astype("string").fillna("") if c == "priority" else t[c]
+            u = col.unique()
             if len(u) != 1:
                 raise ConfigError(c, list(u), "the same value on every row", where=w)
             meta[c] = u[0]
