@@ -15,7 +15,12 @@ is run, leg by leg, with :func:`etnav.study.mission.run_missions` (event trigger
 * ``scheduled_speed``, ``scheduled_distance``: each leg's gains and alpha, gamma from
   the shipped table of that priority at the leg's start (distance, heading error);
 * ``scheduled_speed_law``: the speed table's k1, k2, eta, with the default trigger
-  (alpha = 1, gamma = 1): what the law's gains alone do.
+  (alpha = 1, gamma = 1): what the law's gains alone do;
+* ``fixed_tuned_wc``, ``scheduled_speed_wc``, ``scheduled_distance_wc``: the same with
+  tables tuned by ``etnav reproduce`` with a communication weight ``w_c = 0.1`` in both
+  priorities (the event-trigger pair is chosen by (11) minus ``w_c tf / min(tf)``; the
+  gains k1, k2, eta are those of the default tables). That reproduction is written to
+  ``--reproduce-wc`` (about a minute and a half on 2 cores; reused when there).
 
 Writes ``docs/img/schedule_study.json`` (means, 95 % t-intervals, paired differences
 against ``fixed_default`` and ``fixed_tuned`` over the missions every method completed)
@@ -50,7 +55,7 @@ def ci95(x: np.ndarray) -> dict[str, float]:
 
 def main() -> int:
     sys.path.insert(0, str(ROOT / "src"))
-    from etnav import EventTriggered, Gains
+    from etnav import EventTriggered, Gains, Priority, SweepSettings, reproduce
     from etnav.laws import efimov_math as control
     from etnav.laws.schedule import GainSchedule
     from etnav.study.mission import random_missions, run_missions
@@ -60,19 +65,34 @@ def main() -> int:
     ap.add_argument("--legs", type=int, default=5)
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--out", type=Path, default=IMG)
+    ap.add_argument("--reproduce-wc", type=Path, default=ROOT / "etnav-out" / "schedule-wc",
+                    help="folder of the w_c = 0.1 reproduction (made if missing)")
     args = ap.parse_args()
 
     x0, wps = random_missions(args.n, args.legs, seed=args.seed, side=10.0, min_spacing=1.0)
+    wc = SweepSettings(priorities=(Priority("speed", 0.4, 0.3, 0.3, w_c=0.1),
+                                   Priority("distance", 0.2, 0.65, 0.15, w_c=0.1)))
+    reproduce(args.reproduce_wc, wc, figures=False)
     speed = GainSchedule.default("speed")
-    node = speed.values(2.0, np.deg2rad(95.0))
-    tuned = Gains(float(node["k1"][0]), float(node["k2"][0]), float(node["eta"][0]))
-    tuned_trig = EventTriggered(alpha=float(node["alpha"][0]), gamma=float(node["gamma"][0]))
+    speed_wc = GainSchedule.from_reproduce(args.reproduce_wc, "speed")
+
+    def fixed(s: GainSchedule) -> tuple[dict[str, float], dict[str, Any]]:
+        v = {k: float(a[0]) for k, a in s.values(2.0, np.deg2rad(95.0)).items()}
+        return v, {"gains": Gains(v["k1"], v["k2"], v["eta"]),
+                   "trigger": EventTriggered(alpha=v["alpha"], gamma=v["gamma"])}
+
+    node, fixed_tuned = fixed(speed)
+    node_wc, fixed_tuned_wc = fixed(speed_wc)
     methods: dict[str, dict[str, Any]] = {
         "fixed_default": {"gains": Gains(), "trigger": EventTriggered()},
-        "fixed_tuned": {"gains": tuned, "trigger": tuned_trig},
+        "fixed_tuned": fixed_tuned,
         "scheduled_speed": {"schedule": speed},
         "scheduled_distance": {"schedule": GainSchedule.default("distance")},
         "scheduled_speed_law": {"schedule": speed, "schedule_trigger": False},
+        "fixed_tuned_wc": fixed_tuned_wc,
+        "scheduled_speed_wc": {"schedule": speed_wc},
+        "scheduled_distance_wc": {"schedule": GainSchedule.from_reproduce(args.reproduce_wc,
+                                                                          "distance")},
     }
     res = {}
     for name, kw in methods.items():
@@ -83,8 +103,9 @@ def main() -> int:
         "settings": {"n_missions": args.n, "legs": args.legs, "seed": args.seed,
                      "square_m": 10.0, "min_spacing_m": 1.0, "eps": 0.1, "rate_hz": 5.0,
                      "trigger": "event", "limits": [0.5, 1.65],
-                     "fixed_tuned": {"d": 2.0, "heading_deg": 95.0,
-                                     **{k: float(v[0]) for k, v in node.items()}}},
+                     "fixed_tuned": {"d": 2.0, "heading_deg": 95.0, **node},
+                     "fixed_tuned_wc": {"d": 2.0, "heading_deg": 95.0, **node_wc},
+                     "w_c": 0.1},
         "completed": {k: int(r.completed.sum()) for k, r in res.items()},
         "n_compared": int(both.sum()),
         "methods": {}, "paired": {},
@@ -101,7 +122,7 @@ def main() -> int:
     for name, r in res.items():
         out["methods"][name] = {m: ci95(getattr(r, m)[both]) for m in METRICS}
         out["methods"][name]["k1_mean"] = float(np.nanmean(r.leg_gains["k1"]))
-    for base in ("fixed_default", "fixed_tuned"):
+    for base in ("fixed_default", "fixed_tuned", "fixed_tuned_wc"):
         for name, r in res.items():
             if name == base:
                 continue
@@ -132,16 +153,17 @@ def figure(out: dict[str, Any], res: dict[str, Any], both: np.ndarray) -> Any:
     import matplotlib.pyplot as plt
 
     names = list(out["methods"])
-    labels = [n.replace("_", "\n", 1).replace("_", " ") for n in names]
-    colors = ["0.45", "0.7", "tab:blue", "tab:orange", "tab:green"]
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.8), layout="constrained")
+    labels = [n.replace("_", " ").replace(" wc", " (w_c = 0.1)") for n in names]
+    colors = ["0.35", "0.65", "tab:blue", "tab:orange", "tab:green", "tab:purple",
+              "tab:cyan", "tab:red"]
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), layout="constrained")
     for k, (m, title) in enumerate(METRICS.items()):
         ax = axes[0, k]
         for i, n in enumerate(names):
             c = out["methods"][n][m]
             ax.errorbar(i, c["mean"], yerr=[[c["mean"] - c["lo"]], [c["hi"] - c["mean"]]],
                         fmt="o", color=colors[i], capsize=4, ms=6)
-        ax.set_xticks(range(len(names)), labels, fontsize=8)
+        ax.set_xticks(range(len(names)), labels, fontsize=8, rotation=35, ha="right")
         ax.set_title(f"{title}: mean, 95 % CI")
         ax.grid(alpha=0.3)
         ax = axes[1, k]
@@ -149,8 +171,9 @@ def figure(out: dict[str, Any], res: dict[str, Any], both: np.ndarray) -> Any:
         data = [getattr(res[n], m)[both] - base for n in names[1:]]
         ax.boxplot(data, showfliers=False, widths=0.5)
         ax.axhline(0.0, color="k", lw=0.8)
-        ax.set_xticks(range(1, len(names)), labels[1:], fontsize=8)
-        ax.set_title(f"{title}: method - fixed default, per mission", fontsize=10)
+        ax.set_xticks(range(1, len(names)), labels[1:], fontsize=8, rotation=35, ha="right")
+        ax.set_title(f"{title}: method - fixed default, per mission\n(boxes: quartiles; "
+                     "whiskers: 1.5 IQR)", fontsize=9)
         ax.grid(alpha=0.3)
     s = out["settings"]
     fig.suptitle(f"Fixed against scheduled gains: {out['n_compared']} of {s['n_missions']} "
