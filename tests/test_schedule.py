@@ -312,3 +312,22 @@ def test_random_missions_are_seeded_in_the_square_and_spaced() -> None:
     with pytest.raises(ValidationError) as ei:
         random_missions(0, 5, seed=1)
     assert ei.value.field == "n"
+
+
+def test_the_studys_numbers_are_those_of_a_fresh_run() -> None:
+    # docs/scheduling.md quotes docs/img/schedule_study.json (scripts/schedule_study.py):
+    # two of its methods recomputed from the documented settings give the same numbers
+    import json
+    from pathlib import Path
+
+    out = json.loads((Path(__file__).resolve().parents[1] / "docs" / "img"
+                      / "schedule_study.json").read_text())
+    st_ = out["settings"]
+    x0, wps = random_missions(st_["n_missions"], st_["legs"], seed=st_["seed"],
+                              side=st_["square_m"], min_spacing=st_["min_spacing_m"])
+    for name, kw in (("fixed_default", {}), ("scheduled_speed", {"schedule": "speed"})):
+        r = run_missions(x0, wps, **kw)
+        assert out["completed"][name] == int(r.completed.sum())
+        for m in ("mission_time", "path_length", "messages"):
+            assert out["methods"][name][m]["mean"] == pytest.approx(
+                float(np.mean(getattr(r, m))), rel=1e-12)
