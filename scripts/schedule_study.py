@@ -1,4 +1,4 @@
-"""Fixed against scheduled gains on random 5-waypoint missions (issue 11, item 5).
+"""Fixed against scheduled gains on random 5-waypoint missions.
 
     PYTHONPATH=src python scripts/schedule_study.py            # 1,000 missions, seed 2026
 
