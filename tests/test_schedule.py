@@ -331,3 +331,27 @@ def test_the_studys_numbers_are_those_of_a_fresh_run() -> None:
         for m in ("mission_time", "path_length", "messages"):
             assert out["methods"][name][m]["mean"] == pytest.approx(
                 float(np.mean(getattr(r, m))), rel=1e-12)
+
+
+def test_per_mission_gains_and_limits_follow_their_missions() -> None:
+    # fields with one value per mission stay with their mission as others drop out
+    k1 = np.linspace(1.5, 4.0, len(X0))
+    lim = Limits(u1max=np.linspace(0.4, 0.6, len(X0)), u2max=1.65)
+    gains = Gains.from_ratios(k1, 1.5, 1.2)
+    batch = run_missions(X0, WPS, gains=gains, t_max=15.0)
+    assert 0 < batch.completed.sum() < len(X0)  # some missions drop out on the way
+    assert (batch.status == NOT_RUN).any()
+    sched = run_missions(X0, WPS, schedule=SPEED, limits=lim)
+    for i in range(len(X0)):
+        one = run_missions(X0[i], WPS[i], gains=Gains(k1[i], gains.k2[i], gains.eta[i]),
+                           t_max=15.0)
+        np.testing.assert_array_equal(batch.T[i], one.T[0])
+        np.testing.assert_array_equal(batch.status[i], one.status[0])
+        li = Limits(float(lim.u1max[i]), 1.65)
+        s1 = run_missions(X0[i], WPS[i], schedule=SPEED, limits=li)
+        np.testing.assert_array_equal(sched.T[i], s1.T[0])
+        np.testing.assert_array_equal(sched.leg_gains["eta"][i], s1.leg_gains["eta"][0])
+        ran = sched.status[i] != NOT_RUN
+        g = Gains(sched.leg_gains["k1"][i][ran], sched.leg_gains["k2"][i][ran],
+                  sched.leg_gains["eta"][i][ran])
+        assert g.check(li) == []  # projected inside (7)-(8) for this robot's limits
