@@ -1,4 +1,4 @@
-"""Stages benchmark (issue 11): the engine with a noisy sensor and the EKF against the
+"""Stages benchmark: the engine with a noisy sensor and the EKF against the
 noise-free engine, on the engine benchmark's workload, in the same run.
 
 Rates are robot-samples (ticks) per second of wall time; the ratio ``noisy / clean`` is

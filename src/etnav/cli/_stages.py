@@ -1,4 +1,4 @@
-"""The stage options of ``etnav simulate`` (issue 11): ``--noise-xy --noise-theta --p-drop
+"""The stage options of ``etnav simulate``: ``--noise-xy --noise-theta --p-drop
 --delay --disturbance --slip --observer --seed`` and the matching ``--cases`` columns."""
 
 from __future__ import annotations
