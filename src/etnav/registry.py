@@ -8,7 +8,7 @@ name maps to a class (or any callable) that builds the object from keyword param
 >>> registry.get_law("efimov", k1=3.0).params()[0]
 3.0
 >>> sorted(registry.triggers())
-['continuous', 'event', 'periodic']
+['continuous', 'deadband', 'dynamic', 'event', 'periodic', 'relative']
 
 Adding a law or a trigger is one file plus one line, ``register_law("name", MyLaw)`` or
 ``register_trigger("name", MyTrigger)`` (see ``docs/developer.md``). The built-ins
@@ -97,7 +97,12 @@ def _parameters(factory: Callable[..., Any]) -> tuple[str, ...]:
     The names its builder (``from_params`` where the class defines its own, else the
     factory, a dataclass's ``__init__``) takes by keyword; a builder that takes only
     ``**params`` (:meth:`etnav.laws.Efimov.from_params`) names them in ``param_names``.
+    A factory with a ``parameter_names()`` method names them itself (a wrapper whose
+    parameters are those of the trigger it wraps: :class:`etnav.triggers.Deadband`).
     """
+    hook = getattr(factory, "parameter_names", None)
+    if callable(hook):
+        return tuple(hook())
     own = "from_params" in getattr(factory, "__dict__", {})
     build = factory.from_params if own else factory  # type: ignore[attr-defined]
     try:

@@ -21,6 +21,7 @@ from ..errors import ConfigError, GainBoundWarning, ValidationError
 from ..laws import Efimov
 from ..model.limits import Limits
 from ..simulate import initial_pose, simulate
+from ..triggers.event import TIES
 from ._output import fmt, with_controller
 from .app import check_out_file, command, fail
 
@@ -29,16 +30,19 @@ from .app import check_out_file, command, fail
 #: (:func:`case_columns`).
 CASE_COLUMNS = (
     "distance", "heading", "x", "y", "theta", "k1", "k2", "eta", "u1max", "u2max",
-    "controller", "trigger", "alpha", "gamma", "rate", "eps", "stop", "t_max",
+    "controller", "trigger", "alpha", "gamma", "rate", "tie", "eps", "stop", "t_max",
 )
-_TEXT = ("controller", "trigger", "stop")
+#: Text cells and ``--tparam`` values (the rest are numbers): ``tie`` (event), ``inner``
+#: (deadband: the wrapped trigger's name).
+_TEXT_PARAMS = ("tie", "inner")
+_TEXT = ("controller", "trigger", "stop", *_TEXT_PARAMS)
 #: The pose columns of a ``--cases`` file: one of these sets, complete (or the same
 #: options on the command line), so that no row runs from a silently defaulted pose.
 POSE_COLUMNS = (("distance", "heading"), ("x", "y", "theta"))
 #: 0.1.1's options for parameters of the law (``--k1 --k2 --eta``: the efimov law's) and
 #: of the trigger (``--rate`` is ``rate_hz``): option name -> parameter name.
 _LAW_OPTS = {"k1": "k1", "k2": "k2", "eta": "eta"}
-_TRIG_OPTS = {"alpha": "alpha", "gamma": "gamma", "rate": "rate_hz"}
+_TRIG_OPTS = {"alpha": "alpha", "gamma": "gamma", "rate": "rate_hz", "tie": "tie"}
 #: Not columns by their parameter name: ``rate`` is the trigger's ``rate_hz``, and a
 #: ``gamma`` column is the trigger's (the event trigger sets the weight of the law's V).
 _NOT_COLUMNS = ("rate_hz",)
@@ -55,10 +59,12 @@ def case_columns() -> tuple[str, ...]:
     return CASE_COLUMNS + tuple(extra)
 
 
-def parse_pairs(option: str, texts: list[str] | None) -> dict[str, float]:
+def parse_pairs(option: str, texts: list[str] | None, keep_text: tuple[str, ...] = ()
+                ) -> dict[str, Any]:
     """``NAME=VALUE`` pairs of repeated ``option`` values, each one pair or a comma list
-    (``--param k1=3 --param k2=2,eta=1``); a name given twice is an error."""
-    out: dict[str, float] = {}
+    (``--param k1=3 --param k2=2,eta=1``); a name given twice is an error. Values are
+    numbers, except for the names in ``keep_text`` (kept as text: ``tie=hold``)."""
+    out: dict[str, Any] = {}
     for text in texts or ():
         for item in text.split(","):
             name, sep, value = (s.strip() for s in item.partition("="))
@@ -66,6 +72,9 @@ def parse_pairs(option: str, texts: list[str] | None) -> dict[str, float]:
                 raise ValidationError(option, text, "NAME=VALUE pairs (k1=3 or k1=3,k2=2)")
             if name in out:
                 raise ValidationError(option, text, f"each name once ({name} is given twice)")
+            if name in keep_text:
+                out[name] = value
+                continue
             try:
                 out[name] = float(value)
             except ValueError:
@@ -340,11 +349,12 @@ def simulate_cmd(
     eta: Annotated[float | None, typer.Option(help="Gain eta > 0 of efimov (default 0.25).")] = None,  # noqa: E501
     u1max: Annotated[float | None, typer.Option(help="Max linear speed, m/s (0.5).")] = None,
     u2max: Annotated[float | None, typer.Option(help="Max turn rate, rad/s (1.65).")] = None,
-    trigger: Annotated[str | None, typer.Option(help="A registered trigger: continuous, periodic, event (default) or your own.")] = None,  # noqa: E501
-    tparam: Annotated[list[str] | None, typer.Option(help="Trigger parameter NAME=VALUE (repeatable, or a comma list); event: alpha, gamma, rate_hz.")] = None,  # noqa: E501
+    trigger: Annotated[str | None, typer.Option(help="A registered trigger: continuous, periodic, event (default), relative, dynamic, deadband or your own (docs/triggers.md).")] = None,  # noqa: E501
+    tparam: Annotated[list[str] | None, typer.Option(help="Trigger parameter NAME=VALUE (repeatable, or a comma list); event: alpha, gamma, rate_hz, tie; relative: sigma; dynamic: alpha, lam, theta, eta0; deadband: inner=NAME, du1, du2 and the inner's.")] = None,  # noqa: E501
     alpha: Annotated[float | None, typer.Option(help="Event trigger alpha in (0, 1] (1).")] = None,
     gamma: Annotated[float | None, typer.Option(help="Weight gamma > 0 of V (1).")] = None,
     rate: Annotated[float | None, typer.Option(help="Tick rate, Hz (5).")] = None,
+    tie: Annotated[str | None, typer.Option(help="Event trigger: what a tie in (9) does, send (>=, as printed; default) or hold (>).")] = None,  # noqa: E501
     eps: Annotated[float | None, typer.Option(help="Target radius, m (0.1).")] = None,
     stop: Annotated[str | None, typer.Option(help="crossing (exact) or tick.")] = None,
     t_max: Annotated[float | None, typer.Option("--t-max", help="Time limit, s.")] = None,
@@ -358,9 +368,12 @@ def simulate_cmd(
             "distance": distance, "heading": heading, "x": x, "y": y, "theta": theta,
             "controller": controller, "param": parse_pairs("--param", param) or None,
             "k1": k1, "k2": k2, "eta": eta, "u1max": u1max, "u2max": u2max,
-            "trigger": trigger, "tparam": parse_pairs("--tparam", tparam) or None,
-            "alpha": alpha, "gamma": gamma, "rate": rate, "eps": eps,
+            "trigger": trigger,
+            "tparam": parse_pairs("--tparam", tparam, _TEXT_PARAMS) or None,
+            "alpha": alpha, "gamma": gamma, "rate": rate, "tie": tie, "eps": eps,
             "stop": stop, "t_max": t_max}
+    if tie is not None:
+        check_choice("--tie", tie, TIES)
     if cases is None or controller is not None or trigger is not None:
         # checked before any run: an unknown name, or an option the chosen (or default)
         # law or trigger does not take; with --cases, only against names given here

@@ -40,7 +40,17 @@ from numpy.typing import NDArray
 from .arcs import first_entry, wrap
 from .heading import sample_heading
 from .jit import CACHE
-from .step import EVENT, PERIODIC, book_send, decide_event, decide_periodic, decision
+from .step import (
+    DYNAMIC,
+    EVENT,
+    PERIODIC,
+    RELATIVE,
+    book_send,
+    decide_event,
+    decide_periodic,
+    decision,
+)
+from .trigger_rules import decide_dynamic, decide_relative
 
 CONVERGED = 0
 TIME_LIMIT = 1
@@ -244,5 +254,8 @@ run_batch = nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")
 run_batch_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(_run_batch)
 
 
-#: Built-in rules by identity, for callers that pick ``decide=None`` plus a ``kind``.
-BUILTIN_KIND = {decide_periodic: PERIODIC, decide_event: EVENT}
+#: Built-in rules by identity, for callers that pick ``decide=None`` plus a ``kind``
+#: (the deadband wrapper has no rule of its own: :class:`etnav.triggers.Deadband`
+#: picks :data:`etnav.engine.step.DEADBAND` around a built-in rule).
+BUILTIN_KIND = {decide_periodic: PERIODIC, decide_event: EVENT, decide_relative: RELATIVE,
+                decide_dynamic: DYNAMIC}

@@ -35,6 +35,7 @@ import math
 
 import numba as nb
 
+from . import trigger_rules as _tr
 from .jit import CACHE
 
 #: Built-in law ids (see :mod:`etnav.laws`).
@@ -42,6 +43,11 @@ EFIMOV = 0
 #: Built-in trigger ids (see :mod:`etnav.triggers`).
 PERIODIC = 0
 EVENT = 1
+RELATIVE = 2
+DYNAMIC = 3
+#: The deadband wrapper around a built-in rule, whose id is ``tp[-3]`` (its own
+#: parameters ``du1, du2`` are ``tp[-2:]``, the wrapped rule's come first).
+DEADBAND = 4
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
@@ -115,13 +121,35 @@ def decide_event(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, W
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
-                   Wn):
-    """The built-in rule number ``kind`` (:data:`PERIODIC` or :data:`EVENT`)."""
+def builtin_rule(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+    """The built-in rule number ``kind`` other than a wrapper (:data:`PERIODIC`,
+    :data:`EVENT`, :data:`RELATIVE`, :data:`DYNAMIC`)."""
     if kind == PERIODIC:
         return decide_periodic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
                                Wh, Wn)
-    return decide_event(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn)
+    if kind == EVENT:
+        return decide_event(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
+                            Wn)
+    if kind == RELATIVE:
+        return _tr.decide_relative(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n,
+                                   u2n, Wh, Wn)
+    return _tr.decide_dynamic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
+                              Wh, Wn)
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
+                   Wn):
+    """The built-in rule number ``kind``: :func:`builtin_rule`, or :data:`DEADBAND`
+    around the built-in rule ``tp[-3]`` (which sees every tick; its send is vetoed when
+    the fresh command is within the deadband, :func:`~etnav.engine.trigger_rules.within_deadband`)."""
+    if kind == DEADBAND:
+        inner = int(tp[tp.shape[0] - 3])
+        send = builtin_rule(inner, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n,
+                            u2n, Wh, Wn)
+        return send and not _tr.within_deadband(tp, u1h, u2h, u1n, u2n)
+    return builtin_rule(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
+                        Wh, Wn)
 
 
 # --- the shared tick -------------------------------------------------------------------

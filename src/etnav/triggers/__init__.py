@@ -9,6 +9,9 @@ from .base import SampledTrigger, Trigger, make_trigger, params_matrix, rule_of,
 from .continuous import Continuous
 from .periodic import Periodic
 from .event import EventTriggered
+from .relative import Relative
+from .dynamic import Dynamic
+from .deadband import Deadband
 # isort: on
 
 #: The built-in triggers by name (the registry may hold more: :func:`etnav.registry.triggers`).
@@ -16,7 +19,11 @@ TRIGGERS: dict[str, type[Trigger]] = {
     "continuous": Continuous,
     "periodic": Periodic,
     "event": EventTriggered,
+    "relative": Relative,
+    "dynamic": Dynamic,
+    "deadband": Deadband,
 }
 
-__all__ = ["TRIGGERS", "Continuous", "EventTriggered", "Periodic", "SampledTrigger", "Trigger",
-           "make_trigger", "params_matrix", "rule_of", "state_matrix"]
+__all__ = ["TRIGGERS", "Continuous", "Deadband", "Dynamic", "EventTriggered", "Periodic",
+           "Relative", "SampledTrigger", "Trigger", "make_trigger", "params_matrix", "rule_of",
+           "state_matrix"]

@@ -26,7 +26,6 @@ re-send count, the final zero command at the ``eps`` circle does not.
 
 from __future__ import annotations
 
-import dataclasses
 import inspect
 from typing import Any, ClassVar
 
@@ -90,16 +89,15 @@ class SampledTrigger(Trigger):
 
 def make_trigger(name: str, **kwargs: Any) -> Trigger:
     """Build a registered trigger by name (:mod:`etnav.registry`; built-in:
-    ``continuous``, ``periodic``, ``event``), ignoring keyword values that are ``None``
-    and names that are not fields of that trigger; unknown names are errors."""
+    ``continuous``, ``periodic``, ``event``, ``relative``, ``dynamic``, ``deadband``),
+    ignoring keyword values that are ``None`` and names that are not parameters of that
+    trigger (:func:`etnav.registry.trigger_parameters`); unknown names are errors."""
     from .._validate import check_choice
-    from ..registry import triggers
+    from ..registry import trigger_parameters, triggers
 
     table = triggers()
     check_choice("trigger", name, tuple(table))
-    cls = table[name]
-    fields = ({f.name for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls)
-              else set(kwargs))
+    fields = set(trigger_parameters(name))
     use = {k: v for k, v in kwargs.items() if v is not None and k in fields}
     return get_trigger(name, **use)  # type: ignore[no-any-return]
 
@@ -121,7 +119,12 @@ def _adapt(old: Any) -> Any:
 
 def rule_of(trigger: SampledTrigger) -> tuple[Any, int]:
     """``(decide, kind)`` for the engines: ``(None, id)`` for a built-in rule (cached
-    kernels), else the compiled rule (a 0.1.1-style one wrapped) and ``-1``."""
+    kernels), else the compiled rule (a 0.1.1-style one wrapped) and ``-1``. A trigger
+    with an ``engine_rule()`` method (a wrapper: :class:`etnav.triggers.Deadband`) gives
+    its own pair."""
+    own = getattr(trigger, "engine_rule", None)
+    if callable(own):
+        return own()  # type: ignore[no-any-return]
     rule = type(trigger).decide
     kind = _kernel.BUILTIN_KIND.get(rule, -1)
     if kind >= 0:
