@@ -166,7 +166,7 @@ def test_relative_with_heading_weight_matches_slow_loop() -> None:
 
 
 def test_relative_sigma_to_zero_sends_every_tick() -> None:
-    res = etnav.simulate(POSES, trigger=Relative(sigma=1e-200, heading_weight=1.0))
+    res = etnav.simulate(POSES, trigger=Relative(sigma=1e-6, heading_weight=1.0))
     np.testing.assert_array_equal(res.updates, res.n_ticks)
     per = etnav.simulate(POSES, trigger=etnav.Periodic())  # and so it is the periodic loop
     np.testing.assert_array_equal(res.T, per.T)
