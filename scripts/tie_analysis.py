@@ -39,14 +39,20 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-import etnav  # noqa: E402
-from etnav.engine.kernel import mixed_order, run_batch_uncached  # noqa: E402
-from etnav.laws import Efimov  # noqa: E402
-from etnav.laws.base import law_rules  # noqa: E402
-from etnav.study.score import best_index, score  # noqa: E402
-from etnav.study.table1 import paper_table1  # noqa: E402
-from etnav.triggers import Deadband, Dynamic, SampledTrigger, params_matrix, rule_of  # noqa: E402
-from etnav.triggers import state_matrix  # noqa: E402
+import etnav
+from etnav.engine.kernel import mixed_order, run_batch_uncached
+from etnav.laws import Efimov
+from etnav.laws.base import law_rules
+from etnav.study.score import best_index, score
+from etnav.study.table1 import paper_table1
+from etnav.triggers import (
+    Deadband,
+    Dynamic,
+    SampledTrigger,
+    params_matrix,
+    rule_of,
+    state_matrix,
+)
 
 
 @nb.njit(nogil=True, error_model="numpy")
@@ -160,8 +166,8 @@ def main(argv: list[str] | None = None) -> int:
             tf["periodic"] = 5.0
             out["tf_hz"][key] = tf
             out["tie_fraction"][key] = {
-                tie: round(float(counts[tie]["ties"][sel].sum() / counts[tie]["checked"][sel].sum()),
-                           4) for tie in ("send", "hold")}
+                tie: round(float(c["ties"][sel].sum() / c["checked"][sel].sum()), 4)
+                for tie, c in counts.items()}
             out["metrics_max_abs_diff"][key] = {
                 m: float(np.max(np.abs(getattr(runs["send"], m)[sel]
                                        - getattr(runs["hold"], m)[sel])))

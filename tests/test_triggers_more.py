@@ -417,7 +417,7 @@ def test_cli_cases_tie_and_inner_columns(tmp_path: Any, capsys: Any) -> None:
                  "5,45,event,send,,,0.9\n"
                  "5,45,deadband,hold,event,0.001,\n"
                  "5,45,periodic,hold,,,\n")
-    code, out, err = _cli(["simulate", "--cases", str(p)], capsys)
+    code, out, _ = _cli(["simulate", "--cases", str(p)], capsys)
     rows = [json.loads(line) for line in out.splitlines()]
     x0 = etnav.initial_pose(5.0, math.radians(45.0))
     want = [etnav.EventTriggered(tie="hold"), etnav.EventTriggered(alpha=0.9),

@@ -142,7 +142,7 @@ def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n
                    Wn):
     """The built-in rule number ``kind``: :func:`builtin_rule`, or :data:`DEADBAND`
     around the built-in rule ``tp[-3]`` (which sees every tick; its send is vetoed when
-    the fresh command is within the deadband, :func:`~etnav.engine.trigger_rules.within_deadband`)."""
+    the fresh command is within the deadband: ``trigger_rules.within_deadband``)."""
     if kind == DEADBAND:
         inner = int(tp[tp.shape[0] - 3])
         send = builtin_rule(inner, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n,

@@ -92,6 +92,8 @@ class Deadband(SampledTrigger):
                                       "inner trigger parameters only with inner given by "
                                       "name (inner is a trigger object)", where="Deadband")
             inner = _inner_by_name(inner, params)
+        elif isinstance(inner, str):
+            inner = _inner_by_name(inner, {})
         return cls(inner=inner, du1=du1, du2=du2)
 
     @classmethod
