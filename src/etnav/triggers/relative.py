@@ -22,7 +22,7 @@ class Relative(SampledTrigger):
     is the position relative to the waypoint, ``t_k`` the last send and the error norm is
     ``|X(t) - X(t_k)|^2 = |p(t) - p(t_k)|^2 + heading_weight wrap(theta(t) -
     theta(t_k))^2`` (Euclidean). The default ``heading_weight = 0`` is the position part
-    alone, as the issue asks: it cannot see a turn in place, so a robot whose held command
+    alone: it cannot see a turn in place, so a robot whose held command
     turns it on the spot (or on a circle smaller than ``sigma |p|``) keeps that command
     for ever and the run stalls (``docs/triggers.md``); a positive weight re-sends once the
     heading has turned by ``sigma |p| / sqrt(heading_weight)``. It needs no Lyapunov
