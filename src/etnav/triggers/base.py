@@ -26,6 +26,7 @@ re-send count, the final zero command at the ``eps`` circle does not.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 from typing import Any, ClassVar
 
@@ -97,7 +98,11 @@ def make_trigger(name: str, **kwargs: Any) -> Trigger:
 
     table = triggers()
     check_choice("trigger", name, tuple(table))
-    fields = set(trigger_parameters(name))
+    cls = table[name]
+    # a dataclass or a factory naming its parameters (a wrapper: Deadband) filters by
+    # those names; any other factory gets every keyword
+    named = dataclasses.is_dataclass(cls) or callable(getattr(cls, "parameter_names", None))
+    fields = set(trigger_parameters(name)) if named else set(kwargs)
     use = {k: v for k, v in kwargs.items() if v is not None and k in fields}
     return get_trigger(name, **use)  # type: ignore[no-any-return]
 
