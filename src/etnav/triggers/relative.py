@@ -32,8 +32,8 @@ class Relative(SampledTrigger):
     ----------
     sigma : float, default 0.1
         Relative threshold, dimensionless, in (0, inf). Smaller is stricter (more
-        messages); as ``sigma -> 0`` every tick sends (``0 >= 0`` even when the robot did
-        not move). On a straight approach the distance to the waypoint shrinks by at
+        messages); as ``sigma -> 0`` every tick at which the state has moved at all
+        sends. On a straight approach the distance to the waypoint shrinks by at
         least the factor ``1 / (1 + sigma)`` from one send to the next.
     heading_weight : float, default 0.0
         Weight of the heading change in the error norm, m^2/rad^2, in [0, inf).
