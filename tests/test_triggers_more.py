@@ -480,3 +480,13 @@ def test_bad_parameters_name_the_field(cls: type, field: str, bad: Any) -> None:
         cls(**{field: bad})
     assert e.value.field == field
     assert cls.__name__ in str(e.value)
+
+
+def test_dynamic_per_run_lengths_must_agree() -> None:
+    with pytest.raises(ValidationError) as e:
+        etnav.simulate(np.tile([2.0, 0.0, 1.0], (2, 1)),
+                       trigger=Dynamic(lam=np.ones(3), rate_hz=np.array([5.0, 10.0])))
+    assert e.value.field == "lam.shape"
+    with pytest.raises(ValidationError) as e:
+        etnav.simulate(np.tile([2.0, 0.0, 1.0], (2, 1)), trigger=Dynamic(lam=np.ones(3)))
+    assert e.value.field.startswith("lam")

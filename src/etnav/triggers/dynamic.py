@@ -10,6 +10,7 @@ import numpy as np
 
 from .._validate import Number, check_real, dataclass_eq
 from ..engine import trigger_rules
+from ..errors import ValidationError
 from ..registry import register_trigger
 from .base import SampledTrigger
 
@@ -78,6 +79,9 @@ class Dynamic(SampledTrigger):
     def params(self) -> tuple[Number, ...]:
         lam = np.asarray(self.lam, dtype=np.float64)
         h = 1.0 / np.asarray(self.rate_hz, dtype=np.float64)
+        if lam.ndim and h.ndim and lam.shape != h.shape:
+            raise ValidationError("lam.shape", lam.shape, f"the shape of rate_hz {h.shape} "
+                                  "(or a scalar)", where="Dynamic")
         decay = np.exp(-lam * h)
         gain = -np.expm1(-lam * h) / lam  # (1 - exp(-lam h)) / lam, exact for small lam h
         return (self.alpha, self.theta, decay, gain)
