@@ -63,8 +63,10 @@ from .stages import (
     sense,
 )
 from .step import (
+    DYNAMIC,
     EVENT,
     PERIODIC,
+    RELATIVE,
     SELF,
     book_send,
     decide_event,
@@ -72,6 +74,7 @@ from .step import (
     decide_self,
     decision,
 )
+from .trigger_rules import decide_dynamic, decide_relative
 
 CONVERGED = 0
 TIME_LIMIT = 1
@@ -415,5 +418,8 @@ run_batch = nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")
 run_batch_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(_run_batch)
 
 
-#: Built-in rules by identity, for callers that pick ``decide=None`` plus a ``kind``.
-BUILTIN_KIND = {decide_periodic: PERIODIC, decide_event: EVENT, decide_self: SELF}
+#: Built-in rules by identity, for callers that pick ``decide=None`` plus a ``kind``
+#: (the deadband wrapper has no rule of its own: :class:`etnav.triggers.Deadband`
+#: picks :data:`etnav.engine.step.DEADBAND` around a built-in rule).
+BUILTIN_KIND = {decide_periodic: PERIODIC, decide_event: EVENT, decide_relative: RELATIVE,
+                decide_dynamic: DYNAMIC, decide_self: SELF}

@@ -10,6 +10,9 @@ from .continuous import Continuous
 from .periodic import Periodic
 from .event import EventTriggered
 from .self_triggered import SelfTriggered
+from .relative import Relative
+from .dynamic import Dynamic
+from .deadband import Deadband
 # isort: on
 
 #: The built-in triggers by name (the registry may hold more: :func:`etnav.registry.triggers`).
@@ -18,7 +21,11 @@ TRIGGERS: dict[str, type[Trigger]] = {
     "periodic": Periodic,
     "event": EventTriggered,
     "self": SelfTriggered,
+    "relative": Relative,
+    "dynamic": Dynamic,
+    "deadband": Deadband,
 }
 
-__all__ = ["TRIGGERS", "Continuous", "EventTriggered", "Periodic", "SampledTrigger",
-           "SelfTriggered", "Trigger", "make_trigger", "params_matrix", "rule_of", "state_matrix"]
+__all__ = ["TRIGGERS", "Continuous", "Deadband", "Dynamic", "EventTriggered", "Periodic",
+           "Relative", "SampledTrigger", "SelfTriggered", "Trigger", "make_trigger",
+           "params_matrix", "rule_of", "state_matrix"]
