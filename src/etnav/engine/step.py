@@ -35,10 +35,15 @@ import math
 
 import numba as nb
 
+from . import law_rules as _lr
 from .jit import CACHE
 
-#: Built-in law ids (see :mod:`etnav.laws`).
+#: Built-in law ids (see :mod:`etnav.laws`; the rules of the others are in
+#: :mod:`etnav.engine.law_rules`).
 EFIMOV = 0
+AICARDI = 1
+MOVE_TO_POINT = 2
+TURN_THEN_GO = 3
 #: Built-in trigger ids (see :mod:`etnav.triggers`).
 PERIODIC = 0
 EVENT = 1
@@ -86,14 +91,28 @@ def efimov_W(lp, x, y, th, c, s, e, r2, u1, u2):
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max):
-    """The built-in law number ``law_id`` (only :data:`EFIMOV` so far)."""
-    return efimov_control(lp, x, y, th, c, s, e, r2, u1max, u2max)
+    """The built-in law number ``law_id`` (:data:`EFIMOV` first: the paper's law is the
+    common case)."""
+    if law_id == EFIMOV:
+        return efimov_control(lp, x, y, th, c, s, e, r2, u1max, u2max)
+    if law_id == AICARDI:
+        return _lr.aicardi_control(lp, x, y, th, c, s, e, r2, u1max, u2max)
+    if law_id == MOVE_TO_POINT:
+        return _lr.move_to_point_control(lp, x, y, th, c, s, e, r2, u1max, u2max)
+    return _lr.turn_then_go_control(lp, x, y, th, c, s, e, r2, u1max, u2max)
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1, u2):
-    """``W`` of the built-in law number ``law_id``."""
-    return efimov_W(lp, x, y, th, c, s, e, r2, u1, u2)
+    """``W`` of the built-in law number ``law_id``: its own ``V``'s, or for a law without
+    one (``move-to-point``, ``turn-then-go``) the paper's ``W`` (3) with its ``gamma``."""
+    if law_id == EFIMOV:
+        return efimov_W(lp, x, y, th, c, s, e, r2, u1, u2)
+    if law_id == AICARDI:
+        return _lr.aicardi_W(lp, x, y, th, c, s, e, r2, u1, u2)
+    if law_id == MOVE_TO_POINT:
+        return _lr.move_to_point_W(lp, x, y, th, c, s, e, r2, u1, u2)
+    return _lr.turn_then_go_W(lp, x, y, th, c, s, e, r2, u1, u2)
 
 
 # --- built-in trigger rules ------------------------------------------------------------

@@ -9,14 +9,23 @@ with
 * ``lyap_W``: where the law has a Lyapunov function ``V``, the compiled derivative
   ``(lp, x, y, th, c, s, e, r2, u1, u2) -> W`` of ``V`` under the command ``(u1, u2)``
   (the event trigger (9) needs it); ``None`` otherwise;
+* ``own_V``: whether that ``V`` is the law's own (proven to decrease under it). The
+  built-in laws without one (``move-to-point``, ``turn-then-go``) borrow the paper's
+  ``V = x^2 + y^2 + gamma e^2`` (``gamma`` in their parameters, 1 by default, set by the
+  event trigger's ``gamma`` as for (5)) and its ``W`` (3), with ``own_V = False``: the
+  (9)-family then runs with them, on a ``V`` that the law does not promise to decrease;
 * NumPy reference mirrors :meth:`Law.mirror` (and :meth:`Law.V`, :meth:`Law.W`), which the
   tests compare with the compiled rules.
 
 The paper's law (5) is :class:`Efimov` (registered as ``"efimov"``, the default of
 :func:`etnav.simulate`): its parameters are the :class:`~etnav.Gains` and the weight
 ``gamma`` of its ``V = x^2 + y^2 + gamma e^2``; the bounds (7)-(8) are its checks.
-Built-in laws run in the cached engine by their ``law_id``; a user law (``law_id = -1``)
-runs at compiled speed through the uncached engine (compiled once per process).
+Built-in laws run in the cached engine by their ``law_id`` (their ``W``, own or the
+paper's, comes from :func:`etnav.engine.step.builtin_W`); a user law (``law_id = -1``)
+runs at compiled speed through the uncached engine (compiled once per process), and one
+without ``lyap_W`` gets a NaN stub for ``W``: only triggers that ignore ``W`` run with it
+(a user law may borrow the paper's ``W`` by setting ``lyap_W`` to a rule that calls
+:func:`etnav.engine.law_rules.paper_W`, and ``own_V = False``).
 """
 
 from __future__ import annotations
@@ -31,7 +40,7 @@ from .._validate import Number
 from ..errors import ValidationError
 from ..model.limits import Limits
 
-__all__ = ["Law", "law_rules"]
+__all__ = ["Law", "at_row", "law_rules"]
 
 F = NDArray[np.float64]
 
@@ -50,6 +59,9 @@ class Law:
     law_id: ClassVar[int] = -1
     control: ClassVar[Any] = None
     lyap_W: ClassVar[Any] = None
+    #: Whether ``V``/``W`` are the law's own Lyapunov function (False: the paper's,
+    #: borrowed so that the (9)-family runs; see the module doc).
+    own_V: ClassVar[bool] = True
     #: Names of the values :meth:`params` returns, for error messages.
     param_names: ClassVar[tuple[str, ...]] = ()
 
@@ -104,9 +116,16 @@ class Law:
         return cls(**params)
 
 
+def at_row(v: Number, row: int) -> float:
+    """Run ``row``'s value of a scalar-or-per-run parameter (for :meth:`Law.likely_cause`)."""
+    a = np.asarray(v, dtype=np.float64)
+    return float(a if a.ndim == 0 else a[row])
+
+
 def law_rules(law: Law) -> tuple[Any, Any, int]:
-    """``(law_u, law_w, law_id)`` for the engines: ``None, None, id`` for a built-in law,
-    the compiled rules (``W``: a NaN stub when the law has none) and ``-1`` otherwise."""
+    """``(law_u, law_w, law_id)`` for the engines: ``None, None, id`` for a built-in law
+    (its ``W``, own or the paper's, is dispatched by id), the compiled rules (``W``: a NaN
+    stub when the law has none) and ``-1`` otherwise."""
     if law.law_id >= 0:
         return None, None, law.law_id
     cls = type(law)
