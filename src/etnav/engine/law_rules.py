@@ -95,10 +95,15 @@ def move_to_point_W(lp, x, y, th, c, s, e, r2, u1, u2):
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def turn_then_go_control(lp, x, y, th, c, s, e, r2, u1max, u2max):
     """Turn in place at ``u2max`` towards the waypoint while ``|e| >= e_go``; else drive
-    at ``u1max`` with ``u2 = clip(-kh e, u2max)``. A function of the observation only
-    (no mode is remembered: see :class:`etnav.laws.TurnThenGo` on chattering)."""
-    if abs(e) < lp[0]:
-        return u1max, clip(-lp[1] * e, u2max)
+    with ``u2 = clip(-kh e, u2max)`` at ``u1 = min(u1max, k_go rho)``, ``k_go =
+    min(kh e_go, u2max) / (2 sin e_go)``: full speed but near the waypoint, where the
+    cap keeps the bearing's drift from pushing ``|e|`` back over ``e_go`` (no chattering
+    at the threshold; see :class:`etnav.laws.TurnThenGo`). No mode is remembered."""
+    e_go = lp[0]
+    if abs(e) < e_go:
+        kh = lp[1]
+        k_go = min(kh * e_go, u2max) / (2.0 * math.sin(e_go))
+        return min(u1max, k_go * math.sqrt(r2)), clip(-kh * e, u2max)
     if e > 0.0:
         return 0.0, -u2max
     return 0.0, u2max

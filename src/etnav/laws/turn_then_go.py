@@ -20,15 +20,16 @@ from ..registry import register_law
 from .base import Law, at_row
 from .efimov_math import heading_error, lyapunov_V, lyapunov_W
 
-__all__ = ["TurnThenGo", "chatter_radius", "turn_then_go_law"]
+__all__ = ["TurnThenGo", "go_gain", "turn_then_go_law"]
 
 F = NDArray[np.float64]
 
 
 def turn_then_go_law(X: ArrayLike, e_go: ArrayLike, kh: ArrayLike, u1max: ArrayLike = 0.5,
                      u2max: ArrayLike = 1.65) -> F:
-    """Go (``u1 = u1max``, ``u2 = clip(-kh e, -u2max, u2max)``) where ``|e| < e_go``,
-    else turn in place (``u1 = 0``, ``u2 = -u2max sign(e)``).
+    """Go (``u1 = min(u1max, k_go rho)``, ``u2 = clip(-kh e, -u2max, u2max)``) where
+    ``|e| < e_go``, else turn in place (``u1 = 0``, ``u2 = -u2max sign(e)``), with
+    ``k_go = min(kh e_go, u2max) / (2 sin e_go)`` (:func:`go_gain`).
 
     Parameters
     ----------
@@ -44,77 +45,73 @@ def turn_then_go_law(X: ArrayLike, e_go: ArrayLike, kh: ArrayLike, u1max: ArrayL
     Returns
     -------
     (..., 2) array
-        ``[u1, u2]``, ``u1`` in ``{0, u1max}``, ``|u2| <= u2max``.
+        ``[u1, u2]``, ``0 <= u1 <= u1max``, ``|u2| <= u2max``.
     """
+    X = np.asarray(X, dtype=np.float64)
     e = heading_error(X)
     u1max = np.asarray(u1max, dtype=np.float64)
     u2max = np.asarray(u2max, dtype=np.float64)
-    go = np.abs(e) < np.asarray(e_go, dtype=np.float64)
-    u1 = np.where(go, u1max, 0.0)
-    u2 = np.where(go, np.clip(-np.asarray(kh, dtype=np.float64) * e, -u2max, u2max),
-                  np.where(e > 0.0, -u2max, u2max))
+    kh = np.asarray(kh, dtype=np.float64)
+    e_go = np.asarray(e_go, dtype=np.float64)
+    go = np.abs(e) < e_go
+    rho = np.sqrt(X[..., 0] ** 2 + X[..., 1] ** 2)
+    u1 = np.where(go, np.minimum(u1max, go_gain(e_go, kh, u2max) * rho), 0.0)
+    u2 = np.where(go, np.clip(-kh * e, -u2max, u2max), np.where(e > 0.0, -u2max, u2max))
     return np.stack(np.broadcast_arrays(u1, u2), axis=-1)
 
 
-def chatter_radius(e_go: ArrayLike, kh: ArrayLike, u1max: ArrayLike = 0.5,
-                   u2max: ArrayLike = 1.65) -> F:
-    """Distance (m) within which driving can push ``|e|`` back over ``e_go``:
-    ``u1max sin(e_go) / min(kh e_go, u2max)`` (0 where ``e_go >= pi``: no turning band).
-
-    At ``|e| = e_go`` the go command turns the heading back at ``min(kh e_go, u2max)``
-    while the bearing of the waypoint drifts at ``u1max sin(e_go) / rho``."""
+def go_gain(e_go: ArrayLike, kh: ArrayLike, u2max: ArrayLike = 1.65) -> F:
+    """``k_go = min(kh e_go, u2max) / (2 sin e_go)``, 1/s: the speed cap ``u1 <= k_go rho``
+    while driving, half the rate at which the bearing's drift ``u1 sin(e_go) / rho``
+    would match the correction ``min(kh e_go, u2max)`` at the threshold."""
     e_go = np.asarray(e_go, dtype=np.float64)
     corr = np.minimum(np.asarray(kh, dtype=np.float64) * e_go, np.asarray(u2max, np.float64))
-    r = np.asarray(u1max, dtype=np.float64) * np.sin(e_go) / corr
-    return np.where(e_go >= math.pi, 0.0, np.maximum(r, 0.0))
+    return corr / (2.0 * np.sin(e_go))  # type: ignore[no-any-return]
 
 
 @dataclass(frozen=True, eq=False)
 class TurnThenGo(Law):
-    r"""Turn in place towards the waypoint, then drive at full speed.
+    r"""Turn in place towards the waypoint, then drive.
 
-    With ``e`` the paper's heading error::
+    With ``e`` the paper's heading error and ``rho`` the distance::
 
-        |e| >= e_go:  u1 = 0,      u2 = -u2max sign(e)          (turn)
-        |e| <  e_go:  u1 = u1max,  u2 = clip(-kh e, -u2max, u2max)   (go)
+        |e| >= e_go:  u1 = 0,                       u2 = -u2max sign(e)          (turn)
+        |e| <  e_go:  u1 = min(u1max, k_go rho),    u2 = clip(-kh e, -u2max, u2max)  (go)
 
-    **No state, hence no hysteresis; what happens at the threshold.** The law is a
-    function of the observation only (a remembered mode would be a law state, which the
-    seam does not have). Turning in place leaves the bearing of the waypoint fixed and
-    brings ``|e|`` below ``e_go`` in at most ``pi / u2max`` s. While going, the bearing
-    drifts at ``u1max sin(e) / rho``, which the correction ``min(kh |e|, u2max)`` beats at
-    ``|e| = e_go`` only farther than :func:`chatter_radius` ``rho_c = u1max sin(e_go) /
-    min(kh e_go, u2max)``. Inside ``rho_c`` the law alternates between go and turn at the
-    threshold. We keep it as it is and bound its cost instead:
+    with ``k_go = min(kh e_go, u2max) / (2 sin e_go)`` (:func:`go_gain`): the robot drives
+    at ``u1max`` except within ``u1max / k_go`` of the waypoint (0.21 m with the defaults).
 
-    * sampled (the supervisor's case): the command is held for a sample, so it switches
-      at most once per sample, and each go sample still brings the robot closer (by
-      ``u1max h cos(e_go)`` at least; it converges, with up to one message per sample
-      there);
-    * continuous (:class:`~etnav.Continuous`): a sliding mode on ``|e| = e_go`` (Filippov
-      sense) along which ``rho`` still decays; the integrator takes short steps there.
+    **The threshold, without state.** The law is a function of the observation only (a
+    remembered mode, i.e. hysteresis, would be a law state, which the seam does not
+    have). Turning in place leaves the bearing of the waypoint fixed and brings ``|e|``
+    below ``e_go`` within ``pi / u2max`` s. While driving, the bearing drifts:
+    ``e' = u2 + (u1 / rho) sin e``. At full speed that drift beats the correction
+    ``min(kh e_go, u2max)`` at ``|e| = e_go`` within ``u1max sin(e_go) / min(kh e_go,
+    u2max)`` of the waypoint, and the plain law then chatters between go and turn there
+    (a sliding mode in continuous time, which the continuous engine integrates in
+    minutes instead of milliseconds). The speed cap ``u1 <= k_go rho`` removes it: with
+    it ``e e' < 0`` throughout the go band when ``e_go / sin(e_go) < 2`` (``e_go < 1.895``
+    rad), so once driving the robot never turns in place again, and ``|e|`` decays.
 
-    The defaults put ``rho_c`` (0.104 m with the default limits) at the default ``eps``
-    (0.1 m): ``kh e_go = u2max``, the go command turns at full rate at the threshold.
+    A threshold effect remains in sampled time only: a turn sample rotates by
+    ``u2max h``, which jumps over the go band ``|e| < e_go`` whenever ``u2max h >= 2
+    e_go`` (the robot then turns back and forth for ever); ``e_go > u2max h / 2`` avoids
+    it (0.165 rad at 5 Hz with the default limits; the default is 0.35 rad).
 
-    A second threshold effect is sampled only: a turn sample rotates by ``u2max h``,
-    which jumps over the go band ``|e| < e_go`` whenever ``u2max h >= 2 e_go`` (the robot
-    then turns back and forth for ever); ``e_go > u2max h / 2`` avoids it (0.165 rad at
-    5 Hz and the default limits; the default is 0.35 rad).
-
-    **Bounded**: yes. **Global**: for ``e_go < pi / 2`` in continuous time (with the
-    sliding mode above): the turn brings ``|e|`` below ``e_go`` in finite time, going
-    keeps it there outside ``rho_c`` while ``rho' = -u1max cos e < 0``, and inside
-    ``rho_c`` the sliding motion still has ``rho' < 0``; a sketch, not in a source. No
-    Lyapunov function of its own: the (9)-family uses the paper's ``V`` (see ``gamma``).
+    **Bounded**: yes. **Global** (continuous time, a short argument, not in a source): for
+    ``e_go < 1.895`` rad a turn brings ``|e|`` into the go band in finite time, the band
+    is then invariant and ``|e|`` decays exponentially (``e e' <= -kh (1 - e_go / (2 sin
+    e_go)) e^2`` where ``u2`` is not clipped, ``<= -u2max |e| / 2`` where it is), and once
+    ``cos e > 0`` ``rho' = -u1 cos e < 0`` takes the robot to the waypoint. No Lyapunov
+    function of its own: the (9)-family uses the paper's ``V`` (see ``gamma``).
 
     Parameters
     ----------
     e_go : float or array, default 0.35
         Heading error below which the robot drives, rad, in ``(0, pi]``.
     kh : float or array, default 4.7
-        Heading gain while driving, 1/s (> 0); ``kh e_go >= u2max`` makes ``u2`` continuous
-        across the threshold.
+        Heading gain while driving, 1/s (> 0); with ``kh e_go >= u2max`` (the default)
+        ``u2`` is continuous across the threshold.
     gamma : float or array, default 1.0
         Weight of the heading term of the paper's ``V = x^2 + y^2 + gamma e^2``, whose
         ``W`` (3) the event trigger uses with this law (> 0); an
@@ -122,9 +119,10 @@ class TurnThenGo(Law):
 
     References
     ----------
-    The usual "rotate, then translate" strategy (e.g. R. Siegwart, I. Nourbakhsh,
-    D. Scaramuzza, *Introduction to Autonomous Mobile Robots*, 2nd ed., MIT Press 2011);
-    etnav's variant adds the proportional correction ``kh`` while driving.
+    The usual "rotate, then translate" strategy of mobile robotics (e.g. R. Siegwart,
+    I. Nourbakhsh, D. Scaramuzza, *Introduction to Autonomous Mobile Robots*, 2nd ed.,
+    MIT Press 2011); the proportional correction ``kh`` and the speed cap near the
+    waypoint are etnav's.
     """
 
     e_go: Number = 0.35
