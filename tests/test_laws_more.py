@@ -29,7 +29,7 @@ from etnav.fleet.missions import Mission
 from etnav.fleet.scenario import parse_scenario
 from etnav.fleet.simulate import simulate_fleet
 from etnav.laws import Aicardi, Law, MoveToPoint, TurnThenGo
-from etnav.laws.efimov_math import heading_error, lyapunov_V, lyapunov_W
+from etnav.laws.efimov_math import heading_error, lyapunov_V
 from etnav.laws.turn_then_go import go_gain
 from etnav.model.unicycle import arc_step
 
@@ -284,6 +284,8 @@ def test_event_trigger_gamma_sets_the_v_weight(name: str) -> None:
     b = etnav.simulate(X, controller=law, trigger=etnav.Periodic(), record=True)
     assert b.trajectory(0).gamma == 3.0
     assert law.has_W and law.own_V == (name == "aicardi")
+    # the borrowed V is the paper's; aicardi's own is half of it (a^2 = e^2)
+    np.testing.assert_array_equal(law.V(X), (0.5 if law.own_V else 1.0) * lyapunov_V(X, 3.0))
 
 
 # --- parameters, registry, CLI ---------------------------------------------------------
