@@ -264,7 +264,8 @@ def test_controller_table_user_law_and_registered_trigger_kind() -> None:
     [
         ('[gains]\nk1 = 3.0\n[controller]\nkind = "efimov"', EVENT,
          ["gains", "no [gains] table with [controller]"]),
-        ('[controller]\nkind = "nope"', EVENT, ["controller.kind", "'efimov' or 'satp'"]),
+        ('[controller]\nkind = "nope"', EVENT, ["controller.kind", "'efimov'", "'aicardi'",
+                                                   "'move-to-point'", "'turn-then-go'", "'satp'"]),
         ('[controller]\nkind = "satp"\nk1 = 2.0', EVENT, ["controller.k1", "one of", "kp"]),
         ('[controller]\nkind = "efimov"\nk1 = -1.0', EVENT, ["controller", "k1 = -1.0"]),
         ('[controller]\nkind = "satp"\nkp = [1.0, 2.0, 3.0]', EVENT,

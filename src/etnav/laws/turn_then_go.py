@@ -88,10 +88,11 @@ class TurnThenGo(Law):
     ``e' = u2 + (u1 / rho) sin e``. At full speed that drift beats the correction
     ``min(kh e_go, u2max)`` at ``|e| = e_go`` within ``u1max sin(e_go) / min(kh e_go,
     u2max)`` of the waypoint, and the plain law then chatters between go and turn there
-    (a sliding mode in continuous time, which the continuous engine integrates in
-    minutes instead of milliseconds). The speed cap ``u1 <= k_go rho`` removes it: with
-    it ``e e' < 0`` throughout the go band when ``e_go / sin(e_go) < 2`` (``e_go < 1.895``
-    rad), so once driving the robot never turns in place again, and ``|e|`` decays.
+    (a sliding mode in continuous time: with ``kh = 1`` the continuous engine did not
+    finish six runs in two minutes, against 0.5 s with the cap). The speed cap
+    ``u1 <= k_go rho`` removes it: with it ``e e' < 0`` throughout the go band when
+    ``e_go / sin(e_go) < 2`` (``e_go < 1.895`` rad), so once driving the robot never turns
+    in place again, and ``|e|`` decays.
 
     A threshold effect remains in sampled time only: a turn sample rotates by
     ``u2max h``, which jumps over the go band ``|e| < e_go`` whenever ``u2max h >= 2
