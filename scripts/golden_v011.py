@@ -52,6 +52,16 @@ def fleet_summaries() -> dict[str, Any]:
     return out
 
 
+def _paper_columns(csv: bytes) -> bytes:
+    """``table1.csv`` as 0.1.1 wrote it: the paper's columns. Since issue 10 one more
+    column (``avg_tf_hold_hz``, the TF under ``tie="hold"``) ends each line; it is cut
+    here (no field of the table holds a comma), 0.1.1's own bytes pass unchanged."""
+    lines = csv.split(b"\n")
+    if not lines[0].endswith(b",avg_tf_hold_hz"):
+        return csv
+    return b"\n".join(ln.rsplit(b",", 1)[0] if ln else ln for ln in lines)
+
+
 def reproduce_digests() -> dict[str, str]:
     import etnav
 
@@ -59,7 +69,8 @@ def reproduce_digests() -> dict[str, str]:
         etnav.reproduce(d)
         out = {f: table_digest(pd.read_parquet(Path(d) / f"{f}.parquet"))
                for f in ("runs", "event_runs", "best")}
-        out["table1.csv"] = hashlib.sha256((Path(d) / "table1.csv").read_bytes()).hexdigest()
+        out["table1.csv"] = hashlib.sha256(_paper_columns(
+            (Path(d) / "table1.csv").read_bytes())).hexdigest()
     return out
 
 

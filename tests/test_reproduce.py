@@ -173,7 +173,8 @@ def test_reduced_reproduce_writes_everything(tiny_out):
 def test_table1_trends_and_format(tiny_out):
     _, out = tiny_out
     ours = pd.read_csv(out / "table1.csv")
-    assert list(ours.columns) == list(t1.paper_table1().columns)
+    # the paper's columns, then the TF under tie="hold" (issue 10)
+    assert list(ours.columns) == [*t1.paper_table1().columns, "avg_tf_hold_hz"]
     assert len(ours) == 3 * 2 * 2
     assert (ours.m_s_175 < ours.m_s_5).all()  # speed indicator falls from 5 to 175 deg
     assert (ours.m_d_175 > ours.m_d_5).all()  # distance and heading indicators rise

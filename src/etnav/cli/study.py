@@ -92,6 +92,10 @@ def reproduce(
     force: Annotated[bool, typer.Option(
         "--force", help="Replace the settings of a folder that holds other results (its "
                         "old outputs are deleted; stored chunks are kept).")] = False,
+    tie: Annotated[str | None, typer.Option(
+        "--tie", help="Reading of a tie in (9): send (>=, as printed; the default) or hold "
+                      "(>, the strict reading). Table I shows the hold TF in any case.")
+    ] = None,
     scheduler: _Sched = None,
     local_cluster: _Local = None,
     quiet: _Quiet = False,
@@ -114,8 +118,16 @@ def reproduce(
     def note(message: str) -> None:
         typer.echo(message, err=True)
 
+    chosen = _settings(settings) if settings is not None else None
+    if tie is not None:
+        # --tie changes the given settings, or else the folder's (a resume), or else the
+        # defaults; settings that then differ from the folder's are refused as usual
+        if chosen is None:
+            saved = Path(out) / "settings.toml"
+            chosen = _settings(saved if saved.is_file() else None)
+        chosen = chosen.replace(tie=tie)
     try:
-        rep = run(out, _settings(settings) if settings is not None else None,
+        rep = run(out, chosen,
                   scheduler=scheduler, local_cluster=local_cluster,
                   progress=on_terminal(not quiet), force=force, notify=note)
     except KeyboardInterrupt:

@@ -88,7 +88,7 @@ def run_chunk(settings: SweepSettings, chunk: int) -> tuple[pd.DataFrame, pd.Dat
             limits=lim,
             trigger=registry.get_trigger(EVENT, alpha=np.tile(a, len(winners)),
                                          gamma=np.tile(g, len(winners)),
-                                         rate_hz=settings.rate_hz),
+                                         rate_hz=settings.rate_hz, tie=settings.tie),
             eps=settings.eps, stop=settings.stop,  # type: ignore[arg-type]
         )
         metrics = _metrics(et)

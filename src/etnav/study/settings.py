@@ -39,6 +39,7 @@ from ..config import construct, dump_toml, load_toml
 from ..errors import ConfigError, ValidationError
 from ..laws.gains import Gains
 from ..model.limits import Limits
+from ..triggers.event import TIES
 
 __all__ = ["CHUNK_FORMAT", "DISTANCE", "SPEED", "Priority", "SweepSettings"]
 
@@ -138,6 +139,10 @@ class SweepSettings:
         Event-trigger ``alpha`` grid, in (0, 1].
     gamma : sequence of float, default 1, 2, ..., 20
         Event-trigger ``gamma`` grid (> 0).
+    tie : {"send", "hold"}, default "send"
+        Reading of a tie in (9) for the event sweep (:class:`etnav.EventTriggered`):
+        ``"send"`` is (9) as printed (``>=``), ``"hold"`` the strict reading (``>``).
+        Part of the key, so the two readings' chunks never mix.
     priorities : sequence of Priority, default (speed (0.4, 0.3, 0.3), distance (0.2, 0.65, 0.15))
         Weight sets of (11); every run is scored for each.
     u1max, u2max : float, default 0.5, 1.65
@@ -157,6 +162,7 @@ class SweepSettings:
     eta_ratio: tuple[float, ...] = DEFAULT_ETA_RATIO
     alpha: tuple[float, ...] = DEFAULT_ALPHA
     gamma: tuple[float, ...] = DEFAULT_GAMMA
+    tie: str = "send"
     priorities: tuple[Priority, ...] = (SPEED, DISTANCE)
     u1max: float = 0.5
     u2max: float = 1.65
@@ -175,6 +181,7 @@ class SweepSettings:
         s(self, "eta_ratio", _grid("eta_ratio", self.eta_ratio, low=1.0, low_open=False))
         s(self, "alpha", _grid("alpha", self.alpha, low=0.0, high=1.0))
         s(self, "gamma", _grid("gamma", self.gamma, low=0.0))
+        s(self, "tie", check_choice("tie", self.tie, TIES, where=w))
         pr = self.priorities
         if isinstance(pr, Priority) or not isinstance(pr, Sequence) or not pr or not all(
             isinstance(p, Priority) for p in pr
@@ -241,7 +248,7 @@ class SweepSettings:
                            "headings_deg": list(self.headings_deg)},
             "grid": {"k1": list(self.k1), "k2_ratio": list(self.k2_ratio),
                      "eta_ratio": list(self.eta_ratio)},
-            "event": {"alpha": list(self.alpha), "gamma": list(self.gamma)},
+            "event": {"alpha": list(self.alpha), "gamma": list(self.gamma), "tie": self.tie},
             "simulation": {"u1max": self.u1max, "u2max": self.u2max, "eps": self.eps,
                            "rate_hz": self.rate_hz, "stop": self.stop},
             "priorities": {p.name: {"w_s": p.w_s, "w_d": p.w_d, "w_h": p.w_h, "w_c": p.w_c}
@@ -253,7 +260,7 @@ class SweepSettings:
         """Inverse of :meth:`to_dict`; missing keys take the defaults, unknown keys and
         bad values raise :class:`ConfigError` naming the table and field."""
         tables = {"conditions": ("distances", "headings_deg"),
-                  "grid": ("k1", "k2_ratio", "eta_ratio"), "event": ("alpha", "gamma"),
+                  "grid": ("k1", "k2_ratio", "eta_ratio"), "event": ("alpha", "gamma", "tie"),
                   "simulation": ("u1max", "u2max", "eps", "rate_hz", "stop"),
                   "priorities": None}
         if not isinstance(data, Mapping):

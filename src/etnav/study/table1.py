@@ -20,8 +20,9 @@ import pandas as pd
 
 from ..data import paper_table1_text
 from .sweep import SweepResult
+from .ties import hold_runs
 
-__all__ = ["PAPER_TABLE1_CSV", "comparable", "compare", "paper_table1", "table1",
+__all__ = ["HOLD_COL", "PAPER_TABLE1_CSV", "comparable", "compare", "paper_table1", "table1",
            "to_markdown", "write_csv"]
 
 #: The paper's Table I (min and max of each metric over 5..175 deg), as published:
@@ -30,6 +31,8 @@ PAPER_TABLE1_CSV = paper_table1_text()
 
 _KEYS = ["d_m", "priority", "controller"]
 _METRICS = ("m_s", "m_d", "m_h")
+#: The column beyond the paper's: the ET's average TF under ``tie="hold"``.
+HOLD_COL = "avg_tf_hold_hz"
 
 
 def paper_table1() -> pd.DataFrame:
@@ -41,9 +44,14 @@ def _fmt_deg(h: float) -> str:
     return f"{h:g}"
 
 
-def table1(result: SweepResult) -> pd.DataFrame:
-    """Our Table I from a sweep (one row per distance, priority, controller)."""
+def table1(result: SweepResult, hold: bool = True) -> pd.DataFrame:
+    """Our Table I from a sweep (one row per distance, priority, controller).
+
+    With ``hold`` (the default), the column ``avg_tf_hold_hz`` ends the table: the mean
+    TF of the chosen event-trigger parameters re-run with ``tie="hold"``, over the runs
+    of that distance and priority that converged (empty for the periodic rows)."""
     s = result.settings
+    held = hold_runs(result) if hold else None
     h0, h1 = s.headings_deg[0], s.headings_deg[-1]
     a, b = _fmt_deg(h0), _fmt_deg(h1)
     best = result.best
@@ -60,6 +68,10 @@ def table1(result: SweepResult) -> pd.DataFrame:
                     row[f"{m}_{b}"] = float(last[m])
                 tf = sel.loc[sel.status == "converged", "tf"]
                 row["avg_tf_hz"] = float(tf.mean()) if ctl == "et" and len(tf) else np.nan
+                if held is not None:
+                    h = held[(held.d == d) & (held.priority == p)
+                             & (held.status == "converged")].tf
+                    row[HOLD_COL] = float(h.mean()) if ctl == "et" and len(h) else np.nan
                 rows.append(row)
     return pd.DataFrame(rows)
 
@@ -106,6 +118,7 @@ def to_markdown(ours: pd.DataFrame, comparison: pd.DataFrame | None = None) -> s
     each value is followed by the paper's and the relative difference, and a summary of
     the largest differences per row group ends the text."""
     cols = [c for c in ours.columns if c not in _KEYS]
+    hold = HOLD_COL in ours.columns
     ends = sorted({c.rsplit("_", 1)[1] for c in cols if c.startswith("m_")}, key=float)
     a, b = ends[0], ends[-1]
     ref = {} if comparison is None else {
@@ -116,14 +129,17 @@ def to_markdown(ours: pd.DataFrame, comparison: pd.DataFrame | None = None) -> s
     def cell(row: pd.Series, col: str) -> str:
         v = float(row[col])  # type: ignore[arg-type]
         txt = _num(v)
-        key = (float(row["d_m"]), row["priority"], row["controller"], col)  # type: ignore[arg-type]
+        ref_col = "avg_tf_hz" if col == HOLD_COL else col  # the paper has one TF column
+        key = (float(row["d_m"]), row["priority"], row["controller"], ref_col)  # type: ignore[arg-type]
         if key in ref and math.isfinite(ref[key][0]):
             p, r = ref[key]
+            if col == HOLD_COL:  # against the paper's TF, not the send reading's difference
+                r = v / p - 1.0
             txt += f" ({_num(p)}, {100 * r:+.1f} %)"
         return txt
 
     head = ["d (m)", "priority", "controller", f"m_s {a}° → {b}°", f"m_d {a}° → {b}°",
-            f"m_h {a}° → {b}°", "avg TF (Hz)"]
+            f"m_h {a}° → {b}°", "avg TF (Hz)"] + (["avg TF, tie hold (Hz)"] if hold else [])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for _, row in ours.iterrows():
         cells = [f"{row['d_m']:g}", str(row["priority"]), str(row["controller"])]
@@ -131,6 +147,8 @@ def to_markdown(ours: pd.DataFrame, comparison: pd.DataFrame | None = None) -> s
             x0, x1 = float(row[f"{m}_{a}"]), float(row[f"{m}_{b}"])
             cells.append(f"{cell(row, f'{m}_{a}')} {_arrow(x0, x1)} {cell(row, f'{m}_{b}')}")
         cells.append(cell(row, "avg_tf_hz") or "-")
+        if hold:
+            cells.append(cell(row, HOLD_COL) or "-")
         lines.append("| " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     if comparison is not None and len(comparison):
@@ -146,5 +164,9 @@ def to_markdown(ours: pd.DataFrame, comparison: pd.DataFrame | None = None) -> s
             if len(tf):
                 text += f"; TF {', '.join(f'{v:.2f}' for v in tf.ours)} Hz " \
                         f"(paper {', '.join(f'{v:.2f}' for v in tf.paper)})"
+                if hold:
+                    sel = ours[(ours.controller == grp.controller.iloc[0])
+                               & (ours.priority == grp.priority.iloc[0])]
+                    text += f", {', '.join(f'{v:.2f}' for v in sel[HOLD_COL])} Hz with tie hold"
             text += "\n"
     return text
