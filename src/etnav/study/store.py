@@ -11,6 +11,13 @@ in any other way (disk full, OS crash before the data reached the disk) is recom
 ``manifest.json`` beside the chunks lists what is done (informational; the folders are
 the truth). A run that is killed loses at most the chunks in flight.
 
+Other studies
+-------------
+A settings object with a ``chunk_plan()`` method (:class:`ChunkPlan`: the number of
+chunks, the part names, the chunk function and the expected row count of the first part)
+is stored and computed the same way (``etnav compare``, :mod:`etnav.study.compare_run`);
+:class:`SweepSettings` has the plan of the sweep above.
+
 Executors
 ---------
 In-process by default (the compiled engine already uses every core). With a Dask
@@ -27,7 +34,8 @@ import json
 import os
 import shutil
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,9 +48,46 @@ from ..errors import ValidationError
 from .chunk import Tables, run_chunk
 from .settings import SweepSettings
 
-__all__ = ["ChunkStore", "check_executor", "compute_chunks", "pid_alive"]
+__all__ = ["ChunkPlan", "ChunkStore", "check_executor", "compute_chunks", "pid_alive",
+           "plan_of"]
 
 _PARTS = ("gains", "event")
+
+
+@dataclass(frozen=True)
+class ChunkPlan:
+    """How a study is cut into chunks.
+
+    Attributes
+    ----------
+    n_chunks : int
+        Number of chunks (ids ``0 .. n_chunks - 1``).
+    parts : tuple of str
+        Names of the tables of one chunk (one Parquet file each).
+    run : callable
+        ``run(settings, chunk) -> tuple of DataFrames`` (one per part); a module-level
+        function (it is sent to Dask workers), pure in its arguments.
+    rows : callable
+        ``rows(chunk)``: the row count the first part must have (checked on reuse).
+    label : str
+        Name of the progress bar.
+    """
+
+    n_chunks: int
+    parts: tuple[str, ...]
+    run: Callable[[Any, int], tuple[Any, ...]]
+    rows: Callable[[int], int]
+    label: str = "sweep chunks"
+
+
+def plan_of(settings: Any) -> ChunkPlan:
+    """The :class:`ChunkPlan` of ``settings``: its own ``chunk_plan()``, or the sweep's
+    for :class:`SweepSettings`."""
+    plan = getattr(settings, "chunk_plan", None)
+    if plan is not None:
+        return plan()  # type: ignore[no-any-return]
+    n_gains = settings.n_gains
+    return ChunkPlan(settings.n_conditions, _PARTS, run_chunk, lambda c: n_gains)
 
 
 class ChunkStore:
@@ -56,8 +101,9 @@ class ChunkStore:
         Determines the key (folder name) and the expected row counts.
     """
 
-    def __init__(self, root: str | Path, settings: SweepSettings) -> None:
+    def __init__(self, root: str | Path, settings: SweepSettings | Any) -> None:
         self.settings = settings
+        self.plan = plan_of(settings)
         self.key = settings.key
         self.dir = Path(root) / "chunks" / self.key
         self.dir.mkdir(parents=True, exist_ok=True)
@@ -80,20 +126,20 @@ class ChunkStore:
         """Whether chunk ``chunk`` is stored completely for these settings."""
         folder = self.path(chunk)
         try:
-            for part in _PARTS:
+            for part in self.plan.parts:
                 meta = pq.read_metadata(folder / f"{part}.parquet").metadata or {}
                 if meta.get(b"etnav.key") != self.key.encode() or meta.get(
                     b"etnav.chunk"
                 ) != str(chunk).encode():
                     return False
-            nrows = pq.read_metadata(folder / "gains.parquet").num_rows
+            nrows = pq.read_metadata(folder / f"{self.plan.parts[0]}.parquet").num_rows
         except (OSError, pa.ArrowException):
             return False
-        return bool(nrows == self.settings.n_gains)
+        return bool(nrows == self.plan.rows(chunk))
 
     def missing(self) -> list[int]:
         """Chunk ids not validly stored, in order."""
-        return [c for c in range(self.settings.n_conditions) if not self.valid(c)]
+        return [c for c in range(self.plan.n_chunks) if not self.valid(c)]
 
     def write(self, chunk: int, tables: Tables) -> None:
         """Store chunk ``chunk`` atomically (temporary folder + rename)."""
@@ -101,7 +147,7 @@ class ChunkStore:
         tmp = self.dir / f".tmp-{chunk:04d}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         tmp.mkdir()
         meta = {b"etnav.key": self.key.encode(), b"etnav.chunk": str(chunk).encode()}
-        for part, df in zip(_PARTS, tables, strict=True):
+        for part, df in zip(self.plan.parts, tables, strict=True):
             table = pa.Table.from_pandas(df, preserve_index=False)
             table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
             pq.write_table(table, tmp / f"{part}.parquet")
@@ -115,14 +161,14 @@ class ChunkStore:
                 raise
 
     def read(self, chunk: int) -> Tables:
-        """The two tables of a stored chunk."""
+        """The tables of a stored chunk (two for the sweep)."""
         folder = self.path(chunk)
-        g, e = (pq.read_table(folder / f"{p}.parquet").to_pandas() for p in _PARTS)
-        return g, e
+        return tuple(pq.read_table(folder / f"{p}.parquet").to_pandas()  # type: ignore[return-value]
+                     for p in self.plan.parts)
 
     def write_manifest(self, done: list[int], computed: list[int]) -> None:
         """Record which chunks are done (atomic write)."""
-        data = {"key": self.key, "n_chunks": self.settings.n_conditions,
+        data = {"key": self.key, "n_chunks": self.plan.n_chunks,
                 "done": sorted(done), "computed_this_run": sorted(computed),
                 "settings": self.settings.to_dict()}
         atomic_write_text(self.dir / "manifest.json", json.dumps(data, indent=1))
@@ -164,7 +210,7 @@ def _dask_client(scheduler: str | None, local_cluster: int | None) -> Iterator[A
 
 
 def compute_chunks(
-    settings: SweepSettings,
+    settings: SweepSettings | Any,
     *,
     store: str | Path | None = None,
     scheduler: str | None = None,
@@ -178,7 +224,8 @@ def compute_chunks(
     "computed_ids", "executor"}``.
     """
     check_executor(scheduler, local_cluster)
-    n = settings.n_conditions
+    plan = plan_of(settings)
+    n = plan.n_chunks
     cs = ChunkStore(store, settings) if store is not None else None
     todo = cs.missing() if cs is not None else list(range(n))
     results: dict[int, Tables] = {}
@@ -198,7 +245,7 @@ def compute_chunks(
 
     executor = "local"
     with progress_bar(on_terminal(progress), counts=True) as bar:
-        task = bar.add_task("sweep chunks", total=n)
+        task = bar.add_task(plan.label, total=n)
 
         def advance() -> None:
             bar.advance(task)
@@ -210,7 +257,7 @@ def compute_chunks(
 
             executor = scheduler or f"local-cluster[{local_cluster}]"
             with _dask_client(scheduler, local_cluster) as client:
-                futs = {client.submit(run_chunk, settings, c, pure=True, retries=2,
+                futs = {client.submit(plan.run, settings, c, pure=True, retries=2,
                                       key=f"etnav-chunk-{settings.key}-{c}"): c for c in todo}
                 for fut in as_completed(futs):
                     finish(futs[fut], fut.result())
@@ -218,7 +265,7 @@ def compute_chunks(
                     advance()
         else:
             for c in todo:
-                finish(c, run_chunk(settings, c))
+                finish(c, plan.run(settings, c))
                 advance()
     if cs is not None:
         for c in range(n):
