@@ -71,7 +71,7 @@ def pareto_figure(pareto: pd.DataFrame, tuned: pd.DataFrame) -> Figure:
                 ax.set_ylabel("motion score (11), mean")
             finite = g.motion_score[np.isfinite(g.motion_score)]
             if len(finite):  # the interesting part: the upper quantiles
-                lo = float(np.quantile(finite, 0.05))
+                lo = float(np.quantile(finite, 0.3))
                 hi = float(finite.max())
                 ax.set_ylim(lo - 0.05 * (hi - lo + 1e-9), hi + 0.05 * (hi - lo + 1e-9))
     handles = [Line2D([], [], ls="", marker="o", color=colour[t], label=t) for t in trigs]

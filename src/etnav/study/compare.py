@@ -135,9 +135,11 @@ def compare(
 def _run(o: Path, plan: ComparePlan, t0: float, *, scheduler: str | None,
          local_cluster: int | None, progress: bool, figures: bool) -> CompareReport:
     s = plan.settings
+    chunks: list[tuple[pd.DataFrame, ...]]
     if plan.pairs:
-        chunks, stats = compute_chunks(plan, store=o, scheduler=scheduler,
-                                       local_cluster=local_cluster, progress=progress)
+        got, stats = compute_chunks(plan, store=o, scheduler=scheduler,
+                                    local_cluster=local_cluster, progress=progress)
+        chunks = list(got)
     else:
         chunks, stats = [], {"chunks": 0, "computed": 0, "reused": 0, "computed_ids": [],
                              "executor": "local"}

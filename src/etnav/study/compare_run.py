@@ -239,8 +239,9 @@ def run_pair(plan: ComparePlan, c: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.
         reports_per_s`` (``status = "no_tuned_parameters"`` where the nearest
         condition has no tuned choice).
     paths : DataFrame
-        ``law, trigger, condition, tick, x, y, theta``: the recorded states of the
-        tuned choice of the first priority at :func:`path_conditions`.
+        ``law, trigger, condition, tick, x, y, theta``: the states of the tuned
+        choice of the first priority at :func:`path_conditions`, every 0.05 s
+        (``tick`` numbers them).
     """
     s = plan.settings
     lm, tm = plan.pair(c)
@@ -259,8 +260,8 @@ def run_pair(plan: ComparePlan, c: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.
     ok = (res["status"] == "converged").reshape(nc, nl * nt)
     best_point: dict[str, np.ndarray] = {}
     for p in s.priorities:
-        sc = score(*(res[k].reshape(nc, nl * nt) for k in ("m_s", "m_d", "m_h")), ok, p,
-                   tf=res["tf"].reshape(nc, nl * nt))
+        m_s, m_d, m_h, tf = (res[k].reshape(nc, nl * nt) for k in ("m_s", "m_d", "m_h", "tf"))
+        sc = score(m_s, m_d, m_h, ok, p, tf=tf)
         b = np.where(np.isfinite(sc).any(axis=1), np.argmax(sc, axis=1), -1)
         best_point[p.name] = b
         is_best = np.zeros((nc, nl * nt), bool)
@@ -286,7 +287,7 @@ def _paths(plan: ComparePlan, c: int, best_point: dict[str, np.ndarray]) -> pd.D
         x0 = initial_pose(dh[:, 0], np.deg2rad(dh[:, 1]))
         got = run_points(s, lm, tm, x0, b[conds] // tm.size, b[conds] % tm.size, record=True)
         for k, tr in zip(conds, got["trajectories"], strict=True):
-            X = tr.X
+            X = tr.dense(0.05)[1]  # the exact arcs between ticks, every 0.05 s
             frames.append(pd.DataFrame({"law": lm.name, "trigger": tm.name,
                                         "condition": np.full(len(X), k, np.int32),
                                         "tick": np.arange(len(X), dtype=float),
@@ -357,10 +358,14 @@ def plan_compare(s: CompareSettings) -> ComparePlan:
                     raise ValidationError(f"[{kind_of}s.{m.name}].{name}", name,
                                           "a parameter of " + repr(m.kind) + ": "
                                           + ", ".join(allowed))
-            try:
-                built[(kind_of, i)] = _build(kind_of, m, _points(m), np.array([0]), s)
+            pts = _points(m)
+            try:  # every grid value checked by the law or trigger itself
+                for g in _groups(pts, np.arange(len(pts))).values():
+                    obj = _build(kind_of, m, pts, g, s)
+                    built.setdefault((kind_of, i), obj)
             except ValidationError as exc:
-                raise ValidationError(f"[{kind_of}s.{m.name}].{exc.field}", exc.value,
+                f = exc.field.split("[", 1)[0]  # "alpha[3]": a run of this check's batch
+                raise ValidationError(f"[{kind_of}s.{m.name}].{f}", exc.value,
                                       exc.allowed) from None
     pairs = []
     for li in range(len(s.laws)):

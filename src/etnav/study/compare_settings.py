@@ -315,8 +315,9 @@ class CompareSettings:
         try:
             return cls(**kw)
         except ValidationError as exc:
-            raise ConfigError(origin.get(exc.field, exc.field), exc.value, exc.allowed,
-                              where=where) from None
+            base = exc.field.split("[", 1)[0]  # "headings_deg[0]": an entry of a list
+            f = origin[base] + exc.field[len(base):] if base in origin else exc.field
+            raise ConfigError(f, exc.value, exc.allowed, where=where) from None
 
     def to_toml(self, path: str | Path) -> None:
         """Write the settings as TOML (floats round-trip exactly)."""

@@ -17,7 +17,6 @@ Each pair is tuned with (11) normalised over its own grid (Section V's machinery
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -26,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from .compare_settings import CompareSettings
-from .score import pareto_front, score
+from .score import pareto_front
 
 __all__ = ["heldout_table", "motion_scores", "pareto_table", "summary_md", "tuned_table"]
 
