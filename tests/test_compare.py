@@ -35,7 +35,7 @@ class EveryKthAtSends(toy_trigger.EveryKth):
     """The toy trigger, declared to need the state only at its sends (like ``self``)."""
 
     name: ClassVar[str] = "every-kth-at-sends"
-    state_reports: ClassVar[str] = "send"
+    reports_every_tick: ClassVar[bool] = False
 
 
 registry.register_trigger("every-kth-at-sends", EveryKthAtSends)
@@ -48,9 +48,10 @@ SMALL = CompareSettings(
     triggers=(Method("periodic", "periodic", {"rate_hz": [2.0, 5.0]}),
               Method("event-hold", "event", {"alpha": [0.5, 1.0], "gamma": [1.0],
                                              "tie": ["hold"]}),
-              Method("kth", "every-kth-at-sends", {"k": [2.0, 3.0]})),
+              Method("kth", "every-kth-at-sends", {"k": [2.0, 3.0]}),
+              Method("self", "self", {"alpha": [0.5, 1.0], "gamma": [1.0], "tie": ["hold"]})),
     distances=(0.5, 2.0), headings_deg=(45.0, 135.0), n_heldout=6, seed=7)
-PAIRS = [(lw, tr) for lw in ("efimov", "satp") for tr in ("periodic", "event-hold", "kth")]
+PAIRS = [(lw, tr) for lw in ("efimov", "satp") for tr in ("periodic", "event-hold", "kth", "self")]
 
 
 @pytest.fixture(scope="module")
@@ -125,10 +126,18 @@ def test_state_reports_per_trigger(small_out):
     assert (ev.reports >= ev.updates).all() and (ev.reports > ev.updates).any()
     # every tick of [0, T) needed the state: ceil(T rate) ticks at 5 Hz (crossing stop)
     assert (ev.reports == np.ceil(ev["T"] * 5.0 - 1e-9)).all()
-    kth = runs[runs.trigger == "kth"]  # declared state_reports = "send"
+    kth = runs[runs.trigger == "kth"]  # declared reports_every_tick = False
     assert (kth.reports == kth.updates).all()
     assert np.allclose(kth.reports_per_s, kth.tf)
     assert np.allclose(ev.reports_per_s, ev.reports * ev.tf / ev.updates)
+    # self-triggered on the same grid as event-hold: the same commands, a report per send
+    st = runs[runs.trigger == "self"].reset_index(drop=True)
+    key = ["law", "condition", "law_point", "trigger_point"]
+    evs = ev.sort_values(key).reset_index(drop=True)
+    st = st.sort_values(key).reset_index(drop=True)
+    for col in ("updates", "T", "m_s", "m_d", "m_h", "tf"):
+        assert st[col].tolist() == evs[col].tolist(), col
+    assert (st.reports == st.updates).all()
 
 
 def test_heldout_poses_follow_the_documented_recipe(small_out):
@@ -176,7 +185,7 @@ def test_resume_after_interruption_redoes_nothing(small_out, tmp_path, monkeypat
     calls.clear()
     monkeypatch.setattr(compare_run, "run_pair", counting)
     rep = compare(tmp_path, figures=False)  # no settings: the folder's
-    assert calls == [2, 3, 4, 5] and rep.stats["reused"] == 2
+    assert calls == list(range(2, len(PAIRS))) and rep.stats["reused"] == 2
     calls.clear()
     again = compare(tmp_path, figures=False)
     assert calls == [] and again.stats["computed"] == 0

@@ -5,10 +5,11 @@ communication weight, then its tuned parameters on the held-out poses.
 
 State reports
 -------------
-``reports`` counts the ticks at which the supervisor needed the robot's state: every
-tick for a trigger that checks a condition on the state (periodic, event, ...), only the
-send ticks for a trigger whose class says ``state_reports = "send"`` (or is registered as
-``"self"``: a self-triggered supervisor predicts the motion between sends).
+``reports`` counts the ticks at which the supervisor needed the robot's state
+(:attr:`etnav.SimulationResult.reports`): every tick for a trigger that checks a
+condition on the state (periodic, event, ...), only the send ticks for a trigger whose
+class says ``reports_every_tick = False`` (``self``: a self-triggered supervisor
+predicts the motion between sends).
 ``reports_per_s`` uses the same time base as ``tf`` (``reports * tf / updates``).
 
 Held-out poses
@@ -125,8 +126,7 @@ def _build(kind_of: str, m: Method, pts: list[dict[str, Any]], idx: np.ndarray,
 
 def reports_at_sends(trigger: Any) -> bool:
     """Whether ``trigger`` needs the state only at its sends (see the module doc)."""
-    return getattr(type(trigger), "state_reports", "tick") == "send" or getattr(
-        type(trigger), "name", "") == "self"
+    return not getattr(type(trigger), "reports_every_tick", True)
 
 
 def _groups(pts: list[dict[str, Any]], idx: np.ndarray) -> dict[tuple[Any, ...], np.ndarray]:
@@ -161,7 +161,10 @@ def run_points(s: CompareSettings, lm: Method, tm: Method, x0: np.ndarray,
             for k in _METRICS:
                 out[k][j] = getattr(r, k)
             out["updates"][j] = r.updates
-            out["reports"][j] = r.updates if reports_at_sends(trig) else r.n_ticks
+            rep = getattr(r, "reports", None)
+            if rep is None:  # an engine without report counts: the same rule here
+                rep = r.updates if reports_at_sends(trig) else r.n_ticks
+            out["reports"][j] = rep
             out["status"][j] = [_STATUS[int(v)] for v in r.status]
             if record:
                 for a, b in enumerate(j):

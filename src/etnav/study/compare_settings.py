@@ -173,7 +173,7 @@ DEFAULT_TRIGGERS = _default_methods("triggers", {
     "relative": {"sigma": [0.05, 0.1, 0.2, 0.4]},
     "dynamic": {"alpha": [0.5, 1.0], "lam": [0.5, 2.0], "theta": [1.0, 10.0],
                 "eta0": [0.1]},
-    "self": {"alpha": [0.25, 0.5, 0.75, 1.0]},
+    "self": {"alpha": [0.25, 0.5, 0.75, 1.0], "gamma": [1.0, 5.0, 20.0], "tie": ["hold"]},
 })
 
 #: The priorities of Section V with a communication weight.
