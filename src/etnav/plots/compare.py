@@ -85,7 +85,8 @@ def pareto_figure(pareto: pd.DataFrame, tuned: pd.DataFrame) -> Figure:
 
 
 def trajectory_figure(paths: Mapping[str, Mapping[tuple[str, str], np.ndarray]]) -> Figure:
-    """Paths ``(x, y)`` of the tuned pairs, one panel per condition.
+    """Paths ``(x, y)`` of the tuned pairs (colour = trigger, line style = law), one
+    panel per condition.
 
     Parameters
     ----------
@@ -95,23 +96,23 @@ def trajectory_figure(paths: Mapping[str, Mapping[tuple[str, str], np.ndarray]])
     conds = list(paths)
     laws = list(dict.fromkeys(lw for p in paths.values() for lw, _ in p))
     trigs = list(dict.fromkeys(tr for p in paths.values() for _, tr in p))
-    colour = {lw: f"C{i % 10}" for i, lw in enumerate(laws)}
-    style = _styles(trigs, _STYLES)
-    fig = Figure(figsize=(4.0 * len(conds) + 2.0, 4.4))
-    fig.subplots_adjust(left=0.06, right=0.82, bottom=0.12, top=0.88, wspace=0.25)
+    colour = {tr: f"C{i % 10}" for i, tr in enumerate(trigs)}
+    style = _styles(laws, _STYLES)
+    fig = Figure(figsize=(4.0 * len(conds) + 1.6, 4.4))
+    fig.subplots_adjust(left=0.06, right=0.86, bottom=0.12, top=0.88, wspace=0.25)
     axes = fig.subplots(1, len(conds), squeeze=False)[0]
     for ax, c in zip(axes, conds, strict=True):
         for (lw, tr), X in paths[c].items():
-            ax.plot(X[:, 0], X[:, 1], color=colour[lw], ls=style[tr], lw=1.1)  # type: ignore[arg-type]
+            ax.plot(X[:, 0], X[:, 1], color=colour[tr], ls=style[lw], lw=1.1)  # type: ignore[arg-type]
         ax.plot([0.0], [0.0], "k+", ms=10)
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
         ax.set_title(c, fontsize=10)
         ax.set_xlabel("x (m)")
     axes[0].set_ylabel("y (m)")
-    handles = [Line2D([], [], color=colour[lw], label=lw) for lw in laws]
-    handles += [Line2D([], [], color="0.3", ls=style[tr], label=tr)  # type: ignore[arg-type]
-                for tr in trigs]
+    handles = [Line2D([], [], color=colour[tr], label=tr) for tr in trigs]
+    handles += [Line2D([], [], color="0.3", ls=style[lw], label=lw)  # type: ignore[arg-type]
+                for lw in laws]
     fig.legend(handles=handles, loc="center right", fontsize=8, frameon=False)
     fig.suptitle("Tuned pairs (first priority): paths to the waypoint (+)")
     return fig
