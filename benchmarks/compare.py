@@ -4,7 +4,7 @@ Each measurement is a fresh subprocess running ``etnav compare --quiet``:
 
 - ``cold_s``: empty ``NUMBA_CACHE_DIR`` and an empty output folder (compilation included);
 - ``warm_s``: the same, now-filled Numba cache, a new empty output folder (the budget of
-  issue 10: at most 60 s on the project's 2-core machine);
+  comparison: at most 60 s on the project's 2-core machine);
 - ``cached_s``: the warm folder again: every pair's chunk is served from the store;
 - ``reproduce_warm_s``: baseline measured in the same run, ``etnav reproduce --quiet``
   warm into a new folder (the paper's sweep, whose timings ``docs/performance.md``

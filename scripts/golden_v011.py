@@ -53,7 +53,7 @@ def fleet_summaries() -> dict[str, Any]:
 
 
 def _paper_columns(csv: bytes) -> bytes:
-    """``table1.csv`` as 0.1.1 wrote it: the paper's columns. Since issue 10 one more
+    """``table1.csv`` as 0.1.1 wrote it: the paper's columns. Since 0.2.0 one more
     column (``avg_tf_hold_hz``, the TF under ``tie="hold"``) ends each line; it is cut
     here (no field of the table holds a comma), 0.1.1's own bytes pass unchanged."""
     lines = csv.split(b"\n")

@@ -1,4 +1,4 @@
-"""``etnav compare`` (issue 10) on small grids, and ``etnav reproduce --tie hold``.
+"""``etnav compare`` on small grids, and ``etnav reproduce --tie hold``.
 
 The tuned choices are recomputed here from the raw runs with pandas (the score (11)
 written out again, not etnav's ``score``); the held-out poses from their documented
@@ -294,3 +294,15 @@ def test_hold_column_is_the_chosen_parameters_rerun_with_hold(tie_pair):
     t1 = t1[t1.controller == "et"].set_index(["d_m", "priority"]).avg_tf_hold_hz
     for (d, pr), v in mine.items():
         assert t1.loc[(d, pr)] == pytest.approx(v, rel=1e-12)
+
+
+def test_cli_bad_values_are_one_line_errors_naming_the_field(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[heldout]\nn = -1\n", encoding="utf-8")
+    res = CliRunner().invoke(app, ["compare", "--out", str(tmp_path / "o"), "--settings",
+                                   str(bad)])
+    assert res.exit_code == 2 and "[heldout].n" in res.output
+    assert not (tmp_path / "o").exists()  # refused before any work
+    res = CliRunner().invoke(app, ["reproduce", "--out", str(tmp_path / "r"), "--tie",
+                                   "maybe"])
+    assert res.exit_code == 2 and "tie" in res.output and "hold" in res.output
