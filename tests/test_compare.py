@@ -306,3 +306,16 @@ def test_cli_bad_values_are_one_line_errors_naming_the_field(tmp_path):
     res = CliRunner().invoke(app, ["reproduce", "--out", str(tmp_path / "r"), "--tie",
                                    "maybe"])
     assert res.exit_code == 2 and "tie" in res.output and "hold" in res.output
+
+
+@pytest.mark.slow
+def test_compare_on_a_local_dask_cluster_gives_the_same_tables(tmp_path):
+    # built-in methods only: the workers are fresh processes (no test-only registrations)
+    s = SMALL.replace(laws=SMALL.laws[:1], triggers=(SMALL.triggers[0], SMALL.triggers[3]))
+    local = compare(tmp_path / "local", s, figures=False)
+    dist = compare(tmp_path / "dask", s, figures=False, local_cluster=2)
+    assert dist.stats["executor"] == "local-cluster[2]" and dist.stats["computed"] == 2
+    for name in ("compare.csv", "heldout.csv", "pareto.csv"):
+        assert (tmp_path / "dask" / name).read_bytes() == (
+            tmp_path / "local" / name).read_bytes(), name
+    assert local.stats["pairs"] == [["efimov", "periodic"], ["efimov", "self"]]
