@@ -7,9 +7,13 @@
 * :mod:`etnav.study.store`: the chunk store and the executors (in-process, Dask).
 * :mod:`etnav.study.sweep`: :func:`sweep` and :class:`SweepResult`.
 * :mod:`etnav.study.analysis`: the Pareto table and the communication trade-off.
+* :mod:`etnav.study.ties`: the chosen event-trigger parameters under ``tie="hold"``.
 * :mod:`etnav.study.table1`: the paper's Table I and the comparison with it.
 * :mod:`etnav.study.reproduce`: the output folder of ``etnav reproduce``.
 * :mod:`etnav.study.robustness`: loss rate x delay sweeps of a fleet scenario.
+* :mod:`etnav.study.compare_settings`, :mod:`~etnav.study.compare_run`,
+  :mod:`~etnav.study.compare_tables`, :mod:`~etnav.study.compare`: ``etnav compare``,
+  every (law, trigger) pair tuned the same way.
 
 The public names are re-exported by :mod:`etnav`; this package re-exports nothing, so
 that ``etnav.study.sweep`` and ``etnav.study.reproduce`` stay the modules.
