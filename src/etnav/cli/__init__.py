@@ -1,5 +1,6 @@
 """Command-line interface: ``etnav simulate``, ``etnav tune``, ``etnav reproduce``,
-``etnav fleet``, ``etnav robustness``, ``etnav compare``.
+``etnav fleet``, ``etnav robustness``, ``etnav report``, ``etnav compare``, and the live
+link's ``etnav supervise``, ``etnav robot`` and ``etnav live`` (:mod:`etnav.cli.live`).
 
 :mod:`etnav.cli.app` holds the Typer app and what the commands share; the commands live
 in :mod:`etnav.cli.simulate`, :mod:`etnav.cli.fleet` (``fleet``, ``robustness``),
@@ -10,7 +11,14 @@ and exit with code 2 (no traceback).
 
 from __future__ import annotations
 
-from . import compare, fleet, simulate, study  # noqa: F401  (importing a command module registers it)
+from . import (  # noqa: F401  (importing a command module registers it)
+    compare,
+    fleet,
+    live,
+    report,
+    simulate,
+    study,
+)
 from .app import app, main
 
 __all__ = ["app", "main"]
