@@ -159,21 +159,84 @@ def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: di
 
 @command()
 def robustness(
-    scenario: Annotated[str, typer.Argument(help="Scenario TOML file or built-in name.")],
-    loss: Annotated[str, typer.Option(help="Loss rates, comma separated.")] = "0,0.1,0.2,0.3",
-    delay: Annotated[str, typer.Option(help="Delays in s, comma separated.")] = "0,0.05,0.1,0.2",
-    mean_burst: Annotated[float, typer.Option(help="Mean loss burst, ticks.")] = 4.0,
+    scenario: Annotated[str | None, typer.Argument(
+        help="Scenario TOML file or built-in name (the fleet study); leave out for the "
+             "single-robot study.")] = None,
+    loss: Annotated[str | None, typer.Option(
+        help="Fleet: loss rates, comma separated [default: 0,0.1,0.2,0.3].")] = None,
+    delay: Annotated[str | None, typer.Option(
+        help="Fleet: network delays; single robot: input delays tau. In s, comma "
+             "separated [fleet default: 0,0.05,0.1,0.2].")] = None,
+    mean_burst: Annotated[float | None, typer.Option(
+        help="Fleet: mean loss burst, ticks [default: 4].")] = None,
+    single: Annotated[bool, typer.Option(
+        "--single", help="Run the single-robot study (the stage axes below).")] = False,
+    settings: Annotated[Path | None, typer.Option(
+        help="Single robot: a settings TOML (as written into --out); options override it.")
+    ] = None,
+    method: Annotated[list[str] | None, typer.Option(
+        help="Single robot: law/trigger/observer, e.g. efimov/event/ekf (repeat it) "
+             "[default: efimov/event/none and efimov/event/ekf].")] = None,
+    noise_xy: Annotated[str | None, typer.Option(
+        help="Single robot: position noise std values, m, comma separated.")] = None,
+    noise_theta: Annotated[str | None, typer.Option(
+        help="Single robot: heading noise std values, rad.")] = None,
+    p_drop: Annotated[str | None, typer.Option(
+        help="Single robot: dropout probabilities, in [0, 1).")] = None,
+    disturbance: Annotated[str | None, typer.Option(
+        help="Single robot: disturbance bounds, m/s and rad/s; a value or u1:u2 pair each.")
+    ] = None,
+    slip: Annotated[str | None, typer.Option(
+        help="Single robot: slip factors (> 0); a value or u1:u2 pair each.")] = None,
+    distances: Annotated[str | None, typer.Option(
+        help="Single robot: initial distances, m [default: 0.5,2,5].")] = None,
+    headings: Annotated[str | None, typer.Option(
+        help="Single robot: initial heading errors, deg [default: 10,50,90,130,170].")] = None,
+    reps: Annotated[int | None, typer.Option(
+        help="Single robot: Monte Carlo repetitions per cell [default: 10].")] = None,
+    seed: Annotated[int | None, typer.Option(help="Single robot: seed [default: 0].")] = None,
     out: Annotated[Path, typer.Option(help="Folder: results (resumable), table and plot.")]
     = Path("robustness"),
     json_out: Annotated[bool, typer.Option("--json", help="Print the rows as JSON.")] = False,
     quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
 ) -> None:
-    """Sweep loss rate x delay for a scenario; plot completion time and messages against
-    them, periodic and event-triggered side by side.
+    """Sweep loss rate x delay for a fleet SCENARIO, or (without one) the single-robot
+    study: any grid over noise, dropouts, delay, disturbance and slip for chosen
+    law/trigger/observer methods, with Monte Carlo repetitions and 95 % intervals.
 
-    Interrupted sweeps resume: OUT/<name>_robustness.jsonl keeps one row per finished
-    cell, keyed by a hash of every setting of the cell (scenario content, trigger,
-    loss, delay, mean burst, outages, seed...); only rows with a matching key are reused."""
+    Interrupted sweeps resume: OUT/<name>_robustness.jsonl (fleet) or
+    OUT/single_robustness.jsonl keeps one row per finished cell, keyed by a hash of
+    every setting of the cell; only rows with a matching key are reused."""
+    singles = {"--single": single or None, "--settings": settings, "--method": method,
+               "--noise-xy": noise_xy, "--noise-theta": noise_theta, "--p-drop": p_drop,
+               "--disturbance": disturbance, "--slip": slip, "--distances": distances,
+               "--headings": headings, "--reps": reps, "--seed": seed}
+    given = [k for k, v in singles.items() if v is not None]
+    if scenario is None:
+        if not given and delay is None:
+            fail("robustness needs a SCENARIO (the fleet study) or --single (the "
+                 "single-robot study)")
+        for opt, v in (("--loss", loss), ("--mean-burst", mean_burst)):
+            if v is not None:
+                fail(f"{opt} = {v!r} is not allowed without a SCENARIO; it belongs to the "
+                     "fleet study (the single-robot study has no network)")
+        from ._robust import run_single, settings_from_options
+
+        st = settings_from_options(settings, {
+            "methods": method, "noise_xy": noise_xy, "noise_theta": noise_theta,
+            "p_drop": p_drop, "delay": delay, "disturbance": disturbance, "slip": slip,
+            "distances": distances, "headings_deg": headings, "reps": reps, "seed": seed})
+        try:
+            run_single(st, out, json_out, quiet)
+        except OSError as exc:
+            fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
+        return
+    if given:
+        fail(f"{given[0]} is not allowed with a SCENARIO; it belongs to the single-robot "
+             "study (leave SCENARIO out)")
+    loss = "0,0.1,0.2,0.3" if loss is None else loss
+    delay = "0,0.05,0.1,0.2" if delay is None else delay
+    mean_burst = 4.0 if mean_burst is None else mean_burst
     import warnings
 
     from ..fleet.scenario import load_scenario

@@ -205,11 +205,13 @@ def _axis(name: str, values: Any) -> tuple[Any, ...]:
     return tuple(out)
 
 
-def _floats(name: str, values: Any, low: float, high: float | None = None) -> tuple[float, ...]:
+def _floats(name: str, values: Any, low: float, high: float | None = None,
+            low_open: bool = True) -> tuple[float, ...]:
     w = "StageSweepSettings"
     if isinstance(values, str | bytes) or np.ndim(values) != 1 or len(values) == 0:
         raise ValidationError(name, values, "a non-empty list of numbers", where=w)
-    arr = check_real(name, list(values), low=low, high=high, where=w, allow_array=True)
+    arr = check_real(name, list(values), low=low, high=high, low_open=low_open, where=w,
+                     allow_array=True)
     out = tuple(float(v) for v in np.asarray(arr))
     if len(set(out)) != len(out):
         raise ValidationError(name, list(values), "distinct values", where=w)
@@ -274,7 +276,8 @@ class StageSweepSettings:
         for a in AXES:
             s(self, a, _axis(a, getattr(self, a)))
         s(self, "distances", _floats("distances", self.distances, 0.0))
-        s(self, "headings_deg", _floats("headings_deg", self.headings_deg, -180.0, 180.0))
+        s(self, "headings_deg", _floats("headings_deg", self.headings_deg, -180.0, 180.0,
+                                             low_open=False))
         for f in ("reps", "seed"):
             v = getattr(self, f)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < (f == "reps"):

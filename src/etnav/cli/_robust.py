@@ -1,0 +1,126 @@
+"""The single-robot form of ``etnav robustness`` (``--single``, a settings file or stage
+axes): parse the options into :class:`~etnav.study.stages_sweep.StageSweepSettings`,
+run :func:`~etnav.study.stages_sweep.stage_sweep` into ``--out``, write the table,
+the settings and the figures. The command itself is in :mod:`etnav.cli.fleet`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from .._atomic import atomic_path
+from .._progress import on_terminal, progress_bar
+from ..errors import ValidationError
+from .app import fail
+
+#: Option of each settings field (for messages), and the fields an axis option sets.
+OPTIONS = {"noise_xy": "--noise-xy", "noise_theta": "--noise-theta", "p_drop": "--p-drop",
+           "delay": "--delay", "disturbance": "--disturbance", "slip": "--slip",
+           "methods": "--method", "distances": "--distances", "headings_deg": "--headings",
+           "reps": "--reps", "seed": "--seed"}
+#: The files the single-robot study writes into ``--out``.
+JSONL, TABLE, SETTINGS = "single_robustness.jsonl", "single_robustness.parquet", "settings.toml"
+
+
+def _numbers(option: str, text: str, pairs: bool) -> list[Any]:
+    """``"0,0.05"`` -> ``[0.0, 0.05]``; with ``pairs``, ``"0.05:0.1"`` is ``(0.05, 0.1)``."""
+    out: list[Any] = []
+    for item in (t.strip() for t in text.split(",")):
+        if not item:
+            continue
+        try:
+            parts = [float(p) for p in item.split(":")] if pairs else [float(item)]
+        except ValueError:
+            parts = []
+        if len(parts) == 1:
+            out.append(parts[0])
+        elif len(parts) == 2:
+            out.append(tuple(parts))
+        else:
+            shape = "numbers or u1:u2 pairs" if pairs else "numbers"
+            fail(f"{option} = {text!r} is not allowed; expected comma-separated {shape}")
+    if not out:
+        fail(f"{option} = {text!r} is not allowed; expected at least one value")
+    return out
+
+
+def _method(spec: str) -> Any:
+    from ..study.stages_sweep import Method
+
+    try:
+        return Method.parse(spec)
+    except ValidationError as exc:
+        fail(f"--method = {spec!r} is not allowed; expected law/trigger/observer with "
+             f"registered names ({exc.field}: {exc.allowed})")
+
+
+def settings_from_options(settings_file: Path | None, given: dict[str, Any]) -> Any:
+    """The study's settings: the file's (or the defaults), with each option given
+    replacing its field. A bad value fails naming the option, the value and the range."""
+    from ..study.stages_sweep import StageSweepSettings
+
+    changes: dict[str, Any] = {}
+    for field, v in given.items():
+        if v is None:
+            continue
+        opt = OPTIONS[field]
+        if field == "methods":
+            changes[field] = tuple(_method(m) for m in v)
+        elif field in ("reps", "seed"):
+            changes[field] = v
+        else:
+            changes[field] = _numbers(opt, v, field in ("disturbance", "slip"))
+    base = (StageSweepSettings.from_toml(settings_file) if settings_file is not None
+            else StageSweepSettings())
+    try:
+        return base.replace(**changes) if changes else base
+    except ValidationError as exc:
+        field = exc.field.split("[")[0]
+        if field not in OPTIONS or field not in changes:
+            raise
+        at = exc.field[len(field):]
+        fail(f"{OPTIONS[field]}{at} = {exc.value!r} is not allowed; expected {exc.allowed}")
+
+
+def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
+    """Run the study into ``out`` and print its table (or the rows as JSON)."""
+    import matplotlib.pyplot as plt
+
+    from ..plots.robustness import plot_stage_sweep
+    from ..study.stages_sweep import AXES, stage_sweep
+
+    if out.exists() and not out.is_dir():
+        fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
+    out.mkdir(parents=True, exist_ok=True)
+    settings.to_toml(out / SETTINGS)  # the run can be repeated with --settings
+    prog = progress_bar(on_terminal(not quiet), counts=True)
+    with prog:
+        task = prog.add_task("robustness (single robot)", total=len(settings.cells()))
+
+        def cb(done: int, total: int) -> None:
+            prog.update(task, total=total, completed=done)
+
+        df = stage_sweep(settings, out=out / JSONL, progress=cb)
+    with atomic_path(out / TABLE) as tmp:
+        df.assign(disturbance=df["disturbance"].map(str), slip=df["slip"].map(str)
+                  ).to_parquet(tmp)
+    varying = [a for a in AXES if len(getattr(settings, a)) > 1]
+    for a in varying:
+        fig = plot_stage_sweep(df, a, confidence=settings.confidence)
+        with atomic_path(out / f"single_robustness_{a}.png") as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+        plt.close(fig)
+    if json_out:
+        typer.echo(json.dumps(json.loads(df.to_json(orient="records"))))
+        return
+    cols = ["method", *varying, "distance", "converged", "T", "m_d", "messages_per_s"]
+    show = df[cols].copy()
+    for m in ("T", "m_d", "messages_per_s"):
+        show[m] = [f"{v:.4g} [{lo:.4g}, {hi:.4g}]" for v, lo, hi in
+                   zip(df[m], df[f"{m}_lo"], df[f"{m}_hi"], strict=True)]
+    typer.echo(show.to_string(index=False))
+    typer.echo(f"results written to {out} (intervals: {100 * settings.confidence:g} %, "
+               f"{settings.reps} repetitions)")
