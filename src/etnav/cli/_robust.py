@@ -96,8 +96,14 @@ def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
         fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
     out.mkdir(parents=True, exist_ok=True)
     settings.to_toml(out / SETTINGS)  # the run can be repeated with --settings
+    import warnings
+
+    def show(message: Any, *args: Any, **kwargs: Any) -> None:  # a torn last line
+        typer.echo(f"warning: {message}", err=True)
+
     prog = progress_bar(on_terminal(not quiet), counts=True)
-    with prog:
+    with prog, warnings.catch_warnings():
+        warnings.showwarning = show
         task = prog.add_task("robustness (single robot)", total=len(settings.cells()))
 
         def cb(done: int, total: int) -> None:

@@ -183,8 +183,7 @@ class Method:
 def _axis(name: str, values: Any) -> tuple[Any, ...]:
     """The axis as a tuple of validated values (pairs for disturbance and slip)."""
     w = "StageSweepSettings"
-    if isinstance(values, str | bytes) or np.ndim(values) == 0 and not isinstance(
-            values, list | tuple):
+    if isinstance(values, str | bytes) or not isinstance(values, Sequence | np.ndarray):
         raise ValidationError(name, values, "a non-empty list of values", where=w)
     vals = list(values)
     if not vals:
