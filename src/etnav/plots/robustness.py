@@ -8,7 +8,7 @@ one column per initial distance. It only selects and draws; the numbers come fro
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import matplotlib
@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter, ScalarFormatter
 
 from .._validate import check_choice
 from ..errors import ValidationError
@@ -51,7 +52,9 @@ def _x(values: Any) -> np.ndarray:
 
 def plot_stage_sweep(df: Any, axis: str, *, metrics: Sequence[str] = ("converged", "T",
                                                                        "m_d", "messages_per_s"),
-                     title: str | None = None, confidence: float = 0.95) -> Figure:
+                     title: str | None = None, confidence: float = 0.95,
+                     styles: Mapping[str, Mapping[str, Any]] | None = None,
+                     min_converged: float | None = None, logy: Sequence[str] = ()) -> Figure:
     """Metrics against one stage axis: a row per metric, a column per distance, one
     line per method, shaded bands for the confidence intervals.
 
@@ -69,6 +72,15 @@ def plot_stage_sweep(df: Any, axis: str, *, metrics: Sequence[str] = ("converged
         Figure title; default names the axis and the fixed values.
     confidence : float, default 0.95
         The intervals' level (the study's ``confidence``), for the legend.
+    styles : mapping, optional
+        Matplotlib line keywords per method label (``{"efimov/event/ekf": {"color":
+        "C1", "ls": "--"}}``); default one colour per method, solid.
+    min_converged : float, optional
+        Draw the metrics other than the converged fraction only for cells where at
+        least this fraction of the runs converged (a mean over the few runs that still
+        arrive says little about the method).
+    logy : sequence of str
+        Metrics drawn on a logarithmic axis.
     """
     axis = check_choice("axis", axis, tuple(AXIS_LABELS), where="plot_stage_sweep")
     for m in metrics:
@@ -100,16 +112,24 @@ def plot_stage_sweep(df: Any, axis: str, *, metrics: Sequence[str] = ("converged
             x = x[order]
             for r, m in enumerate(metrics):
                 ax = axes[r, c]
-                y = s[m].to_numpy(np.float64)[order]
-                lo = s[f"{m}_lo"].to_numpy(np.float64)[order]
-                hi = s[f"{m}_hi"].to_numpy(np.float64)[order]
-                col = cmap(j % 10)
-                ax.plot(x, y, "-o", ms=3, color=col, label=meth)
-                ax.fill_between(x, lo, hi, color=col, alpha=0.2, lw=0)
+                y, lo, hi = (s[c].to_numpy(np.float64)[order].copy()
+                             for c in (m, f"{m}_lo", f"{m}_hi"))
+                if min_converged is not None and m != "converged":
+                    few = ~(s["converged"].to_numpy(np.float64)[order] >= min_converged)
+                    y[few] = lo[few] = hi[few] = np.nan
+                kw: dict[str, Any] = {"color": cmap(j % 10), "ls": "-", "marker": "o",
+                                      "ms": 3}
+                kw.update((styles or {}).get(meth, {}))
+                ax.plot(x, y, label=meth, **kw)
+                ax.fill_between(x, lo, hi, color=kw["color"], alpha=0.2, lw=0)
         for r, m in enumerate(metrics):
             ax = axes[r, c]
             if m == "converged":
                 ax.set_ylim(-0.03, 1.03)
+            if m in logy:
+                ax.set_yscale("log")
+                ax.yaxis.set_major_formatter(ScalarFormatter())  # 1, 10, 100, not 10^k
+                ax.yaxis.set_minor_formatter(NullFormatter())
             ax.grid(alpha=0.3)
             if c == 0:
                 ax.set_ylabel(METRIC_LABELS[m])
@@ -122,8 +142,10 @@ def plot_stage_sweep(df: Any, axis: str, *, metrics: Sequence[str] = ("converged
                title=f"law/trigger/observer (band: {100 * confidence:g} % interval over "
                "repetitions)",
                title_fontsize=8, frameon=False)
-    head = title if title is not None else (
-        f"robustness against {axis}" + (f" ({', '.join(fixed)})" if fixed else ""))
+    note = ("" if min_converged is None else
+            f"; other metrics where >= {100 * min_converged:g} % converged")
+    head = title + note if title is not None else (
+        f"robustness against {axis}" + (f" ({', '.join(fixed)})" if fixed else "") + note)
     fig.suptitle(head, fontsize=11)
     fig.tight_layout(rect=(0, 0.06 + 0.01 * (len(methods) // 4), 1, 1))
     return fig
