@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 import etnav
 from etnav.cli import app
 from etnav.errors import ConfigError, ValidationError
-from etnav.stages import Actuator, Observer, Sensor
+from etnav.stages import Actuator, Sensor
 from etnav.study import stages_sweep as sw
 from etnav.study.stages_sweep import Method, StageSweepSettings
 

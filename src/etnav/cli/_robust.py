@@ -123,10 +123,10 @@ def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
         typer.echo(json.dumps(json.loads(df.to_json(orient="records"))))
         return
     cols = ["method", *varying, "distance", "converged", "T", "m_d", "messages_per_s"]
-    show = df[cols].copy()
+    table = df[cols].copy()
     for m in ("T", "m_d", "messages_per_s"):
-        show[m] = [f"{v:.4g} [{lo:.4g}, {hi:.4g}]" for v, lo, hi in
+        table[m] = [f"{v:.4g} [{lo:.4g}, {hi:.4g}]" for v, lo, hi in
                    zip(df[m], df[f"{m}_lo"], df[f"{m}_hi"], strict=True)]
-    typer.echo(show.to_string(index=False))
+    typer.echo(table.to_string(index=False))
     typer.echo(f"results written to {out} (intervals: {100 * settings.confidence:g} %, "
                f"{settings.reps} repetitions)")

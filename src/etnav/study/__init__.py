@@ -10,6 +10,9 @@
 * :mod:`etnav.study.table1`: the paper's Table I and the comparison with it.
 * :mod:`etnav.study.reproduce`: the output folder of ``etnav reproduce``.
 * :mod:`etnav.study.robustness`: loss rate x delay sweeps of a fleet scenario.
+* :mod:`etnav.study.methods`: a (law, trigger, observer) triple of the study below.
+* :mod:`etnav.study.stages_sweep`: the single-robot robustness study over the stages
+  (noise, dropouts, delay, disturbance, slip) with Monte Carlo intervals.
 
 The public names are re-exported by :mod:`etnav`; this package re-exports nothing, so
 that ``etnav.study.sweep`` and ``etnav.study.reproduce`` stay the modules.

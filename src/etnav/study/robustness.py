@@ -102,6 +102,8 @@ def _params(trigger: SampledTrigger) -> str:
         return ""
 
     def fmt(v: Any) -> str:
+        if isinstance(v, str):  # a named choice (the event trigger's tie='send')
+            return v
         a = np.asarray(v)
         return f"{float(a):g}" if a.ndim == 0 else "[" + ", ".join(f"{x:g}" for x in a) + "]"
 
