@@ -266,6 +266,16 @@ def test_cli_runs_resumes_and_names_bad_options(tmp_path) -> None:
     assert again.exit_code == 0, again.output
     assert json.loads(again.stdout) == rows  # the same settings from the file
     assert (out / "single_robustness.jsonl").read_text() == lines  # nothing recomputed
+    assert again.stderr == ""  # no progress bar: stderr is not a terminal here
+    # an option overrides the file's value; only the new cells run
+    more = runner.invoke(app, ["robustness", "--settings", str(out / "settings.toml"),
+                               "--noise-xy", "0,0.05,0.1", "--out", str(out), "--json",
+                               "--quiet"])
+    assert more.exit_code == 0, more.output
+    assert len(json.loads(more.stdout)) == 2 * 3 * 2
+    assert len((out / "single_robustness.jsonl").read_text().splitlines()) == 8 + 4
+    assert StageSweepSettings.from_toml(out / "settings.toml").noise_xy == (0.0, 0.05, 0.1)
+    assert pd.read_parquet(out / "single_robustness.parquet")["slip"].iloc[0].tolist() == [1, 1]
     for bad, words in ((["--noise-xy", "0,-0.1"], "--noise-xy[1] = -0.1"),
                        (["--p-drop", "1.5"], "--p-drop[0] = 1.5"),
                        (["--slip", "1:2:3"], "--slip = '1:2:3'"),

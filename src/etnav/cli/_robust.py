@@ -5,7 +5,6 @@ the settings and the figures. The command itself is in :mod:`etnav.cli.fleet`.""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -111,8 +110,7 @@ def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
 
         df = stage_sweep(settings, out=out / JSONL, progress=cb)
     with atomic_path(out / TABLE) as tmp:
-        df.assign(disturbance=df["disturbance"].map(str), slip=df["slip"].map(str)
-                  ).to_parquet(tmp)
+        df.to_parquet(tmp)  # disturbance and slip as [u1, u2] list columns
     varying = [a for a in AXES if len(getattr(settings, a)) > 1]
     for a in varying:
         fig = plot_stage_sweep(df, a, confidence=settings.confidence)
@@ -120,7 +118,7 @@ def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
             fig.savefig(tmp, dpi=110, format="png")
         plt.close(fig)
     if json_out:
-        typer.echo(json.dumps(json.loads(df.to_json(orient="records"))))
+        typer.echo(df.to_json(orient="records"))
         return
     cols = ["method", *varying, "distance", "converged", "T", "m_d", "messages_per_s"]
     table = df[cols].copy()

@@ -413,6 +413,5 @@ def stage_sweep(settings: StageSweepSettings, *, out: str | Path | None = None,
     df = pd.DataFrame(rows)
     for m in METRICS:
         for c in (m, f"{m}_lo", f"{m}_hi"):
-            df[c] = pd.to_numeric(df[c].astype(object).where(df[c].notna(), np.nan),
-                                  errors="coerce").astype(float)
+            df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)  # None: NaN
     return df
