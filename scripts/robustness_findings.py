@@ -175,8 +175,8 @@ def main() -> int:
         fig = plot_stage_sweep(df, axis, metrics=metrics, title=title, styles=STYLES, **extra)
         fig.savefig(IMG / f"robustness_{name}.png", dpi=90, metadata=meta)
         plt.close(fig)
-        result["studies"][name] = {"settings": st.to_dict(), "cells": _rows(df),
-                                   "seconds": round(time.perf_counter() - t0, 1)}
+        # no timings in the file: the same results give the same bytes
+        result["studies"][name] = {"settings": st.to_dict(), "cells": _rows(df)}
         if name == "noise":
             result["noise_findings"] = noise_findings(df)
         else:
