@@ -14,6 +14,9 @@
 * :mod:`etnav.study.compare_settings`, :mod:`~etnav.study.compare_run`,
   :mod:`~etnav.study.compare_tables`, :mod:`~etnav.study.compare`: ``etnav compare``,
   every (law, trigger) pair tuned the same way.
+* :mod:`etnav.study.methods`: a (law, trigger, observer) triple of the study below.
+* :mod:`etnav.study.stages_sweep`: the single-robot robustness study over the stages
+  (noise, dropouts, delay, disturbance, slip) with Monte Carlo intervals.
 
 The public names are re-exported by :mod:`etnav`; this package re-exports nothing, so
 that ``etnav.study.sweep`` and ``etnav.study.reproduce`` stay the modules.
