@@ -240,12 +240,8 @@ def _run_batch(
         else:
             while k < kmax:
                 q = x * s - y * c
-                if sp is None:
-                    send, u1n, u2n, xo, yo, tho = decision(
-                        law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t,
-                        t_last, x, y, th, c, s, e, r2, u1m, u2m, u1h, u2h, xl, yl, thl,
-                    )
-                    oc, os_, oe = c, s, e
+                if sp is None:  # the supervisor observes the true state
+                    ox, oy, oth, oc, os_, oe, or2 = x, y, th, c, s, e, r2
                 else:
                     # sensor, then the observer's estimate at t_k (see engine.stages)
                     zx, zy, zth, got = sense(sp_i, k, x, y, th)
@@ -288,11 +284,13 @@ def _run_batch(
                     if delayed and obs_kind != OBS_NONE:
                         ox, oy, oth, oc, os_, oe = predict_delay(sp_i, hist, k, hi_, ox, oy,
                                                                  oth, oc, os_, oe)
-                    send, u1n, u2n, xo, yo, tho = decision(
-                        law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t,
-                        t_last, ox, oy, oth, oc, os_, oe, ox * ox + oy * oy, u1m, u2m,
-                        u1h, u2h, xl, yl, thl,
-                    )
+                    or2 = ox * ox + oy * oy
+                # one inlined decision step for both branches (each copy costs compile time)
+                send, u1n, u2n, xo, yo, tho = decision(
+                    law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t, t_last,
+                    ox, oy, oth, oc, os_, oe, or2, u1m, u2m, u1h, u2h, xl, yl, thl,
+                )
+                if sp is not None:
                     if record:
                         ro = rec_obs[i, k]
                         ro[0] = ox

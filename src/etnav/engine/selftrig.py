@@ -18,13 +18,14 @@ import numba as nb
 from .arcs import first_entry
 from .jit import CACHE
 from .stages import arc_pose
-from .step import builtin_control, builtin_W, decide_event
+from .step import builtin_control, builtin_W2, decide_event
 
 #: "No further send": the predicted motion reaches the circle first.
 NEVER = 1e300
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+# a real call (at sends only): inlined into the kernels it would multiply their compile time
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def schedule(law_u, law_w, law_id, lp, tp, k, h, kmax, eps, search, x, y, th, c, s, e,
              u1h, u2h, u1m, u2m):
     """Time of the next send after a send at tick ``k`` from the reported state
@@ -46,8 +47,7 @@ def schedule(law_u, law_w, law_id, lp, tp, k, h, kmax, eps, search, x, y, th, c,
             return NEVER
         if law_u is None:
             u1n, u2n = builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1m, u2m)
-            Wh = builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h)
-            Wn = builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1n, u2n)
+            Wh, Wn = builtin_W2(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h, u1n, u2n)
         else:
             u1n, u2n = law_u(lp, x, y, th, c, s, e, r2, u1m, u2m)
             Wh = law_w(lp, x, y, th, c, s, e, r2, u1h, u2h)

@@ -100,7 +100,9 @@ def held_at(hist, j):
     return hist[m, 0], hist[m, 1]
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+# a real call (scalars only): inlined at its five call sites it would multiply the
+# staged engine's compile time
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def arc_pose(x, y, th, c, s, e0, u1, u2, tau):
     """End of the exact arc: ``(x, y, theta, cos, sin, e)`` after ``tau`` under ``(u1,
     u2)``, by the same operations as :func:`etnav.engine.heading.sample_heading` (so a
@@ -139,7 +141,8 @@ def applied(sp, u1, u2, d1, d2):
     return sp[SL1] * u1 + d1, sp[SL2] * u2 + d2
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+# a real call (only with a delay)
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def predict_delay(sp, hist, k, h, x, y, th, c, s, e):
     """Dead-reckon the estimate at ``t_k`` over the input delay to ``t_k + tau`` with the
     commands the robot will apply (the supervisor's own, nominal: no slip, no
@@ -186,7 +189,8 @@ def ekf_predict(sp, P, x, y, th, c, s, e, u1, u2, L):
     return xe, ye, the, ce, se, ee
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+# a real call: large, and inlined it would multiply the compile time
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def ekf_update(sp, P, W, x, y, th, zx, zy, zth):
     """EKF measurement update with ``z`` (``H = I``, Joseph form); ``P`` (3, 3) in place,
     ``W`` a (3, 3, 3) scratch array. Returns the corrected ``(x, y, theta)``."""

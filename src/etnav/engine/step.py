@@ -123,6 +123,23 @@ def builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1, u2):
     return _lr.turn_then_go_W(lp, x, y, th, c, s, e, r2, u1, u2)
 
 
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def builtin_W2(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h, u1n, u2n):
+    """``(W(U_held), W(U_fresh))`` of the built-in law ``law_id``: one dispatch, so that
+    each law's ``W`` is inlined once (every inlined copy costs compile time)."""
+    if law_id == EFIMOV:
+        return (efimov_W(lp, x, y, th, c, s, e, r2, u1h, u2h),
+                efimov_W(lp, x, y, th, c, s, e, r2, u1n, u2n))
+    if law_id == AICARDI:
+        return (_lr.aicardi_W(lp, x, y, th, c, s, e, r2, u1h, u2h),
+                _lr.aicardi_W(lp, x, y, th, c, s, e, r2, u1n, u2n))
+    if law_id == MOVE_TO_POINT:
+        return (_lr.move_to_point_W(lp, x, y, th, c, s, e, r2, u1h, u2h),
+                _lr.move_to_point_W(lp, x, y, th, c, s, e, r2, u1n, u2n))
+    return (_lr.turn_then_go_W(lp, x, y, th, c, s, e, r2, u1h, u2h),
+            _lr.turn_then_go_W(lp, x, y, th, c, s, e, r2, u1n, u2n))
+
+
 # --- built-in trigger rules ------------------------------------------------------------
 
 
@@ -174,13 +191,13 @@ def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n
     """The built-in rule number ``kind``: :func:`builtin_rule`, or :data:`DEADBAND`
     around the built-in rule ``tp[-3]`` (which sees every tick; its send is vetoed when
     the fresh command is within the deadband: ``trigger_rules.within_deadband``)."""
-    if kind == DEADBAND:
-        inner = int(tp[tp.shape[0] - 3])
-        send = builtin_rule(inner, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n,
-                            u2n, Wh, Wn)
-        return send and not _tr.within_deadband(tp, u1h, u2h, u1n, u2n)
-    return builtin_rule(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
+    # one inlined copy of the rules (each copy costs compile time)
+    rule = int(tp[tp.shape[0] - 3]) if kind == DEADBAND else kind
+    send = builtin_rule(rule, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
                         Wh, Wn)
+    if kind == DEADBAND and send:
+        return not _tr.within_deadband(tp, u1h, u2h, u1n, u2n)
+    return send
 
 
 # --- the shared tick -------------------------------------------------------------------
@@ -216,8 +233,7 @@ def decision(law_u, law_w, law_id, lp, decide, kind, tp, ts, forced, t, t_last,
         send = True
     else:
         if law_w is None:
-            Wh = builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h)
-            Wn = builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1n, u2n)
+            Wh, Wn = builtin_W2(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h, u1n, u2n)
         else:
             Wh = law_w(lp, x, y, th, c, s, e, r2, u1h, u2h)
             Wn = law_w(lp, x, y, th, c, s, e, r2, u1n, u2n)

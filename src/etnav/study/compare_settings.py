@@ -170,7 +170,7 @@ DEFAULT_TRIGGERS = _default_methods("triggers", {
                    "gamma": [1.0, 5.0, 20.0], "tie": ["hold"]},
     "deadband": {"inner": [{"kind": "event", "alpha": 1.0, "gamma": 1.0, "tie": "send"}],
                  "du1": [1e-6, 1e-3, 1e-2], "du2": [1e-6, 1e-3, 1e-2]},
-    "relative": {"sigma": [0.05, 0.1, 0.2, 0.4]},
+    "relative": {"sigma": [0.05, 0.1, 0.2, 0.4], "heading_weight": [0.0, 0.25]},
     "dynamic": {"alpha": [0.5, 1.0], "lam": [0.5, 2.0], "theta": [1.0, 10.0],
                 "eta0": [0.1]},
     "self": {"alpha": [0.25, 0.5, 0.75, 1.0], "gamma": [1.0, 5.0, 20.0], "tie": ["hold"]},
