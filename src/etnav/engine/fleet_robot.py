@@ -28,7 +28,9 @@ from .fleet_state import (
     LX1,
     LY0,
     LY1,
-    NL,
+    NET_WATCHDOG,
+    NIF,
+    NII,
     RARMED,
     RCOS,
     RE,
@@ -74,7 +76,7 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
     leg = rs_i[i, RLEG]
     rr = rad[i, leg]
     eps2 = rr * rr
-    wd = netf[2 * NL]
+    wd = netf[NET_WATCHDOG]
     tau0 = 0.0
     # (cos th, sin th), carried along the arcs as the single-robot engine does
     c = rs_f[i, RCOS]
@@ -102,9 +104,9 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
             else:
                 rs_i[i, RNIGN] += 1
             last = inbox_n[i] - 1
-            for f in range(3):
+            for f in range(NIF):
                 inbox_f[i, nxt, f] = inbox_f[i, last, f]
-            for f in range(2):
+            for f in range(NII):
                 inbox_i[i, nxt, f] = inbox_i[i, last, f]
             inbox_n[i] = last
             nxt = _earliest(inbox_f, inbox_i, inbox_n, i, t0, h)

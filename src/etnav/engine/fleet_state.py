@@ -1,14 +1,19 @@
 """The fleet engine's state, declared once: status codes, the columns of the robot,
-supervisor, message, leg, report and inbox arrays, the downlink message kinds, the bits of
-the per-tick record flags, the draw slots and the packed network settings
-(:meth:`etnav.fleet.network.Link._packed`), and :func:`init_fleet`.
+supervisor, message, leg, report, inbox and channel arrays, the downlink message kinds,
+the bits of the per-tick record flags, the random draw slots and their Philox blocks, the
+packed network settings (:meth:`etnav.fleet.network.Link._packed` and
+:meth:`etnav.fleet.network.Network._packed` pack into them by field name with
+:func:`pack`), and :func:`init_fleet`.
 
-The constants are module globals, so Numba compiles them in as literals.
+Every record layout is declared here and nowhere else: the kernels, the front door and
+:mod:`etnav.fleet.result` read the columns by these names. The constants are module
+globals, so Numba compiles them in as literals.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numba as nb
 import numpy as np
@@ -38,12 +43,16 @@ NSF = 17
 (SHAS, STICK, SLEG, SDONE, SNEW, SLEGEVAL, SKLASTTX, SSEQ, SNUP, SNKA, SNDROP, SOUT,
  SNREP) = range(13)
 NSI = 13
-# outbox / queue message: floats u1, u2, d_loss, d_jit, d_dup, d_dupjit, d_reo; ints robot,
-# seq, leg, kind
-NMF = 7
-NMI = 4
+# --- message records: the outbox (N, NMF / NMI) and the queue (qn, NMF / NMI); a message
+# carries its downlink draws, made at the tick it was emitted (see etnav.engine.fleet_network)
+MSG_FLOAT_FIELDS = ("u1", "u2", "d_loss", "d_jit", "d_dup", "d_dupjit", "d_reo")
+M_U1, M_U2, M_DLOSS, M_DJIT, M_DDUP, M_DDUPJIT, M_DREO = range(len(MSG_FLOAT_FIELDS))
+NMF = len(MSG_FLOAT_FIELDS)
+MSG_INT_FIELDS = ("robot", "seq", "leg", "kind")
+M_ROBOT, M_SEQ, M_LEG, M_KIND = range(len(MSG_INT_FIELDS))
+NMI = len(MSG_INT_FIELDS)
 # downlink message kinds (the message's int field ``kind``; :class:`etnav.fleet.MessageKind`)
-MSG_NONE = -1  # no message this tick
+MSG_NONE = -1  # no message this tick (also the outbox's ``robot`` field: empty)
 MSG_COMMAND = 0  # a new command, sent by the trigger
 MSG_KEEPALIVE = 1  # the held command again, for the robot's watchdog
 MSG_REPAIR = 2  # the held command again: the robot's report showed it without it
@@ -61,20 +70,58 @@ PARR, PX, PY, PTH, PU1, PU2, PT, PC, PS, PE = range(10)
 NPF = 10
 PUSED, PTICK, PLEG, PDONE = range(4)
 NPI = 4
-# inbox fields
+# inbox fields (a command on its way to the robot)
 IARR, IU1, IU2 = range(3)
+NIF = 3
 ISEQ, ILEG = range(2)
-# draws
-D_UGE, D_ULOSS, D_UJIT, D_UREO, D_DGE, D_DLOSS, D_DJIT, D_DDUP, D_DDUPJIT, D_DREO = range(10)
-ND = 10
-#: The value a draw takes where its feature is off and no number is drawn for it (see
-#: :func:`draw_map`): never lost, duplicated or reordered; no jitter.
-NEUTRAL = np.array([1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0, 1.0])
+NII = 2
+# channel load per tick (FleetResult.channel) and the queue's state
+C_OFFERED, C_SENT, C_QUEUED, C_DROPPED = range(4)
+NC = 4
+Q_HEAD, Q_LEN, Q_DROPPED, Q_TICKS = range(4)
+NQ = 4
 
-# packed link settings (network.Link._packed) and network ints
-L_DELAY, L_JIT, L_LOSS, L_PGB, L_PBG, L_LG, L_LB, L_REO, L_REOD, L_DUP, L_BAD = range(11)
-NL = 11
-N_NKA, N_CAP, N_POLICY, N_PREDICT, N_DISCARD, N_QLIM, N_REPAIR = range(7)
+# --- random draws: ND slots per robot and tick. Slot ``s`` is word ``s % 4`` of the Philox
+# block ``s // 4`` of (seed, NETWORK, robot, tick) (etnav.engine.rng.block): block
+# B_TICK holds the tick's burst states, uplink loss and jitter; B_MSG the emitted
+# message's loss, jitter, duplicate and the duplicate's jitter; B_REORDER both reorderings.
+(D_UGE, D_DGE, D_ULOSS, D_UJIT, D_DLOSS, D_DJIT, D_DDUP, D_DDUPJIT, D_UREO,
+ D_DREO) = range(10)
+ND = 10
+B_TICK, B_MSG, B_REORDER = range(3)
+#: The value a draw takes where its feature is off and no number is drawn for it (see
+#: :func:`etnav.engine.fleet_network.draw_map`): never lost, duplicated or reordered; no
+#: jitter.
+NEUTRAL = np.array([1.0, 1.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 1.0])
+
+# --- network settings, packed by field name: Link._packed() gives the LINK_FIELDS of one
+# direction, Network._packed() the float row netf (uplink at NET_UP, downlink at NET_DOWN,
+# then the watchdog) and the int row neti (NET_INT_FIELDS)
+LINK_FIELDS = ("delay", "jitter", "loss", "p_gb", "p_bg", "loss_good", "loss_bad", "reorder",
+               "reorder_delay", "duplicate", "bad_fraction")
+(L_DELAY, L_JIT, L_LOSS, L_PGB, L_PBG, L_LG, L_LB, L_REO, L_REOD, L_DUP,
+ L_BAD) = range(len(LINK_FIELDS))
+NL = len(LINK_FIELDS)
+NET_UP = 0
+NET_DOWN = NL
+NET_WATCHDOG = 2 * NL
+NNF = 2 * NL + 1
+NET_INT_FIELDS = ("keepalive_ticks", "capacity", "policy", "predict", "discard_stale",
+                  "queue_limit", "repair")
+N_NKA, N_CAP, N_POLICY, N_PREDICT, N_DISCARD, N_QLIM, N_REPAIR = range(len(NET_INT_FIELDS))
+
+
+def pack(fields: tuple[str, ...], values: Mapping[str, float]) -> list[float]:
+    """``values`` in the column order of ``fields`` (a record layout of this module).
+
+    Raises
+    ------
+    KeyError
+        When ``values`` does not name exactly the fields of the layout.
+    """
+    if set(values) != set(fields):
+        raise KeyError(f"fields {sorted(set(values) ^ set(fields))} do not match the layout")
+    return [values[f] for f in fields]
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")

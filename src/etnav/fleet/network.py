@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._validate import check_choice, check_real
+from ..engine import fleet_state as S
 from ..errors import ValidationError
 
 __all__ = ["GilbertElliott", "Link", "Network"]
@@ -158,10 +159,16 @@ class Link:
         return self.delay + self.jitter + (self.reorder_delay if self.reorder > 0 else 0.0)
 
     def _packed(self) -> list[float]:
+        """This link's settings in the column order of the engine's link record
+        (:data:`etnav.engine.fleet_state.LINK_FIELDS`), packed by field name."""
         b = self.burst or GilbertElliott()
-        return [self.delay, self.jitter, self.loss, b.p_gb, b.p_bg, b.loss_good, b.loss_bad,
-                self.reorder, self.reorder_delay, self.duplicate,
-                b.bad_fraction if b.p_gb + b.p_bg > 0 else 0.0]
+        return S.pack(S.LINK_FIELDS, {
+            "delay": self.delay, "jitter": self.jitter, "loss": self.loss,
+            "p_gb": b.p_gb, "p_bg": b.p_bg, "loss_good": b.loss_good, "loss_bad": b.loss_bad,
+            "reorder": self.reorder, "reorder_delay": self.reorder_delay,
+            "duplicate": self.duplicate,
+            "bad_fraction": b.bad_fraction if b.p_gb + b.p_bg > 0 else 0.0,
+        })
 
 
 @dataclass(frozen=True)
@@ -276,6 +283,22 @@ class Network:
     def perfect_links(self) -> bool:
         """True when both links are perfect and nothing is ever cut."""
         return self.downlink.perfect and self.uplink.perfect and not self.outages
+
+    def _packed(self, h: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The engine's rows for a fleet of ``n`` robots at tick length ``h`` (s), packed by
+        field name (layouts in :mod:`etnav.engine.fleet_state`): floats ``netf`` (uplink,
+        downlink, watchdog) and ints ``neti`` (:data:`~etnav.engine.fleet_state.NET_INT_FIELDS`)."""
+        netf = np.empty(S.NNF)
+        netf[S.NET_UP:S.NET_UP + S.NL] = self.uplink._packed()
+        netf[S.NET_DOWN:S.NET_DOWN + S.NL] = self.downlink._packed()
+        netf[S.NET_WATCHDOG] = self.watchdog
+        neti = np.array(S.pack(S.NET_INT_FIELDS, {
+            "keepalive_ticks": self.keepalive_period(h), "capacity": self.capacity or 0,
+            "policy": 0 if self.policy == "queue" else 1, "predict": int(self.predict),
+            "discard_stale": int(self.discard_stale),
+            "queue_limit": self.queue_limit or 8 * n, "repair": int(self.repair),
+        }), dtype=np.int64)
+        return netf, neti
 
     def keepalive_period(self, h: float) -> int:
         """Ticks between keepalives for tick length ``h`` (s); 0 when keepalives are off."""

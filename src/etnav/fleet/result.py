@@ -198,7 +198,7 @@ class FleetResult:
         valid = self.status != MissionStatus.INVALID_INPUT
         robot_time = float(np.nansum(self.T[valid]))
         msgs = int(self.n_messages.sum())
-        sent = self.channel[:, 1]
+        sent = self.channel[:, S.C_SENT]
         out: dict[str, Any] = {
             "robots": len(self),
             "completed": int(ok.sum()),
@@ -215,7 +215,7 @@ class FleetResult:
             "channel_mean_per_tick": num(sent.mean()) if sent.size else 0.0,
             "channel_max_per_tick": int(sent.max()) if sent.size else 0,
             "channel_capacity": self.capacity,
-            "channel_max_queued": int(self.channel[:, 2].max()) if sent.size else 0,
+            "channel_max_queued": int(self.channel[:, S.C_QUEUED].max()) if sent.size else 0,
             "dropped": int(self.dropped.sum()),
             "lost_commands": int(self.lost_down.sum()),
             "lost_reports": int(self.lost_up.sum()),

@@ -76,14 +76,16 @@ def simulate_fleet(
     t_max : float or (N,) array, optional
         Time limit per robot, s. Default :func:`etnav.default_t_max` of the mission length.
     seed : int, default 0
-        Seed of the network's random numbers (same seed, same bits).
+        Seed of the network's random numbers, in [0, 2**64 - 1]: the key of their
+        counter-based Philox draws of (seed, robot, tick, slot); same seed, same bits,
+        whatever the thread count or ``chunk_ticks``.
     record : bool
         Keep every robot's pose at every tick (:attr:`FleetResult.positions`).
     progress : callable, optional
         Called as ``progress(sim_time_s, active_robots)`` after each chunk of ticks.
     chunk_ticks : int, default 50
-        Ticks per compiled call (random numbers are drawn per chunk; results do not
-        depend on it).
+        Ticks per compiled call (between two calls ``progress`` is called; results do
+        not depend on it).
     controller : Law or str, optional
         The control law (:mod:`etnav.laws`), as in :func:`etnav.simulate`.
 
@@ -106,8 +108,9 @@ def simulate_fleet(
                               "one scalar rate for the whole fleet")
     if not isinstance(network, Network):
         raise ValidationError("network", network, "an etnav.Network")
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValidationError("seed", seed, "an integer >= 0")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not (
+            0 <= int(seed) < 2**64):
+        raise ValidationError("seed", seed, "an integer in [0, 2**64 - 1] (the Philox key)")
     if isinstance(chunk_ticks, bool) or not isinstance(chunk_ticks, int) or chunk_ticks < 1:
         raise ValidationError("chunk_ticks", chunk_ticks, "an integer >= 1")
     X, _ = states(x0, what="robot", min_rows=1)
@@ -152,12 +155,8 @@ def simulate_fleet(
     kmax = np.ceil(tmax / h - 1e-9).astype(np.int64)
 
     dn, up = network.downlink, network.uplink
-    netf = np.array(up._packed() + dn._packed() + [network.watchdog])
-    qlim = network.queue_limit or 8 * n
-    neti = np.array([network.keepalive_period(h), network.capacity or 0,
-                     0 if network.policy == "queue" else 1,
-                     int(network.predict), int(network.discard_stale), qlim,
-                     int(network.repair)], dtype=np.int64)
+    netf, neti = network._packed(h, n)
+    qlim = int(neti[S.N_QLIM])
     outages = np.array([list(o) for o in network.outages], dtype=np.float64).reshape(-1, 3)
     B = 2 * (math.ceil(dn.max_delay / h) + 2) + 8
     R = math.ceil(up.max_delay / h) + 3
@@ -166,21 +165,21 @@ def simulate_fleet(
     rs_i = np.zeros((n, S.NRI), np.int64)
     sp_f = np.zeros((n, S.NSF))
     sp_i = np.zeros((n, S.NSI), np.int64)
-    inbox_f = np.zeros((n, B, 3))
-    inbox_i = np.zeros((n, B, 2), np.int64)
+    inbox_f = np.zeros((n, B, S.NIF))
+    inbox_i = np.zeros((n, B, S.NII), np.int64)
     inbox_n = np.zeros(n, np.int64)
     rep_f = np.zeros((n, R, S.NPF))
     rep_i = np.zeros((n, R, S.NPI), np.int64)
     out_f = np.zeros((n, S.NMF))
-    out_i = np.full((n, S.NMI), -1, np.int64)
+    out_i = np.full((n, S.NMI), S.MSG_NONE, np.int64)
     qn = qlim if network.capacity else 1
     queue_f = np.zeros((qn, S.NMF))
     queue_i = np.zeros((qn, S.NMI), np.int64)
-    qstate = np.zeros(4, np.int64)
+    qstate = np.zeros(S.NQ, np.int64)
     leg_f = np.full((n, mmax, S.NLF), np.nan)
     leg_i = np.zeros((n, mmax, S.NLI), np.int64)
     ktot = int(kmax.max()) + 2
-    chan = np.zeros((ktot, 4), np.int64)
+    chan = np.zeros((ktot, S.NC), np.int64)
     if record:
         rec_X = np.full((n, ktot, 3), np.nan)
         rec_flag = np.zeros((n, ktot), np.int8)
@@ -193,29 +192,19 @@ def simulate_fleet(
     decide, kind = rule_of(trigger)
     law_u, law_w, law_id = law_rules(law)
     kernel = K.advance if decide is None and law_u is None else K.advance_uncached
-    rng = np.random.default_rng(np.random.SeedSequence(int(seed)))
-    # The bit generator's raw 64-bit words, as two 32-bit draws each: half the time of
-    # float32 draws (which were a third of a lossy run's Python time). The kernel uses
-    # the top 24 bits (2^-24 resolution, far below any probability or jitter that
-    # matters). Only the draws of the network's features are made (none: a perfect one).
-    bitgen = rng.bit_generator
+    # The kernel draws its random numbers itself, counter-based: Philox4x64-10 of
+    # (seed, NETWORK, robot, tick, slot) (etnav.engine.rng), only for the slots of the
+    # network's features (draw_map; none on a perfect network).
+    key = np.uint64(seed)
     dmap = draw_map(up, dn)
-    nd = int(dmap.max()) + 1
-    nd += nd % 2  # whole 64-bit words per tick: the numbers do not depend on chunk_ticks
-    no_draws = np.zeros((1, 1, max(nd, 1)), np.uint32)
     t_wall = time.perf_counter()
     k = 0
     active = n
     while k < ktot and active > 0:
         k_end = min(k + chunk_ticks, ktot)
-        if nd:
-            words = bitgen.random_raw((k_end - k) * n * nd // 2)
-            draws = words.view(np.uint32).reshape(k_end - k, n, nd)
-        else:
-            draws = no_draws
         sent = np.zeros((n, k_end - k), np.int8)
         active = kernel(
-            law_u, law_w, law_id, lawp, decide, kind, k, k_end, h, draws, dmap, u1max, u2max,
+            law_u, law_w, law_id, lawp, decide, kind, k, k_end, h, key, dmap, u1max, u2max,
             tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
             inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i, qstate,
             leg_f, leg_i, chan, sent, record, rec_X, rec_flag,
@@ -226,7 +215,7 @@ def simulate_fleet(
     wall = time.perf_counter() - t_wall
     nt = int(np.max(rs_i[:, S.RNTICKS])) + 1 if n else 0
     return collect_result(trigger, h, X, bad, missions, rs_f, rs_i, sp_f, sp_i, leg_f, leg_i,
-                          wp, nwp, lengths, u1max, tmax, chan[: max(int(qstate[3]), 1)],
+                          wp, nwp, lengths, u1max, tmax, chan[: max(int(qstate[S.Q_TICKS]), 1)],
                           network, wall, record, rec_X, rec_flag, nt)
 
 

@@ -22,6 +22,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from ..engine.fleet_state import C_QUEUED, C_SENT
 from ..errors import ValidationError
 from ..fleet.result import TickFlag
 from ..fleet.simulate import FleetResult
@@ -87,9 +88,9 @@ def plot_channel(result: FleetResult, baseline: FleetResult | None = None) -> Fi
         if res is None:
             continue
         t = np.arange(res.channel.shape[0]) * res.h
-        a1.plot(t, res.channel[:, 1], style, lw=0.8, label=f"{res.trigger} sent")
+        a1.plot(t, res.channel[:, C_SENT], style, lw=0.8, label=f"{res.trigger} sent")
         if res.capacity is not None:
-            a1.plot(t, res.channel[:, 2], ":", lw=0.8, label=f"{res.trigger} queued")
+            a1.plot(t, res.channel[:, C_QUEUED], ":", lw=0.8, label=f"{res.trigger} queued")
         a2.hist(res.n_messages, bins=30, histtype="step", label=res.trigger)
     if result.capacity is not None:
         a1.axhline(result.capacity, color="r", lw=0.8, label="capacity")
