@@ -54,12 +54,14 @@ def _same(a, b) -> None:
         assert x == y, f
 
 
-@pytest.mark.parametrize("capacity", [None, 6])
+@pytest.mark.parametrize("capacity", [None, 18])
 def test_lossy_run_does_not_depend_on_threads_or_chunking(capacity) -> None:
     x0, ms = _fleet(24, 1)
     net = FULL.with_(capacity=capacity)
     ref = simulate_fleet(x0, ms, network=net, seed=5)
     assert ref.lost_down.sum() > 0 and ref.lost_up.sum() > 0 and ref.completed.all()
+    if capacity:  # the tick-synchronous path, with a queue that fills
+        assert ref.channel[:, S.C_QUEUED].max() > 0
     threads = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
