@@ -19,6 +19,9 @@ import math
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
 from .jit import CACHE
 
@@ -28,8 +31,6 @@ _M0 = np.uint64(0xD2E7470EE14C6C93)
 _M1 = np.uint64(0xCA5A826395121157)
 _W0 = np.uint64(0x9E3779B97F4A7C15)
 _W1 = np.uint64(0xBB67AE8584CAA73B)
-_LO = np.uint64(0xFFFFFFFF)
-_S32 = np.uint64(32)
 _S11 = np.uint64(11)
 #: Second key word (a fixed constant: the seed is the first).
 KEY1 = 0x6A09E667F3BCC909
@@ -42,27 +43,31 @@ ACTUATOR = 2
 NETWORK = 3
 
 
+@intrinsic
+def _mulhilo(typingctx, a, b):
+    """High and low 64-bit words of the 128-bit product ``a * b`` (uint64): one 64 x 64 ->
+    128-bit machine multiply (LLVM ``mul i128``), about 4x faster than four 32-bit
+    partial products, which made the draws a fifth of a lossy fleet run."""
+    if a != types.uint64 or b != types.uint64:
+        return None
+    sig = types.UniTuple(types.uint64, 2)(types.uint64, types.uint64)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        i128 = ir.IntType(128)
+        p = builder.mul(builder.zext(args[0], i128), builder.zext(args[1], i128))
+        hi = builder.trunc(builder.lshr(p, ir.Constant(i128, 64)), i64)
+        lo = builder.trunc(p, i64)
+        return context.make_tuple(builder, signature.return_type, (hi, lo))
+
+    return sig, codegen
+
+
 @nb.njit(cache=CACHE, nogil=True, inline="always")
-def _mulhilo(a, b):
-    """High and low 64-bit words of the 128-bit product ``a * b`` (uint64)."""
-    a_lo = a & _LO
-    a_hi = a >> _S32
-    b_lo = b & _LO
-    b_hi = b >> _S32
-    ll = a_lo * b_lo
-    hl = a_hi * b_lo
-    lh = a_lo * b_hi
-    hh = a_hi * b_hi
-    cross = (ll >> _S32) + (hl & _LO) + lh
-    hi = hh + (hl >> _S32) + (cross >> _S32)
-    lo = (cross << _S32) | (ll & _LO)
-    return hi, lo
-
-
-@nb.njit(cache=CACHE, nogil=True)
 def philox(c0, c1, c2, c3, k0, k1):
     """Philox4x64-10 block of the counter ``(c0..c3)`` under the key ``(k0, k1)``
-    (all uint64); returns four uint64 words."""
+    (all uint64); returns four uint64 words. Inlined: a real call costs half again the
+    block's ~10 ns, and inlined blocks of consecutive robots overlap in the CPU."""
     for _ in range(10):
         hi0, lo0 = _mulhilo(_M0, c0)
         hi1, lo1 = _mulhilo(_M1, c2)
