@@ -6,7 +6,7 @@ tables, summaries), the tick-by-tick :class:`Trajectory` of a recorded run, the 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, is_dataclass
 from enum import IntEnum
 from typing import Any
 
@@ -20,7 +20,8 @@ from .laws.base import Law
 from .laws.efimov import efimov_cause
 from .model.unicycle import arc_step
 
-__all__ = ["SimulationResult", "Status", "Trajectory"]
+__all__ = ["SimulationResult", "Status", "Trajectory", "flat_columns", "named_params",
+           "run_inputs"]
 
 F = NDArray[np.float64]
 
@@ -105,6 +106,45 @@ class Trajectory:
         xs.append(self.X[-1:])
         return np.concatenate(ts), np.concatenate(xs)
 
+    def to_pandas(self, dt: float | None = 0.01) -> Any:
+        """The tick and the dense trajectory as one long table, told apart by ``kind``.
+
+        Rows with ``kind == "tick"`` are the ticks ``t, X`` (the last one is the end
+        time ``T``), with the control ``u1, u2`` held from that tick to the next (NaN on
+        the last row) and ``sent``; with stages, ``obs_*`` and ``est_*`` (the state the
+        supervisor used, the observer's estimate; NaN on the last row). Rows with
+        ``kind == "dense"`` are :meth:`dense` every ``dt`` seconds (with the ``u1, u2``
+        held there; ``sent`` False); none when ``dt`` is None, for the continuous
+        controller, or with an actuator stage (the tick states are then the record).
+        Positions in m, headings in rad, times in s, in the frame of ``X`` (the world
+        frame of :func:`etnav.simulate`).
+        """
+        import pandas as pd
+
+        k = len(self.U)
+        if k:
+            U, sent = np.concatenate([self.U, np.full((1, 2), np.nan)]), np.append(self.sent, False)
+        else:  # the continuous controller's solver points: no held samples
+            U, sent = np.full((len(self.t), 2), np.nan), np.zeros(len(self.t), bool)
+        tick: dict[str, Any] = {
+            "kind": "tick", "t": self.t, "x": self.X[:, 0], "y": self.X[:, 1],
+            "theta": self.X[:, 2], "u1": U[:, 0], "u2": U[:, 1], "sent": sent,
+        }
+        for tag, a in (("obs", self.observed), ("est", self.estimate)):
+            if a is not None:
+                a = np.concatenate([a, np.full((1, 3), np.nan)])
+                for j, c in enumerate(("x", "y", "theta")):
+                    tick[f"{tag}_{c}"] = a[:, j]
+        parts = [pd.DataFrame(tick)]
+        if dt is not None and k and self.applies_U:
+            td, Xd = self.dense(dt)
+            seg = np.clip(np.searchsorted(self.t, td, side="right") - 1, 0, k - 1)
+            Ud = np.where((td >= self.t[-1])[:, None], np.nan, self.U[seg])
+            parts.append(pd.DataFrame({
+                "kind": "dense", "t": td, "x": Xd[:, 0], "y": Xd[:, 1], "theta": Xd[:, 2],
+                "u1": Ud[:, 0], "u2": Ud[:, 1], "sent": np.zeros(len(td), bool)}))
+        return pd.concat(parts, ignore_index=True)
+
 
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
@@ -147,6 +187,11 @@ class SimulationResult:
     #: (N,) state reports the supervisor needed: one per tick, or one per send for the
     #: self-triggered rule (None for the continuous controller).
     reports: NDArray[np.int64] | None = None
+    #: (N, 2) waypoint of each run in the world frame, m (None: the origin); ``x0``,
+    #: ``final`` and the trajectories are in the world frame.
+    goal: F | None = None
+    #: The inputs of each run as table columns (:func:`run_inputs`), for :meth:`to_pandas`.
+    inputs: dict[str, Any] | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return len(self.T)
@@ -157,7 +202,12 @@ class SimulationResult:
         return self.status == Status.CONVERGED
 
     def to_pandas(self) -> Any:
-        """One row per run: status, metrics, message counts and final state."""
+        """One row per run: status, metrics, message counts and final state, then the
+        run's inputs (:func:`run_inputs`: ``controller``, ``trigger``, ``law_<name>`` and
+        ``trigger_<name>`` parameters, limits, stages, seed, ``goal_x``, ``goal_y``).
+
+        Poses (``x0, y0, theta0``, ``x, y, theta``) are in the world frame (the waypoint
+        at ``goal_x, goal_y``); the metrics do not depend on the frame."""
         import pandas as pd
 
         return pd.DataFrame(
@@ -169,6 +219,7 @@ class SimulationResult:
                 "updates": self.updates, "tf": self.tf,
                 "min_iet": self.min_iet, "mean_iet": self.mean_iet,
                 "x": self.final[:, 0], "y": self.final[:, 1], "theta": self.final[:, 2],
+                **(self.inputs or {}),
             }
         )
 
@@ -197,9 +248,15 @@ class SimulationResult:
         if self._record is None:
             raise ValidationError("record", False, "True: call simulate(..., record=True)")
         kind = self._record[0]
+        g = None if self.goal is None else np.append(self.goal[i], 0.0)
+
+        def world(a: F) -> F:  # a relative pose (the engine's frame) in the world frame
+            return a.copy() if g is None else a + g
+
         if kind == "continuous":
             t, X = self._record[1][i]
-            return Trajectory(t=t, X=X, U=np.zeros((0, 2)), sent=np.zeros(0, bool))
+            return Trajectory(t=t, X=X if g is None else X + g, U=np.zeros((0, 2)),
+                              sent=np.zeros(0, bool))
         _, rec_X, rec_U, rec_sent, h, gamma, rec_obs = self._record
         k = int(self.n_ticks[i])
         t = np.append(np.arange(k) * h[i], self.T[i])
@@ -210,12 +267,104 @@ class SimulationResult:
             for (r, c), j in zip(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)),
                                  range(6, 12), strict=True):
                 cov[:, r, c] = cov[:, c, r] = o[:, j]
-            extra = {"observed": o[:, :3].copy(), "estimate": o[:, 3:6].copy(),
+            extra = {"observed": world(o[:, :3]), "estimate": world(o[:, 3:6]),
                      "covariance": cov, "applies_U": self.u_applied_max is None}
         return Trajectory(
-            t=t, X=rec_X[i, : k + 1].copy(), U=rec_U[i, :k].copy(), sent=rec_sent[i, :k].copy(),
+            t=t, X=world(rec_X[i, : k + 1]), U=rec_U[i, :k].copy(), sent=rec_sent[i, :k].copy(),
             gamma=float(gamma[i]), **extra,
         )
+
+
+def named_params(obj: Any) -> dict[str, Any]:
+    """A law's or a trigger's parameters by name: its dataclass fields (a nested
+    dataclass, such as :class:`~etnav.Gains`, by its own fields), then the names of
+    ``param_names`` that are no field (values of ``params()``)."""
+    out: dict[str, Any] = {}
+    if is_dataclass(obj):
+        for f in fields(obj):
+            v = getattr(obj, f.name)
+            if is_dataclass(v) and not isinstance(v, type):
+                for g in fields(v):
+                    out.setdefault(g.name, getattr(v, g.name))
+            else:
+                out.setdefault(f.name, v)
+    names = tuple(getattr(obj, "param_names", ()))
+    if names and hasattr(obj, "params"):
+        for name, v in zip(names, obj.params(), strict=False):
+            out.setdefault(name, v)
+    return out
+
+
+def flat_columns(obj: Any, n: int, prefix: str) -> dict[str, Any]:
+    """A settings dataclass as table columns of length ``n``, ``<prefix>_<field>``; a
+    nested dataclass by ``<prefix>_<field>_<its field>`` (a network's links)."""
+    out: dict[str, Any] = {}
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        if is_dataclass(v) and not isinstance(v, type):
+            out.update(flat_columns(v, n, f"{prefix}_{f.name}"))
+        else:
+            out[f"{prefix}_{f.name}"] = _column(v, n)
+    return out
+
+
+def _column(v: Any, n: int) -> Any:
+    """``v`` as a table column of length ``n``: numbers and per-run arrays as float64,
+    a string or a flag repeated, anything else as its text."""
+    if isinstance(v, str | bool | np.bool_) or v is None:
+        return [v] * n
+    try:
+        a = np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        return [str(v)] * n
+    if a.ndim == 0:
+        return np.full(n, float(a))
+    if a.shape == (n,):
+        return a.copy()
+    return [str(v)] * n
+
+
+def run_inputs(law: Any, trigger: Any, n: int, *, u1max: Any, u2max: Any, eps: Any = None,
+               stop: str | None = None, stages: Any = None, seed: int | None = None,
+               goal: F | None = None, stage_columns: bool = True) -> dict[str, Any]:
+    """The inputs of N runs as table columns (each of length ``n``): ``controller`` and
+    ``trigger`` (the registered names), ``law_<name>`` and ``trigger_<name>`` for
+    their parameters (:func:`named_params`), ``u1max, u2max`` (m/s, rad/s), ``eps`` (m),
+    ``stop``; ``stages`` ``(Sensor, Actuator, Observer, seed)`` as ``noise_xy, noise_theta,
+    bias_x, bias_y, bias_theta, p_drop, delay, disturbance_u1, disturbance_u2, slip_u1,
+    slip_u2, observer, q_v, q_w`` (the identity's values when None; none of these with
+    ``stage_columns=False``) and ``seed``; ``goal_x, goal_y`` (m, world frame; 0 when
+    ``goal`` is None; not with ``stage_columns=False``)."""
+    from .stages import Actuator, Observer, Sensor
+
+    cols: dict[str, Any] = {"controller": [law.name] * n, "trigger": [trigger.name] * n}
+    for prefix, obj in (("law", law), ("trigger", trigger)):
+        for name, v in named_params(obj).items():
+            cols[f"{prefix}_{name}"] = _column(v, n)
+    cols["u1max"], cols["u2max"] = _column(u1max, n), _column(u2max, n)
+    if eps is not None:
+        cols["eps"] = _column(eps, n)
+    if stop is not None:
+        cols["stop"] = [stop] * n
+    if not stage_columns:
+        if seed is not None:
+            cols["seed"] = np.full(n, int(seed), dtype=np.int64)
+        return cols
+    sen, act, obs, sd = stages if stages is not None else (Sensor(), Actuator(), Observer(),
+                                                           seed)
+    stage = {"noise_xy": sen.noise_xy, "noise_theta": sen.noise_theta,
+             "bias_x": sen.bias[0], "bias_y": sen.bias[1], "bias_theta": sen.bias[2],
+             "p_drop": sen.p_drop, "delay": act.delay,
+             "disturbance_u1": act.disturbance[0], "disturbance_u2": act.disturbance[1],
+             "slip_u1": act.slip[0], "slip_u2": act.slip[1], "observer": obs.kind,
+             "q_v": np.nan if obs.q_v is None else obs.q_v,
+             "q_w": np.nan if obs.q_w is None else obs.q_w}
+    cols.update({k: _column(v, n) for k, v in stage.items()})
+    if sd is not None:
+        cols["seed"] = np.full(n, int(sd), dtype=np.int64)
+    g = np.zeros((n, 2)) if goal is None else goal
+    cols["goal_x"], cols["goal_y"] = g[:, 0].copy(), g[:, 1].copy()
+    return cols
 
 
 def likely_cause(k1: float, k2: float, eta: float, u1max: float, u2max: float, h: float,

@@ -23,7 +23,15 @@ from .laws.gains import Gains, resolve, warn_gains
 from .laws.resolve import resolve_law
 from .model.limits import Limits
 from .registry import get_trigger
-from .results import _MESSAGES, SimulationResult, Status, Trajectory, law_cause, likely_cause
+from .results import (
+    _MESSAGES,
+    SimulationResult,
+    Status,
+    Trajectory,
+    law_cause,
+    likely_cause,
+    run_inputs,
+)
 from .stages import Actuator, Observer, Sensor, check_seed
 from .triggers.base import SampledTrigger, Trigger, params_matrix
 from .triggers.continuous import Continuous
@@ -170,6 +178,7 @@ def simulate(
     actuator: Actuator | None = None,
     observer: Observer | str | None = None,
     seed: int = 0,
+    goal: ArrayLike | None = None,
 ) -> SimulationResult:
     """Simulate the closed loop (1) under a control law and a trigger, from one or N
     initial states.
@@ -177,7 +186,8 @@ def simulate(
     Parameters
     ----------
     x0 : (3,) or (N, 3) array
-        Initial states ``[x, y, theta]`` (m, m, rad) relative to the waypoint (origin).
+        Initial states ``[x, y, theta]`` (m, m, rad) in the world frame, whose origin is
+        the waypoint unless ``goal`` says otherwise.
     gains : Gains, optional
         Gains of the paper's law (5); fields may be (N,) arrays. Default :class:`Gains`.
         Short for ``controller=Efimov(gains=gains)``.
@@ -217,6 +227,11 @@ def simulate(
     seed : int, default 0
         Seed of the stages' random numbers, in [0, 2**53). A draw depends only on the
         seed, the run's index in the batch, the tick and its slot: same seed, same bits.
+    goal : (2,) or (N, 2) array, optional
+        The waypoint ``[x, y]`` in the world frame, m (default the origin). The runs are
+        simulated relative to it (a translation: the heading is unchanged) and
+        ``x0``, ``final`` and the trajectories come back in the world frame; the
+        metrics (``T``, ``s``, ``m_*``, messages) do not depend on the frame.
 
     Returns
     -------
@@ -258,6 +273,8 @@ def simulate(
     n = X.shape[0]
     if throw is None:
         throw = single
+    goal_a = _goal(goal, n)
+    Xw, X = X, X if goal_a is None else X - np.column_stack([goal_a, np.zeros(n)])
 
     bad = np.asarray(~np.isfinite(X).all(axis=1), dtype=np.bool_)
     messages = [_MESSAGES[Status.CONVERGED]] * n
@@ -368,15 +385,30 @@ def simulate(
     final[bad] = np.nan
     if isinstance(trigger, Continuous):
         tf[:] = np.nan
+    if goal_a is not None:
+        final[:, :2] += goal_a
+    inputs = run_inputs(law, trigger, n, u1max=u1max, u2max=u2max, eps=eps_a, stop=stop,
+                        stages=stages, seed=seed, goal=goal_a)
     return SimulationResult(
         trigger=trigger.name, status=status, messages=messages, T=T, s=s, m_s=m_s, m_d=m_d,
-        m_h=m_h, updates=updates, tf=tf, min_iet=min_iet, mean_iet=mean_iet, x0=X,
+        m_h=m_h, updates=updates, tf=tf, min_iet=min_iet, mean_iet=mean_iet, x0=Xw,
         final=final, n_ticks=n_ticks, _record=rec, controller=law.name,
         u_applied_max=None if u_app is None or stages is None or stages[1].is_identity
         else u_app,
         reports=None if h is None else (
             n_ticks.copy() if getattr(trigger, "reports_every_tick", True) else updates.copy()),
+        goal=goal_a, inputs=inputs,
     )
+
+
+def _goal(goal: ArrayLike | None, n: int) -> F | None:
+    """The waypoint of each run as an (n, 2) array (m), or None for the origin."""
+    if goal is None:
+        return None
+    g = _finite_array("goal", goal, "a finite [x, y] (m), or one per run, shape (N, 2)")
+    if g.shape not in ((2,), (n, 2)):
+        raise ValidationError("goal.shape", g.shape, f"(2,) or ({n}, 2): [x, y], m")
+    return np.ascontiguousarray(np.broadcast_to(g, (n, 2)), dtype=np.float64)
 
 
 def _stages(sensor: Any, actuator: Any, observer: Any, seed: Any

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
-__all__ = ["fmt", "with_controller"]
+from .._atomic import atomic_path
+
+__all__ = ["TABLE_SUFFIXES", "fmt", "rows_table", "with_controller", "write_table"]
+
+#: The table formats of ``--out`` and ``--trajectory``.
+TABLE_SUFFIXES = (".csv", ".parquet")
 
 
 def fmt(value: Any, spec: str = ".4g", *, unit: str = "", missing: str = "-") -> str:
@@ -31,3 +37,23 @@ def with_controller(summary: dict[str, Any], controller: str) -> dict[str, Any]:
             out["controller"] = controller
     out.setdefault("controller", controller)
     return out
+
+
+def rows_table(frames: list[Any]) -> Any:
+    """One DataFrame of the rows of a batch: each a one-row DataFrame or a dict (an
+    invalid row); ``row`` first, columns a row lacks are empty."""
+    import pandas as pd
+
+    parts = [f if isinstance(f, pd.DataFrame) else pd.DataFrame([f]) for f in frames]
+    df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame({"row": []})
+    return df[["row", *(c for c in df.columns if c != "row")]]
+
+
+def write_table(path: Path, df: Any) -> None:
+    """Write ``df`` to ``path`` atomically, as Parquet or CSV by its suffix (checked
+    before the run by :func:`etnav.cli.app.check_out_file`)."""
+    with atomic_path(path) as temp:
+        if path.suffix.lower() == ".parquet":
+            df.to_parquet(temp, index=False)
+        else:
+            df.to_csv(temp, index=False)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import warnings
@@ -16,12 +14,12 @@ import typer
 from .. import registry
 from .._atomic import atomic_path
 from .._validate import check_choice, check_real
-from ..config import decode_utf8
-from ..errors import ConfigError, GainBoundWarning, ValidationError
+from ..errors import GainBoundWarning, ValidationError
 from ..laws import Efimov
 from ..model.limits import Limits
 from ..simulate import initial_pose, simulate
-from ._output import with_controller
+from ._cases import parse_cell, read_cases
+from ._output import TABLE_SUFFIXES, rows_table, with_controller, write_table
 from ._stages import stage_args as _stage_args
 from ._stages import with_stages as _with_stages
 from ._table import print_table as _print_table
@@ -35,12 +33,9 @@ CASE_COLUMNS = (
     "distance", "heading", "x", "y", "theta", "k1", "k2", "eta", "u1max", "u2max",
     "controller", "trigger", "alpha", "gamma", "rate", "eps", "stop", "t_max",
     "noise_xy", "noise_theta", "p_drop", "delay", "disturbance", "slip", "observer", "seed",
+    "goal_x", "goal_y",
 )
-_TEXT = ("controller", "trigger", "stop", "observer", "disturbance", "slip")
 
-#: The pose columns of a ``--cases`` file: one of these sets, complete (or the same
-#: options on the command line), so that no row runs from a silently defaulted pose.
-POSE_COLUMNS = (("distance", "heading"), ("x", "y", "theta"))
 #: 0.1.1's options for parameters of the law (``--k1 --k2 --eta``: the efimov law's) and
 #: of the trigger (``--rate`` is ``rate_hz``): option name -> parameter name.
 _LAW_OPTS = {"k1": "k1", "k2": "k2", "eta": "eta"}
@@ -190,8 +185,24 @@ def _build(o: dict[str, Any], own: set[str] | None = None, row: bool = False
     eps = check_real("eps", 0.1 if o.get("eps") is None else o["eps"], low=0.0)
     stop = check_choice("stop", o.get("stop") or "crossing", ("crossing", "tick"))
     t_max = None if o.get("t_max") is None else check_real("t_max", o["t_max"], low=0.0)
-    return {"x0": _pose(o), "controller": law, "limits": lim, "trigger": trigger,
-            "eps": eps, "stop": stop, "t_max": t_max, **_stage_args(o, row)}
+    x0, goal = _pose(o), _goal(o)
+    if goal is not None and o.get("x") is None and o.get("y") is None:
+        x0[:2] += goal  # --distance/--heading: the pose relative to the waypoint
+    return {"x0": x0, "controller": law, "limits": lim, "trigger": trigger,
+            "eps": eps, "stop": stop, "t_max": t_max, **_stage_args(o, row),
+            **({} if goal is None else {"goal": goal})}
+
+
+def _goal(o: dict[str, Any]) -> np.ndarray | None:
+    """The waypoint from ``--goal X Y`` or the ``goal_x, goal_y`` columns (both or
+    neither), world frame, m; None for the origin."""
+    g = o.get("goal")
+    gx, gy = (o.get("goal_x"), o.get("goal_y")) if g is None else g
+    if gx is None and gy is None:
+        return None
+    if gx is None or gy is None:
+        raise ValidationError("goal_x, goal_y", f"{gx}, {gy}", "both columns or neither")
+    return np.array([check_real("goal x", gx), check_real("goal y", gy)], dtype=float)
 
 
 def _gain_warnings(args: dict[str, Any], strict: bool) -> list[str]:
@@ -203,95 +214,6 @@ def _gain_warnings(args: dict[str, Any], strict: bool) -> list[str]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GainBoundWarning)
         return law.gains.check(args["limits"], strict=strict)
-
-
-def _read_cases(path: Path, cli: set[str]) -> tuple[list[dict[str, str]], tuple[str, ...]]:
-    """Read and check a ``--cases`` file as a whole before any row runs.
-
-    Parameters
-    ----------
-    path
-        The CSV file: UTF-8 text (a byte-order mark is accepted), a header row of
-        known, distinct column names, then one or more rows with exactly as many cells.
-    cli
-        Names of the options given on the command line (they stand in for a column).
-
-    Returns
-    -------
-    rows
-        One ``{column: cell}`` dict per row, cells stripped.
-    required
-        The pose columns every row must fill (``distance, heading`` or ``x, y, theta``).
-
-    Raises
-    ------
-    ConfigError
-        Anything malformed about the file: the CLI exits with code 2, running nothing.
-    """
-    if path.is_dir():
-        raise ConfigError("--cases", str(path), "a CSV file, not a folder")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ConfigError("--cases", str(path), f"a readable CSV file ({exc.strerror})") from None
-    text = decode_utf8(raw, str(path), "CSV", field="--cases")
-    reader = csv.reader(io.StringIO(text, newline=""), strict=True)
-    records: list[tuple[int, list[str]]] = []
-    try:
-        for rec in reader:
-            if rec:  # a blank line is no row (as csv.DictReader has it)
-                records.append((reader.line_num, rec))
-    except csv.Error as exc:
-        raise ConfigError("CSV", str(exc), "well-formed CSV",
-                          where=f"{path} line {reader.line_num}") from None
-    if not records:
-        raise ConfigError("--cases", str(path), "a CSV file with a header row")
-    cols = [c.strip() for c in records[0][1]]
-    known = case_columns()
-    for c in cols:
-        if c not in known:
-            raise ConfigError(f"{path}: column {c!r}", c, "one of " + ", ".join(known))
-        if cols.count(c) > 1:
-            raise ConfigError(f"{path}: column {c!r}", c,
-                              f"each column once (it appears {cols.count(c)} times)")
-    required = _required_pose(path, set(cols), cli)
-    rows = []
-    for line, rec in records[1:]:
-        if len(rec) != len(cols):
-            raise ConfigError("cells", len(rec), f"{len(cols)}, one per header column",
-                              where=f"{path} line {line}")
-        rows.append({k: v.strip() for k, v in zip(cols, rec, strict=True)})
-    if not rows:
-        raise ConfigError("rows", 0, "at least one row below the header", where=str(path))
-    return rows, required
-
-
-def _required_pose(path: Path, cols: set[str], cli: set[str]) -> tuple[str, ...]:
-    """The pose columns a cases file must have: one complete form, named by the header
-    or by command-line options."""
-    polar, cart = (set(f) for f in POSE_COLUMNS)
-    if cols & polar and cols & cart:
-        raise ConfigError(f"{path}: columns", ", ".join(sorted(cols & (polar | cart))),
-                          "either distance, heading or x, y, theta, not both")
-    form = POSE_COLUMNS[1] if cols & cart or (cli & cart and not cols & polar) else POSE_COLUMNS[0]
-    for k in form:
-        if k not in cols and k not in cli:
-            raise ConfigError("columns", ", ".join(sorted(cols)),
-                              "the pose of every row: columns distance and heading, or x, y "
-                              f"and theta ({k!r} is missing; or give --{k} on the command line)",
-                              where=str(path))
-    return form
-
-
-def _parse_cell(name: str, text: str | None) -> Any:
-    if text is None or text == "":
-        return None
-    if name in _TEXT:
-        return text
-    try:
-        return float(text)
-    except ValueError:
-        raise ValidationError(name, text, "a number") from None
 
 
 @command("simulate")
@@ -331,8 +253,11 @@ def simulate_cmd(
     mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg comes with imageio-ffmpeg).")] = None,  # noqa: E501
     fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in real time).")] = 10.0,  # noqa: E501
     bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this new folder (rosbag2, MCAP; docs/ros.md).")] = None,  # noqa: E501
+    goal: Annotated[tuple[float, float] | None, typer.Option(metavar="X Y", help="Waypoint in the world frame, m (default 0 0); --x/--y are world coordinates, --distance/--heading relative to it.")] = None,  # noqa: E501
+    out: Annotated[str | None, typer.Option("--out", "-o", help="Write the runs as a table, one row each with its inputs (.parquet or .csv).")] = None,  # noqa: E501
+    trajectory: Annotated[str | None, typer.Option(help="Write the run's tick and dense trajectory, told apart by a kind column (.parquet or .csv).")] = None,  # noqa: E501
 ) -> None:
-    """Simulate one robot regulated to a waypoint at the origin (or a CSV batch)."""
+    """Simulate one robot regulated to a waypoint (the origin, or --goal), or a CSV batch."""
     opts: dict[str, Any] = {
             "distance": distance, "heading": heading, "x": x, "y": y, "theta": theta,
             "controller": controller, "param": parse_pairs("--param", param) or None,
@@ -341,7 +266,15 @@ def simulate_cmd(
             "alpha": alpha, "gamma": gamma, "rate": rate, "eps": eps,
             "stop": stop, "t_max": t_max, "noise_xy": noise_xy, "noise_theta": noise_theta,
             "p_drop": p_drop, "delay": delay, "disturbance": disturbance, "slip": slip,
-            "observer": observer, "seed": seed}
+            "observer": observer, "seed": seed, "goal": goal}
+    # output names are checked before any run: a bad suffix must not cost the runs
+    out_path = None if out is None else check_out_file("--out", out, TABLE_SUFFIXES)
+    traj_path = None
+    if trajectory is not None:
+        if cases is not None:
+            raise ValidationError("--trajectory", trajectory,
+                                  "--trajectory only for one run, not with --cases")
+        traj_path = check_out_file("--trajectory", trajectory, TABLE_SUFFIXES)
     if cases is None or controller is not None or trigger is not None:
         # checked before any run: an unknown name, or an option the chosen (or default)
         # law or trigger does not take; with --cases, only against names given here
@@ -379,17 +312,21 @@ def simulate_cmd(
             raise ValidationError("--bag", bag, "--bag only for one run, not with --cases")
         bag_path = check_bag_path("--bag", bag)
     if cases is not None:
-        _run_cases(cases, opts, strict)
+        _run_cases(cases, opts, strict, out_path)
         return
     args = _build(opts)
     problems = _gain_warnings(args, strict)
-    res = simulate(record=plot_path is not None or video is not None or bag_path is not None,
-                   **args)
+    res = simulate(record=plot_path is not None or video is not None or bag_path is not None
+                   or traj_path is not None, **args)
+    if out_path is not None:
+        write_table(out_path, res.to_pandas())
+    if traj_path is not None:
+        write_table(traj_path, res.trajectory(0).to_pandas())
     if bag_path is not None:
         from ..ros.bag import write_run_bag
 
         write_run_bag(bag_path, res)
-    summary = _with_stages(with_controller(res.summary(0), res.controller), res, args)
+    summary = _summary(res, args)
     if as_json:
         summary["warnings"] = problems
         typer.echo(json.dumps(summary))
@@ -419,6 +356,17 @@ def simulate_cmd(
         write_run_video(res, args, video, fps)
         if not as_json:
             typer.echo(f"saved {video}")
+    for saved in (out_path, traj_path):
+        if saved is not None and not as_json:
+            typer.echo(f"saved {saved}")
+
+
+def _summary(res: Any, args: dict[str, Any]) -> dict[str, Any]:
+    """The JSON summary of run 0, with the waypoint when it is not the origin."""
+    out = _with_stages(with_controller(res.summary(0), res.controller), res, args)
+    if "goal" in args:
+        out["goal"] = [float(v) for v in args["goal"]]
+    return out
 
 
 def _plot_suffixes() -> tuple[str, ...]:
@@ -428,21 +376,25 @@ def _plot_suffixes() -> tuple[str, ...]:
     return tuple(f".{e}" for e in sorted(FigureCanvasBase.get_supported_filetypes()))
 
 
-def _run_cases(path: Path, defaults: dict[str, Any], strict: bool) -> None:
+def _run_cases(path: Path, defaults: dict[str, Any], strict: bool,
+               out_path: Path | None = None) -> None:
     """One JSON line per CSV row, in order; a bad row prints its error and the rest run.
+    With ``out_path``, the rows also as one table (:meth:`SimulationResult.to_pandas`
+    of each, with its ``row``; an invalid row has its status and message only).
 
-    Exit code 1 if any row was invalid, 0 otherwise.
+    Exit code 1 if any row was invalid, 0 otherwise (the table is written either way).
     """
     cli = {k for k, v in defaults.items() if v is not None}
-    rows, required = _read_cases(path, cli)
+    rows, required = read_cases(path, cli, case_columns())
     n_bad = 0
+    frames: list[Any] = []
     for i, row in enumerate(rows, start=1):
         try:
             o = dict(defaults)
             own: set[str] = set()
             columns: dict[str, Any] = {}
             for k, v in row.items():
-                parsed = _parse_cell(k, v)
+                parsed = parse_cell(k, v)
                 if parsed is None:
                     continue
                 if k in CASE_COLUMNS:
@@ -461,13 +413,18 @@ def _run_cases(path: Path, defaults: dict[str, Any], strict: bool) -> None:
             args = _build(o, own, row=True)
             problems = _gain_warnings(args, strict)
             res = simulate(**args)
-            out = {"row": i, **_with_stages(with_controller(res.summary(0), res.controller),
-                                            res, args), "warnings": problems}
+            out = {"row": i, **_summary(res, args), "warnings": problems}
+            if out_path is not None:
+                frames.append(res.to_pandas().assign(row=i))
         except ValidationError as exc:
             n_bad += 1
             out = {"row": i, "converged": False, "status": "invalid_input",
                    "message": f"row {i}: {exc}"}
+            if out_path is not None:
+                frames.append({"row": i, "status": out["status"], "message": out["message"]})
         typer.echo(json.dumps(out))
+    if out_path is not None:
+        write_table(out_path, rows_table(frames))
     if n_bad:
         typer.echo(f"error: {n_bad} of {len(rows)} rows of {path} were invalid", err=True)
         raise typer.Exit(code=1)

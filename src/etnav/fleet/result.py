@@ -135,6 +135,10 @@ class FleetResult:
     flags: NDArray[np.int8] | None = field(default=None, repr=False)
     velocities: F | None = field(default=None, repr=False)
     commands: F | None = field(default=None, repr=False)
+    #: The inputs of each robot's run as table columns (:func:`etnav.results.run_inputs`:
+    #: ``controller``, ``trigger``, ``law_<name>``, ``trigger_<name>``, limits, ``eps``,
+    #: ``seed``, and the network's settings as ``network_<name>``), for :meth:`to_pandas`.
+    inputs: dict[str, Any] | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return len(self.T)
@@ -156,7 +160,8 @@ class FleetResult:
         return np.arange(n, dtype=np.float64) * self.h
 
     def to_pandas(self, per: str = "robot") -> Any:
-        """A DataFrame with one row per robot (``per="robot"``) or per leg (``"leg"``)."""
+        """A DataFrame with one row per robot (``per="robot"``: its outcome, then its
+        inputs, :attr:`inputs`) or per leg (``"leg"``). Poses in the world frame."""
         import pandas as pd
 
         if per == "robot":
@@ -175,6 +180,7 @@ class FleetResult:
                 "lost_down": self.lost_down, "lost_up": self.lost_up, "dropped": self.dropped,
                 "max_u1": self.max_u1, "max_u2": self.max_u2,
                 "x": self.final[:, 0], "y": self.final[:, 1], "theta": self.final[:, 2],
+                **(self.inputs or {}),
             })
         if per == "leg":
             rows = [(i, j) for i in range(len(self)) for j in range(int(self.n_waypoints[i]))]

@@ -9,6 +9,7 @@ metrics, ``updates``, final state), ``stop="crossing"`` at the last waypoint. Th
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -26,6 +27,7 @@ from ..laws.gains import Gains, resolve
 from ..laws.resolve import resolve_law
 from ..model.limits import Limits
 from ..registry import get_trigger
+from ..results import flat_columns, run_inputs
 from ..simulate import default_t_max
 from ..triggers.base import SampledTrigger, Trigger, params_matrix, rule_of, state_matrix
 from ..triggers.event import EventTriggered
@@ -226,8 +228,12 @@ def simulate_fleet(
             progress(k * h, int(active))
     wall = time.perf_counter() - t_wall
     nt = int(np.max(rs_i[:, S.RNTICKS])) + 1 if n else 0
-    return collect_result(trigger, h, X, bad, missions, rs_f, rs_i, sp_f, sp_i, leg_f, leg_i,
-                          wp, nwp, lengths, u1max, tmax, chan[: max(int(qstate[3]), 1)],
-                          network, wall, record, rec_X, rec_flag, nt)
+    res = collect_result(trigger, h, X, bad, missions, rs_f, rs_i, sp_f, sp_i, leg_f, leg_i,
+                         wp, nwp, lengths, u1max, tmax, chan[: max(int(qstate[3]), 1)],
+                         network, wall, record, rec_X, rec_flag, nt)
+    inputs = run_inputs(law, trigger, n, u1max=u1max, u2max=u2max, eps=eps_a, seed=seed,
+                        stage_columns=False)
+    inputs.update(flat_columns(network, n, "network"))
+    return dataclasses.replace(res, inputs=inputs)
 
 
