@@ -103,7 +103,10 @@ def test_graph_sees_relative_and_lazy_imports() -> None:
     assert "etnav.study.store" in g["etnav.study.sweep"]  # from .store import ...
     assert "etnav.plots.paper" in g["etnav.study.reproduce"]  # lazy, inside a function
     assert "etnav.cli.simulate" in g["etnav.cli"]  # from . import simulate
-    assert "etnav.study.settings" in g["etnav"]
+    # etnav/__init__.py imports its public names on demand (importlib, by name): only
+    # the cheap modules it imports eagerly are edges
+    assert "etnav.errors" in g["etnav"]
+    assert "etnav.simulate" in g["etnav.cli.simulate"]  # lazy, inside a function
 
 
 def test_no_import_loops() -> None:

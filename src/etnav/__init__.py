@@ -8,32 +8,34 @@ dynamics by bounded control", with an exact sampled-data simulator.
 # First: Numba reads NUMBA_NUM_THREADS at import; a bad value is reported as one line.
 from . import _env  # noqa: F401, I001
 
-# the layers bottom up: the robot, the laws, the triggers (registering themselves), the
-# front doors and their results, fleets, studies
-from .model import Limits
-from .errors import ConfigError, EtnavError, GainBoundError, GainBoundWarning, ValidationError
-from .laws import Efimov, Gains, Law
-from .triggers import Continuous, EventTriggered, Periodic, SampledTrigger, Trigger
-from .results import SimulationResult, Status, Trajectory
-from .simulate import default_t_max, initial_pose, simulate
-from .fleet import (
-    FleetResult,
-    GilbertElliott,
-    Link,
-    Mission,
-    MissionStatus,
-    Network,
-    Scenario,
-    builtin_scenarios,
-    load_scenario,
-    simulate_fleet,
-)
+import importlib
+import sys
+import types
+
 from ._version import __version__
-from .study.reproduce import ReproduceReport, reproduce
-from .study.robustness import robustness_sweep
-from .study.settings import Priority, SweepSettings
-from .study.sweep import SweepResult, sweep
-from . import fleet, laws, model, registry, study, triggers
+from .errors import ConfigError, EtnavError, GainBoundError, GainBoundWarning, ValidationError
+
+# Everything else loads on first use (PEP 562 ``__getattr__`` below), so that ``import
+# etnav`` and ``etnav --help`` do not pay for Numba, SciPy and pandas: public name ->
+# the module that defines it (the layers bottom up: the robot, the laws, the triggers,
+# the front doors and their results, fleets, studies).
+_LAZY = {
+    "Limits": "etnav.model",
+    **dict.fromkeys(("Efimov", "Gains", "Law"), "etnav.laws"),
+    **dict.fromkeys(("Continuous", "EventTriggered", "Periodic", "SampledTrigger", "Trigger"),
+                    "etnav.triggers"),
+    **dict.fromkeys(("SimulationResult", "Status", "Trajectory"), "etnav.results"),
+    **dict.fromkeys(("default_t_max", "initial_pose", "simulate"), "etnav.simulate"),
+    **dict.fromkeys(("FleetResult", "GilbertElliott", "Link", "Mission", "MissionStatus",
+                     "Network", "Scenario", "builtin_scenarios", "load_scenario",
+                     "simulate_fleet"), "etnav.fleet"),
+    **dict.fromkeys(("ReproduceReport", "reproduce"), "etnav.study.reproduce"),
+    "robustness_sweep": "etnav.study.robustness",
+    **dict.fromkeys(("Priority", "SweepSettings"), "etnav.study.settings"),
+    **dict.fromkeys(("SweepResult", "sweep"), "etnav.study.sweep"),
+}
+#: Subpackages and modules reachable as attributes (``etnav.fleet``), imported on demand.
+_SUBMODULES = ("fleet", "laws", "model", "registry", "study", "triggers")
 
 __all__ = [  # noqa: RUF022  (grouped by kind, sorted within each group)
     # front doors
@@ -102,13 +104,40 @@ _MOVED = {
 
 
 def __getattr__(name: str) -> object:
-    # PEP 562: only called for names the module does not have
+    # PEP 562: only called for names the module does not have (yet)
+    home = _LAZY.get(name)
+    if home is not None:
+        value = getattr(importlib.import_module(home), name)
+        globals()[name] = value  # once: later look-ups are plain attributes
+        return value
+    if name in _SUBMODULES:
+        return importlib.import_module(f"{__name__}.{name}")
     where = _MOVED.get(name)
     if where is None:
         raise AttributeError(f"module 'etnav' has no attribute {name!r}")
-    import importlib
     import warnings
 
     warnings.warn(f"etnav.{name} moved to {where}.{name}; the top-level alias goes in the "
                   "next release", DeprecationWarning, stacklevel=2)
     return getattr(importlib.import_module(where), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """The module type of ``etnav``: ``etnav.simulate`` stays the function.
+
+    Importing the submodule :mod:`etnav.simulate` makes Python set the package's
+    attribute ``simulate`` to that module; eager imports used to bind the function over
+    it right after, and this keeps it so now that the function loads on demand.
+    """
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if name == "simulate" and isinstance(value, types.ModuleType):
+            value = value.simulate  # type: ignore[attr-defined]
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -12,15 +12,18 @@ True
 
 Adding a law or a trigger is one file plus one line, ``register_law("name", MyLaw)`` or
 ``register_trigger("name", MyTrigger)`` (see ``docs/developer.md``). The built-ins
-register themselves when :mod:`etnav.laws` and :mod:`etnav.triggers` are imported, which
-``etnav/__init__.py`` does before any submodule (this one included) can be used; this
-module imports nothing of etnav but its errors, so that those modules can use it without
+register themselves when :mod:`etnav.laws` and :mod:`etnav.triggers` are imported; every
+function here imports those two first (:func:`_builtins`), so the built-ins are listed
+however lazily ``etnav`` was imported. This module imports nothing of etnav at its top
+but its errors (the two packages by name, at run time), so that they can use it without
 an import loop.
 """
 
 from __future__ import annotations
 
+import importlib
 import inspect
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -31,6 +34,14 @@ __all__ = ["get_law", "get_trigger", "law_parameters", "laws", "register_law",
 
 _LAWS: dict[str, Callable[..., Any]] = {}
 _TRIGGERS: dict[str, Callable[..., Any]] = {}
+
+
+def _builtins() -> None:
+    """Import the packages whose modules register the built-in laws and triggers (a
+    package being imported is in ``sys.modules`` already: no recursion)."""
+    for module in ("etnav.laws", "etnav.triggers"):
+        if module not in sys.modules:
+            importlib.import_module(module)
 
 
 def _register(table: dict[str, Callable[..., Any]], kind: str, name: str,
@@ -51,16 +62,19 @@ def register_law(name: str, factory: Callable[..., Any], *, replace: bool = Fals
 
     Registering the same factory again is a no-op; another factory under a taken name is
     a :class:`ValidationError` unless ``replace``."""
+    _builtins()
     _register(_LAWS, "law", name, factory, replace)
 
 
 def register_trigger(name: str, factory: Callable[..., Any], *, replace: bool = False) -> None:
     """Register a trigger: ``factory(**params)`` builds it (usually its class)."""
+    _builtins()
     _register(_TRIGGERS, "trigger", name, factory, replace)
 
 
 def _get(table: dict[str, Callable[..., Any]], kind: str, name: str, params: dict[str, Any]
          ) -> Any:
+    _builtins()
     if name not in table:
         raise ValidationError(kind, name, f"one of {', '.join(sorted(table))}")
     factory = table[name]
@@ -83,11 +97,13 @@ def get_trigger(name: str, **params: Any) -> Any:
 
 def laws() -> dict[str, Callable[..., Any]]:
     """Registered laws, name -> factory (a copy)."""
+    _builtins()
     return dict(_LAWS)
 
 
 def triggers() -> dict[str, Callable[..., Any]]:
     """Registered triggers, name -> factory (a copy)."""
+    _builtins()
     return dict(_TRIGGERS)
 
 
@@ -114,6 +130,7 @@ def _parameters(factory: Callable[..., Any]) -> tuple[str, ...]:
 def law_parameters(name: str) -> tuple[str, ...]:
     """Names of the parameters of the law registered as ``name`` (what
     :func:`get_law`, ``etnav simulate --param`` and a scenario's ``[controller]`` take)."""
+    _builtins()
     if name not in _LAWS:
         raise ValidationError("controller", name, f"one of {', '.join(sorted(_LAWS))}")
     return _parameters(_LAWS[name])
@@ -122,6 +139,7 @@ def law_parameters(name: str) -> tuple[str, ...]:
 def trigger_parameters(name: str) -> tuple[str, ...]:
     """Names of the parameters of the trigger registered as ``name`` (what
     :func:`get_trigger`, ``etnav simulate --tparam`` and a scenario's ``[trigger]`` take)."""
+    _builtins()
     if name not in _TRIGGERS:
         raise ValidationError("trigger", name, f"one of {', '.join(sorted(_TRIGGERS))}")
     return _parameters(_TRIGGERS[name])

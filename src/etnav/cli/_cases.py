@@ -7,7 +7,6 @@ import io
 from pathlib import Path
 from typing import Any
 
-from ..config import decode_utf8
 from ..errors import ConfigError, ValidationError
 
 #: The pose columns of a ``--cases`` file: one of these sets, complete (or the same
@@ -43,6 +42,8 @@ def read_cases(path: Path, cli: set[str], known: tuple[str, ...]
     ConfigError
         Anything malformed about the file: the CLI exits with code 2, running nothing.
     """
+    from ..config import decode_utf8  # NumPy: not at the import of the commands
+
     if path.is_dir():
         raise ConfigError("--cases", str(path), "a CSV file, not a folder")
     try:

@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .._validate import check_real
 from .app import check_out_file
 
 __all__ = ["check_video", "write_fleet_video", "write_run_video"]
@@ -14,6 +13,8 @@ __all__ = ["check_video", "write_fleet_video", "write_run_video"]
 
 def check_video(mp4: str | None, fps: float) -> Path | None:
     """The validated ``--mp4`` path (``None`` without one); ``--fps`` must be > 0."""
+    from .._validate import check_real  # NumPy: not at the import of the commands
+
     check_real("--fps", fps, low=0.0)
     if mp4 is None:
         return None

@@ -6,25 +6,23 @@ import json
 import math
 import warnings
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 
 from .. import registry
 from .._atomic import atomic_path
-from .._validate import check_choice, check_real
 from ..errors import GainBoundWarning, ValidationError
-from ..laws import Efimov
-from ..model.limits import Limits
-from ..simulate import initial_pose, simulate
 from ._cases import parse_cell, read_cases
 from ._output import TABLE_SUFFIXES, rows_table, with_controller, write_table
-from ._stages import stage_args as _stage_args
-from ._stages import with_stages as _with_stages
-from ._table import print_table as _print_table
 from ._video import check_video, write_run_video
 from .app import check_out_file, command, fail
+
+if TYPE_CHECKING:
+    import numpy as np
+
+# NumPy, the engines and the stages are imported inside the functions that run them, so
+# that ``etnav --help`` and the registration of this command stay cheap (issue: cold start).
 
 #: Columns accepted in every ``--cases`` file (the option names, with ``-`` as ``_``);
 #: the parameters of the registered laws and triggers are columns too, by their names
@@ -43,6 +41,14 @@ _TRIG_OPTS = {"alpha": "alpha", "gamma": "gamma", "rate": "rate_hz"}
 #: Not columns by their parameter name: ``rate`` is the trigger's ``rate_hz``, and a
 #: ``gamma`` column is the trigger's (the event trigger sets the weight of the law's V).
 _NOT_COLUMNS = ("rate_hz",)
+
+
+def simulate(*args: Any, **kwargs: Any) -> Any:
+    """:func:`etnav.simulate`, imported on the first call (the engines are not needed to
+    register the command or print its help)."""
+    from ..simulate import simulate as run
+
+    return run(*args, **kwargs)
 
 
 def case_columns() -> tuple[str, ...]:
@@ -76,6 +82,11 @@ def parse_pairs(option: str, texts: list[str] | None) -> dict[str, float]:
 
 def _pose(o: dict[str, Any]) -> np.ndarray:
     """Initial pose from ``x, y, theta`` (rad) or ``distance, heading`` (deg)."""
+    import numpy as np
+
+    from .._validate import check_real
+    from ..simulate import initial_pose
+
     xyz = [o.get(k) for k in ("x", "y", "theta")]
     if any(v is not None for v in xyz):
         if o.get("distance") is not None or o.get("heading") is not None:
@@ -106,6 +117,8 @@ def _named(o: dict[str, Any], own: set[str], row: bool
     not apply is an error when it is in ``own`` (given for this run or row) and skipped
     otherwise (a command-line default for the rows of a ``--cases`` file that use it).
     """
+    from .._validate import check_choice
+
     prefix = "" if row else "--"
     ctrl = str(o.get("controller") or "efimov")
     trig = str(o.get("trigger") or "event")
@@ -172,6 +185,10 @@ def _build(o: dict[str, Any], own: set[str] | None = None, row: bool = False
            ) -> dict[str, Any]:
     """Validated simulate() arguments from option values (None = default); ``own``: the
     keys given for this run (default: every key with a value)."""
+    from .._validate import check_choice, check_real
+    from ..model.limits import Limits
+    from ._stages import stage_args as _stage_args
+
     if own is None:
         own = {k for k, v in o.items() if v is not None}
     ctrl, lp, trig, tp = _named(o, own, row)
@@ -196,6 +213,10 @@ def _build(o: dict[str, Any], own: set[str] | None = None, row: bool = False
 def _goal(o: dict[str, Any]) -> np.ndarray | None:
     """The waypoint from ``--goal X Y`` or the ``goal_x, goal_y`` columns (both or
     neither), world frame, m; None for the origin."""
+    import numpy as np
+
+    from .._validate import check_real
+
     g = o.get("goal")
     gx, gy = (o.get("goal_x"), o.get("goal_y")) if g is None else g
     if gx is None and gy is None:
@@ -208,6 +229,8 @@ def _goal(o: dict[str, Any]) -> np.ndarray | None:
 def _gain_warnings(args: dict[str, Any], strict: bool) -> list[str]:
     """(7)-(8) of the efimov law's gains, in words (``strict``: an error); other laws
     have no such check."""
+    from ..laws import Efimov
+
     law = args["controller"]
     if not isinstance(law, Efimov):
         return []
@@ -258,6 +281,9 @@ def simulate_cmd(
     trajectory: Annotated[str | None, typer.Option(help="Write the run's tick and dense trajectory, told apart by a kind column (.parquet or .csv).")] = None,  # noqa: E501
 ) -> None:
     """Simulate one robot regulated to a waypoint (the origin, or --goal), or a CSV batch."""
+    from ..laws import Efimov
+    from ._table import print_table as _print_table
+
     opts: dict[str, Any] = {
             "distance": distance, "heading": heading, "x": x, "y": y, "theta": theta,
             "controller": controller, "param": parse_pairs("--param", param) or None,
@@ -363,6 +389,8 @@ def simulate_cmd(
 
 def _summary(res: Any, args: dict[str, Any]) -> dict[str, Any]:
     """The JSON summary of run 0, with the waypoint when it is not the origin."""
+    from ._stages import with_stages as _with_stages
+
     out = _with_stages(with_controller(res.summary(0), res.controller), res, args)
     if "goal" in args:
         out["goal"] = [float(v) for v in args["goal"]]
