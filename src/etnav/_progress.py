@@ -1,5 +1,7 @@
 """The one progress bar of etnav's long runs (sweep chunks, fleet runs, robustness
-cells): a Rich bar on stderr, so that stdout carries only the results."""
+cells): a Rich bar on stderr, so that stdout carries only the results, with the time
+elapsed and the estimated time remaining. Commands draw it only where stderr is a
+terminal (:func:`on_terminal`), never into a pipe or a log file."""
 
 from __future__ import annotations
 
@@ -33,8 +35,10 @@ def progress_bar(enabled: bool, *, counts: bool = False) -> Any:
         Progress,
         TextColumn,
         TimeElapsedColumn,
+        TimeRemainingColumn,
     )
 
     middle = MofNCompleteColumn() if counts else TextColumn("{task.fields[info]}")
     return Progress(TextColumn("{task.description}"), BarColumn(), middle, TimeElapsedColumn(),
-                    console=Console(stderr=True), disable=not enabled, transient=False)
+                    TextColumn("eta"), TimeRemainingColumn(), console=Console(stderr=True),
+                    disable=not enabled, transient=False)

@@ -10,7 +10,8 @@ import typer
 
 from .._atomic import atomic_path, atomic_write_text
 from .._manifest import write_manifest
-from .._progress import progress_bar
+from .._progress import on_terminal, progress_bar
+from ._compile import compile_notice
 from ._output import fmt, with_controller
 from ._video import check_video, write_fleet_video
 from .app import check_out_folder, command, fail
@@ -82,8 +83,9 @@ def fleet(
         tmax = sc.t_max if sc.t_max is not None else float(np.max(default_t_max(
             [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max)))
         results = {}
-        # as in 0.1.1: drawn unless --quiet (on a pipe, Rich writes the last state)
-        prog = progress_bar(not quiet)
+        compile_notice("fleet")
+        # drawn unless --quiet, and only where stderr is a terminal (not in pipes or logs)
+        prog = progress_bar(on_terminal(not quiet))
         with prog:
             for label, trig in runs:
                 task = prog.add_task(f"{sc.name} ({label})", total=float(np.max(tmax)),
@@ -254,7 +256,8 @@ def robustness(
         ls, ds = floats("loss", loss), floats("delay", delay)
         if out.exists() and not out.is_dir():
             fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
-        prog = progress_bar(not quiet)
+        compile_notice("fleet")
+        prog = progress_bar(on_terminal(not quiet))
         task = prog.add_task(f"robustness {sc.name}", total=1.0, info="")
         with prog, warnings.catch_warnings():
             warnings.showwarning = show

@@ -342,6 +342,7 @@ def simulate_cmd(
         return
     args = _build(opts)
     problems = _gain_warnings(args, strict)
+    _notice(args)
     res = simulate(record=plot_path is not None or video is not None or bag_path is not None
                    or traj_path is not None, **args)
     if out_path is not None:
@@ -387,6 +388,13 @@ def simulate_cmd(
             typer.echo(f"saved {saved}")
 
 
+def _notice(args: dict[str, Any]) -> bool:
+    """The first-run compile notice, for a sampled trigger (the compiled engine)."""
+    from ._compile import compile_notice
+
+    return getattr(args["trigger"], "rate_hz", None) is not None and compile_notice("simulate")
+
+
 def _summary(res: Any, args: dict[str, Any]) -> dict[str, Any]:
     """The JSON summary of run 0, with the waypoint when it is not the origin."""
     from ._stages import with_stages as _with_stages
@@ -416,6 +424,7 @@ def _run_cases(path: Path, defaults: dict[str, Any], strict: bool,
     rows, required = read_cases(path, cli, case_columns())
     n_bad = 0
     frames: list[Any] = []
+    noticed = False
     for i, row in enumerate(rows, start=1):
         try:
             o = dict(defaults)
@@ -440,6 +449,8 @@ def _run_cases(path: Path, defaults: dict[str, Any], strict: bool,
             # is a default for the rows whose law or trigger uses it
             args = _build(o, own, row=True)
             problems = _gain_warnings(args, strict)
+            if i == 1 or not noticed:
+                noticed = _notice(args)
             res = simulate(**args)
             out = {"row": i, **_summary(res, args), "warnings": problems}
             if out_path is not None:

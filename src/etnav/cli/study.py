@@ -9,6 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from .._progress import on_terminal
+from ._compile import compile_notice
 from .app import check_out_file, check_out_folder, command, fail
 
 
@@ -65,6 +66,7 @@ def tune(
     out_path = None if out is None else check_out_file("--out", out, (".parquet", ".csv"))
     store_path = None if store is None else check_out_folder("--store", store)
     s = _with_w_c(_settings(settings, distances=distance, headings_deg=heading), w_c)
+    compile_notice("simulate")
     res = sweep(s, store=store_path, scheduler=scheduler, local_cluster=local_cluster,
                 progress=on_terminal(not quiet))
     cols = ["d", "heading_deg", "priority", "controller", "k1", "k2", "eta", "alpha", "gamma",
@@ -114,6 +116,7 @@ def reproduce(
     def note(message: str) -> None:
         typer.echo(message, err=True)
 
+    compile_notice("simulate")
     try:
         rep = run(out, _settings(settings) if settings is not None else None,
                   scheduler=scheduler, local_cluster=local_cluster,

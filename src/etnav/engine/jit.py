@@ -10,11 +10,12 @@ then pays the compile time, but nothing breaks.
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import numba as nb
 
-__all__ = ["CACHE"]
+__all__ = ["CACHE", "is_cached"]
 
 
 def _probe() -> int:  # pragma: no cover - compiled only if caching works
@@ -38,3 +39,14 @@ def _cache_available() -> bool:
 
 #: True where Numba's disk cache is usable (see the module docstring).
 CACHE: bool = _cache_available()
+
+
+def is_cached(dispatcher: object) -> bool:
+    """Whether Numba's disk cache holds compiled code of ``dispatcher`` (a
+    ``cache=True`` function): its index file (``<module>.<function>-<line>.pyXY.nbi``,
+    in ``__pycache__`` beside the source or under ``NUMBA_CACHE_DIR``) exists. False
+    without a disk cache. An index does not promise every specialisation (a new type
+    signature still compiles), so callers use it to warn, never to decide results."""
+    cache = getattr(dispatcher, "_cache", None)
+    path = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    return CACHE and isinstance(path, str) and os.path.exists(path)

@@ -1,0 +1,33 @@
+"""The notice of a command's first run after install: Numba compiles the engine then."""
+
+from __future__ import annotations
+
+import typer
+
+__all__ = ["compile_notice"]
+
+#: What a cold start compiles and about how long it takes, s (the median of
+#: ``benchmarks/startup.py`` on a 2-core machine: cold minus warm first run, rounded up).
+_ENGINES = {
+    "simulate": ("etnav.engine.kernel", "run_batch", "the single-robot engine", 40),
+    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 60),
+}
+
+
+def compile_notice(engine: str) -> bool:
+    """Say on stderr that this run compiles ``engine`` (``"simulate"`` or ``"fleet"``)
+    and roughly how long that takes, when Numba's disk cache has no code for it yet
+    (the first run after install, or a fresh ``NUMBA_CACHE_DIR``). Returns whether it
+    said so."""
+    import importlib
+
+    from ..engine.jit import CACHE, is_cached
+
+    module, name, what, seconds = _ENGINES[engine]
+    if is_cached(getattr(importlib.import_module(module), name)):
+        return False
+    where = ("this run only: Numba cannot write its cache" if not CACHE else
+             "once: later runs load it from Numba's cache")
+    typer.echo(f"etnav: compiling {what} (first run after install; about {seconds} s, "
+               f"{where})", err=True)
+    return True
