@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
+import types
+from collections.abc import Iterator
+from typing import Any
+
 import typer
 
-__all__ = ["compile_notice"]
+__all__ = ["compile_notice", "compile_timer"]
 
 #: What a cold start compiles and about how long it takes, s (the median of
 #: ``benchmarks/startup.py`` on a 2-core machine: cold minus warm first run, rounded up).
@@ -31,3 +36,17 @@ def compile_notice(engine: str) -> bool:
     typer.echo(f"etnav: compiling {what} (first run after install; about {seconds} s, "
                f"{where})", err=True)
     return True
+
+
+@contextlib.contextmanager
+def compile_timer() -> Iterator[Any]:
+    """Measure the time Numba spends compiling (or loading from its cache) inside the
+    block: yields an object whose ``seconds`` is set on exit (0 when nothing compiled);
+    nested compilations count once (Numba's ``TimingListener``)."""
+    from numba.core import event
+
+    box = types.SimpleNamespace(seconds=0.0)
+    listener = event.TimingListener()
+    with event.install_listener("numba:compile", listener):
+        yield box
+    box.seconds = float(listener.duration) if listener.done else 0.0

@@ -11,7 +11,7 @@ import typer
 from .._atomic import atomic_path, atomic_write_text
 from .._manifest import write_manifest
 from .._progress import on_terminal, progress_bar
-from ._compile import compile_notice
+from ._compile import compile_notice, compile_timer
 from ._output import fmt, with_controller
 from ._video import check_video, write_fleet_video
 from .app import check_out_folder, command, fail
@@ -31,6 +31,8 @@ _SHOW = (
     ("periodic_messages", "periodic controller's messages"),
     ("saved_vs_periodic", "messages saved vs periodic"),
     ("realtime_factor", "faster than real time"),
+    ("realtime_factor_no_compile", "  without compile time"),
+    ("compile_s", "compile / cache load (s)"),
 )
 
 
@@ -83,6 +85,7 @@ def fleet(
         tmax = sc.t_max if sc.t_max is not None else float(np.max(default_t_max(
             [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max)))
         results = {}
+        compile_s: dict[str, float] = {}
         compile_notice("fleet")
         # drawn unless --quiet, and only where stderr is a terminal (not in pipes or logs)
         prog = progress_bar(on_terminal(not quiet))
@@ -94,13 +97,21 @@ def fleet(
                 def cb(t: float, active: int, task: Any = task) -> None:
                     prog.update(task, completed=t, info=f"{active} robots active")
 
-                results[label] = sc.run(trigger=trig, seed=seed, record=record, progress=cb)
+                with compile_timer() as compiled:
+                    results[label] = sc.run(trigger=trig, seed=seed, record=record,
+                                            progress=cb)
+                compile_s[label] = compiled.seconds
                 prog.update(task, completed=float(np.max(tmax)))
         main = results[runs[0][0]]
         summary = with_controller(
             main.summary(results.get("periodic") if len(runs) > 1 else None),
             "efimov" if sc.controller is None else sc.controller.name)
         summary["scenario"] = sc.name
+        # the engine's own speed: wall time less Numba's compile (or cache load) time
+        engine_s = main.wall_time - compile_s[runs[0][0]]
+        summary["compile_s"] = compile_s[runs[0][0]]
+        summary["realtime_factor_no_compile"] = (main.sim_time / engine_s if engine_s > 0
+                                                 else None)
         if out_dir is not None:
             _write(out_dir, sc.name, results, runs[0][0], summary, animation)
             from ..fleet.scenario import builtin_scenarios
