@@ -7,7 +7,8 @@ from typing import Any
 
 from .._atomic import atomic_path
 
-__all__ = ["TABLE_SUFFIXES", "fmt", "rows_table", "with_controller", "write_table"]
+__all__ = ["TABLE_SUFFIXES", "fmt", "number_list", "rows_table", "with_controller",
+           "write_table"]
 
 #: The table formats of ``--out`` and ``--trajectory``.
 TABLE_SUFFIXES = (".csv", ".parquet")
@@ -57,3 +58,26 @@ def write_table(path: Path, df: Any) -> None:
             df.to_parquet(temp, index=False)
         else:
             df.to_csv(temp, index=False)
+
+
+def number_list(option: str, values: list[str] | None) -> list[float] | None:
+    """The numbers of a list option, given repeated, as comma lists, or both
+    (``--loss 0 --loss 0.1,0.2`` is ``[0, 0.1, 0.2]``): the one style of list options of
+    every command. None when the option is not given."""
+    from ..errors import ValidationError
+
+    if not values:
+        return None
+    out: list[float] = []
+    for text in values:
+        for item in str(text).split(","):
+            if not item.strip():
+                continue
+            try:
+                out.append(float(item))
+            except ValueError:
+                raise ValidationError(option, text, "numbers, repeated or comma separated "
+                                      "(0.5,2 or 0.5 --option 2)") from None
+    if not out:
+        raise ValidationError(option, ",".join(values), "at least one number")
+    return out

@@ -42,14 +42,14 @@ def fleet(
                                                  "(warehouse20, scale1000).")],
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON "
                                                           "object.")] = False,
-    out: Annotated[str | None, typer.Option(help="Folder for Parquet results, plots and "
-                                                 "the animation.")] = None,
+    out: Annotated[str | None, typer.Option("--out", "-o", help="Folder for Parquet results, "
+                                                 "plots and the animation.")] = None,
     compare: Annotated[bool, typer.Option(help="Also run the periodic controller on the "
                                                "same scenario (messages saved).")] = True,
     animation: Annotated[bool, typer.Option(help="Write the animation (GIF; MP4 where "
                                                  "ffmpeg exists) into --out.")] = True,
     seed: Annotated[int | None, typer.Option(help="Override the scenario's seed.")] = None,
-    quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg "
                                                  "comes with imageio-ffmpeg).")] = None,
     fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in "
@@ -236,10 +236,11 @@ def robustness(
     loss: Annotated[str, typer.Option(help="Loss rates, comma separated.")] = "0,0.1,0.2,0.3",
     delay: Annotated[str, typer.Option(help="Delays in s, comma separated.")] = "0,0.05,0.1,0.2",
     mean_burst: Annotated[float, typer.Option(help="Mean loss burst, ticks.")] = 4.0,
-    out: Annotated[Path, typer.Option(help="Folder: results (resumable), table and plot.")]
+    out: Annotated[Path, typer.Option("--out", "-o",
+                                      help="Folder: results (resumable), table and plot.")]
     = Path("robustness"),
     json_out: Annotated[bool, typer.Option("--json", help="Print the rows as JSON.")] = False,
-    quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Sweep loss rate x delay for a scenario; plot completion time and messages against
     them, periodic and event-triggered side by side.

@@ -145,7 +145,7 @@ def live(
     time_scale: Annotated[float, _SCALE] = 1.0,
     bag: Annotated[str | None, typer.Option(help="Record a ROS 2 bag into this new folder.")]
     = None,
-    port: Annotated[int | None, typer.Option(help="Router port (default: a free one).")]
+    port: Annotated[int | None, typer.Option(help="Router port.", show_default="a free one")]
     = None,
     timeout: Annotated[float, typer.Option(help="Wall-clock limit, s.")] = 600.0,
     secure: Annotated[bool, typer.Option(help="TLS, logins and access control, with a "

@@ -14,7 +14,7 @@ def report(
     folder: Annotated[str, typer.Argument(help="Output folder of etnav reproduce, compare, "
                                                "fleet --out or robustness --out.")],
     out: Annotated[str | None, typer.Option(
-        "--out", "-o", help="HTML file to write (default FOLDER/report.html).")] = None,
+        "--out", "-o", help="HTML file to write.", show_default="FOLDER/report.html")] = None,
 ) -> None:
     """Write one self-contained HTML page (opens offline) of an output folder: its
     tables beside the paper's values, interactive figures, settings, versions and the

@@ -241,42 +241,42 @@ def _gain_warnings(args: dict[str, Any], strict: bool) -> list[str]:
 
 @command("simulate")
 def simulate_cmd(
-    distance: Annotated[float | None, typer.Option(help="Initial distance to the waypoint, m (default 2).")] = None,  # noqa: E501
-    heading: Annotated[float | None, typer.Option(help="Initial heading error, deg, in [-180, 180] (default 90).")] = None,  # noqa: E501
+    distance: Annotated[float | None, typer.Option("--distance", "-d", help="Initial distance to the waypoint, m.", show_default="2")] = None,  # noqa: E501
+    heading: Annotated[float | None, typer.Option(help="Initial heading error, deg, in [-180, 180].", show_default="90")] = None,  # noqa: E501
     x: Annotated[float | None, typer.Option(help="Initial x, m (instead of --distance).")] = None,
     y: Annotated[float | None, typer.Option(help="Initial y, m.")] = None,
     theta: Annotated[float | None, typer.Option(help="Initial heading, rad.")] = None,
-    controller: Annotated[str | None, typer.Option(help="Control law, a registered name (default efimov, the paper's (5)).")] = None,  # noqa: E501
+    controller: Annotated[str | None, typer.Option(help="Control law, a registered name (efimov: the paper's (5)).", show_default="efimov")] = None,  # noqa: E501
     param: Annotated[list[str] | None, typer.Option(help="Law parameter NAME=VALUE (repeatable, or a comma list); efimov: k1, k2, eta, gamma.")] = None,  # noqa: E501
-    k1: Annotated[float | None, typer.Option(help="Gain k1 > 0 of efimov (default 2).")] = None,
-    k2: Annotated[float | None, typer.Option(help="Gain k2 > 0 of efimov (default 1.5).")] = None,
-    eta: Annotated[float | None, typer.Option(help="Gain eta > 0 of efimov (default 0.25).")] = None,  # noqa: E501
-    u1max: Annotated[float | None, typer.Option(help="Max linear speed, m/s (0.5).")] = None,
-    u2max: Annotated[float | None, typer.Option(help="Max turn rate, rad/s (1.65).")] = None,
-    trigger: Annotated[str | None, typer.Option(help="A registered trigger: continuous, periodic, event (default) or your own.")] = None,  # noqa: E501
+    k1: Annotated[float | None, typer.Option(help="Gain k1 > 0 of efimov.", show_default="2")] = None,  # noqa: E501
+    k2: Annotated[float | None, typer.Option(help="Gain k2 > 0 of efimov.", show_default="1.5")] = None,  # noqa: E501
+    eta: Annotated[float | None, typer.Option(help="Gain eta > 0 of efimov.", show_default="0.25")] = None,  # noqa: E501
+    u1max: Annotated[float | None, typer.Option(help="Max linear speed, m/s.", show_default="0.5")] = None,  # noqa: E501
+    u2max: Annotated[float | None, typer.Option(help="Max turn rate, rad/s.", show_default="1.65")] = None,  # noqa: E501
+    trigger: Annotated[str | None, typer.Option(help="A registered trigger: continuous, periodic, event or your own.", show_default="event")] = None,  # noqa: E501
     tparam: Annotated[list[str] | None, typer.Option(help="Trigger parameter NAME=VALUE (repeatable, or a comma list); event: alpha, gamma, rate_hz.")] = None,  # noqa: E501
-    alpha: Annotated[float | None, typer.Option(help="Event trigger alpha in (0, 1] (1).")] = None,
-    gamma: Annotated[float | None, typer.Option(help="Weight gamma > 0 of V (1).")] = None,
-    rate: Annotated[float | None, typer.Option(help="Tick rate, Hz (5).")] = None,
-    eps: Annotated[float | None, typer.Option(help="Target radius, m (0.1).")] = None,
-    stop: Annotated[str | None, typer.Option(help="crossing (exact) or tick.")] = None,
-    t_max: Annotated[float | None, typer.Option("--t-max", help="Time limit, s.")] = None,
+    alpha: Annotated[float | None, typer.Option(help="Event trigger alpha in (0, 1].", show_default="1")] = None,  # noqa: E501
+    gamma: Annotated[float | None, typer.Option(help="Weight gamma > 0 of V.", show_default="1")] = None,  # noqa: E501
+    rate: Annotated[float | None, typer.Option(help="Tick rate, Hz.", show_default="5")] = None,
+    eps: Annotated[float | None, typer.Option(help="Target radius, m.", show_default="0.1")] = None,
+    stop: Annotated[str | None, typer.Option(help="crossing (exact) or tick.", show_default="crossing")] = None,  # noqa: E501
+    t_max: Annotated[float | None, typer.Option("--t-max", help="Time limit, s.", show_default="a cap from the distance and the limits, with a stall rule")] = None,  # noqa: E501
     strict: Annotated[bool, typer.Option(help="Gains violating (7)/(8) are an error (efimov).")] = False,  # noqa: E501
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     cases: Annotated[Path | None, typer.Option(help="CSV of runs, one per row; columns are option names and law/trigger parameters.")] = None,  # noqa: E501
     plot: Annotated[str | None, typer.Option(help="Save path, heading error, V and controls (PNG, SVG, PDF...).")] = None,  # noqa: E501
-    noise_xy: Annotated[float | None, typer.Option("--noise-xy", help="Sensor: std of the position noise on x and y, m (0).")] = None,  # noqa: E501
-    noise_theta: Annotated[float | None, typer.Option("--noise-theta", help="Sensor: std of the heading noise, rad (0).")] = None,  # noqa: E501
-    p_drop: Annotated[float | None, typer.Option("--p-drop", help="Sensor: probability in [0, 1) that a tick brings no measurement (0).")] = None,  # noqa: E501
-    delay: Annotated[float | None, typer.Option(help="Actuator: input delay, s (0).")] = None,
-    disturbance: Annotated[str | None, typer.Option(help="Actuator: bound of the uniform velocity disturbance, D or D1,D2 (m/s, rad/s) (0).")] = None,  # noqa: E501
-    slip: Annotated[str | None, typer.Option(help="Actuator: scale factor on u1 and u2, S or S1,S2 (1).")] = None,  # noqa: E501
-    observer: Annotated[str | None, typer.Option(help="none (the measurement), predictor or ekf (none).")] = None,  # noqa: E501
-    seed: Annotated[int | None, typer.Option(help="Seed of the stages' random numbers (0).")] = None,  # noqa: E501
+    noise_xy: Annotated[float | None, typer.Option("--noise-xy", help="Sensor: std of the position noise on x and y, m.", show_default="0")] = None,  # noqa: E501
+    noise_theta: Annotated[float | None, typer.Option("--noise-theta", help="Sensor: std of the heading noise, rad.", show_default="0")] = None,  # noqa: E501
+    p_drop: Annotated[float | None, typer.Option("--p-drop", help="Sensor: probability in [0, 1) that a tick brings no measurement.", show_default="0")] = None,  # noqa: E501
+    delay: Annotated[float | None, typer.Option(help="Actuator: input delay, s.", show_default="0")] = None,  # noqa: E501
+    disturbance: Annotated[str | None, typer.Option(help="Actuator: bound of the uniform velocity disturbance, D or D1,D2 (m/s, rad/s).", show_default="0")] = None,  # noqa: E501
+    slip: Annotated[str | None, typer.Option(help="Actuator: scale factor on u1 and u2, S or S1,S2.", show_default="1")] = None,  # noqa: E501
+    observer: Annotated[str | None, typer.Option(help="none (the measurement), predictor or ekf.", show_default="none")] = None,  # noqa: E501
+    seed: Annotated[int | None, typer.Option(help="Seed of the stages' random numbers.", show_default="0")] = None,  # noqa: E501
     mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg comes with imageio-ffmpeg).")] = None,  # noqa: E501
     fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in real time).")] = 10.0,  # noqa: E501
     bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this new folder (rosbag2, MCAP; docs/ros.md).")] = None,  # noqa: E501
-    goal: Annotated[tuple[float, float] | None, typer.Option(metavar="X Y", help="Waypoint in the world frame, m (default 0 0); --x/--y are world coordinates, --distance/--heading relative to it.")] = None,  # noqa: E501
+    goal: Annotated[tuple[float, float] | None, typer.Option(metavar="X Y", help="Waypoint in the world frame, m; --x/--y are world coordinates, --distance/--heading relative to it.", show_default="0 0")] = None,  # noqa: E501
     out: Annotated[str | None, typer.Option("--out", "-o", help="Write the runs as a table, one row each with its inputs (.parquet or .csv).")] = None,  # noqa: E501
     trajectory: Annotated[str | None, typer.Option(help="Write the run's tick and dense trajectory, told apart by a kind column (.parquet or .csv).")] = None,  # noqa: E501
 ) -> None:

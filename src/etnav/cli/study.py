@@ -10,6 +10,7 @@ import typer
 
 from .._progress import on_terminal
 from ._compile import compile_notice
+from ._output import number_list
 from .app import check_out_file, check_out_folder, command, fail
 
 
@@ -40,11 +41,12 @@ _Settings = Annotated[Path | None, typer.Option(
 
 @command()
 def tune(
-    distance: Annotated[list[float] | None, typer.Option(
-        "--distance", "-d", help="Initial distance(s) d, m (repeat; default 0.5 2 5).")] = None,
-    heading: Annotated[list[float] | None, typer.Option(
-        "--heading", help="Initial heading error(s), deg (repeat; default 5..175 by 10).")
-    ] = None,
+    distance: Annotated[list[str] | None, typer.Option(
+        "--distance", "-d", help="Initial distance(s) d, m (repeat, or a comma list).",
+        show_default="0.5,2,5")] = None,
+    heading: Annotated[list[str] | None, typer.Option(
+        "--heading", help="Initial heading error(s), deg (repeat, or a comma list).",
+        show_default="5..175 by 10")] = None,
     settings: _Settings = None,
     w_c: Annotated[float | None, typer.Option(
         "--w-c", help="Communication weight for every priority.")] = None,
@@ -65,7 +67,8 @@ def tune(
     # outputs are checked before the sweep, so a bad name does not cost the sweep
     out_path = None if out is None else check_out_file("--out", out, (".parquet", ".csv"))
     store_path = None if store is None else check_out_folder("--store", store)
-    s = _with_w_c(_settings(settings, distances=distance, headings_deg=heading), w_c)
+    s = _with_w_c(_settings(settings, distances=number_list("--distance", distance),
+                            headings_deg=number_list("--heading", heading)), w_c)
     compile_notice("simulate")
     res = sweep(s, store=store_path, scheduler=scheduler, local_cluster=local_cluster,
                 progress=on_terminal(not quiet))
