@@ -4,8 +4,8 @@ and ``--help`` (docs/user-guide.md, "Command-line conventions")."""
 from __future__ import annotations
 
 import re
+from typing import Any
 
-import click
 import pytest
 import typer
 from typer.testing import CliRunner
@@ -20,12 +20,15 @@ COMMANDS = ("simulate", "fleet", "robustness", "tune", "reproduce", "report", "s
             "robot", "live")
 
 
-def _commands() -> dict[str, click.Command]:
+def _commands() -> dict[str, Any]:
     return dict(typer.main.get_command(app).commands)  # type: ignore[attr-defined]
 
 
-def _options(cmd: click.Command) -> list[click.Option]:
-    return [p for p in cmd.params if isinstance(p, click.Option)]
+def _options(cmd: Any) -> list[Any]:
+    # by kind, not by class: Typer may vendor its own click
+    opts = [p for p in cmd.params if p.param_type_name == "option"]
+    assert opts, cmd.name
+    return opts
 
 
 def test_every_command_is_walked():
@@ -94,3 +97,12 @@ def test_tune_accepts_both_list_styles(monkeypatch):
                  ["-d", "0.5", "-d", "2", "-d", "5", "--heading", "10", "--heading", "20"]):
         CliRunner().invoke(app, ["tune", *argv])
     assert seen[0] == seen[1] == {"distances": [0.5, 2.0, 5.0], "headings_deg": [10.0, 20.0]}
+
+
+@pytest.mark.parametrize("argv", [["simulate", "--fps", "5"],
+                                  ["fleet", "warehouse20", "--fps", "5"],
+                                  ["fleet", "warehouse20", "--no-animation"]])
+def test_an_option_that_does_not_apply_is_an_error(argv):
+    res = CliRunner().invoke(app, argv)
+    assert res.exit_code == 2
+    assert "only with" in res.output

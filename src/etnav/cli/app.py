@@ -67,6 +67,33 @@ def command(name: str | None = None) -> Callable[[_F], _F]:
     return register
 
 
+def given(name: str) -> bool:
+    """Whether the option whose parameter is ``name`` was given on the command line (not
+    its default), for options that apply only with another one (``--fps`` with
+    ``--mp4``). False outside a command (a direct call from Python)."""
+    import typer.main
+
+    # Typer's own click (Typer may vendor one: then the click package is another)
+    current = getattr(typer.main, "get_current_context", None)
+    if current is None:
+        import click
+
+        current = click.get_current_context
+    ctx = current(silent=True)
+    if ctx is None:
+        return False
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name == "COMMANDLINE"
+
+
+def requires(option: str, name: str, other: str, present: bool) -> None:
+    """Raise when ``option`` (parameter ``name``) is given without ``other``, the option
+    it applies to (``present``: whether that one is given)."""
+    if given(name) and not present:
+        raise ValidationError(option, "given", f"{option} only with {other} (it does "
+                              f"nothing without it)")
+
+
 def _writable_folder(option: str, value: str, folder: Path) -> None:
     """Raise unless a file can be created in ``folder`` (tried, not guessed: ``os.access``
     says yes to root on a read-only file system)."""

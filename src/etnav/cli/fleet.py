@@ -14,7 +14,7 @@ from .._progress import on_terminal, progress_bar
 from ._compile import compile_notice, compile_timer
 from ._output import fmt, with_controller
 from ._video import check_video, write_fleet_video
-from .app import check_out_folder, command, fail
+from .app import check_out_folder, command, fail, requires
 
 _SHOW = (
     ("robots", "robots"), ("completed", "missions completed"),
@@ -72,6 +72,8 @@ def fleet(
             # checked before the run: a bad --out must not cost the run
             out_dir = check_out_folder("--out", out)
             _check_outputs(out, out_dir, _outputs(sc.name, [r[0] for r in runs], animation))
+        requires("--fps", "fps", "--mp4", mp4 is not None)
+        requires("--no-animation", "animation", "--out", out is not None)
         video = check_video(mp4, fps)
         if bag is not None:
             from ..ros.bag import check_bag_path

@@ -16,7 +16,7 @@ from ..errors import GainBoundWarning, ValidationError
 from ._cases import parse_cell, read_cases
 from ._output import TABLE_SUFFIXES, rows_table, with_controller, write_table
 from ._video import check_video, write_run_video
-from .app import check_out_file, command, fail
+from .app import check_out_file, command, fail, requires
 
 if TYPE_CHECKING:
     import numpy as np
@@ -329,6 +329,7 @@ def simulate_cmd(
         plot_path = check_out_file("--plot", plot, _plot_suffixes())
     if mp4 is not None and cases is not None:
         raise ValidationError("--mp4", mp4, "--mp4 only for one run, not with --cases")
+    requires("--fps", "fps", "--mp4", mp4 is not None)
     video = check_video(mp4, fps)
     bag_path = None
     if bag is not None:
