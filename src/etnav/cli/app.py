@@ -75,10 +75,8 @@ def given(name: str) -> bool:
 
     # Typer's own click (Typer may vendor one: then the click package is another)
     current = getattr(typer.main, "get_current_context", None)
-    if current is None:
-        import click
-
-        current = click.get_current_context
+    if current is None:  # a Typer that uses the click package: typer.main imports it
+        current = typer.main.click.get_current_context  # type: ignore[attr-defined]
     ctx = current(silent=True)
     if ctx is None:
         return False
