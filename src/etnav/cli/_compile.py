@@ -11,11 +11,12 @@ import typer
 
 __all__ = ["compile_notice", "compile_timer"]
 
-#: What a cold start compiles and about how long it takes, s (the median of
-#: ``benchmarks/startup.py`` on a 2-core machine: cold minus warm first run, rounded up).
+#: What a cold start compiles and roughly how long it takes, s: cold minus warm first
+#: run of ``benchmarks/startup.py`` on a shared 2-core machine (docs/performance.md,
+#: "Cold start"), rounded; a fast desktop takes less.
 _ENGINES = {
-    "simulate": ("etnav.engine.kernel", "run_batch", "the single-robot engine", 40),
-    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 60),
+    "simulate": ("etnav.engine.kernel", "run_batch", "the single-robot engine", 20),
+    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 70),
 }
 
 
