@@ -310,8 +310,11 @@ def flat_columns(obj: Any, n: int, prefix: str) -> dict[str, Any]:
 
 def _column(v: Any, n: int) -> Any:
     """``v`` as a table column of length ``n``: numbers and per-run arrays as float64,
-    a string or a flag repeated, anything else as its text."""
-    if isinstance(v, str | bool | np.bool_) or v is None:
+    None (a setting that is off) as NaN, a string or a flag repeated, anything else as
+    its text."""
+    if v is None:
+        return np.full(n, np.nan)
+    if isinstance(v, str | bool | np.bool_):
         return [v] * n
     try:
         a = np.asarray(v, dtype=np.float64)
