@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
-__all__ = ["fmt", "with_controller"]
+from .._atomic import atomic_path
+
+__all__ = ["TABLE_SUFFIXES", "fmt", "number_list", "rows_table", "with_controller",
+           "write_table"]
+
+#: The table formats of ``--out`` and ``--trajectory``.
+TABLE_SUFFIXES = (".csv", ".parquet")
 
 
 def fmt(value: Any, spec: str = ".4g", *, unit: str = "", missing: str = "-") -> str:
@@ -30,4 +37,47 @@ def with_controller(summary: dict[str, Any], controller: str) -> dict[str, Any]:
         if k == "trigger":
             out["controller"] = controller
     out.setdefault("controller", controller)
+    return out
+
+
+def rows_table(frames: list[Any]) -> Any:
+    """One DataFrame of the rows of a batch: each a one-row DataFrame or a dict (an
+    invalid row); ``row`` first, columns a row lacks are empty."""
+    import pandas as pd
+
+    parts = [f if isinstance(f, pd.DataFrame) else pd.DataFrame([f]) for f in frames]
+    df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame({"row": []})
+    return df[["row", *(c for c in df.columns if c != "row")]]
+
+
+def write_table(path: Path, df: Any) -> None:
+    """Write ``df`` to ``path`` atomically, as Parquet or CSV by its suffix (checked
+    before the run by :func:`etnav.cli.app.check_out_file`)."""
+    with atomic_path(path) as temp:
+        if path.suffix.lower() == ".parquet":
+            df.to_parquet(temp, index=False)
+        else:
+            df.to_csv(temp, index=False)
+
+
+def number_list(option: str, values: list[str] | None) -> list[float] | None:
+    """The numbers of a list option, given repeated, as comma lists, or both
+    (``--loss 0 --loss 0.1,0.2`` is ``[0, 0.1, 0.2]``): the one style of list options of
+    every command. None when the option is not given."""
+    from ..errors import ValidationError
+
+    if not values:
+        return None
+    out: list[float] = []
+    for text in values:
+        for item in str(text).split(","):
+            if not item.strip():
+                continue
+            try:
+                out.append(float(item))
+            except ValueError:
+                raise ValidationError(option, text, "numbers, repeated or comma separated "
+                                      "(0.5,2 or 0.5 --option 2)") from None
+    if not out:
+        raise ValidationError(option, ",".join(values), "at least one number")
     return out

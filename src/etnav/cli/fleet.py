@@ -10,10 +10,11 @@ import typer
 
 from .._atomic import atomic_path, atomic_write_text
 from .._manifest import write_manifest
-from .._progress import progress_bar
+from .._progress import on_terminal, progress_bar
+from ._compile import compile_notice, compile_timer
 from ._output import fmt, with_controller
 from ._video import check_video, write_fleet_video
-from .app import check_out_folder, command, fail
+from .app import check_out_folder, command, fail, requires
 
 _SHOW = (
     ("robots", "robots"), ("completed", "missions completed"),
@@ -30,6 +31,8 @@ _SHOW = (
     ("periodic_messages", "periodic controller's messages"),
     ("saved_vs_periodic", "messages saved vs periodic"),
     ("realtime_factor", "faster than real time"),
+    ("realtime_factor_no_compile", "  without compile time"),
+    ("compile_s", "compile / cache load (s)"),
 )
 
 
@@ -39,14 +42,14 @@ def fleet(
                                                  "(warehouse20, scale1000).")],
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON "
                                                           "object.")] = False,
-    out: Annotated[str | None, typer.Option(help="Folder for Parquet results, plots and "
-                                                 "the animation.")] = None,
+    out: Annotated[str | None, typer.Option("--out", "-o", help="Folder for Parquet results, "
+                                                 "plots and the animation.")] = None,
     compare: Annotated[bool, typer.Option(help="Also run the periodic controller on the "
                                                "same scenario (messages saved).")] = True,
     animation: Annotated[bool, typer.Option(help="Write the animation (GIF; MP4 where "
                                                  "ffmpeg exists) into --out.")] = True,
     seed: Annotated[int | None, typer.Option(help="Override the scenario's seed.")] = None,
-    quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg "
                                                  "comes with imageio-ffmpeg).")] = None,
     fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in "
@@ -69,6 +72,8 @@ def fleet(
             # checked before the run: a bad --out must not cost the run
             out_dir = check_out_folder("--out", out)
             _check_outputs(out, out_dir, _outputs(sc.name, [r[0] for r in runs], animation))
+        requires("--fps", "fps", "--mp4", mp4 is not None)
+        requires("--no-animation", "animation", "--out", out is not None)
         video = check_video(mp4, fps)
         if bag is not None:
             from ..ros.bag import check_bag_path
@@ -82,8 +87,10 @@ def fleet(
         tmax = sc.t_max if sc.t_max is not None else float(np.max(default_t_max(
             [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max)))
         results = {}
-        # as in 0.1.1: drawn unless --quiet (on a pipe, Rich writes the last state)
-        prog = progress_bar(not quiet)
+        compile_s: dict[str, float] = {}
+        compile_notice("fleet")
+        # drawn unless --quiet, and only where stderr is a terminal (not in pipes or logs)
+        prog = progress_bar(on_terminal(not quiet))
         with prog:
             for label, trig in runs:
                 task = prog.add_task(f"{sc.name} ({label})", total=float(np.max(tmax)),
@@ -92,13 +99,21 @@ def fleet(
                 def cb(t: float, active: int, task: Any = task) -> None:
                     prog.update(task, completed=t, info=f"{active} robots active")
 
-                results[label] = sc.run(trigger=trig, seed=seed, record=record, progress=cb)
+                with compile_timer() as compiled:
+                    results[label] = sc.run(trigger=trig, seed=seed, record=record,
+                                            progress=cb)
+                compile_s[label] = compiled.seconds
                 prog.update(task, completed=float(np.max(tmax)))
         main = results[runs[0][0]]
         summary = with_controller(
             main.summary(results.get("periodic") if len(runs) > 1 else None),
             "efimov" if sc.controller is None else sc.controller.name)
         summary["scenario"] = sc.name
+        # the engine's own speed: wall time less Numba's compile (or cache load) time
+        engine_s = main.wall_time - compile_s[runs[0][0]]
+        summary["compile_s"] = compile_s[runs[0][0]]
+        summary["realtime_factor_no_compile"] = (main.sim_time / engine_s if engine_s > 0
+                                                 else None)
         if out_dir is not None:
             _write(out_dir, sc.name, results, runs[0][0], summary, animation)
             from ..fleet.scenario import builtin_scenarios
@@ -255,10 +270,11 @@ def robustness(
     reps: Annotated[int | None, typer.Option(
         help="Single robot: Monte Carlo repetitions per cell (default 10).")] = None,
     seed: Annotated[int | None, typer.Option(help="Single robot: seed (default 0).")] = None,
-    out: Annotated[Path, typer.Option(help="Folder: results (resumable), table and plot.")]
+    out: Annotated[Path, typer.Option("--out", "-o",
+                                      help="Folder: results (resumable), table and plot.")]
     = Path("robustness"),
     json_out: Annotated[bool, typer.Option("--json", help="Print the rows as JSON.")] = False,
-    quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Sweep loss rate x delay for a fleet SCENARIO, or (without one) the single-robot
     study: any grid over noise, dropouts, delay, disturbance and slip for chosen
@@ -317,7 +333,8 @@ def robustness(
         ls, ds = floats("loss", loss), floats("delay", delay)
         if out.exists() and not out.is_dir():
             fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
-        prog = progress_bar(not quiet)
+        compile_notice("fleet")
+        prog = progress_bar(on_terminal(not quiet))
         task = prog.add_task(f"robustness {sc.name}", total=1.0, info="")
         with prog, warnings.catch_warnings():
             warnings.showwarning = show

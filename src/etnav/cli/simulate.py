@@ -2,32 +2,32 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import warnings
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 
 from .. import registry
 from .._atomic import atomic_path
-from .._validate import check_choice, check_real
-from ..config import decode_utf8
-from ..errors import ConfigError, GainBoundWarning, ValidationError
-from ..laws import Efimov
-from ..model.limits import Limits
-from ..simulate import initial_pose, simulate
+from .._validate import check_choice
+from ..errors import GainBoundWarning, ValidationError
 from ..triggers.event import TIES
-from ._output import with_controller
+from ._cases import parse_cell, read_cases
+from ._output import TABLE_SUFFIXES, rows_table, with_controller, write_table
 from ._stages import stage_args as _stage_args
 from ._stages import with_stages as _with_stages
 from ._table import print_table as _print_table
 from ._video import check_video, write_run_video
-from .app import check_out_file, command, fail
+from .app import check_out_file, command, fail, requires
+
+if TYPE_CHECKING:
+    import numpy as np
+
+# NumPy, the engines and the stages are imported inside the functions that run them, so
+# that ``etnav --help`` and the registration of this command stay cheap (issue: cold start).
 
 #: Columns accepted in every ``--cases`` file (the option names, with ``-`` as ``_``);
 #: the parameters of the registered laws and triggers are columns too, by their names
@@ -36,15 +36,12 @@ CASE_COLUMNS = (
     "distance", "heading", "x", "y", "theta", "k1", "k2", "eta", "u1max", "u2max",
     "controller", "trigger", "alpha", "gamma", "rate", "tie", "eps", "stop", "t_max",
     "noise_xy", "noise_theta", "p_drop", "delay", "disturbance", "slip", "observer", "seed",
+    "goal_x", "goal_y",
 )
-#: Text cells and ``--tparam`` values (the rest are numbers): ``tie`` (event), ``inner``
+#: ``--tparam`` values kept as text (the rest are numbers): ``tie`` (event), ``inner``
 #: (deadband: the wrapped trigger's name).
 _TEXT_PARAMS = ("tie", "inner")
-_TEXT = ("controller", "trigger", "stop", "observer", "disturbance", "slip", *_TEXT_PARAMS)
 
-#: The pose columns of a ``--cases`` file: one of these sets, complete (or the same
-#: options on the command line), so that no row runs from a silently defaulted pose.
-POSE_COLUMNS = (("distance", "heading"), ("x", "y", "theta"))
 #: 0.1.1's options for parameters of the law (``--k1 --k2 --eta``: the efimov law's) and
 #: of the trigger (``--rate`` is ``rate_hz``): option name -> parameter name.
 _LAW_OPTS = {"k1": "k1", "k2": "k2", "eta": "eta"}
@@ -52,6 +49,14 @@ _TRIG_OPTS = {"alpha": "alpha", "gamma": "gamma", "rate": "rate_hz", "tie": "tie
 #: Not columns by their parameter name: ``rate`` is the trigger's ``rate_hz``, and a
 #: ``gamma`` column is the trigger's (the event trigger sets the weight of the law's V).
 _NOT_COLUMNS = ("rate_hz",)
+
+
+def simulate(*args: Any, **kwargs: Any) -> Any:
+    """:func:`etnav.simulate`, imported on the first call (the engines are not needed to
+    register the command or print its help)."""
+    from ..simulate import simulate as run
+
+    return run(*args, **kwargs)
 
 
 def case_columns() -> tuple[str, ...]:
@@ -90,6 +95,11 @@ def parse_pairs(option: str, texts: list[str] | None, keep_text: tuple[str, ...]
 
 def _pose(o: dict[str, Any]) -> np.ndarray:
     """Initial pose from ``x, y, theta`` (rad) or ``distance, heading`` (deg)."""
+    import numpy as np
+
+    from .._validate import check_real
+    from ..simulate import initial_pose
+
     xyz = [o.get(k) for k in ("x", "y", "theta")]
     if any(v is not None for v in xyz):
         if o.get("distance") is not None or o.get("heading") is not None:
@@ -120,6 +130,8 @@ def _named(o: dict[str, Any], own: set[str], row: bool
     not apply is an error when it is in ``own`` (given for this run or row) and skipped
     otherwise (a command-line default for the rows of a ``--cases`` file that use it).
     """
+    from .._validate import check_choice
+
     prefix = "" if row else "--"
     ctrl = str(o.get("controller") or "efimov")
     trig = str(o.get("trigger") or "event")
@@ -186,6 +198,9 @@ def _build(o: dict[str, Any], own: set[str] | None = None, row: bool = False
            ) -> dict[str, Any]:
     """Validated simulate() arguments from option values (None = default); ``own``: the
     keys given for this run (default: every key with a value)."""
+    from .._validate import check_choice, check_real
+    from ..model.limits import Limits
+
     if own is None:
         own = {k for k, v in o.items() if v is not None}
     ctrl, lp, trig, tp = _named(o, own, row)
@@ -199,13 +214,35 @@ def _build(o: dict[str, Any], own: set[str] | None = None, row: bool = False
     eps = check_real("eps", 0.1 if o.get("eps") is None else o["eps"], low=0.0)
     stop = check_choice("stop", o.get("stop") or "crossing", ("crossing", "tick"))
     t_max = None if o.get("t_max") is None else check_real("t_max", o["t_max"], low=0.0)
-    return {"x0": _pose(o), "controller": law, "limits": lim, "trigger": trigger,
-            "eps": eps, "stop": stop, "t_max": t_max, **_stage_args(o, row)}
+    x0, goal = _pose(o), _goal(o)
+    if goal is not None and o.get("x") is None and o.get("y") is None:
+        x0[:2] += goal  # --distance/--heading: the pose relative to the waypoint
+    return {"x0": x0, "controller": law, "limits": lim, "trigger": trigger,
+            "eps": eps, "stop": stop, "t_max": t_max, **_stage_args(o, row),
+            **({} if goal is None else {"goal": goal})}
+
+
+def _goal(o: dict[str, Any]) -> np.ndarray | None:
+    """The waypoint from ``--goal X Y`` or the ``goal_x, goal_y`` columns (both or
+    neither), world frame, m; None for the origin."""
+    import numpy as np
+
+    from .._validate import check_real
+
+    g = o.get("goal")
+    gx, gy = (o.get("goal_x"), o.get("goal_y")) if g is None else g
+    if gx is None and gy is None:
+        return None
+    if gx is None or gy is None:
+        raise ValidationError("goal_x, goal_y", f"{gx}, {gy}", "both columns or neither")
+    return np.array([check_real("goal x", gx), check_real("goal y", gy)], dtype=float)
 
 
 def _gain_warnings(args: dict[str, Any], strict: bool) -> list[str]:
     """(7)-(8) of the efimov law's gains, in words (``strict``: an error); other laws
     have no such check."""
+    from ..laws import Efimov
+
     law = args["controller"]
     if not isinstance(law, Efimov):
         return []
@@ -214,135 +251,51 @@ def _gain_warnings(args: dict[str, Any], strict: bool) -> list[str]:
         return law.gains.check(args["limits"], strict=strict)
 
 
-def _read_cases(path: Path, cli: set[str]) -> tuple[list[dict[str, str]], tuple[str, ...]]:
-    """Read and check a ``--cases`` file as a whole before any row runs.
-
-    Parameters
-    ----------
-    path
-        The CSV file: UTF-8 text (a byte-order mark is accepted), a header row of
-        known, distinct column names, then one or more rows with exactly as many cells.
-    cli
-        Names of the options given on the command line (they stand in for a column).
-
-    Returns
-    -------
-    rows
-        One ``{column: cell}`` dict per row, cells stripped.
-    required
-        The pose columns every row must fill (``distance, heading`` or ``x, y, theta``).
-
-    Raises
-    ------
-    ConfigError
-        Anything malformed about the file: the CLI exits with code 2, running nothing.
-    """
-    if path.is_dir():
-        raise ConfigError("--cases", str(path), "a CSV file, not a folder")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ConfigError("--cases", str(path), f"a readable CSV file ({exc.strerror})") from None
-    text = decode_utf8(raw, str(path), "CSV", field="--cases")
-    reader = csv.reader(io.StringIO(text, newline=""), strict=True)
-    records: list[tuple[int, list[str]]] = []
-    try:
-        for rec in reader:
-            if rec:  # a blank line is no row (as csv.DictReader has it)
-                records.append((reader.line_num, rec))
-    except csv.Error as exc:
-        raise ConfigError("CSV", str(exc), "well-formed CSV",
-                          where=f"{path} line {reader.line_num}") from None
-    if not records:
-        raise ConfigError("--cases", str(path), "a CSV file with a header row")
-    cols = [c.strip() for c in records[0][1]]
-    known = case_columns()
-    for c in cols:
-        if c not in known:
-            raise ConfigError(f"{path}: column {c!r}", c, "one of " + ", ".join(known))
-        if cols.count(c) > 1:
-            raise ConfigError(f"{path}: column {c!r}", c,
-                              f"each column once (it appears {cols.count(c)} times)")
-    required = _required_pose(path, set(cols), cli)
-    rows = []
-    for line, rec in records[1:]:
-        if len(rec) != len(cols):
-            raise ConfigError("cells", len(rec), f"{len(cols)}, one per header column",
-                              where=f"{path} line {line}")
-        rows.append({k: v.strip() for k, v in zip(cols, rec, strict=True)})
-    if not rows:
-        raise ConfigError("rows", 0, "at least one row below the header", where=str(path))
-    return rows, required
-
-
-def _required_pose(path: Path, cols: set[str], cli: set[str]) -> tuple[str, ...]:
-    """The pose columns a cases file must have: one complete form, named by the header
-    or by command-line options."""
-    polar, cart = (set(f) for f in POSE_COLUMNS)
-    if cols & polar and cols & cart:
-        raise ConfigError(f"{path}: columns", ", ".join(sorted(cols & (polar | cart))),
-                          "either distance, heading or x, y, theta, not both")
-    form = POSE_COLUMNS[1] if cols & cart or (cli & cart and not cols & polar) else POSE_COLUMNS[0]
-    for k in form:
-        if k not in cols and k not in cli:
-            raise ConfigError("columns", ", ".join(sorted(cols)),
-                              "the pose of every row: columns distance and heading, or x, y "
-                              f"and theta ({k!r} is missing; or give --{k} on the command line)",
-                              where=str(path))
-    return form
-
-
-def _parse_cell(name: str, text: str | None) -> Any:
-    if text is None or text == "":
-        return None
-    if name in _TEXT:
-        return text
-    try:
-        return float(text)
-    except ValueError:
-        raise ValidationError(name, text, "a number") from None
-
-
 @command("simulate")
 def simulate_cmd(
-    distance: Annotated[float | None, typer.Option(help="Initial distance to the waypoint, m (default 2).")] = None,  # noqa: E501
-    heading: Annotated[float | None, typer.Option(help="Initial heading error, deg, in [-180, 180] (default 90).")] = None,  # noqa: E501
+    distance: Annotated[float | None, typer.Option("--distance", "-d", help="Initial distance to the waypoint, m.", show_default="2")] = None,  # noqa: E501
+    heading: Annotated[float | None, typer.Option(help="Initial heading error, deg, in [-180, 180].", show_default="90")] = None,  # noqa: E501
     x: Annotated[float | None, typer.Option(help="Initial x, m (instead of --distance).")] = None,
     y: Annotated[float | None, typer.Option(help="Initial y, m.")] = None,
     theta: Annotated[float | None, typer.Option(help="Initial heading, rad.")] = None,
-    controller: Annotated[str | None, typer.Option(help="Control law, a registered name (default efimov, the paper's (5)).")] = None,  # noqa: E501
+    controller: Annotated[str | None, typer.Option(help="Control law, a registered name (efimov: the paper's (5)).", show_default="efimov")] = None,  # noqa: E501
     param: Annotated[list[str] | None, typer.Option(help="Law parameter NAME=VALUE (repeatable, or a comma list); efimov: k1, k2, eta, gamma.")] = None,  # noqa: E501
-    k1: Annotated[float | None, typer.Option(help="Gain k1 > 0 of efimov (default 2).")] = None,
-    k2: Annotated[float | None, typer.Option(help="Gain k2 > 0 of efimov (default 1.5).")] = None,
-    eta: Annotated[float | None, typer.Option(help="Gain eta > 0 of efimov (default 0.25).")] = None,  # noqa: E501
-    u1max: Annotated[float | None, typer.Option(help="Max linear speed, m/s (0.5).")] = None,
-    u2max: Annotated[float | None, typer.Option(help="Max turn rate, rad/s (1.65).")] = None,
-    trigger: Annotated[str | None, typer.Option(help="A registered trigger: continuous, periodic, event (default), relative, dynamic, deadband or your own (docs/triggers.md).")] = None,  # noqa: E501
-    tparam: Annotated[list[str] | None, typer.Option(help="Trigger parameter NAME=VALUE (repeatable, or a comma list); event: alpha, gamma, rate_hz, tie; relative: sigma; dynamic: alpha, lam, theta, eta0; deadband: inner=NAME, du1, du2 and the inner's.")] = None,  # noqa: E501
-    alpha: Annotated[float | None, typer.Option(help="Event trigger alpha in (0, 1] (1).")] = None,
-    gamma: Annotated[float | None, typer.Option(help="Weight gamma > 0 of V (1).")] = None,
-    rate: Annotated[float | None, typer.Option(help="Tick rate, Hz (5).")] = None,
-    tie: Annotated[str | None, typer.Option(help="Event trigger: what a tie in (9) does, send (>=, as printed; default) or hold (>).")] = None,  # noqa: E501
-    eps: Annotated[float | None, typer.Option(help="Target radius, m (0.1).")] = None,
-    stop: Annotated[str | None, typer.Option(help="crossing (exact) or tick.")] = None,
-    t_max: Annotated[float | None, typer.Option("--t-max", help="Time limit, s.")] = None,
+    k1: Annotated[float | None, typer.Option(help="Gain k1 > 0 of efimov.", show_default="2")] = None,  # noqa: E501
+    k2: Annotated[float | None, typer.Option(help="Gain k2 > 0 of efimov.", show_default="1.5")] = None,  # noqa: E501
+    eta: Annotated[float | None, typer.Option(help="Gain eta > 0 of efimov.", show_default="0.25")] = None,  # noqa: E501
+    u1max: Annotated[float | None, typer.Option(help="Max linear speed, m/s.", show_default="0.5")] = None,  # noqa: E501
+    u2max: Annotated[float | None, typer.Option(help="Max turn rate, rad/s.", show_default="1.65")] = None,  # noqa: E501
+    trigger: Annotated[str | None, typer.Option(help="A registered trigger: continuous, periodic, event, self, relative, dynamic, deadband or your own (docs/triggers.md).", show_default="event")] = None,  # noqa: E501
+    tparam: Annotated[list[str] | None, typer.Option(help="Trigger parameter NAME=VALUE (repeatable, or a comma list); event: alpha, gamma, rate_hz, tie; relative: sigma, heading_weight; dynamic: alpha, lam, theta, eta0; deadband: inner=NAME, du1, du2 and the inner's.")] = None,  # noqa: E501
+    alpha: Annotated[float | None, typer.Option(help="Event trigger alpha in (0, 1].", show_default="1")] = None,  # noqa: E501
+    gamma: Annotated[float | None, typer.Option(help="Weight gamma > 0 of V.", show_default="1")] = None,  # noqa: E501
+    rate: Annotated[float | None, typer.Option(help="Tick rate, Hz.", show_default="5")] = None,
+    tie: Annotated[str | None, typer.Option(help="Event trigger: what a tie in (9) does, send (>=, as printed) or hold (>).", show_default="send")] = None,  # noqa: E501
+    eps: Annotated[float | None, typer.Option(help="Target radius, m.", show_default="0.1")] = None,
+    stop: Annotated[str | None, typer.Option(help="crossing (exact) or tick.", show_default="crossing")] = None,  # noqa: E501
+    t_max: Annotated[float | None, typer.Option("--t-max", help="Time limit, s.", show_default="a cap from the distance and the limits, with a stall rule")] = None,  # noqa: E501
     strict: Annotated[bool, typer.Option(help="Gains violating (7)/(8) are an error (efimov).")] = False,  # noqa: E501
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     cases: Annotated[Path | None, typer.Option(help="CSV of runs, one per row; columns are option names and law/trigger parameters.")] = None,  # noqa: E501
     plot: Annotated[str | None, typer.Option(help="Save path, heading error, V and controls (PNG, SVG, PDF...).")] = None,  # noqa: E501
-    noise_xy: Annotated[float | None, typer.Option("--noise-xy", help="Sensor: std of the position noise on x and y, m (0).")] = None,  # noqa: E501
-    noise_theta: Annotated[float | None, typer.Option("--noise-theta", help="Sensor: std of the heading noise, rad (0).")] = None,  # noqa: E501
-    p_drop: Annotated[float | None, typer.Option("--p-drop", help="Sensor: probability in [0, 1) that a tick brings no measurement (0).")] = None,  # noqa: E501
-    delay: Annotated[float | None, typer.Option(help="Actuator: input delay, s (0).")] = None,
-    disturbance: Annotated[str | None, typer.Option(help="Actuator: bound of the uniform velocity disturbance, D or D1,D2 (m/s, rad/s) (0).")] = None,  # noqa: E501
-    slip: Annotated[str | None, typer.Option(help="Actuator: scale factor on u1 and u2, S or S1,S2 (1).")] = None,  # noqa: E501
-    observer: Annotated[str | None, typer.Option(help="none (the measurement), predictor or ekf (none).")] = None,  # noqa: E501
-    seed: Annotated[int | None, typer.Option(help="Seed of the stages' random numbers (0).")] = None,  # noqa: E501
+    noise_xy: Annotated[float | None, typer.Option("--noise-xy", help="Sensor: std of the position noise on x and y, m.", show_default="0")] = None,  # noqa: E501
+    noise_theta: Annotated[float | None, typer.Option("--noise-theta", help="Sensor: std of the heading noise, rad.", show_default="0")] = None,  # noqa: E501
+    p_drop: Annotated[float | None, typer.Option("--p-drop", help="Sensor: probability in [0, 1) that a tick brings no measurement.", show_default="0")] = None,  # noqa: E501
+    delay: Annotated[float | None, typer.Option(help="Actuator: input delay, s.", show_default="0")] = None,  # noqa: E501
+    disturbance: Annotated[str | None, typer.Option(help="Actuator: bound of the uniform velocity disturbance, D or D1,D2 (m/s, rad/s).", show_default="0")] = None,  # noqa: E501
+    slip: Annotated[str | None, typer.Option(help="Actuator: scale factor on u1 and u2, S or S1,S2.", show_default="1")] = None,  # noqa: E501
+    observer: Annotated[str | None, typer.Option(help="none (the measurement), predictor or ekf.", show_default="none")] = None,  # noqa: E501
+    seed: Annotated[int | None, typer.Option(help="Seed of the stages' random numbers.", show_default="0")] = None,  # noqa: E501
     mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg comes with imageio-ffmpeg).")] = None,  # noqa: E501
     fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in real time).")] = 10.0,  # noqa: E501
     bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this new folder (rosbag2, MCAP; docs/ros.md).")] = None,  # noqa: E501
+    goal: Annotated[tuple[float, float] | None, typer.Option(metavar="X Y", help="Waypoint in the world frame, m; --x/--y are world coordinates, --distance/--heading relative to it.", show_default="0 0")] = None,  # noqa: E501
+    out: Annotated[str | None, typer.Option("--out", "-o", help="Write the runs as a table, one row each with its inputs (.parquet or .csv).")] = None,  # noqa: E501
+    trajectory: Annotated[str | None, typer.Option(help="Write the run's tick and dense trajectory, told apart by a kind column (.parquet or .csv).")] = None,  # noqa: E501
 ) -> None:
-    """Simulate one robot regulated to a waypoint at the origin (or a CSV batch)."""
+    """Simulate one robot regulated to a waypoint (the origin, or --goal), or a CSV batch."""
+    from ..laws import Efimov
+
     opts: dict[str, Any] = {
             "distance": distance, "heading": heading, "x": x, "y": y, "theta": theta,
             "controller": controller, "param": parse_pairs("--param", param) or None,
@@ -352,9 +305,17 @@ def simulate_cmd(
             "alpha": alpha, "gamma": gamma, "rate": rate, "tie": tie, "eps": eps,
             "stop": stop, "t_max": t_max, "noise_xy": noise_xy, "noise_theta": noise_theta,
             "p_drop": p_drop, "delay": delay, "disturbance": disturbance, "slip": slip,
-            "observer": observer, "seed": seed}
+            "observer": observer, "seed": seed, "goal": goal}
     if tie is not None:
         check_choice("--tie", tie, TIES)
+    # output names are checked before any run: a bad suffix must not cost the runs
+    out_path = None if out is None else check_out_file("--out", out, TABLE_SUFFIXES)
+    traj_path = None
+    if trajectory is not None:
+        if cases is not None:
+            raise ValidationError("--trajectory", trajectory,
+                                  "--trajectory only for one run, not with --cases")
+        traj_path = check_out_file("--trajectory", trajectory, TABLE_SUFFIXES)
     if cases is None or controller is not None or trigger is not None:
         # checked before any run: an unknown name, or an option the chosen (or default)
         # law or trigger does not take; with --cases, only against names given here
@@ -383,6 +344,7 @@ def simulate_cmd(
         plot_path = check_out_file("--plot", plot, _plot_suffixes())
     if mp4 is not None and cases is not None:
         raise ValidationError("--mp4", mp4, "--mp4 only for one run, not with --cases")
+    requires("--fps", "fps", "--mp4", mp4 is not None)
     video = check_video(mp4, fps)
     bag_path = None
     if bag is not None:
@@ -392,17 +354,22 @@ def simulate_cmd(
             raise ValidationError("--bag", bag, "--bag only for one run, not with --cases")
         bag_path = check_bag_path("--bag", bag)
     if cases is not None:
-        _run_cases(cases, opts, strict)
+        _run_cases(cases, opts, strict, out_path)
         return
     args = _build(opts)
     problems = _gain_warnings(args, strict)
-    res = simulate(record=plot_path is not None or video is not None or bag_path is not None,
-                   **args)
+    _notice(args)
+    res = simulate(record=plot_path is not None or video is not None or bag_path is not None
+                   or traj_path is not None, **args)
+    if out_path is not None:
+        write_table(out_path, res.to_pandas())
+    if traj_path is not None:
+        write_table(traj_path, res.trajectory(0).to_pandas())
     if bag_path is not None:
         from ..ros.bag import write_run_bag
 
         write_run_bag(bag_path, res)
-    summary = _with_stages(with_controller(res.summary(0), res.controller), res, args)
+    summary = _summary(res, args)
     if as_json:
         summary["warnings"] = problems
         typer.echo(json.dumps(summary))
@@ -432,6 +399,25 @@ def simulate_cmd(
         write_run_video(res, args, video, fps)
         if not as_json:
             typer.echo(f"saved {video}")
+    for saved in (out_path, traj_path):
+        if saved is not None and not as_json:
+            typer.echo(f"saved {saved}")
+
+
+def _notice(args: dict[str, Any]) -> bool:
+    """The first-run compile notice, for a sampled trigger (the compiled engine)."""
+    from ._compile import compile_notice
+
+    return getattr(args["trigger"], "rate_hz", None) is not None and compile_notice("simulate")
+
+
+def _summary(res: Any, args: dict[str, Any]) -> dict[str, Any]:
+    """The JSON summary of run 0, with the waypoint when it is not the origin."""
+
+    out = _with_stages(with_controller(res.summary(0), res.controller), res, args)
+    if "goal" in args:
+        out["goal"] = [float(v) for v in args["goal"]]
+    return out
 
 
 def _plot_suffixes() -> tuple[str, ...]:
@@ -441,21 +427,26 @@ def _plot_suffixes() -> tuple[str, ...]:
     return tuple(f".{e}" for e in sorted(FigureCanvasBase.get_supported_filetypes()))
 
 
-def _run_cases(path: Path, defaults: dict[str, Any], strict: bool) -> None:
+def _run_cases(path: Path, defaults: dict[str, Any], strict: bool,
+               out_path: Path | None = None) -> None:
     """One JSON line per CSV row, in order; a bad row prints its error and the rest run.
+    With ``out_path``, the rows also as one table (:meth:`SimulationResult.to_pandas`
+    of each, with its ``row``; an invalid row has its status and message only).
 
-    Exit code 1 if any row was invalid, 0 otherwise.
+    Exit code 1 if any row was invalid, 0 otherwise (the table is written either way).
     """
     cli = {k for k, v in defaults.items() if v is not None}
-    rows, required = _read_cases(path, cli)
+    rows, required = read_cases(path, cli, case_columns())
     n_bad = 0
+    frames: list[Any] = []
+    noticed = False
     for i, row in enumerate(rows, start=1):
         try:
             o = dict(defaults)
             own: set[str] = set()
             columns: dict[str, Any] = {}
             for k, v in row.items():
-                parsed = _parse_cell(k, v)
+                parsed = parse_cell(k, v)
                 if parsed is None:
                     continue
                 if k in CASE_COLUMNS:
@@ -473,14 +464,21 @@ def _run_cases(path: Path, defaults: dict[str, Any], strict: bool) -> None:
             # is a default for the rows whose law or trigger uses it
             args = _build(o, own, row=True)
             problems = _gain_warnings(args, strict)
+            if i == 1 or not noticed:
+                noticed = _notice(args)
             res = simulate(**args)
-            out = {"row": i, **_with_stages(with_controller(res.summary(0), res.controller),
-                                            res, args), "warnings": problems}
+            out = {"row": i, **_summary(res, args), "warnings": problems}
+            if out_path is not None:
+                frames.append(res.to_pandas().assign(row=i))
         except ValidationError as exc:
             n_bad += 1
             out = {"row": i, "converged": False, "status": "invalid_input",
                    "message": f"row {i}: {exc}"}
+            if out_path is not None:
+                frames.append({"row": i, "status": out["status"], "message": out["message"]})
         typer.echo(json.dumps(out))
+    if out_path is not None:
+        write_table(out_path, rows_table(frames))
     if n_bad:
         typer.echo(f"error: {n_bad} of {len(rows)} rows of {path} were invalid", err=True)
         raise typer.Exit(code=1)

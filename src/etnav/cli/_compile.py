@@ -1,0 +1,53 @@
+"""The notice of a command's first run after install: Numba compiles the engine then."""
+
+from __future__ import annotations
+
+import contextlib
+import types
+from collections.abc import Iterator
+from typing import Any
+
+import typer
+
+__all__ = ["compile_notice", "compile_timer"]
+
+#: What a cold start compiles and roughly how long it takes, s: cold minus warm first
+#: run of ``benchmarks/startup.py`` on a shared 2-core machine (docs/performance.md,
+#: "Cold start"), rounded; a fast desktop takes less.
+_ENGINES = {
+    "simulate": ("etnav.engine.kernel", "run_batch", "the single-robot engine", 20),
+    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 70),
+}
+
+
+def compile_notice(engine: str) -> bool:
+    """Say on stderr that this run compiles ``engine`` (``"simulate"`` or ``"fleet"``)
+    and roughly how long that takes, when Numba's disk cache has no code for it yet
+    (the first run after install, or a fresh ``NUMBA_CACHE_DIR``). Returns whether it
+    said so."""
+    import importlib
+
+    from ..engine.jit import CACHE, is_cached
+
+    module, name, what, seconds = _ENGINES[engine]
+    if is_cached(getattr(importlib.import_module(module), name)):
+        return False
+    where = ("this run only: Numba cannot write its cache" if not CACHE else
+             "once: later runs load it from Numba's cache")
+    typer.echo(f"etnav: compiling {what} (first run after install; about {seconds} s, "
+               f"{where})", err=True)
+    return True
+
+
+@contextlib.contextmanager
+def compile_timer() -> Iterator[Any]:
+    """Measure the time Numba spends compiling (or loading from its cache) inside the
+    block: yields an object whose ``seconds`` is set on exit (0 when nothing compiled);
+    nested compilations count once (Numba's ``TimingListener``)."""
+    from numba.core import event
+
+    box = types.SimpleNamespace(seconds=0.0)
+    listener = event.TimingListener()
+    with event.install_listener("numba:compile", listener):
+        yield box
+    box.seconds = float(listener.duration) if listener.done else 0.0
