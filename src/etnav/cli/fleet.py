@@ -238,12 +238,12 @@ def robustness(
         help="Scenario TOML file or built-in name (the fleet study); leave out for the "
              "single-robot study.")] = None,
     loss: Annotated[str | None, typer.Option(
-        help="Fleet: loss rates, comma separated (default 0,0.1,0.2,0.3).")] = None,
+        help="Fleet: loss rates, comma separated.", show_default="0,0.1,0.2,0.3")] = None,
     delay: Annotated[str | None, typer.Option(
         help="Fleet: network delays; single robot: input delays tau. In s, comma "
              "separated (fleet default 0,0.05,0.1,0.2).")] = None,
     mean_burst: Annotated[float | None, typer.Option(
-        help="Fleet: mean loss burst, ticks (default 4).")] = None,
+        help="Fleet: mean loss burst, ticks.", show_default="4")] = None,
     single: Annotated[bool, typer.Option(
         "--single", help="Run the single-robot study (the stage axes below).")] = False,
     settings: Annotated[Path | None, typer.Option(
@@ -251,7 +251,7 @@ def robustness(
     ] = None,
     method: Annotated[list[str] | None, typer.Option(
         help="Single robot: law/trigger/observer, e.g. efimov/event/ekf (repeat it) "
-             "(default efimov/event/none and efimov/event/ekf).")] = None,
+             ".", show_default="efimov/event/none and efimov/event/ekf")] = None,
     noise_xy: Annotated[str | None, typer.Option(
         help="Single robot: position noise std values, m, comma separated.")] = None,
     noise_theta: Annotated[str | None, typer.Option(
@@ -264,12 +264,12 @@ def robustness(
     slip: Annotated[str | None, typer.Option(
         help="Single robot: slip factors (> 0); a value or u1:u2 pair each.")] = None,
     distances: Annotated[str | None, typer.Option(
-        help="Single robot: initial distances, m (default 0.5,2,5).")] = None,
+        help="Single robot: initial distances, m.", show_default="0.5,2,5")] = None,
     headings: Annotated[str | None, typer.Option(
-        help="Single robot: initial heading errors, deg (default 10,50,90,130,170).")] = None,
+        help="Single robot: initial heading errors, deg.", show_default="10,50,90,130,170")] = None,
     reps: Annotated[int | None, typer.Option(
-        help="Single robot: Monte Carlo repetitions per cell (default 10).")] = None,
-    seed: Annotated[int | None, typer.Option(help="Single robot: seed (default 0).")] = None,
+        help="Single robot: Monte Carlo repetitions per cell.", show_default="10")] = None,
+    seed: Annotated[int | None, typer.Option(help="Single robot: seed.", show_default="0")] = None,
     out: Annotated[Path, typer.Option("--out", "-o",
                                       help="Folder: results (resumable), table and plot.")]
     = Path("robustness"),
