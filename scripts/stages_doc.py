@@ -16,7 +16,8 @@ from etnav.stages import Actuator, Sensor
 OUT = Path(__file__).resolve().parents[1] / "docs" / "stages.json"
 
 
-def main() -> None:
+def compute() -> dict[str, dict[str, float]]:
+    """The numbers of the page's table."""
     # 2 m, the paper's 18 headings 5..175 deg and their mirror images
     hd = np.deg2rad(np.linspace(5.0, 175.0, 18))
     X = initial_pose(np.full(36, 2.0), np.concatenate([hd, -hd]))
@@ -40,6 +41,11 @@ def main() -> None:
             "messages_per_s": round(float(np.nanmean(r.tf)), 3),
             "reports_per_s": round(float(np.nanmean(r.reports / r.T)), 3),
         }
+    return out
+
+
+def main() -> None:
+    out = compute()
     OUT.write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out, indent=1))
 

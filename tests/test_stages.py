@@ -244,3 +244,28 @@ def test_bad_stage_values_name_the_field(make, field) -> None:
     with pytest.raises(ValidationError) as exc:
         make()
     assert exc.value.field == field
+
+
+def test_stages_page_quotes_the_script_numbers() -> None:
+    """docs/stages.md's table equals docs/stages.json, and the JSON equals a fresh run of
+    scripts/stages_doc.py's computation."""
+    import importlib.util
+    import json
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    data = json.loads((root / "docs" / "stages.json").read_text())
+    spec = importlib.util.spec_from_file_location("stages_doc", root / "scripts" / "stages_doc.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    fresh = mod.compute()
+    assert fresh == data
+    page = (root / "docs" / "stages.md").read_text()
+    rows = [r for r in page.splitlines() if r.startswith("| ") and re.search(r"\d\.\d{3}", r)]
+    assert len(rows) == len(data)
+    for row, (_, v) in zip(rows, data.items(), strict=True):
+        cells = [c.strip() for c in row.strip("|").split("|")][1:]
+        assert [float(c) for c in cells] == [v["T"], v["m_d"], v["messages_per_s"],
+                                              v["reports_per_s"]]
