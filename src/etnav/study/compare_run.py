@@ -119,7 +119,9 @@ def _build(kind_of: str, m: Method, pts: list[dict[str, Any]], idx: np.ndarray,
         if m.kind in DERIVED:
             p = DERIVED[m.kind][1](p, s.limits)
         return registry.get_law(m.kind, **p)
-    if "rate_hz" not in p and "rate_hz" in registry.trigger_parameters(m.kind):
+    # a wrapper (deadband) takes its rate from the trigger it wraps (given above)
+    if ("rate_hz" not in p and "inner" not in p
+            and "rate_hz" in registry.trigger_parameters(m.kind)):
         p["rate_hz"] = s.rate_hz
     return registry.get_trigger(m.kind, **p)
 
