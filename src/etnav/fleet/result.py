@@ -253,9 +253,11 @@ class _Messages(Sequence[str]):
     them up front was ~7 % of a 1,000-robot run)."""
 
     def __init__(self, status: NDArray[np.int8], legs: I64, nwp: I64, tmax: F, rs_f: F,
-                 rs_i: I64, sent: I64, dropped: I64, X: F, bad: NDArray[np.bool_]) -> None:
+                 rs_i: I64, sent: I64, dropped: I64, X: F, bad: NDArray[np.bool_],
+                 stale: str = "") -> None:
         self._a = (status, legs, nwp, tmax, rs_i[:, S.RWDCOUNT].copy(),
                    rs_f[:, S.RWDTIME].copy(), rs_i[:, S.RNLOSTDN].copy(), sent, dropped, X, bad)
+        self._stale = stale
 
     def __len__(self) -> int:
         return len(self._a[0])
@@ -275,7 +277,8 @@ class _Messages(Sequence[str]):
         return _status_message(int(st[j]), j, int(legs[j]), int(nwp[j]), float(tmax[j]),
                                int(wd[j]), float(wdt[j]), int(lost[j]), int(sent[j]),
                                int(dropped[j]),
-                               f"x0[{j}] = {X[j].tolist()} is not finite" if bad[j] else "")
+                               f"x0[{j}] = {X[j].tolist()} is not finite" if bad[j] else "",
+                               self._stale)
 
     def __eq__(self, other: object) -> bool:
         if isinstance(other, Sequence):
@@ -288,14 +291,29 @@ class _Messages(Sequence[str]):
         return repr(list(self))
 
 
+def stale_cause(network: Network, h: float) -> str:
+    """Why a robot may be stuck on this network, with the remedy, or "" (a delay of a
+    sample or more without the supervisor's prediction: the loop acts on stale states)."""
+    lag = network.downlink.delay + network.uplink.delay
+    if network.predict or lag < h:
+        return ""
+    return (f"likely cause: the network delay (downlink {network.downlink.delay:.3g} s + "
+            f"uplink {network.uplink.delay:.3g} s = {lag / h:.3g} samples) makes the "
+            "supervisor act on stale states; remedy: the predictor, Network(predict=True) "
+            "or predict = true in the scenario's [network] table")
+
+
 def _status_message(st: int, i: int, legs: int, m: int, tmax: float, wd: int, wdt: float,
-                    lost: int, sent: int, dropped: int, bad: str) -> str:
+                    lost: int, sent: int, dropped: int, bad: str, stale: str = "") -> str:
     if st == MissionStatus.INVALID_INPUT:
         return f"invalid input: {bad}"
     link = (f"watchdog stopped it {wd} times ({wdt:.3g} s); {lost} of {sent} commands lost, "
             f"{dropped} dropped by the channel")
     if st == MissionStatus.COMPLETED:
         return f"completed: reached all {m} waypoints; {link}"
+    if stale:
+        return (f"time limit t_max = {tmax:.6g} s reached after {legs} of {m} waypoints; "
+                f"{stale}; {link}")
     return (f"time limit t_max = {tmax:.6g} s reached after {legs} of {m} waypoints "
             f"(raise t_max, or check the network); {link}")
 
@@ -340,7 +358,7 @@ def collect_result(trigger: SampledTrigger, h: float, X: F, bad: NDArray[np.bool
         a[~keep] = np.nan
     sent = updates + sp_i[:, S.SNKA] + sp_i[:, S.SNREP]
     msgs = _Messages(status, legs_done, nwp, tmax, rs_f, rs_i, sent,
-                     sp_i[:, S.SNDROP].copy(), X, bad)
+                     sp_i[:, S.SNDROP].copy(), X, bad, stale_cause(network, h))
     for a in (T, s, m_s, m_d, mean_iet, min_iet):
         a[bad] = np.nan
     final[bad] = np.nan
