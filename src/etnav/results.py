@@ -351,7 +351,7 @@ def run_inputs(law: Any, trigger: Any, n: int, *, u1max: Any, u2max: Any, eps: A
         cols["stop"] = [stop] * n
     if not stage_columns:
         if seed is not None:
-            cols["seed"] = np.full(n, int(seed), dtype=np.int64)
+            cols["seed"] = np.full(n, int(seed), dtype=np.uint64)  # fleet seeds reach 2**64 - 1
         return cols
     sen, act, obs, sd = stages if stages is not None else (Sensor(), Actuator(), Observer(),
                                                            seed)
