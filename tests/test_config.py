@@ -26,7 +26,10 @@ def test_round_trip_through_a_file(tmp_path) -> None:
         assert back == obj, name
         # bit-exact floats (TOML keeps repr precision)
         for k, v in to_table(obj).items():
-            assert float(getattr(back, k)).hex() == float(v).hex()
+            if isinstance(v, str):  # a text parameter (the event trigger's tie)
+                assert getattr(back, k) == v
+            else:
+                assert float(getattr(back, k)).hex() == float(v).hex()
 
 
 def test_round_trip_per_run_arrays(tmp_path) -> None:
@@ -41,8 +44,8 @@ def test_round_trip_per_run_arrays(tmp_path) -> None:
 
 def test_to_table_is_plain_python() -> None:
     t = to_table(EventTriggered(alpha=np.array([0.5, 1.0])))
-    assert t == {"alpha": [0.5, 1.0], "gamma": 1.0, "rate_hz": 5.0}
-    assert all(type(v) in (float, list) for v in t.values())
+    assert t == {"alpha": [0.5, 1.0], "gamma": 1.0, "rate_hz": 5.0, "tie": "send"}
+    assert all(type(v) in (float, list, str) for v in t.values())
 
 
 def test_unknown_key_names_file_and_field(tmp_path) -> None:
