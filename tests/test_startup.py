@@ -34,9 +34,9 @@ def test_etnav_help_loads_no_engine():
 
 
 def test_registry_lists_the_builtins_without_the_package_imported():
-    code = ("from etnav import registry; print(sorted(registry.laws())[:1], "
+    code = ("from etnav import registry; print('efimov' in registry.laws(), "
             "{'continuous', 'periodic', 'event', 'self'} <= set(registry.triggers()))")
-    assert _fresh(code) == "['efimov'] True"
+    assert _fresh(code) == "True True"
 
 
 def test_lazy_names_are_the_objects_of_their_modules():

@@ -7,7 +7,6 @@ import dataclasses
 from typing import Any
 
 from ..errors import ValidationError
-from ..stages import Actuator, Observer, Sensor, check_seed
 
 #: The stage options and the stage object each feeds.
 STAGE_OPTS = {"noise_xy": "sensor", "noise_theta": "sensor", "p_drop": "sensor",
@@ -35,6 +34,9 @@ def stage_args(o: dict[str, Any], row: bool) -> dict[str, Any]:
     options; an error names the option (``--noise-xy``) or column (``noise_xy``)."""
     if all(o.get(k) is None for k in STAGE_OPTS):
         return {}
+    # imported here: `etnav simulate --help` must not load the engines
+    from ..stages import Actuator, Observer, Sensor, check_seed
+
     name = (lambda k: k) if row else (lambda k: "--" + k.replace("_", "-"))
     vals: dict[str, Any] = {k: o.get(k) for k in STAGE_OPTS}
     for k in ("disturbance", "slip"):

@@ -5,12 +5,13 @@ from __future__ import annotations
 from typing import Any
 
 from .. import registry
-from ..laws import Efimov
 from ._output import fmt
 
 
 def _law_text(law: Any) -> tuple[str, str]:
     """The table row naming the law and its parameters."""
+    from ..laws import Efimov  # here: `etnav simulate --help` must not load the engines
+
     if isinstance(law, Efimov):
         g = law.gains
         return "gains k1, k2, eta", f"{g.k1:.4g}, {g.k2:.4g}, {g.eta:.4g}"

@@ -14,7 +14,6 @@ from .. import registry
 from .._atomic import atomic_path
 from .._validate import check_choice
 from ..errors import GainBoundWarning, ValidationError
-from ..triggers.event import TIES
 from ._cases import parse_cell, read_cases
 from ._output import TABLE_SUFFIXES, rows_table, with_controller, write_table
 from ._stages import stage_args as _stage_args
@@ -307,6 +306,8 @@ def simulate_cmd(
             "p_drop": p_drop, "delay": delay, "disturbance": disturbance, "slip": slip,
             "observer": observer, "seed": seed, "goal": goal}
     if tie is not None:
+        from ..triggers.event import TIES  # here: the engines load only when a run starts
+
         check_choice("--tie", tie, TIES)
     # output names are checked before any run: a bad suffix must not cost the runs
     out_path = None if out is None else check_out_file("--out", out, TABLE_SUFFIXES)
