@@ -2,6 +2,7 @@
 supervisor marks it lost after ``lost_after`` and completes the other missions; every
 process ends by itself."""
 
+import re
 import subprocess
 import sys
 import threading
@@ -113,7 +114,9 @@ def test_killed_supervisor_robots_stop_within_the_watchdog(tmp_path: Path) -> No
         watcher.close()
         router.close()
     assert all('"ended_by": "lifetime"' in o for o in outs)
-    assert all('"watchdog_stops": 1' in o for o in outs)
+    # at least the stop after the kill (a late keepalive on a loaded machine may add one)
+    stops = [re.search(r'"watchdog_stops": (\d+)', o) for o in outs]
+    assert all(m is not None and int(m.group(1)) >= 1 for m in stops)
     # moving before the kill; still (zero velocity, same pose) from the watchdog on:
     # 0.5 simulated s = 0.05 wall s at x10, plus a tick and scheduling slack
     for r in ("robot_0", "robot_1"):

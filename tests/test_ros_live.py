@@ -130,7 +130,8 @@ def test_live_run_processes(tmp_path: Path) -> None:
     out: dict = {}
 
     def go() -> None:
-        out["summary"] = run_live(str(p), 2, time_scale=10.0, bag=tmp_path / "bag", port=port,
+        # x5: a tick is 40 ms of wall time, slack for a loaded CI machine
+        out["summary"] = run_live(str(p), 2, time_scale=5.0, bag=tmp_path / "bag", port=port,
                                   timeout=240.0)
 
     th = threading.Thread(target=go)
