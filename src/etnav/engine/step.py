@@ -205,10 +205,9 @@ def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def measure(x, y, th, c, s, e, r2):
-    """The measurement stage: what the supervisor observes of the state at the tick.
-    Identity for now (the observation is the true state, with the engine's carried
-    ``cos``, ``sin`` and heading error); a noise model or an observer goes here, with its
-    own id and parameter row as the laws have. Compiled away: it costs nothing."""
+    """Identity: the engines pass :func:`decision` the observation already (the true
+    state, or the estimate of :mod:`etnav.engine.stages`, computed in the single-robot
+    engine before the decision step). Compiled away: it costs nothing."""
     return x, y, th, c, s, e, r2
 
 
