@@ -6,6 +6,7 @@ tables, summaries), the tick-by-tick :class:`Trajectory` of a recorded run, the 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, is_dataclass
 from enum import IntEnum
 from typing import Any
@@ -20,8 +21,8 @@ from .laws.base import Law
 from .laws.efimov import efimov_cause
 from .model.unicycle import arc_step
 
-__all__ = ["SimulationResult", "Status", "Trajectory", "flat_columns", "named_params",
-           "run_inputs"]
+__all__ = ["SimulationResult", "Status", "Trajectory", "flat_columns", "input_columns",
+           "named_params", "run_inputs"]
 
 F = NDArray[np.float64]
 
@@ -190,8 +191,11 @@ class SimulationResult:
     #: (N, 2) waypoint of each run in the world frame, m (None: the origin); ``x0``,
     #: ``final`` and the trajectories are in the world frame.
     goal: F | None = None
-    #: The inputs of each run as table columns (:func:`run_inputs`), for :meth:`to_pandas`.
-    inputs: dict[str, Any] | None = field(default=None, repr=False)
+    #: The inputs of each run as table columns (:func:`run_inputs`), for :meth:`to_pandas`:
+    #: the dict, or a function that builds it (the front door defers the columns' cost,
+    #: a few milliseconds per 10^4 runs, to the tables that use them).
+    inputs: dict[str, Any] | Callable[[], dict[str, Any]] | None = field(default=None,
+                                                                         repr=False)
 
     def __len__(self) -> int:
         return len(self.T)
@@ -219,7 +223,7 @@ class SimulationResult:
                 "updates": self.updates, "tf": self.tf,
                 "min_iet": self.min_iet, "mean_iet": self.mean_iet,
                 "x": self.final[:, 0], "y": self.final[:, 1], "theta": self.final[:, 2],
-                **(self.inputs or {}),
+                **input_columns(self.inputs),
             }
         )
 
@@ -325,6 +329,14 @@ def _column(v: Any, n: int) -> Any:
     if a.shape == (n,):
         return a.copy()
     return [str(v)] * n
+
+
+def input_columns(inputs: dict[str, Any] | Callable[[], dict[str, Any]] | None
+                  ) -> dict[str, Any]:
+    """The ``inputs`` of a result as columns: built now when deferred, empty when None."""
+    if inputs is None:
+        return {}
+    return inputs() if callable(inputs) else inputs
 
 
 def run_inputs(law: Any, trigger: Any, n: int, *, u1max: Any, u2max: Any, eps: Any = None,

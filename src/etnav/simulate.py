@@ -7,6 +7,7 @@ controller runs through SciPy's ``solve_ivp`` with a terminal event at ``r = eps
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Literal
 
@@ -387,8 +388,9 @@ def simulate(
         tf[:] = np.nan
     if goal_a is not None:
         final[:, :2] += goal_a
-    inputs = run_inputs(law, trigger, n, u1max=u1max, u2max=u2max, eps=eps_a, stop=stop,
-                        stages=stages, seed=seed, goal=goal_a)
+    # the input columns are built when a table asks for them (to_pandas)
+    inputs = functools.partial(run_inputs, law, trigger, n, u1max=u1max, u2max=u2max,
+                               eps=eps_a, stop=stop, stages=stages, seed=seed, goal=goal_a)
     return SimulationResult(
         trigger=trigger.name, status=status, messages=messages, T=T, s=s, m_s=m_s, m_d=m_d,
         m_h=m_h, updates=updates, tf=tf, min_iet=min_iet, mean_iet=mean_iet, x0=Xw,

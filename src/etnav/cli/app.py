@@ -29,6 +29,9 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # plain Click help and usage errors: Typer's Rich formatting imports rich.traceback
+    # and rich.markdown (0.3 s of every `etnav --help`)
+    rich_markup_mode=None,
     # -h as well as --help, on every command (the convention of the tools people know)
     context_settings={"help_option_names": ["-h", "--help"]},
 )

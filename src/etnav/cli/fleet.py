@@ -9,7 +9,6 @@ from typing import Annotated, Any
 import typer
 
 from .._atomic import atomic_path, atomic_write_text
-from .._manifest import write_manifest
 from .._progress import on_terminal, progress_bar
 from ._compile import compile_notice, compile_timer
 from ._output import fmt, with_controller
@@ -123,6 +122,8 @@ def fleet(
                      "--out", str(out)]
             rerun += ([] if seed is None else ["--seed", str(seed)]) + (
                 [] if compare else ["--no-compare"])
+            from .._manifest import write_manifest  # importlib.metadata: not for --help
+
             write_manifest(out_dir, "fleet", rerun, scenario=sc.name,
                            seed=sc.seed if seed is None else seed)
             _copy_scenario(scenario, copy)
@@ -353,6 +354,8 @@ def robustness(
         with atomic_path(out / f"{sc.name}_robustness.png") as tmp:
             fig.savefig(tmp, dpi=120, format="png")
         plt.close(fig)
+        from .._manifest import write_manifest
+
         write_manifest(out, "robustness", ["robustness", scenario, "--loss", loss, "--delay",
                                            delay, "--mean-burst", f"{mean_burst:g}", "--out",
                                            str(out)], scenario=sc.name)

@@ -12,7 +12,6 @@ import typer
 
 from .. import registry
 from .._atomic import atomic_path
-from .._validate import check_choice
 from ..errors import GainBoundWarning, ValidationError
 from ._cases import parse_cell, read_cases
 from ._output import TABLE_SUFFIXES, rows_table, with_controller, write_table
@@ -306,7 +305,8 @@ def simulate_cmd(
             "p_drop": p_drop, "delay": delay, "disturbance": disturbance, "slip": slip,
             "observer": observer, "seed": seed, "goal": goal}
     if tie is not None:
-        from ..triggers.event import TIES  # here: the engines load only when a run starts
+        from .._validate import check_choice  # here: NumPy loads only when a run starts
+        from ..triggers.event import TIES
 
         check_choice("--tie", tie, TIES)
     # output names are checked before any run: a bad suffix must not cost the runs

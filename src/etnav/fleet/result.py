@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from ..engine import fleet_state as S
 from ..errors import ValidationError
+from ..results import input_columns
 from ..triggers.base import SampledTrigger
 from .missions import Mission
 from .network import Network
@@ -180,7 +181,7 @@ class FleetResult:
                 "lost_down": self.lost_down, "lost_up": self.lost_up, "dropped": self.dropped,
                 "max_u1": self.max_u1, "max_u2": self.max_u2,
                 "x": self.final[:, 0], "y": self.final[:, 1], "theta": self.final[:, 2],
-                **(self.inputs or {}),
+                **input_columns(self.inputs),
             })
         if per == "leg":
             rows = [(i, j) for i in range(len(self)) for j in range(int(self.n_waypoints[i]))]
