@@ -1,21 +1,25 @@
 """A/B benchmark of two etnav source folders: engine and fleet, same workload, same bits.
 
-Each side runs in its own process (``PYTHONPATH=<src>``), the sides alternating A B, B A,
-A B... so that drifts of a shared machine hit both alike. Per process: the engine on the
-workload of ``benchmarks/engine.py`` (``baselines.workload``, event trigger, metrics on)
-and the fleet on the shipped ``scale1000`` scenario (lossy network), each after a warm-up
-(compilation or the disk cache), timed ``--repeat`` times by process CPU time (all
-threads; use ``--threads 1`` on a noisy machine, see ``docs/developer.md``) and by wall
+Each side runs in its own long-lived worker process (``PYTHONPATH=<src>``). After a
+warm-up (compilation or the disk cache) the parent asks the two workers for one timed
+run each in turn, A B, B A, A B..., so that the two runs of a pair are seconds apart.
+The ratio of each pair (``time B / time A``) cancels the drifts of a shared machine,
+whose speed here changes by up to 50 % within seconds (``docs/performance.md``); the
+median of the pair ratios is the figure to quote. Per process: the engine on the
+workload of ``benchmarks/engine.py`` (``baselines.workload``, event trigger, metrics
+on) and the fleet on the shipped ``scale1000`` scenario (lossy network), timed by
+process CPU time (all threads; use ``--threads 1`` on a noisy machine) and by wall
 time. A digest of the results checks that both sides give the same bits.
 
 Usage::
 
     python benchmarks/ab.py src /path/to/etnav-0.1.1/src            # A = new, B = old
-    python benchmarks/ab.py src ../v011/src --rounds 3 --threads 1 --n 50000
+    python benchmarks/ab.py src ../v011/src --pairs 40 --threads 1 --n 50000
 
-Prints one JSON object: per side the median CPU and wall seconds, and
-``speed_a_over_b`` (``median time B / median time A``: above 1, A is faster) for the
-engine and the fleet, plus ``same_bits``.
+Prints one JSON object; per benchmark: ``speed_a_over_b_paired`` (median over the pairs
+of ``time B / time A``, CPU time; above 1, A is faster) with its interquartile range,
+the per-side median and minimum CPU and wall seconds, the ratios of those
+(``speed_a_over_b_cpu``: of the medians, ``..._best``: of the minima) and ``same_bits``.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from typing import Any
 
 HERE = Path(__file__).resolve().parent
 
-CHILD = r"""
+WORKER = r"""
 import hashlib, json, sys, time
 import numpy as np
 sys.path.insert(0, sys.argv[1])
@@ -41,7 +45,7 @@ try:
 except ImportError:  # after the layout move
     from etnav.fleet.scenario import load_scenario
 
-n, repeat, what = int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+n = int(sys.argv[2])
 
 def digest(*arrays):
     h = hashlib.sha256()
@@ -49,75 +53,110 @@ def digest(*arrays):
         h.update(np.ascontiguousarray(np.asarray(a, dtype=np.float64)).tobytes())
     return h.hexdigest()[:16]
 
-def timed(fn):
-    fn()  # warm-up: compile or load the cache
-    cpu, wall, out = [], [], None
-    for _ in range(repeat):
-        c0, t0 = time.process_time(), time.perf_counter()
-        out = fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    return cpu, wall, out
+w = B.workload(n, 0)
+sc = load_scenario("scale1000")
 
-res = {}
-if "engine" in what:
-    w = B.workload(n, 0)
-    cpu, wall, o = timed(lambda: B.run_etnav(w))
-    res["engine"] = {"cpu_s": cpu, "wall_s": wall, "robot_samples": int(o.robot_samples),
-                     "digest": digest(o.T, o.s, o.ih, o.updates, o.final, o.status)}
-if "fleet" in what:
-    sc = load_scenario("scale1000")
-    cpu, wall, r = timed(lambda: sc.run())
-    res["fleet"] = {"cpu_s": cpu, "wall_s": wall,
-                    "digest": digest(r.T, r.s, r.updates, r.n_messages, r.final)}
-print(json.dumps(res))
+def engine():
+    o = B.run_etnav(w)
+    return digest(o.T, o.s, o.ih, o.updates, o.final, o.status)
+
+def fleet():
+    r = sc.run()
+    return digest(r.T, r.s, r.updates, r.n_messages, r.final)
+
+jobs = {"engine": engine, "fleet": fleet}
+for line in sys.stdin:
+    what = line.strip()
+    if what == "quit":
+        break
+    c0, t0 = time.process_time(), time.perf_counter()
+    d = jobs[what]()
+    wall = time.perf_counter() - t0
+    print(json.dumps({"cpu_s": time.process_time() - c0, "wall_s": wall, "digest": d}),
+          flush=True)
 """
 
 
-def _child(src: Path, n: int, repeat: int, what: str, threads: int | None) -> dict[str, Any]:
-    env = dict(os.environ, PYTHONPATH=str(src))
-    if threads:
-        env["NUMBA_NUM_THREADS"] = str(threads)
-    out = subprocess.run([sys.executable, "-c", CHILD, str(HERE), str(n), str(repeat), what],
-                         env=env, capture_output=True, text=True, check=False)
-    if out.returncode != 0:
-        raise SystemExit(f"benchmark of {src} failed:\n{out.stderr[-3000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+class Worker:
+    """One side's worker process: ``run(what)`` times one run of ``engine`` or ``fleet``."""
+
+    def __init__(self, src: Path, n: int, threads: int | None) -> None:
+        env = dict(os.environ, PYTHONPATH=str(src))
+        if threads:
+            env["NUMBA_NUM_THREADS"] = str(threads)
+        self.src = src
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", WORKER, str(HERE), str(n)], env=env, text=True,
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+    def run(self, what: str) -> dict[str, Any]:
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.proc.stdin.write(what + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            err = self.proc.stderr.read() if self.proc.stderr is not None else ""
+            raise SystemExit(f"benchmark of {self.src} failed:\n{err[-3000:]}")
+        return json.loads(line)  # type: ignore[no-any-return]
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            assert self.proc.stdin is not None
+            self.proc.stdin.write("quit\n")
+            self.proc.stdin.close()
+            self.proc.wait(timeout=60)
+
+
+def _quartiles(v: list[float]) -> tuple[float, float]:
+    q = statistics.quantiles(v, n=4) if len(v) > 1 else [v[0]] * 3
+    return q[0], q[2]
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("a", type=Path, help="source folder A (holding etnav/)")
     ap.add_argument("b", type=Path, help="source folder B (holding etnav/)")
-    ap.add_argument("--rounds", type=int, default=3, help="A/B process pairs (3)")
-    ap.add_argument("--repeat", type=int, default=5, help="timed runs per process (5)")
+    ap.add_argument("--pairs", type=int, default=30, help="timed A/B pairs (30)")
     ap.add_argument("--n", type=int, default=50_000, help="engine runs (5e4)")
     ap.add_argument("--threads", type=int, default=None, help="NUMBA_NUM_THREADS")
     ap.add_argument("--only", choices=("engine", "fleet", "both"), default="both")
     a = ap.parse_args(argv)
-    what = "engine,fleet" if a.only == "both" else a.only
-    sides: dict[str, list[dict[str, Any]]] = {"a": [], "b": []}
-    for r in range(a.rounds):
-        order = ("a", "b") if r % 2 == 0 else ("b", "a")
-        for side in order:
-            sides[side].append(_child(getattr(a, side).resolve(), a.n, a.repeat, what,
-                                      a.threads))
-    out: dict[str, Any] = {"a": str(a.a), "b": str(a.b), "rounds": a.rounds,
-                           "repeat": a.repeat, "threads": a.threads, "n": a.n}
-    for bench in what.split(","):
-        med = {}
-        for side in ("a", "b"):
-            cpu = [t for run in sides[side] for t in run[bench]["cpu_s"]]
-            wall = [t for run in sides[side] for t in run[bench]["wall_s"]]
-            med[side] = {"cpu_s": statistics.median(cpu), "wall_s": statistics.median(wall),
-                         "cpu_min_s": min(cpu), "wall_min_s": min(wall)}
-        digests = {run[bench]["digest"] for s in ("a", "b") for run in sides[s]}
+    if a.pairs < 1:
+        ap.error(f"--pairs must be at least 1, got {a.pairs}")
+    benches = ["engine", "fleet"] if a.only == "both" else [a.only]
+    workers = {"a": Worker(a.a.resolve(), a.n, a.threads),
+               "b": Worker(a.b.resolve(), a.n, a.threads)}
+    times: dict[str, dict[str, list[dict[str, Any]]]] = {
+        b: {"a": [], "b": []} for b in benches}
+    try:
+        for bench in benches:
+            for w in workers.values():
+                w.run(bench)  # warm-up: compile or load the disk cache
+            for r in range(a.pairs):
+                for side in (("a", "b") if r % 2 == 0 else ("b", "a")):
+                    times[bench][side].append(workers[side].run(bench))
+    finally:
+        for w in workers.values():
+            w.close()
+    out: dict[str, Any] = {"a": str(a.a), "b": str(a.b), "pairs": a.pairs,
+                           "threads": a.threads, "n": a.n}
+    for bench in benches:
+        t = times[bench]
+        cpu = {s: [run["cpu_s"] for run in t[s]] for s in ("a", "b")}
+        wall = {s: [run["wall_s"] for run in t[s]] for s in ("a", "b")}
+        ratios = [tb / ta for ta, tb in zip(cpu["a"], cpu["b"], strict=True)]
+        lo, hi = _quartiles(ratios)
+        med = {s: statistics.median(cpu[s]) for s in ("a", "b")}
+        best = {s: min(cpu[s]) for s in ("a", "b")}
         out[bench] = {
-            **{f"{side}_{k}": v for side in ("a", "b") for k, v in med[side].items()},
-            "speed_a_over_b_cpu": med["b"]["cpu_s"] / med["a"]["cpu_s"],
-            "speed_a_over_b_wall": med["b"]["wall_s"] / med["a"]["wall_s"],
-            "speed_a_over_b_cpu_best": med["b"]["cpu_min_s"] / med["a"]["cpu_min_s"],
-            "same_bits": len(digests) == 1,
+            "speed_a_over_b_paired": statistics.median(ratios),
+            "paired_iqr": [lo, hi],
+            **{f"{s}_cpu_s": med[s] for s in ("a", "b")},
+            **{f"{s}_cpu_min_s": best[s] for s in ("a", "b")},
+            **{f"{s}_wall_s": statistics.median(wall[s]) for s in ("a", "b")},
+            "speed_a_over_b_cpu": med["b"] / med["a"],
+            "speed_a_over_b_cpu_best": best["b"] / best["a"],
+            "same_bits": len({run["digest"] for s in ("a", "b") for run in t[s]}) == 1,
         }
     print(json.dumps(out))
     return 0

@@ -15,6 +15,7 @@ Measures (each the median of ``--runs`` subprocess runs, wall seconds):
 Usage::
 
     python benchmarks/startup.py --src src --runs 3
+    python benchmarks/startup.py --quick --runs 9     # import and --help only
 
 With ``--baseline OTHER_SRC`` the same is measured for another source folder in the
 same run (``ratio_<key>``: baseline time / this time; above 1, this is faster).
@@ -49,12 +50,12 @@ def _run(src: str, args: list[str], cache: str | None) -> tuple[float, str]:
     return wall, p.stdout
 
 
-def measure(src: str, runs: int) -> dict[str, Any]:
+def measure(src: str, runs: int, quick: bool = False) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, args in (("import_etnav", ["-c", "import etnav"]), ("help", ["-m", "etnav",
                                                                            "--help"])):
         out[key] = statistics.median(_run(src, args, None)[0] for _ in range(runs))
-    for key, args in (("simulate", SIM), ("fleet", FLEET)):
+    for key, args in () if quick else (("simulate", SIM), ("fleet", FLEET)):
         cold, warm, rt = [], [], []
         for _ in range(runs):
             with tempfile.TemporaryDirectory(prefix="etnav-numba-") as cache:
@@ -77,10 +78,13 @@ def main() -> None:
     ap.add_argument("--src", default=str(Path(__file__).resolve().parents[1] / "src"))
     ap.add_argument("--baseline", default=None, help="another source folder to compare")
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--quick", action="store_true",
+                    help="only import etnav and --help (no compile runs)")
     a = ap.parse_args()
-    res: dict[str, Any] = {"runs": a.runs, "cpus": os.cpu_count(), "this": measure(a.src, a.runs)}
+    res: dict[str, Any] = {"runs": a.runs, "cpus": os.cpu_count(),
+                           "this": measure(a.src, a.runs, a.quick)}
     if a.baseline:
-        res["baseline"] = measure(a.baseline, a.runs)
+        res["baseline"] = measure(a.baseline, a.runs, a.quick)
         res["ratio"] = {k: res["baseline"][k] / v for k, v in res["this"].items()
                         if k in res["baseline"] and not k.startswith("fleet_realtime") and v}
     print(json.dumps(res, indent=1))

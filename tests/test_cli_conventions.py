@@ -69,6 +69,7 @@ def test_defaults_are_shown_by_typer_not_written_in_the_help(name):
 
 def test_simulate_help_shows_defaults_of_unset_options():
     text = CliRunner().invoke(app, ["simulate", "--help"], env={"COLUMNS": "250"}).output
+    text = re.sub(r"\n {6,}", " ", text)  # an option's wrapped help lines joined
     # a default that is not the option's value (unset: None) reads "[default: (2)]"
     assert re.search(r"--k1\s.*\[default: \(2\)\]", text)
     assert re.search(r"--trigger\s.*\[default: \(event\)\]", text)

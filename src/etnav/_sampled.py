@@ -110,9 +110,14 @@ def _chunks(X: F, u1max: F, u2max: F, h: F, kmax: F) -> list[tuple[int, int]]:
     n = X.shape[0]
     if n == 0:
         return []
-    r = np.hypot(X[:, 0], X[:, 1])
-    est = np.minimum(kmax, (2.0 * r / u1max + math.pi / u2max + 1.0) / h)
-    cum = np.cumsum(np.nan_to_num(est, nan=1.0))
+    est = np.hypot(X[:, 0], X[:, 1])  # in place from here: a few ms per 10^5 runs
+    est *= 2.0
+    est /= u1max
+    est += math.pi / u2max
+    est += 1.0
+    est /= h
+    np.minimum(est, kmax, out=est)
+    cum = np.cumsum(np.nan_to_num(est, copy=False, nan=1.0), out=est)
     if cum[-1] <= CHUNK_WORK:
         return [(0, n)]
     cuts = np.searchsorted(cum, np.arange(CHUNK_WORK, cum[-1], CHUNK_WORK), side="right")

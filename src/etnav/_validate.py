@@ -114,18 +114,26 @@ def states(x0: Any, *, what: str = "run", min_rows: int = 0) -> tuple[np.ndarray
     return X, single
 
 
+def per_run_value(name: str, v: Any, n: int, *, what: str = "runs") -> np.ndarray:
+    """A scalar or (n,) value as a float64 array of shape () or (1,) or (n,), which
+    broadcasts to (n,) (not a copy: for filling a column of a matrix)."""
+    a = np.asarray(v, dtype=np.float64)
+    if a.ndim > 1 or (a.ndim == 1 and a.shape[0] not in (1, n)):
+        given = f"{a.shape[0]} values" if a.ndim == 1 else f"shape {a.shape}"
+        raise ValidationError(f"{name}.shape", a.shape,
+                              f"a scalar or ({n},) for {n} {what} (got {given})")
+    return a
+
+
 def per_run(name: str, v: Any, n: int, *, what: str = "runs") -> np.ndarray:
     """A scalar or (n,) value as a fresh, writable, C-contiguous (n,) float64 array.
 
     Always a copy: Numba types read-only arrays differently, and a mix would compile the
     engines twice.
     """
-    a = np.asarray(v, dtype=np.float64)
-    if a.ndim > 1 or (a.ndim == 1 and a.shape[0] not in (1, n)):
-        given = f"{a.shape[0]} values" if a.ndim == 1 else f"shape {a.shape}"
-        raise ValidationError(f"{name}.shape", a.shape,
-                              f"a scalar or ({n},) for {n} {what} (got {given})")
-    return np.require(np.broadcast_to(a, (n,)), np.float64, ["C", "W", "O"])
+    out = np.empty(n)
+    out[:] = per_run_value(name, v, n, what=what)
+    return out
 
 
 def check_flag(field: str, value: Any) -> bool:

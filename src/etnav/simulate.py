@@ -277,14 +277,19 @@ def simulate(
     goal_a = _goal(goal, n)
     Xw, X = X, X if goal_a is None else X - np.column_stack([goal_a, np.zeros(n)])
 
-    bad = np.asarray(~np.isfinite(X).all(axis=1), dtype=np.bool_)
+    # the common case, every pose finite, in one pass over the array
+    bad = (np.zeros(n, dtype=np.bool_) if np.isfinite(X).all()
+           else np.asarray(~np.isfinite(X).all(axis=1), dtype=np.bool_))
     messages = [_MESSAGES[Status.CONVERGED]] * n
+    messages_bad = bool(bad.any())
     for i in np.flatnonzero(bad):
         err = ValidationError(f"x0[{i}]" if not single else "x0", X[i].tolist(), "finite values")
         if throw:
             raise err
         messages[i] = f"invalid input: {err}"
-    Xrun = np.where(bad[:, None], np.array([1.0, 0.0, 0.0]), X)
+    Xrun = X.copy()  # the runs' states: an invalid pose runs a neutral one
+    if messages_bad:
+        Xrun[bad] = [1.0, 0.0, 0.0]
 
     u1max = per_run("u1max", limits.u1max, n)
     u2max = per_run("u2max", limits.u2max, n)

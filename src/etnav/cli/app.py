@@ -33,7 +33,8 @@ app = typer.Typer(
     # and rich.markdown (0.3 s of every `etnav --help`)
     rich_markup_mode=None,
     # -h as well as --help, on every command (the convention of the tools people know)
-    context_settings={"help_option_names": ["-h", "--help"]},
+    # (the help uses the terminal's width up to 120 columns: Click's default stops at 80)
+    context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 120},
 )
 
 

@@ -180,19 +180,19 @@ def params_matrix(trigger: Any, n: int) -> np.ndarray:
 def _matrix(obj: Any, values: tuple[Any, ...], names: tuple[str, ...], n: int) -> np.ndarray:
     """Stack per-run ``values`` into a fresh, C-contiguous (n, len >= 1) float64 array;
     a bad value is a :class:`ValidationError` naming ``names[j]`` (``params()[j]``)."""
-    from .._validate import per_run
+    from .._validate import per_run_value
 
     where = type(obj).__name__
-    vals = []
+    if not values:
+        return np.zeros((n, 1))
+    out = np.empty((n, len(values)))  # filled column by column: no stacked copies
     for j, v in enumerate(values):
         field = names[j] if j < len(names) else f"params()[{j}]"
         try:
-            vals.append(per_run(field, v, n))
+            out[:, j] = per_run_value(field, v, n)
         except ValidationError as exc:
             raise ValidationError(exc.field, exc.value, exc.allowed, where=where) from None
         except (TypeError, ValueError):
             raise ValidationError(field, v, "a number or an array of numbers",
                                   where=where) from None
-    if not vals:
-        return np.zeros((n, 1))
-    return np.ascontiguousarray(np.stack(vals, axis=1))
+    return out
