@@ -120,7 +120,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n", type=int, default=50_000, help="engine runs (5e4)")
     ap.add_argument("--threads", type=int, default=None, help="NUMBA_NUM_THREADS")
     ap.add_argument("--only", choices=("engine", "fleet", "both"), default="both")
+    # the options of the earlier, process-per-round version (docs/performance.md quotes
+    # them): R rounds of K runs per side are R * K pairs now
+    ap.add_argument("--rounds", type=int, default=None, help="with --repeat: R*K pairs")
+    ap.add_argument("--repeat", type=int, default=None, help="with --rounds: R*K pairs")
     a = ap.parse_args(argv)
+    if a.rounds is not None or a.repeat is not None:
+        a.pairs = (a.rounds or 3) * (a.repeat or 5)
     if a.pairs < 1:
         ap.error(f"--pairs must be at least 1, got {a.pairs}")
     benches = ["engine", "fleet"] if a.only == "both" else [a.only]

@@ -33,6 +33,19 @@ def test_etnav_help_loads_no_engine():
     assert _fresh(code) == "[]"
 
 
+def test_etnav_help_is_plain_click_without_numpy_or_rich():
+    # the 0.3 s budget of `etnav --help`: no NumPy, no Rich formatter (rich.traceback,
+    # rich.markdown), no importlib.metadata (docs/performance.md, "Cold start")
+    code = ("import runpy, sys\nsys.argv = ['etnav', '--help']\ntry:\n"
+            "    runpy.run_module('etnav', run_name='__main__')\nexcept SystemExit:\n"
+            "    pass\nheavy = ('numpy', 'rich.traceback', 'rich.markdown', "
+            "'importlib.metadata')\n"
+            "print('LOADED', sorted(m for m in heavy if m in sys.modules))")
+    out = _fresh(code)
+    assert "Usage:" in out and "simulate" in out
+    assert out.splitlines()[-1] == "LOADED []"
+
+
 def test_registry_lists_the_builtins_without_the_package_imported():
     code = ("from etnav import registry; print('efimov' in registry.laws(), "
             "{'continuous', 'periodic', 'event', 'self'} <= set(registry.triggers()))")
