@@ -41,6 +41,7 @@ from .arcs import arc_point, wrap
 from .fleet_channel import channel_tick
 from .fleet_network import _ge_step, _message_draws, _tick_draws, _transmit
 from .fleet_robot import _advance_robot
+from .fleet_stages import advance_robot_staged, keep_up, observe
 from .fleet_state import (
     COMPLETED,
     FLAG_RETIRED,
@@ -145,7 +146,7 @@ def _advance(
     sp_f, sp_i, rep_f, rep_i,
     out_f, out_i, queue_f, queue_i, qstate,
     leg_f, leg_i, chan, sent,
-    record, rec_X, rec_flag,
+    record, rec_X, rec_flag, stg,
 ):
     """Run ticks ``k_start .. k_end - 1``; return the number of robots still active.
 
@@ -159,6 +160,9 @@ def _advance(
     key of the network's Philox draws, ``dmap`` says which of the :data:`ND` slots are
     drawn (:func:`draw_map`; ``-1``: not drawn, the slot's neutral value). State arrays
     are updated in place (layouts: :mod:`etnav.engine.fleet_state`).
+
+    ``stg`` is ``None`` (no stages: Numba compiles them away, the stage-free engine) or
+    the sensor, actuator and observer arrays of :mod:`etnav.engine.fleet_stages`.
     """
     n = rs_f.shape[0]
     cap = neti[N_CAP]
@@ -201,8 +205,14 @@ def _advance(
                     continue
                 # 1. robot moves over the previous sample
                 if k > 0 and rs_i[i, RSTATUS] == RUNNING:
-                    _advance_robot(i, (k - 1) * h, h, wp, rad, pthru, nwp, u1max[i], u2max[i], netf,
-                                   discard, rs_f, rs_i, inbox_f, inbox_i, inbox_n, leg_f)
+                    if stg is None:
+                        _advance_robot(i, (k - 1) * h, h, wp, rad, pthru, nwp, u1max[i],
+                                       u2max[i], netf, discard, rs_f, rs_i, inbox_f, inbox_i,
+                                       inbox_n, leg_f)
+                    else:  # through the actuator (etnav.engine.fleet_stages)
+                        advance_robot_staged(i, k - 1, (k - 1) * h, h, wp, rad, pthru, nwp,
+                                             netf, discard, rs_f, rs_i, inbox_f, inbox_i,
+                                             inbox_n, leg_f, stg)
                 st = rs_i[i, RSTATUS]
                 if st == RUNNING and k >= kmax[i]:
                     st = TIME_LIMIT
@@ -234,6 +244,8 @@ def _advance(
                 _send_report(i, k, t, st == COMPLETED, ul, uj, ur, netf, outages, rs_f, rs_i,
                              rep_f, rep_i)
                 # 3. supervisor: newest report that has arrived
+                if stg is not None:
+                    keep_up(i, k, h, stg)
                 _take_report(i, t, rep_f, rep_i, sp_f, sp_i)
                 if sp_i[i, SDONE] == 1:
                     rs_i[i, RRETIRED] = 1
@@ -246,49 +258,55 @@ def _advance(
                 if sp_i[i, SHAS] == 1 and sp_i[i, SNEW] == 1:
                     sp_i[i, SNEW] = 0
                     fresh_rep = True
-                    x = sp_f[i, SX]
-                    y = sp_f[i, SY]
-                    th = sp_f[i, STH]
-                    if predict == 1 and t > sp_f[i, STREP]:
-                        tau = t - sp_f[i, STREP]
-                        x, y, _, _ = arc_point(x, y, sp_f[i, SC], sp_f[i, SS], sp_f[i, SU1R],
-                                               sp_f[i, SU2R], tau)
-                        th = wrap(th + sp_f[i, SU2R] * tau)
-                        c = math.cos(th)
-                        s = math.sin(th)
-                        e = wrap(th - math.atan2(-y, -x))
-                    else:
-                        # the robot's own cos, sin and heading error: same bits as computing
-                        # them here from (x, y, th)
-                        c = sp_f[i, SC]
-                        s = sp_f[i, SS]
-                        e = sp_f[i, SE]
-                    r2 = x * x + y * y
-                    leg = sp_i[i, SLEG]
-                    forced = sp_i[i, SLEGEVAL] != leg
-                    if forced:
-                        sp_i[i, SLEGEVAL] = leg
-                    send, u1n, u2n, xo, yo, tho = decision(
-                        law_u, law_w, law_id, lp_i, decide, decide_kind, tp_i, ts_i,
-                        forced, t, sp_f[i, STLAST], x, y, th, c, s, e, r2,
-                        u1max[i], u2max[i], sp_f[i, SU1H], sp_f[i, SU2H], sp_f[i, SXL],
-                        sp_f[i, SYL], sp_f[i, STHL],
-                    )
-                    if send:
-                        nup, t_first, t_last, miet = book_send(
-                            t, sp_i[i, SNUP], sp_f[i, STFIRST], sp_f[i, STLAST], sp_f[i, SMIET])
-                        sp_i[i, SNUP] = nup
-                        sp_f[i, STFIRST] = t_first
-                        sp_f[i, STLAST] = t_last
-                        sp_f[i, SMIET] = miet
-                        sp_f[i, SU1H] = u1n
-                        sp_f[i, SU2H] = u2n
-                        sp_f[i, SXL] = xo
-                        sp_f[i, SYL] = yo
-                        sp_f[i, STHL] = tho
-                        sp_i[i, SSEQ] += 1
-                        leg_i[i, leg, LUPD] += 1
-                        kind = MSG_COMMAND
+                    ok = True
+                    if stg is None:
+                        x = sp_f[i, SX]
+                        y = sp_f[i, SY]
+                        th = sp_f[i, STH]
+                        if predict == 1 and t > sp_f[i, STREP]:
+                            tau = t - sp_f[i, STREP]
+                            x, y, _, _ = arc_point(x, y, sp_f[i, SC], sp_f[i, SS], sp_f[i, SU1R],
+                                                   sp_f[i, SU2R], tau)
+                            th = wrap(th + sp_f[i, SU2R] * tau)
+                            c = math.cos(th)
+                            s = math.sin(th)
+                            e = wrap(th - math.atan2(-y, -x))
+                        else:
+                            # the robot's own cos, sin and heading error: same bits as computing
+                            # them here from (x, y, th)
+                            c = sp_f[i, SC]
+                            s = sp_f[i, SS]
+                            e = sp_f[i, SE]
+                    else:  # sensor and observer (etnav.engine.fleet_stages)
+                        ok, x, y, th, c, s, e = observe(i, k, t, h, wp, predict, stg,
+                                                        sp_f, sp_i)
+                    if ok:
+                        r2 = x * x + y * y
+                        leg = sp_i[i, SLEG]
+                        forced = sp_i[i, SLEGEVAL] != leg
+                        if forced:
+                            sp_i[i, SLEGEVAL] = leg
+                        send, u1n, u2n, xo, yo, tho = decision(
+                            law_u, law_w, law_id, lp_i, decide, decide_kind, tp_i, ts_i,
+                            forced, t, sp_f[i, STLAST], x, y, th, c, s, e, r2,
+                            u1max[i], u2max[i], sp_f[i, SU1H], sp_f[i, SU2H], sp_f[i, SXL],
+                            sp_f[i, SYL], sp_f[i, STHL],
+                        )
+                        if send:
+                            nup, t_first, t_last, miet = book_send(
+                                t, sp_i[i, SNUP], sp_f[i, STFIRST], sp_f[i, STLAST], sp_f[i, SMIET])
+                            sp_i[i, SNUP] = nup
+                            sp_f[i, STFIRST] = t_first
+                            sp_f[i, STLAST] = t_last
+                            sp_f[i, SMIET] = miet
+                            sp_f[i, SU1H] = u1n
+                            sp_f[i, SU2H] = u2n
+                            sp_f[i, SXL] = xo
+                            sp_f[i, SYL] = yo
+                            sp_f[i, STHL] = tho
+                            sp_i[i, SSEQ] += 1
+                            leg_i[i, leg, LUPD] += 1
+                            kind = MSG_COMMAND
                 # repair: the report shows the robot not holding the last command although
                 # that command had time to arrive (lost, or the watchdog stopped it)
                 if (kind == MSG_NONE and repair == 1 and fresh_rep and sp_i[i, SNUP] > 0
@@ -321,6 +339,10 @@ def _advance(
                     if cap == 0:
                         _transmit(i, t, out_f[i], out_i[i], netf, outages, rs_i, inbox_f, inbox_i,
                                   inbox_n)
+                if stg is not None:  # the command the supervisor holds after tick k
+                    hq = stg[1]
+                    hq[i, k % hq.shape[1], 0] = sp_f[i, SU1H]
+                    hq[i, k % hq.shape[1], 1] = sp_f[i, SU2H]
                 if record:
                     if rs_i[i, RWDSTOP] == 1:
                         flag |= FLAG_WATCHDOG

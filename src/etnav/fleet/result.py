@@ -78,7 +78,8 @@ class FleetResult:
     delivered, ignored : commands the robot applied / ignored (stale or other leg).
     lost_down, lost_up, dropped : commands lost on the link, state reports lost,
         commands dropped by the channel capacity.
-    max_u1, max_u2 : largest ``|u1|``, ``|u2|`` the robot ever applied.
+    max_u1, max_u2 : largest ``|u1|``, ``|u2|`` the robot ever held (the commands; with
+        an actuator stage the applied velocities are :attr:`u_applied_max`).
     leg_T, leg_s, leg_m_s, leg_m_d, leg_m_h, leg_updates, leg_keepalives : per leg.
     channel : (ticks, 4) int64: commands offered, sent, queued after the tick, dropped.
     positions : (N, ticks, 3) poses at every tick, with ``record=True`` (else None).
@@ -136,6 +137,9 @@ class FleetResult:
     flags: NDArray[np.int8] | None = field(default=None, repr=False)
     velocities: F | None = field(default=None, repr=False)
     commands: F | None = field(default=None, repr=False)
+    #: (N, 2) largest applied ``|u1|``, ``|u2|`` (m/s, rad/s: slip and disturbance
+    #: included; ``max_u1``, ``max_u2`` are the commands') with an actuator stage, else None.
+    u_applied_max: F | None = field(default=None, repr=False)
     #: The inputs of each robot's run as table columns (:func:`etnav.results.run_inputs`:
     #: ``controller``, ``trigger``, ``law_<name>``, ``trigger_<name>``, limits, ``eps``,
     #: ``seed``, and the network's settings as ``network_<name>``), for :meth:`to_pandas`.

@@ -13,13 +13,16 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import check_real, per_run, states
 from ..engine import fleet_kernel as K
+from ..engine import fleet_stages as FS
 from ..engine import fleet_state as S
+from ..engine import stages as ST
 from ..engine.fleet_network import draw_map
 from ..errors import ValidationError
 from ..laws.base import Law, law_rules
@@ -29,6 +32,7 @@ from ..model.limits import Limits
 from ..registry import get_trigger
 from ..results import flat_columns, run_inputs
 from ..simulate import default_t_max
+from ..stages import MAX_SEED, Actuator, Observer, Sensor, stage_matrix
 from ..triggers.base import SampledTrigger, Trigger, params_matrix, rule_of, state_matrix
 from ..triggers.event import EventTriggered
 from .missions import Mission, pack_missions
@@ -55,6 +59,9 @@ def simulate_fleet(
     progress: Callable[[float, int], None] | None = None,
     chunk_ticks: int = 50,
     controller: Law | str | None = None,
+    sensor: Sensor | None = None,
+    actuator: Actuator | None = None,
+    observer: Observer | str | None = None,
 ) -> FleetResult:
     """Simulate N robots, each with its mission, guided by one supervisor over a network.
 
@@ -90,6 +97,14 @@ def simulate_fleet(
         not depend on it).
     controller : Law or str, optional
         The control law (:mod:`etnav.laws`), as in :func:`etnav.simulate`.
+    sensor, actuator, observer : optional
+        The stages of :func:`etnav.simulate` (:mod:`etnav.stages`): the sensor perturbs
+        the pose of each state report the supervisor receives, the observer (or its kind)
+        runs in the supervisor per robot, the actuator on the robot (slip, disturbance,
+        input delay). Their draws are keyed by ``seed`` (then in [0, 2**53)) and the robot
+        index. Default: the identity (the stage-free engine, bit for bit). On a perfect
+        network a staged fleet equals :func:`etnav.simulate` with the same stages and
+        seed bit for bit (``docs/fleet.md``).
 
     Returns
     -------
@@ -115,6 +130,7 @@ def simulate_fleet(
         raise ValidationError("seed", seed, "an integer in [0, 2**64 - 1] (the Philox key)")
     if isinstance(chunk_ticks, bool) or not isinstance(chunk_ticks, int) or chunk_ticks < 1:
         raise ValidationError("chunk_ticks", chunk_ticks, "an integer >= 1")
+    stages = _stages(sensor, actuator, observer, seed)
     X, _ = states(x0, what="robot", min_rows=1)
     n = X.shape[0]
     if isinstance(missions, Mission):
@@ -191,6 +207,7 @@ def simulate_fleet(
         rec_flag = np.zeros((1, 1), np.int8)
     S.init_fleet(np.ascontiguousarray(Xrun), wp, rad, nwp, ~bad, rs_f, rs_i, sp_f, sp_i, leg_f)
 
+    stg = None if stages is None else _stage_arrays(stages, h, n, u1max, u2max, up, B)
     # built-in rules by number (cached kernel), a user's rule as a compiled argument
     decide, kind = rule_of(trigger)
     law_u, law_w, law_id = law_rules(law)
@@ -210,7 +227,7 @@ def simulate_fleet(
             law_u, law_w, law_id, lawp, decide, kind, k, k_end, h, key, dmap, u1max, u2max,
             tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
             inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i, qstate,
-            leg_f, leg_i, chan, sent, record, rec_X, rec_flag,
+            leg_f, leg_i, chan, sent, record, rec_X, rec_flag, stg,
         )
         k = k_end
         if progress is not None:
@@ -222,7 +239,47 @@ def simulate_fleet(
                          network, wall, record, rec_X, rec_flag, nt)
     inputs = run_inputs(law, trigger, n, u1max=u1max, u2max=u2max, eps=eps_a, seed=seed,
                         stage_columns=False)
+    u_app = None
+    if stages is not None:  # the stages' columns (no goal: the missions give the waypoints)
+        cols = run_inputs(law, trigger, n, u1max=u1max, u2max=u2max, stages=stages)
+        inputs.update({k: v for k, v in cols.items() if k not in inputs
+                       and k not in ("goal_x", "goal_y", "seed")})
+        if not stages[1].is_identity:
+            u_app = stg[2][:, FS.A1MAX:FS.A2MAX + 1].copy()  # type: ignore[index]
     inputs.update(flat_columns(network, n, "network"))
-    return dataclasses.replace(res, inputs=inputs)
+    return dataclasses.replace(res, inputs=inputs, u_applied_max=u_app)
+
+
+def _stages(sensor: Any, actuator: Any, observer: Any, seed: Any
+            ) -> tuple[Sensor, Actuator, Observer, int] | None:
+    """Validated stages, or None when all are the identity (the stage-free engine)."""
+    if isinstance(observer, str):
+        observer = Observer(observer)
+    for name, v, cls in (("sensor", sensor, Sensor), ("actuator", actuator, Actuator),
+                         ("observer", observer, Observer)):
+        if v is not None and not isinstance(v, cls):
+            raise ValidationError(name, v, f"an etnav.stages.{cls.__name__} or None")
+    st = (sensor or Sensor(), actuator or Actuator(), observer or Observer())
+    if all(x.is_identity for x in st):
+        return None
+    if isinstance(seed, int | np.integer) and int(seed) > MAX_SEED:
+        raise ValidationError("seed", seed, f"an integer in [0, {MAX_SEED}] with sensor, "
+                              "actuator or observer stages (their draws keep it in a float64)")
+    return (*st, int(seed))
+
+
+def _stage_arrays(stages: tuple[Sensor, Actuator, Observer, int], h: float, n: int, u1max: F,
+                  u2max: F, up: Any, inbox_len: int) -> tuple[Any, ...]:
+    """The ``stg`` tuple of :mod:`etnav.engine.fleet_stages` (its layout is there)."""
+    sen, act, obs, seed = stages
+    rows, n_hist = stage_matrix(sen, act, obs, np.full(n, h), u1max, u2max, seed)
+    # no report older than G ticks can still arrive (the uplink's longest delay)
+    g = math.ceil(up.max_delay / h - 1e-9) + 2
+    a = int(np.max(rows[:, ST.TAU_A])) if n else 0
+    # at most inbox_len + 2 events (arrivals, the watchdog) per sample live a + 2 samples
+    nd = (a + 2) * (inbox_len + 2)
+    return (rows, np.zeros((n, n_hist + g + 3, 2)), np.zeros((n, FS.NSTF)),
+            np.zeros((n, FS.NSTI), np.int64), np.zeros((n, 3, 3)), np.zeros((n, 3, 3, 3)),
+            np.zeros((n, nd, 4)), np.array([g], np.int64))
 
 
