@@ -4,7 +4,9 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Annotated, Any
+
+import typer
 
 from ..errors import ValidationError
 
@@ -12,6 +14,25 @@ from ..errors import ValidationError
 STAGE_OPTS = {"noise_xy": "sensor", "noise_theta": "sensor", "p_drop": "sensor",
               "delay": "actuator", "disturbance": "actuator", "slip": "actuator",
               "observer": "observer", "seed": "seed"}
+
+
+# the options as `etnav fleet` declares them (`etnav simulate` has the same, inline)
+NoiseXY = Annotated[float | None, typer.Option(
+    "--noise-xy", help="Sensor: std of the position noise on x and y, m.", show_default="0")]
+NoiseTheta = Annotated[float | None, typer.Option(
+    "--noise-theta", help="Sensor: std of the heading noise, rad.", show_default="0")]
+PDrop = Annotated[float | None, typer.Option(
+    "--p-drop", help="Sensor: probability in [0, 1) that a tick brings no measurement.",
+    show_default="0")]
+Delay = Annotated[float | None, typer.Option(help="Actuator: input delay, s.",
+                                             show_default="0")]
+Disturbance = Annotated[str | None, typer.Option(
+    help="Actuator: bound of the uniform velocity disturbance, D or D1,D2 (m/s, rad/s).",
+    show_default="0")]
+Slip = Annotated[str | None, typer.Option(
+    help="Actuator: scale factor on u1 and u2, S or S1,S2.", show_default="1")]
+ObserverKind = Annotated[str | None, typer.Option(
+    help="none (the measurement), predictor or ekf.", show_default="none")]
 
 
 def _pair_text(option: str, v: Any) -> Any:
@@ -57,6 +78,44 @@ def stage_args(o: dict[str, Any], row: bool) -> dict[str, Any]:
                               exc.allowed) from None
     return {"sensor": sensor, "actuator": actuator, "observer": observer,
             "seed": 0 if seed is None else seed}
+
+
+def _renamed(exc: ValidationError) -> ValidationError:
+    """The error of a stage field, named by its option (``--noise-xy``)."""
+    base = exc.field.split("[")[0]
+    return ValidationError("--" + base.replace("_", "-") + exc.field[len(base):], exc.value,
+                           exc.allowed)
+
+
+def stage_overrides(o: dict[str, Any], sensor: Any, actuator: Any, observer: Any
+                    ) -> tuple[Any, Any, Any]:
+    """``sensor``, ``actuator`` and ``observer`` with the stage options given in ``o``
+    (``None``: not given) replacing their fields one by one (``etnav fleet`` over a
+    scenario's tables); an error names the option."""
+    vals = {k: o.get(k) for k in STAGE_OPTS if k != "seed"}
+    for k in ("disturbance", "slip"):
+        vals[k] = _pair_text("--" + k, vals[k])
+
+    def given(*keys: str) -> dict[str, Any]:
+        return {k: vals[k] for k in keys if vals[k] is not None}
+
+    try:
+        sensor = dataclasses.replace(sensor, **given("noise_xy", "noise_theta", "p_drop"))
+        actuator = dataclasses.replace(actuator, **given("delay", "disturbance", "slip"))
+        if vals["observer"] is not None:
+            observer = dataclasses.replace(observer, kind=vals["observer"])
+    except ValidationError as exc:
+        raise _renamed(exc) from None
+    return sensor, actuator, observer
+
+
+def stage_argv(o: dict[str, Any]) -> list[str]:
+    """The stage options given in ``o`` as command-line words (for a manifest's rerun)."""
+    out: list[str] = []
+    for k in STAGE_OPTS:
+        if k != "seed" and o.get(k) is not None:
+            out += ["--" + k.replace("_", "-"), str(o[k])]
+    return out
 
 
 def with_stages(summary: dict[str, Any], res: Any, args: dict[str, Any]) -> dict[str, Any]:

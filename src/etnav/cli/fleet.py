@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Annotated, Any
@@ -12,6 +13,17 @@ from .._atomic import atomic_path, atomic_write_text
 from .._progress import on_terminal, progress_bar
 from ._compile import compile_notice, compile_timer
 from ._output import fmt, with_controller
+from ._stages import (
+    Delay,
+    Disturbance,
+    NoiseTheta,
+    NoiseXY,
+    ObserverKind,
+    PDrop,
+    Slip,
+    stage_argv,
+    stage_overrides,
+)
 from ._video import check_video, write_fleet_video
 from .app import check_out_folder, command, fail, requires
 
@@ -55,14 +67,26 @@ def fleet(
                                             "real time).")] = 10.0,
     bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this "
                                                  "new folder (rosbag2, MCAP).")] = None,
+    noise_xy: NoiseXY = None,
+    noise_theta: NoiseTheta = None,
+    p_drop: PDrop = None,
+    delay: Delay = None,
+    disturbance: Disturbance = None,
+    slip: Slip = None,
+    observer: ObserverKind = None,
 ) -> None:
-    """Run a fleet scenario: progress bar, then a summary (or --json)."""
+    """Run a fleet scenario: progress bar, then a summary (or --json). The stage options
+    replace the fields of the scenario's [sensor], [actuator] and [observer] tables."""
     from ..fleet.scenario import load_scenario
 
+    stage_opts = {"noise_xy": noise_xy, "noise_theta": noise_theta, "p_drop": p_drop,
+                  "delay": delay, "disturbance": disturbance, "slip": slip,
+                  "observer": observer}
     try:
         sc = load_scenario(scenario)
         if seed is not None and seed < 0:
             fail(f"--seed = {seed} is not allowed; expected an integer >= 0")
+        sensor, actuator, obs = stage_overrides(stage_opts, sc.sensor, sc.actuator, sc.observer)
         runs = [("event" if sc.trigger.name == "event" else sc.trigger.name, sc.trigger)]
         if compare and sc.trigger.name != "periodic":
             runs.append(("periodic", sc.periodic()))
@@ -100,7 +124,8 @@ def fleet(
 
                 with compile_timer() as compiled:
                     results[label] = sc.run(trigger=trig, seed=seed, record=record,
-                                            progress=cb)
+                                            progress=cb, sensor=sensor, actuator=actuator,
+                                            observer=obs)
                 compile_s[label] = compiled.seconds
                 prog.update(task, completed=float(np.max(tmax)))
         main = results[runs[0][0]]
@@ -108,6 +133,13 @@ def fleet(
             main.summary(results.get("periodic") if len(runs) > 1 else None),
             "efimov" if sc.controller is None else sc.controller.name)
         summary["scenario"] = sc.name
+        if not (sensor.is_identity and actuator.is_identity and obs.is_identity):
+            summary["stages"] = {"sensor": dataclasses.asdict(sensor),
+                                 "actuator": dataclasses.asdict(actuator),
+                                 "observer": obs.kind}
+            if main.u_applied_max is not None:
+                summary["u1_applied_max"] = float(np.max(main.u_applied_max[:, 0]))
+                summary["u2_applied_max"] = float(np.max(main.u_applied_max[:, 1]))
         # the engine's own speed: wall time less Numba's compile (or cache load) time
         engine_s = main.wall_time - compile_s[runs[0][0]]
         summary["compile_s"] = compile_s[runs[0][0]]
@@ -121,7 +153,7 @@ def fleet(
             rerun = ["fleet", scenario if scenario in builtin_scenarios() else str(copy),
                      "--out", str(out)]
             rerun += ([] if seed is None else ["--seed", str(seed)]) + (
-                [] if compare else ["--no-compare"])
+                [] if compare else ["--no-compare"]) + stage_argv(stage_opts)
             from .._manifest import write_manifest  # importlib.metadata: not for --help
 
             write_manifest(out_dir, "fleet", rerun, scenario=sc.name,

@@ -23,6 +23,7 @@ from ..errors import ConfigError, ValidationError
 from ..laws import Efimov, Law
 from ..laws.gains import Gains
 from ..model.limits import Limits
+from ..stages import Actuator, Observer, Sensor
 from ..triggers import EventTriggered, Periodic, SampledTrigger
 from .missions import Mission
 from .network import GilbertElliott, Link, Network
@@ -31,11 +32,12 @@ from .simulate import FleetResult, simulate_fleet
 __all__ = ["Scenario", "builtin_scenarios", "load_scenario"]
 
 _TOP = {"name", "description", "seed", "eps", "t_max", "limits", "gains", "controller",
-        "trigger", "network", "robots", "grid"}
+        "trigger", "network", "robots", "grid", "sensor", "actuator", "observer"}
 _ROBOT = {"pose", "waypoints", "radius", "pass_through", "t_max"}
 _GRID = {"rows", "cols", "spacing", "origin", "heading", "route", "radius", "pass_through"}
 _NETWORK = {f.name for f in dataclasses.fields(Network)}
 _LINK = {f.name for f in dataclasses.fields(Link)}
+_STAGES = {"sensor": Sensor, "actuator": Actuator, "observer": Observer}
 _BURST = {"loss_rate", "mean_burst", "p_gb", "p_bg", "loss_good", "loss_bad"}
 
 
@@ -45,7 +47,9 @@ class Scenario:
 
     ``controller`` is the control law (a ``[controller]`` table; the efimov law with
     ``gains`` when None, as a ``[gains]`` table or neither gives); ``gains`` are the
-    efimov law's gains (default ones for another law).
+    efimov law's gains (default ones for another law). ``sensor``, ``actuator``,
+    ``observer`` are the stages (``[sensor]``, ``[actuator]``, ``[observer]`` tables;
+    :mod:`etnav.stages`), the identity by default.
     """
 
     name: str
@@ -61,6 +65,9 @@ class Scenario:
     description: str = ""
     source: str = ""
     controller: Law | None = None
+    sensor: Sensor = field(default_factory=Sensor)
+    actuator: Actuator = field(default_factory=Actuator)
+    observer: Observer = field(default_factory=Observer)
 
     @property
     def n_robots(self) -> int:
@@ -72,8 +79,11 @@ class Scenario:
 
     def run(self, *, trigger: SampledTrigger | None = None, network: Network | None = None,
             seed: int | None = None, record: bool = False,
-            progress: Callable[[float, int], None] | None = None) -> FleetResult:
-        """Simulate the scenario, optionally with another trigger, network or seed."""
+            progress: Callable[[float, int], None] | None = None,
+            sensor: Sensor | None = None, actuator: Actuator | None = None,
+            observer: Observer | str | None = None) -> FleetResult:
+        """Simulate the scenario, optionally with another trigger, network, seed or
+        stages (each given one replaces the scenario's)."""
         law = self.controller
         # gains are the efimov law's (they replace its own, as simulate_fleet has it)
         kw: dict[str, Any] = ({"controller": law} if law is not None
@@ -84,7 +94,9 @@ class Scenario:
             trigger=self.trigger if trigger is None else trigger,
             network=self.network if network is None else network, eps=self.eps,
             t_max=self.t_max, seed=self.seed if seed is None else seed, record=record,
-            progress=progress,
+            progress=progress, sensor=self.sensor if sensor is None else sensor,
+            actuator=self.actuator if actuator is None else actuator,
+            observer=self.observer if observer is None else observer,
         )
 
 
@@ -190,6 +202,7 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
                     f"no gamma in [controller] with trigger kind = {trigger.name!r} (its "
                     "gamma sets the weight of V: give trigger.gamma)")
     network = _network(c, data.get("network", {}))
+    stages = {name: _stage(c, data.get(name, {}), name) for name in _STAGES}
     if ("robots" in data) == ("grid" in data):
         raise c.err("robots", "both" if "robots" in data else "neither",
                     "exactly one of [[robots]] (a list of robots) or [grid]")
@@ -211,7 +224,7 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
     return Scenario(name=name, x0=x0, missions=missions, gains=gains, limits=limits,
                     trigger=trigger, network=network, eps=float(eps), t_max=t_max, seed=seed,
                     description=str(data.get("description", "")), source=where,
-                    controller=law)
+                    controller=law, **stages)
 
 
 def _per_robot_lengths(c: _Ctx, data: dict[str, Any], n: int) -> None:
@@ -261,6 +274,20 @@ def _trigger(c: _Ctx, t: Any) -> SampledTrigger:
             raise c.err(f"trigger.{k}", t[k], f"no such key for kind = {kind!r} (its keys: "
                         f"kind, {', '.join(sorted(allowed))})")
     return c.build("trigger", registry.get_trigger, kind, **t)  # type: ignore[no-any-return]
+
+
+def _stage(c: _Ctx, t: Any, name: str) -> Any:
+    """A ``[sensor]``, ``[actuator]`` or ``[observer]`` table: the fields of
+    :class:`~etnav.stages.Sensor`, :class:`~etnav.stages.Actuator` or
+    :class:`~etnav.stages.Observer` (``kind`` for the observer's)."""
+    cls = _STAGES[name]
+    t = dict(c.keys(t, {f.name for f in dataclasses.fields(cls)}, name))
+    try:
+        return cls(**t)
+    except ValidationError as exc:
+        # the observer's kind is checked under the name "observer"
+        fld = "kind" if (name, exc.field) == ("observer", "observer") else exc.field
+        raise c.err(f"{name}.{fld}", exc.value, exc.allowed) from None
 
 
 def _link(c: _Ctx, t: Any, name: str) -> Link:
