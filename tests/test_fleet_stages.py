@@ -288,3 +288,20 @@ def test_cli_fleet_bad_stage_options_exit_2(tmp_path, args, needle):
     assert res.exit_code == 2, res.output
     err = res.stderr.strip()
     assert err.startswith("error: ") and needle in err and len(err.splitlines()) == 1
+
+
+def test_robustness_key_covers_the_stages(tmp_path):
+    import dataclasses
+
+    from etnav.study import robustness as rb
+
+    sc = load_scenario_text(tmp_path, TINY)
+    key = rb.cell_key(sc, sc.trigger, sc.network, loss=0.1, delay=0.0, mean_burst=4.0)
+    same = dataclasses.replace(sc, sensor=Sensor(), observer=Observer("none"))
+    assert rb.cell_key(same, sc.trigger, sc.network, loss=0.1, delay=0.0,
+                       mean_burst=4.0) == key
+    for ch in (dict(sensor=Sensor(noise_xy=0.01)), dict(actuator=Actuator(delay=0.1)),
+               dict(observer=Observer("ekf"))):
+        other = dataclasses.replace(sc, **ch)
+        assert rb.cell_key(other, sc.trigger, sc.network, loss=0.1, delay=0.0,
+                           mean_burst=4.0) != key

@@ -89,6 +89,10 @@ def cell_key(scenario: Scenario, trigger: SampledTrigger, network: Network, *,
     """
     sc = {f: _canon(getattr(scenario, f))
           for f in ("x0", "missions", "gains", "controller", "limits", "eps", "t_max", "seed")}
+    stages = ("sensor", "actuator", "observer")
+    if not all(getattr(scenario, f).is_identity for f in stages):
+        # (only then: the keys of stage-free scenarios stay those they had before)
+        sc.update({f: _canon(getattr(scenario, f)) for f in stages})
     blob = json.dumps({"scenario": sc, "trigger": _canon(trigger), "network": _canon(network),
                        "loss": _canon(loss), "delay": _canon(delay),
                        "mean_burst": _canon(mean_burst), "format": ROW_FORMAT,
