@@ -7,6 +7,7 @@ import json
 
 import numba
 import numpy as np
+import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
@@ -305,3 +306,20 @@ def test_robustness_key_covers_the_stages(tmp_path):
         other = dataclasses.replace(sc, **ch)
         assert rb.cell_key(other, sc.trigger, sc.network, loss=0.1, delay=0.0,
                            mean_burst=4.0) != key
+
+
+def test_cli_out_keeps_the_tables_and_the_options(tmp_path):
+    p = tmp_path / "tiny.toml"
+    p.write_text(TINY + TABLES)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["fleet", str(p), "--quiet", "--no-compare", "--no-animation",
+                              "--out", str(out), "--slip", "0.95"])
+    assert res.exit_code == 0, res.output
+    copy = load_scenario(out / "tiny_scenario.toml")
+    sc = load_scenario(p)
+    assert (copy.sensor, copy.actuator, copy.observer) == (sc.sensor, sc.actuator,
+                                                           sc.observer)
+    rerun = json.loads((out / "manifest.json").read_text())["rerun"]
+    assert rerun[-2:] == ["--slip", "0.95"]
+    robots = pd.read_parquet(out / "tiny_event_robots.parquet")
+    assert (robots["slip_u1"] == 0.95).all() and (robots["observer"] == "ekf").all()
