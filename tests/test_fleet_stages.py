@@ -105,10 +105,12 @@ def test_perfect_network_staged_fleet_equals_simulate_bit_for_bit(case, trigger)
         assert not np.array_equal(other.s, fr.s)
 
 
-def test_same_seed_same_bits_on_threads_and_chunking():
+@pytest.mark.parametrize("capacity", [None, 4])
+def test_same_seed_same_bits_on_threads_and_chunking(capacity):
     X0, W = _fleet(16, 6)
     ms = [Mission.through([w, w + 1.5], radius=0.3) for w in W]
-    kw = dict(network=LOSSY, seed=21, sensor=Sensor(noise_xy=0.03, p_drop=0.1),
+    kw = dict(network=LOSSY.with_(capacity=capacity), seed=21,
+              sensor=Sensor(noise_xy=0.03, p_drop=0.1),
               actuator=Actuator(delay=0.17, disturbance=0.05), observer="ekf", record=True)
     old = numba.get_num_threads()
     try:
