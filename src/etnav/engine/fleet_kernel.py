@@ -41,6 +41,7 @@ from .arcs import arc_point, wrap
 from .fleet_channel import channel_tick
 from .fleet_network import _ge_step, _message_draws, _tick_draws, _transmit
 from .fleet_robot import _advance_robot
+from .fleet_schedule import schedule_leg
 from .fleet_stages import advance_robot_staged, keep_up, observe
 from .fleet_state import (
     COMPLETED,
@@ -146,7 +147,7 @@ def _advance(
     sp_f, sp_i, rep_f, rep_i,
     out_f, out_i, queue_f, queue_i, qstate,
     leg_f, leg_i, chan, sent,
-    record, rec_X, rec_flag, stg,
+    record, rec_X, rec_flag, stg, sch,
 ):
     """Run ticks ``k_start .. k_end - 1``; return the number of robots still active.
 
@@ -162,7 +163,9 @@ def _advance(
     are updated in place (layouts: :mod:`etnav.engine.fleet_state`).
 
     ``stg`` is ``None`` (no stages: Numba compiles them away, the stage-free engine) or
-    the sensor, actuator and observer arrays of :mod:`etnav.engine.fleet_stages`.
+    the sensor, actuator and observer arrays of :mod:`etnav.engine.fleet_stages`;
+    ``sch`` likewise ``None`` (fixed gains) or the gain schedule of
+    :mod:`etnav.engine.fleet_schedule`, looked up at the first report of each leg.
     """
     n = rs_f.shape[0]
     cap = neti[N_CAP]
@@ -286,6 +289,9 @@ def _advance(
                         forced = sp_i[i, SLEGEVAL] != leg
                         if forced:
                             sp_i[i, SLEGEVAL] = leg
+                            if sch is not None:  # the leg's gains (engine.fleet_schedule)
+                                schedule_leg(i, leg, x, y, e, u1max[i], u2max[i], lp_i, tp_i,
+                                             sch)
                         send, u1n, u2n, xo, yo, tho = decision(
                             law_u, law_w, law_id, lp_i, decide, decide_kind, tp_i, ts_i,
                             forced, t, sp_f[i, STLAST], x, y, th, c, s, e, r2,

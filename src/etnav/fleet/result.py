@@ -144,6 +144,9 @@ class FleetResult:
     #: ``controller``, ``trigger``, ``law_<name>``, ``trigger_<name>``, limits, ``eps``,
     #: ``seed``, and the network's settings as ``network_<name>``), for :meth:`to_pandas`.
     inputs: dict[str, Any] | None = field(default=None, repr=False)
+    #: With a gain schedule, ``{"k1", "k2", "eta", "alpha", "gamma"}: (N, M)`` the
+    #: parameters each leg ran with (NaN: leg not started); else None (fixed gains).
+    leg_gains: dict[str, F] | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return len(self.T)
@@ -200,6 +203,8 @@ class FleetResult:
                 "m_h": self.leg_m_h[ii, jj],
                 "updates": self.leg_updates[ii, jj], "keepalives": self.leg_keepalives[ii, jj],
                 "repairs": self.leg_repairs[ii, jj],
+                **({} if self.leg_gains is None else
+                   {k: v[ii, jj] for k, v in self.leg_gains.items()}),
             })
         raise ValidationError("per", per, "'robot' or 'leg'")
 

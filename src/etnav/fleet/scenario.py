@@ -22,6 +22,7 @@ from ..config import from_table, load_toml
 from ..errors import ConfigError, ValidationError
 from ..laws import Efimov, Law
 from ..laws.gains import Gains
+from ..laws.schedule import PRIORITIES, GainSchedule, resolve_schedule
 from ..model.limits import Limits
 from ..stages import Actuator, Observer, Sensor
 from ..triggers import EventTriggered, Periodic, SampledTrigger
@@ -49,7 +50,10 @@ class Scenario:
     ``gains`` when None, as a ``[gains]`` table or neither gives); ``gains`` are the
     efimov law's gains (default ones for another law). ``sensor``, ``actuator``,
     ``observer`` are the stages (``[sensor]``, ``[actuator]``, ``[observer]`` tables;
-    :mod:`etnav.stages`), the identity by default.
+    :mod:`etnav.stages`), the identity by default. ``schedule`` (``[gains] schedule =
+    "default"`` or a table file) picks the gains per leg instead of ``gains``
+    (``docs/scheduling.md``), ``schedule_trigger`` (``[gains] schedule_trigger``,
+    default true) whether the event trigger's ``alpha``, ``gamma`` are scheduled too.
     """
 
     name: str
@@ -68,6 +72,8 @@ class Scenario:
     sensor: Sensor = field(default_factory=Sensor)
     actuator: Actuator = field(default_factory=Actuator)
     observer: Observer = field(default_factory=Observer)
+    schedule: GainSchedule | None = None
+    schedule_trigger: bool = True
 
     @property
     def n_robots(self) -> int:
@@ -81,14 +87,21 @@ class Scenario:
             seed: int | None = None, record: bool = False,
             progress: Callable[[float, int], None] | None = None,
             sensor: Sensor | None = None, actuator: Actuator | None = None,
-            observer: Observer | str | None = None) -> FleetResult:
-        """Simulate the scenario, optionally with another trigger, network, seed or
-        stages (each given one replaces the scenario's)."""
+            observer: Observer | str | None = None,
+            schedule: GainSchedule | str | Path | None = None,
+            schedule_trigger: bool | None = None) -> FleetResult:
+        """Simulate the scenario, optionally with another trigger, network, seed, stages
+        or gain schedule (each given one replaces the scenario's; a schedule replaces its
+        fixed gains)."""
         law = self.controller
+        sched = self.schedule if schedule is None else resolve_schedule(schedule)
         # gains are the efimov law's (they replace its own, as simulate_fleet has it)
         kw: dict[str, Any] = ({"controller": law} if law is not None
                               and not isinstance(law, Efimov) else
                               {"gains": self.gains, "controller": law})
+        if sched is not None:
+            kw = {"schedule": sched, "controller": law, "schedule_trigger":
+                  self.schedule_trigger if schedule_trigger is None else schedule_trigger}
         return simulate_fleet(
             self.x0, self.missions, limits=self.limits, **kw,
             trigger=self.trigger if trigger is None else trigger,
@@ -186,7 +199,11 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
                               or not t_max > 0):
         raise c.err("t_max", t_max, "a number > 0 (s)")
     limits = from_table(Limits, data.get("limits", {}), where=f"{where} [limits]")
-    gains = from_table(Gains, data.get("gains", {}), where=f"{where} [gains]")
+    gt = c.table(data.get("gains", {}), "gains")
+    schedule, sched_trig = _schedule(c, gt, where)
+    gains = from_table(Gains, {k: v for k, v in gt.items()
+                               if k not in ("schedule", "schedule_trigger")},
+                       where=f"{where} [gains]")
     law = None
     if "controller" in data:
         if "gains" in data:
@@ -224,7 +241,34 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
     return Scenario(name=name, x0=x0, missions=missions, gains=gains, limits=limits,
                     trigger=trigger, network=network, eps=float(eps), t_max=t_max, seed=seed,
                     description=str(data.get("description", "")), source=where,
-                    controller=law, **stages)
+                    controller=law, schedule=schedule, schedule_trigger=sched_trig,
+                    **stages)
+
+
+def _schedule(c: _Ctx, gt: dict[str, Any], where: str) -> tuple[GainSchedule | None, bool]:
+    """``[gains] schedule`` (a shipped table's name or a .csv / .toml file, relative to
+    the scenario file) and ``schedule_trigger``; a schedule excludes fixed gains."""
+    trig = gt.get("schedule_trigger", True)
+    if not isinstance(trig, bool):
+        raise c.err("gains.schedule_trigger", trig, "true or false")
+    if "schedule" not in gt:
+        if "schedule_trigger" in gt:
+            raise c.err("gains.schedule_trigger", trig, "only with gains.schedule")
+        return None, True
+    v = gt["schedule"]
+    fixed = sorted(set(gt) - {"schedule", "schedule_trigger"})
+    if fixed:
+        raise c.err(f"gains.{fixed[0]}", gt[fixed[0]], "no fixed gains with gains.schedule "
+                    "(the schedule sets them per leg)")
+    names = ("default", *PRIORITIES)
+    if not isinstance(v, str) or not (v in names or v.endswith((".csv", ".toml"))):
+        raise c.err("gains.schedule", v, f"one of {', '.join(map(repr, names))} or a .csv / "
+                    ".toml table file (relative to the scenario file)")
+    src = v if v in names else Path(where).parent / v if where != "<scenario>" else Path(v)
+    try:
+        return resolve_schedule(src), trig
+    except ValidationError as exc:
+        raise c.err("gains.schedule", v, f"a gain table: {exc}") from None
 
 
 def _per_robot_lengths(c: _Ctx, data: dict[str, Any], n: int) -> None:

@@ -13,6 +13,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,14 +21,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import check_real, per_run, states
 from ..engine import fleet_kernel as K
+from ..engine import fleet_schedule as FSC
 from ..engine import fleet_stages as FS
 from ..engine import fleet_state as S
 from ..engine import stages as ST
 from ..engine.fleet_network import draw_map
 from ..errors import ValidationError
 from ..laws.base import Law, law_rules
+from ..laws.efimov import Efimov
 from ..laws.gains import Gains, resolve
 from ..laws.resolve import resolve_law
+from ..laws.schedule import GainSchedule, resolve_schedule
 from ..model.limits import Limits
 from ..registry import get_trigger
 from ..results import flat_columns, run_inputs
@@ -62,6 +66,8 @@ def simulate_fleet(
     sensor: Sensor | None = None,
     actuator: Actuator | None = None,
     observer: Observer | str | None = None,
+    schedule: GainSchedule | str | Path | None = None,
+    schedule_trigger: bool = True,
 ) -> FleetResult:
     """Simulate N robots, each with its mission, guided by one supervisor over a network.
 
@@ -105,12 +111,25 @@ def simulate_fleet(
         index. Default: the identity (the stage-free engine, bit for bit). On a perfect
         network a staged fleet equals :func:`etnav.simulate` with the same stages and
         seed bit for bit (``docs/fleet.md``).
+    schedule : GainSchedule, str or path, optional
+        Gains per leg from a tuned table (:func:`etnav.laws.schedule.resolve_schedule`:
+        a :class:`~etnav.laws.schedule.GainSchedule`, ``"default"``, ``"speed"``,
+        ``"distance"`` or a ``.csv`` / ``.toml`` file): at the supervisor's first report
+        of each leg, looked up at the observed distance to the new waypoint and heading
+        error, projected inside (7)-(8) for the robot's limits (``docs/scheduling.md``).
+        The paper's law only: excludes ``gains`` and another ``controller``.
+    schedule_trigger : bool, default True
+        With a schedule that tunes them and an :class:`~etnav.EventTriggered` trigger,
+        take its ``alpha``, ``gamma`` per leg too (False: the law's gains only).
 
     Returns
     -------
     FleetResult
     """
     _, limits = resolve(None, limits)
+    sched = resolve_schedule(schedule)
+    if sched is not None:
+        _check_schedule(gains, controller, schedule_trigger)
     law = resolve_law(controller, gains, "simulate_fleet")
     trigger = EventTriggered() if trigger is None else trigger
     if isinstance(trigger, str):
@@ -212,6 +231,9 @@ def simulate_fleet(
     decide, kind = rule_of(trigger)
     law_u, law_w, law_id = law_rules(law)
     kernel = K.advance if decide is None and law_u is None else K.advance_uncached
+    tune_trig = (sched is not None and schedule_trigger and sched.tunes_trigger
+                 and isinstance(trigger, EventTriggered))
+    sch = None if sched is None else _schedule_arrays(sched, tune_trig, n, mmax)
     # The kernel draws its random numbers itself, counter-based: Philox4x64-10 of
     # (seed, NETWORK, robot, tick, slot) (etnav.engine.rng), only for the slots of the
     # network's features (draw_map; none on a perfect network).
@@ -227,7 +249,7 @@ def simulate_fleet(
             law_u, law_w, law_id, lawp, decide, kind, k, k_end, h, key, dmap, u1max, u2max,
             tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
             inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i, qstate,
-            leg_f, leg_i, chan, sent, record, rec_X, rec_flag, stg,
+            leg_f, leg_i, chan, sent, record, rec_X, rec_flag, stg, sch,
         )
         k = k_end
         if progress is not None:
@@ -247,7 +269,56 @@ def simulate_fleet(
         if not stages[1].is_identity:
             u_app = stg[2][:, FS.A1MAX:FS.A2MAX + 1].copy()  # type: ignore[index]
     inputs.update(flat_columns(network, n, "network"))
-    return dataclasses.replace(res, inputs=inputs, u_applied_max=u_app)
+    leg_gains = None
+    if sch is not None:
+        assert sched is not None
+        leg_gains = _leg_gains(sch[4], trigger, tune_trig, tparams, lawp)
+        inputs["schedule"] = [sched.priority or "custom"] * n
+        for col in ("law_k1", "law_k2", "law_eta") + (
+                ("law_gamma", "trigger_alpha", "trigger_gamma") if tune_trig else ()):
+            if col in inputs:  # per leg: FleetResult.leg_gains
+                inputs[col] = np.full(n, np.nan)
+    return dataclasses.replace(res, inputs=inputs, u_applied_max=u_app, leg_gains=leg_gains)
+
+
+def _check_schedule(gains: Any, controller: Any, schedule_trigger: Any) -> None:
+    """A schedule sets the paper's law's gains: no explicit gains, no other law."""
+    if gains is not None:
+        raise ValidationError("gains", gains, "None when a schedule is given (it sets the "
+                              "gains per leg)", where="simulate_fleet")
+    if controller is not None and not (
+            controller == "efimov" or (isinstance(controller, Efimov)
+                                       and controller == Efimov())):
+        raise ValidationError("controller", getattr(controller, "name", controller),
+                              "None or the default 'efimov' law when a schedule is given "
+                              "(it schedules the paper's law (5))", where="simulate_fleet")
+    if not isinstance(schedule_trigger, bool):
+        raise ValidationError("schedule_trigger", schedule_trigger, "True or False",
+                              where="simulate_fleet")
+
+
+def _schedule_arrays(sched: GainSchedule, tune_trig: bool, n: int, mmax: int
+                     ) -> tuple[Any, ...]:
+    """The ``sch`` tuple of :mod:`etnav.engine.fleet_schedule` (its layout is there)."""
+    tab = np.full((sched.distances.size, sched.headings_deg.size, FSC.NFIELD), np.nan)
+    for f, name in enumerate(sched.fields):
+        tab[:, :, f] = getattr(sched, name)
+    return (np.ascontiguousarray(sched.distances), np.deg2rad(sched.headings_deg), tab,
+            np.array([int(tune_trig)], np.int64), np.full((n, mmax, FSC.NFIELD), np.nan))
+
+
+def _leg_gains(rec: F, trigger: Any, tune_trig: bool, tparams: F, lawp: F
+               ) -> dict[str, F]:
+    """``{k1, k2, eta, alpha, gamma}: (N, M)`` each leg's parameters (NaN: leg not
+    started; ``alpha``, ``gamma`` the trigger's own when not scheduled, NaN for a
+    trigger without them)."""
+    out = {f: rec[:, :, i].copy() for i, f in enumerate(("k1", "k2", "eta", "alpha",
+                                                          "gamma"))}
+    if not tune_trig and isinstance(trigger, EventTriggered):
+        started = ~np.isnan(out["k1"])
+        out["alpha"] = np.where(started, tparams[:, :1], np.nan)
+        out["gamma"] = np.where(started, lawp[:, 3:4], np.nan)
+    return out
 
 
 def _stages(sensor: Any, actuator: Any, observer: Any, seed: Any

@@ -10,9 +10,13 @@ from the pose at the start of the leg (:func:`etnav.study.mission.run_missions`)
 
 Interpolation
 -------------
-Bilinear in ``(d, |heading error|)`` (m, rad) on the tuned grid (SciPy's
-``RegularGridInterpolator``, ``method="linear"``), each of ``k1, k2, eta, alpha, gamma``
-on its own. Outside the grid the query is clamped to its edge: distances below the
+Bilinear in ``(d, |heading error|)`` (m, rad) on the tuned grid, each of ``k1, k2, eta,
+alpha, gamma`` on its own: in the cell ``i`` with ``g[i] <= v < g[i + 1]`` at the
+normalised distances ``y0, y1``, ``v00 (1 - y0)(1 - y1) + v01 (1 - y0) y1 + v10 y0 (1 -
+y1) + v11 y0 y1``, summed left to right. That is SciPy's ``RegularGridInterpolator``
+(``method="linear"``) in its operation order (the tests check it against SciPy) and the
+fleet engine's compiled lookup (:mod:`etnav.engine.fleet_schedule`) in the same order,
+so a fleet and :func:`~etnav.study.mission.run_missions` schedule the same bits. Outside the grid the query is clamped to its edge: distances below the
 smallest (above the largest) tuned distance take the gains of the smallest (largest);
 heading errors below 5 deg or above 175 deg (the default grid) those of the end
 headings. The law (5) is symmetric under the reflection ``y -> -y, theta -> -theta``, so
@@ -43,18 +47,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import RegularGridInterpolator
 
 from .._validate import check_choice, check_real, dataclass_eq
 from ..config import dump_toml, load_toml
 from ..data import data_path
+from ..engine import fleet_schedule as _fs
 from ..errors import ConfigError, ValidationError
 from ..model.limits import Limits
 from ..triggers.event import EventTriggered
 from . import efimov_math as control
 from .gains import Gains
 
-__all__ = ["FIELDS", "MARGIN", "PRIORITIES", "GainSchedule", "project"]
+__all__ = ["FIELDS", "MARGIN", "PRIORITIES", "GainSchedule", "project", "resolve_schedule"]
 
 F = NDArray[np.float64]
 
@@ -62,7 +66,7 @@ F = NDArray[np.float64]
 FIELDS = ("k1", "k2", "eta", "alpha", "gamma")
 
 #: Relative margin inside the strict bounds (7)-(8) of a projected set.
-MARGIN = 1e-9
+MARGIN = _fs.MARGIN  # 1e-9, the compiled lookup's
 
 #: Priorities of the schedules shipped with etnav (``etnav/data/schedule_<name>.csv``).
 PRIORITIES = ("speed", "distance")
@@ -86,6 +90,31 @@ def project(k1: ArrayLike, k2: ArrayLike, eta: ArrayLike, limits: Limits | None 
     eta_a = np.maximum(np.asarray(eta, dtype=np.float64),
                        (1.0 + MARGIN) * control.eta_min(k1a, k2a, lim.u1max, lim.u2max))
     return k1a, k2a, eta_a
+
+
+def _cell(g: F, v: F) -> tuple[NDArray[np.intp], F]:
+    """``v`` clamped to the axis ``g``: its cell ``i`` (``g[i] <= v``, at most ``n - 2``)
+    and normalised distance ``(v - g[i]) / (g[i + 1] - g[i])``."""
+    v = np.clip(v, g[0], g[-1])
+    i = np.clip(np.searchsorted(g, v, side="right") - 1, 0, g.size - 2)
+    return i, (v - g[i]) / (g[i + 1] - g[i])
+
+
+def resolve_schedule(schedule: GainSchedule | str | Path | None) -> GainSchedule | None:
+    """A schedule from its object, ``"default"`` (the shipped speed table), a shipped
+    priority's name (``"speed"``, ``"distance"``) or a ``.csv`` / ``.toml`` file."""
+    if schedule is None or isinstance(schedule, GainSchedule):
+        return schedule
+    if isinstance(schedule, str) and schedule in ("default", *PRIORITIES):
+        return GainSchedule.default("speed" if schedule == "default" else schedule)
+    if isinstance(schedule, str | Path):
+        p = Path(schedule)
+        if p.suffix == ".csv":
+            return GainSchedule.from_csv(p)
+        if p.suffix == ".toml":
+            return GainSchedule.from_toml(p)
+    raise ValidationError("schedule", schedule, "a GainSchedule, 'default', "
+                          f"{', '.join(map(repr, PRIORITIES))}, or a .csv / .toml file")
 
 
 def _axis(name: str, v: Any, low: float, high: float | None) -> F:
@@ -183,11 +212,10 @@ class GainSchedule:
                     f"a value above {bound[i, j]:.6g}: condition ({cond}) at d = {d[i]:g} m, "
                     f"heading {h[j]:g} deg, u1max = {self.u1max:g}, u2max = {self.u2max:g}",
                     where=_W)
-        vals = np.stack([getattr(self, f) for f in self.fields], axis=-1)
         # the heading axis in radians, so that a query deg2rad(node) hits the node exactly
-        s(self, "_h_rad", np.deg2rad(h))
-        s(self, "_interp", RegularGridInterpolator((d, self._h_rad), vals,  # type: ignore[attr-defined]
-                                                   method="linear"))
+        hr = np.deg2rad(h)
+        hr.setflags(write=False)
+        s(self, "_h_rad", hr)
 
     __eq__ = dataclass_eq  # type: ignore[assignment]
     __hash__ = None  # type: ignore[assignment]
@@ -242,11 +270,17 @@ class GainSchedule:
             raise ValidationError("heading_error.shape", np.shape(e),
                                   f"a shape that broadcasts with distance {np.shape(d)}",
                                   where=_W) from None
-        hr = self._h_rad  # type: ignore[attr-defined]
-        pts = np.stack([np.clip(da, self.distances[0], self.distances[-1]),
-                        np.clip(np.abs(ea), hr[0], hr[-1])], axis=-1)
-        v = self._interp(pts)  # type: ignore[attr-defined]
-        out = {f: np.ascontiguousarray(v[:, i]) for i, f in enumerate(self.fields)}
+        i, y0 = _cell(self.distances, da)
+        j, y1 = _cell(self._h_rad, np.abs(ea))  # type: ignore[attr-defined]
+        # the compiled lookup's weights and order (engine.fleet_schedule.bilinear)
+        w00 = (1.0 - y0) * (1.0 - y1)
+        w01 = (1.0 - y0) * y1
+        w10 = y0 * (1.0 - y1)
+        w11 = y0 * y1
+        out = {}
+        for f in self.fields:
+            t = getattr(self, f)
+            out[f] = t[i, j] * w00 + t[i, j + 1] * w01 + t[i + 1, j] * w10 + t[i + 1, j + 1] * w11
         lim = self.limits if limits is None else limits
         out["k1"], out["k2"], out["eta"] = project(out["k1"], out["k2"], out["eta"], lim)
         if self.tunes_trigger:  # a convex combination stays in range; round-off guard

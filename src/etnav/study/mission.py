@@ -31,7 +31,7 @@ from .._validate import check_choice, check_real
 from ..errors import ValidationError
 from ..laws import efimov_math as control
 from ..laws.gains import Gains
-from ..laws.schedule import PRIORITIES, GainSchedule
+from ..laws.schedule import GainSchedule, resolve_schedule
 from ..model.limits import Limits
 from ..simulate import Status, simulate
 from ..triggers.base import Trigger
@@ -109,23 +109,6 @@ class MissionResult:
         }
         cols.update({k: v.ravel() for k, v in self.leg_gains.items()})
         return pd.DataFrame(cols)
-
-
-def resolve_schedule(schedule: GainSchedule | str | Path | None) -> GainSchedule | None:
-    """A schedule from its object, ``"default"`` (the shipped speed table), a shipped
-    priority's name (``"speed"``, ``"distance"``) or a ``.csv`` / ``.toml`` file."""
-    if schedule is None or isinstance(schedule, GainSchedule):
-        return schedule
-    if isinstance(schedule, str) and schedule in ("default", *PRIORITIES):
-        return GainSchedule.default("speed" if schedule == "default" else schedule)
-    if isinstance(schedule, str | Path):
-        p = Path(schedule)
-        if p.suffix == ".csv":
-            return GainSchedule.from_csv(p)
-        if p.suffix == ".toml":
-            return GainSchedule.from_toml(p)
-    raise ValidationError("schedule", schedule, "a GainSchedule, 'default', "
-                          f"{', '.join(map(repr, PRIORITIES))}, or a .csv / .toml file")
 
 
 def _take(obj: Any, idx: NDArray[np.int64]) -> Any:
