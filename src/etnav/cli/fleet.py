@@ -74,9 +74,13 @@ def fleet(
     disturbance: Disturbance = None,
     slip: Slip = None,
     observer: ObserverKind = None,
+    schedule: Annotated[str | None, typer.Option(
+        help="Gains per leg from a tuned table: default, speed, distance or a .csv / .toml "
+             "file (replaces the scenario's gains or [gains] schedule).")] = None,
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json). The stage options
-    replace the fields of the scenario's [sensor], [actuator] and [observer] tables."""
+    replace the fields of the scenario's [sensor], [actuator] and [observer] tables;
+    --schedule its gains."""
     from ..fleet.scenario import load_scenario
 
     stage_opts = {"noise_xy": noise_xy, "noise_theta": noise_theta, "p_drop": p_drop,
@@ -87,6 +91,8 @@ def fleet(
         if seed is not None and seed < 0:
             fail(f"--seed = {seed} is not allowed; expected an integer >= 0")
         sensor, actuator, obs = stage_overrides(stage_opts, sc.sensor, sc.actuator, sc.observer)
+        if schedule is not None:
+            sc = _with_schedule(sc, schedule)
         runs = [("event" if sc.trigger.name == "event" else sc.trigger.name, sc.trigger)]
         if compare and sc.trigger.name != "periodic":
             runs.append(("periodic", sc.periodic()))
@@ -133,6 +139,8 @@ def fleet(
             main.summary(results.get("periodic") if len(runs) > 1 else None),
             "efimov" if sc.controller is None else sc.controller.name)
         summary["scenario"] = sc.name
+        if "gains" not in summary:  # fixed gains (a schedule's are in the result's summary)
+            summary["gains"] = _fixed_gains(sc)
         if not (sensor.is_identity and actuator.is_identity and obs.is_identity):
             summary["stages"] = {"sensor": dataclasses.asdict(sensor),
                                  "actuator": dataclasses.asdict(actuator),
@@ -153,7 +161,10 @@ def fleet(
             rerun = ["fleet", scenario if scenario in builtin_scenarios() else str(copy),
                      "--out", str(out)]
             rerun += ([] if seed is None else ["--seed", str(seed)]) + (
-                [] if compare else ["--no-compare"]) + stage_argv(stage_opts)
+                [] if compare else ["--no-compare"]) + stage_argv(stage_opts) + (
+                [] if schedule is None else ["--schedule", str(Path(schedule).resolve())
+                                             if schedule.endswith((".csv", ".toml"))
+                                             else schedule])
             from .._manifest import write_manifest  # importlib.metadata: not for --help
 
             write_manifest(out_dir, "fleet", rerun, scenario=sc.name,
@@ -177,6 +188,12 @@ def fleet(
     tbl = Table(title=f"etnav fleet {sc.name} ({summary['trigger']} trigger{law})")
     tbl.add_column("quantity")
     tbl.add_column("value", justify="right")
+    g = summary.get("gains")
+    if g is not None:
+        tbl.add_row("gains", f"scheduled per leg ({g['schedule']}"
+                    f"{', alpha/gamma too' if g['alpha_gamma_scheduled'] else ''})"
+                    if g["kind"] == "scheduled" else
+                    ", ".join(f"{k} = {fmt(g[k])}" for k in ("k1", "k2", "eta")))
     for key, lab in _SHOW:
         tbl.add_row(lab, fmt(summary.get(key)))
     Console().print(tbl)
@@ -185,6 +202,34 @@ def fleet(
         typer.echo(f"  {m}")
     if out_dir is not None:
         typer.echo(f"results written to {out_dir}")
+
+
+def _with_schedule(sc: Any, value: str) -> Any:
+    """The scenario with ``--schedule``'s table in place of its gains."""
+    from ..laws.schedule import PRIORITIES, resolve_schedule
+
+    names = ("default", *PRIORITIES)
+    if value not in names and not value.endswith((".csv", ".toml")):
+        fail(f"--schedule = {value!r} is not allowed; expected one of "
+             f"{', '.join(names)} or a .csv / .toml gain table")
+    if value not in names and not Path(value).is_file():
+        fail(f"--schedule = {value!r} is not allowed; expected an existing .csv / .toml "
+             "gain table (no such file)")
+    if sc.controller is not None and sc.controller.name != "efimov":
+        fail(f"--schedule is not allowed with the scenario's {sc.controller.name!r} law; "
+             "expected the paper's law (efimov)")
+    return dataclasses.replace(sc, schedule=resolve_schedule(value))
+
+
+def _fixed_gains(sc: Any) -> dict[str, Any] | None:
+    """``{"kind": "fixed", "k1", "k2", "eta"}`` of the paper's law (lists: per robot)."""
+    if sc.controller is not None and sc.controller.name != "efimov":
+        return None
+    import numpy as np
+
+    g = sc.gains if sc.controller is None else sc.controller.gains
+    return {"kind": "fixed", **{k: (float(v) if np.ndim(v) == 0 else np.asarray(v).tolist())
+                                for k in ("k1", "k2", "eta") for v in [getattr(g, k)]}}
 
 
 def _outputs(name: str, labels: list[str], anim: bool) -> list[str]:

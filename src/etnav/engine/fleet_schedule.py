@@ -18,8 +18,8 @@ order), then the projection guard onto (7)-(8) and ``alpha <= 1``.
 ``sch`` is the tuple ``(gd, gh, tab, opt, leg_g)``: the grid's distances (n_d,) m and
 heading errors (n_h,) rad, the table (n_d, n_h, 5) of ``k1, k2, eta, alpha, gamma``
 (NaN ``alpha``, ``gamma`` when untuned), ``opt`` (1,) int64 (``opt[0] = 1``: schedule
-the trigger's ``alpha`` and the law's ``gamma``) and the (N, M, 5) record of each leg's
-gains (written here). The kernel passes ``None`` without a schedule and Numba removes the
+the trigger's ``alpha`` and the law's ``gamma``) and the (N, M, 7) record of each leg's
+gains and of the distance and ``|e|`` they were looked up at (written here). The kernel passes ``None`` without a schedule and Numba removes the
 branch: the schedule-free engine is unchanged. Scalars only; the function is inlined
 (a real call would update the arrays' reference counts, atomically) and runs once per
 leg, not per tick.
@@ -39,6 +39,8 @@ MARGIN = 1e-9
 #: Fields of the table's last axis.
 K1, K2, ETA, ALPHA, GAMMA = 0, 1, 2, 3, 4
 NFIELD = 5
+#: Columns of the per-leg record: the fields, then the lookup's distance (m) and |e| (rad).
+REC_D, REC_E, NREC = 5, 6, 7
 
 _SQRT2 = math.sqrt(2.0)  # np.sqrt(2.0): both correctly rounded
 _EXP_M1 = math.exp(-1.0)
@@ -117,8 +119,8 @@ def schedule_leg(i, leg, x, y, e, u1max, u2max, lp, tp, sch):
     """Robot ``i``'s gains for leg ``leg`` from the observed ``(x, y, e)`` relative to
     its waypoint: written into its law row ``lp`` (``[k1, k2, eta, gamma]``) and, when
     scheduled, trigger row ``tp`` (``alpha`` first), and recorded in ``sch[4]``."""
-    k1, k2, eta, alpha, gamma = lookup(sch[0], sch[1], sch[2], math.hypot(x, y), e, u1max,
-                                       u2max)
+    d = math.hypot(x, y)
+    k1, k2, eta, alpha, gamma = lookup(sch[0], sch[1], sch[2], d, e, u1max, u2max)
     lp[0] = k1
     lp[1] = k2
     lp[2] = eta
@@ -126,6 +128,8 @@ def schedule_leg(i, leg, x, y, e, u1max, u2max, lp, tp, sch):
     rec[i, leg, K1] = k1
     rec[i, leg, K2] = k2
     rec[i, leg, ETA] = eta
+    rec[i, leg, REC_D] = d
+    rec[i, leg, REC_E] = abs(e)
     if sch[3][0] == 1:
         lp[3] = gamma
         tp[0] = alpha

@@ -145,7 +145,9 @@ class FleetResult:
     #: ``seed``, and the network's settings as ``network_<name>``), for :meth:`to_pandas`.
     inputs: dict[str, Any] | None = field(default=None, repr=False)
     #: With a gain schedule, ``{"k1", "k2", "eta", "alpha", "gamma"}: (N, M)`` the
-    #: parameters each leg ran with (NaN: leg not started); else None (fixed gains).
+    #: parameters each leg ran with, and ``"d_start"`` (m), ``"e_start"`` (rad) the
+    #: observed distance and ``|e|`` they were looked up at (NaN: leg not started);
+    #: else None (fixed gains).
     leg_gains: dict[str, F] | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
@@ -251,6 +253,18 @@ class FleetResult:
             "saved_vs_periodic": None,
             "periodic_messages": None,
         }
+        if self.leg_gains is not None:  # which gains ran (a fixed set: the inputs)
+            g = self.leg_gains
+            started = ~np.isnan(g["k1"])
+            inp = self.inputs or {}
+            out["gains"] = {
+                "kind": "scheduled",
+                "schedule": (inp.get("schedule") or ["custom"])[0],
+                "alpha_gamma_scheduled": bool((inp.get("schedule_trigger") or [False])[0]),
+                "legs": int(started.sum()),
+                "mean": {k: num(np.mean(g[k][started])) if started.any() else None
+                         for k in ("k1", "k2", "eta", "alpha", "gamma")},
+            }
         if baseline is not None:
             pm = int(baseline.n_messages.sum())
             out["periodic_messages"] = pm

@@ -45,6 +45,9 @@ from .result import FleetResult, MissionStatus, collect_result
 
 __all__ = ["FleetResult", "MissionStatus", "simulate_fleet"]
 
+#: Keys of :attr:`FleetResult.leg_gains` (columns of the engine's per-leg record).
+LEG_GAIN_FIELDS = ("k1", "k2", "eta", "alpha", "gamma", "d_start", "e_start")
+
 F = NDArray[np.float64]
 I64 = NDArray[np.int64]
 
@@ -274,6 +277,7 @@ def simulate_fleet(
         assert sched is not None
         leg_gains = _leg_gains(sch[4], trigger, tune_trig, tparams, lawp)
         inputs["schedule"] = [sched.priority or "custom"] * n
+        inputs["schedule_trigger"] = [tune_trig] * n
         for col in ("law_k1", "law_k2", "law_eta") + (
                 ("law_gamma", "trigger_alpha", "trigger_gamma") if tune_trig else ()):
             if col in inputs:  # per leg: FleetResult.leg_gains
@@ -304,16 +308,16 @@ def _schedule_arrays(sched: GainSchedule, tune_trig: bool, n: int, mmax: int
     for f, name in enumerate(sched.fields):
         tab[:, :, f] = getattr(sched, name)
     return (np.ascontiguousarray(sched.distances), np.deg2rad(sched.headings_deg), tab,
-            np.array([int(tune_trig)], np.int64), np.full((n, mmax, FSC.NFIELD), np.nan))
+            np.array([int(tune_trig)], np.int64), np.full((n, mmax, FSC.NREC), np.nan))
 
 
 def _leg_gains(rec: F, trigger: Any, tune_trig: bool, tparams: F, lawp: F
                ) -> dict[str, F]:
-    """``{k1, k2, eta, alpha, gamma}: (N, M)`` each leg's parameters (NaN: leg not
+    """``{k1, k2, eta, alpha, gamma, d_start, e_start}: (N, M)`` each leg's parameters
+    and the distance (m) and ``|e|`` (rad) they were looked up at (NaN: leg not
     started; ``alpha``, ``gamma`` the trigger's own when not scheduled, NaN for a
     trigger without them)."""
-    out = {f: rec[:, :, i].copy() for i, f in enumerate(("k1", "k2", "eta", "alpha",
-                                                          "gamma"))}
+    out = {f: rec[:, :, i].copy() for i, f in enumerate(LEG_GAIN_FIELDS)}
     if not tune_trig and isinstance(trigger, EventTriggered):
         started = ~np.isnan(out["k1"])
         out["alpha"] = np.where(started, tparams[:, :1], np.nan)
