@@ -16,13 +16,13 @@ w11`` summed left to right with ``w00 = (1 - y0)(1 - y1)``, ``w01 = (1 - y0) y1`
 order), then the projection guard onto (7)-(8) and ``alpha <= 1``.
 
 ``sch`` is the tuple ``(gd, gh, tab, opt, leg_g)``: the grid's distances (n_d,) m and
-heading errors (n_h,) rad, the table (n_d, n_h, 5) of ``k1, k2, eta, alpha, gamma``
-(NaN ``alpha``, ``gamma`` when untuned), ``opt`` (1,) int64 (``opt[0] = 1``: schedule
-the trigger's ``alpha`` and the law's ``gamma``) and the (N, M, 7) record of each leg's
-gains and of the distance and ``|e|`` they were looked up at (written here). The kernel passes ``None`` without a schedule and Numba removes the
-branch: the schedule-free engine is unchanged. Scalars only; the function is inlined
-(a real call would update the arrays' reference counts, atomically) and runs once per
-leg, not per tick.
+heading errors (n_h,) rad, the table (n_d, n_h, 5) of ``k1, k2, eta, alpha, gamma`` (NaN
+``alpha``, ``gamma`` when untuned), ``opt`` (1,) int64 (``opt[0] = 1``: schedule the
+trigger's ``alpha`` and the law's ``gamma``) and the (N, M, 7) record of each leg's
+gains and of the distance and ``|e|`` they were looked up at (written here). The kernel
+passes ``None`` without a schedule and Numba removes the branch: the schedule-free
+engine is unchanged. Scalars only; the function is inlined (a real call would update the
+arrays' reference counts, atomically) and runs once per leg, not per tick.
 """
 
 from __future__ import annotations

@@ -16,11 +16,12 @@ normalised distances ``y0, y1``, ``v00 (1 - y0)(1 - y1) + v01 (1 - y0) y1 + v10 
 y1) + v11 y0 y1``, summed left to right. That is SciPy's ``RegularGridInterpolator``
 (``method="linear"``) in its operation order (the tests check it against SciPy) and the
 fleet engine's compiled lookup (:mod:`etnav.engine.fleet_schedule`) in the same order,
-so a fleet and :func:`~etnav.study.mission.run_missions` schedule the same bits. Outside the grid the query is clamped to its edge: distances below the
-smallest (above the largest) tuned distance take the gains of the smallest (largest);
-heading errors below 5 deg or above 175 deg (the default grid) those of the end
-headings. The law (5) is symmetric under the reflection ``y -> -y, theta -> -theta``, so
-the heading error's sign is dropped.
+so a fleet and :func:`~etnav.study.mission.run_missions` schedule the same bits. Outside
+the grid the query is clamped to its edge: distances below the smallest (above the
+largest) tuned distance take the gains of the smallest (largest); heading errors below 5
+deg or above 175 deg (the default grid) those of the end headings. The law (5) is
+symmetric under the reflection ``y -> -y, theta -> -theta``, so the heading error's sign
+is dropped.
 
 Bounds (7)-(8)
 --------------
