@@ -259,3 +259,21 @@ def test_cli_fleet_schedule(tmp_path) -> None:
     for bad in ("fastest", str(tmp_path / "nope.csv")):
         r = CliRunner().invoke(app, ["fleet", str(p), "--json", "-q", "--schedule", bad])
         assert r.exit_code == 2 and "error: --schedule" in r.output, r.output
+
+
+def test_robustness_cell_keys_cover_the_schedule() -> None:
+    import dataclasses
+
+    from etnav.study.robustness import cell_key
+
+    sc = load_scenario("warehouse20")
+    kw = dict(loss=0.1, delay=0.05, mean_burst=3.0)
+    base = cell_key(sc, sc.trigger, sc.network, **kw)
+    keys = {base}
+    for change in (dict(schedule=SPEED), dict(schedule=DIST),
+                   dict(schedule=SPEED, schedule_trigger=False)):
+        keys.add(cell_key(dataclasses.replace(sc, **change), sc.trigger, sc.network, **kw))
+    assert len(keys) == 4
+    # a schedule-free scenario's key does not see the (unused) schedule_trigger flag
+    assert cell_key(dataclasses.replace(sc, schedule_trigger=False), sc.trigger, sc.network,
+                    **kw) == base

@@ -93,6 +93,8 @@ def cell_key(scenario: Scenario, trigger: SampledTrigger, network: Network, *,
     if not all(getattr(scenario, f).is_identity for f in stages):
         # (only then: the keys of stage-free scenarios stay those they had before)
         sc.update({f: _canon(getattr(scenario, f)) for f in stages})
+    if scenario.schedule is not None:  # likewise: gains per leg from a table
+        sc.update({f: _canon(getattr(scenario, f)) for f in ("schedule", "schedule_trigger")})
     blob = json.dumps({"scenario": sc, "trigger": _canon(trigger), "network": _canon(network),
                        "loss": _canon(loss), "delay": _canon(delay),
                        "mean_burst": _canon(mean_burst), "format": ROW_FORMAT,
