@@ -277,3 +277,21 @@ def test_robustness_cell_keys_cover_the_schedule() -> None:
     # a schedule-free scenario's key does not see the (unused) schedule_trigger flag
     assert cell_key(dataclasses.replace(sc, schedule_trigger=False), sc.trigger, sc.network,
                     **kw) == base
+
+
+def test_the_warehouse20_comparison_is_a_fresh_run_and_the_docs_quote_it(capsys) -> None:
+    # docs/scheduling.md's table is docs/img/fleet_schedule_compare.json, the output of
+    # scripts/fleet_schedule_compare.py; a fresh run prints the same JSON
+    import runpy
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    mod = runpy.run_path(str(root / "scripts" / "fleet_schedule_compare.py"))
+    assert mod["main"]([]) == 0
+    fresh = json.loads(capsys.readouterr().out)
+    saved = json.loads((root / "docs" / "img" / "fleet_schedule_compare.json").read_text())
+    assert fresh == saved
+    doc = (root / "docs" / "scheduling.md").read_text()
+    for net in saved["results"].values():
+        for row in net.values():
+            assert f"| {row['mean_mission_s']:.2f} |" in doc
