@@ -295,3 +295,32 @@ def test_the_warehouse20_comparison_is_a_fresh_run_and_the_docs_quote_it(capsys)
     for net in saved["results"].values():
         for row in net.values():
             assert f"| {row['mean_mission_s']:.2f} |" in doc
+
+
+def test_out_copy_of_a_scenario_with_a_table_file_reruns_alone(tmp_path) -> None:
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from etnav.cli import app
+
+    src = tmp_path / "src"
+    src.mkdir()
+    DIST.to_csv(src / "tab.csv")
+    (src / "s.toml").write_text(_TOML + '[gains]\nschedule = "tab.csv"\n')
+    out = tmp_path / "out"
+    r = CliRunner().invoke(app, ["fleet", str(src / "s.toml"), "--json", "--no-compare",
+                                 "-q", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    first = json.loads(r.output.strip().splitlines()[-1])
+    copies = sorted(p.name for p in out.iterdir() if "schedule" in p.name)
+    assert copies and all(c.startswith(first["scenario"]) for c in copies)
+    shutil.rmtree(src)  # the original table is gone: the copy must not need it
+    copy = next(out.glob("*_scenario.toml"))
+    r2 = CliRunner().invoke(app, ["fleet", str(copy), "--json", "--no-compare", "-q"])
+    assert r2.exit_code == 0, r2.output
+    again = json.loads(r2.output.strip().splitlines()[-1])
+    assert first["gains"]["kind"] == again["gains"]["kind"] == "scheduled"
+    # the same run: the copied table is the original's
+    for k in ("messages", "completed", "mean_mission_s", "gains"):
+        assert again[k] == first[k], k

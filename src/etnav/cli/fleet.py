@@ -272,10 +272,29 @@ def ticks_frame(r: Any) -> Any:
 
 
 def _copy_scenario(scenario: str, dest: Path) -> None:
-    """The scenario's TOML beside the results (the exact settings of the run)."""
-    from ..fleet.scenario import _resolve
+    """The scenario's TOML beside the results (the exact settings of the run). A gain
+    schedule read from a file (``[gains] schedule``, relative to the scenario) is copied
+    beside it as ``<copy stem>_schedule.<ext>`` and the copy names that file, so that the
+    copy reruns from the output folder alone."""
+    import shutil
 
-    atomic_write_text(dest, _resolve(scenario).read_text(encoding="utf-8"))
+    from ..config import dump_toml, load_toml
+    from ..fleet.scenario import _resolve
+    from ..laws.schedule import PRIORITIES
+
+    src = _resolve(scenario)
+    text = src.read_text(encoding="utf-8")
+    data = load_toml(src)
+    sched = data.get("gains", {}).get("schedule") if isinstance(data.get("gains"), dict) \
+        else None
+    if isinstance(sched, str) and sched not in ("default", *PRIORITIES):
+        table = Path(sched) if Path(sched).is_absolute() else src.parent / sched
+        local = dest.with_name(f"{dest.stem}_schedule{table.suffix}")
+        shutil.copyfile(table, local)
+        data["gains"]["schedule"] = local.name
+        dump_toml(data, dest)  # (the comments of the original are not kept here)
+        return
+    atomic_write_text(dest, text)
 
 
 def _save_png(fig: Any, path: Path) -> None:
