@@ -15,14 +15,17 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-__all__ = ["DIAGNOSTIC_ARRAY", "ODOMETRY", "POSE_STAMPED", "TWIST", "WORLD_FRAME",
-           "diagnostic_array", "nanoseconds", "odometry", "pose_stamped", "serialize",
-           "twist", "type_hash", "typestore", "warm_up"]
+__all__ = ["DIAGNOSTIC_ARRAY", "MISSION", "ODOMETRY", "POSE_STAMPED", "TWIST", "WORLD_FRAME",
+           "diagnostic_array", "mission_status", "mission_values", "nanoseconds", "odometry",
+           "pose_stamped", "serialize", "twist", "type_hash", "typestore", "warm_up"]
 
 TWIST = "geometry_msgs/msg/Twist"
 ODOMETRY = "nav_msgs/msg/Odometry"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+#: A robot's mission state on the live link (``/<robot>/mission`` from the supervisor,
+#: echoed back on ``/<robot>/mission_state``): key/value pairs, see :func:`mission_status`.
+MISSION = "diagnostic_msgs/msg/DiagnosticStatus"
 #: The world frame every pose is given in.
 WORLD_FRAME = "odom"
 #: diagnostic_msgs/msg/DiagnosticStatus levels
@@ -41,7 +44,8 @@ def warm_up() -> None:
     """Build the type store and each message's (de)serialiser now (about 2 s the first
     time): a live process does it before it reports ready, not at its first tick."""
     ts = typestore()
-    for msg in (twist(0.0, 0.0), odometry(0.0, "r", 0.0, 0.0, 0.0, 0.0, 0.0)):
+    for msg in (twist(0.0, 0.0), odometry(0.0, "r", 0.0, 0.0, 0.0, 0.0, 0.0),
+                mission_status("r", {"leg": 0})):
         ts.deserialize_cdr(serialize(msg), msg.__msgtype__)
 
 
@@ -116,6 +120,26 @@ def diagnostic_array(t: float, statuses: Sequence[tuple[int, str, str, Mapping[s
         st(level=int(level), name=name, message=msg, hardware_id=name,
            values=[kv(key=k, value=str(v)) for k, v in values.items()])
         for level, name, msg, values in statuses])
+
+
+def mission_status(robot: str, values: Mapping[str, Any]) -> Any:
+    """A ``DiagnosticStatus`` named ``robot`` carrying ``values`` as ``KeyValue`` pairs
+    (formatted with ``str``; floats with ``repr``, so that they read back exactly). The
+    live link's mission state: ``leg`` (index of the current waypoint), ``state``
+    (``running``, ``completed``, ``time_limit``), ``t_end`` (simulated s, NaN while
+    running) and ``epoch`` (the run's start, Unix s)."""
+    T = typestore().types
+    kv = T["diagnostic_msgs/msg/KeyValue"]
+    return T[MISSION](level=OK, name=robot, message=str(values.get("state", "")),
+                      hardware_id=robot, values=[
+                          kv(key=k, value=repr(v) if isinstance(v, float) else str(v))
+                          for k, v in values.items()])
+
+
+def mission_values(raw: bytes) -> tuple[str, dict[str, str]]:
+    """``(robot, {key: value})`` of a serialised :func:`mission_status`."""
+    m = typestore().deserialize_cdr(raw, MISSION)
+    return str(m.name), {str(v.key): str(v.value) for v in m.values}
 
 
 def serialize(msg: Any) -> bytes:

@@ -8,6 +8,13 @@ takes effect when it arrives (its arrival's simulated time); between events the 
 follows the exact arc (:func:`etnav.model.unicycle.arc_step`). The watchdog stops the
 robot ``watchdog`` simulated seconds after the last command arrived. The robot ends by
 itself: on the supervisor's end message, or past its lifetime.
+
+The robot also keeps its mission's state for the supervisor: the last
+``/<name>/mission`` message (``diagnostic_msgs/msg/DiagnosticStatus``: current leg,
+state, end time) is echoed on ``/<name>/mission_state`` with the run's clock epoch,
+every simulated second and at once when it changes, with or without a supervisor
+running. A restarted supervisor resumes every mission from these reports
+(:func:`etnav.ros.supervisor.run_supervisor`).
 """
 
 from __future__ import annotations
@@ -82,14 +89,29 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
     def on_end(sample: Any) -> None:
         ended.set()
 
+    # replaced whole (never updated in place): the tick loop reads it from another thread
+    mission: list[dict[str, str]] = [{"leg": "0", "state": "running", "t_end": "nan"}]
+    mission_new = threading.Event()
+
+    def on_mission(sample: Any) -> None:
+        _, vals = M.mission_values(bytes(sample.payload.to_bytes()))
+        new = dict(mission[0])
+        new.update((k, vals[k]) for k in ("leg", "state", "t_end") if k in vals)
+        mission[0] = new
+        mission_new.set()
+
     M.warm_up()
     session = zenoh.open(session_config("client", endpoint, security, name))
     try:
         subs = [session.declare_subscriber(topic_key(f"/{name}/cmd_vel", M.TWIST, domain_id),
                                            on_cmd),
                 session.declare_subscriber(control_key(run, "start"), on_start),
-                session.declare_subscriber(control_key(run, "end"), on_end)]
+                session.declare_subscriber(control_key(run, "end"), on_end),
+                session.declare_subscriber(topic_key(f"/{name}/mission", M.MISSION, domain_id),
+                                           on_mission)]
         odom_pub = session.declare_publisher(topic_key(f"/{name}/odom", M.ODOMETRY, domain_id))
+        state_pub = session.declare_publisher(topic_key(f"/{name}/mission_state", M.MISSION,
+                                                        domain_id))
         gid = os.urandom(16)
         ready = control_key(run, "ready", name)
         t0 = time.time()
@@ -105,6 +127,7 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         t_cur = 0.0
         t_cmd = 0.0  # arrival of the last command (simulated time)
         k = 0
+        every = max(1, round(1.0 / h))
         while not ended.is_set():
             tk = k * h
             if tk > lifetime:
@@ -124,6 +147,10 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
             t_cur = tk
             odom = M.odometry(tk, name, X[0], X[1], X[2], U[0], U[1])
             odom_pub.put(M.serialize(odom), attachment=encode_attachment(k, time.time_ns(), gid))
+            if k % every == 0 or mission_new.is_set():
+                mission_new.clear()
+                state_pub.put(M.serialize(M.mission_status(
+                    name, {**mission[0], "epoch": clock.epoch})))
             rep.ticks += 1
             k += 1
         if not rep.ended_by:

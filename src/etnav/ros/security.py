@@ -117,8 +117,9 @@ def acl(robots: Sequence[str], domain_id: int = 0) -> dict[str, Any]:
     subjects: list[dict[str, Any]] = [{"id": SUPERVISOR, "usernames": [SUPERVISOR]}]
     policies: list[dict[str, Any]] = [{"rules": ["supervisor"], "subjects": [SUPERVISOR]}]
     for r in robots:
-        up = [f"{d}/{r}/odom/**", f"@etnav/*/ready/{r}"]
-        down = [f"{d}/{r}/cmd_vel/**", "@etnav/*/start", "@etnav/*/end"]
+        up = [f"{d}/{r}/odom/**", f"{d}/{r}/mission_state/**", f"@etnav/*/ready/{r}"]
+        down = [f"{d}/{r}/cmd_vel/**", f"{d}/{r}/mission/**", "@etnav/*/start",
+                "@etnav/*/end"]
         rules += [
             {"id": f"{r}-up", "permission": "allow", "flows": ["ingress"],
              "messages": ["put"], "key_exprs": up},

@@ -9,6 +9,12 @@ the pose relative to the waypoint (the law's NumPy mirror, :meth:`etnav.laws.Law
 and asks the trigger whether to send it (the first tick of a leg always sends); with
 nothing sent for the network's keepalive period it re-sends the held command (for the
 robot's watchdog), as the simulated fleet does (``docs/fleet.md``).
+
+Restart: the supervisor tells each robot its mission's state (``/<robot>/mission``: leg,
+state, end time) and the robots echo it with the run's clock epoch
+(``/<robot>/mission_state``) whether a supervisor runs or not. A supervisor that finds
+the robots already reporting a running mission (instead of waiting to start) resumes
+the run: the same clock, each mission at its reported leg, completed ones as they ended.
 """
 
 from __future__ import annotations
@@ -117,7 +123,11 @@ class LiveRun:
                      "late_reports": int(self.missed_reports.sum()),
                      "tick_lateness_ms": pct(self.tick_lateness_ms),
                      "report_latency_ms": pct(self.report_latency_ms),
-                     "command_latency_ms": self.extra.get("command_latency_ms")},
+                     "command_latency_ms": self.extra.get("command_latency_ms"),
+                     # a restarted supervisor: the tick it resumed at (simulated s)
+                     # and each robot's leg then
+                     "resumed_at": self.extra.get("resumed_at"),
+                     "resumed_legs": self.extra.get("resumed_legs")},
         }
 
 
@@ -159,6 +169,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     latest: list[tuple[float, np.ndarray, np.ndarray] | None] = [None] * n
     fresh = np.zeros(n, bool)
     ready: set[str] = set()
+    states: dict[int, dict[str, str]] = {}  # the robots' mission_state echoes
     odom_t: list[list[float]] = [[] for _ in range(n)]
     odom_X: list[list[np.ndarray]] = [[] for _ in range(n)]
     odom_V: list[list[np.ndarray]] = [[] for _ in range(n)]
@@ -192,6 +203,14 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                 fresh[i] = True
             lock.notify_all()
 
+    def on_state(sample: Any) -> None:
+        robot, vals = M.mission_values(bytes(sample.payload.to_bytes()))
+        i = index.get(robot)
+        if i is not None:
+            with lock:
+                states[i] = vals
+                lock.notify_all()
+
     def on_ready(sample: Any) -> None:
         with lock:
             ready.add(str(sample.key_expr).rsplit("/", 1)[1])
@@ -204,21 +223,29 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         # access control of a secured link: a robot may see only its own topics)
         subs = [session.declare_subscriber(topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id),
                                            on_odom) for nm in names]
-        subs += [
-                session.declare_subscriber(control_key(run, "ready", "*"), on_ready)]
+        subs += [session.declare_subscriber(topic_key(f"/{nm}/mission_state", M.MISSION,
+                                                      domain_id), on_state) for nm in names]
+        subs += [session.declare_subscriber(control_key(run, "ready", "*"), on_ready)]
         pubs = [session.declare_publisher(topic_key(f"/{nm}/cmd_vel", M.TWIST, domain_id))
                 for nm in names]
+        mpubs = [session.declare_publisher(topic_key(f"/{nm}/mission", M.MISSION, domain_id))
+                 for nm in names]
         gid = os.urandom(16)
         t_wait = time.time()
         with lock:
-            while not set(names) <= ready:
+            while not set(names) <= ready | {names[i] for i in states}:
                 if time.time() - t_wait > wait:
-                    missing = sorted(set(names) - ready)
+                    missing = sorted(set(names) - ready - {names[i] for i in states})
                     raise ValidationError("robots", f"{len(missing)} not ready: "
                                           f"{', '.join(missing[:5])}",
                                           f"every robot of the scenario within {wait} s")
                 lock.wait(0.1)
-        clock = Clock(time.time() + start_delay, time_scale)
+            resumed = {i: dict(v) for i, v in states.items()}
+        # robots reporting a running clock: resume that run (a restarted supervisor);
+        # the start is sent either way, for robots still waiting for one
+        epoch = float(next(iter(resumed.values()))["epoch"]) if resumed \
+            else time.time() + start_delay
+        clock = Clock(epoch, time_scale)
         session.put(control_key(run, "start"), json.dumps({"epoch": clock.epoch}).encode())
         with lock:
             clock_box.append(clock)
@@ -243,6 +270,22 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         diag: list[tuple[float, list[tuple[int, str, dict[str, Any]]]]] = []
         late: list[float] = []
         seq = 0
+        k = 0
+        for i, v in resumed.items():
+            leg[i] = min(int(v["leg"]), int(nwp[i]) - 1)
+            if v["state"] in ("completed", "time_limit"):
+                done[i] = True
+                status[i] = v["state"]
+                T[i] = float(v["t_end"])
+        if resumed:
+            k = math.floor(clock.now() / h) + 1
+        k_tx[:] = k
+        t_resume = k * h if resumed else None
+
+        def send_mission(i: int) -> None:
+            mpubs[i].put(M.serialize(M.mission_status(names[i], {
+                "leg": int(leg[i]), "state": status[i], "t_end": float(T[i]),
+                "epoch": clock.epoch})))
 
         def send(i: int, u: np.ndarray, t: float) -> None:
             nonlocal seq
@@ -252,7 +295,6 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             cmd_t[i].append(t)
             cmd_u[i].append(np.array(u, float))
 
-        k = 0
         step = max(1, round(1.0 / h))
         while not done.all():
             tk = k * h
@@ -283,6 +325,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                         T[i] = t_rep
                         stops[i] += 1
                         send(i, np.zeros(2), tk)
+                        send_mission(i)
                     else:
                         j += 1
                 leg[i] = j
@@ -306,6 +349,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                         leg_eval[i] = leg[i]
                         goal_t[i].append(tk)
                         goals[i].append(wp[i, leg[i]].copy())
+                        send_mission(int(i))
                     if forced[a] or fire[a]:
                         Uh[i] = Un[a]
                         updates[i] += 1
@@ -325,6 +369,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                     T[i] = tk
                     stops[i] += 1
                     send(i, np.zeros(2), tk)
+                    send_mission(i)
                 elif nka > 0 and updates[i] > 0 and k - k_tx[i] >= nka:
                     keepalives[i] += 1
                     k_tx[i] = k
@@ -355,7 +400,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                 np.array(status) == "completed", nwp, leg), tracks=tracks,
             diag_t=np.array([d[0] for d in diag]), wall_time=wall,
             tick_lateness_ms=np.asarray(late), report_latency_ms=rl,
-            extra={"trigger": trig.name, "time_scale": time_scale})
+            extra={"trigger": trig.name, "time_scale": time_scale, "resumed_at": t_resume,
+                   "resumed_legs": [int(resumed[i]["leg"]) if i in resumed else None
+                                    for i in range(n)] if resumed else None})
     finally:
         session.close()
 
