@@ -15,6 +15,9 @@ from .app import command, fail
 _PORT = typer.Option(help="Router port on 127.0.0.1.")
 _SCALE = typer.Option(help="Simulated seconds per wall-clock second.")
 _RUN = typer.Option(help="Run id (the control keys' prefix); the same for every process.")
+_NETEM = typer.Option("--network-model", help="Apply the scenario's [network] (loss, bursts, "
+                      "delay, jitter, reordering, duplicates, outages; the fleet's own draws) "
+                      "to the live link; every process of the run must have it.")
 _SECURE = typer.Option(help="Folder of a security setup (TLS, logins, access control; "
                             "docs/ros.md): connect over TLS and log in.")
 
@@ -70,12 +73,14 @@ def robot(
     run: Annotated[str, _RUN] = "etnav",
     secure: Annotated[str | None, _SECURE] = None,
     wait: Annotated[float, typer.Option(help="Wall-clock s to wait for the start.")] = 120.0,
+    network_model: Annotated[bool, _NETEM] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
     """Run one simulated robot: exact unicycle motion, watchdog, odometry every tick."""
     from ..errors import ValidationError
     from ..fleet.scenario import load_scenario
     from ..ros.link import Endpoint
+    from ..ros.netem import LinkModel
     from ..ros.robot import run_robot
     from ..ros.supervisor import robot_names
     from ..simulate import default_t_max
@@ -92,7 +97,9 @@ def robot(
     sec = _security(secure)
     rep = run_robot(name, sc.x0[i], h, Endpoint(port, tls=sec is not None), run=run,
                     time_scale=_scale(time_scale), watchdog=sc.network.watchdog,
-                    lifetime=1.5 * float(life) + 5.0, wait=wait, security=sec)
+                    lifetime=1.5 * float(life) + 5.0, wait=wait, security=sec,
+                    model=LinkModel(sc.network, sc.seed, i, h) if network_model else None,
+                    discard_stale=sc.network.discard_stale)
     if json_out:
         typer.echo(json.dumps(asdict(rep)))
     else:
@@ -112,6 +119,7 @@ def supervise(
     secure: Annotated[str | None, _SECURE] = None,
     lost_after: Annotated[float, typer.Option(help="Mark a robot lost after this many "
                                                    "simulated s without a report.")] = 30.0,
+    network_model: Annotated[bool, _NETEM] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
@@ -126,7 +134,7 @@ def supervise(
     sec = _security(secure)
     res = run_supervisor(sc, Endpoint(port, tls=sec is not None), run=run,
                          time_scale=_scale(time_scale), wait=wait, security=sec,
-                         lost_after=lost_after)
+                         lost_after=lost_after, emulate=network_model)
     summary = res.summary()
     summary["controller"] = "efimov" if sc.controller is None else sc.controller.name
     summary["scenario"] = sc.name
@@ -151,6 +159,7 @@ def live(
     secure: Annotated[bool, typer.Option(help="TLS, logins and access control, with a "
                                                "CA and credentials made for this run.")]
     = False,
+    network_model: Annotated[bool, _NETEM] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
@@ -169,7 +178,8 @@ def live(
         sec = make_security(tmp, [f"robot_{i}" for i in range(sc.n_robots)]) if secure \
             else None
         summary = run_live(scenario, sc.n_robots, time_scale=_scale(time_scale), bag=bag_path,
-                           port=port, timeout=timeout, security=sec)
+                           port=port, timeout=timeout, security=sec,
+                           network_model=network_model)
     if json_out:
         typer.echo(json.dumps(summary))
     else:

@@ -37,7 +37,8 @@ def _pct(a: list[float]) -> dict[str, Any]:
 
 def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path | None = None,
              port: int | None = None, timeout: float = 600.0,
-             security: Security | None = None) -> dict[str, Any]:
+             security: Security | None = None, network_model: bool = False
+             ) -> dict[str, Any]:
     """Run ``scenario`` (a built-in name or a TOML path, with ``n_robots`` robots) live.
 
     Starts the router here, then ``n_robots`` robot processes and the supervisor
@@ -45,7 +46,8 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
     then kills them) and returns the supervisor's summary with ``watchdog_stops`` and
     the command latency of the robots filled in. With ``security`` (a folder made by
     :func:`etnav.ros.security.make_security`) the link is TLS with logins and access
-    control."""
+    control. With ``network_model`` the scenario's network model acts on the link
+    (:mod:`etnav.ros.netem`)."""
     import zenoh
 
     ep = Endpoint(port if port is not None else free_port(), tls=security is not None)
@@ -58,6 +60,8 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
                   "--run", run, "--json"]
         if security is not None:
             common += ["--secure", str(security.folder)]
+        if network_model:
+            common += ["--network-model"]
         env = dict(os.environ)
         for i in range(n_robots):
             procs.append(subprocess.Popen(
@@ -87,6 +91,9 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
             lines = o.strip().splitlines()
             robots.append(json.loads(lines[-1]) if rc_r == 0 and lines else None)
         summary["watchdog_stops"] = sum(r["watchdog_stops"] for r in robots if r)
+        if network_model:
+            summary["lost_reports"] = sum(r["lost_reports"] for r in robots if r)
+        summary["live"]["stale_commands"] = sum(r["stale"] for r in robots if r)
         lat = [v for r in robots if r for v in r["latency_ms"]]
         summary["live"]["command_latency_ms"] = _pct(lat)
         summary["live"]["robots_ok"] = sum(r is not None for r in robots)

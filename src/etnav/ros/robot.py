@@ -40,6 +40,7 @@ from .link import (
     session_config,
     topic_key,
 )
+from .netem import DelayLine, LinkModel
 from .security import Security
 
 __all__ = ["RobotReport", "run_robot"]
@@ -57,19 +58,27 @@ class RobotReport:
     final: list[float] = field(default_factory=list)
     #: wall-clock latency of each command, ms: arrival minus the attachment's timestamp
     latency_ms: list[float] = field(default_factory=list)
+    #: commands ignored as older than the held one; reports the network model lost
+    stale: int = 0
+    lost_reports: int = 0
 
 
 def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: str = "etnav",
               time_scale: float = 1.0, watchdog: float = 0.5, lifetime: float = 600.0,
               wait: float = 60.0, domain_id: int = 0,
-              security: Security | None = None) -> RobotReport:
+              security: Security | None = None, model: LinkModel | None = None,
+              discard_stale: bool = True) -> RobotReport:
     """Run robot ``name`` from pose ``x0`` (m, m, rad) with tick ``h`` s until the
     supervisor ends the run or ``lifetime`` simulated seconds pass (or no start comes
-    within ``wait`` wall-clock seconds). With ``security`` it logs in as ``name``."""
+    within ``wait`` wall-clock seconds). With ``security`` it logs in as ``name``. With
+    ``model`` (:class:`etnav.ros.netem.LinkModel` of this robot) each report is lost or
+    delayed as the fleet's uplink model draws it. With ``discard_stale`` a command older
+    (sequence number, same publisher) than the one held is ignored, as in the fleet."""
     import zenoh
 
     rep = RobotReport(name=name)
-    inbox: collections.deque[tuple[float, float, float]] = collections.deque()
+    # arrival (wall s), u1, u2, sequence number, publisher GID
+    inbox: collections.deque[tuple[float, float, float, int, bytes]] = collections.deque()
     start: list[float] = []
     ended = threading.Event()
 
@@ -78,9 +87,11 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         t_ns = time.time_ns()
         t_wall = t_ns * 1e-9
         msg = M.typestore().deserialize_cdr(bytes(sample.payload.to_bytes()), M.TWIST)
-        inbox.append((t_wall, float(msg.linear.x), float(msg.angular.z)))
+        seq, gid = -1, b""
         if sample.attachment is not None:
-            rep.latency_ms.append((t_ns - decode_attachment(sample.attachment)[1]) * 1e-6)
+            seq, t_src, gid = decode_attachment(sample.attachment)
+            rep.latency_ms.append((t_ns - t_src) * 1e-6)
+        inbox.append((t_wall, float(msg.linear.x), float(msg.angular.z), seq, gid))
 
     def on_start(sample: Any) -> None:
         if not start:
@@ -126,6 +137,8 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         U = np.zeros(2)
         t_cur = 0.0
         t_cmd = 0.0  # arrival of the last command (simulated time)
+        held = (-1, b"")  # sequence number and publisher of the held command
+        dline = DelayLine() if model is not None else None
         k = 0
         every = max(1, round(1.0 / h))
         while not ended.is_set():
@@ -136,7 +149,11 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
             clock.sleep_until(tk)
             # commands that arrived before this tick, in order, each at its instant
             while inbox and (inbox[0][0] - clock.epoch) * time_scale <= tk:
-                tw, u1, u2 = inbox.popleft()
+                tw, u1, u2, seq, pub = inbox.popleft()
+                if discard_stale and pub == held[1] and seq < held[0]:
+                    rep.stale += 1
+                    continue
+                held = (seq, pub)
                 ta = max(t_cur, (tw - clock.epoch) * time_scale)
                 X, U = _move(X, U, t_cur, ta, t_cmd, watchdog, rep)
                 t_cur = ta
@@ -146,13 +163,24 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
             X, U = _move(X, U, t_cur, tk, t_cmd, watchdog, rep)
             t_cur = tk
             odom = M.odometry(tk, name, X[0], X[1], X[2], U[0], U[1])
-            odom_pub.put(M.serialize(odom), attachment=encode_attachment(k, time.time_ns(), gid))
+            raw = M.serialize(odom)
+            d = model.report(k) if model is not None else 0.0
+            if d is None:
+                rep.lost_reports += 1
+            elif d == 0.0 or dline is None:
+                odom_pub.put(raw, attachment=encode_attachment(k, time.time_ns(), gid))
+            else:
+                def put(raw: bytes = raw, k: int = k) -> None:
+                    odom_pub.put(raw, attachment=encode_attachment(k, time.time_ns(), gid))
+                dline.submit(clock.epoch + (tk + d) / time_scale, put)
             if k % every == 0 or mission_new.is_set():
                 mission_new.clear()
                 state_pub.put(M.serialize(M.mission_status(
                     name, {**mission[0], "epoch": clock.epoch})))
             rep.ticks += 1
             k += 1
+        if dline is not None:
+            dline.close(flush=False)
         if not rep.ended_by:
             rep.ended_by = "end"
         rep.final = [float(v) for v in X]

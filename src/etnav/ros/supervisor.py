@@ -40,6 +40,7 @@ from ..triggers import EventTriggered, Periodic
 from . import messages as M
 from .bag import RobotTrack
 from .link import Clock, Endpoint, control_key, encode_attachment, session_config, topic_key
+from .netem import DelayLine, LinkModel, Reports
 from .security import SUPERVISOR, Security
 
 __all__ = ["LiveRun", "robot_names", "run_supervisor", "scenario_law"]
@@ -87,7 +88,7 @@ class LiveRun:
             return v if math.isfinite(v) else None
 
         ok = np.array([s == "completed" for s in self.status])
-        msgs = int(self.updates.sum() + self.keepalives.sum())
+        msgs = int(self.updates.sum() + self.keepalives.sum()) + int(self.extra.get("repairs", 0))
         robot_time = float(np.nansum(self.T))
         sim_time = float(np.nanmax(self.T)) if len(self.T) else 0.0
 
@@ -104,11 +105,11 @@ class LiveRun:
             "time_s": num(sim_time), "mean_mission_s": num(np.mean(self.T[ok])) if ok.any()
             else None,
             "messages": msgs, "updates": int(self.updates.sum()),
-            "keepalives": int(self.keepalives.sum()), "repairs": 0,
+            "keepalives": int(self.keepalives.sum()), "repairs": int(self.extra.get("repairs", 0)),
             "messages_per_robot_s": num(msgs / robot_time) if robot_time > 0 else None,
             "channel_mean_per_tick": None, "channel_max_per_tick": None,
             "channel_capacity": None, "channel_max_queued": None, "dropped": 0,
-            "lost_commands": None, "lost_reports": None,
+            "lost_commands": self.extra.get("lost_commands"), "lost_reports": None,
             "watchdog_stops": self.extra.get("watchdog_stops"),
             "watchdog_stopped_s": None,
             "sim_time_s": num(sim_time), "wall_time_s": num(self.wall_time),
@@ -116,6 +117,7 @@ class LiveRun:
             "saved_vs_periodic": None, "periodic_messages": None,
             "live": {"time_scale": self.extra.get("time_scale"),
                      "stop_commands": int(self.stops.sum()),
+                     "network_model": bool(self.extra.get("emulated")),
                      "lost_robots": [nm for nm, s in zip(self.names, self.status, strict=True)
                                      if s == "lost"],
                      # reports not there half a tick after their tick (late, not lost:
@@ -134,7 +136,7 @@ class LiveRun:
 def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                    time_scale: float = 1.0, wait: float = 120.0, domain_id: int = 0,
                    start_delay: float = 0.5, security: Security | None = None,
-                   lost_after: float = 30.0) -> LiveRun:
+                   lost_after: float = 30.0, emulate: bool = False) -> LiveRun:
     """Supervise the scenario's robots (``etnav robot`` processes, named
     :func:`robot_names`) until every mission is over; then publish the end message.
 
@@ -142,7 +144,10 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     publishes the start epoch ``start_delay`` s ahead. A robot whose newest report is
     older than ``lost_after`` simulated seconds is marked ``"lost"`` and the others go
     on (a killed robot process; the robot's own watchdog stops a robot that is only
-    cut off)."""
+    cut off). With ``emulate`` the scenario's network model (``sc.network``, draws of
+    ``sc.seed``; :mod:`etnav.ros.netem`) acts on the link: commands are lost, delayed and
+    duplicated as in the simulated fleet, a report counts from its modelled arrival on,
+    and lost commands are repaired as the fleet does (the robots must emulate too)."""
     import zenoh
 
     trig = sc.trigger
@@ -164,6 +169,11 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     is_event = isinstance(trig, EventTriggered)
     alpha = float(np.asarray(trig.alpha)) if isinstance(trig, EventTriggered) else 0.0
     strict = isinstance(trig, EventTriggered) and trig.tie == "hold"
+    net = sc.network
+    models = [LinkModel(net, sc.seed, i, h) for i in range(n)] if emulate else None
+    inbox = [Reports(m) for m in models] if models is not None else None
+    dline = DelayLine() if models is not None else None
+    dmax = net.downlink.max_delay
 
     lock = threading.Condition()
     latest: list[tuple[float, np.ndarray, np.ndarray] | None] = [None] * n
@@ -191,6 +201,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                       2.0 * math.atan2(q.z, q.w)])
         V = np.array([msg.twist.twist.linear.x, msg.twist.twist.angular.z])
         with lock:
+            if inbox is not None:
+                inbox[i].add(round(t / h), (t, X, V))
             odom_t[i].append(t)
             odom_X[i].append(X)
             odom_V[i].append(V)
@@ -263,6 +275,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         keepalives = np.zeros(n, np.int64)
         stops = np.zeros(n, np.int64)
         missed = np.zeros(n, np.int64)
+        repairs = np.zeros(n, np.int64)
+        lost_dn = np.zeros(n, np.int64)
+        now_rep: dict[int, tuple[float, np.ndarray]] = {}
         cmd_t: list[list[float]] = [[] for _ in range(n)]
         cmd_u: list[list[np.ndarray]] = [[] for _ in range(n)]
         goal_t: list[list[float]] = [[] for _ in range(n)]
@@ -287,10 +302,20 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                 "leg": int(leg[i]), "state": status[i], "t_end": float(T[i]),
                 "epoch": clock.epoch})))
 
-        def send(i: int, u: np.ndarray, t: float) -> None:
+        def send(i: int, u: np.ndarray, t: float, stop: bool = False) -> None:
+            # a stop is the mission's end, which the simulated robot makes by itself:
+            # never lost nor delayed by the model
             nonlocal seq
-            pubs[i].put(M.serialize(M.twist(u[0], u[1])),
-                        attachment=encode_attachment(seq, time.time_ns(), gid))
+            raw = M.serialize(M.twist(u[0], u[1]))
+            if models is None or dline is None or stop:
+                pubs[i].put(raw, attachment=encode_attachment(seq, time.time_ns(), gid))
+            else:
+                delays = models[i].command(round(t / h))
+                lost_dn[i] += not delays
+                for d in delays:
+                    def put(i: int = i, s: int = seq) -> None:
+                        pubs[i].put(raw, attachment=encode_attachment(s, time.time_ns(), gid))
+                    dline.submit(clock.epoch + (t + d) / time_scale, put)
             seq += 1
             cmd_t[i].append(t)
             cmd_u[i].append(np.array(u, float))
@@ -299,23 +324,35 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         while not done.all():
             tk = k * h
             deadline = clock.epoch + (tk + 0.5 * h) / time_scale
+            # (a modelled delay lets a tick's due report arrive before the tick itself)
+            clock.sleep_until(tk)
             with lock:
                 while True:
-                    waiting = [i for i in range(n) if not done[i]
-                               and (latest[i] is None or latest[i][0] < tk - 1e-9)]  # type: ignore[index]
+                    if inbox is None:
+                        waiting = [i for i in range(n) if not done[i]
+                                   and (latest[i] is None or latest[i][0] < tk - 1e-9)]  # type: ignore[index]
+                    else:
+                        waiting = [i for i in range(n) if not done[i] and inbox[i].owed(k)]
                     if not waiting or time.time() >= deadline:
                         break
                     lock.wait(max(0.0, min(deadline - time.time(), 0.05)))
                 late.append((time.time() - (clock.epoch + tk / time_scale)) * 1e3)
-                reps = [(i, latest[i]) for i in range(n) if fresh[i] and not done[i]]
-                for i, _ in reps:
-                    fresh[i] = False
+                if inbox is None:
+                    reps = [(i, latest[i]) for i in range(n) if fresh[i] and not done[i]]
+                    for i, _ in reps:
+                        fresh[i] = False
+                else:
+                    reps = [(i, r) for i in range(n) if not done[i]
+                            and (r := inbox[i].take(k)) is not None]
             for i in waiting:
                 missed[i] += 1
             due = []
+            now_rep.clear()
+            sent_now = set()
             for i, r in reps:
                 assert r is not None
-                t_rep, X, _ = r
+                t_rep, X, V_rep = r
+                now_rep[i] = (t_rep, V_rep)
                 j = int(leg[i])
                 while not done[i] and math.hypot(X[0] - wp[i, j, 0], X[1] - wp[i, j, 1]) \
                         <= rad[i, j]:
@@ -324,7 +361,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                         status[i] = "completed"
                         T[i] = t_rep
                         stops[i] += 1
-                        send(i, np.zeros(2), tk)
+                        send(i, np.zeros(2), tk, stop=True)
                         send_mission(i)
                     else:
                         j += 1
@@ -354,6 +391,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                         Uh[i] = Un[a]
                         updates[i] += 1
                         k_tx[i] = k
+                        sent_now.add(int(i))
                         send(int(i), Uh[i], tk)
             for i in range(n):
                 if done[i]:
@@ -368,9 +406,20 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                     status[i] = "time_limit"
                     T[i] = tk
                     stops[i] += 1
-                    send(i, np.zeros(2), tk)
+                    send(i, np.zeros(2), tk, stop=True)
                     send_mission(i)
-                elif nka > 0 and updates[i] > 0 and k - k_tx[i] >= nka:
+                elif (models is not None and net.repair and i in now_rep
+                      and i not in sent_now and updates[i] > 0 and leg_eval[i] == leg[i]
+                      and np.any(now_rep[i][1] != Uh[i])
+                      and now_rep[i][0] >= k_tx[i] * h + dmax - 1e-9):
+                    # the report shows the robot not holding the last command although it
+                    # had time to arrive (lost, or the watchdog stopped it): the fleet's
+                    # repair rule
+                    repairs[i] += 1
+                    k_tx[i] = k
+                    send(i, Uh[i], tk)
+                elif i not in sent_now and nka > 0 and updates[i] > 0 \
+                        and k - k_tx[i] >= nka:
                     keepalives[i] += 1
                     k_tx[i] = k
                     send(i, Uh[i], tk)
@@ -382,6 +431,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                                   for i, s in enumerate(status)]))
             k += 1
         wall = time.perf_counter() - wall0
+        if dline is not None:
+            dline.close()
         session.put(control_key(run, "end"), b"1")
         time.sleep(0.2)  # the end message and the last reports on their way
         for s in subs:
@@ -401,6 +452,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             diag_t=np.array([d[0] for d in diag]), wall_time=wall,
             tick_lateness_ms=np.asarray(late), report_latency_ms=rl,
             extra={"trigger": trig.name, "time_scale": time_scale, "resumed_at": t_resume,
+                   "repairs": int(repairs.sum()), "lost_commands": int(lost_dn.sum())
+                   if models is not None else None, "emulated": models is not None,
                    "resumed_legs": [int(resumed[i]["leg"]) if i in resumed else None
                                     for i in range(n)] if resumed else None})
     finally:
