@@ -31,6 +31,7 @@ import numpy as np
 
 from ..model.unicycle import arc_step
 from . import messages as M
+from .graph import declare_node
 from .link import (
     Clock,
     Endpoint,
@@ -123,6 +124,11 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         odom_pub = session.declare_publisher(topic_key(f"/{name}/odom", M.ODOMETRY, domain_id))
         state_pub = session.declare_publisher(topic_key(f"/{name}/mission_state", M.MISSION,
                                                         domain_id))
+        # rmw_zenoh's liveliness tokens: ROS 2 graph tools see the node and its topics
+        tokens = declare_node(session, name, [(f"/{name}/odom", M.ODOMETRY),
+                                              (f"/{name}/mission_state", M.MISSION)],
+                              [(f"/{name}/cmd_vel", M.TWIST), (f"/{name}/mission", M.MISSION)],
+                              domain_id)
         gid = os.urandom(16)
         ready = control_key(run, "ready", name)
         t0 = time.time()
@@ -186,6 +192,8 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         rep.final = [float(v) for v in X]
         for s in subs:
             s.undeclare()
+        for tok in tokens:
+            tok.undeclare()
         return rep
     finally:
         session.close()

@@ -113,9 +113,12 @@ def acl(robots: Sequence[str], domain_id: int = 0) -> dict[str, Any]:
     d = str(domain_id)
     rules: list[dict[str, Any]] = [
         {"id": "supervisor", "permission": "allow", "flows": ["ingress", "egress"],
-         "messages": ["put", "declare_subscriber"], "key_exprs": [f"{d}/**", "@etnav/**"]}]
+         "messages": ["put", "declare_subscriber"], "key_exprs": [f"{d}/**", "@etnav/**"]},
+        {"id": "graph", "permission": "allow", "flows": ["ingress", "egress"],
+         "messages": ["liveliness_token"], "key_exprs": [f"@ros2_lv/{d}/**"]}]
     subjects: list[dict[str, Any]] = [{"id": SUPERVISOR, "usernames": [SUPERVISOR]}]
-    policies: list[dict[str, Any]] = [{"rules": ["supervisor"], "subjects": [SUPERVISOR]}]
+    policies: list[dict[str, Any]] = [{"rules": ["supervisor", "graph"],
+                                       "subjects": [SUPERVISOR]}]
     for r in robots:
         up = [f"{d}/{r}/odom/**", f"{d}/{r}/mission_state/**", f"@etnav/*/ready/{r}"]
         down = [f"{d}/{r}/cmd_vel/**", f"{d}/{r}/mission/**", "@etnav/*/start",
@@ -127,9 +130,14 @@ def acl(robots: Sequence[str], domain_id: int = 0) -> dict[str, Any]:
              "messages": ["put"], "key_exprs": down},
             {"id": f"{r}-subs", "permission": "allow", "flows": ["ingress", "egress"],
              "messages": ["declare_subscriber"], "key_exprs": up + down},
+            # its node's liveliness tokens only (the node name is the 9th chunk)
+            {"id": f"{r}-graph", "permission": "allow", "flows": ["ingress"],
+             "messages": ["liveliness_token"],
+             "key_exprs": [f"@ros2_lv/{d}/*/*/*/*/*/*/{r}", f"@ros2_lv/{d}/*/*/*/*/*/*/{r}/**"]},
         ]
         subjects.append({"id": r, "usernames": [r]})
-        policies.append({"rules": [f"{r}-up", f"{r}-down", f"{r}-subs"], "subjects": [r]})
+        policies.append({"rules": [f"{r}-up", f"{r}-down", f"{r}-subs", f"{r}-graph"],
+                         "subjects": [r]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}
 

@@ -39,11 +39,15 @@ from ..simulate import default_t_max
 from ..triggers import EventTriggered, Periodic
 from . import messages as M
 from .bag import RobotTrack
+from .graph import declare_node
 from .link import Clock, Endpoint, control_key, encode_attachment, session_config, topic_key
 from .netem import DelayLine, LinkModel, Reports
 from .security import SUPERVISOR, Security
 
-__all__ = ["LiveRun", "robot_names", "run_supervisor", "scenario_law"]
+__all__ = ["SUPERVISOR_NODE", "LiveRun", "robot_names", "run_supervisor", "scenario_law"]
+
+#: The supervisor's ROS 2 node name (its liveliness tokens, :mod:`etnav.ros.graph`).
+SUPERVISOR_NODE = "etnav_supervisor"
 
 
 def robot_names(sc: Scenario) -> list[str]:
@@ -242,6 +246,13 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                 for nm in names]
         mpubs = [session.declare_publisher(topic_key(f"/{nm}/mission", M.MISSION, domain_id))
                  for nm in names]
+        tokens = declare_node(
+            session, SUPERVISOR_NODE,
+            [(f"/{nm}/{t}", ty) for nm in names for t, ty in (("cmd_vel", M.TWIST),
+                                                             ("mission", M.MISSION))],
+            [(f"/{nm}/{t}", ty) for nm in names for t, ty in (("odom", M.ODOMETRY),
+                                                             ("mission_state", M.MISSION))],
+            domain_id)
         gid = os.urandom(16)
         t_wait = time.time()
         with lock:
@@ -437,6 +448,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         time.sleep(0.2)  # the end message and the last reports on their way
         for s in subs:
             s.undeclare()
+        for tok in tokens:
+            tok.undeclare()
         with lock:
             tracks = [RobotTrack(
                 name=nm, t=np.asarray(odom_t[i]), X=np.asarray(odom_X[i]).reshape(-1, 3),
