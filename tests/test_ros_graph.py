@@ -12,7 +12,14 @@ import pytest
 from etnav.errors import ValidationError
 from etnav.ros import messages as M
 from etnav.ros.graph import DEFAULT_QOS, entity_token, node_token
-from etnav.ros.link import Endpoint, encode_attachment, free_port, session_config, topic_key
+from etnav.ros.link import (
+    Endpoint,
+    decode_attachment,
+    encode_attachment,
+    free_port,
+    session_config,
+    topic_key,
+)
 from etnav.ros.live import run_live
 from etnav.ros.supervisor import SUPERVISOR_NODE
 
@@ -63,6 +70,12 @@ def test_attachment_is_the_design_documents_layout() -> None:
     gid = bytes(range(100, 116))
     raw = encode_attachment(7, 1_765_000_000_000_000_123, gid)
     assert raw == struct.pack("<qqB", 7, 1_765_000_000_000_000_123, 16) + gid
+    # ... which is what Zenoh's own serialiser makes of (Int64, Int64, bytes)
+    from zenoh import ext
+
+    z = ext.z_serialize((ext.Int64(7), ext.Int64(1_765_000_000_000_000_123), gid))
+    assert bytes(z.to_bytes()) == raw
+    assert decode_attachment(z) == (7, 1_765_000_000_000_000_123, gid)
 
 
 def test_liveliness_sees_running_robot_and_supervisor(tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import socket
+import struct
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -51,22 +52,26 @@ def control_key(run: str, *parts: str) -> str:
     return "/".join(("@etnav", run, *parts))
 
 
-def encode_attachment(seq: int, t_ns: int, gid: bytes) -> bytes:
-    """The attachment of a publication, as ``rmw_zenoh`` lays it out: sequence number
-    (int64), source timestamp (int64, wall-clock ns since the Unix epoch) and the publisher's
-    16-byte GID, with Zenoh's serializer (``zenoh.ext.z_serialize``)."""
-    from zenoh import ext
+_ATTACHMENT = struct.Struct("<qqB16s")
 
-    return bytes(ext.z_serialize((ext.Int64(int(seq)), ext.Int64(int(t_ns)), bytes(gid)))
-                 .to_bytes())
+
+def encode_attachment(seq: int, t_ns: int, gid: bytes) -> bytes:
+    """The attachment of a publication, as ``rmw_zenoh`` lays it out (design document,
+    "Publishers"): sequence number (int64 LE), source timestamp (int64 LE, wall-clock ns
+    since the Unix epoch), the GID's length (one byte, 16) and the publisher's 16-byte
+    GID: the bytes ``zenoh.ext.z_serialize`` makes of ``(Int64, Int64, bytes)``, packed
+    with :mod:`struct` (ten times faster; ``tests/test_ros_graph.py`` checks both)."""
+    if len(gid) != 16:
+        raise ValidationError("gid", gid, "16 bytes")
+    return _ATTACHMENT.pack(int(seq), int(t_ns), 16, bytes(gid))
 
 
 def decode_attachment(data: Any) -> tuple[int, int, bytes]:
-    """``(seq, t_ns, gid)`` of :func:`encode_attachment`."""
-    from zenoh import ZBytes, ext
-
-    z = data if isinstance(data, ZBytes) else ZBytes(bytes(data))
-    seq, t, gid = ext.z_deserialize(tuple[ext.Int64, ext.Int64, bytes], z)
+    """``(seq, t_ns, gid)`` of :func:`encode_attachment` (bytes or a ``zenoh.ZBytes``)."""
+    raw = data.to_bytes() if hasattr(data, "to_bytes") else bytes(data)
+    seq, t, n, gid = _ATTACHMENT.unpack(raw)
+    if n != 16:
+        raise ValidationError("attachment", raw, "rmw_zenoh's layout (GID length 16)")
     return int(seq), int(t), bytes(gid)
 
 

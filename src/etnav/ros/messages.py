@@ -15,9 +15,29 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-__all__ = ["DIAGNOSTIC_ARRAY", "MISSION", "ODOMETRY", "POSE_STAMPED", "TWIST", "WORLD_FRAME",
-           "diagnostic_array", "mission_status", "mission_values", "nanoseconds", "odometry",
-           "pose_stamped", "serialize", "twist", "type_hash", "typestore", "warm_up"]
+__all__ = [
+    "DIAGNOSTIC_ARRAY",
+    "MISSION",
+    "ODOMETRY",
+    "POSE_STAMPED",
+    "TWIST",
+    "WORLD_FRAME",
+    "diagnostic_array",
+    "mission_status",
+    "mission_values",
+    "nanoseconds",
+    "odometry",
+    "odometry_bytes",
+    "odometry_fields",
+    "pose_stamped",
+    "serialize",
+    "twist",
+    "twist_bytes",
+    "twist_fields",
+    "type_hash",
+    "typestore",
+    "warm_up",
+]
 
 TWIST = "geometry_msgs/msg/Twist"
 ODOMETRY = "nav_msgs/msg/Odometry"
@@ -49,6 +69,7 @@ def warm_up() -> None:
         ts.deserialize_cdr(serialize(msg), msg.__msgtype__)
 
 
+@functools.cache
 def type_hash(msgtype: str) -> str:
     """The type's ``RIHS01_<sha256>`` hash (REP 2011), as ROS 2 Iron+ computes it."""
     return str(typestore().hash_rihs01(msgtype))
@@ -140,6 +161,79 @@ def mission_values(raw: bytes) -> tuple[str, dict[str, str]]:
     """``(robot, {key: value})`` of a serialised :func:`mission_status`."""
     m = typestore().deserialize_cdr(raw, MISSION)
     return str(m.name), {str(v.key): str(v.value) for v in m.values}
+
+
+@functools.lru_cache(maxsize=4096)
+def _odom_layout(robot: str) -> tuple[bytes, int]:
+    """The CDR bytes of an ``Odometry``'s two frame ids for ``robot`` (from the header's
+    ``frame_id`` length to the alignment before the pose) and the pose's offset."""
+    import struct
+
+    child = f"{robot}/base_link".encode() + b"\0"
+    frame = WORLD_FRAME.encode() + b"\0"
+    body = struct.pack("<I", len(frame)) + frame  # at offset 8 (after the stamp)
+    body += b"\0" * (-(8 + len(body)) % 4) + struct.pack("<I", len(child)) + child
+    body += b"\0" * (-(8 + len(body)) % 8)
+    return body, 8 + len(body)
+
+
+_ODOM_TAIL = "<7d36x36x6d36x36x".replace("36x36x", "288x")
+
+
+def odometry_bytes(t: float, robot: str, x: float, y: float, theta: float, u1: float,
+                   u2: float) -> bytes:
+    """``serialize(odometry(t, robot, x, y, theta, u1, u2))`` written directly with
+    :mod:`struct` (about 15 times faster; ``tests/test_ros_host.py`` checks the bytes
+    against ``rosbags``' serialiser): CDR little endian, stamp, frame ids, then 85 float64
+    (pose, zero covariance, twist, zero covariance) aligned to 8."""
+    import struct
+
+    ns = nanoseconds(t)
+    frames, _ = _odom_layout(robot)
+    h = float(theta) / 2
+    return (b"\x00\x01\x00\x00" + struct.pack("<iI", ns // 10**9, ns % 10**9) + frames
+            + struct.pack(_ODOM_TAIL, float(x), float(y), 0.0, 0.0, 0.0, math.sin(h),
+                          math.cos(h), float(u1), 0.0, 0.0, 0.0, 0.0, float(u2)))
+
+
+def twist_bytes(u1: float, u2: float) -> bytes:
+    """``serialize(twist(u1, u2))`` packed with :mod:`struct`: the encapsulation header
+    and six float64 (linear x, y, z, angular x, y, z)."""
+    import struct
+
+    return b"\x00\x01\x00\x00" + struct.pack("<6d", float(u1), 0.0, 0.0, 0.0, 0.0, float(u2))
+
+
+def twist_fields(raw: bytes) -> tuple[float, float]:
+    """``(linear.x, angular.z)`` of a CDR ``Twist`` (little endian): six float64 after the
+    4-byte encapsulation header."""
+    import struct
+
+    if raw[:2] != b"\x00\x01" or len(raw) != 52:
+        raise ValueError("not a little-endian CDR Twist")
+    v = struct.unpack_from("<6d", raw, 4)
+    return v[0], v[5]
+
+
+def odometry_fields(raw: bytes) -> tuple[float, float, float, float, float, float, str]:
+    """``(t, x, y, theta, u1, u2, child_frame_id)`` of a CDR ``Odometry`` (little
+    endian), read with :mod:`struct` at the offsets the two strings give (about 10 times
+    faster than deserialising the whole message)."""
+    import struct
+
+    if raw[:2] != b"\x00\x01":
+        raise ValueError("not a little-endian CDR message")
+    d = memoryview(raw)[4:]
+    sec, nsec, n1 = struct.unpack_from("<iII", d, 0)
+    o = 12 + n1
+    o += -o % 4
+    (n2,) = struct.unpack_from("<I", d, o)
+    child = bytes(d[o + 4:o + 3 + n2]).decode()
+    o += 4 + n2
+    o += -o % 8
+    px, py, _, _, _, qz, qw = struct.unpack_from("<7d", d, o)
+    u1, _, _, _, _, u2 = struct.unpack_from("<6d", d, o + 43 * 8)
+    return (sec + nsec * 1e-9, px, py, 2.0 * math.atan2(qz, qw), u1, u2, child)
 
 
 def serialize(msg: Any) -> bytes:

@@ -87,12 +87,12 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         # the arrival instant is taken here, in Zenoh's thread, before anything else
         t_ns = time.time_ns()
         t_wall = t_ns * 1e-9
-        msg = M.typestore().deserialize_cdr(bytes(sample.payload.to_bytes()), M.TWIST)
+        u1, u2 = M.twist_fields(bytes(sample.payload.to_bytes()))
         seq, gid = -1, b""
         if sample.attachment is not None:
             seq, t_src, gid = decode_attachment(sample.attachment)
             rep.latency_ms.append((t_ns - t_src) * 1e-6)
-        inbox.append((t_wall, float(msg.linear.x), float(msg.angular.z), seq, gid))
+        inbox.append((t_wall, u1, u2, seq, gid))
 
     def on_start(sample: Any) -> None:
         if not start:
@@ -168,8 +168,7 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
                 rep.commands += 1
             X, U = _move(X, U, t_cur, tk, t_cmd, watchdog, rep)
             t_cur = tk
-            odom = M.odometry(tk, name, X[0], X[1], X[2], U[0], U[1])
-            raw = M.serialize(odom)
+            raw = M.odometry_bytes(tk, name, X[0], X[1], X[2], U[0], U[1])
             d = model.report(k) if model is not None else 0.0
             if d is None:
                 rep.lost_reports += 1

@@ -24,7 +24,6 @@ import math
 import os
 import threading
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -41,6 +40,7 @@ from . import messages as M
 from .bag import RobotTrack
 from .graph import declare_node
 from .link import Clock, Endpoint, control_key, encode_attachment, session_config, topic_key
+from .liverun import LiveRun
 from .netem import DelayLine, LinkModel, Reports
 from .security import SUPERVISOR, Security
 
@@ -62,79 +62,6 @@ def scenario_law(sc: Scenario) -> Law:
         law = resolve_law(law, sc.gains, "supervise")
     vw = sc.trigger.v_weight()
     return law.with_v_weight(vw) if vw is not None else law
-
-
-@dataclass
-class LiveRun:
-    """What the supervisor saw: per robot outcome and the bag's tracks."""
-
-    names: list[str]
-    h: float
-    status: list[str]
-    T: np.ndarray
-    updates: np.ndarray
-    keepalives: np.ndarray
-    stops: np.ndarray
-    missed_reports: np.ndarray
-    legs_done: np.ndarray
-    tracks: list[RobotTrack]
-    diag_t: np.ndarray
-    wall_time: float
-    tick_lateness_ms: np.ndarray
-    report_latency_ms: np.ndarray
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def summary(self) -> dict[str, Any]:
-        """The keys of :meth:`etnav.FleetResult.summary` that a live run has (the
-        channel's are None: loopback has no capacity model), plus ``live`` (jitter)."""
-        def num(v: Any) -> Any:
-            v = float(v)
-            return v if math.isfinite(v) else None
-
-        ok = np.array([s == "completed" for s in self.status])
-        msgs = int(self.updates.sum() + self.keepalives.sum()) + int(self.extra.get("repairs", 0))
-        robot_time = float(np.nansum(self.T))
-        sim_time = float(np.nanmax(self.T)) if len(self.T) else 0.0
-
-        def pct(a: np.ndarray) -> dict[str, Any]:
-            if a.size == 0:
-                return {"p50": None, "p99": None, "max": None}
-            return {"p50": num(np.percentile(a, 50)), "p99": num(np.percentile(a, 99)),
-                    "max": num(a.max())}
-
-        return {
-            "robots": len(self.names), "completed": int(ok.sum()),
-            "time_limit": int(sum(s == "time_limit" for s in self.status)), "invalid": 0,
-            "trigger": self.extra.get("trigger"),
-            "time_s": num(sim_time), "mean_mission_s": num(np.mean(self.T[ok])) if ok.any()
-            else None,
-            "messages": msgs, "updates": int(self.updates.sum()),
-            "keepalives": int(self.keepalives.sum()), "repairs": int(self.extra.get("repairs", 0)),
-            "messages_per_robot_s": num(msgs / robot_time) if robot_time > 0 else None,
-            "channel_mean_per_tick": None, "channel_max_per_tick": None,
-            "channel_capacity": None, "channel_max_queued": None, "dropped": 0,
-            "lost_commands": self.extra.get("lost_commands"), "lost_reports": None,
-            "watchdog_stops": self.extra.get("watchdog_stops"),
-            "watchdog_stopped_s": None,
-            "sim_time_s": num(sim_time), "wall_time_s": num(self.wall_time),
-            "realtime_factor": num(sim_time / self.wall_time) if self.wall_time > 0 else None,
-            "saved_vs_periodic": None, "periodic_messages": None,
-            "live": {"time_scale": self.extra.get("time_scale"),
-                     "stop_commands": int(self.stops.sum()),
-                     "network_model": bool(self.extra.get("emulated")),
-                     "lost_robots": [nm for nm, s in zip(self.names, self.status, strict=True)
-                                     if s == "lost"],
-                     # reports not there half a tick after their tick (late, not lost:
-                     # loopback TCP loses nothing; the robot gets no decision that tick)
-                     "late_reports": int(self.missed_reports.sum()),
-                     "tick_lateness_ms": pct(self.tick_lateness_ms),
-                     "report_latency_ms": pct(self.report_latency_ms),
-                     "command_latency_ms": self.extra.get("command_latency_ms"),
-                     # a restarted supervisor: the tick it resumed at (simulated s)
-                     # and each robot's leg then
-                     "resumed_at": self.extra.get("resumed_at"),
-                     "resumed_legs": self.extra.get("resumed_legs")},
-        }
 
 
 def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
@@ -184,6 +111,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     fresh = np.zeros(n, bool)
     ready: set[str] = set()
     states: dict[int, dict[str, str]] = {}  # the robots' mission_state echoes
+    awaited: set[int] = set()  # robots whose report of the tick want[0] has not come
+    want = [math.inf]
     odom_t: list[list[float]] = [[] for _ in range(n)]
     odom_X: list[list[np.ndarray]] = [[] for _ in range(n)]
     odom_V: list[list[np.ndarray]] = [[] for _ in range(n)]
@@ -197,13 +126,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         i = index.get(name)
         if i is None:
             return
-        msg = M.typestore().deserialize_cdr(bytes(sample.payload.to_bytes()), M.ODOMETRY)
-        st = msg.header.stamp
-        t = st.sec + st.nanosec * 1e-9
-        q = msg.pose.pose.orientation
-        X = np.array([msg.pose.pose.position.x, msg.pose.pose.position.y,
-                      2.0 * math.atan2(q.z, q.w)])
-        V = np.array([msg.twist.twist.linear.x, msg.twist.twist.angular.z])
+        t, x, y, th, u1, u2, _ = M.odometry_fields(bytes(sample.payload.to_bytes()))
+        X = np.array([x, y, th])
+        V = np.array([u1, u2])
         with lock:
             if inbox is not None:
                 inbox[i].add(round(t / h), (t, X, V))
@@ -217,7 +142,14 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             if cur is None or t > cur[0]:
                 latest[i] = (t, X, V)
                 fresh[i] = True
-            lock.notify_all()
+            if inbox is not None:
+                lock.notify_all()
+            elif i in awaited and t >= want[0] - 1e-9:
+                # wake the tick loop once, when the last awaited report is in (not at
+                # every report: with a thousand robots that was most of a tick's time)
+                awaited.discard(i)
+                if not awaited:
+                    lock.notify_all()
 
     def on_state(sample: Any) -> None:
         robot, vals = M.mission_values(bytes(sample.payload.to_bytes()))
@@ -235,17 +167,31 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     M.warm_up()
     session = zenoh.open(session_config("client", endpoint, security, SUPERVISOR))
     try:
-        # one subscriber per robot on its exact key (a wildcard one would not pass the
-        # access control of a secured link: a robot may see only its own topics)
-        subs = [session.declare_subscriber(topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id),
-                                           on_odom) for nm in names]
+        # secured: one subscriber per robot on its exact key (a wildcard one would not
+        # pass the access control: a robot may see only its own topics); else one
+        # wildcard subscriber per topic (zenoh-python runs each subscriber's callbacks
+        # in a thread of its own: a thousand of them swamp the process)
+        who = names if security is not None else ["*"]
+        # the reports wait in a FIFO that the tick loop drains itself: no callback thread
+        # fighting the loop for the interpreter lock at every report (with a thousand
+        # robots that starved the reports and built up seconds of queue on the router)
+        odom_subs = [session.declare_subscriber(
+            topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id),
+            zenoh.handlers.FifoChannel(1 << 16)) for nm in who]
+        subs: list[Any] = list(odom_subs)
         subs += [session.declare_subscriber(topic_key(f"/{nm}/mission_state", M.MISSION,
-                                                      domain_id), on_state) for nm in names]
+                                                      domain_id), on_state) for nm in who]
         subs += [session.declare_subscriber(control_key(run, "ready", "*"), on_ready)]
         pubs = [session.declare_publisher(topic_key(f"/{nm}/cmd_vel", M.TWIST, domain_id))
                 for nm in names]
         mpubs = [session.declare_publisher(topic_key(f"/{nm}/mission", M.MISSION, domain_id))
                  for nm in names]
+
+        def drain() -> None:
+            for sub in odom_subs:
+                while (smp := sub.try_recv()) is not None:
+                    on_odom(smp)
+
         tokens = declare_node(
             session, SUPERVISOR_NODE,
             [(f"/{nm}/{t}", ty) for nm in names for t, ty in (("cmd_vel", M.TWIST),
@@ -296,6 +242,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         diag: list[tuple[float, list[tuple[int, str, dict[str, Any]]]]] = []
         late: list[float] = []
         seq = 0
+        t_dec = 0
+        sent_log: list[tuple[int, int]] = []  # (sequence number, decision instant, ns)
         k = 0
         for i, v in resumed.items():
             leg[i] = min(int(v["leg"]), int(nwp[i]) - 1)
@@ -317,7 +265,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             # a stop is the mission's end, which the simulated robot makes by itself:
             # never lost nor delayed by the model
             nonlocal seq
-            raw = M.serialize(M.twist(u[0], u[1]))
+            raw = M.twist_bytes(u[0], u[1])
             if models is None or dline is None or stop:
                 pubs[i].put(raw, attachment=encode_attachment(seq, time.time_ns(), gid))
             else:
@@ -330,6 +278,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             seq += 1
             cmd_t[i].append(t)
             cmd_u[i].append(np.array(u, float))
+            sent_log.append((seq - 1, t_dec))
 
         step = max(1, round(1.0 / h))
         while not done.all():
@@ -338,16 +287,25 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             # (a modelled delay lets a tick's due report arrive before the tick itself)
             clock.sleep_until(tk)
             with lock:
-                while True:
-                    if inbox is None:
-                        waiting = [i for i in range(n) if not done[i]
-                                   and (latest[i] is None or latest[i][0] < tk - 1e-9)]  # type: ignore[index]
-                    else:
-                        waiting = [i for i in range(n) if not done[i] and inbox[i].owed(k)]
+                if inbox is None:
+                    want[0] = tk
+                    awaited.clear()
+                    awaited.update(i for i in range(n) if not done[i] and (
+                        latest[i] is None or latest[i][0] < tk - 1e-9))  # type: ignore[index]
+                    drain()
+                    while awaited and time.time() < deadline:
+                        lock.wait(max(0.0, min(deadline - time.time(), 5e-4)))
+                        drain()
+                    waiting = sorted(awaited)
+                    awaited.clear()
+                while inbox is not None:
+                    drain()
+                    waiting = [i for i in range(n) if not done[i] and inbox[i].owed(k)]
                     if not waiting or time.time() >= deadline:
                         break
-                    lock.wait(max(0.0, min(deadline - time.time(), 0.05)))
-                late.append((time.time() - (clock.epoch + tk / time_scale)) * 1e3)
+                    lock.wait(max(0.0, min(deadline - time.time(), 5e-4)))
+                t_dec = time.time_ns()  # the tick's decision instant
+                late.append((t_dec * 1e-9 - (clock.epoch + tk / time_scale)) * 1e3)
                 if inbox is None:
                     reps = [(i, latest[i]) for i in range(n) if fresh[i] and not done[i]]
                     for i, _ in reps:
@@ -446,6 +404,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             dline.close()
         session.put(control_key(run, "end"), b"1")
         time.sleep(0.2)  # the end message and the last reports on their way
+        drain()
         for s in subs:
             s.undeclare()
         for tok in tokens:
@@ -467,6 +426,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             extra={"trigger": trig.name, "time_scale": time_scale, "resumed_at": t_resume,
                    "repairs": int(repairs.sum()), "lost_commands": int(lost_dn.sum())
                    if models is not None else None, "emulated": models is not None,
+                   "sent_log": sent_log, "reports": int(sum(len(v) for v in odom_t)),
                    "resumed_legs": [int(resumed[i]["leg"]) if i in resumed else None
                                     for i in range(n)] if resumed else None})
     finally:

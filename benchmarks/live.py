@@ -1,0 +1,177 @@
+"""The live link on loopback: messages per second the supervisor sustains for N robots
+at 5 Hz, and the command latency from the supervisor's decision to the robot.
+
+For each N (default 10, 100, 1000) it writes a scenario of N robots (event trigger
+(9) at 5 Hz, one far waypoint each, so that every robot drives for the whole run, which
+ends at the time limit), starts a Zenoh router in this process, the supervisor
+(:func:`etnav.ros.supervisor.run_supervisor`) in a process of its own and the robots in
+"robot host" processes (:func:`etnav.ros.host.run_host`: many robots per process and one
+Zenoh session per host, 500 robots per host at most: a thousand robot processes do not
+fit on a small machine), all at time scale 1 (real time). Prints one JSON object:
+
+* ``reports_per_s``, ``commands_per_s``, ``messages_per_s``: odometry messages the
+  supervisor received, commands it sent, their sum, per wall-clock second of the run;
+  ``offered_reports_per_s`` = N x 5 is what the robots sent;
+* ``late_reports_share``: reports not there half a tick after their tick (the
+  supervisor decided without them); ``tick_lateness_ms``: decision instant minus tick;
+* ``decision_to_robot_ms``: arrival at the robot host minus the supervisor's decision
+  instant of that tick (after its wait for the reports; includes computing the fleet's
+  commands, serialising and publishing the ones before it, the router hop, and the
+  host's receive callback); ``publish_to_robot_ms``: arrival minus the put (the
+  attachment's source timestamp). p50, p99, max, over every command of the run.
+
+Usage: ``python benchmarks/live.py [--n 10 100 1000] [--duration 20]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def scenario_toml(n: int, duration: float) -> str:
+    """N robots on a grid 3 m apart, each with one waypoint 1 km away; time limit
+    ``duration`` s; warehouse20's gains, limits and event trigger at 5 Hz."""
+    lines = [f'name = "bench{n}"', f"t_max = {duration}", "eps = 0.1",
+             "[limits]", "u1max = 0.5", "u2max = 1.65",
+             "[gains]", "k1 = 2.0", "k2 = 1.5", "eta = 0.25",
+             "[trigger]", 'kind = "event"', "alpha = 0.9", "gamma = 100.0", "rate_hz = 5.0",
+             "[network]", "watchdog = 0.5"]
+    side = int(np.ceil(np.sqrt(n)))
+    for i in range(n):
+        x, y = 3.0 * (i % side), 3.0 * (i // side)
+        lines += ["[[robots]]", f"pose = [{x}, {y}, 0.0]",
+                  f"waypoints = [[{x + 1000.0}, {y + 300.0}]]"]
+    return "\n".join(lines) + "\n"
+
+
+def pct(a: np.ndarray) -> dict[str, float | None]:
+    if a.size == 0:
+        return {"p50": None, "p99": None, "max": None}
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
+            "max": float(a.max())}
+
+
+def role_supervisor(args: argparse.Namespace) -> None:
+    from etnav.fleet import load_scenario
+    from etnav.ros.link import Endpoint
+    from etnav.ros.supervisor import run_supervisor
+
+    sc = load_scenario(args.scenario)
+    res = run_supervisor(sc, Endpoint(args.port), run=args.run, time_scale=1.0, wait=300.0)
+    out = {"summary": res.summary(), "sent_log": res.extra["sent_log"]}
+    Path(args.out).write_text(json.dumps(out))
+
+
+def role_host(args: argparse.Namespace) -> None:
+    from etnav.fleet import load_scenario
+    from etnav.ros.host import run_host
+    from etnav.ros.link import Endpoint
+
+    sc = load_scenario(args.scenario)
+    idx = list(range(args.first, args.last))
+    rep = run_host([f"robot_{i}" for i in idx], sc.x0[idx], 0.2, Endpoint(args.port),
+                   run=args.run, time_scale=1.0, watchdog=sc.network.watchdog,
+                   lifetime=float(sc.t_max) * 1.5 + 5.0, wait=300.0)
+    Path(args.out).write_text(rep.to_json())
+
+
+def bench(n: int, duration: float, per_host: int) -> dict:
+    import zenoh
+
+    from etnav.ros.link import Endpoint, free_port, session_config
+
+    with tempfile.TemporaryDirectory(prefix="etnav-bench-live-") as tmp:
+        scen = Path(tmp) / f"bench{n}.toml"
+        scen.write_text(scenario_toml(n, duration))
+        ep = Endpoint(free_port())
+        run = uuid.uuid4().hex[:8]
+        router = zenoh.open(session_config("router", ep))
+        env = dict(os.environ)
+        env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+        common = ["--scenario", str(scen), "--port", str(ep.port), "--run", run]
+        procs = []
+        hosts = []
+        try:
+            for a in range(0, n, per_host):
+                out = Path(tmp) / f"host{a}.json"
+                hosts.append(out)
+                procs.append(subprocess.Popen(
+                    [sys.executable, __file__, "--role", "host", *common, "--first", str(a),
+                     "--last", str(min(n, a + per_host)), "--out", str(out)], env=env))
+            sup_out = Path(tmp) / "sup.json"
+            sup = subprocess.Popen([sys.executable, __file__, "--role", "supervisor", *common,
+                                    "--out", str(sup_out)], env=env)
+            procs.append(sup)
+            for p in procs:
+                p.wait(timeout=duration * 3 + 300)
+        finally:
+            for p in procs:
+                if p.poll() is None:
+                    p.kill()
+            router.close()
+        s = json.loads(sup_out.read_text())
+        reps = [json.loads(h.read_text()) for h in hosts]
+    summ = s["summary"]
+    live = summ["live"]
+    wall = summ["wall_time_s"]
+    dec = dict((int(q), int(t)) for q, t in s["sent_log"])
+    cmds = np.array([c for r in reps for c in r["commands"]], dtype=np.int64).reshape(-1, 4)
+    d2r = np.array([(c[2] - dec[int(c[0])]) * 1e-6 for c in cmds if int(c[0]) in dec])
+    p2r = (cmds[:, 2] - cmds[:, 1]) * 1e-6
+    n_cmd = summ["messages"] + live["stop_commands"]
+    ticks = sum(r["ticks"] * r["robots"] for r in reps)  # robot-ticks
+    return {
+        "robots": n, "rate_hz": 5.0, "duration_s": duration, "wall_s": wall,
+        "robot_hosts": len(reps), "robots_per_host": per_host,
+        "offered_reports_per_s": n * 5.0,
+        "reports_per_s": live["reports_received"] / wall,
+        "commands_per_s": n_cmd / wall,
+        "messages_per_s": (live["reports_received"] + n_cmd) / wall,
+        "late_reports_share": live["late_reports"] / max(1, ticks),
+        "tick_lateness_ms": live["tick_lateness_ms"],
+        "decision_to_robot_ms": pct(d2r), "publish_to_robot_ms": pct(p2r),
+        "commands_received": len(cmds), "commands_sent": n_cmd,
+        "host_tick_lateness_ms": pct(np.array([v for r in reps
+                                               for v in r["tick_lateness_ms"]])),
+        "watchdog_stops": sum(r["watchdog_stops"] for r in reps),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", type=int, nargs="+", default=[10, 100, 1000])
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated = wall s")
+    ap.add_argument("--per-host", type=int, default=500)
+    ap.add_argument("--role", choices=["main", "supervisor", "host"], default="main")
+    ap.add_argument("--scenario")
+    ap.add_argument("--port", type=int)
+    ap.add_argument("--run")
+    ap.add_argument("--first", type=int)
+    ap.add_argument("--last", type=int)
+    ap.add_argument("--out")
+    args = ap.parse_args()
+    if args.role == "supervisor":
+        return role_supervisor(args)
+    if args.role == "host":
+        return role_host(args)
+    t0 = time.time()
+    rows = [bench(n, args.duration, args.per_host) for n in args.n]
+    print(json.dumps({"benchmark": "live link on loopback", "cpus": os.cpu_count(),
+                      "load_avg_1m_at_end": os.getloadavg()[0],
+                      "elapsed_s": time.time() - t0, "runs": rows}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
