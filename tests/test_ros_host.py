@@ -57,6 +57,17 @@ def test_host_motion_is_the_robots() -> None:
         np.testing.assert_allclose(X[i], ref[i][0], atol=1e-12)
         assert np.array_equal(U[i], ref[i][1])
     assert rep.watchdog_stops == stops > 0 and np.all(t_cur == 0.8)
+    # one end time per robot (the host's commands arriving between ticks)
+    U = rng.uniform(-1, 1, (n, 2))
+    t_to = rng.uniform(0.8, 1.6, n)
+    t_cmd = np.full(n, 0.7)
+    ref = [_move(X[i], U[i], 0.8, t_to[i], 0.7, 0.5, RobotReport(name="r")) for i in range(n)]
+    sel = np.arange(n)[::-1]  # any order of robots
+    _advance(X, U, t_cur, t_cmd, t_to[sel], 0.5, rep, sel)
+    for i in range(n):
+        np.testing.assert_allclose(X[i], ref[i][0], atol=1e-12)
+        assert np.array_equal(U[i], ref[i][1])
+    assert np.array_equal(t_cur, t_to)
 
 
 TWO = """

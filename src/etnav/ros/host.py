@@ -117,12 +117,26 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
                 break
             clock.sleep_until(tk)
             rep.tick_lateness_ms.append((time.time() - clock.epoch - tk / time_scale) * 1e3)
+            due = []
             while inbox and (inbox[0][0] - clock.epoch) * time_scale <= tk:
-                tw, i, u1, u2 = inbox.popleft()
-                ta = max(t_cur[i], (tw - clock.epoch) * time_scale)
-                _advance(X, U, t_cur, t_cmd, ta, watchdog, rep, np.array([i]))
-                U[i] = (u1, u2)
-                t_cmd[i] = ta
+                due.append(inbox.popleft())
+            # the commands that arrived before this tick, each at its instant: in rounds
+            # (each robot's first, then its second...), each round vectorised
+            while due:
+                first: dict[int, tuple[float, float, float]] = {}
+                later = []
+                for tw, i, u1, u2 in due:
+                    if i in first:
+                        later.append((tw, i, u1, u2))
+                    else:
+                        first[i] = ((tw - clock.epoch) * time_scale, u1, u2)
+                idx = np.fromiter(first, np.int64, len(first))
+                v = np.array(list(first.values()))
+                ta = np.maximum(t_cur[idx], v[:, 0])
+                _advance(X, U, t_cur, t_cmd, ta, watchdog, rep, idx)
+                U[idx] = v[:, 1:]
+                t_cmd[idx] = ta
+                due = later
             _advance(X, U, t_cur, t_cmd, tk, watchdog, rep, slice(None))
             for i, nm in enumerate(names):
                 raw = M.odometry_bytes(tk, nm, X[i, 0], X[i, 1], X[i, 2], U[i, 0], U[i, 1])
@@ -138,9 +152,10 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
         session.close()
 
 
-def _advance(X: np.ndarray, U: np.ndarray, t_cur: np.ndarray, t_cmd: np.ndarray, t: float,
+def _advance(X: np.ndarray, U: np.ndarray, t_cur: np.ndarray, t_cmd: np.ndarray, t: Any,
              watchdog: float, rep: HostReport, sel: Any) -> None:
-    """Move the robots ``sel`` from ``t_cur`` to ``t`` under their held ``U`` (exact arcs),
+    """Move the robots ``sel`` from ``t_cur`` to ``t`` (s, one or one per robot) under
+    their held ``U`` (exact arcs),
     stopping each at ``t_cmd + watchdog`` (then ``U`` = 0, the stop counted)."""
     t_stop = t_cmd[sel] + watchdog
     moving = np.any(U[sel] != 0.0, axis=-1)
