@@ -72,6 +72,8 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
     ended = threading.Event()
 
     def on_cmd(sample: Any) -> None:
+        # drained by the tick loop (no callback thread fighting it for the interpreter
+        # lock); the arrival instant is the drain's, at most ``poll`` s late
         t_ns = time.time_ns()
         i = index.get(str(sample.key_expr).split("/")[1])
         if i is None:
@@ -90,7 +92,14 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
     session = zenoh.open(session_config("client", endpoint))
     try:
         cmd_key = topic_key("/robot/cmd_vel", M.TWIST, domain_id).replace("/robot/", "/*/", 1)
-        subs = [session.declare_subscriber(cmd_key, on_cmd),
+        cmd_sub = session.declare_subscriber(cmd_key, zenoh.handlers.FifoChannel(1 << 16))
+        poll = 5e-4
+
+        def drain() -> None:
+            while (smp := cmd_sub.try_recv()) is not None:
+                on_cmd(smp)
+
+        subs: list[Any] = [cmd_sub,
                 session.declare_subscriber(control_key(run, "start"), on_start),
                 session.declare_subscriber(control_key(run, "end"), lambda s: ended.set())]
         pubs = [session.declare_publisher(topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id))
@@ -115,7 +124,11 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
             if tk > lifetime:
                 rep.ended_by = "lifetime"
                 break
-            clock.sleep_until(tk)
+            t_wall = clock.epoch + tk / time_scale
+            drain()
+            while (left := t_wall - time.time()) > 0:
+                time.sleep(min(poll, left))
+                drain()
             rep.tick_lateness_ms.append((time.time() - clock.epoch - tk / time_scale) * 1e3)
             due = []
             while inbox and (inbox[0][0] - clock.epoch) * time_scale <= tk:
