@@ -8,6 +8,13 @@ takes effect when it arrives (its arrival's simulated time); between events the 
 follows the exact arc (:func:`etnav.model.unicycle.arc_step`). The watchdog stops the
 robot ``watchdog`` simulated seconds after the last command arrived. The robot ends by
 itself: on the supervisor's end message, or past its lifetime.
+
+The robot also keeps its mission's state for the supervisor: the last
+``/<name>/mission`` message (``diagnostic_msgs/msg/DiagnosticStatus``: current leg,
+state, end time) is echoed on ``/<name>/mission_state`` with the run's clock epoch,
+every simulated second and at once when it changes, with or without a supervisor
+running. A restarted supervisor resumes every mission from these reports
+(:func:`etnav.ros.supervisor.run_supervisor`).
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import numpy as np
 
 from ..model.unicycle import arc_step
 from . import messages as M
+from .graph import declare_node
 from .link import (
     Clock,
     Endpoint,
@@ -33,6 +41,7 @@ from .link import (
     session_config,
     topic_key,
 )
+from .netem import DelayLine, LinkModel
 from .security import Security
 
 __all__ = ["RobotReport", "run_robot"]
@@ -50,19 +59,27 @@ class RobotReport:
     final: list[float] = field(default_factory=list)
     #: wall-clock latency of each command, ms: arrival minus the attachment's timestamp
     latency_ms: list[float] = field(default_factory=list)
+    #: commands ignored as older than the held one; reports the network model lost
+    stale: int = 0
+    lost_reports: int = 0
 
 
 def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: str = "etnav",
               time_scale: float = 1.0, watchdog: float = 0.5, lifetime: float = 600.0,
               wait: float = 60.0, domain_id: int = 0,
-              security: Security | None = None) -> RobotReport:
+              security: Security | None = None, model: LinkModel | None = None,
+              discard_stale: bool = True) -> RobotReport:
     """Run robot ``name`` from pose ``x0`` (m, m, rad) with tick ``h`` s until the
     supervisor ends the run or ``lifetime`` simulated seconds pass (or no start comes
-    within ``wait`` wall-clock seconds). With ``security`` it logs in as ``name``."""
+    within ``wait`` wall-clock seconds). With ``security`` it logs in as ``name``. With
+    ``model`` (:class:`etnav.ros.netem.LinkModel` of this robot) each report is lost or
+    delayed as the fleet's uplink model draws it. With ``discard_stale`` a command older
+    (sequence number, same publisher) than the one held is ignored, as in the fleet."""
     import zenoh
 
     rep = RobotReport(name=name)
-    inbox: collections.deque[tuple[float, float, float]] = collections.deque()
+    # arrival (wall s), u1, u2, sequence number, publisher GID
+    inbox: collections.deque[tuple[float, float, float, int, bytes]] = collections.deque()
     start: list[float] = []
     ended = threading.Event()
 
@@ -70,10 +87,12 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         # the arrival instant is taken here, in Zenoh's thread, before anything else
         t_ns = time.time_ns()
         t_wall = t_ns * 1e-9
-        msg = M.typestore().deserialize_cdr(bytes(sample.payload.to_bytes()), M.TWIST)
-        inbox.append((t_wall, float(msg.linear.x), float(msg.angular.z)))
+        u1, u2 = M.twist_fields(bytes(sample.payload.to_bytes()))
+        seq, gid = -1, b""
         if sample.attachment is not None:
-            rep.latency_ms.append((t_ns - decode_attachment(sample.attachment)[1]) * 1e-6)
+            seq, t_src, gid = decode_attachment(sample.attachment)
+            rep.latency_ms.append((t_ns - t_src) * 1e-6)
+        inbox.append((t_wall, u1, u2, seq, gid))
 
     def on_start(sample: Any) -> None:
         if not start:
@@ -82,14 +101,34 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
     def on_end(sample: Any) -> None:
         ended.set()
 
+    # replaced whole (never updated in place): the tick loop reads it from another thread
+    mission: list[dict[str, str]] = [{"leg": "0", "state": "running", "t_end": "nan"}]
+    mission_new = threading.Event()
+
+    def on_mission(sample: Any) -> None:
+        _, vals = M.mission_values(bytes(sample.payload.to_bytes()))
+        new = dict(mission[0])
+        new.update((k, vals[k]) for k in ("leg", "state", "t_end") if k in vals)
+        mission[0] = new
+        mission_new.set()
+
     M.warm_up()
     session = zenoh.open(session_config("client", endpoint, security, name))
     try:
         subs = [session.declare_subscriber(topic_key(f"/{name}/cmd_vel", M.TWIST, domain_id),
                                            on_cmd),
                 session.declare_subscriber(control_key(run, "start"), on_start),
-                session.declare_subscriber(control_key(run, "end"), on_end)]
+                session.declare_subscriber(control_key(run, "end"), on_end),
+                session.declare_subscriber(topic_key(f"/{name}/mission", M.MISSION, domain_id),
+                                           on_mission)]
         odom_pub = session.declare_publisher(topic_key(f"/{name}/odom", M.ODOMETRY, domain_id))
+        state_pub = session.declare_publisher(topic_key(f"/{name}/mission_state", M.MISSION,
+                                                        domain_id))
+        # rmw_zenoh's liveliness tokens: ROS 2 graph tools see the node and its topics
+        tokens = declare_node(session, name, [(f"/{name}/odom", M.ODOMETRY),
+                                              (f"/{name}/mission_state", M.MISSION)],
+                              [(f"/{name}/cmd_vel", M.TWIST), (f"/{name}/mission", M.MISSION)],
+                              domain_id)
         gid = os.urandom(16)
         ready = control_key(run, "ready", name)
         t0 = time.time()
@@ -104,7 +143,10 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         U = np.zeros(2)
         t_cur = 0.0
         t_cmd = 0.0  # arrival of the last command (simulated time)
+        held = (-1, b"")  # sequence number and publisher of the held command
+        dline = DelayLine() if model is not None else None
         k = 0
+        every = max(1, round(1.0 / h))
         while not ended.is_set():
             tk = k * h
             if tk > lifetime:
@@ -113,7 +155,11 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
             clock.sleep_until(tk)
             # commands that arrived before this tick, in order, each at its instant
             while inbox and (inbox[0][0] - clock.epoch) * time_scale <= tk:
-                tw, u1, u2 = inbox.popleft()
+                tw, u1, u2, seq, pub = inbox.popleft()
+                if discard_stale and pub == held[1] and seq < held[0]:
+                    rep.stale += 1
+                    continue
+                held = (seq, pub)
                 ta = max(t_cur, (tw - clock.epoch) * time_scale)
                 X, U = _move(X, U, t_cur, ta, t_cmd, watchdog, rep)
                 t_cur = ta
@@ -122,15 +168,31 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
                 rep.commands += 1
             X, U = _move(X, U, t_cur, tk, t_cmd, watchdog, rep)
             t_cur = tk
-            odom = M.odometry(tk, name, X[0], X[1], X[2], U[0], U[1])
-            odom_pub.put(M.serialize(odom), attachment=encode_attachment(k, time.time_ns(), gid))
+            raw = M.odometry_bytes(tk, name, X[0], X[1], X[2], U[0], U[1])
+            d = model.report(k) if model is not None else 0.0
+            if d is None:
+                rep.lost_reports += 1
+            elif d == 0.0 or dline is None:
+                odom_pub.put(raw, attachment=encode_attachment(k, time.time_ns(), gid))
+            else:
+                def put(raw: bytes = raw, k: int = k) -> None:
+                    odom_pub.put(raw, attachment=encode_attachment(k, time.time_ns(), gid))
+                dline.submit(clock.epoch + (tk + d) / time_scale, put)
+            if k % every == 0 or mission_new.is_set():
+                mission_new.clear()
+                state_pub.put(M.serialize(M.mission_status(
+                    name, {**mission[0], "epoch": clock.epoch})))
             rep.ticks += 1
             k += 1
+        if dline is not None:
+            dline.close(flush=False)
         if not rep.ended_by:
             rep.ended_by = "end"
         rep.final = [float(v) for v in X]
         for s in subs:
             s.undeclare()
+        for tok in tokens:
+            tok.undeclare()
         return rep
     finally:
         session.close()
