@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numba
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -29,8 +30,12 @@ import baselines as B
 import etnav
 from etnav.stages import Actuator, Observer, Sensor
 
+#: ``staged_identity``: the staged kernel with every stage at the identity (the front
+#: door would run the stage-free kernel; this shows what the staged loop itself costs).
+STAGED_IDENTITY = "staged_identity"
 VARIANTS: dict[str, dict[str, Any]] = {
     "clean": {},
+    STAGED_IDENTITY: {},
     "noise": {"sensor": Sensor(noise_xy=0.02, noise_theta=0.02)},
     "noise_ekf": {"sensor": Sensor(noise_xy=0.02, noise_theta=0.02), "observer": Observer("ekf")},
     "noise_ekf_delay_predict": {"sensor": Sensor(noise_xy=0.02, noise_theta=0.02),
@@ -49,17 +54,29 @@ def main() -> None:
     gains = etnav.Gains(k1=w.k1, k2=w.k2, eta=w.eta)
     trig = etnav.EventTriggered(alpha=1.0, gamma=1.0)
 
-    def run(kw: dict[str, Any]) -> tuple[float, int]:
+    from etnav._sampled import simulate_sampled
+    from etnav.laws.efimov import Efimov
+
+    n = len(w.X0)
+    identity_args = (trig, Efimov(gains=gains).with_v_weight(1.0), np.ascontiguousarray(w.X0),
+                     w.u1max, w.u2max, w.eps, np.full(n, 0.2), w.t_max,
+                     np.full(n, np.iinfo(np.int64).max), False, False,
+                     (Sensor(), Actuator(), Observer(), 1))
+
+    def run(name: str, kw: dict[str, Any]) -> tuple[float, int]:
         t0 = time.perf_counter()
-        r = etnav.simulate(w.X0, gains=gains, trigger=trig, seed=1, **kw)
+        if name == STAGED_IDENTITY:  # the engine's own entry, past the front door
+            ticks = int(simulate_sampled(*identity_args)[9].sum())
+            return time.perf_counter() - t0, ticks
+        r = etnav.simulate(w.X0, gains=gains, trigger=trig, seed=1, t_max=w.t_max, **kw)
         return time.perf_counter() - t0, int(r.n_ticks.sum())
 
-    for kw in VARIANTS.values():  # compile (or load from cache) outside the timing
-        run(kw)
+    for name, kw in VARIANTS.items():  # compile (or load from cache) outside the timing
+        run(name, kw)
     rates: dict[str, list[float]] = {k: [] for k in VARIANTS}
     for _ in range(a.repeat):
         for name, kw in VARIANTS.items():
-            dt, ticks = run(kw)
+            dt, ticks = run(name, kw)
             rates[name].append(ticks / dt)
     clean = rates["clean"]
     out = {
