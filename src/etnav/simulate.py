@@ -33,7 +33,7 @@ from .results import (
     likely_cause,
     run_inputs,
 )
-from .stages import Actuator, Observer, Sensor, check_seed
+from .stages import Actuator, Observer, Sensor, check_seed, resolve_stages
 from .triggers.base import SampledTrigger, Trigger, params_matrix
 from .triggers.continuous import Continuous
 from .triggers.event import EventTriggered
@@ -420,16 +420,11 @@ def _goal(goal: ArrayLike | None, n: int) -> F | None:
 
 def _stages(sensor: Any, actuator: Any, observer: Any, seed: Any
             ) -> tuple[Sensor, Actuator, Observer, int] | None:
-    """Validated stages, or None when all are the identity (the stage-free engine)."""
+    """Validated stages and seed, or None when all are the identity (the stage-free
+    engine); the seed is checked either way."""
     seed = check_seed(seed)
-    if isinstance(observer, str):
-        observer = Observer(observer)
-    for name, v, cls in (("sensor", sensor, Sensor), ("actuator", actuator, Actuator),
-                         ("observer", observer, Observer)):
-        if v is not None and not isinstance(v, cls):
-            raise ValidationError(name, v, f"an etnav.stages.{cls.__name__} or None")
-    st = (sensor or Sensor(), actuator or Actuator(), observer or Observer(), seed)
-    return None if all(x.is_identity for x in st[:3]) else st
+    st = resolve_stages(sensor, actuator, observer)
+    return None if st is None else (*st, seed)
 
 
 def _far_starts(r0: F, u1max: F, h: F, bad: NDArray[np.bool_], single: bool, throw: bool,

@@ -36,7 +36,7 @@ from ..model.limits import Limits
 from ..registry import get_trigger
 from ..results import flat_columns, run_inputs
 from ..simulate import default_t_max
-from ..stages import MAX_SEED, Actuator, Observer, Sensor, stage_matrix
+from ..stages import MAX_SEED, Actuator, Observer, Sensor, resolve_stages, stage_matrix
 from ..triggers.base import SampledTrigger, Trigger, params_matrix, rule_of, state_matrix
 from ..triggers.event import EventTriggered
 from .missions import Mission, pack_missions
@@ -327,15 +327,10 @@ def _leg_gains(rec: F, trigger: Any, tune_trig: bool, tparams: F, lawp: F
 
 def _stages(sensor: Any, actuator: Any, observer: Any, seed: Any
             ) -> tuple[Sensor, Actuator, Observer, int] | None:
-    """Validated stages, or None when all are the identity (the stage-free engine)."""
-    if isinstance(observer, str):
-        observer = Observer(observer)
-    for name, v, cls in (("sensor", sensor, Sensor), ("actuator", actuator, Actuator),
-                         ("observer", observer, Observer)):
-        if v is not None and not isinstance(v, cls):
-            raise ValidationError(name, v, f"an etnav.stages.{cls.__name__} or None")
-    st = (sensor or Sensor(), actuator or Actuator(), observer or Observer())
-    if all(x.is_identity for x in st):
+    """Validated stages, or None when all are the identity (the stage-free engine; the
+    fleet's seed may then take any 64-bit value)."""
+    st = resolve_stages(sensor, actuator, observer)
+    if st is None:
         return None
     if isinstance(seed, int | np.integer) and int(seed) > MAX_SEED:
         raise ValidationError("seed", seed, f"an integer in [0, {MAX_SEED}] with sensor, "

@@ -33,7 +33,8 @@ from .._validate import check_choice, check_real
 from ..engine import stages as _st
 from ..errors import ValidationError
 
-__all__ = ["OBSERVERS", "Actuator", "Observer", "Sensor", "check_seed", "stage_matrix"]
+__all__ = ["OBSERVERS", "Actuator", "Observer", "Sensor", "check_seed", "resolve_stages",
+           "stage_matrix"]
 
 #: Observer kinds, in the order of their engine ids.
 OBSERVERS = ("none", "predictor", "ekf")
@@ -176,6 +177,21 @@ class Observer:
     @property
     def is_identity(self) -> bool:
         return self.kind == "none"
+
+
+def resolve_stages(sensor: Any, actuator: Any, observer: Any
+                   ) -> tuple[Sensor, Actuator, Observer] | None:
+    """The stages a front door was given, validated (``None`` for a stage left out, an
+    observer also by its kind's name), or ``None`` when every one is the identity (the
+    stage-free engine runs)."""
+    if isinstance(observer, str):
+        observer = Observer(observer)
+    for name, v, cls in (("sensor", sensor, Sensor), ("actuator", actuator, Actuator),
+                         ("observer", observer, Observer)):
+        if v is not None and not isinstance(v, cls):
+            raise ValidationError(name, v, f"an etnav.stages.{cls.__name__} or None")
+    st = (sensor or Sensor(), actuator or Actuator(), observer or Observer())
+    return None if all(x.is_identity for x in st) else st
 
 
 def check_seed(seed: Any) -> int:
