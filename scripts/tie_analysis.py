@@ -40,7 +40,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 import etnav
-from etnav.engine.kernel import mixed_order, run_batch_uncached
+from etnav.engine.kernel import mixed_order, run_batch
 from etnav.laws import Efimov
 from etnav.laws.base import law_rules
 from etnav.study.score import best_index, score
@@ -94,12 +94,13 @@ def run_counting(X: np.ndarray, law: Efimov, trig: CountingEvent) -> dict[str, n
     out = {k: np.empty(n) for k in ("T", "s", "ih", "e0", "miet", "first", "last")}
     status, updates, ticks = np.empty(n, np.int8), np.empty(n, np.int64), np.empty(n, np.int64)
     final = np.empty((n, 3))
-    run_batch_uncached(
-        law_u, law_w, law_id, params_matrix(law, n), decide, kind, mixed_order(n),
+    run_batch(
+        law_u, law_w, law_id, params_matrix(law, n), decide, kind, None, mixed_order(n),
         np.ascontiguousarray(X), f(0.5), f(1.65), f(0.1), f(0.2), f(200.0),
         np.full(n, np.iinfo(np.int64).max), 0.999 ** 2, tp, ts, False, False, status,
         out["T"], out["s"], out["ih"], out["e0"], final, updates, out["miet"], out["first"],
-        out["last"], ticks, np.empty((1, 1, 3)), np.empty((1, 1, 2)), np.empty((1, 1), bool))
+        out["last"], ticks, np.empty((1, 1, 3)), np.empty((1, 1, 2)), np.empty((1, 1), bool),
+        None, 1, np.zeros((n, 2)), np.empty((1, 1, 12)), builtin=False)
     return {"status": status, "T": out["T"], "updates": updates, "checked": ts[:, 0],
             "ties": ts[:, 1]}
 

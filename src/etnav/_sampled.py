@@ -11,7 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validate import per_run
-from .engine.kernel import mixed_order, run_batch, run_batch_uncached
+from .engine.kernel import mixed_order, run_batch
+from .engine.step import SELF
 from .laws.base import Law, law_rules
 from .stages import Actuator, Observer, Sensor, stage_matrix
 from .triggers.base import SampledTrigger, params_matrix, rule_of, state_matrix
@@ -58,7 +59,7 @@ def simulate_sampled(
     decide, kind = rule_of(trigger)
     law_u, law_w, law_id = law_rules(law)
     builtin = decide is None and law_u is None
-    kernel = run_batch if builtin else run_batch_uncached
+    self_sched = True if decide is None and kind == SELF else None
     X = np.ascontiguousarray(X)
     shrink2 = (1.0 - STALL_FRACTION) ** 2
     state0 = tstate.copy()  # a second pass (record) starts from the same state
@@ -69,13 +70,15 @@ def simulate_sampled(
         for a, b in _chunks(X, u1max, u2max, h, kmax):
             r = (slice(a, b),) if record else (slice(0, 1),)
             ro = (slice(a, b),) if record and sp is not None else (slice(0, 1),)
-            kernel(
-                law_u, law_w, law_id, lawp[a:b], decide, kind, mixed_order(b - a), X[a:b],
+            run_batch(
+                law_u, law_w, law_id, lawp[a:b], decide, kind, self_sched, mixed_order(b - a),
+                X[a:b],
                 u1max[a:b], u2max[a:b], eps[a:b], h[a:b], tmax[a:b], stall_k[a:b], shrink2,
                 tparams[a:b], tstate[a:b], stop_at_tick, record, status[a:b], T[a:b], s[a:b],
                 ih[a:b], e_init[a:b], final[a:b], updates[a:b], min_iet[a:b], first[a:b],
                 last[a:b], n_ticks[a:b], rec_X[r], rec_U[r], rec_sent[r],
                 None if sp is None else sp[a:b], n_hist, u_app[a:b], rec_obs[ro],
+                builtin=builtin,
             )
 
     no_rec = (np.empty((1, 1, 3)), np.empty((1, 1, 2)), np.empty((1, 1), bool),

@@ -15,7 +15,7 @@ __all__ = ["compile_notice", "compile_timer"]
 #: run of ``benchmarks/startup.py`` on a shared 2-core machine (docs/performance.md,
 #: "Cold start"), rounded; a fast desktop takes less.
 _ENGINES = {
-    "simulate": ("etnav.engine.kernel", "run_batch", "the single-robot engine", 20),
+    "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine", 20),
     "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 70),
 }
 

@@ -14,8 +14,10 @@ import os
 import warnings
 
 import numba as nb
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
-__all__ = ["CACHE", "is_cached"]
+__all__ = ["CACHE", "borrowed", "is_cached"]
 
 
 def _probe() -> int:  # pragma: no cover - compiled only if caching works
@@ -50,3 +52,26 @@ def is_cached(dispatcher: object) -> bool:
     cache = getattr(dispatcher, "_cache", None)
     path = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
     return CACHE and isinstance(path, str) and os.path.exists(path)
+
+
+@intrinsic
+def borrowed(typingctx, arr):  # type: ignore[no-untyped-def]
+    """A view of the array ``arr`` that holds no reference of its own (a null meminfo),
+    as the arrays of a ``prange`` body are. Creating, passing and dropping an array with
+    a meminfo updates its reference count atomically; in a tick loop that passes a run's
+    parameter rows to the inlined rules every tick this cost the engine ~10 %. Only for
+    views that the caller's arrays outlive (the run's rows inside the engines' loops).
+    Anything that is not an array is returned as it is."""
+    sig = arr(arr)
+    if not isinstance(arr, types.Array):  # anything else passes through
+        return sig, lambda context, builder, signature, args: args[0]
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        src = context.make_array(signature.args[0])(context, builder, value=args[0])
+        dst = context.make_array(signature.return_type)(context, builder)
+        for name in ("parent", "nitems", "itemsize", "data", "shape", "strides"):
+            setattr(dst, name, getattr(src, name))
+        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+        return dst._getvalue()
+
+    return sig, codegen

@@ -31,7 +31,9 @@ sample's cost (``docs/performance.md``).
 
 from __future__ import annotations
 
+import itertools
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numba as nb
 import numpy as np
@@ -39,7 +41,7 @@ from numpy.typing import NDArray
 
 from .arcs import first_entry, wrap
 from .heading import sample_heading
-from .jit import CACHE
+from .jit import CACHE, borrowed
 from .selftrig import schedule
 from .stages import (
     BTH,
@@ -112,87 +114,29 @@ def mixed_order(n: int) -> NDArray[np.int64]:
     return (np.arange(n, dtype=np.int64) * step) % max(n, 1)
 
 
-def _run_batch(
-    law_u,
-    law_w,
-    law_id,
-    lawp,
-    decide,
-    kind,
-    order,
-    X0,
-    u1max,
-    u2max,
-    eps,
-    h,
-    t_max,
-    stall_k,
-    stall_shrink2,
-    tparams,
-    tstate,
-    stop_at_tick,
-    record,
-    status,
-    T,
-    s_out,
-    ih_out,
-    e_init,
-    final,
-    updates,
-    min_iet,
-    first_send,
-    last_send,
-    n_ticks,
-    rec_X,
-    rec_U,
-    rec_sent,
-    sp,
-    n_hist,
-    u_app,
-    rec_obs,
-):
-    """Advance every robot to the ``eps`` circle or its time limit (see module doc).
-
-    ``order`` is a permutation of the runs: the threads take contiguous blocks of it,
-    so a well-mixed order balances the load when the batch is sorted (a sweep's short
-    runs first, long ones last). Results do not depend on it.
-
-    ``law_u``/``law_w`` are a user law's compiled rules (or ``None`` for the built-in law
-    ``law_id``), ``decide`` a user trigger's (or ``None`` for the built-in rule ``kind``),
-    see :mod:`etnav.engine.step`. A dispatcher argument makes the kernel's type differ in every
-    process, so Numba's on-disk cache could never be reused: the built-ins go through
-    ``None`` (cached kernel), user rules through :data:`run_batch_uncached` (compiled once
-    per process).
-
-    Inputs are 1-D float64 arrays of length N (``X0`` is (N, 3), ``lawp`` (N, PL) the
-    law's parameters, ``tparams`` (N, P) the trigger's, ``tstate`` (N, S) the trigger's
-    state, updated in place); outputs are written in place. ``rec_*`` are written only
-    when ``record`` is true and must then have room for ``ceil(max(t_max) / h) + 1``
-    ticks.
-
-    ``sp`` is ``None`` (no stages: Numba compiles them away) or the (N, C) stage rows of
-    :mod:`etnav.engine.stages` (sensor, observer, actuator); ``n_hist`` the length of the
-    ring of held commands the delay needs, ``u_app`` (N, 2) receives the largest applied
-    ``|u1|``, ``|u2|`` and ``rec_obs`` (when recording with stages) per tick the
-    observation, the estimate and its covariance's upper triangle.
-
-    Stall rule: a run whose squared distance has not fallen below ``stall_shrink2`` times
-    its value at the last mark within ``stall_k[i]`` ticks stops with :data:`STALLED`
-    (a mark is set at the start and whenever it does fall below). ``stall_k[i]`` above
-    the run's tick count switches the rule off. Two comparisons a tick; the run's other
-    results do not depend on it.
-    """
-    n = X0.shape[0]
-    for j in nb.prange(n):
+def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sched, X0,
+    u1max, u2max, eps, h, t_max, stall_k, stall_shrink2, tparams, tstate, stop_at_tick,
+    record, status, T, s_out, ih_out, e_init, final, updates, min_iet, first_send,
+    last_send, n_ticks, rec_X, rec_U, rec_sent, sp, n_hist, u_app, rec_obs):
+    """Runs ``order[lo:hi]`` of :func:`run_batch`, one after the other (each from its start
+    to the ``eps`` circle, its time limit or a stall). A plain compiled loop, not a
+    ``prange``: Numba's parallel passes over this body cost more first-use compile than
+    the rest of it, so :func:`run_batch` spreads blocks over threads itself."""
+    # the stages' scratch: allocated once per block, reset per run, and passed to the
+    # per-tick helpers as borrowed views (see jit.borrowed); alive until the loop ends
+    hist_own = np.zeros((n_hist if sp is not None else 1, 2))
+    P_own = np.zeros((3, 3))
+    Wk_own = np.empty((3, 3, 3))
+    for j in range(lo, hi):
         i = order[j]
         x = X0[i, 0]
         y = X0[i, 1]
         th = wrap(X0[i, 2])
         hi_ = h[i]
         eps2 = eps[i] * eps[i]
-        p_i = tparams[i]
-        s_i = tstate[i]
-        l_i = lawp[i]
+        p_i = borrowed(tparams[i])
+        s_i = borrowed(tstate[i])
+        l_i = borrowed(lawp[i])
         u1m = u1max[i]
         u2m = u2max[i]
         e = wrap(th - math.atan2(-y, -x))
@@ -219,10 +163,12 @@ def _run_batch(
         c = math.cos(th)
         s = math.sin(th)
         if sp is not None:
-            sp_i = sp[i]
-            hist = np.zeros((n_hist, 2))
-            P = np.zeros((3, 3))
-            Wk = np.empty((3, 3, 3))
+            sp_i = borrowed(sp[i])
+            hist_own[:] = 0.0
+            P_own[:] = 0.0
+            hist = borrowed(hist_own)
+            P = borrowed(P_own)
+            Wk = borrowed(Wk_own)
             obs_kind = int(sp_i[OBS])
             exact = (sp_i[NXY] == 0.0 and sp_i[NTH] == 0.0 and sp_i[BX] == 0.0
                      and sp_i[BY] == 0.0 and sp_i[BTH] == 0.0)
@@ -312,7 +258,9 @@ def _run_batch(
                     xl = xo
                     yl = yo
                     thl = tho
-                    if decide is None and kind == SELF:  # schedule the next send
+                    # the self-triggered rule's scheduler: ``self_sched`` is None for every other
+                    # rule, so Numba compiles it only where it is used
+                    if self_sched is not None and decide is None and kind == SELF:
                         s_i[0] = schedule(law_u, law_w, law_id, l_i, p_i, k, hi_, kmax,
                                           eps[i], not stop_at_tick, xo, yo, tho, oc, os_, oe,
                                           u1h, u2h, u1m, u2m)
@@ -410,10 +358,76 @@ def _run_batch(
             rec_X[i, k, 0] = x
             rec_X[i, k, 1] = y
             rec_X[i, k, 2] = th
+    # the borrowed views' owners are used (kept alive) up to here
+    Wk_own[0, 0, 0] = P_own[0, 0] + hist_own[0, 0]
 
 
-run_batch = nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")(_run_batch)
-run_batch_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(_run_batch)
+run_range = nb.njit(cache=CACHE, nogil=True, error_model="numpy")(_run_range)
+# user rules: a dispatcher argument gives a type that no disk cache can reuse
+run_range_uncached = nb.njit(nogil=True, error_model="numpy")(_run_range)
+
+#: Blocks per thread: the threads take blocks from a queue, so a slow block (long runs)
+#: does not hold the others up.
+BLOCKS_PER_THREAD = 4
+
+
+def run_batch(law_u, law_w, law_id, lawp, decide, kind, self_sched, order, X0, u1max, u2max,
+    eps, h, t_max, stall_k, stall_shrink2, tparams, tstate, stop_at_tick, record, status, T,
+    s_out, ih_out, e_init, final, updates, min_iet, first_send, last_send, n_ticks, rec_X,
+    rec_U, rec_sent, sp, n_hist, u_app, rec_obs, *, builtin=True):
+    """Advance every robot to the ``eps`` circle or its time limit (see module doc).
+
+    ``order`` is a permutation of the runs: the threads take contiguous blocks of it,
+    so a well-mixed order balances the load when the batch is sorted (a sweep's short
+    runs first, long ones last). Results do not depend on it.
+
+    ``law_u``/``law_w`` are a user law's compiled rules (or ``None`` for the built-in law
+    ``law_id``), ``decide`` a user trigger's (or ``None`` for the built-in rule ``kind``),
+    see :mod:`etnav.engine.step`. A dispatcher argument makes the kernel's type differ in every
+    process, so Numba's on-disk cache could never be reused: the built-ins go through
+    ``None`` (``builtin=True``: the cached :data:`run_range`), user rules through
+    :data:`run_range_uncached` (compiled once per process). ``self_sched`` is ``None``
+    unless the rule is the built-in self-triggered one (its scheduler is compiled only
+    then).
+
+    Threads: ``numba.get_num_threads()`` of them, each taking blocks of ``order`` in
+    turn; one thread (or one run) calls the compiled loop directly.
+
+    Inputs are 1-D float64 arrays of length N (``X0`` is (N, 3), ``lawp`` (N, PL) the
+    law's parameters, ``tparams`` (N, P) the trigger's, ``tstate`` (N, S) the trigger's
+    state, updated in place); outputs are written in place. ``rec_*`` are written only
+    when ``record`` is true and must then have room for ``ceil(max(t_max) / h) + 1``
+    ticks.
+
+    ``sp`` is ``None`` (no stages: Numba compiles them away) or the (N, C) stage rows of
+    :mod:`etnav.engine.stages` (sensor, observer, actuator); ``n_hist`` the length of the
+    ring of held commands the delay needs, ``u_app`` (N, 2) receives the largest applied
+    ``|u1|``, ``|u2|`` and ``rec_obs`` (when recording with stages) per tick the
+    observation, the estimate and its covariance's upper triangle.
+
+    Stall rule: a run whose squared distance has not fallen below ``stall_shrink2`` times
+    its value at the last mark within ``stall_k[i]`` ticks stops with :data:`STALLED`
+    (a mark is set at the start and whenever it does fall below). ``stall_k[i]`` above
+    the run's tick count switches the rule off. Two comparisons a tick; the run's other
+    results do not depend on it.
+    """
+    args = (law_u, law_w, law_id, lawp, decide, kind, self_sched, X0, u1max, u2max, eps, h,
+        t_max, stall_k, stall_shrink2, tparams, tstate, stop_at_tick, record, status, T,
+        s_out, ih_out, e_init, final, updates, min_iet, first_send, last_send, n_ticks,
+        rec_X, rec_U, rec_sent, sp, n_hist, u_app, rec_obs)
+    kernel = run_range if builtin else run_range_uncached
+    n = order.shape[0]
+    threads = min(nb.get_num_threads(), n)
+    if threads <= 1:
+        kernel(0, n, order, *args)
+        return
+    # the compiled loop releases the GIL (nogil): plain threads run it in parallel
+    edges = np.linspace(0, n, threads * BLOCKS_PER_THREAD + 1).astype(np.int64)
+    with ThreadPoolExecutor(threads) as pool:
+        done = [pool.submit(kernel, int(lo), int(hi), order, *args)
+                for lo, hi in itertools.pairwise(edges) if hi > lo]
+        for f in done:
+            f.result()  # re-raise a worker's error here
 
 
 #: Built-in rules by identity, for callers that pick ``decide=None`` plus a ``kind``
