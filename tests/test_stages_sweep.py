@@ -285,8 +285,10 @@ def test_cli_runs_resumes_and_names_bad_options(tmp_path) -> None:
         res = runner.invoke(app, ["robustness", *bad, "--out", str(tmp_path / "x")])
         assert res.exit_code == 2, bad
         assert res.stderr.startswith("error: ") and words in res.stderr, res.stderr
-    res = runner.invoke(app, ["robustness", "warehouse20", "--noise-xy", "0.1"])
-    assert res.exit_code == 2 and "--noise-xy" in res.stderr
+    # (the stage axes apply to a scenario too since the fleet study over the stages;
+    # --method stays the single-robot study's)
+    res = runner.invoke(app, ["robustness", "warehouse20", "--method", "efimov/event/ekf"])
+    assert res.exit_code == 2 and "--method" in res.stderr
     res = runner.invoke(app, ["robustness"])
     assert res.exit_code == 2 and "SCENARIO" in res.stderr
 

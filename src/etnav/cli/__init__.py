@@ -3,8 +3,8 @@
 link's ``etnav supervise``, ``etnav robot`` and ``etnav live`` (:mod:`etnav.cli.live`).
 
 :mod:`etnav.cli.app` holds the Typer app and what the commands share; the commands live
-in :mod:`etnav.cli.simulate`, :mod:`etnav.cli.fleet` (``fleet``, ``robustness``),
-:mod:`etnav.cli.study` (``tune``, ``reproduce``) and :mod:`etnav.cli.compare`
+in :mod:`etnav.cli.simulate`, :mod:`etnav.cli.fleet` (``fleet``),
+:mod:`etnav.cli.study` (``tune``, ``reproduce``, ``robustness``) and :mod:`etnav.cli.compare`
 (``compare``). Importing this package registers them all; user errors print one line
 and exit with code 2 (no traceback).
 """

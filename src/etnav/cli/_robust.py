@@ -1,7 +1,16 @@
-"""The single-robot form of ``etnav robustness`` (``--single``, a settings file or stage
-axes): parse the options into :class:`~etnav.study.stages_sweep.StageSweepSettings`,
-run :func:`~etnav.study.stages_sweep.stage_sweep` into ``--out``, write the table,
-the settings and the figures. The command itself is in :mod:`etnav.cli.fleet`."""
+"""The studies of ``etnav robustness`` over the stages (the command is in
+:mod:`etnav.cli.study`):
+
+* the single-robot study (``--single``, a settings file or stage axes, no scenario):
+  the options into :class:`~etnav.study.stages_sweep.StageSweepSettings`,
+  :func:`~etnav.study.stages_sweep.stage_sweep` into ``--out``, the table, the settings
+  and the figures;
+* the fleet study over the stages (a scenario with a stage axis, ``--observer``,
+  ``--reps`` or ``--seed``): the options into
+  :class:`~etnav.study.fleet_stages_sweep.FleetSweepSettings`,
+  :func:`~etnav.study.fleet_stages_sweep.fleet_stage_sweep` into ``--out``, the table
+  and the figures.
+"""
 
 from __future__ import annotations
 
@@ -56,16 +65,19 @@ def _method(spec: str) -> Any:
              f"registered names ({exc.field}: {exc.allowed})")
 
 
-def settings_from_options(settings_file: Path | None, given: dict[str, Any]) -> Any:
+def settings_from_options(settings_file: Path | None, given: dict[str, Any],
+                          names: dict[str, str] | None = None) -> Any:
     """The study's settings: the file's (or the defaults), with each option given
-    replacing its field. A bad value fails naming the option, the value and the range."""
+    replacing its field. A bad value fails naming the option (``names`` overrides
+    :data:`OPTIONS`: ``{"delay": "--tau"}``), the value and the range."""
     from ..study.stages_sweep import StageSweepSettings
 
+    options = {**OPTIONS, **(names or {})}
     changes: dict[str, Any] = {}
     for field, v in given.items():
         if v is None:
             continue
-        opt = OPTIONS[field]
+        opt = options[field]
         if field == "methods":
             changes[field] = tuple(_method(m) for m in v)
         elif field in ("reps", "seed"):
@@ -78,10 +90,10 @@ def settings_from_options(settings_file: Path | None, given: dict[str, Any]) -> 
         return base.replace(**changes) if changes else base
     except ValidationError as exc:
         field = exc.field.split("[")[0]
-        if field not in OPTIONS or field not in changes:
+        if field not in options or field not in changes:
             raise
         at = exc.field[len(field):]
-        fail(f"{OPTIONS[field]}{at} = {exc.value!r} is not allowed; expected {exc.allowed}")
+        fail(f"{options[field]}{at} = {exc.value!r} is not allowed; expected {exc.allowed}")
 
 
 def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
@@ -125,6 +137,105 @@ def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
     for m in ("T", "m_d", "messages_per_s"):
         table[m] = [f"{v:.4g} [{lo:.4g}, {hi:.4g}]" for v, lo, hi in
                    zip(df[m], df[f"{m}_lo"], df[f"{m}_hi"], strict=True)]
+    typer.echo(table.to_string(index=False))
+    typer.echo(f"results written to {out} (intervals: {100 * settings.confidence:g} %, "
+               f"{settings.reps} repetitions)")
+
+
+# --- the fleet study -------------------------------------------------------------------
+
+#: Option of each field of :class:`~etnav.study.fleet_stages_sweep.FleetSweepSettings`.
+FLEET_OPTIONS = {"observers": "--observer", "losses": "--loss", "delays": "--delay",
+                 "mean_burst": "--mean-burst", "noise_xy": "--noise-xy",
+                 "noise_theta": "--noise-theta", "p_drop": "--p-drop", "tau": "--tau",
+                 "disturbance": "--disturbance", "slip": "--slip", "reps": "--reps",
+                 "seed": "--seed"}
+
+
+def fleet_settings_from_options(given: dict[str, Any]) -> Any:
+    """:class:`~etnav.study.fleet_stages_sweep.FleetSweepSettings` from the options'
+    texts (``None``: not given, the scenario's value); a bad value fails naming the
+    option, the value and the range."""
+    from ..study.fleet_stages_sweep import FleetSweepSettings
+
+    kw: dict[str, Any] = {}
+    for field, v in given.items():
+        if v is None:
+            continue
+        opt = FLEET_OPTIONS[field]
+        if field in ("reps", "seed", "mean_burst"):
+            kw[field] = v
+        elif field == "observers":
+            kw[field] = [t.strip() for t in v.split(",") if t.strip()]
+        else:
+            kw[field] = _numbers(opt, v, field in ("disturbance", "slip"))
+    try:
+        return FleetSweepSettings(**kw)
+    except ValidationError as exc:
+        field = exc.field.split("[")[0]
+        if field not in FLEET_OPTIONS:
+            raise
+        fail(f"{FLEET_OPTIONS[field]}{exc.field[len(field):]} = {exc.value!r} is not "
+             f"allowed; expected {exc.allowed}")
+
+
+def fleet_files(name: str) -> dict[str, str]:
+    """The files the fleet study over the stages writes into ``--out`` (not
+    ``<name>_robustness.*``: those are the loss x delay study's, which the folder may
+    hold too)."""
+    stem = f"{name}_robustness_stages"
+    return {"jsonl": f"{stem}.jsonl", "table": f"{stem}.parquet", "run": f"{stem}_run.json",
+            "png": stem + "_{axis}.png"}
+
+
+def run_fleet(scenario: Any, settings: Any, out: Path, rerun: list[str], json_out: bool,
+              quiet: bool) -> None:
+    """Run the fleet study over the stages into ``out``; print its table (or the rows
+    as JSON). ``rerun``: the command's words after ``etnav`` (recorded in the run file)."""
+    import json
+    import warnings
+
+    import matplotlib.pyplot as plt
+
+    from .._atomic import atomic_write_text
+    from .._manifest import manifest
+    from ..plots.robustness import plot_fleet_stage_sweep
+    from ..study.fleet_stages_sweep import fleet_stage_sweep
+
+    if out.exists() and not out.is_dir():
+        fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
+    files = fleet_files(scenario.name)
+    cells = settings.cells(scenario)  # validates the methods and the seeds before any run
+
+    def show(message: Any, *args: Any, **kwargs: Any) -> None:  # a torn last line
+        typer.echo(f"warning: {message}", err=True)
+
+    prog = progress_bar(on_terminal(not quiet), counts=True)
+    with prog, warnings.catch_warnings():
+        warnings.showwarning = show
+        task = prog.add_task(f"robustness {scenario.name} (stages)", total=len(cells))
+
+        def cb(done: int, total: int) -> None:
+            prog.update(task, total=total, completed=done)
+
+        df = fleet_stage_sweep(scenario, settings, out=out / files["jsonl"], progress=cb)
+    with atomic_path(out / files["table"]) as tmp:
+        df.to_parquet(tmp)
+    atomic_write_text(out / files["run"], json.dumps(
+        manifest("robustness", rerun, scenario=scenario.name), indent=1))
+    for a in settings.swept:
+        fig = plot_fleet_stage_sweep(df, a, confidence=settings.confidence)
+        with atomic_path(out / files["png"].format(axis=a)) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+        plt.close(fig)
+    if json_out:
+        typer.echo(df.to_json(orient="records"))
+        return
+    cols = ["method", *settings.swept]
+    table = df[cols].copy()
+    for m in ("completed_fraction", "time_s", "messages_per_robot_s"):
+        table[m] = [f"{v:.4g} [{lo:.4g}, {hi:.4g}]" for v, lo, hi in
+                    zip(df[m], df[f"{m}_lo"], df[f"{m}_hi"], strict=True)]
     typer.echo(table.to_string(index=False))
     typer.echo(f"results written to {out} (intervals: {100 * settings.confidence:g} %, "
                f"{settings.reps} repetitions)")

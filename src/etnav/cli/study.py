@@ -1,4 +1,5 @@
-"""CLI commands ``etnav tune`` and ``etnav reproduce`` (registered on :data:`etnav.cli.app`)."""
+"""CLI commands ``etnav tune``, ``etnav reproduce`` and ``etnav robustness`` (registered on
+:data:`etnav.cli.app`; the robustness studies over the stages are in :mod:`etnav.cli._robust`)."""
 
 from __future__ import annotations
 
@@ -151,3 +152,201 @@ def reproduce(
         typer.echo(rep.files["table1_md"].read_text())
     typer.echo(f"{rep.out}: {st['chunks']} chunks ({st['computed']} computed, "
                f"{st['reused']} reused) in {st['total_s']:.1f} s")
+
+
+@command()
+def robustness(
+    scenario: Annotated[str | None, typer.Argument(
+        help="Scenario TOML file or built-in name (the fleet studies); leave out for the "
+             "single-robot study.")] = None,
+    loss: Annotated[str | None, typer.Option(
+        help="Fleet: loss rates (bursty, both links), comma separated. With a stage "
+             "option the links are the scenario's unless --loss or --delay is given.",
+        show_default="0,0.1,0.2,0.3")] = None,
+    delay: Annotated[str | None, typer.Option(
+        help="Fleet: network delays, each way; single robot: input delays (as --tau). "
+             "In s, comma separated.", show_default="fleet 0,0.05,0.1,0.2")] = None,
+    tau: Annotated[str | None, typer.Option(
+        help="Input delays tau of the actuator, s, comma separated (both studies).",
+        show_default="the scenario's, or 0")] = None,
+    mean_burst: Annotated[float | None, typer.Option(
+        help="Fleet: mean loss burst, ticks.", show_default="4")] = None,
+    single: Annotated[bool, typer.Option(
+        "--single", help="Run the single-robot study (the stage axes below).")] = False,
+    settings: Annotated[Path | None, typer.Option(
+        help="Single robot: a settings TOML (as written into --out); options override it.")
+    ] = None,
+    method: Annotated[list[str] | None, typer.Option(
+        help="Single robot: law/trigger/observer, e.g. efimov/event/ekf (repeat it).",
+        show_default="efimov/event/none and efimov/event/ekf")] = None,
+    observer: Annotated[str | None, typer.Option(
+        help="Fleet: observer kinds, comma separated: none, predictor, ekf (single robot: "
+             "part of --method).", show_default="the scenario's")] = None,
+    noise_xy: Annotated[str | None, typer.Option(
+        help="Position noise std values, m, comma separated.", show_default="0")] = None,
+    noise_theta: Annotated[str | None, typer.Option(
+        help="Heading noise std values, rad.", show_default="0")] = None,
+    p_drop: Annotated[str | None, typer.Option(
+        help="Dropout probabilities, in [0, 1).", show_default="0")] = None,
+    disturbance: Annotated[str | None, typer.Option(
+        help="Disturbance bounds, m/s and rad/s; a value or u1:u2 pair each.",
+        show_default="0")] = None,
+    slip: Annotated[str | None, typer.Option(
+        help="Slip factors (> 0); a value or u1:u2 pair each.", show_default="1")] = None,
+    distances: Annotated[str | None, typer.Option(
+        help="Single robot: initial distances, m.", show_default="0.5,2,5")] = None,
+    headings: Annotated[str | None, typer.Option(
+        help="Single robot: initial heading errors, deg.", show_default="10,50,90,130,170")] = None,
+    reps: Annotated[int | None, typer.Option(
+        help="Monte Carlo repetitions per cell.", show_default="single 10, fleet 5")] = None,
+    seed: Annotated[int | None, typer.Option(
+        help="Seed; fleet: of repetition 0, repetition r runs with seed + r.",
+        show_default="single 0, fleet the scenario's")] = None,
+    out: Annotated[Path, typer.Option("--out", "-o",
+                                      help="Folder: results (resumable), table and plot.")]
+    = Path("robustness"),
+    json_out: Annotated[bool, typer.Option("--json", help="Print the rows as JSON.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+) -> None:
+    """Sweep loss rate x network delay for a fleet SCENARIO; with a stage option
+    (--noise-xy --noise-theta --p-drop --tau --disturbance --slip --observer --reps
+    --seed) any grid over the stages and the links for the SCENARIO, with repetitions
+    over seeds and 95 % intervals; without a SCENARIO the single-robot study: any grid
+    over the stages for chosen law/trigger/observer methods, with Monte Carlo
+    repetitions and 95 % intervals.
+
+    --delay is the network's delay with a SCENARIO and the input delay without one;
+    --tau is the input delay in both.
+
+    Interrupted sweeps resume: OUT/<name>_robustness.jsonl (fleet, loss x delay),
+    OUT/<name>_robustness_stages.jsonl (fleet, stages) or OUT/single_robustness.jsonl
+    keeps one row per finished cell, keyed by a hash of every setting of the cell; only
+    rows with a matching key are reused."""
+    from ._robust import fleet_settings_from_options, run_fleet, run_single, settings_from_options
+
+    single_only = {"--single": single or None, "--settings": settings, "--method": method,
+                   "--distances": distances, "--headings": headings}
+    stage = {"--noise-xy": noise_xy, "--noise-theta": noise_theta, "--p-drop": p_drop,
+             "--tau": tau, "--disturbance": disturbance, "--slip": slip}
+    fleet_stage = {**stage, "--observer": observer, "--reps": reps, "--seed": seed}
+    if scenario is None:
+        given = [k for k, v in {**single_only, **fleet_stage}.items() if v is not None]
+        if not given and delay is None:
+            fail("robustness needs a SCENARIO (the fleet study) or --single (the "
+                 "single-robot study)")
+        for opt, v in (("--loss", loss), ("--mean-burst", mean_burst)):
+            if v is not None:
+                fail(f"{opt} = {v!r} is not allowed without a SCENARIO; it belongs to the "
+                     "fleet study (the single-robot study has no network)")
+        if observer is not None:
+            fail(f"--observer = {observer!r} is not allowed without a SCENARIO; in the "
+                 "single-robot study the observer is part of --method law/trigger/observer")
+        if tau is not None and delay is not None:
+            fail(f"--tau = {tau!r} is not allowed with --delay = {delay!r}; in the "
+                 "single-robot study both are the input delay: give one")
+        st = settings_from_options(settings, {
+            "methods": method, "noise_xy": noise_xy, "noise_theta": noise_theta,
+            "p_drop": p_drop, "delay": delay if tau is None else tau,
+            "disturbance": disturbance, "slip": slip, "distances": distances,
+            "headings_deg": headings, "reps": reps, "seed": seed},
+            names={"delay": "--tau"} if tau is not None else None)
+        try:
+            run_single(st, out, json_out, quiet)
+        except OSError as exc:
+            fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
+        return
+    given = [k for k, v in single_only.items() if v is not None]
+    if given:
+        fail(f"{given[0]} is not allowed with a SCENARIO; it belongs to the single-robot "
+             "study (leave SCENARIO out)")
+    if all(v is None for v in fleet_stage.values()):
+        _fleet_links(scenario, loss, delay, mean_burst, out, json_out, quiet)
+        return
+    from ..fleet.scenario import load_scenario
+
+    fs = fleet_settings_from_options({
+        "observers": observer, "losses": loss, "delays": delay, "mean_burst": mean_burst,
+        "noise_xy": noise_xy, "noise_theta": noise_theta, "p_drop": p_drop, "tau": tau,
+        "disturbance": disturbance, "slip": slip, "reps": reps, "seed": seed})
+    sc = load_scenario(scenario)
+    rerun = ["robustness", scenario]
+    for opt, v in {"--loss": loss, "--delay": delay, "--mean-burst": mean_burst,
+                   **fleet_stage}.items():
+        if v is not None:
+            rerun += [opt, f"{v:g}" if isinstance(v, float) else str(v)]
+    rerun += ["--out", str(out)]
+    compile_notice("fleet")
+    try:
+        run_fleet(sc, fs, out, rerun, json_out, quiet)
+        from .fleet import _copy_scenario
+
+        _copy_scenario(scenario, out / f"{sc.name}_scenario.toml")
+    except OSError as exc:
+        fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
+
+
+def _fleet_links(scenario: str, loss: str | None, delay: str | None,
+                 mean_burst: float | None, out: Path, json_out: bool, quiet: bool) -> None:
+    """The loss x network delay study of ``etnav robustness SCENARIO`` (no stage option)."""
+    import warnings
+
+    from .._atomic import atomic_path
+    from .._progress import progress_bar
+    from ..fleet.scenario import load_scenario
+    from ..plots.fleet import plot_robustness
+    from ..study.robustness import robustness_sweep
+    from .fleet import _copy_scenario
+
+    loss = "0,0.1,0.2,0.3" if loss is None else loss
+    delay = "0,0.05,0.1,0.2" if delay is None else delay
+    mean_burst = 4.0 if mean_burst is None else mean_burst
+
+    def floats(name: str, text: str) -> list[float]:
+        try:
+            return [float(v) for v in text.split(",") if v.strip()]
+        except ValueError:
+            fail(f"--{name} = {text!r} is not allowed; expected comma-separated numbers")
+
+    def show(message: Any, *args: Any, **kwargs: Any) -> None:
+        typer.echo(f"warning: {message}", err=True)
+
+    try:
+        sc = load_scenario(scenario)
+        ls, ds = floats("loss", loss), floats("delay", delay)
+        if out.exists() and not out.is_dir():
+            fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
+        compile_notice("fleet")
+        prog = progress_bar(on_terminal(not quiet))
+        task = prog.add_task(f"robustness {sc.name}", total=1.0, info="")
+        with prog, warnings.catch_warnings():
+            warnings.showwarning = show
+
+            def cb(done: int, total: int) -> None:
+                prog.update(task, total=total, completed=done, info=f"{done}/{total} cells")
+
+            # validates the whole grid (and creates --out) before the first cell runs
+            df = robustness_sweep(sc, losses=ls, delays=ds, mean_burst=mean_burst,
+                                  out=out / f"{sc.name}_robustness.jsonl", progress=cb)
+        import matplotlib.pyplot as plt
+
+        with atomic_path(out / f"{sc.name}_robustness.parquet") as tmp:
+            df.to_parquet(tmp)
+        fig = plot_robustness(df)
+        with atomic_path(out / f"{sc.name}_robustness.png") as tmp:
+            fig.savefig(tmp, dpi=120, format="png")
+        plt.close(fig)
+        from .._manifest import write_manifest
+
+        write_manifest(out, "robustness", ["robustness", scenario, "--loss", loss, "--delay",
+                                           delay, "--mean-burst", f"{mean_burst:g}", "--out",
+                                           str(out)], scenario=sc.name)
+        _copy_scenario(scenario, out / f"{sc.name}_scenario.toml")
+    except OSError as exc:
+        fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
+    if json_out:
+        typer.echo(df.to_json(orient="records"))
+        return
+    cols = ["trigger", "loss", "delay", "completed", "time_s", "messages_per_robot_s",
+            "watchdog_stops"]
+    typer.echo(df[cols].to_string(index=False))
+    typer.echo(f"results written to {out}")

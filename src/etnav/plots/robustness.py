@@ -1,9 +1,11 @@
-"""Plots of the single-robot robustness study (:mod:`etnav.study.stages_sweep`).
+"""Plots of the robustness studies over the stages.
 
-:func:`plot_stage_sweep` draws chosen metrics against one stage axis (noise level,
-delay...), one line per method, with the cell's confidence interval as a shaded band,
-one column per initial distance. It only selects and draws; the numbers come from
-:func:`etnav.study.stages_sweep.stage_sweep`.
+:func:`plot_stage_sweep` (the single-robot study, :mod:`etnav.study.stages_sweep`) draws
+chosen metrics against one stage axis (noise level, delay...), one line per method, with
+the cell's confidence interval as a shaded band, one column per initial distance.
+:func:`plot_fleet_stage_sweep` does the same for the fleet study
+(:mod:`etnav.study.fleet_stages_sweep`), one panel per fleet metric. They only select
+and draw; the numbers come from the studies.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from matplotlib.ticker import NullFormatter, ScalarFormatter
 from .._validate import check_choice
 from ..errors import ValidationError
 
-__all__ = ["AXIS_LABELS", "METRIC_LABELS", "plot_stage_sweep"]
+__all__ = ["AXIS_LABELS", "FLEET_AXIS_LABELS", "FLEET_METRIC_LABELS", "METRIC_LABELS",
+           "plot_fleet_stage_sweep", "plot_stage_sweep"]
 
 #: x-axis label of each stage axis, with its unit.
 AXIS_LABELS = {
@@ -148,4 +151,110 @@ def plot_stage_sweep(df: Any, axis: str, *, metrics: Sequence[str] = ("converged
         f"robustness against {axis}" + (f" ({', '.join(fixed)})" if fixed else "") + note)
     fig.suptitle(head, fontsize=11)
     fig.tight_layout(rect=(0, 0.06 + 0.01 * (len(methods) // 4), 1, 1))
+    return fig
+
+
+#: x-axis label of each axis of the fleet study (:mod:`etnav.study.fleet_stages_sweep`);
+#: there ``delay`` is the network's and ``tau`` the input delay.
+FLEET_AXIS_LABELS = {
+    "loss": "loss rate (bursty, both links)",
+    "delay": "network delay, each way (s)",
+    **{k: v for k, v in AXIS_LABELS.items() if k != "delay"},
+    "tau": "input delay tau (s)",
+}
+#: y-axis label of each metric of the fleet study, with its unit.
+FLEET_METRIC_LABELS = {
+    "completed_fraction": "missions completed (fraction)",
+    "time_s": "fleet completion time (s)",
+    "mean_mission_s": "mean mission time (s)",
+    "messages": "messages (commands sent)",
+    "updates": "trigger updates (commands)",
+    "messages_per_robot_s": "messages per robot per second (1/s)",
+    "watchdog_stops": "watchdog stops",
+}
+
+
+def _key(v: Any) -> Any:
+    return tuple(v) if isinstance(v, list | tuple | np.ndarray) else v
+
+
+def plot_fleet_stage_sweep(df: Any, axis: str, *,
+                           metrics: Sequence[str] = ("completed_fraction", "time_s",
+                                                     "messages_per_robot_s"),
+                           title: str | None = None, confidence: float = 0.95,
+                           styles: Mapping[str, Mapping[str, Any]] | None = None) -> Figure:
+    """Fleet metrics against one axis of the fleet study: a panel per metric, one line
+    per method (``trigger/observer``), shaded bands for the confidence intervals.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`etnav.study.fleet_stages_sweep.fleet_stage_sweep`. Where other
+        axes than ``axis`` take several values, the rows at their first value are drawn
+        (and the title says so).
+    axis : str
+        One of :data:`FLEET_AXIS_LABELS`.
+    metrics : sequence of str
+        Keys of :data:`FLEET_METRIC_LABELS`, one panel each.
+    title : str, optional
+        Figure title; default names the scenario, the axis and the fixed values.
+    confidence : float, default 0.95
+        The intervals' level (the study's ``confidence``), for the legend.
+    styles : mapping, optional
+        Matplotlib line keywords per method label (``{"event/ekf": {"color": "C1"}}``);
+        default one colour per method, the periodic ones dashed.
+    """
+    where = "plot_fleet_stage_sweep"
+    axis = check_choice("axis", axis, tuple(FLEET_AXIS_LABELS), where=where)
+    for m in metrics:
+        check_choice("metrics", m, tuple(FLEET_METRIC_LABELS), where=where)
+    if len(df) == 0:
+        raise ValidationError("df", "an empty table", "rows of fleet_stage_sweep", where=where)
+    if df[axis].isna().any():
+        raise ValidationError("axis", axis, "an axis with values in the rows (the links "
+                              "were not swept: loss and delay are None)", where=where)
+    sel = np.ones(len(df), dtype=bool)
+    fixed = []
+    for other in FLEET_AXIS_LABELS:
+        if other == axis or other not in df:
+            continue
+        col = df[other].map(_key)
+        first = col.iloc[0]
+        if col.nunique(dropna=False) > 1:
+            fixed.append(f"{other} = {first}")
+        sel &= (col == first).to_numpy() | (col.isna().to_numpy() & (first is None))
+    d = df[sel]
+    methods = list(dict.fromkeys(d["method"]))
+    ncol = len(metrics)
+    fig, axes = plt.subplots(1, ncol, figsize=(4.3 * ncol + 0.4, 4.2), squeeze=False)
+    cmap = plt.get_cmap("tab10")
+    for j, meth in enumerate(methods):
+        s = d[d["method"] == meth]
+        x = _x(s[axis])
+        order = np.argsort(x)
+        kw: dict[str, Any] = {"color": cmap(j % 10), "marker": "o", "ms": 3,
+                              "ls": "--" if meth.startswith("periodic/") else "-"}
+        kw.update((styles or {}).get(meth, {}))
+        for c, m in enumerate(metrics):
+            y, lo, hi = (s[k].to_numpy(np.float64)[order] for k in (m, f"{m}_lo", f"{m}_hi"))
+            axes[0, c].plot(x[order], y, label=meth, **kw)
+            axes[0, c].fill_between(x[order], lo, hi, color=kw["color"], alpha=0.2, lw=0)
+    for c, m in enumerate(metrics):
+        ax = axes[0, c]
+        if m == "completed_fraction":
+            ax.set_ylim(-0.03, 1.03)
+        else:
+            ax.set_ylim(bottom=0.0)
+        ax.grid(alpha=0.3)
+        ax.set_ylabel(FLEET_METRIC_LABELS[m])
+        ax.set_xlabel(FLEET_AXIS_LABELS[axis])
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(methods)), fontsize=8,
+               title=f"trigger/observer (band: {100 * confidence:g} % interval over "
+               "repetitions)", title_fontsize=8, frameon=False)
+    name = str(d["scenario"].iloc[0]) if "scenario" in d else "fleet"
+    head = title if title is not None else (
+        f"{name}: robustness against {axis}" + (f" ({', '.join(fixed)})" if fixed else ""))
+    fig.suptitle(head, fontsize=11)
+    fig.tight_layout(rect=(0, 0.1 + 0.03 * ((len(methods) - 1) // 4), 1, 1))
     return fig
