@@ -36,14 +36,14 @@ ROOT = Path(__file__).resolve().parents[1]
 IMG = ROOT / "docs" / "img"
 SCENARIO = "warehouse20"
 REPS = 8
-#: Each study: its settings (FleetSweepSettings keywords), the axis of its figure and
-#: the noise level its figure is drawn at (None: the study has one).
+#: Each study: its settings (FleetSweepSettings keywords), the axis of its figure, the
+#: noise level its figure is drawn at (None: the study has one) and those of the table.
 STUDIES: dict[str, dict[str, Any]] = {
     "noise": {"settings": {"noise_xy": (0.0, 0.02, 0.05, 0.1), "observers": ("none", "ekf")},
               "axis": "noise_xy", "at_noise": None},
     "loss": {"settings": {"losses": (0.0, 0.05, 0.1, 0.2), "delays": (0.02,),
                           "noise_xy": (0.0, 0.05), "observers": ("none", "ekf")},
-             "axis": "loss", "at_noise": 0.05},
+             "axis": "loss", "at_noise": 0.05, "table_noise": (0.0, 0.05)},
     "tau": {"settings": {"tau": (0.0, 0.2, 0.4, 0.6, 0.8), "observers": ("none", "predictor")},
             "axis": "tau", "at_noise": None},
 }
@@ -79,32 +79,34 @@ def cells(df: Any, axis: str) -> list[dict[str, Any]]:
     return out
 
 
-def _fmt(c: dict[str, Any], m: str, spec: str) -> str:
-    v, (lo, hi) = c[m], c[f"{m}_ci"]
-    if lo is None or lo == hi:
-        return f"{v:{spec}}"
-    return f"{v:{spec}} [{lo:{spec}}, {hi:{spec}}]"
+def _time(c: dict[str, Any]) -> str:
+    v, (lo, hi) = c["time_s"], c["time_s_ci"]
+    ci = "" if lo is None or lo == hi else f" [{lo:.0f}, {hi:.0f}]"
+    return f"{v:.0f}{ci} s, {100 * c['completed_fraction']:.0f} %"
 
 
 def markdown_table(result: dict[str, Any]) -> list[str]:
-    """The page's table: per study, method and level, the event trigger's and the
-    periodic controller's fleet completion time, messages per robot per second and
-    completed fraction (means and 95 % intervals)."""
-    rows = ["| study | level | method | completion time (s) | messages / robot / s "
-            "| trigger updates | watchdog stops | completed |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for name, st in result["studies"].items():
-        axis = STUDIES[name]["axis"]
-        at = STUDIES[name]["at_noise"]
-        for c in st["cells"]:
-            if at is not None and c["noise_xy"] != at:
-                continue
-            lvl = f"{axis} = {c[axis]:g}"
-            rows.append(f"| {name} | {lvl} | {c['method']} | {_fmt(c, 'time_s', '.1f')} | "
-                        f"{_fmt(c, 'messages_per_robot_s', '.2f')} | "
-                        f"{_fmt(c, 'updates', '.0f')} | "
-                        f"{_fmt(c, 'watchdog_stops', '.0f')} | "
-                        f"{c['completed_fraction']:.3f} |")
+    """The page's table: per study and level, each method's fleet completion time (mean
+    [95 % interval], s) and completed fraction of the missions, and the event trigger's
+    updates (commands the trigger sent, mean) without and with the observer."""
+    rows = ["| study | level | periodic/none | periodic/OBS | event/none | event/OBS "
+            "| event updates: none -> OBS |",
+            "| --- | --- | --- | --- | --- | --- | --- |"]
+    for name in result["studies"]:
+        spec = STUDIES[name]
+        axis, obs = spec["axis"], spec["settings"]["observers"][1]
+        levels = spec["settings"]["losses" if axis == "loss" else axis]
+        for noise in spec.get("table_noise", (None,)):
+            extra = {} if noise is None else {"noise_xy": noise}
+            label = f"{name} (OBS = {obs})" + ("" if noise is None else
+                                                 f", noise_xy = {noise:g}")
+            for lvl in levels:
+                c = {m: cell(result, name, m, **{axis: lvl}, **extra) for m in (
+                    "periodic/none", f"periodic/{obs}", "event/none", f"event/{obs}")}
+                cols = " | ".join(_time(x) for x in c.values())
+                rows.append(f"| {label} | {axis} = {lvl:g} | {cols} | "
+                            f"{c['event/none']['updates']:.0f} -> "
+                            f"{c[f'event/{obs}']['updates']:.0f} |")
     return rows
 
 

@@ -256,6 +256,9 @@ def test_triggers_of_one_name_and_unknown_fields_are_errors(tiny) -> None:
     s = FleetSweepSettings(triggers=("scenario", EventTriggered(alpha=0.2)))
     with pytest.raises(ValidationError, match="distinct names"):
         fleet_stage_sweep(tiny, s)
+    # a periodic scenario: its own trigger is the periodic baseline, run once
+    per = dataclasses.replace(tiny, trigger=tiny.periodic())
+    assert [c[0] for c in FleetSweepSettings().cells(per)] == ["periodic/none"]
     with pytest.raises(ValidationError, match="delay"):  # tau is the input delay here
         FleetSweepSettings().replace(delay=(0.1,))
     with pytest.raises(ValidationError, match="Scenario"):
@@ -376,3 +379,47 @@ def test_noise_makes_the_event_trigger_send_more_in_a_fleet() -> None:
     per = [df.loc[("periodic/none", v), "messages_per_robot_s"] for v in (0.0, 0.1)]
     assert per[1] == pytest.approx(per[0], rel=0.05)
     assert not math.isnan(df.loc[("event/none", 0.1), "time_s_lo"])
+
+
+# ------------------------------------------------------------------ the docs page
+
+
+def _script():
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("robustness_fleet",
+                                                  root / "scripts" / "robustness_fleet.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod, root
+
+
+def test_page_table_is_the_json_table() -> None:
+    mod, root = _script()
+    data = json.loads((root / "docs" / "robustness_fleet.json").read_text())
+    rows = mod.markdown_table(data)
+    assert rows == data["table"] and len(rows) == 2 + 4 + 8 + 5
+    page = (root / "docs" / "robustness.md").read_text().splitlines()
+    start = page.index(rows[0])
+    assert page[start:start + len(rows)] == rows
+
+
+def test_json_cells_equal_a_fresh_run_of_the_noise_study() -> None:
+    mod, root = _script()
+    data = json.loads((root / "docs" / "robustness_fleet.json").read_text())
+    assert data["reps"] == mod.REPS and data["scenario"] == mod.SCENARIO
+    spec = mod.STUDIES["noise"]["settings"]
+    assert data["studies"]["noise"]["settings"] == {k: list(v) for k, v in spec.items()}
+    sc = load_scenario(mod.SCENARIO)
+    # the event trigger without a filter at two of the noise levels (16 fleet runs)
+    s = FleetSweepSettings(triggers=("scenario",), observers=("none",),
+                           noise_xy=(0.0, 0.1), reps=mod.REPS)
+    fresh = {r["noise_xy"]: r for r in fleet_stage_sweep(sc, s).to_dict("records")}
+    for level, r in fresh.items():
+        cell = mod.cell(data, "noise", "event/none", noise_xy=level)
+        for m in mod.KEEP:
+            assert cell[m] == round(r[m], 6), m
+            assert cell[f"{m}_ci"] == [round(r[f"{m}_lo"], 6), round(r[f"{m}_hi"], 6)], m

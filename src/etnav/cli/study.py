@@ -154,6 +154,11 @@ def reproduce(
                f"{st['reused']} reused) in {st['total_s']:.1f} s")
 
 
+#: The default of a stage axis: none in the single-robot study, the scenario's value in a
+#: fleet's.
+_OWN0 = "single 0, fleet the scenario's"
+
+
 @command()
 def robustness(
     scenario: Annotated[str | None, typer.Argument(
@@ -183,16 +188,17 @@ def robustness(
         help="Fleet: observer kinds, comma separated: none, predictor, ekf (single robot: "
              "part of --method).", show_default="the scenario's")] = None,
     noise_xy: Annotated[str | None, typer.Option(
-        help="Position noise std values, m, comma separated.", show_default="0")] = None,
+        help="Position noise std values, m, comma separated.", show_default=_OWN0)] = None,
     noise_theta: Annotated[str | None, typer.Option(
-        help="Heading noise std values, rad.", show_default="0")] = None,
+        help="Heading noise std values, rad.", show_default=_OWN0)] = None,
     p_drop: Annotated[str | None, typer.Option(
-        help="Dropout probabilities, in [0, 1).", show_default="0")] = None,
+        help="Dropout probabilities, in [0, 1).", show_default=_OWN0)] = None,
     disturbance: Annotated[str | None, typer.Option(
         help="Disturbance bounds, m/s and rad/s; a value or u1:u2 pair each.",
-        show_default="0")] = None,
+        show_default=_OWN0)] = None,
     slip: Annotated[str | None, typer.Option(
-        help="Slip factors (> 0); a value or u1:u2 pair each.", show_default="1")] = None,
+        help="Slip factors (> 0); a value or u1:u2 pair each.",
+        show_default="single 1, fleet the scenario's")] = None,
     distances: Annotated[str | None, typer.Option(
         help="Single robot: initial distances, m.", show_default="0.5,2,5")] = None,
     headings: Annotated[str | None, typer.Option(

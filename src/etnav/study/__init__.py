@@ -17,6 +17,8 @@
 * :mod:`etnav.study.methods`: a (law, trigger, observer) triple of the study below.
 * :mod:`etnav.study.stages_sweep`: the single-robot robustness study over the stages
   (noise, dropouts, delay, disturbance, slip) with Monte Carlo intervals.
+* :mod:`etnav.study.fleet_stages_sweep`: the same for a fleet scenario, crossed with the
+  loss rate x network delay, with repetitions over seeds.
 
 The public names are re-exported by :mod:`etnav`; this package re-exports nothing, so
 that ``etnav.study.sweep`` and ``etnav.study.reproduce`` stay the modules.

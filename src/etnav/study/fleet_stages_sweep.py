@@ -247,8 +247,12 @@ class FleetSweepSettings:
 
     def methods(self, scenario: Scenario) -> list[tuple[str, SampledTrigger, Observer]]:
         """``(label, trigger, observer)`` of every method, triggers major."""
-        trigs = [scenario.periodic() if t == "periodic" else scenario.trigger
-                 if t == "scenario" else t for t in self.triggers]
+        trigs: list[SampledTrigger] = []
+        for t in self.triggers:
+            trig = (scenario.periodic() if t == "periodic" else scenario.trigger
+                    if t == "scenario" else t)
+            if trig not in trigs:  # a periodic scenario's own trigger is its baseline
+                trigs.append(trig)
         names = [t.name for t in trigs]
         if len(set(names)) != len(names):
             raise ValidationError("triggers", list(self.triggers), "triggers of distinct "
