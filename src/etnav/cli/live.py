@@ -64,10 +64,29 @@ def _print(summary: dict[str, Any], title: str) -> None:
     Console().print(tbl)
 
 
+def _robot_range(spec: str, n: int) -> list[int]:
+    """The robots ``A:B`` (``robot_A`` .. ``robot_<B-1>``, Python's slice) of ``n``."""
+    from ..errors import ValidationError
+
+    allowed = f"A:B with 0 <= A < B <= {n} (robot_A .. robot_<B-1>)"
+    try:
+        a, b = (int(v) for v in spec.split(":"))
+    except ValueError:
+        raise ValidationError("--robots", spec, allowed) from None
+    if not 0 <= a < b <= n:
+        raise ValidationError("--robots", spec, allowed)
+    return list(range(a, b))
+
+
 @command()
 def robot(
-    name: Annotated[str, typer.Option(help="Robot name: robot_<i> of the scenario.")],
     scenario: Annotated[str, typer.Option(help="Scenario TOML file or built-in name.")],
+    name: Annotated[list[str] | None, typer.Option(
+        help="Robot name: robot_<i> of the scenario. Repeat it to run several robots in "
+             "one process (a robot host: one Zenoh session, one tick loop).")] = None,
+    robots: Annotated[str | None, typer.Option(
+        help="The robots A:B of the scenario (robot_A .. robot_<B-1>) in one process, "
+             "instead of --name.")] = None,
     port: Annotated[int, _PORT] = 7447,
     time_scale: Annotated[float, _SCALE] = 1.0,
     run: Annotated[str, _RUN] = "etnav",
@@ -76,34 +95,61 @@ def robot(
     network_model: Annotated[bool, _NETEM] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
-    """Run one simulated robot: exact unicycle motion, watchdog, odometry every tick."""
+    """Run simulated robots: exact unicycle motion, watchdog, odometry every tick."""
     from ..errors import ValidationError
     from ..fleet.scenario import load_scenario
     from ..ros.link import Endpoint
     from ..ros.netem import LinkModel
-    from ..ros.robot import run_robot
-    from ..ros.supervisor import robot_names
-    from ..simulate import default_t_max
+    from ..ros.scenario import check_live_scenario, robot_lifetimes, robot_names
 
+    if (name is None) == (robots is None):
+        raise ValidationError("--name", name, "one or more --name, or --robots A:B (one "
+                              "of the two)")
     sc = load_scenario(scenario)
+    check_live_scenario(sc, "robot")
     names = robot_names(sc)
-    if name not in names:
-        raise ValidationError("--name", name, f"a robot of {sc.name}: robot_0 .. "
-                              f"robot_{len(names) - 1}")
-    i = names.index(name)
+    if robots is not None:
+        idx = _robot_range(robots, len(names))
+    else:
+        assert name is not None
+        for nm in name:
+            if nm not in names:
+                raise ValidationError("--name", nm, f"a robot of {sc.name}: robot_0 .. "
+                                      f"robot_{len(names) - 1}")
+        idx = [names.index(nm) for nm in dict.fromkeys(name)]  # (once each, in order)
     h = 1.0 / float(sc.trigger.rate_hz)
-    life = sc.t_max if sc.t_max is not None else float(default_t_max(
-        sc.missions[i].length(sc.x0[i]), float(sc.limits.u1max)))
+    life = robot_lifetimes(sc)
     sec = _security(secure)
-    rep = run_robot(name, sc.x0[i], h, Endpoint(port, tls=sec is not None), run=run,
-                    time_scale=_scale(time_scale), watchdog=sc.network.watchdog,
-                    lifetime=1.5 * float(life) + 5.0, wait=wait, security=sec,
-                    model=LinkModel(sc.network, sc.seed, i, h) if network_model else None,
+    ep = Endpoint(port, tls=sec is not None)
+    models = [LinkModel(sc.network, sc.seed, i, h) for i in idx] if network_model else None
+    if len(idx) > 1:
+        from ..ros.host import run_host
+
+        if sec is not None:
+            raise ValidationError("--secure", secure, "one robot per process (a login is "
+                                  "one robot's): a single --name")
+        hrep = run_host([names[i] for i in idx], sc.x0[idx], h, ep, run=run,
+                        time_scale=_scale(time_scale), watchdog=sc.network.watchdog,
+                        lifetime=float(life[idx].max()), wait=wait, models=models,
+                        discard_stale=sc.network.discard_stale)
+        if json_out:
+            typer.echo(hrep.to_json())
+        else:
+            typer.echo(f"{len(idx)} robots: {hrep.ticks} ticks, {len(hrep.commands)} "
+                       f"commands, {hrep.watchdog_stops} watchdog stops, ended by "
+                       f"{hrep.ended_by}")
+        return
+    from ..ros.robot import run_robot
+
+    i = idx[0]
+    rep = run_robot(names[i], sc.x0[i], h, ep, run=run, time_scale=_scale(time_scale),
+                    watchdog=sc.network.watchdog, lifetime=float(life[i]), wait=wait,
+                    security=sec, model=models[0] if models else None,
                     discard_stale=sc.network.discard_stale)
     if json_out:
         typer.echo(json.dumps(asdict(rep)))
     else:
-        typer.echo(f"{name}: {rep.ticks} ticks, {rep.commands} commands, "
+        typer.echo(f"{names[i]}: {rep.ticks} ticks, {rep.commands} commands, "
                    f"{rep.watchdog_stops} watchdog stops, ended by {rep.ended_by}")
 
 

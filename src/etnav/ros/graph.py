@@ -15,8 +15,10 @@ where a mangled name has each ``/`` replaced by ``%`` (an empty one is ``%``), t
 session id is the Zenoh session's id (``str(session.zid())``), the type name is DDS's
 and the hash REP 2011's (as in :func:`etnav.ros.link.topic_key`), and the QoS is the
 compact form, for the default profile (reliable, volatile, keep last 10)
-``::,10:,:,:,,``. Each etnav process is one context with one node (id 0): a robot is
-node ``<robot>``, the supervisor node ``etnav_supervisor``; entity ids count from 1.
+``::,10:,:,:,,``. Each etnav process is one context: a robot process has one node
+(id 0), ``<robot>``, the supervisor one node ``etnav_supervisor``, their entity ids
+counting from 1; a robot host (:mod:`etnav.ros.host`) has one node per robot, the ids
+of node and entities taken from one counter of the context.
 """
 
 from __future__ import annotations
@@ -77,15 +79,18 @@ def entity_token(domain_id: int, session_id: str, node_id: int, entity_id: int, 
 
 
 def declare_node(session: Any, node_name: str, publishers: Sequence[tuple[str, str]],
-                 subscriptions: Sequence[tuple[str, str]], domain_id: int = 0) -> list[Any]:
-    """Declare the liveliness tokens of node ``node_name`` (id 0) of ``session`` and of
-    its ``publishers`` and ``subscriptions`` (``(topic, msgtype)`` pairs); returns the
-    tokens (undeclare them, or close the session, to withdraw them)."""
+                 subscriptions: Sequence[tuple[str, str]], domain_id: int = 0,
+                 node_id: int = 0) -> list[Any]:
+    """Declare the liveliness tokens of node ``node_name`` (id ``node_id``) of ``session``
+    and of its ``publishers`` and ``subscriptions`` (``(topic, msgtype)`` pairs, entity
+    ids ``node_id + 1, node_id + 2, ...``: a context's one counter, as in ``rmw_zenoh``);
+    returns the tokens (undeclare them, or close the session, to withdraw them)."""
     zid = str(session.zid())
     lv = session.liveliness()
-    tokens = [lv.declare_token(node_token(domain_id, zid, 0, node_name))]
+    tokens = [lv.declare_token(node_token(domain_id, zid, node_id, node_name))]
     ents = [("MP", t, m) for t, m in publishers] + [("MS", t, m) for t, m in subscriptions]
-    for e, (kind, topic, msgtype) in enumerate(ents, start=1):
-        tokens.append(lv.declare_token(entity_token(domain_id, zid, 0, e, kind, node_name,
-                                                    topic, msgtype, M.type_hash(msgtype))))
+    for e, (kind, topic, msgtype) in enumerate(ents, start=node_id + 1):
+        tokens.append(lv.declare_token(entity_token(domain_id, zid, node_id, e, kind,
+                                                    node_name, topic, msgtype,
+                                                    M.type_hash(msgtype))))
     return tokens

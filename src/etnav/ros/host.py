@@ -1,39 +1,35 @@
-"""Many simulated robots in one process on the live link (a "robot host"), for load
-tests: the same motion, watchdog, keys and messages as :mod:`etnav.ros.robot`, with one
-Zenoh session for all of them and one tick loop (the poses advanced together with
-NumPy).
+"""Many simulated robots in one process on the live link (a "robot host", ``etnav robot``
+with several ``--name`` or ``--robots``): the same motion, watchdog, stale-command rule,
+keys, messages, mission-state echo, liveliness tokens and network model as
+:mod:`etnav.ros.robot` (its :class:`~etnav.ros.robot.RunControl`,
+:class:`~etnav.ros.robot.MissionEcho`, :class:`~etnav.ros.robot.Uplink` and
+:func:`~etnav.ros.robot.robot_node`), with one Zenoh session for all of them and one
+tick loop (the poses advanced together with NumPy).
 
 A thousand ``etnav robot`` processes do not fit on a small machine; a host runs them
-as one client of the router. Each robot still has its own ``cmd_vel`` and ``odom`` keys
-and its ready message, so the supervisor cannot tell the difference. Not done here:
-the mission-state echo, liveliness tokens and the network model (see
-:mod:`etnav.ros.robot` for those).
+as one client of the router. Each robot still has its own ``cmd_vel``, ``odom``,
+``mission`` and ``mission_state`` keys, its ready message and its ROS 2 node (one
+``rmw_zenoh`` context with a node per robot), so the supervisor cannot tell the
+difference. A host does not log in (a login is one robot's: the access control lets a
+robot see only its own topics), so it does not run on a secured link.
 """
 
 from __future__ import annotations
 
 import collections
-import json
 import os
-import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..model.unicycle import arc_step
 from . import messages as M
-from .link import (
-    Clock,
-    Endpoint,
-    control_key,
-    decode_attachment,
-    encode_attachment,
-    session_config,
-    topic_key,
-)
+from .link import Clock, Endpoint, decode_attachment, encode_attachment, session_config, topic_key
+from .netem import LinkModel
+from .robot import NODE_IDS, MissionEcho, RunControl, Uplink, robot_node
 
 __all__ = ["HostReport", "run_host"]
 
@@ -41,7 +37,9 @@ __all__ = ["HostReport", "run_host"]
 @dataclass
 class HostReport:
     """What a robot host did. ``commands``: one row per command received: sequence
-    number, source timestamp (the supervisor's put, wall ns), arrival (wall ns), robot."""
+    number, source timestamp (the supervisor's put, wall ns), arrival (wall ns), robot.
+    ``lost_reports``: per robot, the reports the network model lost; ``stale``: commands
+    ignored as older than the held one; ``epoch``: the run's clock (Unix s)."""
 
     robots: int
     ticks: int = 0
@@ -49,27 +47,36 @@ class HostReport:
     ended_by: str = ""
     tick_lateness_ms: list[float] = field(default_factory=list)
     commands: list[tuple[int, int, int, int]] = field(default_factory=list)
+    stale: int = 0
+    lost_reports: list[int] = field(default_factory=list)
+    epoch: float = float("nan")
+    final: list[list[float]] = field(default_factory=list)
 
     def to_json(self) -> str:
-        return json.dumps({"robots": self.robots, "ticks": self.ticks,
-                           "watchdog_stops": self.watchdog_stops, "ended_by": self.ended_by,
-                           "tick_lateness_ms": self.tick_lateness_ms,
-                           "commands": self.commands})
+        import json
+
+        return json.dumps(asdict(self))
 
 
 def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint, *,
              run: str = "etnav", time_scale: float = 1.0, watchdog: float = 0.5,
-             lifetime: float = 600.0, wait: float = 120.0, domain_id: int = 0) -> HostReport:
+             lifetime: float = 600.0, wait: float = 120.0, domain_id: int = 0,
+             models: Sequence[LinkModel] | None = None, discard_stale: bool = True
+             ) -> HostReport:
     """Run the robots ``names`` from the poses ``x0`` (N, 3) with tick ``h`` s until the
-    supervisor's end message, ``lifetime`` simulated s, or no start within ``wait`` s."""
+    supervisor's end message, ``lifetime`` simulated s, or no start within ``wait`` s.
+    With ``models`` (one :class:`etnav.ros.netem.LinkModel` per robot) each report is
+    lost or delayed as the fleet's uplink model draws it; with ``discard_stale`` a
+    command older than the held one (same publisher) is ignored: as
+    :func:`etnav.ros.robot.run_robot` does for one robot."""
     import zenoh
 
     n = len(names)
     index = {nm: i for i, nm in enumerate(names)}
-    rep = HostReport(robots=n)
-    inbox: collections.deque[tuple[float, int, float, float]] = collections.deque()
-    start: list[float] = []
-    ended = threading.Event()
+    rep = HostReport(robots=n, lost_reports=[0] * n)
+    # arrival (wall s), robot, u1, u2, sequence number, publisher GID
+    inbox: collections.deque[tuple[float, int, float, float, int, bytes]] = collections.deque()
+    echo = MissionEcho(names)
 
     def on_cmd(sample: Any) -> None:
         # drained by the tick loop (no callback thread fighting it for the interpreter
@@ -79,47 +86,52 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
         if i is None:
             return
         u1, u2 = M.twist_fields(bytes(sample.payload.to_bytes()))
-        inbox.append((t_ns * 1e-9, i, u1, u2))
+        seq, gid = -1, b""
         if sample.attachment is not None:
-            seq, t_src, _ = decode_attachment(sample.attachment)
+            seq, t_src, gid = decode_attachment(sample.attachment)
             rep.commands.append((seq, t_src, t_ns, i))
+        inbox.append((t_ns * 1e-9, i, u1, u2, seq, gid))
 
-    def on_start(sample: Any) -> None:
-        if not start:
-            start.append(float(json.loads(bytes(sample.payload.to_bytes()))["epoch"]))
+    def any_robot(topic: str, msgtype: str) -> str:
+        return topic_key(f"/robot/{topic}", msgtype, domain_id).replace("/robot/", "/*/", 1)
 
     M.warm_up()
     session = zenoh.open(session_config("client", endpoint))
     try:
-        cmd_key = topic_key("/robot/cmd_vel", M.TWIST, domain_id).replace("/robot/", "/*/", 1)
-        cmd_sub = session.declare_subscriber(cmd_key, zenoh.handlers.FifoChannel(1 << 16))
+        ctl = RunControl(session, run)
+        cmd_sub = session.declare_subscriber(any_robot("cmd_vel", M.TWIST),
+                                             zenoh.handlers.FifoChannel(1 << 16))
         poll = 5e-4
 
         def drain() -> None:
             while (smp := cmd_sub.try_recv()) is not None:
                 on_cmd(smp)
 
-        subs: list[Any] = [cmd_sub,
-                session.declare_subscriber(control_key(run, "start"), on_start),
-                session.declare_subscriber(control_key(run, "end"), lambda s: ended.set())]
+        subs: list[Any] = [cmd_sub, *ctl.subs, session.declare_subscriber(
+            any_robot("mission", M.MISSION), lambda s: echo.receive(bytes(s.payload.to_bytes())))]
         pubs = [session.declare_publisher(topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id))
                 for nm in names]
+        state_pubs = [session.declare_publisher(topic_key(f"/{nm}/mission_state", M.MISSION,
+                                                          domain_id)) for nm in names]
+        tokens = [t for j, nm in enumerate(names)
+                  for t in robot_node(session, nm, domain_id, node_id=j * NODE_IDS)]
         gid = os.urandom(16)
-        t0 = time.time()
-        while not start and not ended.is_set():
-            for nm in names:
-                session.put(control_key(run, "ready", nm), b"1")
-            if time.time() - t0 > wait:
-                rep.ended_by = "no start"
-                return rep
-            time.sleep(0.5)
-        clock = Clock(start[0] if start else time.time(), time_scale)
+        epoch = ctl.wait_start(session, names, wait, 0.5)
+        if epoch is None:
+            rep.ended_by = "no start"
+            return rep
+        clock = Clock(epoch, time_scale)
+        rep.epoch = clock.epoch
+        up = Uplink(models, n)
         X = np.asarray(x0, dtype=np.float64).reshape(n, 3).copy()
         U = np.zeros((n, 2))
         t_cur = np.zeros(n)
         t_cmd = np.zeros(n)
+        held_seq = np.full(n, -1, np.int64)  # sequence number and publisher held
+        held_gid = [b""] * n
         k = 0
-        while not ended.is_set():
+        every = max(1, round(1.0 / h))
+        while not ctl.ended.is_set():
             tk = k * h
             if tk > lifetime:
                 rep.ended_by = "lifetime"
@@ -132,7 +144,12 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
             rep.tick_lateness_ms.append((time.time() - clock.epoch - tk / time_scale) * 1e3)
             due = []
             while inbox and (inbox[0][0] - clock.epoch) * time_scale <= tk:
-                due.append(inbox.popleft())
+                tw, i, u1, u2, seq, pub = inbox.popleft()
+                if discard_stale and pub == held_gid[i] and seq < held_seq[i]:
+                    rep.stale += 1
+                    continue
+                held_seq[i], held_gid[i] = seq, pub
+                due.append((tw, i, u1, u2))
             # the commands that arrived before this tick, each at its instant: in rounds
             # (each robot's first, then its second...), each round vectorised
             while due:
@@ -153,13 +170,26 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
             _advance(X, U, t_cur, t_cmd, tk, watchdog, rep, slice(None))
             for i, nm in enumerate(names):
                 raw = M.odometry_bytes(tk, nm, X[i, 0], X[i, 1], X[i, 2], U[i, 0], U[i, 1])
-                pubs[i].put(raw, attachment=encode_attachment(k, time.time_ns(), gid))
+                if models is None:  # (the common case without a closure per robot)
+                    pubs[i].put(raw, attachment=encode_attachment(k, time.time_ns(), gid))
+                    continue
+
+                def put(i: int = i, raw: bytes = raw, k: int = k) -> None:
+                    pubs[i].put(raw, attachment=encode_attachment(k, time.time_ns(), gid))
+                up.send(i, k, t_wall, time_scale, put)
+            echo.tick(k, every, clock.epoch, lambda i, raw: state_pubs[i].put(raw))
             rep.ticks += 1
             k += 1
+        up.close()
+        drain()  # (commands that came with the end message: recorded, not applied)
+        rep.lost_reports = list(up.lost)
         if not rep.ended_by:
             rep.ended_by = "end"
+        rep.final = X.tolist()
         for s in subs:
             s.undeclare()
+        for tok in tokens:
+            tok.undeclare()
         return rep
     finally:
         session.close()

@@ -24,6 +24,7 @@ import json
 import os
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -44,7 +45,7 @@ from .link import (
 from .netem import DelayLine, LinkModel
 from .security import Security
 
-__all__ = ["RobotReport", "run_robot"]
+__all__ = ["MissionEcho", "RobotReport", "RunControl", "Uplink", "robot_node", "run_robot"]
 
 
 @dataclass
@@ -64,6 +65,127 @@ class RobotReport:
     lost_reports: int = 0
 
 
+#: The topics of a robot's node (:func:`robot_node`): its publishers, its subscriptions.
+ROBOT_PUBLISHES = (("odom", M.ODOMETRY), ("mission_state", M.MISSION))
+ROBOT_SUBSCRIBES = (("cmd_vel", M.TWIST), ("mission", M.MISSION))
+
+
+def robot_node(session: Any, name: str, domain_id: int = 0, node_id: int = 0) -> list[Any]:
+    """The liveliness tokens of robot ``name``'s node (``rmw_zenoh``'s, so that ROS 2
+    graph tools see the node and its topics): node ``node_id`` of the session's context,
+    its entities numbered from ``node_id + 1`` (one counter per context, as in
+    ``rmw_zenoh``; a robot host has one context for all its robots)."""
+    return declare_node(session, name, [(f"/{name}/{t}", ty) for t, ty in ROBOT_PUBLISHES],
+                        [(f"/{name}/{t}", ty) for t, ty in ROBOT_SUBSCRIBES], domain_id,
+                        node_id=node_id)
+
+
+#: Ids a robot's node takes in its context: the node and one per topic.
+NODE_IDS = 1 + len(ROBOT_PUBLISHES) + len(ROBOT_SUBSCRIBES)
+
+
+class RunControl:
+    """A run's control plane on ``session``, as a robot process or host sees it: the
+    start message (the clock's epoch), the end message, and the ready messages sent
+    until the start."""
+
+    def __init__(self, session: Any, run: str) -> None:
+        self.run = run
+        self.ended = threading.Event()
+        self._start: list[float] = []
+
+        def on_start(sample: Any) -> None:
+            if not self._start:
+                self._start.append(float(json.loads(bytes(sample.payload.to_bytes()))["epoch"]))
+
+        self.subs = [session.declare_subscriber(control_key(run, "start"), on_start),
+                     session.declare_subscriber(control_key(run, "end"),
+                                                lambda s: self.ended.set())]
+
+    def wait_start(self, session: Any, names: Sequence[str], wait: float, period: float
+                   ) -> float | None:
+        """Put each of ``names``' ready message every ``period`` s until the start (or
+        the end) comes; the run's epoch (Unix s; now if the end came first), ``None``
+        when neither came within ``wait`` wall-clock s."""
+        t0 = time.time()
+        while not self._start and not self.ended.is_set():
+            for nm in names:
+                session.put(control_key(self.run, "ready", nm), b"1")
+            if time.time() - t0 > wait:
+                return None
+            time.sleep(period)
+        return self._start[0] if self._start else time.time()
+
+
+class MissionEcho:
+    """The mission states of robots ``names`` (each the merge of the ``/<name>/mission``
+    messages received: leg, state, end time) and their echo on ``/<name>/mission_state``.
+
+    :meth:`receive` may run in Zenoh's threads: a robot's state is replaced whole, then
+    flagged, so that :meth:`tick` (the tick loop) reads the newest one."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = list(names)
+        self.index = {nm: i for i, nm in enumerate(self.names)}
+        self._state: list[dict[str, str]] = [{"leg": "0", "state": "running", "t_end": "nan"}
+                                             for _ in self.names]
+        self._changed = [False] * len(self.names)
+        self._raw: list[bytes | None] = [None] * len(self.names)  # serialised echo
+
+    def receive(self, raw: bytes) -> None:
+        """Merge a serialised ``/<robot>/mission`` message into that robot's state."""
+        robot, vals = M.mission_values(raw)
+        i = self.index.get(robot)
+        if i is None:
+            return
+        new = dict(self._state[i])
+        new.update((k, vals[k]) for k in ("leg", "state", "t_end") if k in vals)
+        self._state[i] = new
+        self._changed[i] = True
+
+    def tick(self, k: int, every: int, epoch: float, put: Callable[[int, bytes], None]
+             ) -> None:
+        """At tick ``k``: ``put(i, raw)`` each robot's echo (with the run's ``epoch``) that
+        is due: every ``every`` ticks (robot ``i`` at the ticks ``k = -i mod every``, a
+        host's robots spread over the second) and at once after a change."""
+        for i in range(len(self.names)):
+            if (k + i) % every != 0 and not self._changed[i]:
+                continue
+            if self._changed[i] or self._raw[i] is None:
+                self._changed[i] = False
+                # (serialised once per change: the state is the same between changes)
+                self._raw[i] = M.serialize(M.mission_status(
+                    self.names[i], {**self._state[i], "epoch": epoch}))
+            put(i, self._raw[i])  # type: ignore[arg-type]
+
+
+class Uplink:
+    """The reports' side of the network model (:class:`etnav.ros.netem.LinkModel`, one
+    per robot, or ``None``: a perfect link): each report is put at once, held for its
+    modelled delay (:class:`etnav.ros.netem.DelayLine`), or dropped (counted per robot
+    in :attr:`lost`)."""
+
+    def __init__(self, models: Sequence[LinkModel] | None, n: int) -> None:
+        self.models = models
+        self.dline = DelayLine() if models is not None else None
+        self.lost = [0] * n
+
+    def send(self, i: int, k: int, t_wall: float, time_scale: float,
+             put: Callable[[], None]) -> None:
+        """Robot ``i``'s report of tick ``k`` (due at wall time ``t_wall``): ``put`` it."""
+        d = self.models[i].report(k) if self.models is not None else 0.0
+        if d is None:
+            self.lost[i] += 1
+        elif d == 0.0 or self.dline is None:
+            put()
+        else:
+            self.dline.submit(t_wall + d / time_scale, put)
+
+    def close(self) -> None:
+        if self.dline is not None:
+            self.dline.close(flush=False)
+
+
 def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: str = "etnav",
               time_scale: float = 1.0, watchdog: float = 0.5, lifetime: float = 600.0,
               wait: float = 60.0, domain_id: int = 0,
@@ -80,8 +202,6 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
     rep = RobotReport(name=name)
     # arrival (wall s), u1, u2, sequence number, publisher GID
     inbox: collections.deque[tuple[float, float, float, int, bytes]] = collections.deque()
-    start: list[float] = []
-    ended = threading.Event()
 
     def on_cmd(sample: Any) -> None:
         # the arrival instant is taken here, in Zenoh's thread, before anything else
@@ -94,60 +214,35 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
             rep.latency_ms.append((t_ns - t_src) * 1e-6)
         inbox.append((t_wall, u1, u2, seq, gid))
 
-    def on_start(sample: Any) -> None:
-        if not start:
-            start.append(float(json.loads(bytes(sample.payload.to_bytes()))["epoch"]))
-
-    def on_end(sample: Any) -> None:
-        ended.set()
-
-    # replaced whole (never updated in place): the tick loop reads it from another thread
-    mission: list[dict[str, str]] = [{"leg": "0", "state": "running", "t_end": "nan"}]
-    mission_new = threading.Event()
-
-    def on_mission(sample: Any) -> None:
-        _, vals = M.mission_values(bytes(sample.payload.to_bytes()))
-        new = dict(mission[0])
-        new.update((k, vals[k]) for k in ("leg", "state", "t_end") if k in vals)
-        mission[0] = new
-        mission_new.set()
+    echo = MissionEcho([name])
 
     M.warm_up()
     session = zenoh.open(session_config("client", endpoint, security, name))
     try:
+        ctl = RunControl(session, run)
         subs = [session.declare_subscriber(topic_key(f"/{name}/cmd_vel", M.TWIST, domain_id),
                                            on_cmd),
-                session.declare_subscriber(control_key(run, "start"), on_start),
-                session.declare_subscriber(control_key(run, "end"), on_end),
                 session.declare_subscriber(topic_key(f"/{name}/mission", M.MISSION, domain_id),
-                                           on_mission)]
+                                           lambda s: echo.receive(bytes(s.payload.to_bytes())))]
         odom_pub = session.declare_publisher(topic_key(f"/{name}/odom", M.ODOMETRY, domain_id))
         state_pub = session.declare_publisher(topic_key(f"/{name}/mission_state", M.MISSION,
                                                         domain_id))
-        # rmw_zenoh's liveliness tokens: ROS 2 graph tools see the node and its topics
-        tokens = declare_node(session, name, [(f"/{name}/odom", M.ODOMETRY),
-                                              (f"/{name}/mission_state", M.MISSION)],
-                              [(f"/{name}/cmd_vel", M.TWIST), (f"/{name}/mission", M.MISSION)],
-                              domain_id)
+        tokens = robot_node(session, name, domain_id)
         gid = os.urandom(16)
-        ready = control_key(run, "ready", name)
-        t0 = time.time()
-        while not start and not ended.is_set():
-            session.put(ready, b"1")
-            if time.time() - t0 > wait:
-                rep.ended_by = "no start"
-                return rep
-            time.sleep(0.1)
-        clock = Clock(start[0] if start else time.time(), time_scale)
+        epoch = ctl.wait_start(session, [name], wait, 0.1)
+        if epoch is None:
+            rep.ended_by = "no start"
+            return rep
+        clock = Clock(epoch, time_scale)
         X = np.asarray(x0, dtype=np.float64).copy()
         U = np.zeros(2)
         t_cur = 0.0
         t_cmd = 0.0  # arrival of the last command (simulated time)
         held = (-1, b"")  # sequence number and publisher of the held command
-        dline = DelayLine() if model is not None else None
+        up = Uplink([model] if model is not None else None, 1)
         k = 0
         every = max(1, round(1.0 / h))
-        while not ended.is_set():
+        while not ctl.ended.is_set():
             tk = k * h
             if tk > lifetime:
                 rep.ended_by = "lifetime"
@@ -169,27 +264,19 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
             X, U = _move(X, U, t_cur, tk, t_cmd, watchdog, rep)
             t_cur = tk
             raw = M.odometry_bytes(tk, name, X[0], X[1], X[2], U[0], U[1])
-            d = model.report(k) if model is not None else 0.0
-            if d is None:
-                rep.lost_reports += 1
-            elif d == 0.0 or dline is None:
+
+            def put(raw: bytes = raw, k: int = k) -> None:
                 odom_pub.put(raw, attachment=encode_attachment(k, time.time_ns(), gid))
-            else:
-                def put(raw: bytes = raw, k: int = k) -> None:
-                    odom_pub.put(raw, attachment=encode_attachment(k, time.time_ns(), gid))
-                dline.submit(clock.epoch + (tk + d) / time_scale, put)
-            if k % every == 0 or mission_new.is_set():
-                mission_new.clear()
-                state_pub.put(M.serialize(M.mission_status(
-                    name, {**mission[0], "epoch": clock.epoch})))
+            up.send(0, k, clock.epoch + tk / time_scale, time_scale, put)
+            echo.tick(k, every, clock.epoch, lambda i, raw: state_pub.put(raw))
             rep.ticks += 1
             k += 1
-        if dline is not None:
-            dline.close(flush=False)
+        up.close()
+        rep.lost_reports = up.lost[0]
         if not rep.ended_by:
             rep.ended_by = "end"
         rep.final = [float(v) for v in X]
-        for s in subs:
+        for s in [*subs, *ctl.subs]:
             s.undeclare()
         for tok in tokens:
             tok.undeclare()

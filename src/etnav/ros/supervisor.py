@@ -31,9 +31,6 @@ import numpy as np
 from ..errors import ValidationError
 from ..fleet.missions import pack_missions
 from ..fleet.scenario import Scenario
-from ..laws import Efimov
-from ..laws.base import Law
-from ..laws.resolve import resolve_law
 from ..simulate import default_t_max
 from ..triggers import EventTriggered, Periodic
 from . import messages as M
@@ -42,26 +39,13 @@ from .graph import declare_node
 from .link import Clock, Endpoint, control_key, encode_attachment, session_config, topic_key
 from .liverun import LiveRun
 from .netem import DelayLine, LinkModel, Reports
+from .scenario import check_live_scenario, robot_names, scenario_law
 from .security import SUPERVISOR, Security
 
 __all__ = ["SUPERVISOR_NODE", "LiveRun", "robot_names", "run_supervisor", "scenario_law"]
 
 #: The supervisor's ROS 2 node name (its liveliness tokens, :mod:`etnav.ros.graph`).
 SUPERVISOR_NODE = "etnav_supervisor"
-
-
-def robot_names(sc: Scenario) -> list[str]:
-    """The scenario's robot names: ``robot_<i>``."""
-    return [f"robot_{i}" for i in range(sc.n_robots)]
-
-
-def scenario_law(sc: Scenario) -> Law:
-    """The scenario's law, with the trigger's weight of ``V`` (as :func:`simulate_fleet`)."""
-    law = sc.controller
-    if law is None or isinstance(law, Efimov):
-        law = resolve_law(law, sc.gains, "supervise")
-    vw = sc.trigger.v_weight()
-    return law.with_v_weight(vw) if vw is not None else law
 
 
 def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
@@ -81,6 +65,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     and lost commands are repaired as the fleet does (the robots must emulate too)."""
     import zenoh
 
+    check_live_scenario(sc, "supervise")
     trig = sc.trigger
     if not isinstance(trig, (EventTriggered, Periodic)):
         raise ValidationError("trigger", trig.name, "event or periodic on the live link")
@@ -155,9 +140,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         robot, vals = M.mission_values(bytes(sample.payload.to_bytes()))
         i = index.get(robot)
         if i is not None:
-            with lock:
-                states[i] = vals
-                lock.notify_all()
+            states[i] = vals
 
     def on_ready(sample: Any) -> None:
         with lock:
@@ -179,8 +162,13 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id),
             zenoh.handlers.FifoChannel(1 << 16)) for nm in who]
         subs: list[Any] = list(odom_subs)
-        subs += [session.declare_subscriber(topic_key(f"/{nm}/mission_state", M.MISSION,
-                                                      domain_id), on_state) for nm in who]
+        # the echoes matter only until the start (to resume a run): they wait in a ring
+        # that the wait for the robots drains, and that afterwards drops them unread (a
+        # thousand robots echo a thousand a second)
+        state_subs = [session.declare_subscriber(
+            topic_key(f"/{nm}/mission_state", M.MISSION, domain_id),
+            zenoh.handlers.RingChannel(max(1024, 4 * n))) for nm in who]
+        subs += state_subs
         subs += [session.declare_subscriber(control_key(run, "ready", "*"), on_ready)]
         pubs = [session.declare_publisher(topic_key(f"/{nm}/cmd_vel", M.TWIST, domain_id))
                 for nm in names]
@@ -209,6 +197,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                                           f"{', '.join(missing[:5])}",
                                           f"every robot of the scenario within {wait} s")
                 lock.wait(0.1)
+                for sub in state_subs:
+                    while (smp := sub.try_recv()) is not None:
+                        on_state(smp)
             resumed = {i: dict(v) for i, v in states.items()}
         # robots reporting a running clock: resume that run (a restarted supervisor);
         # the start is sent either way, for robots still waiting for one
