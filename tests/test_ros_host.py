@@ -115,3 +115,278 @@ def test_host_robots_complete_under_the_supervisor(tmp_path) -> None:
     for i, tr in enumerate(res.tracks):
         wp = sc.missions[i].waypoints[-1]
         assert np.hypot(*(tr.X[-1, :2] - wp)) <= float(sc.eps) + 1e-9
+
+
+# --- the host at parity with `etnav robot` (mission echo, liveliness, network model) ---
+
+def _cli(*args: str) -> list[str]:
+    import sys
+
+    return [sys.executable, "-m", "etnav", *args]
+
+
+RESUME = """
+name = "hostresume"
+t_max = 200.0
+[[robots]]
+pose = [0.0, 0.0, 0.0]
+waypoints = [[2.0, 0.0], [2.0, 4.0], [-1.0, 4.0]]
+radius = [0.5, 0.5, 0.1]
+pass_through = [true, true, false]
+[[robots]]
+pose = [0.0, -3.0, 0.0]
+waypoints = [[4.0, -3.0], [4.0, -6.0]]
+radius = [0.5, 0.1]
+pass_through = [true, false]
+"""
+
+
+def test_restarted_supervisor_resumes_host_robots(tmp_path) -> None:
+    """Both robots in one host process (``etnav robot --robots 0:2``); the supervisor is
+    killed mid-run and a new one resumes the missions from the host's mission echoes."""
+    import json
+    import subprocess
+    import time
+
+    import zenoh
+
+    from etnav.ros.link import Endpoint, control_key, free_port, session_config, topic_key
+
+    p = tmp_path / "resume.toml"
+    p.write_text(RESUME)
+    ep = Endpoint(free_port())
+    run = "hostresume"
+    router = zenoh.open(session_config("router", ep))
+    started = threading.Event()
+    lock = threading.Lock()
+    odom: list[tuple[float, float, float, float]] = []  # wall, x, y, u1 of robot_0
+
+    def on_odom(s) -> None:
+        t, x, y, _, u1, _, _ = M.odometry_fields(bytes(s.payload.to_bytes()))
+        with lock:
+            odom.append((time.time(), x, y, u1))
+
+    watcher = zenoh.open(session_config("client", ep))
+    subs = [watcher.declare_subscriber(control_key(run, "start"), lambda s: started.set()),
+            watcher.declare_subscriber(topic_key("/robot_0/odom", M.ODOMETRY), on_odom)]
+    common = ["--port", str(ep.port), "--time-scale", "5", "--run", run, "--json"]
+    host = subprocess.Popen(_cli("robot", "--robots", "0:2", "--scenario", str(p), *common),
+                            stdout=subprocess.PIPE, text=True)
+    sup = subprocess.Popen(_cli("supervise", str(p), *common), stdout=subprocess.PIPE,
+                           text=True)
+    sup2 = None
+    try:
+        assert started.wait(150)
+        time.sleep(0.5 + 1.2)  # the start epoch, then 6 simulated s
+        sup.kill()
+        sup.wait()
+        t_kill = time.time()
+        time.sleep(1.5)  # 7.5 simulated s without a supervisor
+        t_restart = time.time()
+        sup2 = subprocess.Popen(_cli("supervise", str(p), *common), stdout=subprocess.PIPE,
+                                text=True)
+        out2, _ = sup2.communicate(timeout=180)
+        out_h, _ = host.communicate(timeout=60)  # the host ends by itself
+    finally:
+        for pr in [host, sup, *([sup2] if sup2 else [])]:
+            if pr.poll() is None:
+                pr.kill()
+        for s in subs:
+            s.undeclare()
+        watcher.close()
+        router.close()
+    assert sup2.returncode == 0 and host.returncode == 0
+    summary = json.loads(out2.strip().splitlines()[-1])
+    live = summary["live"]
+    assert live["resumed_at"] is not None and live["resumed_at"] > 6.0
+    assert live["resumed_legs"][0] >= 1  # robot_0 was past its first waypoint
+    assert summary["completed"] == 2 and summary["time_limit"] == 0
+    h = json.loads(out_h.strip().splitlines()[-1])
+    assert h["robots"] == 2 and h["ended_by"] == "end" and h["watchdog_stops"] >= 2
+    # both final poses within their last waypoint's radius
+    sc = load(p)
+    for i, xf in enumerate(h["final"]):
+        assert np.hypot(*(np.asarray(xf[:2]) - sc.missions[i].waypoints[-1])) <= 0.1 + 1e-9
+    with lock:
+        still = [o for o in odom if t_kill + 0.4 < o[0] < t_restart]
+        later = [o for o in odom if o[0] > t_restart]
+    # the host's watchdog stopped robot_0 while no supervisor ran; then it moved again
+    assert len(still) > 10 and all(o[3] == 0.0 for o in still)
+    assert len({(o[1], o[2]) for o in still}) == 1
+    assert any(o[3] > 0.1 for o in later)
+
+
+def load(p):
+    from etnav.fleet import load_scenario
+
+    return load_scenario(str(p))
+
+
+def test_host_tokens_appear_and_vanish(tmp_path) -> None:
+    """A host of three robots declares each robot's ROS 2 node and its four topics in one
+    context (node ids 0, 5, 10: one counter for nodes and entities) and withdraws them
+    all when it ends (here on an end message before any start)."""
+    import subprocess
+    import time
+
+    import zenoh
+
+    from etnav.ros.link import Endpoint, control_key, free_port, session_config
+
+    p = tmp_path / "three.toml"
+    p.write_text(TWO + "[[robots]]\npose = [0.0, 6.0, 0.0]\nwaypoints = [[3.0, 6.0]]\n")
+    ep = Endpoint(free_port())
+    run = "hosttokens"
+    router = zenoh.open(session_config("router", ep))
+    sess = zenoh.open(session_config("client", ep))
+    events: list[tuple[str, str]] = []
+    lock = threading.Lock()
+
+    def on(s) -> None:
+        with lock:
+            events.append((str(s.key_expr), str(s.kind)))
+
+    lsub = sess.liveliness().declare_subscriber("@ros2_lv/0/**", on, history=True)
+    host = subprocess.Popen(_cli("robot", "--robots", "0:3", "--scenario", str(p), "--port",
+                                 str(ep.port), "--run", run, "--wait", "60", "--json"),
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        got: set[str] = set()
+        t0 = time.time()
+        while len(got) < 15 and time.time() - t0 < 60 and host.poll() is None:
+            got = {str(r.ok.key_expr) for r in sess.liveliness().get("@ros2_lv/0/**",
+                                                                     timeout=2.0)
+                   if r.ok is not None}
+            time.sleep(0.1)
+        sess.put(control_key(run, "end"), b"1")
+        out, _ = host.communicate(timeout=60)
+        time.sleep(0.5)
+        after = [r for r in sess.liveliness().get("@ros2_lv/0/**", timeout=2.0)
+                 if r.ok is not None]
+    finally:
+        if host.poll() is None:
+            host.kill()
+        lsub.undeclare()
+        sess.close()
+        router.close()
+    assert host.returncode == 0 and '"ended_by": "end"' in out
+    assert len(got) == 15 and len({k.split("/")[2] for k in got}) == 1  # one context
+    rows = sorted((int(c[4]), c[5], c[3], c[8], c[9] if len(c) > 9 else "")
+                  for c in (k.split("/") for k in got))
+    ref = []
+    for j in range(3):
+        nm = f"robot_{j}"
+        ref += [(5 * j, "NN", str(5 * j), nm, ""),
+                (5 * j + 1, "MP", str(5 * j), nm, f"%{nm}%odom"),
+                (5 * j + 2, "MP", str(5 * j), nm, f"%{nm}%mission_state"),
+                (5 * j + 3, "MS", str(5 * j), nm, f"%{nm}%cmd_vel"),
+                (5 * j + 4, "MS", str(5 * j), nm, f"%{nm}%mission")]
+    assert rows == ref
+    assert after == []
+    with lock:
+        puts = {k for k, kind in events if kind.endswith("PUT")}
+        dels = {k for k, kind in events if kind.endswith("DELETE")}
+    assert got <= puts and got <= dels
+
+
+NET3 = """
+name = "hostnet"
+seed = 77
+t_max = 12.0
+[trigger]
+kind = "periodic"
+rate_hz = 5.0
+[network]
+keepalive = false
+repair = false
+watchdog = 0.5
+outages = [[1, 4.0, 6.0]]
+[network.uplink]
+delay = 0.02
+jitter = 0.05
+loss = 0.08
+reorder = 0.1
+reorder_delay = 0.3
+[network.uplink.burst]
+loss_rate = 0.1
+mean_burst = 3.0
+[network.downlink]
+delay = 0.02
+jitter = 0.05
+loss = 0.08
+duplicate = 0.15
+[network.downlink.burst]
+loss_rate = 0.1
+mean_burst = 3.0
+[[robots]]
+pose = [0.0, 0.0, 0.0]
+waypoints = [[500.0, 100.0]]
+[[robots]]
+pose = [0.0, 3.0, 0.0]
+waypoints = [[500.0, 103.0]]
+[[robots]]
+pose = [0.0, 6.0, 0.0]
+waypoints = [[500.0, 106.0]]
+"""
+
+
+def test_host_robots_under_the_network_model_lose_the_fleets_messages(tmp_path) -> None:
+    """Three host robots (``etnav robot --robots 0:3 --network-model``) under a lossy,
+    bursty, jittery, duplicating network with an outage, periodic trigger (a command at
+    every tick with a new report), no keepalive or repair: the live supervisor sends at
+    exactly the ticks the compiled fleet sends at, the host receives every command but
+    the lost ones, which are as many as the fleet loses (plus the live run's last tick,
+    which the fleet does not reach), and the host loses exactly the fleet's reports."""
+    import json
+    import subprocess
+
+    import zenoh
+
+    from etnav.engine import fleet_state as S
+    from etnav.fleet import simulate_fleet
+    from etnav.ros.link import Endpoint, free_port, session_config
+    from etnav.ros.netem import LinkModel
+    from etnav.ros.supervisor import run_supervisor
+
+    p = tmp_path / "net3.toml"
+    p.write_text(NET3)
+    sc = load(p)
+    h = 0.2
+    K = round(float(sc.t_max) / h)  # the fleet decides at ticks 0 .. K-1
+    fr = sc.run(record=True)
+    sent = (fr.flags & int(S.FLAG_SENT)) != 0
+    ep = Endpoint(free_port())
+    router = zenoh.open(session_config("router", ep))
+    host = subprocess.Popen(_cli("robot", "--robots", "0:3", "--scenario", str(p), "--port",
+                                 str(ep.port), "--time-scale", "2", "--run", "hostnet",
+                                 "--network-model", "--json"), stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        res = run_supervisor(sc, ep, run="hostnet", time_scale=2.0, wait=120.0, emulate=True)
+        out, _ = host.communicate(timeout=60)
+    finally:
+        if host.poll() is None:
+            host.kill()
+        router.close()
+    assert host.returncode == 0
+    rep = json.loads(out.strip().splitlines()[-1])
+    assert rep["ended_by"] == "end"
+    assert res.status == ["time_limit"] * 3
+    cmds = np.array(rep["commands"], np.int64).reshape(-1, 4)
+    for i in range(3):
+        ticks = [round(t / h) for t in res.tracks[i].cmd_t]
+        moves, stop_tick = ticks[:-1], ticks[-1]  # the last one is the time limit's stop
+        assert stop_tick >= K
+        assert [k for k in moves if k < K] == list(np.flatnonzero(sent[i, :K]))
+        lm = LinkModel(sc.network, sc.seed, i, h)
+        fates = [lm.command(k) for k in moves]
+        lost_after = sum(not f for k, f in zip(moves, fates, strict=True) if k >= K)
+        mine = cmds[cmds[:, 3] == i, 0]
+        lost = len(ticks) - len(set(mine.tolist()))  # sent (stop included) - arrived
+        assert lost == fr.lost_down[i] + lost_after
+        assert len(mine) - len(set(mine.tolist())) == sum(len(f) == 2 for f in fates)
+    assert fr.lost_down.sum() > 0
+    # the uplink: the host lost the reports the fleet loses over as many ticks
+    fr2 = simulate_fleet(sc.x0, sc.missions, trigger=sc.trigger, network=sc.network,
+                         seed=sc.seed, t_max=rep["ticks"] * h)
+    assert rep["lost_reports"] == fr2.lost_up.tolist() and fr2.lost_up.min() > 0
