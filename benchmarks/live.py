@@ -14,13 +14,18 @@ fit on a small machine), all at time scale 1 (real time). Prints one JSON object
   ``offered_reports_per_s`` = N x 5 is what the robots sent;
 * ``late_reports_share``: reports not there half a tick after their tick (the
   supervisor decided without them); ``tick_lateness_ms``: decision instant minus tick;
+* ``supervisor_cpu_ms_per_tick`` (its process) and ``supervisor_thread_cpu_ms_per_tick``
+  (its Python thread): CPU time per tick of the supervisor's loop, which depends much
+  less on the machine's load than the rates do;
 * ``decision_to_robot_ms``: arrival at the robot host minus the supervisor's decision
   instant of that tick (after its wait for the reports; includes computing the fleet's
   commands, serialising and publishing the ones before it, the router hop, and the
   host's receive callback); ``publish_to_robot_ms``: arrival minus the put (the
   attachment's source timestamp). p50, p99, max, over every command of the run.
 
-Usage: ``python benchmarks/live.py [--n 10 100 1000] [--duration 20]``.
+Usage: ``python benchmarks/live.py [--n 10 100 1000] [--duration 20] [--profile FILE]``
+(``--profile``: the supervisor runs under cProfile, its statistics written to
+``FILE.<n>``; the rates are then not the plain run's).
 """
 
 from __future__ import annotations
@@ -69,8 +74,17 @@ def role_supervisor(args: argparse.Namespace) -> None:
     from etnav.ros.supervisor import run_supervisor
 
     sc = load_scenario(args.scenario)
-    res = run_supervisor(sc, Endpoint(args.port), run=args.run, time_scale=1.0, wait=300.0)
-    out = {"summary": res.summary(), "sent_log": res.extra["sent_log"]}
+    if args.profile:  # the supervisor's Python work, function by function (cProfile)
+        import cProfile
+
+        prof = cProfile.Profile()
+        res = prof.runcall(run_supervisor, sc, Endpoint(args.port), run=args.run,
+                           time_scale=1.0, wait=300.0)
+        prof.dump_stats(f"{args.profile}.{len(sc.x0)}")
+    else:
+        res = run_supervisor(sc, Endpoint(args.port), run=args.run, time_scale=1.0, wait=300.0)
+    out = {"summary": res.summary(), "sent_log": res.extra["sent_log"],
+           "cpu": [res.extra["cpu_s"], res.extra["loop_cpu_s"], res.extra["ticks"]]}
     Path(args.out).write_text(json.dumps(out))
 
 
@@ -87,7 +101,7 @@ def role_host(args: argparse.Namespace) -> None:
     Path(args.out).write_text(rep.to_json())
 
 
-def bench(n: int, duration: float, per_host: int) -> dict:
+def bench(n: int, duration: float, per_host: int, profile: str | None = None) -> dict:
     import zenoh
 
     from etnav.ros.link import Endpoint, free_port, session_config
@@ -112,7 +126,8 @@ def bench(n: int, duration: float, per_host: int) -> dict:
                      "--last", str(min(n, a + per_host)), "--out", str(out)], env=env))
             sup_out = Path(tmp) / "sup.json"
             sup = subprocess.Popen([sys.executable, __file__, "--role", "supervisor", *common,
-                                    "--out", str(sup_out)], env=env)
+                                    "--out", str(sup_out),
+                                    *(["--profile", profile] if profile else [])], env=env)
             procs.append(sup)
             for p in procs:
                 p.wait(timeout=duration * 3 + 300)
@@ -146,6 +161,11 @@ def bench(n: int, duration: float, per_host: int) -> dict:
         "host_tick_lateness_ms": pct(np.array([v for r in reps
                                                for v in r["tick_lateness_ms"]])),
         "watchdog_stops": sum(r["watchdog_stops"] for r in reps),
+        # CPU time the supervisor used per tick of its loop (the whole process: its
+        # Python thread and Zenoh's; and its Python thread alone): what the machine's
+        # load does not change much, unlike the rates above
+        "supervisor_cpu_ms_per_tick": 1e3 * s["cpu"][0] / max(1, s["cpu"][2]),
+        "supervisor_thread_cpu_ms_per_tick": 1e3 * s["cpu"][1] / max(1, s["cpu"][2]),
     }
 
 
@@ -161,15 +181,17 @@ def main() -> None:
     ap.add_argument("--first", type=int)
     ap.add_argument("--last", type=int)
     ap.add_argument("--out")
+    ap.add_argument("--profile", help="write the supervisor's cProfile stats to PROFILE.<n>")
     args = ap.parse_args()
     if args.role == "supervisor":
         return role_supervisor(args)
     if args.role == "host":
         return role_host(args)
     t0 = time.time()
-    rows = [bench(n, args.duration, args.per_host) for n in args.n]
+    load0 = os.getloadavg()[0]
+    rows = [bench(n, args.duration, args.per_host, args.profile) for n in args.n]
     print(json.dumps({"benchmark": "live link on loopback", "cpus": os.cpu_count(),
-                      "load_avg_1m_at_end": os.getloadavg()[0],
+                      "load_avg_1m_at_start": load0, "load_avg_1m_at_end": os.getloadavg()[0],
                       "elapsed_s": time.time() - t0, "runs": rows}, indent=1))
 
 

@@ -162,7 +162,7 @@ def test_restarted_supervisor_resumes_host_robots(tmp_path) -> None:
     odom: list[tuple[float, float, float, float]] = []  # wall, x, y, u1 of robot_0
 
     def on_odom(s) -> None:
-        t, x, y, _, u1, _, _ = M.odometry_fields(bytes(s.payload.to_bytes()))
+        _, x, y, _, u1, _, _ = M.odometry_fields(bytes(s.payload.to_bytes()))
         with lock:
             odom.append((time.time(), x, y, u1))
 

@@ -2,7 +2,8 @@
 trigger (9) of a fleet scenario, against live robots.
 
 Every tick ``t_k = k h`` it waits for each active robot's report of ``t_k``
-(``/<robot>/odom``) until half a tick has passed, then, per robot with a fresh report:
+(``/<robot>/odom``) until half a tick has passed, then, for the robots with a fresh
+report (all at once, with NumPy: :mod:`etnav.ros.ticks`):
 advances the mission when the pose is within the waypoint's radius (the last one: the
 mission is complete and a zero ``Twist`` stops the robot), computes the law's command on
 the pose relative to the waypoint (the law's NumPy mirror, :meth:`etnav.laws.Law.mirror`)
@@ -41,6 +42,7 @@ from .liverun import LiveRun
 from .netem import DelayLine, LinkModel, Reports
 from .scenario import check_live_scenario, robot_names, scenario_law
 from .security import SUPERVISOR, Security
+from .ticks import Decisions, ReportBook, decode_reports
 
 __all__ = ["SUPERVISOR_NODE", "LiveRun", "robot_names", "run_supervisor", "scenario_law"]
 
@@ -83,8 +85,10 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             else np.asarray(default_t_max(lengths, u1max), float))
     nka = sc.network.keepalive_period(h)
     is_event = isinstance(trig, EventTriggered)
-    alpha = float(np.asarray(trig.alpha)) if isinstance(trig, EventTriggered) else 0.0
-    strict = isinstance(trig, EventTriggered) and trig.tie == "hold"
+    dec = Decisions(law, wp, rad, nwp, u1max, u2max, tmax, is_event,
+                    float(np.asarray(trig.alpha)) if isinstance(trig, EventTriggered) else 0.0,
+                    isinstance(trig, EventTriggered) and trig.tie == "hold", int(nka),
+                    float(lost_after))
     net = sc.network
     models = [LinkModel(net, sc.seed, i, h) for i in range(n)] if emulate else None
     inbox = [Reports(m) for m in models] if models is not None else None
@@ -92,49 +96,11 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     dmax = net.downlink.max_delay
 
     lock = threading.Condition()
-    latest: list[tuple[float, np.ndarray, np.ndarray] | None] = [None] * n
-    fresh = np.zeros(n, bool)
+    book = ReportBook(n)
     ready: set[str] = set()
     states: dict[int, dict[str, str]] = {}  # the robots' mission_state echoes
-    awaited: set[int] = set()  # robots whose report of the tick want[0] has not come
-    want = [math.inf]
-    odom_t: list[list[float]] = [[] for _ in range(n)]
-    odom_X: list[list[np.ndarray]] = [[] for _ in range(n)]
-    odom_V: list[list[np.ndarray]] = [[] for _ in range(n)]
-    rep_lat: list[float] = []
     clock_box: list[Clock] = []
     index = {nm: i for i, nm in enumerate(names)}
-
-    def on_odom(sample: Any) -> None:
-        tw = time.time()
-        name = str(sample.key_expr).split("/")[1]
-        i = index.get(name)
-        if i is None:
-            return
-        t, x, y, th, u1, u2, _ = M.odometry_fields(bytes(sample.payload.to_bytes()))
-        X = np.array([x, y, th])
-        V = np.array([u1, u2])
-        with lock:
-            if inbox is not None:
-                inbox[i].add(round(t / h), (t, X, V))
-            odom_t[i].append(t)
-            odom_X[i].append(X)
-            odom_V[i].append(V)
-            if clock_box:
-                c = clock_box[0]
-                rep_lat.append((tw - (c.epoch + t / c.time_scale)) * 1e3)
-            cur = latest[i]
-            if cur is None or t > cur[0]:
-                latest[i] = (t, X, V)
-                fresh[i] = True
-            if inbox is not None:
-                lock.notify_all()
-            elif i in awaited and t >= want[0] - 1e-9:
-                # wake the tick loop once, when the last awaited report is in (not at
-                # every report: with a thousand robots that was most of a tick's time)
-                awaited.discard(i)
-                if not awaited:
-                    lock.notify_all()
 
     def on_state(sample: Any) -> None:
         robot, vals = M.mission_values(bytes(sample.payload.to_bytes()))
@@ -176,9 +142,22 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                  for nm in names]
 
         def drain() -> None:
+            # the payloads only, per sample; decoded together (etnav.ros.ticks)
+            raws = []
             for sub in odom_subs:
                 while (smp := sub.try_recv()) is not None:
-                    on_odom(smp)
+                    raws.append(smp.payload.to_bytes())
+            if not raws:
+                return
+            tw = time.time()  # (the arrival instant: this drain's)
+            idx, t, X, V = decode_reports(raws, n)
+            book.add(idx, t, X, V)
+            if clock_box:
+                c = clock_box[0]
+                book.latency_ms.append((tw - (c.epoch + t / c.time_scale)) * 1e3)
+            if inbox is not None:
+                for a, i in enumerate(idx.tolist()):
+                    inbox[i].add(round(t[a] / h), (t[a], X[a], V[a]))
 
         tokens = declare_node(
             session, SUPERVISOR_NODE,
@@ -207,219 +186,187 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             else time.time() + start_delay
         clock = Clock(epoch, time_scale)
         session.put(control_key(run, "start"), json.dumps({"epoch": clock.epoch}).encode())
-        with lock:
-            clock_box.append(clock)
+        clock_box.append(clock)
         clock.sleep_until(0.0)
         wall0 = time.perf_counter()
+        cpu0 = (time.process_time(), time.thread_time())
 
-        leg = np.zeros(n, np.int64)
-        leg_eval = np.full(n, -1, np.int64)
-        Uh = np.zeros((n, 2))
-        k_tx = np.zeros(n, np.int64)
-        done = np.zeros(n, bool)
-        status = ["running"] * n
-        T = np.full(n, np.nan)
-        updates = np.zeros(n, np.int64)
-        keepalives = np.zeros(n, np.int64)
-        stops = np.zeros(n, np.int64)
         missed = np.zeros(n, np.int64)
-        repairs = np.zeros(n, np.int64)
         lost_dn = np.zeros(n, np.int64)
-        now_rep: dict[int, tuple[float, np.ndarray]] = {}
-        cmd_t: list[list[float]] = [[] for _ in range(n)]
-        cmd_u: list[list[np.ndarray]] = [[] for _ in range(n)]
+        n_sent = np.zeros(n, np.int64)
+        cmd_log: list[tuple[np.ndarray, float, np.ndarray]] = []  # robots, t, commands
         goal_t: list[list[float]] = [[] for _ in range(n)]
         goals: list[list[np.ndarray]] = [[] for _ in range(n)]
         diag: list[tuple[float, list[tuple[int, str, dict[str, Any]]]]] = []
         late: list[float] = []
         seq = 0
-        t_dec = 0
-        sent_log: list[tuple[int, int]] = []  # (sequence number, decision instant, ns)
+        sent_log: list[tuple[int, int, int]] = []  # first sequence number, count, instant
         k = 0
         for i, v in resumed.items():
-            leg[i] = min(int(v["leg"]), int(nwp[i]) - 1)
+            dec.leg[i] = min(int(v["leg"]), int(nwp[i]) - 1)
             if v["state"] in ("completed", "time_limit"):
-                done[i] = True
-                status[i] = v["state"]
-                T[i] = float(v["t_end"])
+                dec.done[i] = True
+                dec.status[i] = v["state"]
+                dec.T[i] = float(v["t_end"])
         if resumed:
             k = math.floor(clock.now() / h) + 1
-        k_tx[:] = k
+        dec.k_tx[:] = k
         t_resume = k * h if resumed else None
 
         def send_mission(i: int) -> None:
             mpubs[i].put(M.serialize(M.mission_status(names[i], {
-                "leg": int(leg[i]), "state": status[i], "t_end": float(T[i]),
+                "leg": int(dec.leg[i]), "state": dec.status[i], "t_end": float(dec.T[i]),
                 "epoch": clock.epoch})))
 
-        def send(i: int, u: np.ndarray, t: float, stop: bool = False) -> None:
-            # a stop is the mission's end, which the simulated robot makes by itself:
-            # never lost nor delayed by the model
+        def send(ids: np.ndarray, U: np.ndarray, t: float, t_dec: int,
+                 stop: bool = False) -> None:
+            """Commands ``U`` (m, 2) to the robots ``ids``, in that order. A stop is the
+            mission's end, which the simulated robot makes by itself: never lost nor
+            delayed by the model."""
             nonlocal seq
-            raw = M.twist_bytes(u[0], u[1])
-            if models is None or dline is None or stop:
-                pubs[i].put(raw, attachment=encode_attachment(seq, time.time_ns(), gid))
-            else:
-                delays = models[i].command(round(t / h))
-                lost_dn[i] += not delays
-                for d in delays:
-                    def put(i: int = i, s: int = seq) -> None:
-                        pubs[i].put(raw, attachment=encode_attachment(s, time.time_ns(), gid))
-                    dline.submit(clock.epoch + (t + d) / time_scale, put)
-            seq += 1
-            cmd_t[i].append(t)
-            cmd_u[i].append(np.array(u, float))
-            sent_log.append((seq - 1, t_dec))
+            if ids.size == 0:
+                return
+            sent_log.append((seq, int(ids.size), t_dec))
+            cmd_log.append((ids, t, U.copy()))
+            np.add.at(n_sent, ids, 1)
+            for i, u1, u2 in zip(ids.tolist(), U[:, 0].tolist(), U[:, 1].tolist(),
+                                 strict=True):
+                raw = M.twist_bytes(u1, u2)
+                if models is None or dline is None or stop:
+                    pubs[i].put(raw, attachment=encode_attachment(seq, time.time_ns(), gid))
+                else:
+                    delays = models[i].command(round(t / h))
+                    lost_dn[i] += not delays
+                    for d in delays:
+                        def put(i: int = i, s: int = seq, raw: bytes = raw) -> None:
+                            pubs[i].put(raw, attachment=encode_attachment(
+                                s, time.time_ns(), gid))
+                        dline.submit(clock.epoch + (t + d) / time_scale, put)
+                seq += 1
 
         step = max(1, round(1.0 / h))
-        while not done.all():
+        zeros = np.zeros((n, 2))
+        while not dec.done.all():
             tk = k * h
             deadline = clock.epoch + (tk + 0.5 * h) / time_scale
             # (a modelled delay lets a tick's due report arrive before the tick itself)
             clock.sleep_until(tk)
-            with lock:
-                if inbox is None:
-                    want[0] = tk
-                    awaited.clear()
-                    awaited.update(i for i in range(n) if not done[i] and (
-                        latest[i] is None or latest[i][0] < tk - 1e-9))  # type: ignore[index]
-                    drain()
-                    while awaited and time.time() < deadline:
-                        lock.wait(max(0.0, min(deadline - time.time(), 5e-4)))
-                        drain()
-                    waiting = sorted(awaited)
-                    awaited.clear()
-                while inbox is not None:
-                    drain()
-                    waiting = [i for i in range(n) if not done[i] and inbox[i].owed(k)]
-                    if not waiting or time.time() >= deadline:
+            drain()
+            if inbox is None:
+                while True:
+                    waiting = np.flatnonzero(~dec.done & ~(book.t >= tk - 1e-9))
+                    if waiting.size == 0 or time.time() >= deadline:
                         break
-                    lock.wait(max(0.0, min(deadline - time.time(), 5e-4)))
-                t_dec = time.time_ns()  # the tick's decision instant
-                late.append((t_dec * 1e-9 - (clock.epoch + tk / time_scale)) * 1e3)
-                if inbox is None:
-                    reps = [(i, latest[i]) for i in range(n) if fresh[i] and not done[i]]
-                    for i, _ in reps:
-                        fresh[i] = False
-                else:
-                    reps = [(i, r) for i in range(n) if not done[i]
-                            and (r := inbox[i].take(k)) is not None]
-            for i in waiting:
-                missed[i] += 1
-            due = []
-            now_rep.clear()
-            sent_now = set()
-            for i, r in reps:
-                assert r is not None
-                t_rep, X, V_rep = r
-                now_rep[i] = (t_rep, V_rep)
-                j = int(leg[i])
-                while not done[i] and math.hypot(X[0] - wp[i, j, 0], X[1] - wp[i, j, 1]) \
-                        <= rad[i, j]:
-                    if j + 1 >= nwp[i]:
-                        done[i] = True
-                        status[i] = "completed"
-                        T[i] = t_rep
-                        stops[i] += 1
-                        send(i, np.zeros(2), tk, stop=True)
-                        send_mission(i)
-                    else:
-                        j += 1
-                leg[i] = j
-                if not done[i]:
-                    due.append((i, X))
-            if due:
-                idx = np.array([d[0] for d in due])
-                Xr = np.array([d[1] for d in due])
-                Xr[:, 0] -= wp[idx, leg[idx], 0]
-                Xr[:, 1] -= wp[idx, leg[idx], 1]
-                Un = np.asarray(law.mirror(Xr, u1max[idx], u2max[idx]), float)
-                forced = (leg_eval[idx] != leg[idx]) | (updates[idx] == 0)
-                if is_event:
-                    Wh = np.asarray(law.W(Xr, Uh[idx]), float)
-                    Wn = np.asarray(law.W(Xr, Un), float)
-                    fire = (Wh > alpha * Wn) if strict else (Wh >= alpha * Wn)
-                else:
-                    fire = np.ones(len(idx), bool)
-                for a, i in enumerate(idx):
-                    if forced[a]:
-                        leg_eval[i] = leg[i]
-                        goal_t[i].append(tk)
-                        goals[i].append(wp[i, leg[i]].copy())
-                        send_mission(int(i))
-                    if forced[a] or fire[a]:
-                        Uh[i] = Un[a]
-                        updates[i] += 1
-                        k_tx[i] = k
-                        sent_now.add(int(i))
-                        send(int(i), Uh[i], tk)
-            for i in range(n):
-                if done[i]:
-                    continue
-                seen = latest[i][0] if latest[i] is not None else 0.0  # type: ignore[index]
-                if tk - seen > lost_after:
-                    done[i] = True
-                    status[i] = "lost"
-                    T[i] = seen
-                elif tk >= tmax[i]:
-                    done[i] = True
-                    status[i] = "time_limit"
-                    T[i] = tk
-                    stops[i] += 1
-                    send(i, np.zeros(2), tk, stop=True)
+                    time.sleep(max(0.0, min(deadline - time.time(), 5e-4)))
+                    drain()
+            while inbox is not None:
+                waiting = np.array([i for i in range(n) if not dec.done[i]
+                                    and inbox[i].owed(k)], np.int64)
+                if waiting.size == 0 or time.time() >= deadline:
+                    break
+                time.sleep(max(0.0, min(deadline - time.time(), 5e-4)))
+                drain()
+            t_dec = time.time_ns()  # the tick's decision instant
+            late.append((t_dec * 1e-9 - (clock.epoch + tk / time_scale)) * 1e3)
+            if inbox is None:
+                ridx = np.flatnonzero(book.fresh & ~dec.done)
+                book.fresh[ridx] = False
+                r_t, r_X, r_V = book.t[ridx], book.X[ridx], book.V[ridx]
+            else:
+                got = [(i, r) for i in range(n) if not dec.done[i]
+                       and (r := inbox[i].take(k)) is not None]
+                ridx = np.array([g[0] for g in got], np.int64)
+                r_t = np.array([g[1][0] for g in got], float)
+                r_X = np.array([g[1][1] for g in got], float).reshape(-1, 3)
+                r_V = np.array([g[1][2] for g in got], float).reshape(-1, 2)
+            missed[waiting] += 1
+            fin = dec.reach(ridx, r_X, r_t)
+            send(fin, zeros[:fin.size], tk, t_dec, stop=True)
+            for i in fin.tolist():
+                send_mission(i)
+            new_leg, upd = dec.decide(ridx, r_X, k)
+            for i in new_leg.tolist():
+                goal_t[i].append(tk)
+                goals[i].append(wp[i, dec.leg[i]].copy())
+                send_mission(i)
+            send(upd, dec.Uh[upd], tk, t_dec)
+            sent_now = np.zeros(n, bool)
+            sent_now[upd] = True
+            repair = None
+            if models is not None and net.repair:
+                # the report shows the robot not holding the last command although it had
+                # time to arrive (lost, or the watchdog stopped it): the fleet's repair rule
+                repair = np.zeros(n, bool)
+                ok = ((dec.updates[ridx] > 0) & (dec.leg_eval[ridx] == dec.leg[ridx])
+                      & np.any(r_V != dec.Uh[ridx], axis=1)
+                      & (r_t >= dec.k_tx[ridx] * h + dmax - 1e-9))
+                repair[ridx[ok]] = True
+                repair &= ~sent_now
+            seen = np.where(np.isfinite(book.t), book.t, 0.0)
+            todo, kind = dec.upkeep(k, tk, seen, sent_now, repair)
+            # one message each, in robot order (stops, repairs and keepalives mixed): in
+            # runs of one kind
+            cut = np.flatnonzero(np.diff(kind)) + 1
+            for ids, kd in zip(np.split(todo, cut) if todo.size else [],
+                               kind[np.r_[0, cut]].tolist() if todo.size else [],
+                               strict=True):
+                send(ids, zeros[:ids.size] if kd == 0 else dec.Uh[ids], tk, t_dec,
+                     stop=kd == 0)
+                for i in ids.tolist() if kd == 0 else []:
                     send_mission(i)
-                elif (models is not None and net.repair and i in now_rep
-                      and i not in sent_now and updates[i] > 0 and leg_eval[i] == leg[i]
-                      and np.any(now_rep[i][1] != Uh[i])
-                      and now_rep[i][0] >= k_tx[i] * h + dmax - 1e-9):
-                    # the report shows the robot not holding the last command although it
-                    # had time to arrive (lost, or the watchdog stopped it): the fleet's
-                    # repair rule
-                    repairs[i] += 1
-                    k_tx[i] = k
-                    send(i, Uh[i], tk)
-                elif i not in sent_now and nka > 0 and updates[i] > 0 \
-                        and k - k_tx[i] >= nka:
-                    keepalives[i] += 1
-                    k_tx[i] = k
-                    send(i, Uh[i], tk)
-            if k % step == 0 or done.all():
+            if k % step == 0 or dec.done.all():
                 diag.append((tk, [(M.OK if s in ("running", "completed") else M.ERROR, s,
-                                   {"legs_done": int(leg[i]) + (s == "completed"),
+                                   {"legs_done": int(dec.leg[i]) + (s == "completed"),
                                     "waypoints": int(nwp[i]),
-                                    "messages": len(cmd_t[i])})
-                                  for i, s in enumerate(status)]))
+                                    "messages": int(n_sent[i])})
+                                  for i, s in enumerate(dec.status)]))
             k += 1
         wall = time.perf_counter() - wall0
+        cpu = (time.process_time() - cpu0[0], time.thread_time() - cpu0[1], k)
         if dline is not None:
             dline.close()
         session.put(control_key(run, "end"), b"1")
         time.sleep(0.2)  # the end message and the last reports on their way
         drain()
-        for s in subs:
-            s.undeclare()
+        for sb in subs:
+            sb.undeclare()
         for tok in tokens:
             tok.undeclare()
-        with lock:
-            tracks = [RobotTrack(
-                name=nm, t=np.asarray(odom_t[i]), X=np.asarray(odom_X[i]).reshape(-1, 3),
-                V=np.asarray(odom_V[i]).reshape(-1, 2), cmd_t=np.asarray(cmd_t[i]),
-                cmd_u=np.asarray(cmd_u[i]).reshape(-1, 2), goal_t=np.asarray(goal_t[i]),
-                goals=np.asarray(goals[i]).reshape(-1, 2),
-                status=[d[1][i] for d in diag]) for i, nm in enumerate(names)]
-            rl = np.asarray(rep_lat)
+        odom = book.per_robot()
+        cmds = _per_robot_commands(cmd_log, n)
+        tracks = [RobotTrack(
+            name=nm, t=odom[i][0], X=odom[i][1], V=odom[i][2], cmd_t=cmds[i][0],
+            cmd_u=cmds[i][1], goal_t=np.asarray(goal_t[i]),
+            goals=np.asarray(goals[i]).reshape(-1, 2),
+            status=[d[1][i] for d in diag]) for i, nm in enumerate(names)]
+        rl = np.concatenate(book.latency_ms) if book.latency_ms else np.zeros(0)
+        status = dec.status
         return LiveRun(
-            names=names, h=h, status=status, T=T, updates=updates, keepalives=keepalives,
-            stops=stops, missed_reports=missed, legs_done=np.where(
-                np.array(status) == "completed", nwp, leg), tracks=tracks,
+            names=names, h=h, status=status, T=dec.T, updates=dec.updates,
+            keepalives=dec.keepalives, stops=dec.stops, missed_reports=missed,
+            legs_done=np.where(np.array(status) == "completed", nwp, dec.leg), tracks=tracks,
             diag_t=np.array([d[0] for d in diag]), wall_time=wall,
             tick_lateness_ms=np.asarray(late), report_latency_ms=rl,
             extra={"trigger": trig.name, "time_scale": time_scale, "resumed_at": t_resume,
-                   "repairs": int(repairs.sum()), "lost_commands": int(lost_dn.sum())
+                   "repairs": int(dec.repairs.sum()), "lost_commands": int(lost_dn.sum())
                    if models is not None else None, "emulated": models is not None,
-                   "sent_log": sent_log, "reports": int(sum(len(v) for v in odom_t)),
+                   "sent_log": [(q0 + j, t) for q0, m, t in sent_log for j in range(m)],
+                   "reports": book.count,
+                   "cpu_s": cpu[0], "loop_cpu_s": cpu[1], "ticks": cpu[2],
                    "resumed_legs": [int(resumed[i]["leg"]) if i in resumed else None
                                     for i in range(n)] if resumed else None})
     finally:
         session.close()
 
+
+def _per_robot_commands(log: list[tuple[np.ndarray, float, np.ndarray]], n: int
+                        ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each robot's commands ``(t, U)`` in the order sent, from the tick log."""
+    if not log:
+        return [(np.zeros(0), np.zeros((0, 2)))] * n
+    idx = np.concatenate([e[0] for e in log])
+    t = np.concatenate([np.full(e[0].size, e[1]) for e in log])
+    U = np.concatenate([e[2] for e in log]).reshape(-1, 2)
+    o = np.argsort(idx, kind="stable")
+    cuts = np.searchsorted(idx[o], np.arange(1, n))
+    return list(zip(np.split(t[o], cuts), np.split(U[o], cuts), strict=True))
