@@ -141,14 +141,15 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         mpubs = [session.declare_publisher(topic_key(f"/{nm}/mission", M.MISSION, domain_id))
                  for nm in names]
 
-        def drain() -> None:
-            # the payloads only, per sample; decoded together (etnav.ros.ticks)
+        def drain() -> int:
+            """Book the reports that came; their number. The payloads only, per sample;
+            decoded together (etnav.ros.ticks)."""
             raws = []
             for sub in odom_subs:
                 while (smp := sub.try_recv()) is not None:
                     raws.append(smp.payload.to_bytes())
             if not raws:
-                return
+                return 0
             tw = time.time()  # (the arrival instant: this drain's)
             idx, t, X, V = decode_reports(raws, n)
             book.add(idx, t, X, V)
@@ -158,6 +159,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             if inbox is not None:
                 for a, i in enumerate(idx.tolist()):
                     inbox[i].add(round(t[a] / h), (t[a], X[a], V[a]))
+            return len(raws)
 
         tokens = declare_node(
             session, SUPERVISOR_NODE,
@@ -253,12 +255,11 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             clock.sleep_until(tk)
             drain()
             if inbox is None:
-                while True:
-                    waiting = np.flatnonzero(~dec.done & ~(book.t >= tk - 1e-9))
-                    if waiting.size == 0 or time.time() >= deadline:
-                        break
+                waiting = np.flatnonzero(~dec.done & ~(book.t >= tk - 1e-9))
+                while waiting.size and time.time() < deadline:
                     time.sleep(max(0.0, min(deadline - time.time(), 5e-4)))
-                    drain()
+                    if drain():  # (the robots still awaited, looked at only when some came)
+                        waiting = waiting[~(book.t[waiting] >= tk - 1e-9)]
             while inbox is not None:
                 waiting = np.array([i for i in range(n) if not dec.done[i]
                                     and inbox[i].owed(k)], np.int64)
