@@ -12,8 +12,8 @@ counter-based draws of ``(seed, stream, robot, tick, slot)``), placed on the fle
   measurement);
 * **observer**, in the supervisor, per robot (:func:`observe`): the estimate is kept at
   the tick of the newest measurement; a report of tick ``m`` first dead-reckons it from
-  there to ``m`` over each sample's pieces with the commands the supervisor held
-  (:data:`hist`, a ring per robot and tick), exactly as the single-robot engine does per
+  there to ``m`` over each sample's pieces with the commands the robot most plausibly
+  held (``hist``: :mod:`etnav.engine.fleet_belief`), as the single-robot engine does per
   tick, then fuses the measurement. The estimate the law sees is then carried from ``m``
   to the current tick (the report's age on the uplink) and over the input delay.
   With ``"none"`` the estimate is the newest measurement, and ``Network(predict=True)``
@@ -29,12 +29,12 @@ On a perfect network this is the single-robot staged loop, operation for operati
 ``tests/test_fleet_stages.py`` checks the fleet against :func:`etnav.simulate` bit for bit.
 
 ``stg = (rows, hist, sf, si, P, W, dl, cfg)``: ``rows`` (N, C) the stage rows
-(:data:`etnav.engine.stages.COLUMNS`), ``hist`` (N, NH, 2) the supervisor's held command
-after each tick, ``sf`` (N, :data:`NSTF`) and ``si`` (N, :data:`NSTI`) the per-robot
-float and int state below, ``P`` (N, 3, 3) the EKF covariance, ``W`` (N, 3, 3, 3) its
-scratch, ``dl`` (N, ND, 4) the delay line of ``(sample, offset, u1, u2)`` events (a FIFO
-ring), ``cfg`` int64 ``[G]``: the filter is kept at most ``G`` ticks behind the current one
-(every report that can still arrive is newer).
+(:data:`etnav.engine.stages.COLUMNS`), ``hist`` (N, NH, 2) the supervisor's command after
+each tick (before the observer's tick: the belief), ``sf`` (N, :data:`NSTF`), ``si`` (N,
+:data:`NSTI`) the per-robot state, ``P`` (N, 3, 3) the EKF covariance, ``W`` (N, 3, 3, 3)
+its scratch, ``dl`` (N, ND, 4) the delay line of ``(sample, offset, u1, u2)`` events (a
+FIFO ring), ``cfg`` int64 ``[G]``: the filter is at most ``G`` ticks behind (older reports
+cannot arrive).
 """
 
 from __future__ import annotations
@@ -44,6 +44,31 @@ import math
 import numba as nb
 
 from .arcs import arc_point, wrap
+from .fleet_belief import (
+    A1MAX,
+    A2MAX,
+    AANY,
+    AU1,
+    AU2,
+    DHEAD,
+    DLEN,
+    DU1,
+    DU2,
+    EC,
+    EE,
+    ES,
+    ETH,
+    EX,
+    EY,
+    OINIT,
+    OLEG,
+    OTICK,
+    believe,
+    command_noise,
+    correct,
+)
+from .fleet_belief import NSTF as NSTF
+from .fleet_belief import NSTI as NSTI
 from .fleet_network import _earliest
 from .fleet_state import (
     COMPLETED,
@@ -91,6 +116,7 @@ from .fleet_state import (
     RY,
     SC,
     SE,
+    SKLASTTX,
     SLEG,
     SS,
     STH,
@@ -124,15 +150,6 @@ from .stages import (
     predict_delay,
     sense,
 )
-
-# per-robot float state: the estimate (at the filter's tick), the applied command, the
-# largest applied |u1|, |u2|
-EX, EY, ETH, EC, ES, EE, AU1, AU2, A1MAX, A2MAX = range(10)
-NSTF = 10
-# per-robot int state: filter tick, its leg, initialised; delay line head and length;
-# a command has taken effect
-OTICK, OLEG, OINIT, DHEAD, DLEN, AANY = range(6)
-NSTI = 6
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
@@ -177,6 +194,7 @@ def keep_up(i, k, h, stg):
     target = k - cfg[0]
     if si[i, OTICK] >= target:
         return
+    believe(hist[i], sf[i], si[i], target, -1)
     x, y, th, c, s, e = sf[i, EX], sf[i, EY], sf[i, ETH], sf[i, EC], sf[i, ES], sf[i, EE]
     for j in range(si[i, OTICK] + 1, target + 1):
         x, y, th, c, s, e = reckon(r, hist[i], P[i], j, h, True, x, y, th, c, s, e)
@@ -204,6 +222,9 @@ def observe(i, k, t, h, wp, predict, stg, sp_f, sp_i):
     exact = (r[NXY] == 0.0 and r[NTH] == 0.0 and r[BX] == 0.0 and r[BY] == 0.0
              and r[BTH] == 0.0)
     zx, zy, zth, got = sense(r, m, sp_f[i, SX], sp_f[i, SY], sp_f[i, STH])
+    if obs != OBS_NONE:
+        believe(hi, sf[i], si[i], k, sp_i[i, SKLASTTX])
+        correct(hi, sf[i], si[i], m, k, sp_f[i, SU1R], sp_f[i, SU2R])
     x, y, th, c, s, e = sf[i, EX], sf[i, EY], sf[i, ETH], sf[i, EC], sf[i, ES], sf[i, EE]
     if si[i, OINIT] == 0:
         if not got:
@@ -224,8 +245,13 @@ def observe(i, k, t, h, wp, predict, stg, sp_f, sp_i):
             e = wrap(th - math.atan2(-y, -x))
             si[i, OLEG] = leg
         if obs != OBS_NONE:
+            du1, du2 = sf[i, DU1], sf[i, DU2]
             for j in range(si[i, OTICK] + 1, m + 1):
+                c0, s0 = c, s
                 x, y, th, c, s, e = reckon(r, hi, Pi, j, h, True, x, y, th, c, s, e)
+                if obs == OBS_EKF and (du1 != 0.0 or du2 != 0.0):
+                    # the report contradicts the belief: the command's change is unknown
+                    command_noise(Pi, c0, s0, du1, du2, h)
         if m > si[i, OTICK]:
             si[i, OTICK] = m
         ekf_now = obs == OBS_EKF
