@@ -1,0 +1,67 @@
+"""First-use (cold-cache) compile of several source trees, in turn, as JSON.
+
+For each source folder given, one after the other (so that the trees share the machine's
+load), a fresh process with an empty ``NUMBA_CACHE_DIR`` runs
+
+- ``simulate``: ``import etnav; etnav.simulate((2.0, 1.0, 0.5))`` (the single-robot
+  engine's default specialisation);
+- ``fleet``: ``python -m etnav fleet warehouse20 --json --no-compare``;
+
+and the wall seconds of the whole process are printed as one JSON object, with the ratio
+of each tree to the first. ``--rounds R`` repeats the whole sequence (medians).
+
+Usage::
+
+    python benchmarks/cold_compile.py src ../etnav-before/src ../etnav-0.1.1/src
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+SIM = "import etnav; etnav.simulate((2.0, 1.0, 0.5))"
+
+
+def _cold(src: str, argv: list[str]) -> float:
+    with tempfile.TemporaryDirectory(prefix="etnav-cold-") as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": os.path.abspath(src)}
+        t = time.perf_counter()
+        subprocess.run([sys.executable, *argv], env=env, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return time.perf_counter() - t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("src", nargs="+", help="source folders (holding etnav/)")
+    ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--only", choices=("simulate", "fleet", "both"), default="both")
+    a = ap.parse_args()
+    jobs = {"simulate": ["-c", SIM],
+            "fleet": ["-m", "etnav", "fleet", "warehouse20", "--json", "--no-compare"]}
+    if a.only != "both":
+        jobs = {a.only: jobs[a.only]}
+    times: dict[str, dict[str, list[float]]] = {s: {k: [] for k in jobs} for s in a.src}
+    load0 = os.getloadavg()
+    for _ in range(a.rounds):
+        for key, argv in jobs.items():
+            for src in a.src:
+                times[src][key].append(_cold(src, argv))
+    med = {s: {k: statistics.median(v) for k, v in d.items()} for s, d in times.items()}
+    first = a.src[0]
+    out = {"benchmark": "cold_compile", "rounds": a.rounds, "seconds": med,
+           "times": times,
+           "ratio_to_first": {s: {k: med[s][k] / med[first][k] for k in jobs} for s in a.src},
+           "loadavg_before": load0, "loadavg_after": os.getloadavg()}
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
