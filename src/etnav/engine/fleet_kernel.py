@@ -127,6 +127,7 @@ from .fleet_state import (
 )
 from .fleet_uplink import _send_report, _take_report
 from .jit import CACHE, borrowed
+from .kernel import BLOCKS_PER_THREAD
 from .step import book_send, decision
 
 
@@ -140,17 +141,17 @@ def _rec_velocity(rec_X, i, k, rs_f):
         rec_X[i, k, 4] = rs_f[i, RU2]
 
 
-def _robot_ticks(i, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind, k_start, k_end, h,
+def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind, k_start, k_end, h,
                  seed, dmap, u1max, u2max, tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti,
                  outages, rs_f, rs_i, inbox_f, inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f,
                  out_i, queue_f, queue_i, qstate, leg_f, leg_i, chan, sent, record, rec_X,
                  rec_flag, stg, sch):
-    """Ticks ``ka .. kb - 1`` of robot ``i`` (steps 1-4 of the module doc): the body of
-    :func:`advance`'s parallel loop as a real call, one per robot and chunk (or tick, with a
-    finite capacity). Typed and lowered once, outside the parallel passes, which on the
-    inlined body cost most of the first-use compile; the arrays are borrowed views
-    (:func:`etnav.engine.jit.borrowed`), so the helpers inlined here update no reference
-    count per tick."""
+    """Ticks ``ka .. kb - 1`` of robots ``i0 .. i1 - 1`` (steps 1-4 of the module doc): the
+    body of :func:`advance`'s parallel loop as a real call, one per block of robots and
+    chunk (or tick, with a finite capacity; a call per robot cost the fleet 10 %). Typed
+    and lowered once, outside the parallel passes, which on the inlined body cost most of
+    the first-use compile; the arrays are borrowed views (:func:`etnav.engine.jit.borrowed`),
+    so the helpers inlined here update no reference count per tick."""
     (lawp, dmap, u1max, u2max, tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti, outages,
      rs_f, rs_i, inbox_f, inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f,
      queue_i, qstate, leg_f, leg_i, chan, sent, rec_X, rec_flag) = (
@@ -170,175 +171,176 @@ def _robot_ticks(i, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind, k_s
     repair = neti[N_REPAIR]
     dmax = netf[D + L_DELAY] + netf[D + L_JIT] + (netf[D + L_REOD] if netf[D + L_REO] > 0.0
                                                   else 0.0)
-    # the robot's rows, once per chunk, not per tick (each view is a reference
-    # count update, atomic between threads)
-    lp_i = lawp[i]
-    tp_i = tparams[i]
-    ts_i = tstate[i]
-    for k in range(ka, kb):
-        t = k * h
-        kd = k - k_start
-        out_i[i, M_ROBOT] = MSG_NONE
-        sent[i, kd] = 0
-        if rs_i[i, RRETIRED] == 1:
+    for i in range(i0, i1):
+        # the robot's rows, once per chunk, not per tick (each view is a reference
+        # count update, atomic between threads)
+        lp_i = lawp[i]
+        tp_i = tparams[i]
+        ts_i = tstate[i]
+        for k in range(ka, kb):
+            t = k * h
+            kd = k - k_start
+            out_i[i, M_ROBOT] = MSG_NONE
+            sent[i, kd] = 0
+            if rs_i[i, RRETIRED] == 1:
+                if record:
+                    lg = rs_i[i, RLEG]
+                    rec_X[i, k, 0] = rs_f[i, RX] + wp[i, lg, 0]
+                    rec_X[i, k, 1] = rs_f[i, RY] + wp[i, lg, 1]
+                    rec_X[i, k, 2] = rs_f[i, RTH]
+                    _rec_velocity(rec_X, i, k, rs_f)
+                    rec_flag[i, k] = FLAG_RETIRED
+                continue
+            # 1. robot moves over the previous sample
+            if k > 0 and rs_i[i, RSTATUS] == RUNNING:
+                if stg is None:
+                    _advance_robot(i, (k - 1) * h, h, wp, rad, pthru, nwp, u1max[i],
+                                   u2max[i], netf, discard, rs_f, rs_i, inbox_f, inbox_i,
+                                   inbox_n, leg_f)
+                else:  # through the actuator (etnav.engine.fleet_stages)
+                    advance_robot_staged(i, k - 1, (k - 1) * h, h, wp, rad, pthru, nwp,
+                                         netf, discard, rs_f, rs_i, inbox_f, inbox_i,
+                                         inbox_n, leg_f, stg)
+            st = rs_i[i, RSTATUS]
+            if st == RUNNING and k >= kmax[i]:
+                st = TIME_LIMIT
+                rs_i[i, RSTATUS] = TIME_LIMIT
+                rs_f[i, RT] = t
+                if rs_i[i, RWDSTOP] == 1:
+                    rs_f[i, RWDTIME] += t - rs_f[i, RWDSINCE]
+                    rs_i[i, RWDSTOP] = 0
+            flag = 0
             if record:
                 lg = rs_i[i, RLEG]
                 rec_X[i, k, 0] = rs_f[i, RX] + wp[i, lg, 0]
                 rec_X[i, k, 1] = rs_f[i, RY] + wp[i, lg, 1]
                 rec_X[i, k, 2] = rs_f[i, RTH]
                 _rec_velocity(rec_X, i, k, rs_f)
-                rec_flag[i, k] = FLAG_RETIRED
-            continue
-        # 1. robot moves over the previous sample
-        if k > 0 and rs_i[i, RSTATUS] == RUNNING:
-            if stg is None:
-                _advance_robot(i, (k - 1) * h, h, wp, rad, pthru, nwp, u1max[i],
-                               u2max[i], netf, discard, rs_f, rs_i, inbox_f, inbox_i,
-                               inbox_n, leg_f)
-            else:  # through the actuator (etnav.engine.fleet_stages)
-                advance_robot_staged(i, k - 1, (k - 1) * h, h, wp, rad, pthru, nwp,
-                                     netf, discard, rs_f, rs_i, inbox_f, inbox_i,
-                                     inbox_n, leg_f, stg)
-        st = rs_i[i, RSTATUS]
-        if st == RUNNING and k >= kmax[i]:
-            st = TIME_LIMIT
-            rs_i[i, RSTATUS] = TIME_LIMIT
-            rs_f[i, RT] = t
-            if rs_i[i, RWDSTOP] == 1:
-                rs_f[i, RWDTIME] += t - rs_f[i, RWDSINCE]
-                rs_i[i, RWDSTOP] = 0
-        flag = 0
-        if record:
-            lg = rs_i[i, RLEG]
-            rec_X[i, k, 0] = rs_f[i, RX] + wp[i, lg, 0]
-            rec_X[i, k, 1] = rs_f[i, RY] + wp[i, lg, 1]
-            rec_X[i, k, 2] = rs_f[i, RTH]
-            _rec_velocity(rec_X, i, k, rs_f)
-        if st == TIME_LIMIT or (st != RUNNING and k >= kmax[i]):
-            rs_i[i, RRETIRED] = 1
-            rs_i[i, RLASTK] = k
+            if st == TIME_LIMIT or (st != RUNNING and k >= kmax[i]):
+                rs_i[i, RRETIRED] = 1
+                rs_i[i, RLASTK] = k
+                if record:
+                    rec_flag[i, k] = FLAG_RETIRED
+                continue
+            # 2. uplink: the state report of t_k
+            # (a draw the network does not use is its neutral value, see _pick)
+            uge, dge, ul, uj, ur = _tick_draws(seed, dmap, i, k)
+            rs_i[i, RGEUP] = _ge_step(rs_i[i, RGEUP], uge, k, netf[U + L_PGB],
+                                      netf[U + L_PBG], netf[U + L_BAD])
+            rs_i[i, RGEDN] = _ge_step(rs_i[i, RGEDN], dge, k, netf[D + L_PGB],
+                                      netf[D + L_PBG], netf[D + L_BAD])
+            _send_report(i, k, t, st == COMPLETED, ul, uj, ur, netf, outages, rs_f, rs_i,
+                         rep_f, rep_i)
+            # 3. supervisor: newest report that has arrived
+            if stg is not None:
+                keep_up(i, k, h, stg)
+            _take_report(i, t, rep_f, rep_i, sp_f, sp_i)
+            if sp_i[i, SDONE] == 1:
+                rs_i[i, RRETIRED] = 1
+                rs_i[i, RLASTK] = k
+                if record:
+                    rec_flag[i, k] = FLAG_RETIRED
+                continue
+            kind = MSG_NONE
+            fresh_rep = False
+            if sp_i[i, SHAS] == 1 and sp_i[i, SNEW] == 1:
+                sp_i[i, SNEW] = 0
+                fresh_rep = True
+                ok = True
+                if stg is None:
+                    x = sp_f[i, SX]
+                    y = sp_f[i, SY]
+                    th = sp_f[i, STH]
+                    if predict == 1 and t > sp_f[i, STREP]:
+                        tau = t - sp_f[i, STREP]
+                        x, y, _, _ = arc_point(x, y, sp_f[i, SC], sp_f[i, SS], sp_f[i, SU1R],
+                                               sp_f[i, SU2R], tau)
+                        th = wrap(th + sp_f[i, SU2R] * tau)
+                        c = math.cos(th)
+                        s = math.sin(th)
+                        e = wrap(th - math.atan2(-y, -x))
+                    else:
+                        # the robot's own cos, sin and heading error: same bits as computing
+                        # them here from (x, y, th)
+                        c = sp_f[i, SC]
+                        s = sp_f[i, SS]
+                        e = sp_f[i, SE]
+                else:  # sensor and observer (etnav.engine.fleet_stages)
+                    ok, x, y, th, c, s, e = observe(i, k, t, h, wp, predict, stg,
+                                                    sp_f, sp_i)
+                if ok:
+                    r2 = x * x + y * y
+                    leg = sp_i[i, SLEG]
+                    forced = sp_i[i, SLEGEVAL] != leg
+                    if forced:
+                        sp_i[i, SLEGEVAL] = leg
+                        if sch is not None:  # the leg's gains (engine.fleet_schedule)
+                            schedule_leg(i, leg, x, y, e, u1max[i], u2max[i], lp_i, tp_i,
+                                         sch)
+                    send, u1n, u2n, xo, yo, tho = decision(
+                        law_u, law_w, law_id, lp_i, decide, decide_kind, tp_i, ts_i,
+                        forced, t, sp_f[i, STLAST], x, y, th, c, s, e, r2,
+                        u1max[i], u2max[i], sp_f[i, SU1H], sp_f[i, SU2H], sp_f[i, SXL],
+                        sp_f[i, SYL], sp_f[i, STHL],
+                    )
+                    if send:
+                        nup, t_first, t_last, miet = book_send(
+                            t, sp_i[i, SNUP], sp_f[i, STFIRST], sp_f[i, STLAST], sp_f[i, SMIET])
+                        sp_i[i, SNUP] = nup
+                        sp_f[i, STFIRST] = t_first
+                        sp_f[i, STLAST] = t_last
+                        sp_f[i, SMIET] = miet
+                        sp_f[i, SU1H] = u1n
+                        sp_f[i, SU2H] = u2n
+                        sp_f[i, SXL] = xo
+                        sp_f[i, SYL] = yo
+                        sp_f[i, STHL] = tho
+                        sp_i[i, SSEQ] += 1
+                        leg_i[i, leg, LUPD] += 1
+                        kind = MSG_COMMAND
+            # repair: the report shows the robot not holding the last command although
+            # that command had time to arrive (lost, or the watchdog stopped it)
+            if (kind == MSG_NONE and repair == 1 and fresh_rep and sp_i[i, SNUP] > 0
+                    and sp_i[i, SLEG] == sp_i[i, SLEGEVAL]
+                    and (sp_f[i, SU1R] != sp_f[i, SU1H] or sp_f[i, SU2R] != sp_f[i, SU2H])
+                    and sp_f[i, STREP] >= sp_i[i, SKLASTTX] * h + dmax):
+                kind = MSG_REPAIR
+                sp_i[i, SNREP] += 1
+                leg_i[i, sp_i[i, SLEGEVAL], LREP] += 1
+            if (kind == MSG_NONE and nka > 0 and sp_i[i, SNUP] > 0
+                    and k - sp_i[i, SKLASTTX] >= nka):
+                kind = MSG_KEEPALIVE
+                sp_i[i, SNKA] += 1
+                leg_i[i, sp_i[i, SLEGEVAL], LKA] += 1
+            if kind != MSG_NONE:
+                flag |= FLAG_SENT
+                sent[i, kd] = 1
+                sp_i[i, SKLASTTX] = k
+                out_f[i, M_U1] = sp_f[i, SU1H]
+                out_f[i, M_U2] = sp_f[i, SU2H]
+                _message_draws(seed, dmap, i, k, out_f)
+                out_i[i, M_ROBOT] = i
+                out_i[i, M_SEQ] = sp_i[i, SSEQ]
+                out_i[i, M_LEG] = sp_i[i, SLEGEVAL]
+                out_i[i, M_KIND] = kind
+                if record and rec_X.shape[2] >= 7:
+                    rec_X[i, k, 5] = out_f[i, M_U1]
+                    rec_X[i, k, 6] = out_f[i, M_U2]
+                # 4. downlink with unlimited capacity: straight into the robot's inbox
+                if cap == 0:
+                    _transmit(i, t, out_f[i], out_i[i], netf, outages, rs_i, inbox_f, inbox_i,
+                              inbox_n)
+            if stg is not None:  # the command the supervisor holds after tick k
+                hq = stg[1]
+                hq[i, k % hq.shape[1], 0] = sp_f[i, SU1H]
+                hq[i, k % hq.shape[1], 1] = sp_f[i, SU2H]
             if record:
-                rec_flag[i, k] = FLAG_RETIRED
-            continue
-        # 2. uplink: the state report of t_k
-        # (a draw the network does not use is its neutral value, see _pick)
-        uge, dge, ul, uj, ur = _tick_draws(seed, dmap, i, k)
-        rs_i[i, RGEUP] = _ge_step(rs_i[i, RGEUP], uge, k, netf[U + L_PGB],
-                                  netf[U + L_PBG], netf[U + L_BAD])
-        rs_i[i, RGEDN] = _ge_step(rs_i[i, RGEDN], dge, k, netf[D + L_PGB],
-                                  netf[D + L_PBG], netf[D + L_BAD])
-        _send_report(i, k, t, st == COMPLETED, ul, uj, ur, netf, outages, rs_f, rs_i,
-                     rep_f, rep_i)
-        # 3. supervisor: newest report that has arrived
-        if stg is not None:
-            keep_up(i, k, h, stg)
-        _take_report(i, t, rep_f, rep_i, sp_f, sp_i)
-        if sp_i[i, SDONE] == 1:
-            rs_i[i, RRETIRED] = 1
-            rs_i[i, RLASTK] = k
-            if record:
-                rec_flag[i, k] = FLAG_RETIRED
-            continue
-        kind = MSG_NONE
-        fresh_rep = False
-        if sp_i[i, SHAS] == 1 and sp_i[i, SNEW] == 1:
-            sp_i[i, SNEW] = 0
-            fresh_rep = True
-            ok = True
-            if stg is None:
-                x = sp_f[i, SX]
-                y = sp_f[i, SY]
-                th = sp_f[i, STH]
-                if predict == 1 and t > sp_f[i, STREP]:
-                    tau = t - sp_f[i, STREP]
-                    x, y, _, _ = arc_point(x, y, sp_f[i, SC], sp_f[i, SS], sp_f[i, SU1R],
-                                           sp_f[i, SU2R], tau)
-                    th = wrap(th + sp_f[i, SU2R] * tau)
-                    c = math.cos(th)
-                    s = math.sin(th)
-                    e = wrap(th - math.atan2(-y, -x))
-                else:
-                    # the robot's own cos, sin and heading error: same bits as computing
-                    # them here from (x, y, th)
-                    c = sp_f[i, SC]
-                    s = sp_f[i, SS]
-                    e = sp_f[i, SE]
-            else:  # sensor and observer (etnav.engine.fleet_stages)
-                ok, x, y, th, c, s, e = observe(i, k, t, h, wp, predict, stg,
-                                                sp_f, sp_i)
-            if ok:
-                r2 = x * x + y * y
-                leg = sp_i[i, SLEG]
-                forced = sp_i[i, SLEGEVAL] != leg
-                if forced:
-                    sp_i[i, SLEGEVAL] = leg
-                    if sch is not None:  # the leg's gains (engine.fleet_schedule)
-                        schedule_leg(i, leg, x, y, e, u1max[i], u2max[i], lp_i, tp_i,
-                                     sch)
-                send, u1n, u2n, xo, yo, tho = decision(
-                    law_u, law_w, law_id, lp_i, decide, decide_kind, tp_i, ts_i,
-                    forced, t, sp_f[i, STLAST], x, y, th, c, s, e, r2,
-                    u1max[i], u2max[i], sp_f[i, SU1H], sp_f[i, SU2H], sp_f[i, SXL],
-                    sp_f[i, SYL], sp_f[i, STHL],
-                )
-                if send:
-                    nup, t_first, t_last, miet = book_send(
-                        t, sp_i[i, SNUP], sp_f[i, STFIRST], sp_f[i, STLAST], sp_f[i, SMIET])
-                    sp_i[i, SNUP] = nup
-                    sp_f[i, STFIRST] = t_first
-                    sp_f[i, STLAST] = t_last
-                    sp_f[i, SMIET] = miet
-                    sp_f[i, SU1H] = u1n
-                    sp_f[i, SU2H] = u2n
-                    sp_f[i, SXL] = xo
-                    sp_f[i, SYL] = yo
-                    sp_f[i, STHL] = tho
-                    sp_i[i, SSEQ] += 1
-                    leg_i[i, leg, LUPD] += 1
-                    kind = MSG_COMMAND
-        # repair: the report shows the robot not holding the last command although
-        # that command had time to arrive (lost, or the watchdog stopped it)
-        if (kind == MSG_NONE and repair == 1 and fresh_rep and sp_i[i, SNUP] > 0
-                and sp_i[i, SLEG] == sp_i[i, SLEGEVAL]
-                and (sp_f[i, SU1R] != sp_f[i, SU1H] or sp_f[i, SU2R] != sp_f[i, SU2H])
-                and sp_f[i, STREP] >= sp_i[i, SKLASTTX] * h + dmax):
-            kind = MSG_REPAIR
-            sp_i[i, SNREP] += 1
-            leg_i[i, sp_i[i, SLEGEVAL], LREP] += 1
-        if (kind == MSG_NONE and nka > 0 and sp_i[i, SNUP] > 0
-                and k - sp_i[i, SKLASTTX] >= nka):
-            kind = MSG_KEEPALIVE
-            sp_i[i, SNKA] += 1
-            leg_i[i, sp_i[i, SLEGEVAL], LKA] += 1
-        if kind != MSG_NONE:
-            flag |= FLAG_SENT
-            sent[i, kd] = 1
-            sp_i[i, SKLASTTX] = k
-            out_f[i, M_U1] = sp_f[i, SU1H]
-            out_f[i, M_U2] = sp_f[i, SU2H]
-            _message_draws(seed, dmap, i, k, out_f)
-            out_i[i, M_ROBOT] = i
-            out_i[i, M_SEQ] = sp_i[i, SSEQ]
-            out_i[i, M_LEG] = sp_i[i, SLEGEVAL]
-            out_i[i, M_KIND] = kind
-            if record and rec_X.shape[2] >= 7:
-                rec_X[i, k, 5] = out_f[i, M_U1]
-                rec_X[i, k, 6] = out_f[i, M_U2]
-            # 4. downlink with unlimited capacity: straight into the robot's inbox
-            if cap == 0:
-                _transmit(i, t, out_f[i], out_i[i], netf, outages, rs_i, inbox_f, inbox_i,
-                          inbox_n)
-        if stg is not None:  # the command the supervisor holds after tick k
-            hq = stg[1]
-            hq[i, k % hq.shape[1], 0] = sp_f[i, SU1H]
-            hq[i, k % hq.shape[1], 1] = sp_f[i, SU2H]
-        if record:
-            if rs_i[i, RWDSTOP] == 1:
-                flag |= FLAG_WATCHDOG
-            rec_flag[i, k] = flag
+                if rs_i[i, RWDSTOP] == 1:
+                    flag |= FLAG_WATCHDOG
+                rec_flag[i, k] = flag
 
 
-robot_ticks = nb.njit(cache=CACHE, nogil=True, error_model="numpy")(_robot_ticks)
+robot_ticks = nb.njit(cache=CACHE, nogil=True, error_model="numpy", forceinline=True)(_robot_ticks)
 robot_ticks_uncached = nb.njit(nogil=True, error_model="numpy")(_robot_ticks)
 
 
@@ -379,16 +381,20 @@ def _advance(
     # unlimited capacity: robots are independent, one robot per thread for the whole
     # chunk (no barrier per tick); otherwise one tick at a time, then the channel
     nouter = 1 if cap == 0 else k_end - k_start
+    # blocks of robots, BLOCKS_PER_THREAD per thread (the threads' static shares)
+    nblk = min(n, nb.get_num_threads() * BLOCKS_PER_THREAD)
+    bsz = (n + nblk - 1) // nblk if n > 0 else 1
     for kk in range(nouter):
         ka = k_start if cap == 0 else k_start + kk
         kb = k_end if cap == 0 else ka + 1
-        for i in nb.prange(n):
+        for b in nb.prange(nblk):
             # int64, not the parallel loop's uint64 index: one specialisation of the body
-            robot_ticks(np.int64(i), ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind,
-                        k_start, k_end, h, seed, dmap, u1max, u2max, tparams, tstate, kmax, wp,
-                        rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f, inbox_i,
-                        inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i, qstate,
-                        leg_f, leg_i, chan, sent, record, rec_X, rec_flag, stg, sch)
+            i0 = np.int64(b) * bsz
+            robot_ticks(i0, min(i0 + bsz, n), ka, kb, law_u, law_w, law_id, lawp, decide,
+                        decide_kind, k_start, k_end, h, seed, dmap, u1max, u2max, tparams, tstate,
+                        kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
+                        inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i,
+                        qstate, leg_f, leg_i, chan, sent, record, rec_X, rec_flag, stg, sch)
         for k in range(ka, kb):
             # channel accounting and, with a finite capacity, admission (serial, deterministic)
             channel_tick(k, k - k_start, k * h, cap, policy, qlim, sent, out_f, out_i, queue_f,

@@ -124,9 +124,6 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
     the rest of it, so :func:`run_batch` spreads blocks over threads itself."""
     # the stages' scratch: allocated once per block, reset per run, and passed to the
     # per-tick helpers as borrowed views (see jit.borrowed); alive until the loop ends
-    hist_own = np.zeros((n_hist if sp is not None else 1, 2))
-    P_own = np.zeros((3, 3))
-    Wk_own = np.empty((3, 3, 3))
     for j in range(lo, hi):
         i = order[j]
         x = X0[i, 0]
@@ -164,11 +161,15 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
         s = math.sin(th)
         if sp is not None:
             sp_i = borrowed(sp[i])
-            hist_own[:] = 0.0
-            P_own[:] = 0.0
-            hist = borrowed(hist_own)
-            P = borrowed(P_own)
-            Wk = borrowed(Wk_own)
+            # the run's scratch, passed to the per-tick helpers as borrowed views (see
+            # jit.borrowed); the owners are written once more after the run's loop, which
+            # keeps them alive until then
+            hist_o = np.zeros((n_hist, 2))
+            P_o = np.zeros((3, 3))
+            Wk_o = np.empty((3, 3, 3))
+            hist = borrowed(hist_o)
+            P = borrowed(P_o)
+            Wk = borrowed(Wk_o)
             obs_kind = int(sp_i[OBS])
             exact = (sp_i[NXY] == 0.0 and sp_i[NTH] == 0.0 and sp_i[BX] == 0.0
                      and sp_i[BY] == 0.0 and sp_i[BTH] == 0.0)
@@ -354,12 +355,11 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
         if sp is not None:
             u_app[i, 0] = a1max
             u_app[i, 1] = a2max
+            hist_o[0, 0] = P_o[0, 0] = Wk_o[0, 0, 0] = 0.0  # owners alive up to here
         if record:
             rec_X[i, k, 0] = x
             rec_X[i, k, 1] = y
             rec_X[i, k, 2] = th
-    # the borrowed views' owners are used (kept alive) up to here
-    Wk_own[0, 0, 0] = P_own[0, 0] + hist_own[0, 0]
 
 
 run_range = nb.njit(cache=CACHE, nogil=True, error_model="numpy")(_run_range)
