@@ -127,7 +127,6 @@ from .fleet_state import (
 )
 from .fleet_uplink import _send_report, _take_report
 from .jit import CACHE, borrowed
-from .kernel import BLOCKS_PER_THREAD
 from .step import book_send, decision
 
 
@@ -340,6 +339,9 @@ def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind
                 rec_flag[i, k] = flag
 
 
+#: Blocks of robots per parallel loop: enough for any thread count's static shares.
+ROBOT_BLOCKS = 64
+
 robot_ticks = nb.njit(cache=CACHE, nogil=True, error_model="numpy", forceinline=True)(_robot_ticks)
 robot_ticks_uncached = nb.njit(nogil=True, error_model="numpy")(_robot_ticks)
 
@@ -381,8 +383,9 @@ def _advance(
     # unlimited capacity: robots are independent, one robot per thread for the whole
     # chunk (no barrier per tick); otherwise one tick at a time, then the channel
     nouter = 1 if cap == 0 else k_end - k_start
-    # blocks of robots, BLOCKS_PER_THREAD per thread (the threads' static shares)
-    nblk = min(n, nb.get_num_threads() * BLOCKS_PER_THREAD)
+    # blocks of robots (results do not depend on them; not from get_num_threads(),
+    # which would keep Numba from caching this function)
+    nblk = min(n, ROBOT_BLOCKS)
     bsz = (n + nblk - 1) // nblk if n > 0 else 1
     for kk in range(nouter):
         ka = k_start if cap == 0 else k_start + kk
