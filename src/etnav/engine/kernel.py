@@ -122,8 +122,6 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
     to the ``eps`` circle, its time limit or a stall). A plain compiled loop, not a
     ``prange``: Numba's parallel passes over this body cost more first-use compile than
     the rest of it, so :func:`run_batch` spreads blocks over threads itself."""
-    # the stages' scratch: allocated once per block, reset per run, and passed to the
-    # per-tick helpers as borrowed views (see jit.borrowed); alive until the loop ends
     for j in range(lo, hi):
         i = order[j]
         x = X0[i, 0]

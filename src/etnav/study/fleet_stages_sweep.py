@@ -61,7 +61,6 @@ import dataclasses
 import hashlib
 import itertools
 import json
-import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,8 +75,8 @@ from ..fleet.network import Network
 from ..fleet.scenario import Scenario
 from ..stages import MAX_SEED, OBSERVERS, Actuator, Observer, Sensor, check_seed
 from ..triggers.base import SampledTrigger
-from .robustness import _canon, _load, _network, _params
-from .stages_sweep import _axis, t_interval
+from .robustness import _canon, _network, _params, append_row, open_rows
+from .stages_sweep import _axis, _num, t_interval
 
 __all__ = ["AXES", "METRICS", "ROW_FORMAT", "STAGE_AXES", "FleetSweepSettings", "cell_key",
            "fleet_stage_sweep", "run_cell"]
@@ -325,10 +324,6 @@ def rep_values(summary: Mapping[str, Any]) -> dict[str, float]:
             **{m: num(summary[m]) for m in METRICS if m != "completed_fraction"}}
 
 
-def _num(v: float) -> float | None:
-    return float(v) if np.isfinite(v) else None
-
-
 def run_cell(scenario: Scenario, settings: FleetSweepSettings, label: str,
              trigger: SampledTrigger, observer: Observer, axes: Mapping[str, Any]
              ) -> dict[str, Any]:
@@ -357,13 +352,6 @@ def run_cell(scenario: Scenario, settings: FleetSweepSettings, label: str,
         row.update({m: _num(mean), f"{m}_lo": _num(lo), f"{m}_hi": _num(hi), f"{m}_n": n,
                     f"{m}_values": [_num(x) for x in xs]})
     return row
-
-
-def _append(path: Path, row: Mapping[str, Any]) -> None:
-    with path.open("a") as fh:
-        fh.write(json.dumps(row) + "\n")
-        fh.flush()
-        os.fsync(fh.fileno())
 
 
 def fleet_stage_sweep(scenario: Scenario, settings: FleetSweepSettings | None = None, *,
@@ -408,20 +396,13 @@ def fleet_stage_sweep(scenario: Scenario, settings: FleetSweepSettings | None = 
         raise ValidationError("settings", settings, "a FleetSweepSettings")
     # every cell's key (hence its network and stages) is built before the first runs
     cells = [(c, cell_key(scenario, settings, *c[1:])) for c in settings.cells(scenario)]
-    path = Path(out) if out is not None else None
-    done: dict[str, dict[str, Any]] = {}
-    if path is not None:
-        if path.exists():
-            done = _load(path)
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
+    path, done = open_rows(out)
     rows = []
     for j, (cell, key) in enumerate(cells):
         if key not in done:
             row = {**run_cell(scenario, settings, *cell), "key": key}
             done[key] = row
-            if path is not None:
-                _append(path, row)
+            append_row(path, row)
         rows.append({**done[key], "scenario": scenario.name})
         if progress is not None:
             progress(j + 1, len(cells))

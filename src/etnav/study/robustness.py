@@ -26,7 +26,7 @@ import hashlib
 import json
 import os
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -138,7 +138,7 @@ def _load(path: Path) -> dict[str, dict[str, Any]]:
                                       "one JSON object per line (delete the line or the "
                                       "file to recompute)", where=str(path)) from None
                 warnings.warn(f"{path}: line {no} is incomplete (an interrupted write); "
-                              "dropped, its cell is recomputed", stacklevel=3)
+                              "dropped, its cell is recomputed", stacklevel=4)
                 with path.open("r+b") as fh:
                     fh.truncate(good_end)
                 break
@@ -150,6 +150,30 @@ def _load(path: Path) -> dict[str, dict[str, Any]]:
             with path.open("ab") as fh:
                 fh.write(b"\n")
     return done
+
+
+def open_rows(out: str | Path | None) -> tuple[Path | None, dict[str, dict[str, Any]]]:
+    """The resumable JSON-lines file ``out`` of a sweep and its finished rows by key
+    (:func:`_load`); a new file's folder is created, and without ``out`` the rows are
+    kept in memory only: ``(None, {})``."""
+    if out is None:
+        return None, {}
+    path = Path(out)
+    if path.exists():
+        return path, _load(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path, {}
+
+
+def append_row(path: Path | None, row: Mapping[str, Any]) -> None:
+    """Append one finished row to the sweep's file (flushed and fsynced, so an interrupt
+    loses at most the row being written); nothing without a file."""
+    if path is None:
+        return
+    with path.open("a") as fh:
+        fh.write(json.dumps(row) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def robustness_sweep(
@@ -216,13 +240,7 @@ def robustness_sweep(
                 net = _network(scenario.network, lo, d, mb)
                 key = cell_key(scenario, trig, net, loss=lo, delay=d, mean_burst=mb)
                 cells.append((trig, lo, d, net, key))
-    path = Path(out) if out is not None else None
-    done: dict[str, dict[str, Any]] = {}
-    if path is not None:
-        if path.exists():
-            done = _load(path)
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
+    path, done = open_rows(out)
     rows = []
     for j, (trig, lo, d, net, key) in enumerate(cells):
         if key not in done:
@@ -231,11 +249,7 @@ def robustness_sweep(
                    "loss": lo, "delay": d, "mean_burst": mb, **{k: s[k] for k in _KEYS},
                    "key": key}
             done[key] = row
-            if path is not None:
-                with path.open("a") as fh:
-                    fh.write(json.dumps(row) + "\n")
-                    fh.flush()
-                    os.fsync(fh.fileno())
+            append_row(path, row)
         rows.append({**done[key], "scenario": scenario.name})
         if progress is not None:
             progress(j + 1, len(cells))

@@ -50,7 +50,6 @@ import hashlib
 import itertools
 import json
 import math
-import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,7 +65,7 @@ from ..model.limits import Limits
 from ..simulate import initial_pose, simulate
 from ..stages import Actuator, Sensor, check_seed
 from .methods import Method
-from .robustness import _canon, _load
+from .robustness import _canon, append_row, open_rows
 
 __all__ = ["AXES", "DEFAULT_HEADINGS_DEG", "METRICS", "ROW_FORMAT", "Method",
            "StageSweepSettings", "cell_key", "run_cell", "stage_sweep"]
@@ -390,23 +389,13 @@ def stage_sweep(settings: StageSweepSettings, *, out: str | Path | None = None,
     if not isinstance(settings, StageSweepSettings):
         raise ValidationError("settings", settings, "a StageSweepSettings")
     cells = [(c, cell_key(settings, *c)) for c in settings.cells()]
-    path = Path(out) if out is not None else None
-    done: dict[str, dict[str, Any]] = {}
-    if path is not None:
-        if path.exists():
-            done = _load(path)
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
+    path, done = open_rows(out)
     rows = []
     for j, ((method, stages, d), key) in enumerate(cells):
         if key not in done:
             row = {**run_cell(settings, method, stages, d), "key": key}
             done[key] = row
-            if path is not None:
-                with path.open("a") as fh:
-                    fh.write(json.dumps(row) + "\n")
-                    fh.flush()
-                    os.fsync(fh.fileno())
+            append_row(path, row)
         rows.append(done[key])
         if progress is not None:
             progress(j + 1, len(cells))
