@@ -2,7 +2,7 @@
 "Stages").
 
 - ``philox_block_ns``, ``three_normals_ns``: one Philox4x64-10 block of the stages'
-  stream, and the sensor's three normal deviates (one block, two Box-Muller pairs), as
+  stream, and the sensor's three normal deviates (one block, three ziggurat deviates), as
   :func:`etnav.engine.stages.sense` draws them;
 - ``observation_trig_ns``: the ``cos``, ``sin`` and wrapped ``atan2`` of a noisy
   observation (the stage-free engine carries these from sample to sample);
@@ -32,7 +32,7 @@ import baselines as B
 
 import etnav
 from etnav.engine.arcs import wrap
-from etnav.engine.rng import SENSOR, block, normal2, uniform
+from etnav.engine.rng import SENSOR, block, normal, uniform
 from etnav.stages import Sensor
 
 
@@ -49,10 +49,10 @@ def _blocks(n: int) -> float:
 def _normals(n: int) -> float:
     acc = 0.0
     for k in range(n):
-        w0, w1, w2, w3 = block(np.int64(7), SENSOR, np.int64(3), k, 0)
-        a, b = normal2(w0, w1)
-        c, _ = normal2(w2, w3)
-        acc += a + b + c
+        w0, w1, w2, _ = block(np.int64(7), SENSOR, np.int64(3), k, 0)
+        acc += (normal(w0, np.int64(7), SENSOR, np.int64(3), k, 0)
+                + normal(w1, np.int64(7), SENSOR, np.int64(3), k, 1)
+                + normal(w2, np.int64(7), SENSOR, np.int64(3), k, 2))
     return acc
 
 

@@ -91,7 +91,9 @@ def test_ekf_error_under_downlink_loss(loss, reference, monkeypatch):
     ref_err, ref_nees = reference
     res, err, nees = _run("ekf", _links(loss), 2024, monkeypatch)
     assert res.lost_down.sum() > 0  # commands were lost: the robot held other ones
-    assert err.mean() <= 2.0 * ref_err, (err.mean(), ref_err)
+    # at 20 % loss this ratio is 1.5-2.1 over seeds 2024-2027 (with two versions of the
+    # sensor's normal draws); the defect it guards against gave about 27x (0.23 m)
+    assert err.mean() <= 2.5 * ref_err, (err.mean(), ref_err)
     # consistent: the mean NEES of a 2-d Gaussian error is 2
     assert nees.mean() <= 3.0 * 2.0, nees.mean()
     assert ref_nees <= 3.0 * 2.0

@@ -375,7 +375,9 @@ def test_noise_makes_the_event_trigger_send_more_in_a_fleet() -> None:
     for m in ("messages", "updates"):
         clean, noisy = (np.array(df.loc[("event/none", v), f"{m}_values"]) for v in (0.0, 0.1))
         assert (noisy > clean).all(), m
-        assert df.loc[("event/none", 0.1), f"{m}_lo"] > df.loc[("event/none", 0.0), f"{m}_hi"]
+        # repetition r of both cells runs on seed + r: a paired test (the cells' own
+        # unpaired 95 % intervals at 3 repetitions are too wide to be the check)
+        assert ss.ttest_rel(noisy, clean, alternative="greater").pvalue < 0.05, m
     per = [df.loc[("periodic/none", v), "messages_per_robot_s"] for v in (0.0, 0.1)]
     assert per[1] == pytest.approx(per[0], rel=0.05)
     assert not math.isnan(df.loc[("event/none", 0.1), "time_s_lo"])

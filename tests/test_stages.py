@@ -48,13 +48,12 @@ def test_philox_blocks_equal_numpys_philox_bit_for_bit(ctr, k0, k1) -> None:
     assert [int(v) for v in mine] == [int(v) for v in ref]
 
 
-def test_uniforms_and_normals_have_their_distributions() -> None:
-    w = np.random.Philox(key=7).random_raw(40_000).reshape(-1, 2)
-    u = np.array([rng.uniform(np.uint64(a)) for a in w[:, 0]])
+def test_uniforms_have_their_distribution() -> None:
+    # (the normal deviates: tests/test_rng_normal.py)
+    w = np.random.Philox(key=7).random_raw(20_000)
+    u = np.array([rng.uniform(np.uint64(a)) for a in w])
     assert u.min() > 0.0 and u.max() <= 1.0
     assert ss.kstest(u, "uniform").pvalue > ALPHA
-    z = np.array([rng.normal2(np.uint64(a), np.uint64(b)) for a, b in w]).ravel()
-    assert ss.kstest(z, "norm").pvalue > ALPHA
 
 
 # ------------------------------------------------------------------ identity and seeds

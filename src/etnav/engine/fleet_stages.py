@@ -28,13 +28,12 @@ counter-based draws of ``(seed, stream, robot, tick, slot)``), placed on the fle
 On a perfect network this is the single-robot staged loop, operation for operation:
 ``tests/test_fleet_stages.py`` checks the fleet against :func:`etnav.simulate` bit for bit.
 
-``stg = (rows, hist, sf, si, P, W, dl, cfg)``: ``rows`` (N, C) the stage rows
+``stg = (rows, hist, sf, si, P, dl, cfg)``: ``rows`` (N, C) the stage rows
 (:data:`etnav.engine.stages.COLUMNS`), ``hist`` (N, NH, 2) the supervisor's command after
 each tick (before the observer's tick: the belief), ``sf`` (N, :data:`NSTF`), ``si`` (N,
-:data:`NSTI`) the per-robot state, ``P`` (N, 3, 3) the EKF covariance, ``W`` (N, 3, 3, 3)
-its scratch, ``dl`` (N, ND, 4) the delay line of ``(sample, offset, u1, u2)`` events (a
-FIFO ring), ``cfg`` int64 ``[G]``: the filter is at most ``G`` ticks behind (older reports
-cannot arrive).
+:data:`NSTI`) the per-robot state, ``P`` (N, 3, 3) the EKF covariance, ``dl`` (N, ND, 4)
+the delay line of ``(sample, offset, u1, u2)`` events (a FIFO ring), ``cfg`` int64
+``[G]``: the filter is at most ``G`` ticks behind (older reports cannot arrive).
 """
 
 from __future__ import annotations
@@ -148,6 +147,7 @@ from .stages import (
     ekf_update,
     held_at,
     predict_delay,
+    reframe,
     sense,
 )
 
@@ -187,7 +187,7 @@ def keep_up(i, k, h, stg):
     sf = stg[2]
     si = stg[3]
     P = stg[4]
-    cfg = stg[7]
+    cfg = stg[6]
     r = rows[i]
     if si[i, OINIT] == 0 or int(r[OBS]) == OBS_NONE:
         return
@@ -212,7 +212,6 @@ def observe(i, k, t, h, wp, predict, stg, sp_f, sp_i):
     sf = stg[2]
     si = stg[3]
     P = stg[4]
-    W = stg[5]
     r = rows[i]
     hi = hist[i]
     Pi = P[i]
@@ -257,18 +256,16 @@ def observe(i, k, t, h, wp, predict, stg, sp_f, sp_i):
         ekf_now = obs == OBS_EKF
     if got:
         if ekf_now:
-            x, y, th = ekf_update(r, Pi, W[i], x, y, th, zx, zy, zth)
-            c = math.cos(th)
-            s = math.sin(th)
-            e = wrap(th - math.atan2(-y, -x))
+            nx, ny, nth = ekf_update(r, Pi, x, y, th, zx, zy, zth)
+            c, s, e = reframe(x, y, th, c, s, e, nx, ny, nth)
+            x, y, th = nx, ny, nth
         elif exact:  # the true state, with the robot's carried values
             x, y, th, c, s, e = (sp_f[i, SX], sp_f[i, SY], sp_f[i, STH], sp_f[i, SC],
                                  sp_f[i, SS], sp_f[i, SE])
         else:
+            c, s, e = reframe(sp_f[i, SX], sp_f[i, SY], sp_f[i, STH], sp_f[i, SC],
+                              sp_f[i, SS], sp_f[i, SE], zx, zy, zth)
             x, y, th = zx, zy, zth
-            c = math.cos(th)
-            s = math.sin(th)
-            e = wrap(th - math.atan2(-y, -x))
     sf[i, EX], sf[i, EY], sf[i, ETH], sf[i, EC], sf[i, ES], sf[i, EE] = x, y, th, c, s, e
     if obs != OBS_NONE:
         # the report's age on the uplink, then the input delay (nominal commands)
@@ -316,7 +313,7 @@ def advance_robot_staged(i, m, t0, h, wp, rad, pthru, nwp, netf, discard, rs_f, 
     rows = stg[0]
     sf = stg[2]
     si = stg[3]
-    dl = stg[6]
+    dl = stg[5]
     r = rows[i]
     x = rs_f[i, RX]
     y = rs_f[i, RY]

@@ -62,6 +62,7 @@ from .stages import (
     ekf_update,
     held_at,
     predict_delay,
+    reframe,
     sense,
 )
 from .step import (
@@ -164,10 +165,8 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
             # keeps them alive until then
             hist_o = np.zeros((n_hist, 2))
             P_o = np.zeros((3, 3))
-            Wk_o = np.empty((3, 3, 3))
             hist = borrowed(hist_o)
             P = borrowed(P_o)
-            Wk = borrowed(Wk_o)
             obs_kind = int(sp_i[OBS])
             exact = (sp_i[NXY] == 0.0 and sp_i[NTH] == 0.0 and sp_i[BX] == 0.0
                      and sp_i[BY] == 0.0 and sp_i[BTH] == 0.0)
@@ -214,17 +213,14 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
                                     ex, ey, eth, ec, es, ee, pu1, pu2, L)
                     if got:
                         if obs_kind == OBS_EKF and k > 0:
-                            ex, ey, eth = ekf_update(sp_i, P, Wk, ex, ey, eth, zx, zy, zth)
-                            ec = math.cos(eth)
-                            es = math.sin(eth)
-                            ee = wrap(eth - math.atan2(-ey, -ex))
+                            nx, ny, nth = ekf_update(sp_i, P, ex, ey, eth, zx, zy, zth)
+                            ec, es, ee = reframe(ex, ey, eth, ec, es, ee, nx, ny, nth)
+                            ex, ey, eth = nx, ny, nth
                         elif exact:  # the true state, with the engine's carried values
                             ex, ey, eth, ec, es, ee = x, y, th, c, s, e
                         else:
+                            ec, es, ee = reframe(x, y, th, c, s, e, zx, zy, zth)
                             ex, ey, eth = zx, zy, zth
-                            ec = math.cos(eth)
-                            es = math.sin(eth)
-                            ee = wrap(eth - math.atan2(-ey, -ex))
                     ox, oy, oth, oc, os_, oe = ex, ey, eth, ec, es, ee
                     if delayed and obs_kind != OBS_NONE:
                         ox, oy, oth, oc, os_, oe = predict_delay(sp_i, hist, k, hi_, ox, oy,
@@ -353,7 +349,7 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
         if sp is not None:
             u_app[i, 0] = a1max
             u_app[i, 1] = a2max
-            hist_o[0, 0] = P_o[0, 0] = Wk_o[0, 0, 0] = 0.0  # owners alive up to here
+            hist_o[0, 0] = P_o[0, 0] = 0.0  # owners alive up to here
         if record:
             rec_X[i, k, 0] = x
             rec_X[i, k, 1] = y

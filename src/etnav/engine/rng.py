@@ -8,6 +8,14 @@ any tick without a pre-drawn array. The block function is Philox4x64 with 10 rou
 same bit generator as :class:`numpy.random.Philox`: ``tests/test_rng.py`` checks the
 compiled blocks against NumPy's bit for bit.
 
+Normal deviates come from one 64-bit word each by the 256-layer ziggurat of Marsaglia
+and Tsang ("The ziggurat method for generating random variables", J. Stat. Softw. 5(8),
+2000) in the form of NumPy's ``standard_normal`` (52-bit magnitude, 8-bit layer, one
+sign bit); its tables are those of :func:`ziggurat_tables`. About 99 % of words give
+their deviate with a multiply and a compare; the rest (the wedges and the tail) draw
+further words from blocks of their own (:func:`normal`). It replaced Box-Muller, whose
+``log``, ``sqrt``, ``cos`` and ``sin`` were most of a noisy sensor's cost per tick.
+
 Layout: counter ``(tick, robot, slot, stream)``, key ``(seed, KEY1)``; one block gives
 four 64-bit words. :data:`SENSOR`, :data:`ACTUATOR` and :data:`NETWORK` are the streams of
 the stages (:mod:`etnav.stages`) and of the fleet's network.
@@ -22,10 +30,12 @@ import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
+from numpy.typing import NDArray
 
 from .jit import CACHE
 
-__all__ = ["ACTUATOR", "KEY1", "NETWORK", "SENSOR", "normal2", "philox", "uniform"]
+__all__ = ["ACTUATOR", "KEY1", "NETWORK", "SENSOR", "normal", "philox", "uniform",
+           "ziggurat_tables"]
 
 _M0 = np.uint64(0xD2E7470EE14C6C93)
 _M1 = np.uint64(0xCA5A826395121157)
@@ -91,9 +101,97 @@ def uniform(w):
     return float((w >> _S11) + _ONE) * (1.0 / 9007199254740992.0)
 
 
+def ziggurat_tables() -> tuple[NDArray[np.uint64], NDArray[np.float64], NDArray[np.float64]]:
+    """The 256-layer ziggurat of the standard normal, ``(ki, wi, fi)``, by Marsaglia and
+    Tsang's recurrence with the 52-bit scaling of NumPy's tables: layer ``i`` accepts a
+    52-bit magnitude ``m`` outright when ``m < ki[i]``, its deviate is ``m wi[i]``, and
+    ``fi[i]`` is the density ``exp(-x^2 / 2)`` at its edge. Layer 0 is the base strip
+    with the tail beyond :data:`ZIG_R`."""
+    m1 = 2.0**52
+    dn = tn = ZIG_R
+    q = ZIG_V / math.exp(-0.5 * dn * dn)
+    ki = np.zeros(256, np.uint64)
+    wi = np.zeros(256)
+    fi = np.zeros(256)
+    ki[0] = np.uint64((dn / q) * m1)
+    wi[0] = q / m1
+    wi[255] = dn / m1
+    fi[0] = 1.0
+    fi[255] = math.exp(-0.5 * dn * dn)
+    for i in range(254, 0, -1):
+        dn = math.sqrt(-2.0 * math.log(ZIG_V / dn + math.exp(-0.5 * dn * dn)))
+        ki[i + 1] = np.uint64((dn / tn) * m1)
+        tn = dn
+        fi[i] = math.exp(-0.5 * dn * dn)
+        wi[i] = dn / m1
+    return ki, wi, fi
+
+
+#: Start of the ziggurat's tail and the area of each of its 256 layers.
+ZIG_R = 3.6541528853610088
+ZIG_V = 0.004928673233974655
+_KI, _WI, _FI = ziggurat_tables()
+_MASK52 = np.uint64(0x000FFFFFFFFFFFFF)
+_FF = np.uint64(0xFF)
+_S8 = np.uint64(8)
+_S9 = np.uint64(9)
+#: First fallback slot: normal ``j``'s further words come from blocks at slot
+#: ``(j + 1) * FALLBACK + b``, ``b = 0, 1, ...`` (the stages use slots 0 and 1).
+FALLBACK = 1 << 32
+
+
 @nb.njit(cache=CACHE, nogil=True, inline="always")
-def normal2(w0, w1):
-    """Two independent standard normal deviates from two uint64 words (Box-Muller)."""
-    r = math.sqrt(-2.0 * math.log(uniform(w0)))
-    a = 2.0 * math.pi * uniform(w1)
-    return r * math.cos(a), r * math.sin(a)
+def normal(w, seed, stream, robot, tick, j):
+    """The standard normal deviate of the word ``w`` (uint64), the ``j``-th of block
+    ``(seed, stream, robot, tick)``: the ziggurat's fast path inlined, the rest
+    (:func:`_normal_rest`, about 1 % of words) a call."""
+    idx = w & _FF
+    rabs = (w >> _S9) & _MASK52
+    x = float(rabs) * _WI[idx]
+    if (w >> _S8) & _ONE:
+        x = -x
+    if rabs < _KI[idx]:
+        return x
+    return _normal_rest(w, seed, stream, robot, tick, j)
+
+
+@nb.njit(cache=CACHE, nogil=True)
+def _normal_rest(w, seed, stream, robot, tick, j):
+    """The ziggurat past its fast path, as NumPy's ``random_standard_normal`` goes on;
+    its further words are normal ``j``'s own (:func:`_word`)."""
+    n = 0
+    while True:
+        idx = w & _FF
+        rabs = (w >> _S9) & _MASK52
+        x = float(rabs) * _WI[idx]
+        if (w >> _S8) & _ONE:
+            x = -x
+        if rabs < _KI[idx]:
+            return x
+        if idx == 0:  # the tail beyond ZIG_R: Marsaglia's exponential rejection
+            while True:
+                xx = -math.log1p(-_unit(_word(seed, stream, robot, tick, j, n))) / ZIG_R
+                yy = -math.log1p(-_unit(_word(seed, stream, robot, tick, j, n + 1)))
+                n += 2
+                if yy + yy > xx * xx:
+                    return -(ZIG_R + xx) if (rabs >> _S8) & _ONE else ZIG_R + xx
+        u = _unit(_word(seed, stream, robot, tick, j, n))
+        n += 1
+        if (_FI[idx - 1] - _FI[idx]) * u + _FI[idx] < math.exp(-0.5 * x * x):
+            return x
+        w = _word(seed, stream, robot, tick, j, n)  # rejected: a whole new try
+        n += 1
+
+
+@nb.njit(cache=CACHE, nogil=True)
+def _word(seed, stream, robot, tick, j, n):
+    """Word ``n`` of normal ``j``'s further words: word ``n % 4`` of the block at slot
+    ``(j + 1) FALLBACK + n // 4`` (recomputed per word: this path is rare)."""
+    b = block(seed, stream, robot, tick, (j + 1) * FALLBACK + n // 4)
+    return b[n % 4]
+
+
+@nb.njit(cache=CACHE, nogil=True, inline="always")
+def _unit(w):
+    """A float64 in [0, 1) from the top 53 bits of ``w`` (NumPy's ``next_double``)."""
+    return float(w >> _S11) * (1.0 / 9007199254740992.0)

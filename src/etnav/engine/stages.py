@@ -10,7 +10,8 @@ Per tick ``t_k = k h``:
 
 * **sensor**: ``z = X(t_k) + bias + noise`` (Gaussian, per axis), or no measurement (a
   dropout, probability ``p_drop``; never at ``k = 0``). Draws are counter-based
-  (:mod:`etnav.engine.rng`, stream ``SENSOR``, slot 0 noise, slot 1 dropout).
+  (:mod:`etnav.engine.rng`, stream ``SENSOR``, slot 0 noise (three words, ziggurat
+  normals), slot 1 dropout).
 * **observer**: the estimate the law and the trigger see. ``none``: the latest
   measurement. ``predictor``: the latest measurement, dead-reckoned on the exact arc with
   the commands the robot applies (the supervisor knows them) to the current tick when
@@ -30,7 +31,9 @@ applied command ``u`` (slip and disturbance unknown to it) on the exact arc, Jac
 piece's displacement), process noise from a velocity error held over the piece,
 ``Q = L^2 G diag(q_v^2, q_w^2) G^T`` with ``G = [[cos, 0], [sin, 0], [0, 1]]`` at the start;
 measurement ``z = X + v``, ``R = diag(n_xy^2, n_xy^2, n_theta^2)`` (floored at 1e-12),
-heading innovation wrapped, Joseph-form update; ``X_0 = z_0``, ``P_0 = R``.
+heading innovation wrapped; the update as three scalar ones in turn (``x``, ``y``,
+``theta``: with ``H = I`` and a diagonal ``R`` the same posterior as the joint update),
+each ``P <- P - P_i P_i^T / (P_ii + r_i)``; ``X_0 = z_0``, ``P_0 = R``.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ import numpy as np
 from .arcs import atan_small, sincos_small, wrap, wrap_fast
 from .heading import SMALL_ANGLE
 from .jit import CACHE
-from .rng import ACTUATOR, SENSOR, block, normal2, uniform
+from .rng import ACTUATOR, SENSOR, block, normal, uniform
 
 #: Columns of a run's stage row, in order (declared once; see :func:`etnav.stages.stage_matrix`).
 COLUMNS = ("noise_xy", "noise_theta", "bias_x", "bias_y", "bias_theta", "p_drop",
@@ -55,6 +58,7 @@ COLUMNS = ("noise_xy", "noise_theta", "bias_x", "bias_y", "bias_theta", "p_drop"
 OBS_NONE = 0
 OBS_PREDICTOR = 1
 OBS_EKF = 2
+
 #: Floor of the measurement variances (a noise-free sensor still gives a finite gain).
 R_FLOOR = 1e-12
 
@@ -69,9 +73,10 @@ def sense(sp, k, x, y, th):
     zy = y + sp[BY]
     zth = th + sp[BTH]
     if sp[NXY] > 0.0 or sp[NTH] > 0.0:
-        w0, w1, w2, w3 = block(seed, SENSOR, robot, k, 0)
-        n0, n1 = normal2(w0, w1)
-        n2, _ = normal2(w2, w3)
+        w0, w1, w2, _ = block(seed, SENSOR, robot, k, 0)
+        n0 = normal(w0, seed, SENSOR, robot, k, 0)
+        n1 = normal(w1, seed, SENSOR, robot, k, 1)
+        n2 = normal(w2, seed, SENSOR, robot, k, 2)
         zx += sp[NXY] * n0
         zy += sp[NXY] * n1
         zth += sp[NTH] * n2
@@ -136,6 +141,23 @@ def arc_pose(x, y, th, c, s, e0, u1, u2, tau):
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def reframe(x0, y0, th0, c0, s0, e0, x, y, th):
+    """``(cos theta, sin theta, e)`` of the pose ``(x, y, theta)`` from those of a nearby
+    pose ``(x0, y0, theta0)`` (``c0, s0, e0``): rotated by the heading's change and the
+    bearing's (short series, as :func:`arc_pose` does over an arc) when both are small,
+    as a measurement or a filter's correction is, and by ``math`` otherwise. The libm
+    ``cos``, ``sin`` and ``atan2`` were a fifth of a noisy sensor's cost per tick."""
+    d = th - th0  # both wrapped: beyond SMALL_ANGLE (also across +-pi) libm takes over
+    crs = x0 * y - y0 * x
+    dot = x0 * x + y0 * y
+    if abs(d) <= SMALL_ANGLE and dot > 0.0 and abs(crs) <= SMALL_ANGLE * dot:
+        sd, cd = sincos_small(d)
+        return (c0 * cd - s0 * sd, s0 * cd + c0 * sd,
+                wrap_fast(e0 + d - atan_small(crs / dot)))
+    return math.cos(th), math.sin(th), wrap(th - math.atan2(-y, -x))
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def applied(sp, u1, u2, d1, d2):
     """The velocities the robot applies for the command ``(u1, u2)``."""
     return sp[SL1] * u1 + d1, sp[SL2] * u2 + d2
@@ -189,50 +211,44 @@ def ekf_predict(sp, P, x, y, th, c, s, e, u1, u2, L):
     return xe, ye, the, ce, se, ee
 
 
-# a real call: large, and inlined it would multiply the compile time
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def _scalar_update(P, i, v, r):
+    """One scalar measurement ``z_i = X_i + noise`` (variance ``r``, innovation ``v``):
+    returns the state correction ``K v`` and updates ``P <- P - P_i P_i^T / (P_ii + r)``
+    on its upper triangle, mirrored (so it stays symmetric)."""
+    g = 1.0 / (P[i, i] + r)
+    p0 = P[0, i]
+    p1 = P[1, i]
+    p2 = P[2, i]
+    k0 = p0 * g
+    k1 = p1 * g
+    k2 = p2 * g
+    P[0, 0] -= k0 * p0
+    P[0, 1] = P[1, 0] = P[0, 1] - k0 * p1
+    P[0, 2] = P[2, 0] = P[0, 2] - k0 * p2
+    P[1, 1] -= k1 * p1
+    P[1, 2] = P[2, 1] = P[1, 2] - k1 * p2
+    P[2, 2] -= k2 * p2
+    return k0 * v, k1 * v, k2 * v
+
+
+# a real call: inlined it would add to the staged engine's compile time
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def ekf_update(sp, P, W, x, y, th, zx, zy, zth):
-    """EKF measurement update with ``z`` (``H = I``, Joseph form); ``P`` (3, 3) in place,
-    ``W`` a (3, 3, 3) scratch array. Returns the corrected ``(x, y, theta)``."""
+def ekf_update(sp, P, x, y, th, zx, zy, zth):
+    """EKF measurement update with ``z`` (``H = I``); ``P`` (3, 3) in place. Returns the
+    corrected ``(x, y, theta)``. With ``H = I`` and a diagonal ``R`` the joint update
+    equals three scalar ones in turn (``x``, ``y``, then ``theta``, whose innovation is
+    wrapped), each with one division and no matrix inverse: a third of the joint
+    update's arithmetic, which was a tenth of a tick."""
     r0 = max(sp[NXY] * sp[NXY], R_FLOOR)
     r2 = max(sp[NTH] * sp[NTH], R_FLOOR)
-    # S = P + R and its inverse (symmetric 3x3, by cofactors)
-    a = P[0, 0] + r0
-    b = P[0, 1]
-    cc = P[0, 2]
-    d = P[1, 1] + r0
-    f = P[1, 2]
-    g = P[2, 2] + r2
-    A00 = d * g - f * f
-    A01 = cc * f - b * g
-    A02 = b * f - cc * d
-    det = a * A00 + b * A01 + cc * A02
-    Si = W[0]
-    Si[0, 0] = A00 / det
-    Si[0, 1] = Si[1, 0] = A01 / det
-    Si[0, 2] = Si[2, 0] = A02 / det
-    Si[1, 1] = (a * g - cc * cc) / det
-    Si[1, 2] = Si[2, 1] = (b * cc - a * f) / det
-    Si[2, 2] = (a * d - b * b) / det
-    K = W[1]
-    for r in range(3):
-        for q in range(3):
-            K[r, q] = P[r, 0] * Si[0, q] + P[r, 1] * Si[1, q] + P[r, 2] * Si[2, q]
-    v0 = zx - x
-    v1 = zy - y
-    v2 = wrap(zth - th)
-    x += K[0, 0] * v0 + K[0, 1] * v1 + K[0, 2] * v2
-    y += K[1, 0] * v0 + K[1, 1] * v1 + K[1, 2] * v2
-    th = wrap(th + K[2, 0] * v0 + K[2, 1] * v1 + K[2, 2] * v2)
-    # Joseph form P <- (I - K) P (I - K)^T + K R K^T: T = (I - K) P first
-    T = W[2]
-    for r in range(3):
-        for q in range(3):
-            T[r, q] = P[r, q] - (K[r, 0] * P[0, q] + K[r, 1] * P[1, q] + K[r, 2] * P[2, q])
-    for r in range(3):
-        for q in range(r, 3):
-            v = (T[r, q] - (T[r, 0] * K[q, 0] + T[r, 1] * K[q, 1] + T[r, 2] * K[q, 2])
-                 + K[r, 0] * K[q, 0] * r0 + K[r, 1] * K[q, 1] * r0 + K[r, 2] * K[q, 2] * r2)
-            P[r, q] = v
-            P[q, r] = v
-    return x, y, th
+    d0, d1, d2 = _scalar_update(P, 0, zx - x, r0)
+    x += d0
+    y += d1
+    th += d2
+    d0, d1, d2 = _scalar_update(P, 1, zy - y, r0)
+    x += d0
+    y += d1
+    th += d2
+    d0, d1, d2 = _scalar_update(P, 2, wrap(zth - th), r2)
+    return x + d0, y + d1, wrap(th + d2)

@@ -349,7 +349,7 @@ def _stage_arrays(stages: tuple[Sensor, Actuator, Observer, int], h: float, n: i
     # at most inbox_len + 2 events (arrivals, the watchdog) per sample live a + 2 samples
     nd = (a + 2) * (inbox_len + 2)
     return (rows, np.zeros((n, n_hist + g + 3, 2)), np.zeros((n, FS.NSTF)),
-            np.zeros((n, FS.NSTI), np.int64), np.zeros((n, 3, 3)), np.zeros((n, 3, 3, 3)),
+            np.zeros((n, FS.NSTI), np.int64), np.zeros((n, 3, 3)),
             np.zeros((n, nd, 4)), np.array([g], np.int64))
 
 
