@@ -23,29 +23,10 @@ from matplotlib.ticker import NullFormatter, ScalarFormatter
 
 from .._validate import check_choice
 from ..errors import ValidationError
+from .labels import AXIS_LABELS, FLEET_AXIS_LABELS, FLEET_METRIC_LABELS, METRIC_LABELS
 
 __all__ = ["AXIS_LABELS", "FLEET_AXIS_LABELS", "FLEET_METRIC_LABELS", "METRIC_LABELS",
            "plot_fleet_stage_sweep", "plot_stage_sweep"]
-
-#: x-axis label of each stage axis, with its unit.
-AXIS_LABELS = {
-    "noise_xy": "position noise std noise_xy (m)",
-    "noise_theta": "heading noise std noise_theta (rad)",
-    "p_drop": "dropout probability p_drop",
-    "delay": "input delay tau (s)",
-    "disturbance": "disturbance bound d1 on u1 (m/s)",
-    "slip": "slip factor s1 on u1",
-}
-#: y-axis label of each metric, with its unit.
-METRIC_LABELS = {
-    "converged": "converged fraction",
-    "T": "time to the eps circle T (s)",
-    "m_s": "speed indicator m_s",
-    "m_d": "distance indicator m_d",
-    "m_h": "heading indicator m_h",
-    "messages_per_s": "messages per second (1/s)",
-}
-
 
 def _x(values: Any) -> np.ndarray:
     """The axis values as numbers; a pair (disturbance, slip) is drawn at its u1 value."""
@@ -152,26 +133,6 @@ def plot_stage_sweep(df: Any, axis: str, *, metrics: Sequence[str] = ("converged
     fig.suptitle(head, fontsize=11)
     fig.tight_layout(rect=(0, 0.06 + 0.01 * (len(methods) // 4), 1, 1))
     return fig
-
-
-#: x-axis label of each axis of the fleet study (:mod:`etnav.study.fleet_stages_sweep`);
-#: there ``delay`` is the network's and ``tau`` the input delay.
-FLEET_AXIS_LABELS = {
-    "loss": "loss rate (bursty, both links)",
-    "delay": "network delay, each way (s)",
-    **{k: v for k, v in AXIS_LABELS.items() if k != "delay"},
-    "tau": "input delay tau (s)",
-}
-#: y-axis label of each metric of the fleet study, with its unit.
-FLEET_METRIC_LABELS = {
-    "completed_fraction": "missions completed (fraction)",
-    "time_s": "fleet completion time (s)",
-    "mean_mission_s": "mean mission time (s)",
-    "messages": "messages (commands sent)",
-    "updates": "trigger updates (commands)",
-    "messages_per_robot_s": "messages per robot per second (1/s)",
-    "watchdog_stops": "watchdog stops",
-}
 
 
 def _key(v: Any) -> Any:

@@ -1,8 +1,10 @@
 """The report page of an output folder: ``etnav report DIR``.
 
 * :mod:`etnav.report.read`: which command wrote the folder, its tables (each cell
-  traced to its file), settings, manifest and the rerun command.
-* :mod:`etnav.report.figures`: the interactive Plotly figures of each kind of folder.
+  traced to its file), settings, manifest and the rerun command
+  (:mod:`etnav.report.read_stages`: the robustness studies over the stages).
+* :mod:`etnav.report.figures`: the interactive Plotly figures of each kind of folder
+  (:mod:`etnav.report.figures_stages`: those of the studies over the stages).
 * :mod:`etnav.report.html`: the self-contained page (plotly.js and the data embedded).
 """
 
@@ -15,7 +17,8 @@ __all__ = ["make_report"]
 
 def make_report(folder: str | Path, out: str | Path | None = None) -> Path:
     """Write the report page of an output folder of ``etnav reproduce``, ``compare``,
-    ``fleet --out`` or ``robustness --out``.
+    ``fleet --out`` or ``robustness --out`` (any of its three studies, or several in one
+    folder).
 
     Parameters
     ----------

@@ -9,6 +9,7 @@ does not (a headless browser, a remote desktop).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -16,13 +17,11 @@ import pandas as pd
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
+from . import figures_stages
+from ._plotly import _COLORS, Fig, _hover, _layout
 from .read import Folder
 
 __all__ = ["FRAMES", "TRAIL_S", "figures"]
-
-#: ``(title, caption, figure)``; the figure a ``go.Figure`` or its dict (the animation:
-#: frames as plain dicts, written without validation).
-Fig = tuple[str, str, "go.Figure | dict[str, Any]"]
 
 #: Frames of the fleet animation at most (evenly spaced ticks).
 FRAMES = 120
@@ -33,25 +32,6 @@ TRAIL_S = 3.0
 MIN_SPAN = 0.25
 #: Robots drawn with trails in the animation at most (more make the page heavy).
 TRAIL_ROBOTS = 100
-_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2",
-           "#7f7f7f", "#bcbd22", "#17becf")
-
-
-def _hover(df: pd.DataFrame, cols: list[str]) -> tuple[np.ndarray, str]:
-    """``customdata`` and a ``hovertemplate`` that list ``cols`` of each row."""
-    cols = [c for c in cols if c in df.columns]
-    lines = []
-    for i, c in enumerate(cols):
-        num = pd.api.types.is_float_dtype(df[c])
-        lines.append(f"{c} = %{{customdata[{i}]{':.4g' if num else ''}}}")
-    return df[cols].to_numpy(dtype=object), "<br>".join(lines) + "<extra></extra>"
-
-
-def _layout(fig: go.Figure, title: str, height: int, **kw: Any) -> go.Figure:
-    fig.update_layout(title={"text": title, "font": {"size": 15}}, height=height,
-                      template="plotly_white", margin={"l": 70, "r": 30, "t": 80, "b": 60},
-                      hovermode="closest", **kw)
-    return fig
 
 
 def _figure1(f: Folder) -> Fig | None:
@@ -393,19 +373,27 @@ def _fleet_robots(f: Folder) -> Fig | None:
     return ("Robots", "One point per robot and trigger; hover for the robot's numbers.", fig)
 
 
-_BY_KIND = {
+_BY_KIND: dict[str, tuple[Callable[[Folder], Fig | list[Fig] | None], ...]] = {
     "reproduce": (_table1_vs_paper, _figure1, _pareto),
     "fleet": (_fleet_animation, _fleet_paths, _fleet_robots),
     "robustness": (_robustness,),
+    "robustness_stages": (figures_stages.fleet_stages,),
+    "robustness_single": (figures_stages.single,),
     "compare": (_compare,),
 }
 
 
 def figures(folder: Folder) -> list[Fig]:
-    """The figures of ``folder``, in page order: ``[(title, caption, Figure)]``."""
-    out = []
-    for fn in _BY_KIND[folder.kind]:
-        got = fn(folder)
-        if got is not None:
-            out.append(got)
+    """The figures of ``folder``, in page order: ``[(title, caption, Figure)]``; those
+    of each study it holds (:attr:`Folder.studies`), titled by the study where there
+    are several."""
+    out: list[Fig] = []
+    studies = folder.studies or ((folder.kind, folder.name),)
+    for kind, label in studies:
+        for fn in _BY_KIND[kind]:
+            got = fn(folder)
+            for title, caption, fig in [] if got is None else \
+                    got if isinstance(got, list) else [got]:
+                out.append((f"{label}: {title}" if len(studies) > 1 else title, caption,
+                            fig))
     return out

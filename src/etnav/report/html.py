@@ -15,6 +15,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from .read import Folder, Table
@@ -35,8 +36,20 @@ nav a{margin-right:14px}code{background:#f1f1f1;padding:1px 4px}
 """
 
 
+def _plain_value(v: Any) -> Any:
+    """A NumPy scalar or array as Python's (an array, as a parquet list cell: a list)."""
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return v.item() if hasattr(v, "item") else v
+
+
 def _cell(v: Any) -> tuple[str, str, bool]:
-    """``(shown text, exact value, is text)`` of a cell."""
+    """``(shown text, exact value, is text)`` of a cell; a list (a (u1, u2) pair of the
+    studies over the stages) shows ``[0.05, 0.1]``, its exact value the JSON list."""
+    if isinstance(v, list | tuple):
+        items = [float(x) for x in v]
+        return ("[" + ", ".join(f"{x:.4g}" for x in items) + "]",
+                json.dumps([x if math.isfinite(x) else None for x in items]), True)
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "–", "NaN", False
     if isinstance(v, bool):
@@ -59,8 +72,7 @@ def _table(t: Table, tid: str) -> str:
         for c in df.columns:
             src, scol = t.origin[c]
             row = t.rows[src][i]
-            v = df[c].iloc[i]
-            v = v.item() if hasattr(v, "item") else v
+            v = _plain_value(df[c].iloc[i])
             shown, exact, text = _cell(v)
             if row < 0:  # the source has no such row (the paper lacks this condition)
                 shown, exact = "", ""
@@ -79,7 +91,9 @@ def _data_json(sources: dict[str, pd.DataFrame]) -> str:
     null), for reuse."""
 
     def val(v: Any) -> Any:
-        v = v.item() if hasattr(v, "item") else v
+        v = _plain_value(v)
+        if isinstance(v, list | tuple):
+            return [val(x) for x in v]
         if isinstance(v, float) and not math.isfinite(v):
             return None
         return v if v is None or isinstance(v, bool | int | float | str) else str(v)
@@ -103,13 +117,21 @@ def page(folder: Folder, figs: list[tuple[str, str, Any]], *, title: str | None 
 
     from .._version import __version__
 
+    studies = folder.studies or ((folder.kind, folder.name),)
+    if title is None and folder.kind.startswith("robustness"):
+        title = "etnav robustness: " + " + ".join(label for _, label in studies)
     title = title or (f"etnav {folder.kind}" + ("" if folder.name == folder.kind
                                                  else f": {folder.name}"))
+    kinds = ", ".join(k for k, _ in studies)
     parts = [f"<h1>{html.escape(title)}</h1>",
              f'<p class="note">Report of the folder <code>{html.escape(str(folder.path))}'
-             f"</code> ({folder.kind}), made by etnav {__version__}. Figures are "
+             f"</code> ({kinds}), made by etnav {__version__}. Figures are "
              "interactive: hover a point for its parameters, drag to zoom, double-click to "
              "reset.</p>",
+             *([f'<p class="note" id="studies">This folder holds {len(studies)} studies ('
+                + html.escape("; ".join(label for _, label in studies)) + "): the page "
+                "shows all of them, each figure and table titled by its study, and the "
+                "command that reruns each.</p>"] if len(studies) > 1 else []),
              '<nav><a href="#figures">Figures</a><a href="#tables">Tables</a>'
              '<a href="#settings">Settings and versions</a><a href="#rerun">Rerun</a></nav>']
     parts.append('<h2 id="figures">Figures</h2>')
@@ -138,10 +160,14 @@ def page(folder: Folder, figs: list[tuple[str, str, Any]], *, title: str | None 
         parts.append('<p class="note">The folder has no settings file.</p>')
     parts.append(f'<h3>Versions</h3><p class="note">{html.escape(folder.versions_from)}.'
                  f"</p>{_kv(folder.versions)}")
-    parts.append(f'<h2 id="rerun">Rerun</h2><p class="note">The command ('
-                 f"{html.escape(folder.rerun_from)}); stored results are reused where the "
-                 "command supports it.</p>"
-                 f'<pre id="rerun-command">{html.escape(folder.rerun)}</pre>')
+    reruns = folder.reruns or (("", folder.rerun, folder.rerun_from),)
+    parts.append('<h2 id="rerun">Rerun</h2>')
+    for i, (label, cmd, src) in enumerate(reruns):
+        head = f"<h3>{html.escape(label)}</h3>" if len(reruns) > 1 else ""
+        pid = "rerun-command" if i == 0 else f"rerun-command-{i}"
+        parts.append(f'{head}<p class="note">The command ({html.escape(src)}); stored '
+                     "results are reused where the command supports it.</p>"
+                     f'<pre id="{pid}" class="rerun">{html.escape(cmd)}</pre>')
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{html.escape(title)}</title><style>{_CSS}</style>"
             f"<script>{get_plotlyjs()}</script></head><body>{''.join(parts)}"

@@ -6,15 +6,23 @@ Kinds of folder, told apart by the files present (first match wins):
 
 * ``compare``: ``compare.csv`` (``etnav compare --out``; ``summary.md`` beside it).
 * ``reproduce``: ``table1.csv`` (``etnav reproduce --out``; ``settings.toml`` beside it).
-* ``robustness``: ``<name>_robustness.parquet`` (``etnav robustness --out``).
+* the robustness studies (``etnav robustness --out``), any of them; a folder may hold
+  several (all default to ``--out robustness``) and the page then shows each
+  (:func:`detect_kinds`):
+
+  - ``robustness``: ``<name>_robustness.parquet`` (the loss x delay study);
+  - ``robustness_stages``: ``<name>_robustness_stages.parquet`` (the fleet study over
+    the stages, with ``<name>_robustness_stages_run.json``);
+  - ``robustness_single``: ``single_robustness.parquet`` (``--single``, with
+    ``settings.toml``).
 * ``fleet``: ``<name>_summary.json`` (``etnav fleet --out``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shlex
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,106 +30,25 @@ import pandas as pd
 
 from .._manifest import MANIFEST, versions
 from ..errors import ValidationError
+from ._base import Folder, Table, _first, _plain, _read_csv, _read_parquet
+from .read_stages import LABELS, fleet_stages, robustness_files, single
 
-__all__ = ["KINDS", "PAPER_TABLE1", "Folder", "Table", "detect_kind", "read_folder"]
+__all__ = ["KINDS", "PAPER_TABLE1", "Folder", "Table", "detect_kind", "detect_kinds",
+           "read_folder"]
 
 #: The kinds of output folder a report is made for.
-KINDS = ("compare", "reproduce", "robustness", "fleet")
+KINDS = ("compare", "reproduce", "robustness", "robustness_stages", "robustness_single",
+         "fleet")
 
 #: The source name of the paper's Table I (the packaged ``etnav/data/paper_table1.csv``).
 PAPER_TABLE1 = "etnav/data/paper_table1.csv"
 
-#: Rows of a table shown in the page at most (the file has them all; the page says so).
-MAX_ROWS = 500
-
 _T1_KEYS = ["d_m", "priority", "controller"]
 
 
-@dataclass(frozen=True)
-class Table:
-    """One table of the page, every cell traced to a source.
-
-    Attributes
-    ----------
-    title : str
-        The heading shown above it.
-    frame : DataFrame
-        What is shown, one column per displayed column.
-    origin : dict
-        Displayed column -> ``(source, source column)``; ``source`` a key of
-        :attr:`Folder.sources`.
-    rows : dict
-        Source -> the source's row number (0-based, as read) of each displayed row.
-    note : str
-        A sentence under the title (what the table is, where the rest is).
-    """
-
-    title: str
-    frame: pd.DataFrame
-    origin: dict[str, tuple[str, str]]
-    rows: dict[str, list[int]]
-    note: str = ""
-
-
-@dataclass(frozen=True)
-class Folder:
-    """What a report shows of one output folder.
-
-    Attributes
-    ----------
-    kind : str
-        One of :data:`KINDS`.
-    path : Path
-        The folder.
-    name : str
-        The scenario's name (fleet, robustness) or the kind.
-    sources : dict
-        Source name (a file name in the folder, or :data:`PAPER_TABLE1`) -> the
-        DataFrame as read from it; the tables' cells come from these.
-    tables : tuple of Table
-    data : dict
-        DataFrames the figures draw (``"ticks"``: poses per robot and tick...).
-    summary : dict
-        The fleet run's ``<name>_summary.json`` (empty for the other kinds).
-    settings : list of (str, str)
-        ``(file name, text)`` of the settings files found.
-    texts : list of (str, str)
-        Other text files shown as they are (``summary.md``).
-    manifest : dict or None
-        ``manifest.json`` where the folder has one.
-    versions : dict
-        The manifest's versions, else those of the running etnav (``versions_from``
-        says which).
-    versions_from : str
-    rerun : str
-        The shell command that reruns the folder.
-    rerun_from : str
-        Where :attr:`rerun` comes from (the manifest, or rebuilt from the files).
-    """
-
-    kind: str
-    path: Path
-    name: str
-    sources: dict[str, pd.DataFrame]
-    tables: tuple[Table, ...]
-    data: dict[str, pd.DataFrame] = field(default_factory=dict)
-    summary: dict[str, Any] = field(default_factory=dict)
-    settings: list[tuple[str, str]] = field(default_factory=list)
-    texts: list[tuple[str, str]] = field(default_factory=list)
-    manifest: dict[str, Any] | None = None
-    versions: dict[str, str] = field(default_factory=dict)
-    versions_from: str = ""
-    rerun: str = ""
-    rerun_from: str = ""
-
-
-def _first(folder: Path, pattern: str) -> Path | None:
-    found = sorted(p for p in folder.glob(pattern) if p.is_file())
-    return found[0] if found else None
-
-
-def detect_kind(folder: str | Path) -> str:
-    """The kind of output folder (:data:`KINDS`), from the files present.
+def detect_kinds(folder: str | Path) -> tuple[str, ...]:
+    """Every study of the folder (:data:`KINDS`), from the files present: one kind, or
+    the robustness studies it holds (loss x delay, stages, single robot: in that order).
 
     Raises
     ------
@@ -132,43 +59,30 @@ def detect_kind(folder: str | Path) -> str:
     if not p.is_dir():
         raise ValidationError("DIR", str(folder), "an existing folder")
     if (p / "compare.csv").is_file():
-        return "compare"
+        return ("compare",)
     if (p / "table1.csv").is_file():
-        return "reproduce"
-    if _first(p, "*_robustness.parquet") is not None:
-        return "robustness"
+        return ("reproduce",)
+    found = robustness_files(p)
+    if found:
+        return tuple(found)
     if _first(p, "*_summary.json") is not None:
-        return "fleet"
+        return ("fleet",)
     raise ValidationError("DIR", str(folder), "an output folder of etnav reproduce, compare, "
                           "fleet --out or robustness --out (it has none of compare.csv, "
-                          "table1.csv, <name>_robustness.parquet, <name>_summary.json)")
+                          "table1.csv, <name>_robustness.parquet, "
+                          "<name>_robustness_stages.parquet, single_robustness.parquet, "
+                          "<name>_summary.json)")
 
 
-def _plain(df: pd.DataFrame, source: str, title: str, note: str = "") -> Table:
-    """A table showing ``df`` (a source) as it is, at most :data:`MAX_ROWS` rows."""
-    shown = df.head(MAX_ROWS)
-    if len(df) > MAX_ROWS:
-        note = (note + " " if note else "") + (f"First {MAX_ROWS} of {len(df)} rows; "
-                                               f"{source} has them all.")
-    return Table(title, shown.reset_index(drop=True), {c: (source, c) for c in df.columns},
-                 {source: list(range(len(shown)))}, note)
+def detect_kind(folder: str | Path) -> str:
+    """The kind of output folder (:data:`KINDS`): the first of :func:`detect_kinds`.
 
-
-def _read_csv(folder: Path, name: str, sources: dict[str, pd.DataFrame]) -> pd.DataFrame | None:
-    p = folder / name
-    if not p.is_file():
-        return None
-    sources[name] = pd.read_csv(p)
-    return sources[name]
-
-
-def _read_parquet(folder: Path, name: str,
-                  sources: dict[str, pd.DataFrame]) -> pd.DataFrame | None:
-    p = folder / name
-    if not p.is_file():
-        return None
-    sources[name] = pd.read_parquet(p)
-    return sources[name]
+    Raises
+    ------
+    ValidationError
+        Not a folder, or none of the files of a known kind in it.
+    """
+    return detect_kinds(folder)[0]
 
 
 def table1_side_by_side(ours: pd.DataFrame, paper: pd.DataFrame) -> Table:
@@ -252,8 +166,7 @@ def _fleet(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
 
 
 def _robustness(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
-    fp = _first(p, "*_robustness.parquet")
-    assert fp is not None
+    fp = robustness_files(p)["robustness"]
     name = fp.name.removesuffix("_robustness.parquet")
     df = _read_parquet(p, fp.name, sources)
     assert df is not None
@@ -268,8 +181,8 @@ def _robustness(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
     if "mean_burst" in df.columns:
         rerun += f" --mean-burst {float(df['mean_burst'].iloc[0]):g}"
     rerun += f" --out {shlex.quote(str(p))}"
-    return {"name": name, "tables": tables, "data": {"robustness": df}, "rerun": rerun,
-            "settings": [f"{name}_scenario.toml"]}
+    return {"name": name, "label": f"{LABELS['robustness']} of {name}", "tables": tables,
+            "data": {"robustness": df}, "rerun": rerun, "settings": [f"{name}_scenario.toml"]}
 
 
 def _compare(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
@@ -285,48 +198,101 @@ def _compare(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
 
 
 _READERS = {"reproduce": _reproduce, "fleet": _fleet, "robustness": _robustness,
+            "robustness_stages": fleet_stages, "robustness_single": single,
             "compare": _compare}
 
 
+def _manifest(p: Path, name: str | None) -> dict[str, Any] | None:
+    """The JSON file ``name`` of the folder (a manifest), ``None`` where it has none."""
+    from ..errors import ConfigError
+
+    if name is None or not (p / name).is_file():
+        return None
+    try:
+        return dict(json.loads((p / name).read_text(encoding="utf-8")))
+    except ValueError as exc:
+        raise ConfigError(name, str(exc), "valid JSON", where=str(p)) from None
+
+
+def _versions(parts: list[tuple[dict[str, Any], dict[str, Any] | None]]
+              ) -> tuple[dict[str, str], str]:
+    """The versions shown and where they come from: the first study's record that has
+    them; the other studies' records are compared with it."""
+    recs = [(got, man, got.get("manifest", MANIFEST)) for got, man in parts]
+    first = next(((g, m, n) for g, m, n in recs if m is not None and m.get("versions")), None)
+    if first is None:
+        name = recs[0][2]
+        why = f"it has no {name}" if name else f"the {recs[0][0]['label']} records none"
+        return versions(), (f"Not recorded in this folder ({why}): these are the versions "
+                            "that made this report")
+    vers = {str(k): str(v) for k, v in first[1]["versions"].items()}
+    text = f"As recorded in {first[2]} when the folder was written"
+    if len(parts) > 1:
+        text = f"As recorded in {first[2]} when the {first[0]['label']} was written"
+        for got, man, name in recs:
+            if got is first[0]:
+                continue
+            other = {str(k): str(v) for k, v in ((man or {}).get("versions") or {}).items()}
+            diff = {k: v for k, v in other.items() if vers.get(k) != v}
+            text += (f"; the {got['label']} recorded none" if not other else
+                     f"; {name} ({got['label']}) records the same" if not diff else
+                     f"; {name} ({got['label']}) records " +
+                     ", ".join(f"{k} {v}" for k, v in diff.items()))
+    return vers, text
+
+
 def read_folder(folder: str | Path) -> Folder:
-    """Read an output folder of etnav (its kind from :func:`detect_kind`).
+    """Read an output folder of etnav (its kinds from :func:`detect_kinds`): every study
+    it holds.
 
     Raises
     ------
     ValidationError
         Not an output folder of a known kind.
     ConfigError
-        ``manifest.json`` is not valid JSON.
+        A manifest (``manifest.json``, ``<name>_robustness_stages_run.json``) is not
+        valid JSON.
     """
-    from ..errors import ConfigError
-
     p = Path(folder).absolute()  # the page and the rerun command name it in full
-    kind = detect_kind(p)
+    kinds = detect_kinds(p)
     sources: dict[str, pd.DataFrame] = {}
-    got = _READERS[kind](p, sources)
-    man = None
-    if (p / MANIFEST).is_file():
-        try:
-            man = json.loads((p / MANIFEST).read_text(encoding="utf-8"))
-        except ValueError as exc:
-            raise ConfigError(MANIFEST, str(exc), "valid JSON", where=str(p)) from None
-    if man is not None and man.get("versions"):
-        vers = {str(k): str(v) for k, v in man["versions"].items()}
-        vfrom = f"As recorded in {MANIFEST} when the folder was written"
-    else:
-        vers = versions()
-        vfrom = (f"Not recorded in this folder (it has no {MANIFEST}): these are the "
-                 "versions that made this report")
-    if man is not None and man.get("rerun"):
-        rerun, rfrom = shlex.join(str(a) for a in man["rerun"]), MANIFEST
-    else:
-        rerun, rfrom = got["rerun"], "rebuilt from the folder's files (no manifest.json)"
+    parts = []
+    for kind in kinds:
+        got = _READERS[kind](p, sources)
+        got.setdefault("label", got["name"])
+        parts.append((got, _manifest(p, got.get("manifest", MANIFEST))))
+    vers, vfrom = _versions(parts)
+    reruns = []
+    for got, man in parts:
+        if man is not None and man.get("rerun"):
+            reruns.append((got["label"], shlex.join(str(a) for a in man["rerun"]),
+                           str(got.get("manifest", MANIFEST))))
+        else:
+            missing = got.get("manifest", MANIFEST)
+            reruns.append((got["label"], got["rerun"], got.get(
+                "rerun_from", f"rebuilt from the folder's files (no {missing})")))
+    many = len(parts) > 1
+    tables: list[Table] = []
+    names: dict[str, None] = {}
+    texts_: dict[str, None] = {}
+    data: dict[str, pd.DataFrame] = {}
+    for got, _ in parts:
+        tables += [dataclasses.replace(t, title=f"{got['label']}: {t.title}") if many
+                   else t for t in got["tables"]]
+        names.update(dict.fromkeys(got["settings"]))
+        texts_.update(dict.fromkeys(got.get("texts", [])))
+        data.update(got["data"])
 
     def texts(names: list[str]) -> list[tuple[str, str]]:
         return [(n, (p / n).read_text(encoding="utf-8")) for n in names if (p / n).is_file()]
 
-    return Folder(kind=kind, path=p, name=got["name"], sources=sources,
-                  tables=tuple(got["tables"]), data=got["data"],
-                  summary=got.get("summary", {}), settings=texts(got["settings"]),
-                  texts=texts(got.get("texts", [])), manifest=man, versions=vers,
-                  versions_from=vfrom, rerun=rerun, rerun_from=rfrom)
+    got, man = parts[0]
+    return Folder(kind=kinds[0], path=p, name=got["name"], sources=sources,
+                  tables=tuple(tables), data=data, summary=got.get("summary", {}),
+                  settings=texts(list(names)), texts=texts(list(texts_)), manifest=man,
+                  versions=vers, versions_from=vfrom, rerun=reruns[0][1],
+                  rerun_from=reruns[0][2],
+                  studies=tuple((k, g["label"]) for k, (g, _) in zip(kinds, parts, strict=True)),
+                  reruns=tuple(reruns),
+                  facts={k: g["info"] for k, (g, _) in zip(kinds, parts, strict=True)
+                         if "info" in g})

@@ -1,0 +1,141 @@
+"""What :mod:`etnav.report` shows of an output folder (:class:`Folder`, :class:`Table`)
+and the small readers the kinds of folder share. Nothing here draws or writes HTML."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+__all__ = ["MAX_ROWS", "Folder", "Table"]
+
+#: Rows of a table shown in the page at most (the file has them all; the page says so).
+MAX_ROWS = 500
+
+
+@dataclass(frozen=True)
+class Table:
+    """One table of the page, every cell traced to a source.
+
+    Attributes
+    ----------
+    title : str
+        The heading shown above it.
+    frame : DataFrame
+        What is shown, one column per displayed column.
+    origin : dict
+        Displayed column -> ``(source, source column)``; ``source`` a key of
+        :attr:`Folder.sources`.
+    rows : dict
+        Source -> the source's row number (0-based, as read) of each displayed row.
+    note : str
+        A sentence under the title (what the table is, where the rest is).
+    """
+
+    title: str
+    frame: pd.DataFrame
+    origin: dict[str, tuple[str, str]]
+    rows: dict[str, list[int]]
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Folder:
+    """What a report shows of one output folder.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    path : Path
+        The folder.
+    name : str
+        The scenario's name (fleet, robustness) or the kind.
+    sources : dict
+        Source name (a file name in the folder, or :data:`PAPER_TABLE1`) -> the
+        DataFrame as read from it; the tables' cells come from these.
+    tables : tuple of Table
+    data : dict
+        DataFrames the figures draw (``"ticks"``: poses per robot and tick...).
+    summary : dict
+        The fleet run's ``<name>_summary.json`` (empty for the other kinds).
+    settings : list of (str, str)
+        ``(file name, text)`` of the settings files found.
+    texts : list of (str, str)
+        Other text files shown as they are (``summary.md``).
+    manifest : dict or None
+        ``manifest.json`` where the folder has one.
+    versions : dict
+        The manifest's versions, else those of the running etnav (``versions_from``
+        says which).
+    versions_from : str
+    rerun : str
+        The shell command that reruns the folder.
+    rerun_from : str
+        Where :attr:`rerun` comes from (the manifest, or rebuilt from the files).
+    studies : tuple of (str, str)
+        ``(kind, label)`` of every study the page shows, :attr:`kind` first: a
+        robustness folder may hold several (the loss x delay study, the fleet study over
+        the stages, the single-robot study); one entry for the other kinds.
+    reruns : tuple of (str, str, str)
+        ``(label, command, where it comes from)`` of each study, in :attr:`studies`
+        order (the first is :attr:`rerun`).
+    facts : dict
+        Kind -> what its reader found for the figures (a study over the stages: its
+        swept ``axes``, the intervals' ``level``, the ``fixed`` axes as text).
+    """
+
+    kind: str
+    path: Path
+    name: str
+    sources: dict[str, pd.DataFrame]
+    tables: tuple[Table, ...]
+    data: dict[str, pd.DataFrame] = field(default_factory=dict)
+    summary: dict[str, Any] = field(default_factory=dict)
+    settings: list[tuple[str, str]] = field(default_factory=list)
+    texts: list[tuple[str, str]] = field(default_factory=list)
+    manifest: dict[str, Any] | None = None
+    versions: dict[str, str] = field(default_factory=dict)
+    versions_from: str = ""
+    rerun: str = ""
+    rerun_from: str = ""
+    studies: tuple[tuple[str, str], ...] = ()
+    reruns: tuple[tuple[str, str, str], ...] = ()
+    facts: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def _first(folder: Path, pattern: str) -> Path | None:
+    found = sorted(p for p in folder.glob(pattern) if p.is_file())
+    return found[0] if found else None
+
+
+def _plain(df: pd.DataFrame, source: str, title: str, note: str = "",
+           columns: list[str] | None = None) -> Table:
+    """A table showing ``df`` (a source) as it is -- or its ``columns`` --, at most
+    :data:`MAX_ROWS` rows."""
+    cols = list(df.columns) if columns is None else [c for c in columns if c in df.columns]
+    shown = df[cols].head(MAX_ROWS)
+    if len(df) > MAX_ROWS:
+        note = (note + " " if note else "") + (f"First {MAX_ROWS} of {len(df)} rows; "
+                                               f"{source} has them all.")
+    return Table(title, shown.reset_index(drop=True), {c: (source, c) for c in cols},
+                 {source: list(range(len(shown)))}, note)
+
+
+def _read_csv(folder: Path, name: str, sources: dict[str, pd.DataFrame]) -> pd.DataFrame | None:
+    p = folder / name
+    if not p.is_file():
+        return None
+    sources[name] = pd.read_csv(p)
+    return sources[name]
+
+
+def _read_parquet(folder: Path, name: str,
+                  sources: dict[str, pd.DataFrame]) -> pd.DataFrame | None:
+    p = folder / name
+    if not p.is_file():
+        return None
+    sources[name] = pd.read_parquet(p)
+    return sources[name]
