@@ -17,8 +17,11 @@ distances 0.5, 2 and 5 m and the paper's gains (``etnav.Gains()``), event trigge
 
 Writes ``docs/img/robustness_noise.png``, ``docs/img/robustness_delay.png``,
 ``docs/img/robustness_delay_noisy.png`` and ``docs/robustness.json`` (every cell's row
-and the derived findings). With ``--cache DIR`` the cells are kept in JSON-lines files
-there, and a rerun reuses them (the study's keys). A few minutes on two cores, most of
+and the derived findings), and prints the page's noise and delay tables
+(:func:`noise_table`, :func:`delay_table`, built from the JSON alone;
+``tests/test_robustness_docs.py`` checks that the page quotes them). With ``--cache
+DIR`` the cells are kept in JSON-lines files there, and a rerun reuses them (the
+study's keys). A few minutes on two cores, most of
 it compiling the engine on a fresh checkout.
 """
 
@@ -131,6 +134,63 @@ def delay_findings(df: Any) -> dict[str, Any]:
     return _clean(out)
 
 
+#: The delay table's rows, in the page's order (without the predictor first).
+DELAY_ROWS = ("efimov/periodic/none", "efimov/event/none", "efimov/periodic/predictor",
+              "efimov/event/predictor")
+
+
+def _ci(cell: dict[str, Any], key: str, fmt: str) -> str:
+    """``mean [lo, hi]``, or the mean alone where the interval has zero width (a
+    noise-free cell: every repetition is the same run) or is undefined."""
+    lo, hi = cell[f"{key}_ci"]
+    text = format(cell[key], fmt)
+    if lo is None or hi is None or lo == hi:
+        return text
+    return f"{text} [{format(lo, fmt)}, {format(hi, fmt)}]"
+
+
+def noise_table(result: dict[str, Any]) -> list[str]:
+    """The rows of the page's noise table from ``docs/robustness.json``: per distance
+    and ``noise_xy``, messages/s (mean [95 % interval]) of efimov/event with the
+    observers ``none`` and ``ekf``, the same with ``tie = "hold"`` and the periodic
+    trigger (means), and ``m_d`` (mean [95 % interval]) of the event trigger with
+    ``none`` and ``ekf``."""
+    rows = ["| d (m) | noise_xy (m) | none | ekf | none, hold | ekf, hold | periodic "
+            "| m_d, none | m_d, ekf |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for d, e in result["noise_findings"].items():
+        ev, ekf = e["efimov/event/none"], e["efimov/event/ekf"]
+        ev_h, ekf_h = e["efimov/event/none" + HOLD], e["efimov/event/ekf" + HOLD]
+        per = e["efimov/periodic/none"]
+        for nx in ev:
+            rate = "messages_per_s"
+            rows.append(
+                f"| {d} | {nx} | {_ci(ev[nx], rate, '.2f')} | {_ci(ekf[nx], rate, '.2f')} | "
+                f"{ev_h[nx][rate]:.2f} | {ekf_h[nx][rate]:.2f} | {per[nx][rate]:.2f} | "
+                f"{_ci(ev[nx], 'm_d', '.4f')} | {_ci(ekf[nx], 'm_d', '.4f')} |")
+    return rows
+
+
+def delay_table(result: dict[str, Any]) -> list[str]:
+    """The rows of the page's delay table from ``docs/robustness.json``: per method,
+    study (no noise, ``noise_xy = 0.02`` m) and distance, the last delay with every
+    cell up to it converged, the first delay below :data:`THRESHOLD` and the first at
+    which the mean ``T`` more than doubles, in s (``-``: none on the grid)."""
+    def g(v: float | None) -> str:
+        return "-" if v is None else f"{v:g}"
+
+    rows = ["| method | no noise: 0.5 m | 2 m | 5 m | noise_xy = 0.02 m: 0.5 m | 2 m | 5 m |",
+            "|---|---|---|---|---|---|---|"]
+    for meth in DELAY_ROWS:
+        cells = []
+        for study in ("delay_findings", "delay_noisy_findings"):
+            for v in result[study][meth]["per_distance"].values():
+                cells.append(f"{g(v['last_converging_s'])} / {g(v['stops_at_s'])} / "
+                             f"{g(v['T_doubles_at_s'])}")
+        rows.append(f"| {meth} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cache", type=Path, default=None,
@@ -184,6 +244,9 @@ def main() -> int:
         print(f"{name}: {len(df)} cells in {time.perf_counter() - t0:.1f} s", flush=True)
     (ROOT / "docs" / "robustness.json").write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps({k: v for k, v in result.items() if k.endswith("findings")}, indent=1))
+    # the tables from the file just written, as the test builds them
+    saved = json.loads((ROOT / "docs" / "robustness.json").read_text())
+    print("\n".join(noise_table(saved)) + "\n\n" + "\n".join(delay_table(saved)))
     return 0
 
 
