@@ -309,3 +309,25 @@ def test_figure_has_a_line_and_band_per_method_and_units() -> None:
     assert [t.get_text() for t in fig.legends[0].get_texts()] == [m.label for m in s.methods]
     with pytest.raises(ValidationError, match="axis"):
         plot_stage_sweep(sw.stage_sweep(s), "noise")
+
+
+def test_log_axis_below_a_decade_has_several_labelled_ticks() -> None:
+    """A log panel spanning less than a decade (m_d from 1.02 to 6, like the delay figure's
+    5 m column) is labelled at 1, 2, 5: with labels at the decades only it had one."""
+    import matplotlib.pyplot as plt
+
+    from etnav.plots.robustness import plot_stage_sweep
+
+    m_d = np.array([1.02, 1.1, 3.0, 6.0])
+    df = pd.DataFrame({"method": "efimov/event/none", "distance": 5.0,
+                       "delay": [0.0, 0.5, 0.7, 0.8], "converged": 1.0,
+                       "converged_lo": 1.0, "converged_hi": 1.0,
+                       "m_d": m_d, "m_d_lo": m_d, "m_d_hi": m_d})
+    fig = plot_stage_sweep(df, "delay", metrics=("converged", "m_d"), logy=("m_d",))
+    fig.canvas.draw()
+    ax = fig.get_axes()[1]
+    lo, hi = ax.get_ylim()
+    shown = [t.get_text() for t in ax.get_yticklabels()
+             if t.get_text() and lo <= t.get_position()[1] <= hi]
+    assert shown == ["1", "2", "5"]
+    plt.close(fig)

@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import NullFormatter, ScalarFormatter
+from matplotlib.ticker import LogLocator, NullFormatter, StrMethodFormatter
 
 from .._validate import check_choice
 from ..errors import ValidationError
@@ -131,7 +131,11 @@ def plot_stage_sweep(df: Any, axis: str, *, metrics: Sequence[str] = ("converged
                 ax.set_ylim(-0.03, 1.03)
             if m in logy:
                 ax.set_yscale("log")
-                ax.yaxis.set_major_formatter(ScalarFormatter())  # 1, 10, 100, not 10^k
+                # labels at 1, 2, 5 x 10^k, written 1, 2, 5, 10 (not 10^k): with labels
+                # at the decades only, a panel spanning less than one (m_d from 1 to 9)
+                # had a single labelled tick
+                ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+                ax.yaxis.set_major_formatter(StrMethodFormatter("{x:g}"))
                 ax.yaxis.set_minor_formatter(NullFormatter())
             ax.grid(alpha=0.3)
             if c == 0:
