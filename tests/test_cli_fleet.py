@@ -3,28 +3,13 @@
 import json
 
 import pandas as pd
+from scenarios import TINY
 from typer.testing import CliRunner
 
 from etnav.cli import app
 
 runner = CliRunner()
 
-TINY = """
-name = "tiny"
-[trigger]
-kind = "event"
-alpha = 0.5
-[network.downlink]
-loss = 0.05
-[[robots]]
-pose = [0.0, 0.0, 0.0]
-waypoints = [[2.0, 0.0], [2.0, 2.0]]
-radius = [0.5, 0.1]
-pass_through = [true, false]
-[[robots]]
-pose = [0.0, 2.0, 1.0]
-waypoints = [[2.0, 3.0]]
-"""
 
 
 def test_fleet_json_summary(tmp_path):

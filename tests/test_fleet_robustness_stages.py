@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import scipy.stats as ss
+from scenarios import TINY
 from typer.testing import CliRunner
 
 from etnav import EventTriggered
@@ -25,22 +26,6 @@ from etnav.study.fleet_stages_sweep import FleetSweepSettings, fleet_stage_sweep
 
 runner = CliRunner()
 
-TINY = """
-name = "tiny"
-[trigger]
-kind = "event"
-alpha = 0.5
-[network.downlink]
-loss = 0.05
-[[robots]]
-pose = [0.0, 0.0, 0.0]
-waypoints = [[2.0, 0.0], [2.0, 2.0]]
-radius = [0.5, 0.1]
-pass_through = [true, false]
-[[robots]]
-pose = [0.0, 2.0, 1.0]
-waypoints = [[2.0, 3.0]]
-"""
 
 
 @pytest.fixture

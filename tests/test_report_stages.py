@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from scenarios import TINY
 from test_report import _JS_CELLS, _Cells, browser  # noqa: F401  (browser: a fixture)
 from typer.testing import CliRunner
 
@@ -33,21 +34,6 @@ from etnav.report.read import detect_kind, detect_kinds, read_folder
 
 runner = CliRunner()
 
-TINY = """name = "tiny"
-[trigger]
-kind = "event"
-alpha = 0.5
-[network.downlink]
-loss = 0.05
-[[robots]]
-pose = [0.0, 0.0, 0.0]
-waypoints = [[2.0, 0.0], [2.0, 2.0]]
-radius = [0.5, 0.1]
-pass_through = [true, false]
-[[robots]]
-pose = [0.0, 2.0, 1.0]
-waypoints = [[2.0, 3.0]]
-"""
 
 #: The table file of each folder's study over the stages.
 TABLE = {"stages": "tiny_robustness_stages.parquet", "single": "single_robustness.parquet",

@@ -141,33 +141,35 @@ FALLBACK = 1 << 32
 
 
 @nb.njit(cache=CACHE, nogil=True, inline="always")
-def normal(w, seed, stream, robot, tick, j):
-    """The standard normal deviate of the word ``w`` (uint64), the ``j``-th of block
-    ``(seed, stream, robot, tick)``: the ziggurat's fast path inlined, the rest
-    (:func:`_normal_rest`, about 1 % of words) a call."""
+def _layer(w):
+    """The ziggurat's reading of the word ``w``: its layer, its 52-bit magnitude, the
+    signed deviate ``magnitude * wi[layer]`` and whether the fast path accepts it."""
     idx = w & _FF
     rabs = (w >> _S9) & _MASK52
     x = float(rabs) * _WI[idx]
     if (w >> _S8) & _ONE:
         x = -x
-    if rabs < _KI[idx]:
+    return idx, rabs, x, rabs < _KI[idx]
+
+
+@nb.njit(cache=CACHE, nogil=True, inline="always")
+def normal(w, seed, stream, robot, tick, j):
+    """The standard normal deviate of the word ``w`` (uint64), the ``j``-th of block
+    ``(seed, stream, robot, tick)``: the ziggurat's fast path inlined, the rest
+    (:func:`_normal_rest`, about 1 % of words) a call."""
+    idx, rabs, x, fast = _layer(w)
+    if fast:
         return x
-    return _normal_rest(w, seed, stream, robot, tick, j)
+    return _normal_rest(idx, rabs, x, seed, stream, robot, tick, j)
 
 
 @nb.njit(cache=CACHE, nogil=True)
-def _normal_rest(w, seed, stream, robot, tick, j):
-    """The ziggurat past its fast path, as NumPy's ``random_standard_normal`` goes on;
-    its further words are normal ``j``'s own (:func:`_word`)."""
+def _normal_rest(idx, rabs, x, seed, stream, robot, tick, j):
+    """The ziggurat past its fast path (a word's layer ``idx``, magnitude ``rabs`` and
+    deviate ``x``), as NumPy's ``random_standard_normal`` goes on; its further words are
+    normal ``j``'s own (:func:`_word`)."""
     n = 0
     while True:
-        idx = w & _FF
-        rabs = (w >> _S9) & _MASK52
-        x = float(rabs) * _WI[idx]
-        if (w >> _S8) & _ONE:
-            x = -x
-        if rabs < _KI[idx]:
-            return x
         if idx == 0:  # the tail beyond ZIG_R: Marsaglia's exponential rejection
             while True:
                 xx = -math.log1p(-_unit(_word(seed, stream, robot, tick, j, n))) / ZIG_R
@@ -179,8 +181,11 @@ def _normal_rest(w, seed, stream, robot, tick, j):
         n += 1
         if (_FI[idx - 1] - _FI[idx]) * u + _FI[idx] < math.exp(-0.5 * x * x):
             return x
-        w = _word(seed, stream, robot, tick, j, n)  # rejected: a whole new try
+        # rejected: a whole new try with the next word
+        idx, rabs, x, fast = _layer(_word(seed, stream, robot, tick, j, n))
         n += 1
+        if fast:
+            return x
 
 
 @nb.njit(cache=CACHE, nogil=True)
