@@ -5,7 +5,7 @@ carried, so results do not depend on the number of threads, on how a batch is ch
 on the order in which robots are advanced, and the single-robot engine can draw noise at
 any tick without a pre-drawn array. The block function is Philox4x64 with 10 rounds
 (Salmon, Moraes, Dror, Shaw, "Parallel random numbers: as easy as 1, 2, 3", SC 2011), the
-same bit generator as :class:`numpy.random.Philox`: ``tests/test_rng.py`` checks the
+same bit generator as :class:`numpy.random.Philox`: ``tests/test_stages.py`` checks the
 compiled blocks against NumPy's bit for bit.
 
 Normal deviates come from one 64-bit word each by the 256-layer ziggurat of Marsaglia
@@ -13,7 +13,8 @@ and Tsang ("The ziggurat method for generating random variables", J. Stat. Softw
 2000) in the form of NumPy's ``standard_normal`` (52-bit magnitude, 8-bit layer, one
 sign bit); its tables are those of :func:`ziggurat_tables`. About 99 % of words give
 their deviate with a multiply and a compare; the rest (the wedges and the tail) draw
-further words from blocks of their own (:func:`normal`). It replaced Box-Muller, whose
+further words from blocks of their own (:func:`normal`; checked in
+``tests/test_rng_normal.py``). It replaced Box-Muller, whose
 ``log``, ``sqrt``, ``cos`` and ``sin`` were most of a noisy sensor's cost per tick.
 
 Layout: counter ``(tick, robot, slot, stream)``, key ``(seed, KEY1)``; one block gives
