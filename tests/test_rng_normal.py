@@ -17,6 +17,8 @@ from etnav.engine import rng
 #: the chance that a correct generator would have failed it)
 ALPHA = 1e-3
 M52 = 2.0**52
+#: The tables, computed once (the slow reference below reads them per deviate)
+KI, WI, FI = rng.ziggurat_tables()
 
 
 def _f(x: float) -> float:
@@ -46,7 +48,7 @@ def test_tables_satisfy_the_ziggurat_equations() -> None:
 def _reference_normal(w: int, seed: int, stream: int, robot: int, tick: int, j: int) -> float:
     """A slow transcription of Marsaglia and Tsang's ziggurat in NumPy's 64-bit form,
     with the further words drawn as documented in ``etnav.engine.rng``."""
-    ki, wi, fi = rng.ziggurat_tables()
+    ki, wi, fi = KI, WI, FI
     n = 0
 
     def word() -> int:
@@ -93,7 +95,7 @@ def _draws(seed: int, robot: int, n: int) -> np.ndarray:
 
 
 def test_compiled_normals_equal_a_slow_reference_bit_for_bit() -> None:
-    ki, _, _ = rng.ziggurat_tables()
+    ki = KI
     seed, robot, n = 5, 2, 30_000
     got = _draws(seed, robot, n)
     slow, wedges, tails = [], 0, 0
