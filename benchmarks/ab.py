@@ -64,7 +64,16 @@ def fleet():
     r = sc.run()
     return digest(r.T, r.s, r.updates, r.n_messages, r.final)
 
-jobs = {"engine": engine, "fleet": fleet}
+def noise_ekf():
+    # the stages benchmark's target variant (benchmarks/stages.py), on the same workload
+    import etnav
+    from stages import VARIANTS
+    r = etnav.simulate(w.X0, gains=etnav.Gains(k1=w.k1, k2=w.k2, eta=w.eta),
+                       trigger=etnav.EventTriggered(alpha=1.0, gamma=1.0), seed=1,
+                       t_max=w.t_max, **VARIANTS["noise_ekf"])
+    return digest(r.tf, r.s, r.m_h, r.updates, r.final, r.n_ticks)
+
+jobs = {"engine": engine, "fleet": fleet, "noise_ekf": noise_ekf}
 for line in sys.stdin:
     what = line.strip()
     if what == "quit":
@@ -119,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pairs", type=int, default=30, help="timed A/B pairs (30)")
     ap.add_argument("--n", type=int, default=50_000, help="engine runs (5e4)")
     ap.add_argument("--threads", type=int, default=None, help="NUMBA_NUM_THREADS")
-    ap.add_argument("--only", choices=("engine", "fleet", "both"), default="both")
+    ap.add_argument("--only", choices=("engine", "fleet", "noise_ekf", "both"), default="both",
+                    help="both: engine and fleet; noise_ekf: benchmarks/stages.py's variant")
     # the options of the earlier, process-per-round version (docs/performance.md quotes
     # them): R rounds of K runs per side are R * K pairs now
     ap.add_argument("--rounds", type=int, default=None, help="with --repeat: R*K pairs")

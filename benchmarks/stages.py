@@ -5,9 +5,14 @@ Rates are robot-samples (ticks) per second of wall time; the ratio ``noisy / cle
 the median over ``--repeat`` rounds, each round timing the variants back to back.
 Target: the ratio for ``noise_ekf`` at least 0.5.
 
+``--levels L1 L2 ...`` adds the noisy sensor alone and with the EKF at each noise level
+(``noise_xy = noise_theta = L``): whether the cost depends on the data (events, branches,
+the heading integral's pieces) or only on the code that runs.
+
 Usage::
 
     python benchmarks/stages.py --json
+    python benchmarks/stages.py --json --levels 1e-9 1e-4 0.02
 """
 
 from __future__ import annotations
@@ -49,7 +54,16 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=20_000)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--levels", type=float, nargs="*", default=[],
+                    help="also noise alone and noise + EKF at these noise levels (m, rad)")
     a = ap.parse_args()
+    variants = dict(VARIANTS)
+    for lvl in a.levels:
+        if not lvl > 0.0:
+            ap.error(f"--levels: each level must be > 0, got {lvl}")
+        sensor = Sensor(noise_xy=lvl, noise_theta=lvl)
+        variants[f"noise@{lvl:g}"] = {"sensor": sensor}
+        variants[f"noise_ekf@{lvl:g}"] = {"sensor": sensor, "observer": Observer("ekf")}
     w = B.workload(a.n)
     gains = etnav.Gains(k1=w.k1, k2=w.k2, eta=w.eta)
     trig = etnav.EventTriggered(alpha=1.0, gamma=1.0)
@@ -71,11 +85,11 @@ def main() -> None:
         r = etnav.simulate(w.X0, gains=gains, trigger=trig, seed=1, t_max=w.t_max, **kw)
         return time.perf_counter() - t0, int(r.n_ticks.sum())
 
-    for name, kw in VARIANTS.items():  # compile (or load from cache) outside the timing
+    for name, kw in variants.items():  # compile (or load from cache) outside the timing
         run(name, kw)
-    rates: dict[str, list[float]] = {k: [] for k in VARIANTS}
+    rates: dict[str, list[float]] = {k: [] for k in variants}
     for _ in range(a.repeat):
-        for name, kw in VARIANTS.items():
+        for name, kw in variants.items():
             dt, ticks = run(name, kw)
             rates[name].append(ticks / dt)
     clean = rates["clean"]
