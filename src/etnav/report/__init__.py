@@ -2,7 +2,8 @@
 
 * :mod:`etnav.report.read`: which command wrote the folder, its tables (each cell
   traced to its file), settings, manifest and the rerun command
-  (:mod:`etnav.report.read_stages`: the robustness studies over the stages).
+  (:mod:`etnav.report.read_stages`: the robustness studies over the stages; a folder may
+  hold several studies, of one kind too, and the page shows each).
 * :mod:`etnav.report.figures`: the interactive Plotly figures of each kind of folder
   (:mod:`etnav.report.figures_stages`: those of the studies over the stages).
 * :mod:`etnav.report.html`: the self-contained page (plotly.js and the data embedded).

@@ -9,7 +9,7 @@ from typing import Any
 
 import pandas as pd
 
-__all__ = ["MAX_ROWS", "Folder", "Table"]
+__all__ = ["MAX_ROWS", "Folder", "Study", "Table"]
 
 #: Rows of a table shown in the page at most (the file has them all; the page says so).
 MAX_ROWS = 500
@@ -42,6 +42,49 @@ class Table:
 
 
 @dataclass(frozen=True)
+class Study:
+    """One study of an output folder: a folder of ``etnav robustness --out`` may hold
+    several (the three kinds of study, and several of one kind, one per scenario).
+
+    Attributes
+    ----------
+    id : str
+        Unique in the folder: the kind where the folder holds one study of that kind,
+        else ``"kind:name"`` (``"robustness_stages:warehouse20"``).
+    kind : str
+        One of :data:`etnav.report.read.KINDS`.
+    name : str
+        The scenario's name (the single-robot study: ``"single robot"``; the other
+        kinds: as :attr:`Folder.name`).
+    label : str
+        What the page calls it (``"loss x delay study of warehouse20"``).
+    data : dict
+        The DataFrames its figures draw, under its kind's keys (``"robustness"``,
+        ``"stages"``, ``"single"``, ``"ticks"``...).
+    facts : dict
+        What its reader found for the figures (a study over the stages: ``axes``,
+        ``level``, ``fixed``); empty for the other kinds.
+    settings : tuple of str
+        The names of its settings files (those the folder has are in
+        :attr:`Folder.settings`).
+    rerun : str
+        The command that reruns it.
+    rerun_from : str
+        Where :attr:`rerun` comes from.
+    """
+
+    id: str
+    kind: str
+    name: str
+    label: str
+    data: dict[str, pd.DataFrame] = field(default_factory=dict)
+    facts: dict[str, Any] = field(default_factory=dict)
+    settings: tuple[str, ...] = ()
+    rerun: str = ""
+    rerun_from: str = ""
+
+
+@dataclass(frozen=True)
 class Folder:
     """What a report shows of one output folder.
 
@@ -58,7 +101,10 @@ class Folder:
         DataFrame as read from it; the tables' cells come from these.
     tables : tuple of Table
     data : dict
-        DataFrames the figures draw (``"ticks"``: poses per robot and tick...).
+        DataFrames the figures draw (``"ticks"``: poses per robot and tick...), those of
+        every study: under its kind's keys (``"robustness"``, ``"stages"``...) where the
+        folder holds one study of that kind, else under ``"<study id>/<key>"``
+        (:attr:`Study.id`; each study's own, under the plain keys: :attr:`parts`).
     summary : dict
         The fleet run's ``<name>_summary.json`` (empty for the other kinds).
     settings : list of (str, str)
@@ -77,14 +123,18 @@ class Folder:
         Where :attr:`rerun` comes from (the manifest, or rebuilt from the files).
     studies : tuple of (str, str)
         ``(kind, label)`` of every study the page shows, :attr:`kind` first: a
-        robustness folder may hold several (the loss x delay study, the fleet study over
-        the stages, the single-robot study); one entry for the other kinds.
+        robustness folder may hold several (loss x delay studies, fleet studies over
+        the stages -- one per scenario each --, the single-robot study; a kind repeats
+        where it has several); one entry for the other kinds.
     reruns : tuple of (str, str, str)
         ``(label, command, where it comes from)`` of each study, in :attr:`studies`
         order (the first is :attr:`rerun`).
     facts : dict
-        Kind -> what its reader found for the figures (a study over the stages: its
+        Study id (:attr:`Study.id`: the kind where the folder holds one study of that
+        kind) -> what its reader found for the figures (a study over the stages: its
         swept ``axes``, the intervals' ``level``, the ``fixed`` axes as text).
+    parts : tuple of Study
+        Every study, in :attr:`studies` order: what each figure and rerun comes from.
     """
 
     kind: str
@@ -104,6 +154,7 @@ class Folder:
     studies: tuple[tuple[str, str], ...] = ()
     reruns: tuple[tuple[str, str, str], ...] = ()
     facts: dict[str, dict[str, Any]] = field(default_factory=dict)
+    parts: tuple[Study, ...] = ()
 
 
 def _first(folder: Path, pattern: str) -> Path | None:

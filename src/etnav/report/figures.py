@@ -9,6 +9,7 @@ does not (a headless browser, a remote desktop).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -383,17 +384,29 @@ _BY_KIND: dict[str, tuple[Callable[[Folder], Fig | list[Fig] | None], ...]] = {
 }
 
 
+def _views(folder: Folder) -> list[tuple[str, str, Folder]]:
+    """``(kind, label, view)`` of each study: the view is ``folder`` with that study's
+    kind, name, data and facts (:attr:`Folder.parts`), what the figure functions of its
+    kind read."""
+    if not folder.parts:  # a Folder made by hand: one study a kind, its data shared
+        return [(kind, label, folder)
+                for kind, label in folder.studies or ((folder.kind, folder.name),)]
+    return [(s.kind, s.label, dataclasses.replace(folder, kind=s.kind, name=s.name,
+                                                  data=s.data, facts={s.kind: s.facts}))
+            for s in folder.parts]
+
+
 def figures(folder: Folder) -> list[Fig]:
     """The figures of ``folder``, in page order: ``[(title, caption, Figure)]``; those
-    of each study it holds (:attr:`Folder.studies`), titled by the study where there
-    are several."""
+    of each study it holds (:attr:`Folder.parts`: several studies of one kind each draw
+    their own), titled by the study where there are several."""
     out: list[Fig] = []
-    studies = folder.studies or ((folder.kind, folder.name),)
-    for kind, label in studies:
+    views = _views(folder)
+    for kind, label, view in views:
         for fn in _BY_KIND[kind]:
-            got = fn(folder)
+            got = fn(view)
             for title, caption, fig in [] if got is None else \
                     got if isinstance(got, list) else [got]:
-                out.append((f"{label}: {title}" if len(studies) > 1 else title, caption,
+                out.append((f"{label}: {title}" if len(views) > 1 else title, caption,
                             fig))
     return out

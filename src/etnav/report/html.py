@@ -122,7 +122,7 @@ def page(folder: Folder, figs: list[tuple[str, str, Any]], *, title: str | None 
         title = "etnav robustness: " + " + ".join(label for _, label in studies)
     title = title or (f"etnav {folder.kind}" + ("" if folder.name == folder.kind
                                                  else f": {folder.name}"))
-    kinds = ", ".join(k for k, _ in studies)
+    kinds = ", ".join(dict.fromkeys(k for k, _ in studies))  # a kind may have several
     parts = [f"<h1>{html.escape(title)}</h1>",
              f'<p class="note">Report of the folder <code>{html.escape(str(folder.path))}'
              f"</code> ({kinds}), made by etnav {__version__}. Figures are "
@@ -155,7 +155,10 @@ def page(folder: Folder, figs: list[tuple[str, str, Any]], *, title: str | None 
         if keep:
             parts.append("<h3>Run</h3>" + _kv(keep))
     for name, text in folder.settings:
-        parts.append(f"<h3>{html.escape(name)}</h3><pre>{html.escape(text)}</pre>")
+        used = [st.label for st in folder.parts if name in st.settings]
+        note = (f'<p class="note">The settings of: {html.escape("; ".join(used))}.</p>'
+                if len(folder.parts) > 1 and used else "")
+        parts.append(f"<h3>{html.escape(name)}</h3>{note}<pre>{html.escape(text)}</pre>")
     if not folder.settings:
         parts.append('<p class="note">The folder has no settings file.</p>')
     parts.append(f'<h3>Versions</h3><p class="note">{html.escape(folder.versions_from)}.'

@@ -7,8 +7,8 @@ Kinds of folder, told apart by the files present (first match wins):
 * ``compare``: ``compare.csv`` (``etnav compare --out``; ``summary.md`` beside it).
 * ``reproduce``: ``table1.csv`` (``etnav reproduce --out``; ``settings.toml`` beside it).
 * the robustness studies (``etnav robustness --out``), any of them; a folder may hold
-  several (all default to ``--out robustness``) and the page then shows each
-  (:func:`detect_kinds`):
+  several (all default to ``--out robustness``), of each kind one per scenario, and the
+  page then shows each (:func:`detect_studies`):
 
   - ``robustness``: ``<name>_robustness.parquet`` (the loss x delay study);
   - ``robustness_stages``: ``<name>_robustness_stages.parquet`` (the fleet study over
@@ -23,6 +23,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import shlex
+from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -30,11 +32,11 @@ import pandas as pd
 
 from .._manifest import MANIFEST, versions
 from ..errors import ValidationError
-from ._base import Folder, Table, _first, _plain, _read_csv, _read_parquet
-from .read_stages import LABELS, fleet_stages, robustness_files, single
+from ._base import Folder, Study, Table, _first, _plain, _read_csv, _read_parquet
+from .read_stages import LABELS, fleet_stages, robustness_studies, single
 
-__all__ = ["KINDS", "PAPER_TABLE1", "Folder", "Table", "detect_kind", "detect_kinds",
-           "read_folder"]
+__all__ = ["KINDS", "PAPER_TABLE1", "Folder", "Study", "Table", "detect_kind",
+           "detect_kinds", "detect_studies", "read_folder"]
 
 #: The kinds of output folder a report is made for.
 KINDS = ("compare", "reproduce", "robustness", "robustness_stages", "robustness_single",
@@ -46,9 +48,12 @@ PAPER_TABLE1 = "etnav/data/paper_table1.csv"
 _T1_KEYS = ["d_m", "priority", "controller"]
 
 
-def detect_kinds(folder: str | Path) -> tuple[str, ...]:
-    """Every study of the folder (:data:`KINDS`), from the files present: one kind, or
-    the robustness studies it holds (loss x delay, stages, single robot: in that order).
+def detect_studies(folder: str | Path) -> tuple[tuple[str, Path | None], ...]:
+    """Every study of the folder, in page order: ``(kind, its table file)``. One study
+    for a folder of ``compare``, ``reproduce`` or ``fleet`` (file ``None``); for a
+    robustness folder each study it holds: the loss x delay studies (one per scenario,
+    by scenario name), the fleet studies over the stages (likewise), the single-robot
+    study.
 
     Raises
     ------
@@ -59,19 +64,33 @@ def detect_kinds(folder: str | Path) -> tuple[str, ...]:
     if not p.is_dir():
         raise ValidationError("DIR", str(folder), "an existing folder")
     if (p / "compare.csv").is_file():
-        return ("compare",)
+        return (("compare", None),)
     if (p / "table1.csv").is_file():
-        return ("reproduce",)
-    found = robustness_files(p)
+        return (("reproduce", None),)
+    found = robustness_studies(p)
     if found:
         return tuple(found)
     if _first(p, "*_summary.json") is not None:
-        return ("fleet",)
+        return (("fleet", None),)
     raise ValidationError("DIR", str(folder), "an output folder of etnav reproduce, compare, "
                           "fleet --out or robustness --out (it has none of compare.csv, "
                           "table1.csv, <name>_robustness.parquet, "
                           "<name>_robustness_stages.parquet, single_robustness.parquet, "
                           "<name>_summary.json)")
+
+
+def detect_kinds(folder: str | Path) -> tuple[str, ...]:
+    """The kinds of study in the folder (:data:`KINDS`), each once, in page order: one
+    kind, or the robustness studies' kinds (loss x delay, stages, single robot: in that
+    order). A kind with several studies (one per scenario) is named once:
+    :func:`detect_studies` lists every study.
+
+    Raises
+    ------
+    ValidationError
+        Not a folder, or none of the files of a known kind in it.
+    """
+    return tuple(dict.fromkeys(kind for kind, _ in detect_studies(folder)))
 
 
 def detect_kind(folder: str | Path) -> str:
@@ -165,8 +184,7 @@ def _fleet(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
             "settings": [f"{name}_scenario.toml"]}
 
 
-def _robustness(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
-    fp = robustness_files(p)["robustness"]
+def _robustness(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[str, Any]:
     name = fp.name.removesuffix("_robustness.parquet")
     df = _read_parquet(p, fp.name, sources)
     assert df is not None
@@ -176,13 +194,27 @@ def _robustness(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
     def grid(col: str) -> str:
         return ",".join(f"{v:g}" for v in sorted(df[col].unique()))
 
-    rerun = (f"etnav robustness {shlex.quote(name)} --loss {grid('loss')} --delay "
-             f"{grid('delay')}")
+    # the scenario copy where the folder has it (a scenario read from a file is named
+    # by its copy; a built-in one's copy is its text): as the fleet study's rebuild
+    copy = p / f"{name}_scenario.toml"
+    words = ["etnav", "robustness", str(copy) if copy.is_file() else name, "--loss",
+             grid("loss"), "--delay", grid("delay")]
     if "mean_burst" in df.columns:
-        rerun += f" --mean-burst {float(df['mean_burst'].iloc[0]):g}"
-    rerun += f" --out {shlex.quote(str(p))}"
-    return {"name": name, "label": f"{LABELS['robustness']} of {name}", "tables": tables,
-            "data": {"robustness": df}, "rerun": rerun, "settings": [f"{name}_scenario.toml"]}
+        words += ["--mean-burst", f"{float(df['mean_burst'].iloc[0]):g}"]
+    got: dict[str, Any] = {
+        "name": name, "label": f"{LABELS['robustness']} of {name}", "tables": tables,
+        "data": {"robustness": df}, "rerun": shlex.join([*words, "--out", str(p)]),
+        "settings": [f"{name}_scenario.toml"]}
+    # manifest.json is the last run's: with several loss x delay studies in the folder
+    # (or an etnav fleet run into it), the others' records were overwritten
+    man = _manifest(p, MANIFEST)
+    if man is not None and (man.get("command") != "robustness"
+                            or man.get("scenario", name) != name):
+        other = (f"the {LABELS['robustness']} of {man.get('scenario')}"
+                 if man.get("command") == "robustness" else f"an etnav {man.get('command')} run")
+        got.update(manifest=None, unrecorded=f"{MANIFEST} records {other}",
+                   rerun_from=f"rebuilt from the folder's files ({MANIFEST} records {other})")
+    return got
 
 
 def _compare(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
@@ -197,9 +229,11 @@ def _compare(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
             "settings": ["settings.toml"], "texts": ["summary.md"]}
 
 
-_READERS = {"reproduce": _reproduce, "fleet": _fleet, "robustness": _robustness,
-            "robustness_stages": fleet_stages, "robustness_single": single,
-            "compare": _compare}
+#: Kind -> its reader: ``(folder, sources)``, and the study's table file for the
+#: robustness studies.
+_READERS: dict[str, Callable[..., dict[str, Any]]] = {
+    "reproduce": _reproduce, "fleet": _fleet, "robustness": _robustness,
+    "robustness_stages": fleet_stages, "robustness_single": single, "compare": _compare}
 
 
 def _manifest(p: Path, name: str | None) -> dict[str, Any] | None:
@@ -221,8 +255,9 @@ def _versions(parts: list[tuple[dict[str, Any], dict[str, Any] | None]]
     recs = [(got, man, got.get("manifest", MANIFEST)) for got, man in parts]
     first = next(((g, m, n) for g, m, n in recs if m is not None and m.get("versions")), None)
     if first is None:
-        name = recs[0][2]
-        why = f"it has no {name}" if name else f"the {recs[0][0]['label']} records none"
+        got0, name = recs[0][0], recs[0][2]
+        why = (got0["unrecorded"] if "unrecorded" in got0 else f"it has no {name}" if name
+               else f"the {got0['label']} records none")
         return versions(), (f"Not recorded in this folder ({why}): these are the versions "
                             "that made this report")
     vers = {str(k): str(v) for k, v in first[1]["versions"].items()}
@@ -234,7 +269,8 @@ def _versions(parts: list[tuple[dict[str, Any], dict[str, Any] | None]]
                 continue
             other = {str(k): str(v) for k, v in ((man or {}).get("versions") or {}).items()}
             diff = {k: v for k, v in other.items() if vers.get(k) != v}
-            text += (f"; the {got['label']} recorded none" if not other else
+            text += (f"; the {got['label']} recorded none" + (
+                f" ({got['unrecorded']})" if "unrecorded" in got else "") if not other else
                      f"; {name} ({got['label']}) records the same" if not diff else
                      f"; {name} ({got['label']}) records " +
                      ", ".join(f"{k} {v}" for k, v in diff.items()))
@@ -242,8 +278,8 @@ def _versions(parts: list[tuple[dict[str, Any], dict[str, Any] | None]]
 
 
 def read_folder(folder: str | Path) -> Folder:
-    """Read an output folder of etnav (its kinds from :func:`detect_kinds`): every study
-    it holds.
+    """Read an output folder of etnav (its studies from :func:`detect_studies`): every
+    study it holds.
 
     Raises
     ------
@@ -254,45 +290,52 @@ def read_folder(folder: str | Path) -> Folder:
         valid JSON.
     """
     p = Path(folder).absolute()  # the page and the rerun command name it in full
-    kinds = detect_kinds(p)
+    found = detect_studies(p)
+    count = Counter(kind for kind, _ in found)
     sources: dict[str, pd.DataFrame] = {}
     parts = []
-    for kind in kinds:
-        got = _READERS[kind](p, sources)
+    for kind, table in found:
+        got = (_READERS[kind](p, sources) if table is None
+               else _READERS[kind](p, sources, table))
         got.setdefault("label", got["name"])
+        got["id"] = kind if count[kind] == 1 else f"{kind}:{got['name']}"
         parts.append((got, _manifest(p, got.get("manifest", MANIFEST))))
     vers, vfrom = _versions(parts)
-    reruns = []
-    for got, man in parts:
+    studies = []
+    for (kind, _), (got, man) in zip(found, parts, strict=True):
         if man is not None and man.get("rerun"):
-            reruns.append((got["label"], shlex.join(str(a) for a in man["rerun"]),
-                           str(got.get("manifest", MANIFEST))))
+            rerun = (shlex.join(str(a) for a in man["rerun"]), str(got.get("manifest",
+                                                                           MANIFEST)))
         else:
             missing = got.get("manifest", MANIFEST)
-            reruns.append((got["label"], got["rerun"], got.get(
-                "rerun_from", f"rebuilt from the folder's files (no {missing})")))
+            rerun = (got["rerun"], got.get(
+                "rerun_from", f"rebuilt from the folder's files (no {missing})"))
+        studies.append(Study(id=got["id"], kind=kind, name=got["name"], label=got["label"],
+                             data=got["data"], facts=got.get("info", {}),
+                             settings=tuple(got["settings"]), rerun=rerun[0],
+                             rerun_from=rerun[1]))
     many = len(parts) > 1
     tables: list[Table] = []
     names: dict[str, None] = {}
     texts_: dict[str, None] = {}
     data: dict[str, pd.DataFrame] = {}
-    for got, _ in parts:
+    for (got, _), st in zip(parts, studies, strict=True):
         tables += [dataclasses.replace(t, title=f"{got['label']}: {t.title}") if many
                    else t for t in got["tables"]]
         names.update(dict.fromkeys(got["settings"]))
         texts_.update(dict.fromkeys(got.get("texts", [])))
-        data.update(got["data"])
+        data.update({k if st.id == st.kind else f"{st.id}/{k}": v
+                     for k, v in got["data"].items()})
 
     def texts(names: list[str]) -> list[tuple[str, str]]:
         return [(n, (p / n).read_text(encoding="utf-8")) for n in names if (p / n).is_file()]
 
     got, man = parts[0]
-    return Folder(kind=kinds[0], path=p, name=got["name"], sources=sources,
+    return Folder(kind=found[0][0], path=p, name=got["name"], sources=sources,
                   tables=tuple(tables), data=data, summary=got.get("summary", {}),
                   settings=texts(list(names)), texts=texts(list(texts_)), manifest=man,
-                  versions=vers, versions_from=vfrom, rerun=reruns[0][1],
-                  rerun_from=reruns[0][2],
-                  studies=tuple((k, g["label"]) for k, (g, _) in zip(kinds, parts, strict=True)),
-                  reruns=tuple(reruns),
-                  facts={k: g["info"] for k, (g, _) in zip(kinds, parts, strict=True)
-                         if "info" in g})
+                  versions=vers, versions_from=vfrom, rerun=studies[0].rerun,
+                  rerun_from=studies[0].rerun_from,
+                  studies=tuple((s.kind, s.label) for s in studies),
+                  reruns=tuple((s.label, s.rerun, s.rerun_from) for s in studies),
+                  facts={s.id: s.facts for s in studies if s.facts}, parts=tuple(studies))

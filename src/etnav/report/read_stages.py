@@ -9,7 +9,8 @@
   :func:`etnav.study.stages_sweep.stage_sweep`) and its ``settings.toml``.
 
 A folder may hold these beside the loss x delay study's ``<name>_robustness.parquet``
-(all three default to ``--out robustness``): :func:`robustness_files` finds each.
+(all three default to ``--out robustness``), and several of each kind (one per
+scenario): :func:`robustness_studies` finds every one.
 """
 
 from __future__ import annotations
@@ -22,9 +23,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._base import _first, _plain, _read_parquet
+from ._base import _plain, _read_parquet
 
-__all__ = ["LABELS", "SINGLE", "STAGES", "confidence_level", "robustness_files", "swept"]
+__all__ = ["LABELS", "SINGLE", "STAGES", "confidence_level", "robustness_studies", "swept"]
 
 #: The single-robot study's table (:data:`etnav.cli._robust.TABLE`).
 SINGLE = "single_robustness.parquet"
@@ -51,19 +52,23 @@ def _is_single(path: Path) -> bool:
     return {"method", "distance"} <= names and "loss" not in names
 
 
-def robustness_files(folder: Path) -> dict[str, Path]:
-    """``{kind: table file}`` of each robustness study in ``folder`` (the first file by
-    name where a study has several), in the order loss x delay, stages, single robot."""
-    out: dict[str, Path] = {}
-    links = sorted(p for p in folder.glob("*_robustness.parquet")
-                   if p.is_file() and not (p.name == SINGLE and _is_single(p)))
-    if links:
-        out["robustness"] = links[0]
-    stages = _first(folder, "*" + STAGES)
-    if stages is not None:
-        out["robustness_stages"] = stages
+def robustness_studies(folder: Path) -> list[tuple[str, Path]]:
+    """``(kind, table file)`` of every robustness study in ``folder``, in page order: the
+    loss x delay studies (one per scenario, by scenario name), the fleet studies over the
+    stages (likewise), the single-robot study. A folder holds several studies of a kind
+    when ``etnav robustness`` ran for several scenarios into it (all default to ``--out
+    robustness``)."""
+    def by_name(paths: list[Path], suffix: str) -> list[Path]:  # tiny before tiny2
+        return sorted(paths, key=lambda p: p.name.removesuffix(suffix))
+
+    links = by_name([p for p in folder.glob("*_robustness.parquet")
+                     if p.is_file() and not (p.name == SINGLE and _is_single(p))],
+                    "_robustness.parquet")
+    out = [("robustness", p) for p in links]
+    out += [("robustness_stages", p)
+            for p in by_name([p for p in folder.glob("*" + STAGES) if p.is_file()], STAGES)]
     if (folder / SINGLE).is_file() and _is_single(folder / SINGLE):
-        out["robustness_single"] = folder / SINGLE
+        out.append(("robustness_single", folder / SINGLE))
     return out
 
 
@@ -121,12 +126,11 @@ def _metric_cols(metrics: tuple[str, ...]) -> list[str]:
     return [c for m in metrics for c in (m, f"{m}_lo", f"{m}_hi")]
 
 
-def fleet_stages(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
-    """The fleet study over the stages of folder ``p`` (a reader of
+def fleet_stages(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[str, Any]:
+    """The fleet study over the stages of folder ``p`` whose table is ``fp`` (a reader of
     :mod:`etnav.report.read`)."""
     from ..study.fleet_stages_sweep import AXES, METRICS
 
-    fp = robustness_files(p)["robustness_stages"]
     name = fp.name.removesuffix(STAGES)
     df = _read_parquet(p, fp.name, sources)
     assert df is not None
@@ -174,12 +178,12 @@ def rebuild_fleet(df: pd.DataFrame, p: Path, name: str) -> str:
     return shlex.join(words)
 
 
-def single(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
-    """The single-robot study over the stages of folder ``p`` (a reader of
-    :mod:`etnav.report.read`)."""
+def single(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[str, Any]:
+    """The single-robot study over the stages of folder ``p`` whose table is ``fp``
+    (:data:`SINGLE`; a reader of :mod:`etnav.report.read`)."""
     from ..study.stages_sweep import AXES, METRICS, StageSweepSettings
 
-    df = _read_parquet(p, SINGLE, sources)
+    df = _read_parquet(p, fp.name, sources)
     assert df is not None
     axes = swept(df, AXES)
     settings = p / "settings.toml"
@@ -192,7 +196,7 @@ def single(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
             f"the {_level_text(level)} (_lo, _hi); converged: fraction of the runs; T (s), "
             "m_s, m_d, m_h and messages_per_s (1/s) over the runs that converged."
             + (f" Fixed: {fixed}." if fixed else ""))
-    tables = [_plain(df, SINGLE, "Every cell of the single-robot study", note,
+    tables = [_plain(df, fp.name, "Every cell of the single-robot study", note,
                      ["method", *axes, "distance", "runs", "n_converged",
                       *_metric_cols(METRICS)])]
     rerun = shlex.join(["etnav", "robustness", "--single", "--settings", str(settings),
