@@ -324,3 +324,15 @@ def test_out_copy_of_a_scenario_with_a_table_file_reruns_alone(tmp_path) -> None
     # the same run: the copied table is the original's
     for k in ("messages", "completed", "mean_mission_s", "gains"):
         assert again[k] == first[k], k
+    # the rerun that `etnav report` shows: from the copy into its own folder (the copy
+    # and its table are then written onto themselves; that raised SameFileError)
+    table = next(out.glob("*_schedule.*"))
+    before = table.read_bytes()
+    r3 = CliRunner().invoke(app, ["fleet", str(copy), "--json", "--no-compare", "-q",
+                                  "--out", str(out)])
+    assert r3.exit_code == 0, r3.output
+    third = json.loads(r3.output.strip().splitlines()[-1])
+    for k in ("messages", "completed", "mean_mission_s", "gains"):
+        assert third[k] == first[k], k
+    assert table.read_bytes() == before
+    assert sorted(p.name for p in out.iterdir() if "schedule" in p.name) == copies

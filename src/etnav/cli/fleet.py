@@ -291,7 +291,9 @@ def _copy_scenario(scenario: str, dest: Path) -> None:
     if isinstance(sched, str) and sched not in ("default", *PRIORITIES):
         table = Path(sched) if Path(sched).is_absolute() else src.parent / sched
         local = dest.with_name(f"{dest.stem}_schedule{table.suffix}")
-        shutil.copyfile(table, local)
+        # a rerun from the copy into its own folder: the table is already in place
+        if not (local.exists() and table.exists() and local.samefile(table)):
+            shutil.copyfile(table, local)
         data["gains"]["schedule"] = local.name
         dump_toml(data, dest)  # (the comments of the original are not kept here)
         return
