@@ -10,9 +10,14 @@ load), a fresh process with an empty ``NUMBA_CACHE_DIR`` runs
 and the wall seconds of the whole process are printed as one JSON object, with the ratio
 of each tree to the first. ``--rounds R`` repeats the whole sequence (medians).
 
+A source folder may carry environment settings for its processes after a colon,
+``SRC:NAME=VALUE[,NAME=VALUE]``: ``src:ETNAV_PREWARM=0`` is this tree without the
+helper process of the parallel first-use compile (:mod:`etnav.engine.warm`).
+
 Usage::
 
     python benchmarks/cold_compile.py src ../etnav-before/src ../etnav-0.1.1/src
+    python benchmarks/cold_compile.py src src:ETNAV_PREWARM=0 ../etnav-0.1.1/src --rounds 3
 """
 
 from __future__ import annotations
@@ -29,9 +34,18 @@ import time
 SIM = "import etnav; etnav.simulate((2.0, 1.0, 0.5))"
 
 
-def _cold(src: str, argv: list[str]) -> float:
+def _split(spec: str) -> tuple[str, dict[str, str]]:
+    """``SRC[:NAME=VALUE,...]`` -> the folder and its environment settings."""
+    src, _, extra = spec.partition(":")
+    env = dict(kv.split("=", 1) for kv in extra.split(",") if kv)
+    return src, env
+
+
+def _cold(spec: str, argv: list[str]) -> float:
+    src, extra = _split(spec)
     with tempfile.TemporaryDirectory(prefix="etnav-cold-") as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": os.path.abspath(src)}
+        env = {**os.environ, **extra, "NUMBA_CACHE_DIR": cache,
+               "PYTHONPATH": os.path.abspath(src)}
         t = time.perf_counter()
         subprocess.run([sys.executable, *argv], env=env, check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -40,7 +54,8 @@ def _cold(src: str, argv: list[str]) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("src", nargs="+", help="source folders (holding etnav/)")
+    ap.add_argument("src", nargs="+",
+                    help="source folders (holding etnav/), each SRC[:NAME=VALUE,...]")
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--only", choices=("simulate", "fleet", "both"), default="both")
     a = ap.parse_args()

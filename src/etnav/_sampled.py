@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from ._validate import per_run
 from .engine.kernel import mixed_order, run_batch
 from .engine.step import SELF
+from .engine.warm import warming
 from .laws.base import Law, law_rules
 from .stages import Actuator, Observer, Sensor, stage_matrix
 from .triggers.base import SampledTrigger, params_matrix, rule_of, state_matrix
@@ -67,6 +68,11 @@ def simulate_sampled(
     def run(rec_X: F, rec_U: F, rec_sent: NDArray[np.bool_], rec_obs: F,
             record: bool) -> None:
         tstate[:] = state0
+        with warming("simulate"):  # a first-use compile shares it with a helper process
+            chunks(rec_X, rec_U, rec_sent, rec_obs, record)
+
+    def chunks(rec_X: F, rec_U: F, rec_sent: NDArray[np.bool_], rec_obs: F,
+               record: bool) -> None:
         for a, b in _chunks(X, u1max, u2max, h, kmax):
             r = (slice(a, b),) if record else (slice(0, 1),)
             ro = (slice(a, b),) if record and sp is not None else (slice(0, 1),)

@@ -15,8 +15,8 @@ __all__ = ["compile_notice", "compile_timer"]
 #: run of ``benchmarks/startup.py`` on a shared 2-core machine (docs/performance.md,
 #: "Cold start"), rounded; a fast desktop takes less.
 _ENGINES = {
-    "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine", 20),
-    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 60),
+    "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine", 10),
+    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 30),
 }
 
 
@@ -27,6 +27,7 @@ def compile_notice(engine: str) -> bool:
     said so."""
     import importlib
 
+    from ..engine import warm
     from ..engine.jit import CACHE, is_cached
 
     module, name, what, seconds = _ENGINES[engine]
@@ -34,8 +35,10 @@ def compile_notice(engine: str) -> bool:
         return False
     where = ("this run only: Numba cannot write its cache" if not CACHE else
              "once: later runs load it from Numba's cache")
-    typer.echo(f"etnav: compiling {what} (first run after install; about {seconds} s, "
-               f"{where})", err=True)
+    helper = (", with a helper process on another core"
+              if engine in warm.PLANS and warm.enabled(engine) else "")
+    typer.echo(f"etnav: compiling {what} (first run after install; about {seconds} s"
+               f"{helper}, {where})", err=True)
     return True
 
 

@@ -26,6 +26,7 @@ from ..engine import fleet_stages as FS
 from ..engine import fleet_state as S
 from ..engine import stages as ST
 from ..engine.fleet_network import draw_map
+from ..engine.warm import warming
 from ..errors import ValidationError
 from ..laws.base import Law, law_rules
 from ..laws.efimov import Efimov
@@ -227,36 +228,39 @@ def simulate_fleet(
     else:
         rec_X = np.zeros((1, 1, 3))
         rec_flag = np.zeros((1, 1), np.int8)
-    S.init_fleet(np.ascontiguousarray(Xrun), wp, rad, nwp, ~bad, rs_f, rs_i, sp_f, sp_i, leg_f)
+    # a first-use compile shares its work with a helper process (etnav.engine.warm)
+    with warming("fleet"):
+        S.init_fleet(np.ascontiguousarray(Xrun), wp, rad, nwp, ~bad, rs_f, rs_i, sp_f, sp_i, leg_f)
 
-    stg = None if stages is None else _stage_arrays(stages, h, n, u1max, u2max, up, B)
-    # built-in rules by number (cached kernel), a user's rule as a compiled argument
-    decide, kind = rule_of(trigger)
-    law_u, law_w, law_id = law_rules(law)
-    kernel = K.advance if decide is None and law_u is None else K.advance_uncached
-    tune_trig = (sched is not None and schedule_trigger and sched.tunes_trigger
-                 and isinstance(trigger, EventTriggered))
-    sch = None if sched is None else _schedule_arrays(sched, tune_trig, n, mmax)
-    # The kernel draws its random numbers itself, counter-based: Philox4x64-10 of
-    # (seed, NETWORK, robot, tick, slot) (etnav.engine.rng), only for the slots of the
-    # network's features (draw_map; none on a perfect network).
-    key = np.uint64(seed)
-    dmap = draw_map(up, dn)
-    t_wall = time.perf_counter()
-    k = 0
-    active = n
-    while k < ktot and active > 0:
-        k_end = min(k + chunk_ticks, ktot)
-        sent = np.zeros((n, k_end - k), np.int8)
-        active = kernel(
-            law_u, law_w, law_id, lawp, decide, kind, k, k_end, h, key, dmap, u1max, u2max,
-            tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
-            inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i, qstate,
-            leg_f, leg_i, chan, sent, record, rec_X, rec_flag, stg, sch,
-        )
-        k = k_end
-        if progress is not None:
-            progress(k * h, int(active))
+        stg = None if stages is None else _stage_arrays(stages, h, n, u1max, u2max, up, B)
+        # built-in rules by number (cached kernel), a user's rule as a compiled argument
+        decide, kind = rule_of(trigger)
+        law_u, law_w, law_id = law_rules(law)
+        kernel = K.advance if decide is None and law_u is None else K.advance_uncached
+        tune_trig = (sched is not None and schedule_trigger and sched.tunes_trigger
+                     and isinstance(trigger, EventTriggered))
+        sch = None if sched is None else _schedule_arrays(sched, tune_trig, n, mmax)
+        # The kernel draws its random numbers itself, counter-based: Philox4x64-10 of
+        # (seed, NETWORK, robot, tick, slot) (etnav.engine.rng), only for the slots of the
+        # network's features (draw_map; none on a perfect network).
+        key = np.uint64(seed)
+        dmap = draw_map(up, dn)
+        t_wall = time.perf_counter()
+        k = 0
+        active = n
+        while k < ktot and active > 0:
+            k_end = min(k + chunk_ticks, ktot)
+            sent = np.zeros((n, k_end - k), np.int8)
+            active = kernel(
+                law_u, law_w, law_id, lawp, decide, kind, k, k_end, h, key, dmap, u1max,
+                u2max, tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f,
+                rs_i, inbox_f, inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i,
+                queue_f, queue_i, qstate, leg_f, leg_i, chan, sent, record, rec_X, rec_flag,
+                stg, sch,
+            )
+            k = k_end
+            if progress is not None:
+                progress(k * h, int(active))
     wall = time.perf_counter() - t_wall
     nt = int(np.max(rs_i[:, S.RNTICKS])) + 1 if n else 0
     res = collect_result(trigger, h, X, bad, missions, rs_f, rs_i, sp_f, sp_i, leg_f, leg_i,

@@ -1,0 +1,181 @@
+"""Parallel first-use compile: a helper process fills Numba's disk cache with the engines'
+largest callees while this process compiles the engine around them.
+
+Numba compiles one function at a time and holds the GIL while it does, so a cold start
+uses one core. An engine's callees that are real calls (not inlined) are compiled on
+their own and cached on their own (``cache=True``); when this process's type inference
+reaches one that is already in the disk cache, it loads it (milliseconds) instead of
+compiling it (seconds). :func:`start` launches ``python -m etnav.engine.warm ENGINE``,
+which compiles :data:`PLANS` ``[ENGINE]`` into the cache, in order, while this process
+is still busy with the engine's own inlining (which comes before type inference). Then
+:func:`start` compiles :data:`LOCAL` ``[ENGINE]`` here: callees the engine reaches too
+early for the helper to have them ready.
+
+Nothing depends on who wins: a callee that is not in the cache yet is compiled here as
+without the helper, and a cached callee is the same code (Numba links a cached
+function's LLVM bitcode as it links one compiled in the same process), so results are
+the same bits either way (``tests/test_warm.py``). The helper is used only where the
+cache is usable, the engine's code is not cached yet, more than one core is available
+to this process and ``ETNAV_PREWARM`` is not ``0``. Figures: ``benchmarks/cold_compile.py``
+(``docs/performance.md``, "Cold start").
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+from collections.abc import Iterator, Sequence
+from importlib import import_module
+from pathlib import Path
+from typing import Any
+
+from numba.core import types
+
+from .jit import CACHE, is_cached
+
+__all__ = ["LOCAL", "PLANS", "Warmup", "compile_entries", "enabled", "start", "warming"]
+
+_F = types.float64
+_I = types.int64
+
+
+def _a(dtype: Any, ndim: int) -> types.Array:
+    return types.Array(dtype, ndim, "C")
+
+
+#: (module, function, argument types) of a callee, as the engine's type inference asks
+#: for it (``tests/test_warm.py`` checks that a cold compile finds each one cached).
+Entry = tuple[str, str, tuple[Any, ...]]
+
+_HEADING: Entry = ("etnav.engine.heading", "sample_heading", (_F,) * 11)
+_ENTRY: Entry = ("etnav.engine.arcs", "first_entry", (_F,) * 8)
+_CONTROL: Entry = ("etnav.engine.step", "control", (_F,) * 9)
+_LYAP_W: Entry = ("etnav.engine.step", "lyap_W", (_F,) * 7)
+_WRAP: Entry = ("etnav.engine.arcs", "wrap", (_F,))
+_CHANNEL: Entry = ("etnav.engine.fleet_channel", "channel_tick", (
+    _I, _I, _F, _I, _I, _I, _a(types.int8, 2), _a(_F, 2), _a(_I, 2), _a(_F, 2), _a(_I, 2),
+    _a(_I, 1), _a(_I, 2), _a(_I, 2), _a(_F, 1), _a(_F, 2), _a(_I, 2), _a(_F, 3), _a(_I, 3),
+    _a(_I, 1)))
+
+#: What the helper compiles, largest first, per engine (``"simulate"``: the single-robot
+#: engine, :mod:`etnav.engine.kernel`; ``"fleet"``: :mod:`etnav.engine.fleet_kernel`).
+#: The single-robot engine reaches ``sample_heading`` about 3 s into its compile, as the
+#: helper finishes it; the fleet engine reaches its callees after 10 s or more.
+PLANS: dict[str, tuple[Entry, ...]] = {
+    "simulate": (_HEADING,),
+    "fleet": (_HEADING, _ENTRY,
+              ("etnav.engine.fleet_network", "_ge_step", (_I, _F, _I, _F, _F, _F)),
+              ("etnav.engine.fleet_network", "_lost", (_F, _I, _F, _F, _F)), _CONTROL, _LYAP_W,
+              _CHANNEL),
+}
+#: Compiled here, before the engine, while the helper works: the single-robot engine
+#: reaches these before the helper could have them (they are quick).
+LOCAL: dict[str, tuple[Entry, ...]] = {"simulate": (_ENTRY, _CONTROL, _LYAP_W, _WRAP),
+                                        "fleet": ()}
+#: The engine whose cached code means there is nothing to warm.
+_ENGINE = {"simulate": ("etnav.engine.kernel", "run_range"),
+           "fleet": ("etnav.engine.fleet_kernel", "advance")}
+
+
+def _dispatcher(module: str, name: str) -> Any:
+    return getattr(import_module(module), name)
+
+
+def compile_entries(entries: Sequence[Entry]) -> None:
+    """Compile each ``(module, function, argument types)`` (or load it from the disk
+    cache, where Numba has it)."""
+    for module, name, args in entries:
+        _dispatcher(module, name).compile(args)
+
+
+def enabled(engine: str) -> bool:
+    """Whether :func:`start` would launch the helper for ``engine``: the disk cache is
+    usable, the engine is not in it, this process may use more than one core and
+    ``ETNAV_PREWARM`` is not ``"0"`` (any other value than ``"0"`` or ``"1"`` is an
+    error)."""
+    from .._validate import check_choice
+
+    flag = os.environ.get("ETNAV_PREWARM", "1")
+    check_choice("ETNAV_PREWARM", flag, ("0", "1"), where="environment")
+    if flag == "0" or not CACHE or is_cached(_dispatcher(*_ENGINE[engine])):
+        return False
+    return _cores() >= 2
+
+
+def _cores() -> int:
+    """Cores this process may run on (all of the machine's where the OS cannot say)."""
+    affinity = getattr(os, "sched_getaffinity", None)
+    return len(affinity(0)) if affinity is not None else (os.cpu_count() or 1)
+
+
+class Warmup:
+    """The helper process of one cold start (see :func:`start`)."""
+
+    def __init__(self, proc: subprocess.Popen[bytes]) -> None:
+        self.proc = proc
+
+    def close(self) -> None:
+        """Stop the helper if it is still running (its remaining work is of no use once
+        the engine is compiled) and reap it."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:  # pragma: no cover - a helper ignoring SIGTERM
+            self.proc.kill()
+            self.proc.wait()
+
+    def __enter__(self) -> Warmup:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def start(engine: str) -> Warmup | None:
+    """Launch the helper for ``engine`` (``"simulate"`` or ``"fleet"``) when
+    :func:`enabled`, then compile :data:`LOCAL` ``[engine]`` here. Returns the helper
+    (close it once the engine has compiled) or ``None``."""
+    if engine not in PLANS:
+        raise ValueError(f"engine must be one of {sorted(PLANS)}, got {engine!r}")
+    if not enabled(engine):
+        return None
+    env = dict(os.environ)
+    # the helper must import this very package, wherever it was imported from
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "etnav.engine.warm", engine], env=env,
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+    except OSError:  # no interpreter to run (an embedded or frozen Python): compile alone
+        return None
+    compile_entries(LOCAL[engine])
+    return Warmup(proc)
+
+
+@contextlib.contextmanager
+def warming(engine: str) -> Iterator[None]:
+    """Run the block (the engine's first call) with the helper of :func:`start`, if
+    any, and stop the helper when the block ends."""
+    helper = start(engine)
+    try:
+        yield
+    finally:
+        if helper is not None:
+            helper.close()
+
+
+def main(argv: Sequence[str]) -> int:
+    """``python -m etnav.engine.warm ENGINE``: compile :data:`PLANS` ``[ENGINE]``."""
+    if len(argv) != 1 or argv[0] not in PLANS:
+        print(f"usage: python -m etnav.engine.warm {{{','.join(PLANS)}}}", file=sys.stderr)
+        return 2
+    compile_entries(PLANS[argv[0]])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

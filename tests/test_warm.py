@@ -1,0 +1,150 @@
+"""The parallel first-use compile (etnav.engine.warm): the helper's plan is what a cold
+compile of each engine asks for, results are the same bits with its cache, and the
+helper runs only where it can help and is always reaped."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import etnav
+from etnav.engine import warm
+from etnav.errors import ValidationError
+from etnav.fleet import Mission, simulate_fleet
+
+SRC = str(Path(warm.__file__).resolve().parents[2])
+
+X0 = np.array([[2.0, 1.0, 0.5], [-1.5, 0.5, 2.0], [0.5, -2.0, -1.0]])
+MISSIONS = "[Mission([[0.0, 0.0]]), Mission([[1.0, 1.0], [0.0, 0.0]]), Mission([[-1.0, 0.0]])]"
+
+# run in a fresh process whose Numba cache holds only what the helper compiled: the
+# engine compiles (no helper of its own), then reports, per planned callee, whether it
+# came from the cache, and the run's results
+_PROBE = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    from etnav.engine import warm
+    engine = sys.argv[1]
+    if engine == "simulate":
+        import etnav
+        r = etnav.simulate(np.array({x0}))
+        out = [r.T.tolist(), r.s.tolist(), r.updates.tolist()]
+    else:
+        from etnav.fleet import Mission, simulate_fleet
+        fr = simulate_fleet(np.array({x0}), {missions})
+        out = [fr.T.tolist(), fr.updates.tolist()]
+    def stats(entries):
+        res = []
+        for module, name, args in entries:
+            d = warm._dispatcher(module, name)
+            sig = tuple(args)
+            res.append([name, d.stats.cache_hits.get(sig, 0), d.stats.cache_misses.get(sig, 0),
+                        sig in [tuple(s) for s in d.signatures]])
+        return res
+    print(json.dumps({{"plan": stats(warm.PLANS[engine]), "local": stats(warm.LOCAL[engine]),
+                      "results": out}}))
+""").format(x0=X0.tolist(), missions=MISSIONS)
+
+
+def _env(cache: Path) -> dict[str, str]:
+    return {**os.environ, "NUMBA_CACHE_DIR": str(cache), "ETNAV_PREWARM": "0",
+            "PYTHONPATH": SRC}
+
+
+@pytest.mark.parametrize("engine", ["simulate", "fleet"])
+def test_a_cold_compile_finds_every_planned_callee_in_the_helpers_cache(engine, tmp_path):
+    if not warm.CACHE:
+        pytest.skip("Numba's disk cache is not writable here")  # then there is no helper
+    env = _env(tmp_path / "cache")
+    # the helper, as start() launches it, alone (no race: it finishes first)
+    subprocess.run([sys.executable, "-m", "etnav.engine.warm", engine], env=env, check=True)
+    out = subprocess.run([sys.executable, "-c", _PROBE, engine], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    rep = json.loads(out.strip().splitlines()[-1])
+    for name, hits, misses, loaded in rep["plan"]:
+        # loaded from the cache (one hit, no compile): the plan's types are the ones the
+        # engine's type inference asks for
+        assert (hits, misses, loaded) == (1, 0, True), name
+    for name, _hits, misses, loaded in rep["local"]:
+        assert loaded and misses <= 1, name  # LOCAL: compiled by the engine too
+    # same bits as this process's runs (its cache was filled without the helper or with
+    # it, whichever came first)
+    if engine == "simulate":
+        r = etnav.simulate(X0)
+        assert rep["results"] == [r.T.tolist(), r.s.tolist(), r.updates.tolist()]
+    else:
+        ms = eval(MISSIONS, {"Mission": Mission})
+        fr = simulate_fleet(X0, ms)
+        assert rep["results"] == [fr.T.tolist(), fr.updates.tolist()]
+
+
+def test_enabled_only_where_it_can_help(monkeypatch):
+    monkeypatch.setattr(warm, "CACHE", True)
+    monkeypatch.setattr(warm, "is_cached", lambda d: False)
+    monkeypatch.setattr(warm, "_cores", lambda: 2)
+    monkeypatch.delenv("ETNAV_PREWARM", raising=False)
+    assert warm.enabled("simulate") and warm.enabled("fleet")
+    monkeypatch.setenv("ETNAV_PREWARM", "0")
+    assert not warm.enabled("simulate")
+    monkeypatch.setenv("ETNAV_PREWARM", "1")
+    assert warm.enabled("simulate")
+    monkeypatch.setattr(warm, "_cores", lambda: 1)
+    assert not warm.enabled("simulate")  # one core: the helper would only compete
+    monkeypatch.setattr(warm, "_cores", lambda: 2)
+    monkeypatch.setattr(warm, "is_cached", lambda d: True)
+    assert not warm.enabled("fleet")  # the engine is cached: nothing to compile
+    monkeypatch.setattr(warm, "is_cached", lambda d: False)
+    monkeypatch.setattr(warm, "CACHE", False)
+    assert not warm.enabled("fleet")  # no disk cache: the helper's work could not be shared
+
+
+@pytest.mark.parametrize("bad", ["yes", "", "2", " 1"])
+def test_a_bad_prewarm_setting_names_the_variable(monkeypatch, bad):
+    monkeypatch.setenv("ETNAV_PREWARM", bad)
+    with pytest.raises(ValidationError, match="ETNAV_PREWARM") as ei:
+        warm.enabled("simulate")
+    assert "'0'" in str(ei.value) and "'1'" in str(ei.value)
+
+
+def test_start_launches_a_helper_that_is_reaped(monkeypatch):
+    monkeypatch.setattr(warm, "enabled", lambda engine: True)
+    done = []
+    monkeypatch.setattr(warm, "compile_entries", lambda entries: done.append(entries))
+    helper = warm.start("simulate")
+    assert helper is not None and done == [warm.LOCAL["simulate"]]
+    with helper:
+        assert helper.proc.args[-3:] == ["-m", "etnav.engine.warm", "simulate"]
+    assert helper.proc.returncode is not None  # stopped or finished, and reaped
+    monkeypatch.setattr(warm.sys, "executable", "/nonexistent/python")
+    done.clear()
+    assert warm.start("simulate") is None and done == []  # no helper: compile alone
+    monkeypatch.setattr(warm, "enabled", lambda engine: False)
+    assert warm.start("fleet") is None
+    with pytest.raises(ValueError, match="engine"):
+        warm.start("reproduce")
+
+
+def test_the_helper_refuses_an_unknown_engine():
+    r = subprocess.run([sys.executable, "-m", "etnav.engine.warm", "reproduce"],
+                       env={**os.environ, "PYTHONPATH": SRC}, capture_output=True, text=True)
+    assert r.returncode == 2 and "usage: python -m etnav.engine.warm" in r.stderr
+
+
+def test_the_compile_notice_says_when_a_helper_runs(monkeypatch, capsys):
+    from etnav.cli import _compile
+    from etnav.engine import jit
+
+    monkeypatch.setattr(jit, "is_cached", lambda d: False)
+    for on in (True, False):
+        monkeypatch.setattr(warm, "enabled", lambda engine, on=on: on)
+        assert _compile.compile_notice("fleet") is True
+        err = capsys.readouterr().err
+        assert "compiling the fleet engine" in err
+        assert ("with a helper process on another core" in err) is on
