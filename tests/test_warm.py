@@ -148,3 +148,14 @@ def test_the_compile_notice_says_when_a_helper_runs(monkeypatch, capsys):
         err = capsys.readouterr().err
         assert "compiling the fleet engine" in err
         assert ("with a helper process on another core" in err) is on
+
+
+def test_the_helper_imports_this_etnav_without_a_site_folder_on_its_path(monkeypatch):
+    import site
+
+    root = os.path.realpath(SRC)
+    env = warm._child_env()
+    assert env["PYTHONPATH"].split(os.pathsep)[0] == root  # a source tree: put first
+    monkeypatch.setattr(site, "getsitepackages", lambda: [SRC])  # as if installed
+    monkeypatch.delenv("PYTHONPATH", raising=False)
+    assert "PYTHONPATH" not in warm._child_env()

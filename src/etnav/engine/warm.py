@@ -104,6 +104,21 @@ def enabled(engine: str) -> bool:
     return _cores() >= 2
 
 
+def _child_env() -> dict[str, str]:
+    """The helper's environment: this one, with the folder holding this very ``etnav``
+    first on ``PYTHONPATH`` unless it is a site-packages folder (the helper finds an
+    installed ``etnav`` as this process did; a site-packages folder on ``PYTHONPATH``
+    would come before the standard library)."""
+    import site
+
+    env = dict(os.environ)
+    root = os.path.realpath(Path(__file__).resolve().parents[2])
+    sites = [*getattr(site, "getsitepackages", list)(), site.getusersitepackages()]
+    if root not in {os.path.realpath(p) for p in sites}:
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    return env
+
+
 def _cores() -> int:
     """Cores this process may run on (all of the machine's where the OS cannot say)."""
     affinity = getattr(os, "sched_getaffinity", None)
@@ -142,14 +157,10 @@ def start(engine: str) -> Warmup | None:
         raise ValueError(f"engine must be one of {sorted(PLANS)}, got {engine!r}")
     if not enabled(engine):
         return None
-    env = dict(os.environ)
-    # the helper must import this very package, wherever it was imported from
-    root = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
     try:
-        proc = subprocess.Popen([sys.executable, "-m", "etnav.engine.warm", engine], env=env,
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)
+        proc = subprocess.Popen([sys.executable, "-m", "etnav.engine.warm", engine],
+                                env=_child_env(), stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     except OSError:  # no interpreter to run (an embedded or frozen Python): compile alone
         return None
     compile_entries(LOCAL[engine])
