@@ -100,6 +100,13 @@ def test_enabled_only_where_it_can_help(monkeypatch):
     monkeypatch.setattr(warm, "_cores", lambda: 2)
     monkeypatch.setattr(warm, "is_cached", lambda d: True)
     assert not warm.enabled("fleet")  # the engine is cached: nothing to compile
+    engines = {warm._dispatcher(*warm._ENGINE[e]) for e in warm._ENGINE}
+    monkeypatch.setattr(warm, "is_cached", lambda d: d not in engines)
+    # an uncached engine (a user's rule) whose callees are all cached: nothing to do
+    assert not warm.enabled("simulate") and not warm.enabled("fleet")
+    heading = warm._dispatcher(*warm.PLANS["simulate"][0][:2])
+    monkeypatch.setattr(warm, "is_cached", lambda d: d not in engines and d is not heading)
+    assert warm.enabled("simulate") and warm.enabled("fleet")
     monkeypatch.setattr(warm, "is_cached", lambda d: False)
     monkeypatch.setattr(warm, "CACHE", False)
     assert not warm.enabled("fleet")  # no disk cache: the helper's work could not be shared

@@ -92,14 +92,18 @@ def compile_entries(entries: Sequence[Entry]) -> None:
 
 def enabled(engine: str) -> bool:
     """Whether :func:`start` would launch the helper for ``engine``: the disk cache is
-    usable, the engine is not in it, this process may use more than one core and
-    ``ETNAV_PREWARM`` is not ``"0"`` (any other value than ``"0"`` or ``"1"`` is an
-    error)."""
+    usable, neither the engine nor all of the helper's callees are in it, this process
+    may use more than one core and ``ETNAV_PREWARM`` is not ``"0"`` (any other value
+    than ``"0"`` or ``"1"`` is an error)."""
     from .._validate import check_choice
 
     flag = os.environ.get("ETNAV_PREWARM", "1")
     check_choice("ETNAV_PREWARM", flag, ("0", "1"), where="environment")
     if flag == "0" or not CACHE or is_cached(_dispatcher(*_ENGINE[engine])):
+        return False
+    # a user's law or trigger runs an uncached engine, whose index never appears: once the
+    # helper's callees are cached there is nothing left for it to do
+    if all(is_cached(_dispatcher(m, f)) for m, f, _ in PLANS[engine]):
         return False
     return _cores() >= 2
 
