@@ -15,8 +15,9 @@ Nothing depends on who wins: a callee that is not in the cache yet is compiled h
 without the helper, and a cached callee is the same code (Numba links a cached
 function's LLVM bitcode as it links one compiled in the same process), so results are
 the same bits either way (``tests/test_warm.py``). The helper is used only where the
-cache is usable, the engine's code is not cached yet, more than one core is available
-to this process and ``ETNAV_PREWARM`` is not ``0``. Figures: ``benchmarks/cold_compile.py``
+cache is usable, neither the engine's code nor all of the helper's callees are cached
+yet, more than one core is available to this process and ``ETNAV_PREWARM`` is not
+``0``. Figures: ``benchmarks/cold_compile.py``
 (``docs/performance.md``, "Cold start").
 """
 
