@@ -55,6 +55,7 @@ def digest(*arrays):
 
 w = B.workload(n, 0)
 sc = load_scenario("scale1000")
+sc20 = load_scenario("warehouse20")
 
 def engine():
     o = B.run_etnav(w)
@@ -62,6 +63,11 @@ def engine():
 
 def fleet():
     r = sc.run()
+    return digest(r.T, r.s, r.updates, r.n_messages, r.final)
+
+def fleet_small():
+    # a small fleet (20 robots, lossy shared network): per-tick work on few robots
+    r = sc20.run()
     return digest(r.T, r.s, r.updates, r.n_messages, r.final)
 
 def noise_ekf():
@@ -73,7 +79,7 @@ def noise_ekf():
                        t_max=w.t_max, **VARIANTS["noise_ekf"])
     return digest(r.tf, r.s, r.m_h, r.updates, r.final, r.n_ticks)
 
-jobs = {"engine": engine, "fleet": fleet, "noise_ekf": noise_ekf}
+jobs = {"engine": engine, "fleet": fleet, "fleet_small": fleet_small, "noise_ekf": noise_ekf}
 for line in sys.stdin:
     what = line.strip()
     if what == "quit":
@@ -128,8 +134,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pairs", type=int, default=30, help="timed A/B pairs (30)")
     ap.add_argument("--n", type=int, default=50_000, help="engine runs (5e4)")
     ap.add_argument("--threads", type=int, default=None, help="NUMBA_NUM_THREADS")
-    ap.add_argument("--only", choices=("engine", "fleet", "noise_ekf", "both"), default="both",
-                    help="both: engine and fleet; noise_ekf: benchmarks/stages.py's variant")
+    ap.add_argument("--only", choices=("engine", "fleet", "fleet_small", "noise_ekf", "both"),
+                    default="both", help="both: engine and fleet; fleet_small: warehouse20; "
+                    "noise_ekf: benchmarks/stages.py's variant")
     # the options of the earlier, process-per-round version (docs/performance.md quotes
     # them): R rounds of K runs per side are R * K pairs now
     ap.add_argument("--rounds", type=int, default=None, help="with --repeat: R*K pairs")

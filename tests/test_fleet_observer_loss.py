@@ -45,7 +45,9 @@ def _run(observer, network, seed, monkeypatch=None):
     sc = load_scenario("warehouse20")
     log = []
     if monkeypatch is not None:
-        real = K.advance
+        name = "advance_serial"  # five robots: the serial loop
+        assert K.kernel_for(ROBOTS.stop - ROBOTS.start, True) is K.advance_serial
+        real = getattr(K, name)
 
         def wrapped(*a):
             out = real(*a)
@@ -53,7 +55,7 @@ def _run(observer, network, seed, monkeypatch=None):
             log.append((stg[2].copy(), stg[3].copy(), stg[4].copy(), wp))
             return out
 
-        monkeypatch.setattr(K, "advance", wrapped)
+        monkeypatch.setattr(K, name, wrapped)
     res = simulate_fleet(sc.x0[ROBOTS], sc.missions[ROBOTS], limits=sc.limits, gains=sc.gains,
                          trigger=sc.trigger, network=network, eps=sc.eps, t_max=sc.t_max,
                          seed=seed, record=monkeypatch is not None,

@@ -147,9 +147,11 @@ def test_the_schedule_free_fleet_is_unchanged_and_compiles_nothing_new() -> None
     ms = [Mission(w) for w in W5]
     a = simulate_fleet(X5, ms)
     simulate_fleet(X5, ms, schedule=SPEED)
-    n_sig = len(K.advance.signatures)
+    kernel = K.kernel_for(len(X5), True)  # the loop these runs use
+    n_sig = len(kernel.signatures)
+    assert n_sig >= 2  # with and without the schedule
     b = simulate_fleet(X5, ms, schedule=None)
-    assert len(K.advance.signatures) == n_sig  # the schedule-free specialisation ran
+    assert len(kernel.signatures) == n_sig  # the schedule-free specialisation ran
     for f in ("T", "s", "updates", "keepalives", "final", "leg_s", "leg_updates"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
     assert b.leg_gains is None and "gains" not in b.summary()

@@ -54,12 +54,14 @@ def test_identity_stages_are_the_stage_free_fleet(network):
     X0, W = _fleet(12, 4)
     ms = [Mission.through([w, w + 1.0], radius=0.3) for w in W]
     a = simulate_fleet(X0, ms, network=network, seed=3, record=True)
-    n_sig = len(K.advance.signatures)
+    kernel = K.kernel_for(len(X0), True)  # the loop these runs use
+    n_sig = len(kernel.signatures)
+    assert n_sig >= 1
     b = simulate_fleet(X0, ms, network=network, seed=3, record=True, sensor=Sensor(),
                        actuator=Actuator(), observer="none")
     _same(a, b)
     # the stage-free specialisation ran: nothing new was compiled for identity stages
-    assert len(K.advance.signatures) == n_sig
+    assert len(kernel.signatures) == n_sig
     assert b.u_applied_max is None and "noise_xy" not in b.inputs
 
 

@@ -121,7 +121,7 @@ def test_a_bad_prewarm_setting_names_the_variable(monkeypatch, bad):
 
 
 def test_start_launches_a_helper_that_is_reaped(monkeypatch):
-    monkeypatch.setattr(warm, "enabled", lambda engine: True)
+    monkeypatch.setattr(warm, "enabled", lambda engine, kernel=None: True)
     done = []
     monkeypatch.setattr(warm, "compile_entries", lambda entries: done.append(entries))
     helper = warm.start("simulate")
@@ -132,7 +132,7 @@ def test_start_launches_a_helper_that_is_reaped(monkeypatch):
     monkeypatch.setattr(warm.sys, "executable", "/nonexistent/python")
     done.clear()
     assert warm.start("simulate") is None and done == []  # no helper: compile alone
-    monkeypatch.setattr(warm, "enabled", lambda engine: False)
+    monkeypatch.setattr(warm, "enabled", lambda engine, kernel=None: False)
     assert warm.start("fleet") is None
     with pytest.raises(ValueError, match="engine"):
         warm.start("reproduce")
@@ -150,7 +150,7 @@ def test_the_compile_notice_says_when_a_helper_runs(monkeypatch, capsys):
 
     monkeypatch.setattr(jit, "is_cached", lambda d: False)
     for on in (True, False):
-        monkeypatch.setattr(warm, "enabled", lambda engine, on=on: on)
+        monkeypatch.setattr(warm, "enabled", lambda engine, kernel=None, on=on: on)
         assert _compile.compile_notice("fleet") is True
         err = capsys.readouterr().err
         assert "compiling the fleet engine" in err
@@ -166,3 +166,15 @@ def test_the_helper_imports_this_etnav_without_a_site_folder_on_its_path(monkeyp
     monkeypatch.setattr(site, "getsitepackages", lambda: [SRC])  # as if installed
     monkeypatch.delenv("PYTHONPATH", raising=False)
     assert "PYTHONPATH" not in warm._child_env()
+
+
+def test_the_fleet_notice_follows_the_loop_its_size_runs(monkeypatch, capsys):
+    from etnav.cli import _compile
+    from etnav.engine import fleet_kernel as K
+    from etnav.engine import jit
+
+    monkeypatch.setattr(warm, "enabled", lambda engine, kernel=None: False)
+    monkeypatch.setattr(jit, "is_cached", lambda d: d is K.advance_serial)
+    assert _compile.compile_notice("fleet", robots=20) is False  # serial loop: cached
+    assert _compile.compile_notice("fleet", robots=K.SERIAL_MAX + 1) is True
+    assert "compiling the fleet engine" in capsys.readouterr().err

@@ -20,23 +20,29 @@ _ENGINES = {
 }
 
 
-def compile_notice(engine: str) -> bool:
+def compile_notice(engine: str, robots: int | None = None) -> bool:
     """Say on stderr that this run compiles ``engine`` (``"simulate"`` or ``"fleet"``)
     and roughly how long that takes, when Numba's disk cache has no code for it yet
-    (the first run after install, or a fresh ``NUMBA_CACHE_DIR``). Returns whether it
-    said so."""
+    (the first run after install, or a fresh ``NUMBA_CACHE_DIR``). ``robots``: the
+    fleet's size, which picks its serial or parallel loop. Returns whether it said
+    so."""
     import importlib
 
     from ..engine import warm
     from ..engine.jit import CACHE, is_cached
 
     module, name, what, seconds = _ENGINES[engine]
-    if is_cached(getattr(importlib.import_module(module), name)):
+    kernel = getattr(importlib.import_module(module), name)
+    if engine == "fleet" and robots is not None:
+        from ..engine.fleet_kernel import kernel_for
+
+        kernel = kernel_for(robots, True)
+    if is_cached(kernel):
         return False
     where = ("this run only: Numba cannot write its cache" if not CACHE else
              "once: later runs load it from Numba's cache")
     helper = (", with a helper process on another core"
-              if engine in warm.PLANS and warm.enabled(engine) else "")
+              if engine in warm.PLANS and warm.enabled(engine, kernel) else "")
     typer.echo(f"etnav: compiling {what} (first run after install; about {seconds} s"
                f"{helper}, {where})", err=True)
     return True

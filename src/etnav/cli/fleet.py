@@ -118,7 +118,7 @@ def fleet(
             [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max)))
         results = {}
         compile_s: dict[str, float] = {}
-        compile_notice("fleet")
+        compile_notice("fleet", robots=len(sc.x0))
         # drawn unless --quiet, and only where stderr is a terminal (not in pipes or logs)
         prog = progress_bar(on_terminal(not quiet))
         with prog:

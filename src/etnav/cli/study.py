@@ -281,7 +281,7 @@ def robustness(
         if v is not None:
             rerun += [opt, f"{v:g}" if isinstance(v, float) else str(v)]
     rerun += ["--out", str(out)]
-    compile_notice("fleet")
+    compile_notice("fleet", robots=len(sc.x0))
     try:
         run_fleet(sc, fs, out, rerun, json_out, quiet)
         from .fleet import _copy_scenario
@@ -321,7 +321,7 @@ def _fleet_links(scenario: str, loss: str | None, delay: str | None,
         ls, ds = floats("loss", loss), floats("delay", delay)
         if out.exists() and not out.is_dir():
             fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
-        compile_notice("fleet")
+        compile_notice("fleet", robots=len(sc.x0))
         prog = progress_bar(on_terminal(not quiet))
         task = prog.add_task(f"robustness {sc.name}", total=1.0, info="")
         with prog, warnings.catch_warnings():

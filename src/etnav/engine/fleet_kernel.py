@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import types
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -421,6 +422,25 @@ def _advance(
 
 advance = nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")(_advance)
 # user rules: the same loop over the uncached body (its global ``robot_ticks`` rebound)
-advance_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(
-    types.FunctionType(_advance.__code__, {**globals(), "robot_ticks": robot_ticks_uncached},
-                       "_advance_uncached"))
+_advance_u = types.FunctionType(_advance.__code__,
+                                {**globals(), "robot_ticks": robot_ticks_uncached},
+                                "_advance_uncached")
+advance_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(_advance_u)
+# the same loop without Numba's parallel passes (``prange`` is ``range`` there): for small
+# fleets, whose ticks are too short to share out; it compiles without the parallel
+# lowering of the body (docs/performance.md, "Cold start")
+advance_serial = nb.njit(cache=CACHE, nogil=True, error_model="numpy")(_advance)
+advance_serial_uncached = nb.njit(nogil=True, error_model="numpy")(_advance_u)
+
+#: Fleets of at most this many robots run :data:`advance_serial` (one thread): on two
+#: cores the parallel loop was no faster up to 200 robots (``benchmarks/fleet_threads.py``)
+#: and its first-use compile is 5-6 s longer. Results are the same bits either way.
+SERIAL_MAX = 64
+
+
+def kernel_for(n: int, builtin: bool) -> Any:
+    """The compiled fleet loop for ``n`` robots: serial up to :data:`SERIAL_MAX` robots,
+    parallel above; the cached one for built-in rules (``builtin``), else the uncached."""
+    if n <= SERIAL_MAX:
+        return advance_serial if builtin else advance_serial_uncached
+    return advance if builtin else advance_uncached

@@ -77,7 +77,7 @@ LOCAL: dict[str, tuple[Entry, ...]] = {"simulate": (_ENTRY, _CONTROL, _LYAP_W, _
                                         "fleet": ()}
 #: The engine whose cached code means there is nothing to warm.
 _ENGINE = {"simulate": ("etnav.engine.kernel", "run_range"),
-           "fleet": ("etnav.engine.fleet_kernel", "advance")}
+           "fleet": ("etnav.engine.fleet_kernel", "advance_serial")}
 
 
 def _dispatcher(module: str, name: str) -> Any:
@@ -91,16 +91,20 @@ def compile_entries(entries: Sequence[Entry]) -> None:
         _dispatcher(module, name).compile(args)
 
 
-def enabled(engine: str) -> bool:
+def enabled(engine: str, kernel: Any = None) -> bool:
     """Whether :func:`start` would launch the helper for ``engine``: the disk cache is
     usable, neither the engine nor all of the helper's callees are in it, this process
     may use more than one core and ``ETNAV_PREWARM`` is not ``"0"`` (any other value
-    than ``"0"`` or ``"1"`` is an error)."""
+    than ``"0"`` or ``"1"`` is an error). ``kernel`` is the engine's compiled loop that
+    will run (default: the one of :data:`_ENGINE`; the fleet has a serial and a parallel
+    one)."""
     from .._validate import check_choice
 
     flag = os.environ.get("ETNAV_PREWARM", "1")
     check_choice("ETNAV_PREWARM", flag, ("0", "1"), where="environment")
-    if flag == "0" or not CACHE or is_cached(_dispatcher(*_ENGINE[engine])):
+    if kernel is None:
+        kernel = _dispatcher(*_ENGINE[engine])
+    if flag == "0" or not CACHE or is_cached(kernel):
         return False
     # a user's law or trigger runs an uncached engine, whose index never appears: once the
     # helper's callees are cached there is nothing left for it to do
@@ -154,13 +158,13 @@ class Warmup:
         self.close()
 
 
-def start(engine: str) -> Warmup | None:
+def start(engine: str, kernel: Any = None) -> Warmup | None:
     """Launch the helper for ``engine`` (``"simulate"`` or ``"fleet"``) when
-    :func:`enabled`, then compile :data:`LOCAL` ``[engine]`` here. Returns the helper
-    (close it once the engine has compiled) or ``None``."""
+    :func:`enabled` (for ``kernel``, see there), then compile :data:`LOCAL` ``[engine]``
+    here. Returns the helper (close it once the engine has compiled) or ``None``."""
     if engine not in PLANS:
         raise ValueError(f"engine must be one of {sorted(PLANS)}, got {engine!r}")
-    if not enabled(engine):
+    if not enabled(engine, kernel):
         return None
     try:
         proc = subprocess.Popen([sys.executable, "-m", "etnav.engine.warm", engine],
@@ -173,10 +177,10 @@ def start(engine: str) -> Warmup | None:
 
 
 @contextlib.contextmanager
-def warming(engine: str) -> Iterator[None]:
+def warming(engine: str, kernel: Any = None) -> Iterator[None]:
     """Run the block (the engine's first call) with the helper of :func:`start`, if
     any, and stop the helper when the block ends."""
-    helper = start(engine)
+    helper = start(engine, kernel)
     try:
         yield
     finally:

@@ -228,15 +228,16 @@ def simulate_fleet(
     else:
         rec_X = np.zeros((1, 1, 3))
         rec_flag = np.zeros((1, 1), np.int8)
+    # built-in rules by number (cached kernel), a user's rule as a compiled argument; a
+    # small fleet runs the serial loop (K.kernel_for)
+    decide, kind = rule_of(trigger)
+    law_u, law_w, law_id = law_rules(law)
+    kernel = K.kernel_for(n, decide is None and law_u is None)
     # a first-use compile shares its work with a helper process (etnav.engine.warm)
-    with warming("fleet"):
+    with warming("fleet", kernel):
         S.init_fleet(np.ascontiguousarray(Xrun), wp, rad, nwp, ~bad, rs_f, rs_i, sp_f, sp_i, leg_f)
 
         stg = None if stages is None else _stage_arrays(stages, h, n, u1max, u2max, up, B)
-        # built-in rules by number (cached kernel), a user's rule as a compiled argument
-        decide, kind = rule_of(trigger)
-        law_u, law_w, law_id = law_rules(law)
-        kernel = K.advance if decide is None and law_u is None else K.advance_uncached
         tune_trig = (sched is not None and schedule_trigger and sched.tunes_trigger
                      and isinstance(trigger, EventTriggered))
         sch = None if sched is None else _schedule_arrays(sched, tune_trig, n, mmax)
