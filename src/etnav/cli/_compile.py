@@ -16,7 +16,7 @@ __all__ = ["compile_notice", "compile_timer"]
 #: "Cold start"), rounded; a fast desktop takes less.
 _ENGINES = {
     "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine", 10),
-    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 30),
+    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 20),
 }
 
 
