@@ -68,24 +68,20 @@ def simulate_sampled(
     def run(rec_X: F, rec_U: F, rec_sent: NDArray[np.bool_], rec_obs: F,
             record: bool) -> None:
         tstate[:] = state0
-        with warming("simulate"):  # a first-use compile shares it with a helper process
-            chunks(rec_X, rec_U, rec_sent, rec_obs, record)
-
-    def chunks(rec_X: F, rec_U: F, rec_sent: NDArray[np.bool_], rec_obs: F,
-               record: bool) -> None:
-        for a, b in _chunks(X, u1max, u2max, h, kmax):
-            r = (slice(a, b),) if record else (slice(0, 1),)
-            ro = (slice(a, b),) if record and sp is not None else (slice(0, 1),)
-            run_batch(
-                law_u, law_w, law_id, lawp[a:b], decide, kind, self_sched, mixed_order(b - a),
-                X[a:b],
-                u1max[a:b], u2max[a:b], eps[a:b], h[a:b], tmax[a:b], stall_k[a:b], shrink2,
-                tparams[a:b], tstate[a:b], stop_at_tick, record, status[a:b], T[a:b], s[a:b],
-                ih[a:b], e_init[a:b], final[a:b], updates[a:b], min_iet[a:b], first[a:b],
-                last[a:b], n_ticks[a:b], rec_X[r], rec_U[r], rec_sent[r],
-                None if sp is None else sp[a:b], n_hist, u_app[a:b], rec_obs[ro],
-                builtin=builtin,
-            )
+        # a first-use compile shares its work with a helper process (etnav.engine.warm)
+        with warming("simulate"):
+            for a, b in _chunks(X, u1max, u2max, h, kmax):
+                r = (slice(a, b),) if record else (slice(0, 1),)
+                ro = (slice(a, b),) if record and sp is not None else (slice(0, 1),)
+                run_batch(
+                    law_u, law_w, law_id, lawp[a:b], decide, kind, self_sched,
+                    mixed_order(b - a), X[a:b], u1max[a:b], u2max[a:b], eps[a:b], h[a:b],
+                    tmax[a:b], stall_k[a:b], shrink2, tparams[a:b], tstate[a:b], stop_at_tick,
+                    record, status[a:b], T[a:b], s[a:b], ih[a:b], e_init[a:b], final[a:b],
+                    updates[a:b], min_iet[a:b], first[a:b], last[a:b], n_ticks[a:b],
+                    rec_X[r], rec_U[r], rec_sent[r], None if sp is None else sp[a:b], n_hist,
+                    u_app[a:b], rec_obs[ro], builtin=builtin,
+                )
 
     no_rec = (np.empty((1, 1, 3)), np.empty((1, 1, 2)), np.empty((1, 1), bool),
               np.empty((1, 1, 12)))

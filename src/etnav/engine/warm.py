@@ -34,6 +34,7 @@ from typing import Any
 
 from numba.core import types
 
+from .._validate import check_choice
 from .jit import CACHE, is_cached
 
 __all__ = ["LOCAL", "PLANS", "Warmup", "compile_entries", "enabled", "start", "warming"]
@@ -98,8 +99,6 @@ def enabled(engine: str, kernel: Any = None) -> bool:
     than ``"0"`` or ``"1"`` is an error). ``kernel`` is the engine's compiled loop that
     will run (default: the one of :data:`_ENGINE`; the fleet has a serial and a parallel
     one)."""
-    from .._validate import check_choice
-
     flag = os.environ.get("ETNAV_PREWARM", "1")
     check_choice("ETNAV_PREWARM", flag, ("0", "1"), where="environment")
     if kernel is None:
@@ -121,7 +120,7 @@ def _child_env() -> dict[str, str]:
     import site
 
     env = dict(os.environ)
-    root = os.path.realpath(Path(__file__).resolve().parents[2])
+    root = str(Path(__file__).resolve().parents[2])
     sites = [*getattr(site, "getsitepackages", list)(), site.getusersitepackages()]
     if root not in {os.path.realpath(p) for p in sites}:
         env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
