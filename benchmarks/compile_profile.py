@@ -3,9 +3,10 @@ how long each compiled function takes, as JSON.
 
 Runs the command in this process with a fresh ``NUMBA_CACHE_DIR`` (set before Numba is
 imported) and records Numba's ``numba:compile`` events: per function, the number of
-specialisations compiled and the inclusive seconds (a function's time includes the
-functions it inlines or calls that compile with it, so the numbers overlap; ``total_s``
-is the outermost time only).
+specialisations compiled, the inclusive seconds (a function's time includes the
+functions it inlines or calls that compile with it, so the numbers overlap;
+``compile_total_s`` is the outermost time only) and the self seconds (without the
+functions that compile inside it; they add up to ``compile_total_s``).
 
 It also times Numba's IR-level inlining (``inline="always"``): per inlined function, the
 inclusive seconds of ``InlineWorker.inline_function`` (which runs the callee's untyped
@@ -39,12 +40,15 @@ def main() -> None:
 
     starts: dict[int, list[float]] = defaultdict(list)
     per: dict[str, list[float]] = defaultdict(list)
+    own: dict[str, float] = defaultdict(float)
+    child: list[float] = []  # per open compile: the seconds of those nested in it
     depth = [0, 0.0]
     total = [0.0]
 
     class Rec(event.Listener):
         def on_start(self, ev: Any) -> None:
             starts[id(ev.data["dispatcher"])].append(time.perf_counter())
+            child.append(0.0)
             if depth[0] == 0:
                 depth[1] = time.perf_counter()
             depth[0] += 1
@@ -53,7 +57,11 @@ def main() -> None:
             d = ev.data["dispatcher"]
             t0 = starts[id(d)].pop()
             name = f"{d.py_func.__module__}.{d.py_func.__qualname__}"
-            per[name].append(time.perf_counter() - t0)
+            dt = time.perf_counter() - t0
+            per[name].append(dt)
+            own[name] += dt - child.pop()
+            if child:
+                child[-1] += dt
             depth[0] -= 1
             if depth[0] == 0:
                 total[0] += time.perf_counter() - depth[1]
@@ -66,6 +74,7 @@ def main() -> None:
     inl_depth = [0]
     inl_total = [0.0]
     deep = [0.0]
+    deep_depth = [0]
     real_inline = ic.InlineWorker.inline_function
     real_deepcopy = copy.deepcopy
 
@@ -83,16 +92,18 @@ def main() -> None:
                 inl_total[0] += dt
 
     def timed_deepcopy(x: Any, memo: Any = None, _nil: Any = None) -> Any:
-        if memo is not None:  # a nested call of the same copy
+        if deep_depth[0]:  # a nested call of the same copy
             return real_deepcopy(x, memo)
         t0 = time.perf_counter()
+        deep_depth[0] += 1
         try:
-            return real_deepcopy(x)
+            return real_deepcopy(x, memo)
         finally:
+            deep_depth[0] -= 1
             deep[0] += time.perf_counter() - t0
 
     ic.InlineWorker.inline_function = inline_function  # type: ignore[method-assign]
-    ic.copy.deepcopy = timed_deepcopy  # type: ignore[assignment]  # (only inline_ir's)
+    ic.copy.deepcopy = timed_deepcopy  # type: ignore[assignment]  # (the copy module's)
 
     argv = (["simulate", "--json"] if which == "simulate" else
             ["fleet", "warehouse20", "--json", "--no-compare"])
@@ -105,8 +116,9 @@ def main() -> None:
         except SystemExit:
             pass
     wall = time.perf_counter() - t
-    rows = sorted(({"function": k, "specialisations": len(v), "seconds": round(sum(v), 3)}
-                   for k, v in per.items()), key=lambda r: -r["seconds"])
+    rows = sorted(({"function": k, "specialisations": len(v), "seconds": round(sum(v), 3),
+                    "self_s": round(own[k], 3)} for k, v in per.items()),
+                  key=lambda r: -r["seconds"])
     inlined = sorted(({"function": k, "inlined": len(v), "seconds": round(sum(v), 3)}
                       for k, v in inl.items()), key=lambda r: -r["seconds"])
     passes: dict[str, float] = {}

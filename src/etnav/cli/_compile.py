@@ -15,8 +15,8 @@ __all__ = ["compile_notice", "compile_timer"]
 #: run of ``benchmarks/startup.py`` on a shared 2-core machine (docs/performance.md,
 #: "Cold start"), rounded; a fast desktop takes less.
 _ENGINES = {
-    "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine", 10),
-    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 20),
+    "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine", 5),
+    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 15),
 }
 
 

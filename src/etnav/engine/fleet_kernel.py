@@ -127,7 +127,7 @@ from .fleet_state import (
     TIME_LIMIT,
 )
 from .fleet_uplink import _send_report, _take_report
-from .jit import CACHE, borrowed
+from .jit import CACHE, LOOP, borrowed
 from .step import book_send, decision
 
 
@@ -343,8 +343,8 @@ def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind
 #: Blocks of robots per parallel loop: enough for any thread count's static shares.
 ROBOT_BLOCKS = 64
 
-robot_ticks = nb.njit(cache=CACHE, nogil=True, error_model="numpy", forceinline=True)(_robot_ticks)
-robot_ticks_uncached = nb.njit(nogil=True, error_model="numpy")(_robot_ticks)
+robot_ticks = nb.njit(cache=CACHE, forceinline=True, **LOOP)(_robot_ticks)
+robot_ticks_uncached = nb.njit(**LOOP)(_robot_ticks)
 
 
 def _advance(
@@ -420,17 +420,17 @@ def _advance(
     return active
 
 
-advance = nb.njit(parallel=True, cache=CACHE, nogil=True, error_model="numpy")(_advance)
+advance = nb.njit(parallel=True, cache=CACHE, **LOOP)(_advance)
 # user rules: the same loop over the uncached body (its global ``robot_ticks`` rebound)
 _advance_u = types.FunctionType(_advance.__code__,
                                 {**globals(), "robot_ticks": robot_ticks_uncached},
                                 "_advance_uncached")
-advance_uncached = nb.njit(parallel=True, nogil=True, error_model="numpy")(_advance_u)
+advance_uncached = nb.njit(parallel=True, **LOOP)(_advance_u)
 # the same loop without Numba's parallel passes (``prange`` is ``range`` there): for small
 # fleets, whose ticks are too short to share out; it compiles without the parallel
 # lowering of the body (docs/performance.md, "Cold start")
-advance_serial = nb.njit(cache=CACHE, nogil=True, error_model="numpy")(_advance)
-advance_serial_uncached = nb.njit(nogil=True, error_model="numpy")(_advance_u)
+advance_serial = nb.njit(cache=CACHE, **LOOP)(_advance)
+advance_serial_uncached = nb.njit(**LOOP)(_advance_u)
 
 #: Fleets of at most this many robots run :data:`advance_serial` (one thread): on two
 #: cores the parallel loop was no faster up to 200 robots (``benchmarks/fleet_threads.py``)

@@ -12,12 +12,15 @@ from __future__ import annotations
 
 import os
 import warnings
+from typing import Any
 
 import numba as nb
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-__all__ = ["CACHE", "borrowed", "is_cached"]
+from .inliner import pipeline_class
+
+__all__ = ["CACHE", "LOOP", "PIPELINE", "borrowed", "is_cached"]
 
 
 def _probe() -> int:  # pragma: no cover - compiled only if caching works
@@ -41,6 +44,13 @@ def _cache_available() -> bool:
 
 #: True where Numba's disk cache is usable (see the module docstring).
 CACHE: bool = _cache_available()
+
+#: The compiler of the engines' loops: Numba's pipeline with a linear-time inliner
+#: (:mod:`etnav.engine.inliner`), or ``None`` (Numba's own) on Numba versions it was not
+#: checked against. The machine code is the same either way.
+PIPELINE = pipeline_class()
+#: The options of the engines' compiled loops (with ``cache=CACHE`` where they are cached).
+LOOP: dict[str, Any] = {"nogil": True, "error_model": "numpy", "pipeline_class": PIPELINE}
 
 
 def is_cached(dispatcher: object) -> bool:

@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from .arcs import first_entry, wrap
 from .heading import sample_heading
-from .jit import CACHE, borrowed
+from .jit import CACHE, LOOP, borrowed
 from .selftrig import schedule
 from .stages import (
     BTH,
@@ -356,9 +356,9 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
             rec_X[i, k, 2] = th
 
 
-run_range = nb.njit(cache=CACHE, nogil=True, error_model="numpy")(_run_range)
+run_range = nb.njit(cache=CACHE, **LOOP)(_run_range)
 # user rules: a dispatcher argument gives a type that no disk cache can reuse
-run_range_uncached = nb.njit(nogil=True, error_model="numpy")(_run_range)
+run_range_uncached = nb.njit(**LOOP)(_run_range)
 
 #: Blocks per thread: the threads take blocks from a queue, so a slow block (long runs)
 #: does not hold the others up.
