@@ -1,6 +1,6 @@
-"""The engines' inliner (etnav.engine.inliner) splices in the same IR as Numba's own:
-the LLVM IR of both engines' loops compiled both ways is the same, name for name once
-the names that count compiles in a process (unique ids, block labels) are set aside."""
+"""The engines' inliner (etnav.engine.inliner) gives the same machine code as Numba's
+own: the assembly of both engines' loops compiled both ways is the same, instruction for
+instruction, once the unique id that numbers compiles in a process is set aside."""
 
 from __future__ import annotations
 
@@ -24,17 +24,21 @@ from etnav.fleet import simulate_fleet
 from etnav.fleet.scenario import load_scenario
 
 
-def _canonical(llvm: str) -> str:
-    """LLVM IR with the names that depend on what else this process compiled made
-    canonical: Numba's per-compile unique ids (``B3v57B``, ``_v57``) and block labels
-    (``B1457831703331``, numbered here by first appearance). Block order and everything
-    else stay as they are."""
-    s = re.sub(r"B\d+v\d+B", "BvB", llvm)  # mangled: length-prefixed unique id
-    s = re.sub(r"_v\d+", "_v", s)
-    labels: dict[str, str] = {}
-    s = re.sub(r"\bB\d+(?:\.[\w.]+)?", lambda m: labels.setdefault(m.group(0),
-                                                                  f"L{len(labels)}"), s)
-    return re.sub(r"[ \t]+;", " ;", s)  # the padding before a comment follows the names
+def _canonical(asm: str) -> str:
+    """Assembly with what depends on what else this process compiled set aside: Numba's
+    per-compile unique id in the mangled names (``B3v57B``: its digits change the
+    length of the symbol names, and so of the string constants that hold them)."""
+    s = re.sub(r"B\d+v\d+B", "BvB", asm)
+    return re.sub(r'(\t\.size\t"\.const\.[^"]*"), \d+', r"\1, N", s)
+
+
+def _signature(disp):
+    """The (first) signature of ``disp`` compiled here, or else the one in its disk
+    cache's index: an engine loaded from the cache does not load the callees that it
+    inlined at the LLVM level, such as ``robot_ticks``."""
+    if disp.signatures:
+        return disp.signatures[0]
+    return next(iter(disp._cache._cache_file._load_index()))[0]
 
 
 def _both_ways(pyfunc, sig, **options):
@@ -78,7 +82,7 @@ def _toy(xs, a):
 def test_a_small_case_compiles_to_the_same_code_and_values():
     sig = (nb.float64[::1], nb.float64)
     ours, numba_s = _both_ways(_toy, sig)
-    assert _canonical(ours.inspect_llvm(sig)) == _canonical(numba_s.inspect_llvm(sig))
+    assert _canonical(ours.inspect_asm(sig)) == _canonical(numba_s.inspect_asm(sig))
     xs = np.linspace(-3.0, 3.0, 101)
     assert ours(xs, 0.7) == numba_s(xs, 0.7) == _toy(xs, 0.7)  # and the pure Python
     md = ours.overloads[ours.signatures[0]].metadata
@@ -101,7 +105,7 @@ def test_the_single_robot_engine_compiles_to_the_same_code():
     etnav.simulate((2.0, 1.0, 0.5))  # the default specialisation (from the cache or here)
     sig = kernel.run_range.signatures[0]
     ours, numba_s = _both_ways(kernel._run_range, sig, nogil=True, error_model="numpy")
-    a, b = _canonical(ours.inspect_llvm(sig)), _canonical(numba_s.inspect_llvm(sig))
+    a, b = _canonical(ours.inspect_asm(sig)), _canonical(numba_s.inspect_asm(sig))
     assert len(a) > 100_000  # the whole loop, with its inlined rules
     assert a == b
 
@@ -110,10 +114,10 @@ def test_the_fleet_engine_compiles_to_the_same_code():
     sc = load_scenario("warehouse20")
     simulate_fleet(sc.x0[:2], sc.missions[:2], limits=sc.limits, gains=sc.gains,
                    trigger=sc.trigger, network=sc.network, eps=sc.eps, t_max=5.0, seed=1)
-    sig = fleet_kernel.robot_ticks.signatures[0]
+    sig = _signature(fleet_kernel.robot_ticks)
     ours, numba_s = _both_ways(fleet_kernel._robot_ticks, sig, nogil=True,
                                error_model="numpy")
-    a, b = _canonical(ours.inspect_llvm(sig)), _canonical(numba_s.inspect_llvm(sig))
+    a, b = _canonical(ours.inspect_asm(sig)), _canonical(numba_s.inspect_asm(sig))
     assert len(a) > 100_000
     assert a == b
 
