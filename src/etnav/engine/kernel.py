@@ -47,12 +47,16 @@ from .stages import (
     BTH,
     BX,
     BY,
+    D1,
+    D2,
     NTH,
     NXY,
     OBS,
     OBS_EKF,
     OBS_NONE,
     R_FLOOR,
+    SL1,
+    SL2,
     TAU_A,
     TAU_B,
     applied,
@@ -171,6 +175,8 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
             exact = (sp_i[NXY] == 0.0 and sp_i[NTH] == 0.0 and sp_i[BX] == 0.0
                      and sp_i[BY] == 0.0 and sp_i[BTH] == 0.0)
             delayed = sp_i[TAU_A] > 0.0 or sp_i[TAU_B] > 0.0
+            plain_act = (not delayed and sp_i[D1] == 0.0 and sp_i[D2] == 0.0
+                         and sp_i[SL1] == 1.0 and sp_i[SL2] == 1.0)
             ex = x
             ey = y
             eth = th
@@ -202,9 +208,12 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
                                     continue
                                 pu1, pu2 = held_at(hist, k - ta - 2)
                                 L = tb
-                            else:
+                            elif delayed:
                                 pu1, pu2 = held_at(hist, k - ta - 1)
                                 L = hi_ - tb
+                            else:  # tick k - 1's command, which the robot still holds
+                                pu1, pu2 = u1h, u2h
+                                L = hi_
                             if obs_kind == OBS_EKF:
                                 ex, ey, eth, ec, es, ee = ekf_predict(
                                     sp_i, P, ex, ey, eth, ec, es, ee, pu1, pu2, L)
@@ -272,6 +281,26 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
                     )
                     ih += dih
                     s_acc += abs(u1h) * tau_s
+                    x = xe
+                    y = ye
+                    th = the
+                    e = ee_w
+                    r2 = x * x + y * y
+                    t_in = 0.0
+                elif plain_act:
+                    # no delay, slip or disturbance: one arc under the held command, as
+                    # the general case below computes it (``1.0 u + 0.0``: a -0.0 held
+                    # command is applied as +0.0 there too), without the ring of held
+                    # commands (without a delay the observer takes u1h, u2h directly)
+                    a1 = u1h + 0.0
+                    a2 = u2h + 0.0
+                    a1max = max(a1max, abs(a1))
+                    a2max = max(a2max, abs(a2))
+                    tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
+                        x, y, th, c, s, q, r2, e, a1, a2, hi_, eps[i], not stop_at_tick
+                    )
+                    ih += dih
+                    s_acc += abs(a1) * tau_s
                     x = xe
                     y = ye
                     th = the

@@ -136,6 +136,8 @@ _MASK52 = np.uint64(0x000FFFFFFFFFFFFF)
 _FF = np.uint64(0xFF)
 _S8 = np.uint64(8)
 _S9 = np.uint64(9)
+#: ``+1`` and ``-1``: a deviate's sign, from its sign bit.
+_SIGN = np.array([1.0, -1.0])
 #: First fallback slot: normal ``j``'s further words come from blocks at slot
 #: ``(j + 1) * FALLBACK + b``, ``b = 0, 1, ...`` (the stages use slots 0 and 1).
 FALLBACK = 1 << 32
@@ -147,9 +149,8 @@ def _layer(w):
     signed deviate ``magnitude * wi[layer]`` and whether the fast path accepts it."""
     idx = w & _FF
     rabs = (w >> _S9) & _MASK52
-    x = float(rabs) * _WI[idx]
-    if (w >> _S8) & _ONE:
-        x = -x
+    # the sign by a multiply (exact), not a branch: a coin flip that no predictor learns
+    x = float(rabs) * _WI[idx] * _SIGN[(w >> _S8) & _ONE]
     return idx, rabs, x, rabs < _KI[idx]
 
 
