@@ -177,4 +177,9 @@ def test_the_fleet_notice_follows_the_loop_its_size_runs(monkeypatch, capsys):
     monkeypatch.setattr(jit, "is_cached", lambda d: d is K.advance_serial)
     assert _compile.compile_notice("fleet", robots=20) is False  # serial loop: cached
     assert _compile.compile_notice("fleet", robots=K.SERIAL_MAX + 1) is True
-    assert "compiling the fleet engine" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "compiling the fleet engine" in err
+    assert f"about {_compile._PARALLEL_FLEET_S} s" in err  # the parallel loop's duration
+    monkeypatch.setattr(jit, "is_cached", lambda d: False)
+    assert _compile.compile_notice("fleet", robots=20) is True
+    assert f"about {_compile._ENGINES['fleet'][3]} s" in capsys.readouterr().err

@@ -18,6 +18,9 @@ _ENGINES = {
     "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine", 5),
     "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 15),
 }
+#: The same for the fleet's parallel loop (more than ``SERIAL_MAX`` robots), whose
+#: parallel lowering takes longer: cold minus warm ``etnav fleet scale1000``, 18 s.
+_PARALLEL_FLEET_S = 20
 
 
 def compile_notice(engine: str, robots: int | None = None) -> bool:
@@ -37,6 +40,8 @@ def compile_notice(engine: str, robots: int | None = None) -> bool:
         from ..engine.fleet_kernel import kernel_for
 
         kernel = kernel_for(robots, True)
+        if kernel is not kernel_for(1, True):
+            seconds = _PARALLEL_FLEET_S
     if is_cached(kernel):
         return False
     where = ("this run only: Numba cannot write its cache" if not CACHE else
