@@ -275,27 +275,19 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
                     rec_U[i, k, 0] = u1h
                     rec_U[i, k, 1] = u2h
                     rec_sent[i, k] = send
-                if sp is None:
-                    tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
-                        x, y, th, c, s, q, r2, e, u1h, u2h, hi_, eps[i], not stop_at_tick
-                    )
-                    ih += dih
-                    s_acc += abs(u1h) * tau_s
-                    x = xe
-                    y = ye
-                    th = the
-                    e = ee_w
-                    r2 = x * x + y * y
-                    t_in = 0.0
-                elif plain_act:
-                    # no delay, slip or disturbance: one arc under the held command, as
-                    # the general case below computes it (``1.0 u + 0.0``: a -0.0 held
-                    # command is applied as +0.0 there too), without the ring of held
-                    # commands (without a delay the observer takes u1h, u2h directly)
-                    a1 = u1h + 0.0
-                    a2 = u2h + 0.0
-                    a1max = max(a1max, abs(a1))
-                    a2max = max(a2max, abs(a2))
+                if sp is None or plain_act:
+                    if sp is None:
+                        a1 = u1h
+                        a2 = u2h
+                    else:
+                        # no delay, slip or disturbance: one arc under the held command,
+                        # applied as the general case below computes it (``1.0 u + 0.0``:
+                        # a -0.0 held command is applied as +0.0 there too), without the
+                        # ring of held commands (the observer takes u1h, u2h directly)
+                        a1 = u1h + 0.0
+                        a2 = u2h + 0.0
+                        a1max = max(a1max, abs(a1))
+                        a2max = max(a2max, abs(a2))
                     tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
                         x, y, th, c, s, q, r2, e, a1, a2, hi_, eps[i], not stop_at_tick
                     )
