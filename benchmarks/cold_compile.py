@@ -6,6 +6,8 @@ load), a fresh process with an empty ``NUMBA_CACHE_DIR`` runs
 - ``simulate``: ``import etnav; etnav.simulate((2.0, 1.0, 0.5))`` (the single-robot
   engine's default specialisation);
 - ``fleet``: ``python -m etnav fleet warehouse20 --json --no-compare``;
+- ``staged`` (only with ``--only staged``): a first noise + EKF ``etnav.simulate``, the
+  staged engine;
 
 and the wall seconds of the whole process are printed as one JSON object, with the ratio
 of each tree to the first. ``--rounds R`` repeats the whole sequence (medians).
@@ -32,6 +34,9 @@ import tempfile
 import time
 
 SIM = "import etnav; etnav.simulate((2.0, 1.0, 0.5))"
+STAGED = ("import etnav; from etnav.stages import Observer, Sensor; etnav.simulate((2.0, 1.0, "
+          "0.5), sensor=Sensor(noise_xy=0.02, noise_theta=0.02), observer=Observer('ekf'), "
+          "seed=1)")
 
 
 def _split(spec: str) -> tuple[str, dict[str, str]]:
@@ -57,11 +62,13 @@ def main() -> None:
     ap.add_argument("src", nargs="+",
                     help="source folders (holding etnav/), each SRC[:NAME=VALUE,...]")
     ap.add_argument("--rounds", type=int, default=1)
-    ap.add_argument("--only", choices=("simulate", "fleet", "both"), default="both")
+    ap.add_argument("--only", choices=("simulate", "fleet", "staged", "both"), default="both")
     a = ap.parse_args()
     jobs = {"simulate": ["-c", SIM],
             "fleet": ["-m", "etnav", "fleet", "warehouse20", "--json", "--no-compare"]}
-    if a.only != "both":
+    if a.only == "staged":
+        jobs = {"staged": ["-c", STAGED]}
+    elif a.only != "both":
         jobs = {a.only: jobs[a.only]}
     times: dict[str, dict[str, list[float]]] = {s: {k: [] for k in jobs} for s in a.src}
     load0 = os.getloadavg()

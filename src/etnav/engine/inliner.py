@@ -11,7 +11,7 @@ blocks x variables: on a cold start it was ~1 s of the single-robot engine's com
 :class:`Compiler` is Numba's own nopython pipeline with its inlining pass replaced by
 :class:`InlineInlinables`, whose worker copies a callee once, with one memo, so that its
 blocks share one scope as the original's do. The IR it splices in is the same as Numba's;
-so is the machine code (``tests/test_inliner.py`` compares the LLVM IR of the engines
+so is the machine code (``tests/test_inliner.py`` compares the assembly of the engines
 compiled both ways). It is used only with the Numba versions it was checked against
 (:data:`SUPPORTED`); with any other the engines compile with Numba's default pipeline.
 
