@@ -37,10 +37,10 @@ def compile_notice(engine: str, robots: int | None = None) -> bool:
     module, name, what, seconds = _ENGINES[engine]
     kernel = getattr(importlib.import_module(module), name)
     if engine == "fleet" and robots is not None:
-        from ..engine.fleet_kernel import kernel_for
+        from ..engine.fleet_kernel import SERIAL_MAX, kernel_for
 
         kernel = kernel_for(robots, True)
-        if kernel is not kernel_for(1, True):
+        if robots > SERIAL_MAX:
             seconds = _PARALLEL_FLEET_S
     if is_cached(kernel):
         return False

@@ -105,8 +105,8 @@ def held_at(hist, j):
     return hist[m, 0], hist[m, 1]
 
 
-# inlined: as a real call it cost the EKF's tick ~2 % (benchmarks/stages.py); its
-# copies cost the staged engine's first-use compile less since etnav.engine.inliner
+# inlined (also into predict_delay and the self-triggered scheduler): a real call was
+# slower per EKF tick (docs/performance.md, "Stages")
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def arc_pose(x, y, th, c, s, e0, u1, u2, tau):
     """End of the exact arc: ``(x, y, theta, cos, sin, e)`` after ``tau`` under ``(u1,
@@ -232,8 +232,8 @@ def _scalar_update(P, i, v, r):
     return k0 * v, k1 * v, k2 * v
 
 
-# inlined: as a real call (an array and seven scalars in, three out) it cost the EKF's
-# tick ~6 % (benchmarks/stages.py)
+# inlined: as a real call (an array and seven scalars in, three out) it was slower per
+# EKF tick (docs/performance.md, "Stages")
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def ekf_update(sp, P, x, y, th, zx, zy, zth):
     """EKF measurement update with ``z`` (``H = I``); ``P`` (3, 3) in place. Returns the
