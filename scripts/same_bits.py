@@ -1,7 +1,9 @@
-"""Whether this tree's single-robot engine gives the same bits as another tree's, under
-the stages: eight stage settings (EKF, noise, predictor with dropouts, bias, slip, delay
-with a disturbance, delay with the predictor, identity), the event and the periodic
-trigger, 300 random initial poses each; every result array and the recorded trajectories,
+"""Whether this tree's single-robot engine gives the same bits as another tree's: under
+the stages, eight stage settings (EKF, noise, predictor with dropouts, bias, slip, delay
+with a disturbance, delay with the predictor, identity) with the event and the periodic
+trigger; without them, every built-in law with every built-in sampled trigger (periodic,
+event, relative, dynamic, self-triggered, a deadband around the event trigger); 300
+random initial poses each, every result array and the recorded trajectories,
 observations and covariances. Prints one JSON object (``same``: all arrays equal).
 
 Usage::
@@ -61,6 +63,24 @@ def _dump(path: str) -> None:
                 if v is not None:
                     out[f"{key}/{f}"] = np.asarray(v)
             for j, v in enumerate(r._record):  # trajectories, commands, observations
+                if isinstance(v, np.ndarray):
+                    out[f"{key}/record{j}"] = v
+    from etnav.laws import Aicardi, MoveToPoint, TurnThenGo
+    from etnav.triggers import Deadband, Dynamic, Relative, SelfTriggered
+
+    laws = (etnav.Efimov(), Aicardi(), MoveToPoint(), TurnThenGo())
+    triggers = (etnav.Periodic(), etnav.EventTriggered(alpha=0.9), Relative(sigma=0.2),
+                Dynamic(alpha=0.9, lam=2.0, theta=0.5), SelfTriggered(alpha=0.9),
+                Deadband(etnav.EventTriggered(alpha=0.9), du1=0.01, du2=0.02))
+    for law in laws:
+        for trig in triggers:
+            r = etnav.simulate(x0, controller=law, trigger=trig, record=True)
+            key = f"rules/{type(law).__name__}/{type(trig).__name__}"
+            for f in FIELDS:
+                v = getattr(r, f, None)
+                if v is not None:
+                    out[f"{key}/{f}"] = np.asarray(v)
+            for j, v in enumerate(r._record):
                 if isinstance(v, np.ndarray):
                     out[f"{key}/record{j}"] = v
     np.savez(path, **out)

@@ -1,4 +1,4 @@
-"""The notice of a command's first run after install: Numba compiles the engine then."""
+"""The notice of an engine's first use after install: Numba compiles the engine then."""
 
 from __future__ import annotations
 
@@ -15,20 +15,27 @@ __all__ = ["compile_notice", "compile_timer"]
 #: run of ``benchmarks/startup.py`` on a shared 2-core machine (docs/performance.md,
 #: "Cold start"), rounded; a fast desktop takes less.
 _ENGINES = {
-    "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine", 5),
+    "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine", 3),
     "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 15),
 }
+#: The single-robot engine's specialisations, by (the paper's method, with stages), s:
+#: cold minus warm first run of ``benchmarks/cold_compile.py --warm`` (``simulate``,
+#: ``rules``, ``staged``; docs/performance.md, "Cold start"), rounded.
+_SIMULATE_S = {(True, False): 3, (False, False): 5, (True, True): 18, (False, True): 18}
 #: The same for the fleet's parallel loop (more than ``SERIAL_MAX`` robots), whose
 #: parallel lowering takes longer: cold minus warm ``etnav fleet scale1000``, 18 s.
 _PARALLEL_FLEET_S = 20
 
 
-def compile_notice(engine: str, robots: int | None = None) -> bool:
+def compile_notice(engine: str, robots: int | None = None, *, paper: bool | None = None,
+                   staged: bool = False) -> bool:
     """Say on stderr that this run compiles ``engine`` (``"simulate"`` or ``"fleet"``)
     and roughly how long that takes, when Numba's disk cache has no code for it yet
     (the first run after install, or a fresh ``NUMBA_CACHE_DIR``). ``robots``: the
-    fleet's size, which picks its serial or parallel loop. Returns whether it said
-    so."""
+    fleet's size, which picks its serial or parallel loop. ``paper``, ``staged``: for
+    ``"simulate"``, whether the run is the paper's method and has stages, which pick
+    the engine's specialisation (:func:`etnav.engine.kernel.compiled_for`; ``None``:
+    any). Returns whether it said so."""
     import importlib
 
     from ..engine import warm
@@ -42,13 +49,20 @@ def compile_notice(engine: str, robots: int | None = None) -> bool:
         kernel = kernel_for(robots, True)
         if robots > SERIAL_MAX:
             seconds = _PARALLEL_FLEET_S
-    if is_cached(kernel):
+    if engine == "simulate" and paper is not None:
+        from ..engine.kernel import compiled_for
+
+        if compiled_for(paper, staged):
+            return False
+        seconds = _SIMULATE_S[paper, staged]
+        what += ("" if paper else " for this law and trigger") + (" with stages" if staged else "")
+    elif is_cached(kernel):
         return False
     where = ("this run only: Numba cannot write its cache" if not CACHE else
              "once: later runs load it from Numba's cache")
     helper = (", with a helper process on another core"
               if engine in warm.PLANS and warm.enabled(engine, kernel) else "")
-    typer.echo(f"etnav: compiling {what} (first run after install; about {seconds} s"
+    typer.echo(f"etnav: compiling {what} (first use after install; about {seconds} s"
                f"{helper}, {where})", err=True)
     return True
 

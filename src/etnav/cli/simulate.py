@@ -406,10 +406,23 @@ def simulate_cmd(
 
 
 def _notice(args: dict[str, Any]) -> bool:
-    """The first-run compile notice, for a sampled trigger (the compiled engine)."""
+    """The first-run compile notice, for a sampled trigger (the compiled engine), for the
+    engine's specialisation this run needs."""
+    from ..engine.kernel import paper_method
+    from ..laws.base import law_rules
+    from ..stages import resolve_stages
+    from ..triggers.base import rule_of
     from ._compile import compile_notice
 
-    return getattr(args["trigger"], "rate_hz", None) is not None and compile_notice("simulate")
+    trigger = args["trigger"]
+    if getattr(trigger, "rate_hz", None) is None:
+        return False
+    law_u, _, law_id = law_rules(args["controller"])
+    decide, kind = rule_of(trigger)
+    staged = resolve_stages(args.get("sensor"), args.get("actuator"),
+                            args.get("observer")) is not None
+    return compile_notice("simulate", paper=paper_method(law_u, law_id, decide, kind),
+                          staged=staged)
 
 
 def _summary(res: Any, args: dict[str, Any]) -> dict[str, Any]:

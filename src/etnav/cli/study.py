@@ -124,7 +124,7 @@ def reproduce(
     def note(message: str) -> None:
         typer.echo(message, err=True)
 
-    compile_notice("simulate")
+    compile_notice("simulate", paper=True)  # law (5) with (9), no stages
     chosen = _settings(settings) if settings is not None else None
     if tie is not None:
         # --tie changes the given settings, or else the folder's (a resume), or else the

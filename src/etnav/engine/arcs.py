@@ -15,7 +15,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .jit import CACHE
+from .jit import LEAF
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
@@ -31,7 +31,7 @@ WRAP_BIG = 1048576.0
 SMALL_ANGLE = 0.125
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def sincos_small(a: float) -> tuple[float, float]:
     """``(sin a, cos a)``; Taylor series for ``|a| <= SMALL_ANGLE``.
 
@@ -51,7 +51,7 @@ def sincos_small(a: float) -> tuple[float, float]:
     return sa, ca
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def atan_small(z: float) -> float:
     """``atan z``; its series for ``|z| <= SMALL_ANGLE`` (first omitted term
     ``z^19 / 19``: below ``6e-18 |z|``), ``math.atan`` otherwise."""
@@ -62,7 +62,7 @@ def atan_small(z: float) -> float:
         1.0 / 11 - b * (1.0 / 13 - b * (1.0 / 15 - b * (1.0 / 17)))))))))
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def wrap_fast(a: float) -> float:
     """The product form of :func:`wrap` alone, for the engine's per-sample angles, which
     stay within a few pi (a wrapped heading plus one sample's turn, differences of
@@ -71,7 +71,7 @@ def wrap_fast(a: float) -> float:
     return a - TWO_PI * math.floor((a + PI) * INV_TWO_PI)
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def wrap(a: float) -> float:
     """Wrap into [-pi, pi) (same steps as :func:`etnav.model.unicycle.wrap_angle`, bit for bit).
 
@@ -92,7 +92,7 @@ def wrap(a: float) -> float:
     return w
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def arc_point(x, y, c, s, u1, u2, tau):
     """Position and heading direction after ``tau`` on the arc from ``(x, y)``, heading
     ``(c, s) = (cos th, sin th)``. Returns ``(px, py, cos th(tau), sin th(tau))``."""
@@ -105,7 +105,7 @@ def arc_point(x, y, c, s, u1, u2, tau):
     return x + L * cm, y + L * sm, cm * cb - sm * sb, sm * cb + cm * sb
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def _root_in(x, y, c, s, u1, u2, lo, hi, eps2):
     """First root of ``|p(tau)|^2 - eps^2`` in ``[lo, hi]``, with ``f(lo) > 0 >= f(hi)``.
 
@@ -148,7 +148,7 @@ def _root_in(x, y, c, s, u1, u2, lo, hi, eps2):
     return hi
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def first_entry(x, y, c, s, u1, u2, h, eps2):
     """Earliest ``tau`` in ``(0, h]`` with ``|p(tau)| <= eps``, or ``-1.0`` if none.
 
@@ -162,7 +162,7 @@ def first_entry(x, y, c, s, u1, u2, h, eps2):
     """
     two_eps = 2.0 * math.sqrt(eps2)
     speed = abs(u1)
-    npieces = max(1, int(math.ceil(abs(u2) * h / (0.5 * PI))))  # noqa: RUF046
+    npieces = max(1, math.ceil(abs(u2) * h / (0.5 * PI)))
     dt = h / npieces
     t0 = 0.0
     qx, qy, c0, s0 = x, y, c, s  # the piece's start (arc_point at 0 is the start itself)

@@ -13,7 +13,6 @@ from typing import Any
 import numba as nb
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
 from ..model.unicycle import wrap_angle
 from .arcs import wrap
@@ -54,6 +53,10 @@ def simulate_continuous(
     """Run every state of ``X`` (N, 3) under the law (``law_u``, ``law_id``: see
     :func:`etnav.laws.base.law_rules`; ``lawp`` its (N, PL) parameters); returns the
     per-run arrays of :func:`etnav.simulate`'s result, as the sampled engine does."""
+    # imported here: scipy.integrate takes about 0.3 s to import, and only the continuous
+    # trigger needs it (every etnav.simulate imports this module)
+    from scipy.integrate import solve_ivp
+
     n = X.shape[0]
     status = np.full(n, TIME_LIMIT, np.int8)
     T, s, ih = np.zeros(n), np.zeros(n), np.zeros(n)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .jit import CACHE
+from .jit import CACHE, LEAF
 
 # per-robot float state: the estimate (at the filter's tick), the applied command, the
 # largest applied |u1|, |u2|; the command belief (see believe): the command the robot
@@ -37,7 +37,7 @@ OTICK, OLEG, OINIT, DHEAD, DLEN, AANY, BPROC, BHOLD, BTX = range(9)
 NSTI = 9
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def believe(hi, sfi, sii, upto, sktx):
     """Turn robot ``i``'s ring ``hi`` of the supervisor's commands into the command belief
     up to tick ``upto`` (exclusive; ``sfi``, ``sii`` its rows of ``sf``, ``si``): while the
@@ -65,7 +65,7 @@ def believe(hi, sfi, sii, upto, sktx):
         sii[BPROC] = upto
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def correct(hi, sfi, sii, m, k, ru1, ru2):
     """A report of tick ``m`` says the robot held ``(ru1, ru2)`` at the end of sample
     ``m - 1``: that is the belief there, and from ``m`` on until the first transmission

@@ -23,10 +23,10 @@ from .fleet_state import (
     Q_LEN,
     SNDROP,
 )
-from .jit import CACHE
+from .jit import LEAF
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def channel_tick(k, kd, t, cap, policy, qlim, sent, out_f, out_i, queue_f, queue_i, qstate,
                  chan, sp_i, netf, outages, rs_i, inbox_f, inbox_i, inbox_n):
     """Account tick ``k`` (chunk column ``kd``, time ``t``) in ``chan[k]`` and, when

@@ -59,7 +59,7 @@ from .fleet_state import (
     RGEDN,
     RNLOSTDN,
 )
-from .jit import CACHE
+from .jit import CACHE, LEAF
 from .rng import NETWORK, block, uniform
 
 
@@ -130,7 +130,7 @@ def _message_draws(seed, dmap, i, k, out_f):
         out_f[i, M_DREO] = _pick(w1, dmap, D_DREO)
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def _ge_step(state, u, k, pgb, pbg, bad_fraction):
     """Gilbert-Elliott chain: stationary start at tick 0, then one transition per tick."""
     if k == 0:
@@ -140,7 +140,7 @@ def _ge_step(state, u, k, pgb, pbg, bad_fraction):
     return 0 if u < pbg else 1
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def _lost(u, state, loss, lg, lb):
     pstate = lb if state == 1 else lg
     p = 1.0 - (1.0 - loss) * (1.0 - pstate)

@@ -31,7 +31,7 @@ import math
 
 import numba as nb
 
-from .jit import CACHE
+from .jit import CACHE, LEAF
 
 #: Relative margin inside the strict bounds (7)-(8) of a projected set (the same as
 #: :data:`etnav.laws.schedule.MARGIN`, which is this constant).
@@ -101,7 +101,7 @@ def lookup(gd, gh, tab, d, a, u1max, u2max):
     return k1, k2, eta, alpha, gamma
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def lookup_many(gd, gh, tab, d, a, u1max, u2max, out):
     """:func:`lookup` for arrays ``d``, ``a`` (N,) into ``out`` (N, 5): the kernel's
     formula, callable from Python (tests)."""

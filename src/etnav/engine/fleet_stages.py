@@ -126,7 +126,7 @@ from .fleet_state import (
     SX,
     SY,
 )
-from .jit import CACHE
+from .jit import CACHE, LEAF
 from .kernel import advance_arc
 from .stages import (
     BTH,
@@ -152,7 +152,7 @@ from .stages import (
 )
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def reckon(r, hist, Pi, j, h, with_p, x, y, th, c, s, e):
     """Carry the estimate from tick ``j - 1`` to ``j`` over the sample's pieces, as the
     single-robot engine does at tick ``j`` (``with_p``: the EKF's time update too)."""
@@ -178,7 +178,7 @@ def reckon(r, hist, Pi, j, h, with_p, x, y, th, c, s, e):
     return x, y, th, c, s, e
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def keep_up(i, k, h, stg):
     """Move robot ``i``'s filter (prediction only) to ``k - G`` when it lags further: no
     report older than that can still arrive, and the command ring stays short."""
@@ -202,7 +202,7 @@ def keep_up(i, k, h, stg):
     sf[i, EX], sf[i, EY], sf[i, ETH], sf[i, EC], sf[i, ES], sf[i, EE] = x, y, th, c, s, e
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def observe(i, k, t, h, wp, predict, stg, sp_f, sp_i):
     """The supervisor's estimate of robot ``i`` at tick ``k`` from its newest report
     (module doc): ``(ok, x, y, theta, cos, sin, e)``; ``ok`` false while no measurement
@@ -305,7 +305,7 @@ def _push(dl, si, i, m, o, a, b, h, u1, u2):
     si[i, DLEN] = ln + 1
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def advance_robot_staged(i, m, t0, h, wp, rad, pthru, nwp, netf, discard, rs_f, rs_i,
                          inbox_f, inbox_i, inbox_n, leg_f, stg):
     """Move robot ``i`` over sample ``m`` = ``[t0, t0 + h)`` through its actuator: the

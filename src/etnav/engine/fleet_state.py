@@ -19,7 +19,7 @@ import numba as nb
 import numpy as np
 
 from .arcs import wrap
-from .jit import CACHE
+from .jit import LEAF
 
 RUNNING = -1
 COMPLETED = 0
@@ -124,7 +124,7 @@ def pack(fields: tuple[str, ...], values: Mapping[str, float]) -> list[float]:
     return [values[f] for f in fields]
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def init_fleet(X0, wp, rad, nwp, valid, rs_f, rs_i, sp_f, sp_i, leg_f):
     """Put every robot at its start, in the frame of its first waypoint; legs already
     inside their radius at ``t = 0`` are completed at once (zero length)."""

@@ -12,7 +12,7 @@ import math
 import numba as nb
 
 from .arcs import PI, SMALL_ANGLE, TWO_PI, arc_point, atan_small, sincos_small, wrap_fast
-from .jit import CACHE
+from .jit import LEAF
 
 #: Largest path length of one quintic piece of the heading integral, as a fraction of
 #: the distance to the waypoint at its nodes (``theta_d`` turns fast close to it).
@@ -26,7 +26,7 @@ THIRD = 1.0 / 3.0
 SIXTH = 1.0 / 6.0
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def _poly_abs_int(e0, a, c, s0, s1):
     """Integral of ``|e0 + a s + c s^2|`` over ``[s0, s1]`` when it has no root inside."""
     F1 = s1 * (e0 + s1 * (0.5 * a + s1 * c / 3.0))
@@ -34,7 +34,7 @@ def _poly_abs_int(e0, a, c, s0, s1):
     return abs(F1 - F0)
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def abs_quad_integral(e0, em, e1, tau):
     """``int_0^tau |q(t)| dt`` for the quadratic ``q`` through ``(0, e0)``,
     ``(tau/2, em)``, ``(tau, e1)``, exact including the kinks at the roots of ``q``.
@@ -84,7 +84,7 @@ def abs_quad_integral(e0, em, e1, tau):
     return tau * total
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def _e_rate(x, y, th, c, s, u1, u2, t, e0):
     """Heading error (unwrapped to be continuous from ``e0``), its rate
     ``e' = u2 - u1 (x sin(theta) - y cos(theta)) / r^2`` and ``r^2`` at ``t`` on the arc."""
@@ -95,7 +95,7 @@ def _e_rate(x, y, th, c, s, u1, u2, t, e0):
     return e, rate, r2
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def _quintic_root(c0, c1, c2, c3, c4, c5, lo, flo, hi, fhi):
     """Root of the quintic (coefficients ``c0..c5``, shifted by its level) in
     ``[lo, hi]`` where it changes sign: Newton from the secant guess, kept in the bracket.
@@ -130,7 +130,7 @@ def _quintic_root(c0, c1, c2, c3, c4, c5, lo, flo, hi, fhi):
     return r
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def _quintic_abs_integral(f0, fm, f1, d0, dm, d1):
     """``int_0^1 |wrap(p(s))| ds`` for the quintic Hermite interpolant ``p`` with values
     ``f0, fm, f1`` and derivatives ``d0, dm, d1`` at ``s = 0, 1/2, 1``.
@@ -228,7 +228,7 @@ def _quintic_abs_integral(f0, fm, f1, d0, dm, d1):
     return total
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def near_heading(x, y, c, s, u1, u2, tau, e0, r0, re, r2min):
     """``int_0^tau |wrap(e)| dt`` for a sample close to the waypoint, where ``theta_d``
     turns fast: ``m`` equal pieces, each with path length at most :data:`NEAR` times
@@ -247,7 +247,7 @@ def near_heading(x, y, c, s, u1, u2, tau, e0, r0, re, r2min):
     step = abs(u1) * tau
     m = 256
     if r2min > 0.0:
-        m = min(256, max(2, int(math.ceil(step / (NEAR * math.sqrt(r2min))))))  # noqa: RUF046
+        m = min(256, max(2, math.ceil(step / (NEAR * math.sqrt(r2min)))))
     L = tau / m
     hn = 0.5 * L  # time between nodes
     de = u2 * hn  # the heading's turn between nodes
@@ -296,7 +296,7 @@ def near_heading(x, y, c, s, u1, u2, tau, e0, r0, re, r2min):
     return total
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def sample_heading(x, y, th, c, s, q, r2, e0, u1, u2, tau):
     """Advance one (partial) sample of length ``tau`` on the arc and integrate ``|e|``.
 

@@ -20,7 +20,7 @@ from numba.extending import intrinsic
 
 from .inliner import pipeline_class
 
-__all__ = ["CACHE", "LOOP", "PIPELINE", "borrowed", "is_cached"]
+__all__ = ["CACHE", "LEAF", "LOOP", "PIPELINE", "borrowed", "is_cached"]
 
 
 def _probe() -> int:  # pragma: no cover - compiled only if caching works
@@ -50,7 +50,15 @@ CACHE: bool = _cache_available()
 #: checked against. The machine code is the same either way.
 PIPELINE = pipeline_class()
 #: The options of the engines' compiled loops (with ``cache=CACHE`` where they are cached).
-LOOP: dict[str, Any] = {"nogil": True, "error_model": "numpy", "pipeline_class": PIPELINE}
+#: ``no_cfunc_wrapper``: Numba compiles a C-callable wrapper of every function unless told
+#: not to; nothing calls these through a C pointer, and for a loop with 40 arguments the
+#: wrapper is a measurable part of the first-use compile (docs/performance.md).
+LOOP: dict[str, Any] = {"nogil": True, "error_model": "numpy", "pipeline_class": PIPELINE,
+                        "no_cfunc_wrapper": True}
+#: The options of the engines' compiled callees that stay real calls (not inlined): cached,
+#: without the C-callable wrapper (as :data:`LOOP`).
+LEAF: dict[str, Any] = {"cache": CACHE, "nogil": True, "error_model": "numpy",
+                        "no_cfunc_wrapper": True}
 
 
 def is_cached(dispatcher: object) -> bool:

@@ -31,17 +31,19 @@ sample's cost (``docs/performance.md``).
 
 from __future__ import annotations
 
+import inspect
 import itertools
 import math
 from concurrent.futures import ThreadPoolExecutor
 
 import numba as nb
 import numpy as np
+from numba.core import types
 from numpy.typing import NDArray
 
 from .arcs import first_entry, wrap
 from .heading import sample_heading
-from .jit import CACHE, LOOP, borrowed
+from .jit import CACHE, LOOP, borrowed, is_cached
 from .selftrig import schedule
 from .stages import (
     BTH,
@@ -71,7 +73,9 @@ from .stages import (
 )
 from .step import (
     DYNAMIC,
+    EFIMOV,
     EVENT,
+    PAPER_RULES,
     PERIODIC,
     RELATIVE,
     SELF,
@@ -80,6 +84,7 @@ from .step import (
     decide_periodic,
     decide_self,
     decision,
+    paper_decision,
 )
 from .trigger_rules import decide_dynamic, decide_relative
 
@@ -154,7 +159,7 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
         yl = np.nan
         thl = np.nan
         st = TIME_LIMIT
-        kmax = int(math.ceil(t_max[i] / hi_ - 1e-9))  # noqa: RUF046
+        kmax = math.ceil(t_max[i] / hi_ - 1e-9)  # an int64, as in Python
         r2 = x * x + y * y
         k = 0
         r2_mark = r2 * stall_shrink2
@@ -235,11 +240,18 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
                         ox, oy, oth, oc, os_, oe = predict_delay(sp_i, hist, k, hi_, ox, oy,
                                                                  oth, oc, os_, oe)
                     or2 = ox * ox + oy * oy
-                # one inlined decision step for both branches (each copy costs compile time)
-                send, u1n, u2n, xo, yo, tho = decision(
-                    law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t, t_last,
-                    ox, oy, oth, oc, os_, oe, or2, u1m, u2m, u1h, u2h, xl, yl, thl,
-                )
+                # one inlined decision step for both branches (each copy costs compile
+                # time); Numba prunes one of these two before it inlines
+                if law_id is None:  # the paper's method alone (see run_batch)
+                    send, u1n, u2n, xo, yo, tho = paper_decision(
+                        law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t, t_last,
+                        ox, oy, oth, oc, os_, oe, or2, u1m, u2m, u1h, u2h, xl, yl, thl,
+                    )
+                else:
+                    send, u1n, u2n, xo, yo, tho = decision(
+                        law_u, law_w, law_id, l_i, decide, kind, p_i, s_i, k == 0, t, t_last,
+                        ox, oy, oth, oc, os_, oe, or2, u1m, u2m, u1h, u2h, xl, yl, thl,
+                    )
                 if sp is not None:
                     if record:
                         ro = rec_obs[i, k]
@@ -381,6 +393,32 @@ run_range = nb.njit(cache=CACHE, **LOOP)(_run_range)
 # user rules: a dispatcher argument gives a type that no disk cache can reuse
 run_range_uncached = nb.njit(**LOOP)(_run_range)
 
+def paper_method(law_u: object, law_id: int, decide: object, kind: int) -> bool:
+    """Whether :func:`run_batch` runs these rules (see there) in the loop's specialisation
+    for the paper's method: its law (5) with a built-in rule of the (9) family
+    (:data:`etnav.engine.step.PAPER_RULES`). That specialisation (``law_id`` passed as
+    ``None``) compiles in about half the time, as it leaves the other rules out; the
+    results are the same bits either way (``tests/test_paper_kernel.py``)."""
+    return law_u is None and law_id == EFIMOV and decide is None and kind in PAPER_RULES
+
+
+def compiled_for(paper: bool, staged: bool) -> bool:
+    """Whether Numba's disk cache holds :data:`run_range` for the paper's method
+    (``paper``, see :func:`paper_method`) or for the other built-in rules, with the stages
+    (``staged``) or without: the specialisation a run needs (an index entry with that
+    ``law_id`` and ``sp`` type). False without a disk cache or with a stale index."""
+    if not is_cached(run_range):
+        return False
+    names = list(inspect.signature(_run_range).parameters)
+    i_law, i_sp = names.index("law_id"), names.index("sp")
+    for key in run_range._cache._cache_file._load_index():
+        sig = key[0]
+        if (isinstance(sig[i_law], types.NoneType) == paper
+                and (not isinstance(sig[i_sp], types.NoneType)) == staged):
+            return True
+    return False
+
+
 #: Blocks per thread: the threads take blocks from a queue, so a slow block (long runs)
 #: does not hold the others up.
 BLOCKS_PER_THREAD = 4
@@ -426,6 +464,8 @@ def run_batch(law_u, law_w, law_id, lawp, decide, kind, self_sched, order, X0, u
     the run's tick count switches the rule off. Two comparisons a tick; the run's other
     results do not depend on it.
     """
+    if paper_method(law_u, law_id, decide, kind):
+        law_id = None  # its specialisation of its own (see paper_method)
     args = (law_u, law_w, law_id, lawp, decide, kind, self_sched, X0, u1max, u2max, eps, h,
         t_max, stall_k, stall_shrink2, tparams, tstate, stop_at_tick, record, status, T,
         s_out, ih_out, e_init, final, updates, min_iet, first_send, last_send, n_ticks,

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numba as nb
 
 from .arcs import first_entry
-from .jit import CACHE
+from .jit import LEAF
 from .stages import arc_pose
 from .step import builtin_control, builtin_W2, decide_event
 
@@ -25,7 +25,7 @@ NEVER = 1e300
 
 
 # a real call (at sends only): inlined into the kernels it would multiply their compile time
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def schedule(law_u, law_w, law_id, lp, tp, k, h, kmax, eps, search, x, y, th, c, s, e,
              u1h, u2h, u1m, u2m):
     """Time of the next send after a send at tick ``k`` from the reported state

@@ -45,7 +45,7 @@ import numpy as np
 
 from .arcs import atan_small, sincos_small, wrap, wrap_fast
 from .heading import SMALL_ANGLE
-from .jit import CACHE
+from .jit import CACHE, LEAF
 from .rng import ACTUATOR, SENSOR, block, normal, uniform
 
 #: Columns of a run's stage row, in order (declared once; see :func:`etnav.stages.stage_matrix`).
@@ -164,7 +164,7 @@ def applied(sp, u1, u2, d1, d2):
 
 
 # a real call (only with a delay)
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def predict_delay(sp, hist, k, h, x, y, th, c, s, e):
     """Dead-reckon the estimate at ``t_k`` over the input delay to ``t_k + tau`` with the
     commands the robot will apply (the supervisor's own, nominal: no slip, no

@@ -32,12 +32,13 @@ would update the rows' reference counts, atomically, at every tick.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba as nb
 
 from . import law_rules as _lr
 from . import trigger_rules as _tr
-from .jit import CACHE
+from .jit import CACHE, LEAF
 
 #: Built-in law ids (see :mod:`etnav.laws`; the rules of the others are in
 #: :mod:`etnav.engine.law_rules`).
@@ -57,7 +58,7 @@ DEADBAND = 4
 SELF = 9
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def sat(s: float) -> float:
     if s > 1.0:
         return 1.0
@@ -66,7 +67,7 @@ def sat(s: float) -> float:
     return s
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def control(p, q, e, r2, k1, k2, eta, u1max, u2max):
     """Control (5) from ``p = x cos th + y sin th``, ``q = x sin th - y cos th``, ``e``."""
     u1 = -math.exp(-eta * e * e) * u1max * sat(k1 * p)
@@ -75,7 +76,7 @@ def control(p, q, e, r2, k1, k2, eta, u1max, u2max):
     return u1, u2
 
 
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
+@nb.njit(**LEAF)
 def lyap_W(u1, u2, p, q, e, r2, gamma):
     """``W(X, U)`` of (3) for the control ``(u1, u2)``."""
     thd_dot = u1 * q / r2 if r2 > 0.0 else 0.0
@@ -101,7 +102,7 @@ def efimov_W(lp, x, y, th, c, s, e, r2, u1, u2):
 def builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max):
     """The built-in law number ``law_id`` (:data:`EFIMOV` first: the paper's law is the
     common case)."""
-    if law_id == EFIMOV:
+    if law_id is None or law_id == EFIMOV:
         return efimov_control(lp, x, y, th, c, s, e, r2, u1max, u2max)
     if law_id == AICARDI:
         return _lr.aicardi_control(lp, x, y, th, c, s, e, r2, u1max, u2max)
@@ -114,7 +115,7 @@ def builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max):
 def builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1, u2):
     """``W`` of the built-in law number ``law_id``: its own ``V``'s, or for a law without
     one (``move-to-point``, ``turn-then-go``) the paper's ``W`` (3) with its ``gamma``."""
-    if law_id == EFIMOV:
+    if law_id is None or law_id == EFIMOV:
         return efimov_W(lp, x, y, th, c, s, e, r2, u1, u2)
     if law_id == AICARDI:
         return _lr.aicardi_W(lp, x, y, th, c, s, e, r2, u1, u2)
@@ -127,7 +128,7 @@ def builtin_W(law_id, lp, x, y, th, c, s, e, r2, u1, u2):
 def builtin_W2(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h, u1n, u2n):
     """``(W(U_held), W(U_fresh))`` of the built-in law ``law_id``: one dispatch, so that
     each law's ``W`` is inlined once (every inlined copy costs compile time)."""
-    if law_id == EFIMOV:
+    if law_id is None or law_id == EFIMOV:
         return (efimov_W(lp, x, y, th, c, s, e, r2, u1h, u2h),
                 efimov_W(lp, x, y, th, c, s, e, r2, u1n, u2n))
     if law_id == AICARDI:
@@ -144,6 +145,15 @@ def builtin_W2(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h, u1n, u2n):
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def event_rule(tp, Wh, Wn):
+    """Event trigger (9): send when ``W(X, U(t_k)) >= alpha W(X, U(t))``; ``tp = [alpha,
+    tie]``, ``tie = 1`` the strict reading ``>`` (a tie holds)."""
+    if tp[1] != 0.0:
+        return Wh > tp[0] * Wn
+    return Wh >= tp[0] * Wn
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def decide_periodic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
     """Periodic sample-and-hold: send at every tick."""
     return True
@@ -151,11 +161,8 @@ def decide_periodic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def decide_event(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
-    """Event trigger (9): send when ``W(X, U(t_k)) >= alpha W(X, U(t))``; ``tp = [alpha,
-    tie]``, ``tie = 1`` the strict reading ``>`` (a tie holds)."""
-    if tp[1] != 0.0:
-        return Wh > tp[0] * Wn
-    return Wh >= tp[0] * Wn
+    """:func:`event_rule` (9) with the trigger seam's signature."""
+    return event_rule(tp, Wh, Wn)
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
@@ -166,35 +173,30 @@ def decide_self(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def builtin_rule(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+def builtin_rule(kind, tp, ts, t, x, y, th, xl, yl, thl, Wh, Wn):
     """The built-in rule number ``kind`` other than a wrapper (:data:`PERIODIC`,
-    :data:`EVENT`, :data:`RELATIVE`, :data:`DYNAMIC`, :data:`SELF`)."""
+    :data:`EVENT`, :data:`RELATIVE`, :data:`DYNAMIC`, :data:`SELF`), as its ``decide_*``
+    seam function decides, from the arguments the built-ins read (each argument of an
+    inlined call is code of its own in the engine: see :mod:`etnav.engine.trigger_rules`)."""
     if kind == SELF:
-        return decide_self(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
-                           Wn)
+        return t >= ts[0]
     if kind == PERIODIC:
-        return decide_periodic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
-                               Wh, Wn)
+        return True
     if kind == EVENT:
-        return decide_event(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
-                            Wn)
+        return event_rule(tp, Wh, Wn)
     if kind == RELATIVE:
-        return _tr.decide_relative(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n,
-                                   u2n, Wh, Wn)
-    return _tr.decide_dynamic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
-                              Wh, Wn)
+        return _tr.relative_rule(tp, x, y, th, xl, yl, thl)
+    return _tr.dynamic_rule(tp, ts, Wh, Wn)
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
-                   Wn):
+def builtin_decide(kind, tp, ts, t, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
     """The built-in rule number ``kind``: :func:`builtin_rule`, or :data:`DEADBAND`
     around the built-in rule ``tp[-3]`` (which sees every tick; its send is vetoed when
     the fresh command is within the deadband: ``trigger_rules.within_deadband``)."""
     # one inlined copy of the rules (each copy costs compile time)
     rule = int(tp[tp.shape[0] - 3]) if kind == DEADBAND else kind
-    send = builtin_rule(rule, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
-                        Wh, Wn)
+    send = builtin_rule(rule, tp, ts, t, x, y, th, xl, yl, thl, Wh, Wn)
     if kind == DEADBAND and send:
         return not _tr.within_deadband(tp, u1h, u2h, u1n, u2n)
     return send
@@ -202,47 +204,81 @@ def builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n
 
 # --- the shared tick -------------------------------------------------------------------
 
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def measure(x, y, th, c, s, e, r2):
-    """Identity: the engines pass :func:`decision` the observation already (the true
-    state, or the estimate of :mod:`etnav.engine.stages`, computed in the single-robot
-    engine before the decision step). Compiled away: it costs nothing."""
-    return x, y, th, c, s, e, r2
+#: The built-in rules of the (9) family, which :data:`paper_decision` serves.
+PAPER_RULES = (PERIODIC, EVENT, SELF)
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def decision(law_u, law_w, law_id, lp, decide, kind, tp, ts, forced, t, t_last,
-             x, y, th, c, s, e, r2, u1max, u2max, u1h, u2h, xl, yl, thl):
-    """One tick of the supervisor: the fresh command from the observation and whether to
-    send it.
+def paper_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max):
+    """:func:`builtin_control` of an engine compiled for the paper's law alone."""
+    return efimov_control(lp, x, y, th, c, s, e, r2, u1max, u2max)
 
-    ``law_u``/``law_w`` are a user law's compiled rules, or ``None`` for the built-in law
-    ``law_id``; ``decide`` a user trigger's, or ``None`` for the built-in rule ``kind``.
-    ``forced`` sends without asking the trigger (first tick of a run or a leg).
-    ``(x, y, th, c, s, e, r2)`` is the state at the tick; the law and the trigger see its
-    :func:`measure` (the observation). Returns ``(send, u1n, u2n, xo, yo, tho)``: the
-    observation too, which the caller keeps as ``(xl, yl, thl)`` when it sends."""
-    x, y, th, c, s, e, r2 = measure(x, y, th, c, s, e, r2)
-    if law_u is None:
-        u1n, u2n = builtin_control(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max)
-    else:
-        u1n, u2n = law_u(lp, x, y, th, c, s, e, r2, u1max, u2max)
-    if forced:
-        send = True
-    else:
-        if law_w is None:
-            Wh, Wn = builtin_W2(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h, u1n, u2n)
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def paper_W2(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h, u1n, u2n):
+    """:func:`builtin_W2` of an engine compiled for the paper's law alone."""
+    return (efimov_W(lp, x, y, th, c, s, e, r2, u1h, u2h),
+            efimov_W(lp, x, y, th, c, s, e, r2, u1n, u2n))
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def paper_decide(kind, tp, ts, t, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+    """:func:`builtin_decide` of an engine compiled for :data:`PAPER_RULES` alone."""
+    if kind == SELF:
+        return t >= ts[0]
+    if kind == PERIODIC:
+        return True
+    return event_rule(tp, Wh, Wn)
+
+
+def _decision_with(control_rule: Any, w2_rule: Any, decide_rule: Any) -> Any:
+    """The decision step whose built-in laws are ``control_rule`` and ``w2_rule`` and
+    whose built-in triggers are ``decide_rule`` (with :func:`builtin_control`'s,
+    :func:`builtin_W2`'s and :func:`builtin_decide`'s signatures)."""
+
+    @nb.njit(nogil=True, error_model="numpy", inline="always")
+    def decision(law_u, law_w, law_id, lp, decide, kind, tp, ts, forced, t, t_last,
+                 x, y, th, c, s, e, r2, u1max, u2max, u1h, u2h, xl, yl, thl):
+        """One tick of the supervisor: the fresh command from the observation and whether to
+        send it.
+
+        ``law_u``/``law_w`` are a user law's compiled rules, or ``None`` for the built-in law
+        ``law_id``; ``decide`` a user trigger's, or ``None`` for the built-in rule ``kind``.
+        ``forced`` sends without asking the trigger (first tick of a run or a leg).
+        ``(x, y, th, c, s, e, r2)`` is the observation at the tick (the true state, or the
+        estimate of :mod:`etnav.engine.stages`, computed by the engine before this step).
+        Returns ``(send, u1n, u2n, xo, yo, tho)``: the observation too, which the caller
+        keeps as ``(xl, yl, thl)`` when it sends."""
+        if law_u is None:
+            u1n, u2n = control_rule(law_id, lp, x, y, th, c, s, e, r2, u1max, u2max)
         else:
-            Wh = law_w(lp, x, y, th, c, s, e, r2, u1h, u2h)
-            Wn = law_w(lp, x, y, th, c, s, e, r2, u1n, u2n)
-        if decide is None:
-            send = builtin_decide(kind, tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h,
-                                  u1n, u2n, Wh, Wn)
+            u1n, u2n = law_u(lp, x, y, th, c, s, e, r2, u1max, u2max)
+        if forced:
+            send = True
         else:
-            send = decide(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
-                          Wn)
-    return send, u1n, u2n, x, y, th
+            if law_w is None:
+                Wh, Wn = w2_rule(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h, u1n, u2n)
+            else:
+                Wh = law_w(lp, x, y, th, c, s, e, r2, u1h, u2h)
+                Wn = law_w(lp, x, y, th, c, s, e, r2, u1n, u2n)
+            if decide is None:
+                send = decide_rule(kind, tp, ts, t, x, y, th, xl, yl, thl, u1h, u2h, u1n,
+                                   u2n, Wh, Wn)
+            else:
+                send = decide(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh,
+                              Wn)
+        return send, u1n, u2n, x, y, th
+
+    return decision
+
+
+#: The decision step of every engine (:func:`_decision_with` the built-in rules by id).
+decision = _decision_with(builtin_control, builtin_W2, builtin_decide)
+#: The same for the paper's method alone: its law (5) with a rule of :data:`PAPER_RULES`.
+#: The single-robot engine calls it where ``law_id`` is ``None``, a branch that Numba
+#: prunes before it inlines, so that engine's specialisation for the paper's method does
+#: not copy (and compile) the other laws' and triggers' rules.
+paper_decision = _decision_with(paper_control, paper_W2, paper_decide)
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")

@@ -1,11 +1,15 @@
 """Compiled rules of the built-in triggers beyond periodic and (9): ``relative``,
 ``dynamic`` and the ``deadband`` veto (:mod:`etnav.triggers`).
 
-Each rule has the 16-argument signature of :mod:`etnav.engine.step` and is dispatched there
-by its id (:data:`etnav.engine.step.RELATIVE`, ...; :func:`etnav.engine.step.builtin_decide`).
-They take the rows ``tp`` (parameters) and ``ts`` (state) and are therefore inlined
-(``inline="always"``), as the other built-ins are. The parameter rows are written by the
-triggers' ``params()`` (``etnav/triggers/relative.py``, ``dynamic.py``, ``deadband.py``).
+Each rule is written once, with the arguments it reads (``relative_rule``,
+``dynamic_rule``), which :func:`etnav.engine.step.builtin_rule` dispatches by id
+(:data:`etnav.engine.step.RELATIVE`, ...): every argument of an inlined call is copied
+into the engine's code, and the engines' first-use compile grows with it. The trigger
+seam's 16-argument rules (``decide_relative``, ``decide_dynamic``: what the triggers
+expose as ``decide``, for user rules that wrap them) call the same. They take the rows
+``tp`` (parameters) and ``ts`` (state) and are therefore inlined (``inline="always"``),
+as the other built-ins are. The parameter rows are written by the triggers' ``params()``
+(``etnav/triggers/relative.py``, ``dynamic.py``, ``deadband.py``).
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from .jit import CACHE
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def decide_relative(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+def relative_rule(tp, x, y, th, xl, yl, thl):
     """Tabuada's relative threshold: send when ``|X - X_k| >= sigma |p|`` with ``p = (x,
     y)`` now, ``X_k`` the observation at the last send and the error norm
     ``|X - X_k|^2 = (x - xl)^2 + (y - yl)^2 + w wrap(th - thl)^2`` (``w = 0``: the
@@ -34,7 +38,7 @@ def decide_relative(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def decide_dynamic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+def dynamic_rule(tp, ts, Wh, Wn):
     """Girard's dynamic trigger on the margin of (9), ``g = alpha W_now - W_held``.
 
     Sends when ``eta + theta g < 0`` (strict: a tie holds), then advances the internal
@@ -54,6 +58,18 @@ def decide_dynamic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n,
     eta = tp[2] * eta + tp[3] * g
     ts[0] = eta if eta > 0.0 else 0.0
     return send
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def decide_relative(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+    """:func:`relative_rule` with the trigger seam's signature."""
+    return relative_rule(tp, x, y, th, xl, yl, thl)
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def decide_dynamic(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
+    """:func:`dynamic_rule` with the trigger seam's signature."""
+    return dynamic_rule(tp, ts, Wh, Wn)
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
