@@ -393,6 +393,7 @@ run_range = nb.njit(cache=CACHE, **LOOP)(_run_range)
 # user rules: a dispatcher argument gives a type that no disk cache can reuse
 run_range_uncached = nb.njit(**LOOP)(_run_range)
 
+
 def paper_method(law_u: object, law_id: int, decide: object, kind: int) -> bool:
     """Whether :func:`run_batch` runs these rules (see there) in the loop's specialisation
     for the paper's method: its law (5) with a built-in rule of the (9) family

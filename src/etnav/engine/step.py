@@ -173,20 +173,27 @@ def decide_self(tp, ts, t, t_last, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def family9_rule(kind, tp, ts, t, Wh, Wn):
+    """The built-in rule number ``kind`` of the (9) family (:data:`SELF`,
+    :data:`PERIODIC`, else :data:`EVENT`), as its ``decide_*`` seam function decides."""
+    if kind == SELF:
+        return t >= ts[0]
+    if kind == PERIODIC:
+        return True
+    return event_rule(tp, Wh, Wn)
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def builtin_rule(kind, tp, ts, t, x, y, th, xl, yl, thl, Wh, Wn):
     """The built-in rule number ``kind`` other than a wrapper (:data:`PERIODIC`,
     :data:`EVENT`, :data:`RELATIVE`, :data:`DYNAMIC`, :data:`SELF`), as its ``decide_*``
     seam function decides, from the arguments the built-ins read (each argument of an
     inlined call is code of its own in the engine: see :mod:`etnav.engine.trigger_rules`)."""
-    if kind == SELF:
-        return t >= ts[0]
-    if kind == PERIODIC:
-        return True
-    if kind == EVENT:
-        return event_rule(tp, Wh, Wn)
     if kind == RELATIVE:
         return _tr.relative_rule(tp, x, y, th, xl, yl, thl)
-    return _tr.dynamic_rule(tp, ts, Wh, Wn)
+    if kind == DYNAMIC:
+        return _tr.dynamic_rule(tp, ts, Wh, Wn)
+    return family9_rule(kind, tp, ts, t, Wh, Wn)
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
@@ -204,7 +211,8 @@ def builtin_decide(kind, tp, ts, t, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, W
 
 # --- the shared tick -------------------------------------------------------------------
 
-#: The built-in rules of the (9) family, which :data:`paper_decision` serves.
+#: The built-in rules of the (9) family (:func:`family9_rule`), which
+#: :data:`paper_decision` serves.
 PAPER_RULES = (PERIODIC, EVENT, SELF)
 
 
@@ -224,11 +232,7 @@ def paper_W2(law_id, lp, x, y, th, c, s, e, r2, u1h, u2h, u1n, u2n):
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def paper_decide(kind, tp, ts, t, x, y, th, xl, yl, thl, u1h, u2h, u1n, u2n, Wh, Wn):
     """:func:`builtin_decide` of an engine compiled for :data:`PAPER_RULES` alone."""
-    if kind == SELF:
-        return t >= ts[0]
-    if kind == PERIODIC:
-        return True
-    return event_rule(tp, Wh, Wn)
+    return family9_rule(kind, tp, ts, t, Wh, Wn)
 
 
 def _decision_with(control_rule: Any, w2_rule: Any, decide_rule: Any) -> Any:

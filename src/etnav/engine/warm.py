@@ -11,8 +11,9 @@ done on its standard output. Then :func:`start` compiles :data:`LOCAL` ``[ENGINE
 here (callees the engine reaches too early for the helper to have them ready), and the
 engine compiles with the helper still at work: where its type inference reaches a
 planned callee, it waits for the helper to report that callee done, then loads it.
-Waiting is never slower than compiling the callee again here, as the helper started on
-it first (the plan is in the order the engine asks for its callees).
+Waiting is shorter than compiling the callee again here as long as the helper keeps
+up: it started on the callee first, and the plan is in the order the engine asks for its
+callees.
 
 Nothing depends on who wins: a callee that is not in the cache yet is compiled here as
 without the helper (the wait ends when the helper does, or after :data:`WAIT_S`), and a
@@ -23,6 +24,7 @@ engine's code nor all of the helper's callees are cached yet, more than one core
 available to this process and ``ETNAV_PREWARM`` is not ``0``. Figures:
 ``benchmarks/cold_compile.py`` (``docs/performance.md``, "Cold start").
 """
+
 from __future__ import annotations
 
 import contextlib
