@@ -476,3 +476,36 @@ def test_numba_threads_check_values():
     assert numba_threads_error({"NUMBA_NUM_THREADS": " 3 "}) is None  # as Numba reads it
     err = numba_threads_error({"NUMBA_NUM_THREADS": "1.5"})
     assert err is not None and err.field == "NUMBA_NUM_THREADS" and err.value == "1.5"
+
+
+def test_an_error_after_a_lost_ctrl_c_is_reported_as_the_interrupt(monkeypatch, capsys):
+    """A Ctrl-C that lands in one of llvmlite's ctypes callbacks during a compile is
+    swallowed there ("Exception ignored"), and Numba then fails to save the function
+    ("no compiled object yet"): the command reports the interrupt, not that error. An
+    error without a Ctrl-C is not hidden, and Python's own SIGINT handler is back."""
+    import signal
+
+    from etnav.cli import simulate as cli_sim
+
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        pytest.skip("SIGINT is not Python's default handler in this test process")
+
+    def lost(*a: object, **k: object) -> None:
+        try:
+            signal.raise_signal(signal.SIGINT)  # a Ctrl-C inside a C callback ...
+        except KeyboardInterrupt:
+            pass  # ... which swallows it, as ctypes does
+        raise RuntimeError("no compiled object yet for <Library 'abs_quad_integral'>")
+
+    monkeypatch.setattr(cli_sim, "simulate", lost)
+    code, _, err = run(["simulate", "--json"], capsys)
+    assert code == 130 and err.strip().splitlines()[-1] == "error: interrupted"
+    assert "Traceback" not in err
+
+    def fails(*a: object, **k: object) -> None:
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(cli_sim, "simulate", fails)
+    with pytest.raises(RuntimeError, match="boom"):
+        main(["simulate", "--json"])
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -9,11 +9,12 @@ The commands live in :mod:`etnav.cli.simulate`, :mod:`etnav.cli.fleet` and
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
 
@@ -191,20 +192,52 @@ def main(argv: list[str] | None = None) -> None:
     is reported the same way, by :mod:`etnav._env` when the package is imported (before
     this runs).
     """
-    try:
-        rv = app(args=argv, standalone_mode=False)
-    except typer.Abort:
-        typer.echo("error: aborted", err=True)
-        sys.exit(130)
-    except Exception as exc:
-        # click's UsageError/ClickException (typer may vendor click, so match by shape)
-        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
-            typer.echo(f"error: {exc.format_message()}", err=True)
-            sys.exit(2)
-        raise
+    with _ctrl_c_seen() as seen:
+        try:
+            rv = app(args=argv, standalone_mode=False)
+        except typer.Abort:
+            typer.echo("error: aborted", err=True)
+            sys.exit(130)
+        except Exception as exc:
+            # click's UsageError/ClickException (typer may vendor click, so match by shape)
+            if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
+                typer.echo(f"error: {exc.format_message()}", err=True)
+                sys.exit(2)
+            if seen:
+                # the error followed a Ctrl-C whose KeyboardInterrupt was lost: llvmlite's
+                # ctypes callbacks swallow it during a compile, and Numba then fails with
+                # "no compiled object yet" (docs/performance.md, "Cold start")
+                typer.echo("error: interrupted", err=True)
+                sys.exit(130)
+            raise
     if rv == 130:  # Typer turns Ctrl-C into Exit(130), which comes back here as a code
         typer.echo("error: interrupted", err=True)
     sys.exit(rv if isinstance(rv, int) else 0)
+
+
+@contextlib.contextmanager
+def _ctrl_c_seen() -> Iterator[list[bool]]:
+    """A list that becomes non-empty when SIGINT arrives inside the block; the signal
+    still raises KeyboardInterrupt as Python's own handler does. Only where that handler
+    is the one in place, in the main thread (elsewhere the list stays empty)."""
+    import signal
+    import threading
+
+    seen: list[bool] = []
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield seen
+        return
+
+    def note(signum: int, frame: Any) -> None:
+        seen.append(True)
+        signal.default_int_handler(signum, frame)
+
+    signal.signal(signal.SIGINT, note)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _print_version(value: bool) -> None:
