@@ -11,17 +11,18 @@ import typer
 
 __all__ = ["compile_notice", "compile_timer"]
 
-#: What a cold start compiles and roughly how long it takes, s: cold minus warm first
-#: run of ``benchmarks/startup.py`` on a shared 2-core machine (docs/performance.md,
-#: "Cold start"), rounded; a fast desktop takes less.
-_ENGINES = {
-    "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine", 3),
-    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 15),
-}
 #: The single-robot engine's specialisations, by (the paper's method, with stages), s:
 #: cold minus warm first run of ``benchmarks/cold_compile.py --warm`` (``simulate``,
 #: ``rules``, ``staged``; docs/performance.md, "Cold start"), rounded.
 _SIMULATE_S = {(True, False): 3, (False, False): 5, (True, True): 18, (False, True): 18}
+#: What a cold start compiles and roughly how long it takes, s: cold minus warm first
+#: run of ``benchmarks/startup.py`` on a shared 2-core machine (docs/performance.md,
+#: "Cold start"), rounded; a fast desktop takes less. ``simulate``: the paper's method.
+_ENGINES = {
+    "simulate": ("etnav.engine.kernel", "run_range", "the single-robot engine",
+                 _SIMULATE_S[True, False]),
+    "fleet": ("etnav.engine.fleet_kernel", "advance", "the fleet engine", 15),
+}
 #: The same for the fleet's parallel loop (more than ``SERIAL_MAX`` robots), whose
 #: parallel lowering takes longer: cold minus warm ``etnav fleet scale1000``, 18 s.
 _PARALLEL_FLEET_S = 20
