@@ -56,9 +56,8 @@ def ci95(x: np.ndarray) -> dict[str, float]:
 def main() -> int:
     sys.path.insert(0, str(ROOT / "src"))
     from etnav import EventTriggered, Gains, Priority, SweepSettings, reproduce
-    from etnav.laws import efimov_math as control
     from etnav.laws.schedule import GainSchedule
-    from etnav.study.mission import random_missions, run_missions
+    from etnav.study.mission import leg_start, random_missions, run_missions
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000)
@@ -113,7 +112,9 @@ def main() -> int:
     first = res["fixed_default"]
     d0 = np.hypot(*(first.start[:, :, :2] - wps).transpose(2, 0, 1))
     rel = np.concatenate([first.start[:, :, :2] - wps, first.start[:, :, 2:]], axis=-1)
-    e0 = np.abs(control.heading_error(rel))
+    # the legs' heading errors as run_missions takes them (compiled: the same bits on
+    # every CPU, unlike np.arctan2's SIMD kernel)
+    e0 = np.abs(leg_start(rel)[1])
     out["legs"] = {"distance_m": {q: float(np.quantile(d0, p)) for q, p in
                                   (("p10", 0.1), ("median", 0.5), ("p90", 0.9))},
                    "share_beyond_5m": float((d0 > 5.0).mean()),

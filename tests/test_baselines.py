@@ -76,15 +76,21 @@ def test_edge_cases_are_exercised(reference: Any) -> None:
     assert reference.robot_samples > 200 * 10
 
 
+@pytest.mark.numerics
 def test_numpy_reproduces_etnav(work: Any, reference: Any) -> None:
     got = B.run_numpy(work)
     _same_discrete(reference, got)
     for f in METRICS:
         np.testing.assert_allclose(getattr(got, f), getattr(reference, f), rtol=1e-11,
                                    atol=1e-14, err_msg=f)
-    np.testing.assert_allclose(got.final, reference.final, rtol=0, atol=1e-12)
+    # the NumPy loop's sin, cos, arctan2, exp are NumPy's kernels, chosen by CPU (within
+    # 4 ulp of the C library's, which etnav calls): a run of up to 1000 samples carries a
+    # last-bit difference to 1e-12 in the final pose (tests/conftest.py numpy_ulp_shift
+    # measured 1.0e-12 on this workload); the metrics' rtol covers it
+    np.testing.assert_allclose(got.final, reference.final, rtol=0, atol=1e-11)
 
 
+@pytest.mark.numerics
 def test_solve_ivp_agrees_with_etnav(work: Any, reference: Any) -> None:
     got = B.run_solve_ivp(work)
     _same_discrete(reference, got)
@@ -97,6 +103,7 @@ def test_solve_ivp_agrees_with_etnav(work: Any, reference: Any) -> None:
     np.testing.assert_allclose(got.m_h, reference.m_h, rtol=5e-6, atol=1e-12)
 
 
+@pytest.mark.numerics
 def test_vectorised_helpers_match_kernel_scalars() -> None:
     """Branches the workload rarely reaches: unwrapped nodes leaving [-pi, pi) (Simpson
     fallback), linear and root-free quadratics, arcs that dip into the circle and leave."""

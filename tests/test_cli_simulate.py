@@ -58,7 +58,7 @@ def test_pose_options(capsys):
         (["--alpha", "1.5"], "(0, 1]"),
         (["--eps", "-1"], "eps = -1.0"),
         (["--eps", "nan"], "eps = nan"),
-        (["--rate", "0"], "rate_hz = 0.0"),
+        (["--rate", "0"], "--rate = 0.0"),
         (["--k1", "inf"], "k1 = inf"),
         (["--u2max", "-2"], "u2max = -2.0"),
         (["--gamma", "0"], "gamma = 0.0"),

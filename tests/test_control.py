@@ -31,6 +31,11 @@ from etnav.laws.efimov_math import (
 from etnav.laws.gains import Gains
 from etnav.model.limits import Limits
 
+# the NumPy mirrors of (5) against math and pinned values
+# (docs/developer.md, "Same bits across machines")
+pytestmark = pytest.mark.numerics
+
+
 EPS = np.finfo(float).eps
 
 coord = st.one_of(

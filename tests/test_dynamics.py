@@ -17,6 +17,11 @@ from scipy.integrate import solve_ivp
 
 from etnav.model.unicycle import arc_step, unicycle_rhs, wrap_angle
 
+# the NumPy model's values pinned against its formulas
+# (docs/developer.md, "Same bits across machines")
+pytestmark = pytest.mark.numerics
+
+
 finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
 angle = st.floats(-50.0, 50.0, allow_nan=False)
 

@@ -23,6 +23,11 @@ from typing import Any
 import numpy as np
 import pytest
 
+# pinned statistics of the lossy scenarios
+# (docs/developer.md, "Same bits across machines")
+pytestmark = pytest.mark.numerics
+
+
 ROOT = Path(__file__).resolve().parents[1]
 REF = json.loads((ROOT / "tests" / "data" / "v011_lossy.json").read_text())
 

@@ -4,6 +4,7 @@ against :meth:`GainSchedule.values` and SciPy, ``simulate_fleet(schedule=...)`` 
 
 from __future__ import annotations
 
+import contextlib
 import json
 
 import numpy as np
@@ -20,6 +21,7 @@ from etnav.fleet import simulate_fleet
 from etnav.fleet.missions import Mission
 from etnav.fleet.network import Link, Network
 from etnav.fleet.scenario import load_scenario, parse_scenario
+from etnav.laws import efimov_math as control
 from etnav.laws.schedule import MARGIN, GainSchedule
 from etnav.study.mission import random_missions, run_missions
 
@@ -36,7 +38,7 @@ def _compiled(s: GainSchedule, d, e, u1: float, u2: float) -> np.ndarray:
         tab[:, :, f] = getattr(s, name)
     out = np.empty((len(d), FSC.NFIELD))
     FSC.lookup_many(s.distances, np.deg2rad(s.headings_deg), tab, np.asarray(d, float),
-                    np.asarray(e, float), u1, u2, out)
+                    np.asarray(e, float), *(np.full(len(d), u) for u in (u1, u2)), out)
     return out
 
 
@@ -47,17 +49,41 @@ def test_margin_is_the_compiled_lookups() -> None:
     assert MARGIN == FSC.MARGIN == 1e-9
 
 
+def _scipy_projected(s: GainSchedule, d, e, u1: float, u2: float) -> dict[str, np.ndarray]:
+    """The module notes' formula from independent parts: SciPy's linear interpolation on
+    the clamped query, then the projection by the NumPy mirrors of (7)-(8)."""
+    hr = np.deg2rad(s.headings_deg)
+    rgi = RegularGridInterpolator((s.distances, hr), np.stack(
+        [getattr(s, f) for f in s.fields], axis=-1), method="linear")
+    raw = rgi(np.stack([np.clip(d, s.distances[0], s.distances[-1]),
+                        np.clip(np.abs(e), hr[0], hr[-1])], axis=-1))
+    out = {f: raw[:, i] for i, f in enumerate(s.fields)}
+    k1 = out["k1"]
+    out["k2"] = np.maximum(out["k2"], (1 + MARGIN) * control.k2_min(k1, u1, u2))
+    out["eta"] = np.maximum(out["eta"], (1 + MARGIN) * control.eta_min(k1, out["k2"], u1, u2))
+    if s.tunes_trigger:
+        out["alpha"] = np.minimum(out["alpha"], 1.0)
+    return out
+
+
+@pytest.mark.numerics
 @settings(max_examples=60, deadline=None)
 @given(d=st.lists(st.floats(0.0, 12.0), min_size=1, max_size=20),
        e=st.floats(-np.pi, np.pi), u1=st.floats(0.1, 2.0), u2=st.floats(0.3, 4.0),
        dist=st.booleans())
-def test_compiled_lookup_is_gain_schedule_values_bit_for_bit(d, e, u1, u2, dist) -> None:
+def test_gain_schedule_values_are_the_compiled_lookup(d, e, u1, u2, dist) -> None:
     s = DIST if dist else SPEED
     ee = np.resize(np.array([e, -e, e / 3.0]), len(d))
     got = _compiled(s, d, ee, u1, u2)
     ref = s.values(d, ee, limits=Limits(u1, u2))
+    # one implementation: values() runs the fleet's lookup, the same bits on every CPU
     for f, name in enumerate(LEGS):
         np.testing.assert_array_equal(got[:, f], ref[name], err_msg=name)
+    # and that is the formula: SciPy's interpolation (another operation order: 1e-13) and
+    # the NumPy mirrors' projection (their log within 4 ulp: far inside that)
+    other = _scipy_projected(s, np.asarray(d, float), ee, u1, u2)
+    for name in s.fields:
+        np.testing.assert_allclose(ref[name], other[name], rtol=1e-13, atol=0, err_msg=name)
 
 
 def test_compiled_lookup_at_the_nodes_and_outside_the_grid() -> None:
@@ -70,6 +96,7 @@ def test_compiled_lookup_at_the_nodes_and_outside_the_grid() -> None:
     np.testing.assert_array_equal(far, edge)
 
 
+@pytest.mark.numerics
 def test_values_equal_scipys_regular_grid_interpolator() -> None:
     # the independent reference: SciPy's linear interpolation on the clamped query
     rng = np.random.default_rng(7)
@@ -97,19 +124,28 @@ def _same_one_leg(fr, rm) -> None:
         np.testing.assert_array_equal(fr.leg_gains[k][:, 0], rm.leg_gains[k][:, 0], err_msg=k)
 
 
+@pytest.mark.numerics
+@pytest.mark.parametrize("kernels", ["this CPU's", "shifted"])
 @pytest.mark.parametrize("schedule_trigger", [True, False])
-def test_one_leg_fleet_equals_run_missions_bit_for_bit(schedule_trigger: bool) -> None:
+def test_one_leg_fleet_equals_run_missions_bit_for_bit(schedule_trigger: bool, kernels: str,
+                                                       numpy_ulp_shift) -> None:
     # per-robot limits other than the table's: the projection guard acts per robot
     lim = Limits(u1max=np.linspace(0.3, 0.8, len(X1)), u2max=np.linspace(1.0, 2.5, len(X1)))
     fr = simulate_fleet(X1, [Mission(w) for w in W1], schedule=SPEED, limits=lim,
                         schedule_trigger=schedule_trigger)
-    rm = run_missions(X1, W1, schedule=SPEED, limits=lim, schedule_trigger=schedule_trigger)
+    run_missions(X1[:1], W1[:1], schedule=SPEED)  # compiled before any shift
+    # both look the gains up through one compiled implementation: the same bits also where
+    # NumPy's SIMD arctan2 and log give others (issue 24, on AVX-512)
+    with numpy_ulp_shift() if kernels == "shifted" else contextlib.nullcontext():
+        rm = run_missions(X1, W1, schedule=SPEED, limits=lim,
+                          schedule_trigger=schedule_trigger)
     assert fr.completed.all() and rm.completed.all()
     _same_one_leg(fr, rm)
     if not schedule_trigger:  # the trigger's own pair
         assert (fr.leg_gains["alpha"][:, 0] == 1.0).all()
 
 
+@pytest.mark.numerics
 def test_scheduled_gains_differ_from_fixed_and_follow_the_table() -> None:
     fixed = simulate_fleet(X1, [Mission(w) for w in W1])
     sched = simulate_fleet(X1, [Mission(w) for w in W1], schedule="distance")
@@ -122,6 +158,7 @@ def test_scheduled_gains_differ_from_fixed_and_follow_the_table() -> None:
     np.testing.assert_array_equal(g["d_start"][:, 0], np.hypot(*(X1[:, :2] - W1[:, 0]).T))
 
 
+@pytest.mark.numerics
 def test_multi_leg_gains_are_the_table_at_each_observed_leg_start() -> None:
     fr = simulate_fleet(X5, [Mission(w) for w in W5], schedule=SPEED)
     rm = run_missions(X5, W5, schedule=SPEED)

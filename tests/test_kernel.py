@@ -34,6 +34,11 @@ from etnav.triggers import EventTriggered, Periodic
 # --- scalar kernel helpers equal the NumPy array functions ----------------------------
 
 
+# the compiled engine against the NumPy formulas (tolerances) and pinned cases
+# (docs/developer.md, "Same bits across machines")
+pytestmark = pytest.mark.numerics
+
+
 def _random_states(rng: np.random.Generator, n: int) -> np.ndarray:
     scale = 10.0 ** rng.uniform(-2, 2, n)
     return np.column_stack(

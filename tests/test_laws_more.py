@@ -33,6 +33,10 @@ from etnav.laws.efimov_math import heading_error, lyapunov_V
 from etnav.laws.turn_then_go import go_gain
 from etnav.model.unicycle import arc_step
 
+# the laws' NumPy mirrors against the engines
+# (docs/developer.md, "Same bits across machines")
+pytestmark = pytest.mark.numerics
+
 
 @numba.njit
 def _dispatch(law_id, lp, x, y, th, e, u1max, u2max, u1r, u2r):  # pragma: no cover

@@ -134,7 +134,7 @@ def test_no_module_over_500_lines() -> None:
 #: import its own layer and those below. Layer 0 are the helpers every layer uses.
 LAYERS = (
     {"errors", "_validate", "registry", "config", "_atomic", "_progress", "_version", "data",
-     "_env", "_manifest"},
+     "_env", "_manifest", "_folder"},
     {"model"},  # the robot: unicycle, arcs, velocity bounds (NumPy)
     {"engine"},  # compiled kernels
     {"laws", "triggers", "stages"},  # the seams, side by side

@@ -16,6 +16,11 @@ from etnav.fleet import Mission, simulate_fleet
 from etnav.fleet.result import TickFlag
 from etnav.ros.bag import write_fleet_bag, write_run_bag
 
+# poses read back against the runs (yaw within a tolerance)
+# (docs/developer.md, "Same bits across machines")
+pytestmark = pytest.mark.numerics
+
+
 runner = CliRunner()
 
 

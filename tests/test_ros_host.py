@@ -3,6 +3,7 @@ codec it and the live link use: bytes equal to rosbags' serialiser, fields equal
 deserialiser, the host's vectorised motion equal to the single robot's, and a host of
 two robots completing their missions under the live supervisor."""
 
+import math
 import threading
 
 import numpy as np
@@ -13,6 +14,7 @@ from etnav.ros.host import HostReport, _advance
 from etnav.ros.robot import RobotReport, _move
 
 
+@pytest.mark.numerics
 def test_odometry_codec_is_rosbags() -> None:
     rng = np.random.default_rng(5)
     for name in ("r", "ab", "robot_0", "robot_999", "a/b_c"):
@@ -24,9 +26,11 @@ def test_odometry_codec_is_rosbags() -> None:
             m = M.typestore().deserialize_cdr(raw, M.ODOMETRY)
             f = M.odometry_fields(raw)
             q = m.pose.pose.orientation
+            # the yaw by the codec's formula and function (math.atan2): np.arctan2 runs
+            # a SIMD kernel whose last bit depends on the CPU (not the codec's question)
             assert f == (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
                          m.pose.pose.position.x, m.pose.pose.position.y,
-                         2.0 * np.arctan2(q.z, q.w), m.twist.twist.linear.x,
+                         2.0 * math.atan2(q.z, q.w), m.twist.twist.linear.x,
                          m.twist.twist.angular.z, m.child_frame_id)
     with pytest.raises(ValueError):
         M.odometry_fields(b"\x00\x00\x00\x00" + bytes(800))

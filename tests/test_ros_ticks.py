@@ -5,9 +5,11 @@ sequential rule's, and a tick's decisions (waypoints reached, law and trigger, t
 limits, lost robots, repairs, keepalives) are those of the robot-by-robot loop, message
 for message and in the same order."""
 
+import contextlib
 import math
 
 import numpy as np
+import pytest
 
 from etnav.fleet import Mission
 from etnav.fleet.missions import pack_missions
@@ -16,7 +18,7 @@ from etnav.ros import messages as M
 from etnav.ros.ticks import Decisions, ReportBook, decode_reports
 
 
-def test_decode_reports_is_odometry_fields() -> None:
+def _decode_reports_is_odometry_fields() -> None:
     rng = np.random.default_rng(3)
     n = 1500
     raws, ref = [], []
@@ -38,6 +40,15 @@ def test_decode_reports_is_odometry_fields() -> None:
     assert got == [tuple(r) for r in ref]
     empty = decode_reports([], n)
     assert all(a.shape[0] == 0 for a in empty) and empty[2].shape == (0, 3)
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("kernels", ["this CPU's", "shifted"])
+def test_decode_reports_is_odometry_fields(kernels: str, numpy_ulp_shift) -> None:
+    # decode_reports and odometry_fields take the yaw by one function: the same bits also
+    # where NumPy's SIMD arctan2 gives others (the AVX-512 failure of issue 24)
+    with numpy_ulp_shift() if kernels == "shifted" else contextlib.nullcontext():
+        _decode_reports_is_odometry_fields()
 
 
 def test_report_book_keeps_the_newest_report() -> None:

@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -13,7 +15,7 @@ from hypothesis import strategies as st
 from etnav import EventTriggered, Gains, Limits, Periodic, Status, ValidationError, simulate
 from etnav.laws import efimov_math as control
 from etnav.laws.schedule import MARGIN, PRIORITIES, GainSchedule, project
-from etnav.study.mission import NOT_RUN, random_missions, resolve_schedule, run_missions
+from etnav.study.mission import NOT_RUN, leg_start, random_missions, resolve_schedule, run_missions
 from etnav.study.settings import DEFAULT_ETA_RATIO, DEFAULT_K1, DEFAULT_K2_RATIO
 
 SPEED = GainSchedule.default("speed")
@@ -110,7 +112,8 @@ def test_every_scheduled_set_satisfies_7_and_8(d: float, e: float, u1: float, u2
     assert 0.0 < a["alpha"][0] <= 1.0 and a["gamma"][0] > 0.0
 
 
-def test_projection_moves_only_sets_outside_the_bounds() -> None:
+@pytest.mark.numerics
+def test_projection_moves_only_sets_outside_the_bounds(numpy_kernel_rtol: float) -> None:
     lim = Limits()
     k1 = np.array([2.0, 2.0, 4.0])
     k2m = control.k2_min(k1)
@@ -119,8 +122,12 @@ def test_projection_moves_only_sets_outside_the_bounds() -> None:
     pk1, pk2, peta = project(k1, k2, eta, lim)
     np.testing.assert_array_equal(pk1, k1)
     assert pk2[0] == 1.5 and peta[0] == 0.25  # valid: unchanged, bit for bit
-    assert pk2[1] == (1 + MARGIN) * k2m[1] and peta[1] == 5.0
-    assert pk2[2] == 3.0 and peta[2] == (1 + MARGIN) * control.eta_min(4.0, 3.0)
+    assert pk2[1] == (1 + MARGIN) * k2m[1] and peta[1] == 5.0  # sqrt: correctly rounded
+    # eta_min through the compiled log against NumPy's (the mirror): their kernels'
+    # bound; the products after it add a few roundings
+    assert pk2[2] == 3.0 and peta[2] == pytest.approx(
+        (1 + MARGIN) * control.eta_min(4.0, 3.0), rel=2 * numpy_kernel_rtol, abs=0)
+    assert peta[2] > (1 + MARGIN / 2) * control.eta_min(4.0, 3.0)
 
 
 def test_a_node_outside_the_bounds_is_refused_naming_it() -> None:
@@ -202,13 +209,14 @@ def _legs_by_hand(x0, wps, gains_of, trig_of):
     for w in wps:
         wp = np.array([w[0], w[1], 0.0])
         rel = pose - wp
-        d, e = np.hypot(rel[0], rel[1]), control.heading_error(rel)
+        d, e = leg_start(rel)  # the leg's start as run_missions (and a fleet) take it
         r = simulate(rel, gains=gains_of(d, e), trigger=trig_of(d, e))
         out.append(r)
         pose = r.final[0] + wp
     return out
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("scheduled", [False, True])
 def test_legs_equal_separate_simulate_calls_bit_for_bit(scheduled: bool) -> None:
     fixed = Gains(3.0, 2.0, 0.5)
@@ -270,8 +278,26 @@ def test_a_periodic_trigger_keeps_its_own_parameters_under_a_schedule() -> None:
 
 
 def _start(x0, w):
-    rel = x0 - np.c_[w, np.zeros(len(w))]
-    return np.hypot(rel[:, 0], rel[:, 1]), control.heading_error(rel)
+    return leg_start(x0 - np.c_[w, np.zeros(len(w))])
+
+
+@pytest.mark.numerics
+def test_leg_start_is_the_distance_and_heading_error(numpy_kernel_rtol: float) -> None:
+    # the engines' compiled hypot and wrap(theta - atan2(-y, -x)) against the NumPy
+    # mirror: hypot is libm's on both sides (NumPy has no SIMD hypot), e within the
+    # kernels' bound (4 ulp of atan2's result, |atan2| <= pi, plus e's own rounding); a
+    # wrap at -pi may move e by 2 pi
+    rng = np.random.default_rng(8)
+    rel = np.c_[rng.normal(0, 5, (4000, 2)), rng.uniform(-np.pi, np.pi, 4000)]
+    rel[:8, 2] = control.desired_heading(rel[:8]) - np.pi  # e = -pi up to round-off
+    d, e = leg_start(rel)
+    np.testing.assert_array_equal(d, np.hypot(rel[:, 0], rel[:, 1]))
+    assert ((e >= -np.pi) & (e < np.pi)).all()
+    diff = np.abs(e - control.heading_error(rel))
+    diff = np.minimum(diff, 2 * np.pi - diff)
+    assert diff.max() <= 2 * numpy_kernel_rtol * np.pi
+    d1, e1 = leg_start(rel[5])  # one pose
+    assert (d1[0], e1[0]) == (d[5], e[5])
 
 
 def test_bad_mission_inputs_raise_naming_the_field() -> None:
@@ -314,9 +340,13 @@ def test_random_missions_are_seeded_in_the_square_and_spaced() -> None:
     assert ei.value.field == "n"
 
 
-def test_the_studys_numbers_are_those_of_a_fresh_run() -> None:
+@pytest.mark.numerics
+@pytest.mark.parametrize("kernels", ["this CPU's", "shifted"])
+def test_the_studys_numbers_are_those_of_a_fresh_run(kernels: str, numpy_ulp_shift) -> None:
     # docs/scheduling.md quotes docs/img/schedule_study.json (scripts/schedule_study.py):
-    # two of its methods recomputed from the documented settings give the same numbers
+    # two of its methods recomputed from the documented settings give the same numbers,
+    # also where NumPy's SIMD transcendentals give other bits (issue 24: an AVX-512
+    # machine got 270.767 for 270.715 when run_missions looked gains up through them)
     import json
     from pathlib import Path
 
@@ -326,7 +356,9 @@ def test_the_studys_numbers_are_those_of_a_fresh_run() -> None:
     x0, wps = random_missions(st_["n_missions"], st_["legs"], seed=st_["seed"],
                               side=st_["square_m"], min_spacing=st_["min_spacing_m"])
     for name, kw in (("fixed_default", {}), ("scheduled_speed", {"schedule": "speed"})):
-        r = run_missions(x0, wps, **kw)
+        run_missions(x0[:1], wps[:1], **kw)  # compiled before any shift
+        with numpy_ulp_shift() if kernels == "shifted" else contextlib.nullcontext():
+            r = run_missions(x0, wps, **kw)
         assert out["completed"][name] == int(r.completed.sum())
         for m in ("mission_time", "path_length", "messages"):
             assert out["methods"][name][m]["mean"] == pytest.approx(

@@ -25,6 +25,11 @@ from etnav.fleet.simulate import simulate_fleet
 from etnav.laws import Efimov, Law
 from etnav.laws.efimov_math import heading_error
 
+# a law's NumPy mirror against the engines
+# (docs/developer.md, "Same bits across machines")
+pytestmark = pytest.mark.numerics
+
+
 POSES = etnav.initial_pose(np.array([0.6, 1.5, 3.0, 2.0, 4.0, 1.0]),
                            np.array([0.2, -1.0, 0.5, 2.0, -0.3, 1.2]))
 

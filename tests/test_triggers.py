@@ -190,7 +190,8 @@ def test_positive_trigger_fields(cls, name: str, value: float) -> None:
     with pytest.raises(ValidationError) as exc:
         cls(**{name: value})
     assert exc.value.field == name
-    assert "(0, inf)" in str(exc.value) and repr(value) in str(exc.value)
+    top = "inf)" if name == "gamma" else "10000]"  # rate_hz <= MAX_RATE_HZ
+    assert f"(0, {top}" in str(exc.value) and repr(value) in str(exc.value)
 
 
 @pytest.mark.parametrize("value", ["5", True, None, [1.0, "a"]])

@@ -36,6 +36,11 @@ from etnav.study.analysis import pareto_table
 from etnav.study.settings import SweepSettings
 from etnav.study.sweep import sweep
 
+# the numbers the docs pin against a fresh computation
+# (docs/developer.md, "Same bits across machines")
+pytestmark = pytest.mark.numerics
+
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -165,15 +165,19 @@ def test_time_limit_overshoots_by_less_than_a_sample() -> None:
 
 
 def test_a_tick_count_beyond_the_engine_is_rejected() -> None:
-    """0.1.1 overflowed the tick count for d = 1e30 and reported T = 0."""
-    with pytest.raises(ValidationError, match=r"^x0 distance = 1e\+30 .*at most"):
-        simulate(initial_pose(1e30, 0.0))
-    X = initial_pose(np.array([2.0, 1e30]), 0.0)
+    """0.1.1 overflowed the tick count for d = 1e30 and reported T = 0 (a distance beyond
+    MAX_COORD now; a start beyond MAX_TICKS samples is one at a fast rate)."""
+    with pytest.raises(ValidationError, match=r"^distance = 1e\+30 .*MAX_COORD"):
+        initial_pose(1e30, 0.0)
+    fast = etnav.EventTriggered(rate_hz=1e4)  # 1e9 samples cover 5e4 m
+    with pytest.raises(ValidationError, match=r"^x0 distance = 10000000.0 .*at most"):
+        simulate(initial_pose(1e7, 0.0), trigger=fast)
+    X = initial_pose(np.array([2.0, 1e7]), 0.0)
     with pytest.raises(ValidationError, match=r"x0\[1\] distance"):
-        simulate(X, throw=True)
-    res = simulate(X)  # in a batch: that row is invalid, the others run
+        simulate(X, throw=True, trigger=fast)
+    res = simulate(X, trigger=fast)  # in a batch: that row is invalid, the others run
     assert res.status.tolist() == [Status.CONVERGED, Status.INVALID_INPUT]
-    assert res.messages[1].startswith("invalid input: x0[1] distance = 1e+30")
+    assert res.messages[1].startswith("invalid input: x0[1] distance = 10000000.0")
     assert np.isnan(res.T[1]) and np.isnan(res.final[1]).all()
     with pytest.raises(ValidationError, match=r"^t_max = 1e\+30 .*t_max <= "):
         simulate([-2.0, 0.0, 0.0], t_max=1e30)

@@ -11,6 +11,11 @@ from typing import Any
 
 import pytest
 
+# digests of 0.1.1's results pinned
+# (docs/developer.md, "Same bits across machines")
+pytestmark = pytest.mark.numerics
+
+
 ROOT = Path(__file__).resolve().parents[1]
 REF = json.loads((ROOT / "tests" / "data" / "v011.json").read_text())
 

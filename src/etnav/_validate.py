@@ -13,6 +13,30 @@ from .errors import ValidationError
 
 Number = float | np.ndarray
 
+#: Largest position coordinate, m (``|x|``, ``|y|`` of a pose, a goal, a waypoint): float64
+#: resolves 1.5e-8 m there, well below any target radius, and it is beyond any map frame
+#: on Earth (UTM northings reach 1e7 m). Far beyond it a pose's distance to its goal is
+#: lost to round-off (``1e308 - 2 == 1e308``).
+MAX_COORD = 1e8
+
+
+def real_array(field: str, value: Any, allowed: str, *, where: str = "") -> np.ndarray:
+    """``value`` as a float64 array (any shape), or a :class:`ValidationError`: text, a
+    complex number (NumPy would drop its imaginary part) or anything not a number."""
+    if isinstance(value, str | bytes):
+        raise ValidationError(field, value, allowed, where=where)
+    try:
+        raw = np.asarray(value)
+        if raw.dtype.kind == "c" or (raw.dtype == object and any(
+                isinstance(v, complex | np.complexfloating) for v in raw.ravel())):
+            raise ValidationError(field, value, f"{allowed}: real, not complex",
+                                  where=where)
+        return np.array(raw, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, ValidationError):
+            raise
+        raise ValidationError(field, value, allowed, where=where) from None
+
 
 def _range_text(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
     if low is None and high is None:
@@ -51,19 +75,13 @@ def check_real(
     if isinstance(value, bool) or isinstance(value, str | bytes):
         raise ValidationError(field, value, allowed, where=where)
     if np.ndim(value) == 0:
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            raise ValidationError(field, value, allowed, where=where) from None
+        v = float(real_array(field, value, allowed, where=where))
         if not _ok(v, low, high, low_open, high_open):
             raise ValidationError(field, value, allowed, where=where)
         return v
     if not allow_array:
         raise ValidationError(field, value, "a scalar: " + allowed, where=where)
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValidationError(field, value, "an array of numbers", where=where) from None
+    arr = real_array(field, value, "an array of numbers", where=where)
     if arr.ndim != 1:
         raise ValidationError(f"{field}.shape", arr.shape, "a scalar or a 1-D array", where=where)
     if arr.size == 0:
@@ -102,10 +120,7 @@ def dataclass_eq(a: Any, b: Any) -> bool:
 
 def states(x0: Any, *, what: str = "run", min_rows: int = 0) -> tuple[np.ndarray, bool]:
     """Initial states as an (N, 3) float64 array, and whether one (3,) state was given."""
-    try:
-        X = np.array(x0, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValidationError("x0", x0, "an array of shape (3,) or (N, 3) of numbers") from None
+    X = real_array("x0", x0, "an array of shape (3,) or (N, 3) of numbers")
     single = X.ndim == 1
     X = np.atleast_2d(X)
     if X.ndim != 2 or X.shape[1] != 3 or X.shape[0] < min_rows:

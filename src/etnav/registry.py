@@ -23,17 +23,25 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import re
 import sys
 from collections.abc import Callable
 from typing import Any
 
-from .errors import ValidationError
+from .errors import EtnavError, ValidationError
 
 __all__ = ["get_law", "get_trigger", "law_parameters", "laws", "register_law",
            "register_trigger", "trigger_parameters", "triggers"]
 
 _LAWS: dict[str, Callable[..., Any]] = {}
 _TRIGGERS: dict[str, Callable[..., Any]] = {}
+#: The class whatever a factory builds must be an instance of, by kind (``controller``:
+#: :class:`etnav.laws.Law`, ``trigger``: :class:`etnav.Trigger`); set by the base modules,
+#: which this module does not import.
+BASES: dict[str, type] = {}
+#: A registered name: lower case, digits, ``-`` and ``_``, starting with a letter (one
+#: word on the command line, a bare key in TOML: ``move-to-point``, ``every_kth``).
+NAME = re.compile(r"[a-z][a-z0-9_-]*")
 
 
 def _builtins() -> None:
@@ -46,8 +54,9 @@ def _builtins() -> None:
 
 def _register(table: dict[str, Callable[..., Any]], kind: str, name: str,
               factory: Callable[..., Any], replace: bool) -> None:
-    if not isinstance(name, str) or not name or name != name.strip():
-        raise ValidationError(f"{kind} name", name, "a non-empty name without spaces around it")
+    if not isinstance(name, str) or not NAME.fullmatch(name):
+        raise ValidationError(f"{kind} name", name, "a lower-case name: a letter, then letters, "
+                              "digits, '-' or '_' (like 'move-to-point')")
     if not callable(factory):
         raise ValidationError(f"{kind} {name!r}", factory, "a class or callable")
     if name in table and table[name] is not factory and not replace:
@@ -60,14 +69,18 @@ def _register(table: dict[str, Callable[..., Any]], kind: str, name: str,
 def register_law(name: str, factory: Callable[..., Any], *, replace: bool = False) -> None:
     """Register a control law: ``factory(**params)`` builds it (usually its class).
 
+    ``name`` is lower case: a letter, then letters, digits, ``-`` or ``_`` (:data:`NAME`).
     Registering the same factory again is a no-op; another factory under a taken name is
-    a :class:`ValidationError` unless ``replace``."""
+    a :class:`ValidationError` unless ``replace``. What the factory builds is checked
+    when it is built (:func:`get_law`): an :class:`etnav.laws.Law`, or a
+    :class:`ValidationError` naming the law (as is an exception inside the factory)."""
     _builtins()
     _register(_LAWS, "law", name, factory, replace)
 
 
 def register_trigger(name: str, factory: Callable[..., Any], *, replace: bool = False) -> None:
-    """Register a trigger: ``factory(**params)`` builds it (usually its class)."""
+    """Register a trigger: ``factory(**params)`` builds it (usually its class); the name
+    and the factory as for :func:`register_law` (it builds an :class:`etnav.Trigger`)."""
     _builtins()
     _register(_TRIGGERS, "trigger", name, factory, replace)
 
@@ -80,9 +93,42 @@ def _get(table: dict[str, Callable[..., Any]], kind: str, name: str, params: dic
     factory = table[name]
     build = getattr(factory, "from_params", factory)
     try:
-        return build(**params)
-    except TypeError as exc:  # an unknown parameter name
-        raise ValidationError(f"{kind} {name!r} parameters", sorted(params), str(exc)) from None
+        obj = build(**params)
+    except EtnavError:  # a bad parameter value: the law's own message names the field
+        raise
+    except Exception as exc:
+        if isinstance(exc, TypeError) and not _binds(factory, build, params):  # a bad name
+            raise ValidationError(f"{kind} {name!r} parameters", sorted(params),
+                                  str(exc)) from None
+        raise ValidationError(f"{kind} {name!r}", _factory_name(factory),
+                              f"a factory that builds it (it raised {type(exc).__name__}: "
+                              f"{exc})") from exc
+    base = BASES.get(kind)
+    if base is not None and not isinstance(obj, base):
+        raise ValidationError(f"{kind} {name!r}", _factory_name(factory),
+                              f"a factory that returns an etnav {base.__name__} (it returned "
+                              f"{obj!r} of type {type(obj).__name__})")
+    return obj
+
+
+def _binds(factory: Callable[..., Any], build: Callable[..., Any], params: dict[str, Any]
+           ) -> bool:
+    """Whether ``params`` are the factory's parameters by name and fit ``build``'s
+    signature (a TypeError otherwise comes from inside the factory)."""
+    known = _parameters(factory)
+    if known and not set(params) <= set(known):
+        return False
+    try:
+        inspect.signature(build).bind(**params)
+    except TypeError:
+        return False
+    except ValueError:  # a builtin without a signature
+        return True
+    return True
+
+
+def _factory_name(factory: Callable[..., Any]) -> str:
+    return getattr(factory, "__qualname__", None) or repr(factory)
 
 
 def get_law(name: str, **params: Any) -> Any:

@@ -404,3 +404,33 @@ def tick_cause(u1max: float, h: float, eps: float, stop: str) -> str | None:
             "(the ticks can jump over the circle): use stop='crossing' or a larger eps"
         )
     return None
+
+
+def stall_cause(event: bool, heading_weight: float | None, updates: int, n_ticks: int,
+                s: float, r0: float, turned: bool) -> str:
+    """Why a stalled run made no progress, from what it did, when its settings explain
+    nothing (:func:`likely_cause`): the trigger never re-sent its first command, or
+    re-sent it rarely (less than once in :data:`RARE_SENDS` ticks), while the robot
+    moved or turned in place; else the held control chattered (often re-sent)."""
+    still = s <= 1e-9 * max(r0, 1.0)  # no motion: a path length of round-off
+    did = ("turned in place" if turned else "stood still") if still else \
+        f"drove on (path length s = {s:.4g} m, no closer)"
+    fix = ("raise heading_weight (0 watches the position only) or lower sigma"
+           if heading_weight is not None else "raise alpha or gamma" if event else
+           "use a trigger that re-sends (periodic, event) or a tighter rule")
+    if updates <= 1:
+        return (f"the trigger sent the first command only ({updates} update in {n_ticks} "
+                f"ticks): its rule never fired again while the robot {did} under that held "
+                f"command; {fix}")
+    if updates * RARE_SENDS < n_ticks:
+        return (f"the trigger re-sent rarely ({updates} updates in {n_ticks} ticks): the "
+                f"robot {did} under stale commands; {fix}")
+    return (("the robot turned in place: " if still else "") + (
+        "the held control chatters (the event trigger sends too rarely: raise alpha, "
+        "gamma or rate_hz)" if event else
+        "the sampled control chatters: raise rate_hz or lower the gains"))
+
+
+#: A stalled run whose trigger sent less than once in this many ticks re-sent "rarely"
+#: (:func:`stall_cause`): it drove on stale commands rather than chattering.
+RARE_SENDS = 100

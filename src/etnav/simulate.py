@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._sampled import CHUNK_WORK, REC_BYTES, simulate_sampled
-from ._validate import check_choice, check_flag, check_real, per_run, states
+from ._validate import MAX_COORD, check_choice, check_flag, check_real, per_run, real_array, states
 from .engine.continuous import simulate_continuous
 from .errors import ValidationError
 from .laws.base import Law, law_rules
@@ -32,9 +32,10 @@ from .results import (
     law_cause,
     likely_cause,
     run_inputs,
+    stall_cause,
 )
 from .stages import Actuator, Observer, Sensor, check_seed, resolve_stages
-from .triggers.base import SampledTrigger, Trigger, params_matrix
+from .triggers.base import MAX_RATE_HZ, SampledTrigger, Trigger, params_matrix
 from .triggers.continuous import Continuous
 from .triggers.event import EventTriggered
 
@@ -54,9 +55,10 @@ __all__ = [
 F = NDArray[np.float64]
 
 
-#: Most ticks one run may be given (its time limit times its rate): beyond it the tick
-#: count would take hours to run and, near 9.2e18, overflow the engine's int64 counter.
-MAX_TICKS = 10**12
+#: Most ticks one run may be given (its time limit times its rate): about 100 s of the
+#: engine's time for one robot (1e7 robot-samples/s); beyond it a run would take hours
+#: (and, near 9.2e18, overflow the engine's int64 counter).
+MAX_TICKS = 10**9
 
 #: The default time limit's factor on the straight-run time ``r0 / u1max`` (see
 #: :func:`default_t_cap`); the slowest converging event-triggered runs measured take
@@ -80,12 +82,14 @@ def initial_pose(distance: ArrayLike, heading_error: ArrayLike) -> F:
     Raises
     ------
     ValidationError
-        For a distance that is negative or not a finite number, or a heading error
-        outside ``[-pi, pi]`` (radians: convert degrees with ``np.deg2rad``).
+        For a distance that is negative, above :data:`~etnav._validate.MAX_COORD`
+        (1e8 m) or not a real finite number, or a heading error outside ``[-pi, pi]``
+        (radians: convert degrees with ``np.deg2rad``).
     """
     d = _finite_array("distance", distance, "a finite distance >= 0, m")
     e = _finite_array("heading_error", heading_error, "a finite angle in [-pi, pi], rad")
     _first_bad("distance", d, d < 0.0, "a finite distance >= 0, m")
+    _first_bad("distance", d, d > MAX_COORD, f"a distance <= {MAX_COORD:g} m (MAX_COORD)")
     _first_bad("heading_error", e, np.abs(e) > math.pi,
                "an angle in [-pi, pi], rad (degrees? pass np.deg2rad(heading))")
     try:
@@ -98,12 +102,7 @@ def initial_pose(distance: ArrayLike, heading_error: ArrayLike) -> F:
 
 def _finite_array(field: str, value: Any, allowed: str) -> F:
     """``value`` as a float64 array of finite numbers, else a one-line ValidationError."""
-    if isinstance(value, str | bytes):
-        raise ValidationError(field, value, allowed)
-    try:
-        a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValidationError(field, value, allowed) from None
+    a = real_array(field, value, allowed)
     _first_bad(field, a, ~np.isfinite(a), allowed)
     return a
 
@@ -188,7 +187,8 @@ def simulate(
     ----------
     x0 : (3,) or (N, 3) array
         Initial states ``[x, y, theta]`` (m, m, rad) in the world frame, whose origin is
-        the waypoint unless ``goal`` says otherwise.
+        the waypoint unless ``goal`` says otherwise; real, finite, ``|x|, |y| <= 1e8`` m
+        (:data:`~etnav._validate.MAX_COORD`, as for ``goal``).
     gains : Gains, optional
         Gains of the paper's law (5); fields may be (N,) arrays. Default :class:`Gains`.
         Short for ``controller=Efimov(gains=gains)``.
@@ -198,6 +198,9 @@ def simulate(
         :class:`~etnav.Continuous`, :class:`~etnav.Periodic`, :class:`~etnav.EventTriggered`
         (the default, ``alpha = 1``, ``gamma = 1``, 5 Hz), your own ``SampledTrigger``, or
         a name registered in :mod:`etnav.registry` (``"event"``: default parameters).
+        A sampled trigger's ``rate_hz`` is at most 1e4 Hz
+        (:data:`~etnav.triggers.base.MAX_RATE_HZ`), and a run at most :data:`MAX_TICKS`
+        (1e9) samples.
     eps : float or (N,) array, default 0.1
         Radius of the target circle, m (> 0).
     stop : {"crossing", "tick"}
@@ -277,13 +280,17 @@ def simulate(
     goal_a = _goal(goal, n)
     Xw, X = X, X if goal_a is None else X - np.column_stack([goal_a, np.zeros(n)])
 
-    # the common case, every pose finite, in one pass over the array
-    bad = (np.zeros(n, dtype=np.bool_) if np.isfinite(X).all()
-           else np.asarray(~np.isfinite(X).all(axis=1), dtype=np.bool_))
+    # the common case, every pose finite and resolved, in one pass over the array each
+    far = np.abs(Xw[:, :2]) > MAX_COORD  # NaN compares False: not far, not finite
+    bad = (np.zeros(n, dtype=np.bool_) if np.isfinite(X).all() and not far.any()
+           else np.asarray(~np.isfinite(X).all(axis=1) | far.any(axis=1), dtype=np.bool_))
     messages = [_MESSAGES[Status.CONVERGED]] * n
     messages_bad = bool(bad.any())
     for i in np.flatnonzero(bad):
-        err = ValidationError(f"x0[{i}]" if not single else "x0", X[i].tolist(), "finite values")
+        err = ValidationError(f"x0[{i}]" if not single else "x0", Xw[i].tolist(),
+                              f"positions within +-{MAX_COORD:g} m (MAX_COORD: float64 "
+                              "resolves a target radius there)" if far[i].any() and np.isfinite(
+                                  X[i]).all() else "finite values")
         if throw:
             raise err
         messages[i] = f"invalid input: {err}"
@@ -321,7 +328,8 @@ def simulate(
     elif isinstance(trigger, SampledTrigger):
         # re-checked here: a user's own SampledTrigger may not validate its fields
         w = type(trigger).__name__
-        rate = check_real("rate_hz", trigger.rate_hz, low=0.0, allow_array=True, where=w)
+        rate = check_real("rate_hz", trigger.rate_hz, low=0.0, high=MAX_RATE_HZ,
+                          allow_array=True, where=w)
         h = 1.0 / per_run("rate_hz", rate, n)
         vw = trigger.v_weight()
         if vw is not None:  # the trigger's gamma sets the law's V weight (0.1.1's API)
@@ -374,8 +382,10 @@ def simulate(
         hi = float(h[i])
         cause = (likely_cause(k1[i], k2[i], eta[i], u1max[i], u2max[i], hi, eps_a[i], stop)
                  if efimov else law_cause(law, int(i), u1max[i], u2max[i], hi, eps_a[i], stop))
-        messages[i] = _stall_message(trigger, final[i], T[i], hi, again[i], u1max[i],
-                                     u2max[i], cause)
+        turned = bool(np.cos(final[i, 2] - Xrun[i, 2]) < 1.0 - 1e-12)
+        messages[i] = _stall_message(trigger, final[i], T[i], hi, again[i], u1max[i], u2max[i],
+                                     cause, (int(updates[i]), int(n_ticks[i]), float(s[i]),
+                                             float(r0[i]), turned))
     with np.errstate(divide="ignore", invalid="ignore"):
         m_s = s / (T * u1max)
         disp = np.hypot(final[:, 0] - Xrun[:, 0], final[:, 1] - Xrun[:, 1])
@@ -413,6 +423,9 @@ def _goal(goal: ArrayLike | None, n: int) -> F | None:
     if goal is None:
         return None
     g = _finite_array("goal", goal, "a finite [x, y] (m), or one per run, shape (N, 2)")
+    _first_bad("goal", g, np.abs(g) > MAX_COORD,
+               f"coordinates within +-{MAX_COORD:g} m (MAX_COORD: float64 resolves a "
+               "target radius there)")
     if g.shape not in ((2,), (n, 2)):
         raise ValidationError("goal.shape", g.shape, f"(2,) or ({n}, 2): [x, y], m")
     return np.ascontiguousarray(np.broadcast_to(g, (n, 2)), dtype=np.float64)
@@ -471,15 +484,15 @@ def _check_ticks(tmax: F, h: F, user_tmax: bool, bad: NDArray[np.bool_], single:
 
 
 def _stall_message(trigger: Trigger, final: F, T: float, h: float, again: float,
-                   u1max: float, u2max: float, cause: str | None) -> str:
-    """The one-line message of a ``STALLED`` run, with its likely cause."""
+                   u1max: float, u2max: float, cause: str | None, did: tuple[Any, ...]
+                   ) -> str:
+    """The one-line message of a ``STALLED`` run, with its likely cause: from its
+    settings, else from what it did (``did``: updates, ticks, path, start, turned)."""
     r = float(np.hypot(final[0], final[1]))
     win = float(stall_window(again, u1max, u2max, h))
     if cause is None:
-        cause = (
-            "the held control chatters (the event trigger sends too rarely: raise alpha, "
-            "gamma or rate_hz)" if isinstance(trigger, EventTriggered)
-            else "the sampled control chatters: raise rate_hz or lower the gains"
-        )
+        hw = getattr(trigger, "heading_weight", None)
+        cause = stall_cause(isinstance(trigger, EventTriggered),
+                            None if hw is None else float(np.max(hw)), *did)
     return (f"stalled at T = {T:.6g} s: the distance to the waypoint ({r:.4g} m) did not "
             f"fall by {100 * STALL_FRACTION:g} % in {win:.4g} s; likely cause: {cause}")

@@ -1,11 +1,17 @@
-"""Reading a ``--cases`` CSV file of ``etnav simulate`` as a whole, before any row runs."""
+"""Reading a ``--cases`` CSV file of ``etnav simulate`` as a whole, before any row runs;
+the pose and the waypoint of a run from its options or its row (:func:`pose_of`,
+:func:`goal_of`)."""
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import numpy as np
 
 from ..errors import ConfigError, ValidationError
 
@@ -70,6 +76,11 @@ def read_cases(path: Path, cli: set[str], known: tuple[str, ...]
             raise ConfigError(f"{path}: column {c!r}", c,
                               f"each column once (it appears {cols.count(c)} times)")
     required = _required_pose(path, set(cols), cli)
+    goal = [c for c in ("goal_x", "goal_y") if c in cols]
+    if len(goal) == 1:  # every row would fail alike: the file is malformed
+        raise ConfigError("columns", ", ".join(cols), "both goal_x and goal_y, or neither "
+                          f"({'goal_y' if goal == ['goal_x'] else 'goal_x'!r} is missing)",
+                          where=str(path))
     rows = []
     for line, rec in records[1:]:
         if len(rec) != len(cols):
@@ -107,3 +118,46 @@ def parse_cell(name: str, text: str | None) -> Any:
         return float(text)
     except ValueError:
         raise ValidationError(name, text, "a number") from None
+
+
+def pose_of(o: dict[str, Any]) -> np.ndarray:
+    """Initial pose from ``x, y, theta`` (rad) or ``distance, heading`` (deg)."""
+    import numpy as np
+
+    from .._validate import MAX_COORD, check_real
+    from ..simulate import initial_pose
+
+    xyz = [o.get(k) for k in ("x", "y", "theta")]
+    if any(v is not None for v in xyz):
+        if o.get("distance") is not None or o.get("heading") is not None:
+            raise ValidationError("pose", "x/y/theta and distance/heading",
+                                  "either --x/--y/--theta or --distance/--heading, not both")
+        x, y, th = (0.0 if v is None else v for v in xyz)
+        if o.get("x") is None and o.get("y") is None:
+            raise ValidationError("x, y", "not given", "a position when --theta is given")
+        return np.array([x, y, th], dtype=float)
+    d = check_real("distance", 2.0 if o.get("distance") is None else o["distance"], low=0.0,
+                   high=MAX_COORD)
+    hd = 90.0 if o.get("heading") is None else o["heading"]
+    hd = check_real("heading", hd, low=-180.0, high=180.0, low_open=False, high_open=False)
+    return initial_pose(d, math.radians(hd))
+
+
+def goal_of(o: dict[str, Any], row: bool = False) -> np.ndarray | None:
+    """The waypoint from a row's ``goal_x, goal_y`` cells (both or neither) or else from
+    ``--goal X Y``, world frame, m; None for the origin."""
+    import numpy as np
+
+    from .._validate import MAX_COORD, check_real
+
+    gx, gy = o.get("goal_x"), o.get("goal_y")
+    if gx is None and gy is None:
+        if o.get("goal") is None:
+            return None
+        (gx, gy), names = o["goal"], ("--goal x", "--goal y")
+    elif gx is None or gy is None:
+        raise ValidationError("goal_x, goal_y", f"{gx}, {gy}", "both cells or neither")
+    else:
+        names = ("goal_x", "goal_y") if row else ("goal x", "goal y")
+    return np.array([check_real(k, v, low=-MAX_COORD, high=MAX_COORD, low_open=False)
+                     for k, v in zip(names, (gx, gy), strict=True)], dtype=float)

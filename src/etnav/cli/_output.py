@@ -1,14 +1,17 @@
-"""How the commands print numbers (one formatter for every table) and name the law."""
+"""How the commands print numbers (one formatter for every table) and name the law, and
+how they open an output folder (:func:`writing`)."""
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from .._atomic import atomic_path
 
 __all__ = ["TABLE_SUFFIXES", "fmt", "number_list", "rows_table", "with_controller",
-           "write_table"]
+           "write_table", "writing"]
 
 #: The table formats of ``--out`` and ``--trajectory``.
 TABLE_SUFFIXES = (".csv", ".parquet")
@@ -81,3 +84,30 @@ def number_list(option: str, values: list[str] | None) -> list[float] | None:
     if not out:
         raise ValidationError(option, ",".join(values), "at least one number")
     return out
+
+
+@contextlib.contextmanager
+def writing(folder: str | Path, command: str, option: str = "--out") -> Iterator[Path]:
+    """Create the output ``folder`` and hold its lock as ``command`` for the block
+    (:func:`etnav._folder.folder_lock`: one writer per folder, a dead writer's temporaries
+    removed). ``option`` names the folder in the error of an existing file. A block that
+    fails before writing anything leaves no folder it created (a bad value found by the
+    study's own checks must not leave an empty ``--out``)."""
+    from .._folder import folder_lock
+    from ..errors import ValidationError
+
+    p = Path(folder)
+    if p.exists() and not p.is_dir():
+        raise ValidationError(option, str(folder), "a folder (it is a file)")
+    made = [a for a in (p, *p.parents) if not a.exists()]  # innermost first
+    p.mkdir(parents=True, exist_ok=True)
+    try:
+        with folder_lock(p, command):
+            yield p
+    except BaseException:
+        for a in made:  # those left empty (the lock is gone by now)
+            try:
+                a.rmdir()
+            except OSError:
+                break
+        raise

@@ -14,14 +14,18 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 import typer
 
-from .._atomic import atomic_path
+from .._atomic import atomic_path, atomic_write_text
+from .._folder import out_path
+from .._manifest import file_records
 from .._progress import on_terminal, progress_bar
 from ..errors import ValidationError
+from ._output import writing
 from .app import fail
 
 #: Option of each settings field (for messages), and the fields an axis option sets.
@@ -31,6 +35,8 @@ OPTIONS = {"noise_xy": "--noise-xy", "noise_theta": "--noise-theta", "p_drop": "
            "reps": "--reps", "seed": "--seed"}
 #: The files the single-robot study writes into ``--out``.
 JSONL, TABLE, SETTINGS = "single_robustness.jsonl", "single_robustness.parquet", "settings.toml"
+#: The single-robot study's records of its files (:func:`etnav._manifest.file_records`).
+RECORDS = "single_robustness_files.json"
 
 
 def _numbers(option: str, text: str, pairs: bool) -> list[Any]:
@@ -105,30 +111,34 @@ def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
 
     if out.exists() and not out.is_dir():
         fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
-    out.mkdir(parents=True, exist_ok=True)
-    settings.to_toml(out / SETTINGS)  # the run can be repeated with --settings
     import warnings
 
     def show(message: Any, *args: Any, **kwargs: Any) -> None:  # a torn last line
         typer.echo(f"warning: {message}", err=True)
 
-    prog = progress_bar(on_terminal(not quiet), counts=True)
-    with prog, warnings.catch_warnings():
-        warnings.showwarning = show
-        task = prog.add_task("robustness (single robot)", total=len(settings.cells()))
-
-        def cb(done: int, total: int) -> None:
-            prog.update(task, total=total, completed=done)
-
-        df = stage_sweep(settings, out=out / JSONL, progress=cb)
-    with atomic_path(out / TABLE) as tmp:
-        df.to_parquet(tmp)  # disturbance and slip as [u1, u2] list columns
     varying = [a for a in AXES if len(getattr(settings, a)) > 1]
-    for a in varying:
-        fig = plot_stage_sweep(df, a, confidence=settings.confidence)
-        with atomic_path(out / f"single_robustness_{a}.png") as tmp:
-            fig.savefig(tmp, dpi=110, format="png")
-        plt.close(fig)
+    names = [SETTINGS, TABLE, *(f"single_robustness_{a}.png" for a in varying)]
+    prog = progress_bar(on_terminal(not quiet), counts=True)
+    with writing(out, "robustness"):
+        settings.to_toml(out / SETTINGS)  # the run can be repeated with --settings
+        with prog, warnings.catch_warnings():
+            warnings.showwarning = show
+            task = prog.add_task("robustness (single robot)", total=len(settings.cells()))
+
+            def cb(done: int, total: int) -> None:
+                prog.update(task, total=total, completed=done)
+
+            df = stage_sweep(settings, out=out / JSONL, progress=cb)
+        with atomic_path(out / TABLE) as tmp:
+            df.to_parquet(tmp)  # disturbance and slip as [u1, u2] list columns
+        for a in varying:
+            fig = plot_stage_sweep(df, a, confidence=settings.confidence)
+            with atomic_path(out_path(out, f"single_robustness_{a}.png")) as tmp:
+                fig.savefig(tmp, dpi=110, format="png")
+            plt.close(fig)
+        # the records of the files (the study has no manifest: its settings rerun it)
+        atomic_write_text(out / RECORDS, json.dumps(
+            {"command": "robustness", "files": file_records(out, names)}, indent=1))
     if json_out:
         typer.echo(df.to_json(orient="records"))
         return
@@ -189,45 +199,53 @@ def fleet_files(name: str) -> dict[str, str]:
 
 
 def run_fleet(scenario: Any, settings: Any, out: Path, rerun: list[str], json_out: bool,
-              quiet: bool) -> None:
+              quiet: bool, source: str | None = None) -> None:
     """Run the fleet study over the stages into ``out``; print its table (or the rows
-    as JSON). ``rerun``: the command's words after ``etnav`` (recorded in the run file)."""
-    import json
+    as JSON). ``rerun``: the command's words after ``etnav`` (recorded in the run file);
+    ``source``: the scenario as given (its copy ``<name>_scenario.toml`` is written)."""
     import warnings
 
     import matplotlib.pyplot as plt
 
-    from .._atomic import atomic_write_text
     from .._manifest import manifest
     from ..plots.robustness import plot_fleet_stage_sweep
     from ..study.fleet_stages_sweep import fleet_stage_sweep
+    from .fleet import _copy_scenario
 
     if out.exists() and not out.is_dir():
         fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
     files = fleet_files(scenario.name)
     cells = settings.cells(scenario)  # validates the methods and the seeds before any run
+    names = [files["table"], *(files["png"].format(axis=a) for a in settings.swept)]
+    names += [] if source is None else [f"{scenario.name}_scenario.toml"]
+    paths = [out_path(out, n) for n in [*names, files["jsonl"], files["run"]]]
 
     def show(message: Any, *args: Any, **kwargs: Any) -> None:  # a torn last line
         typer.echo(f"warning: {message}", err=True)
 
     prog = progress_bar(on_terminal(not quiet), counts=True)
-    with prog, warnings.catch_warnings():
-        warnings.showwarning = show
-        task = prog.add_task(f"robustness {scenario.name} (stages)", total=len(cells))
+    with writing(out, "robustness"):
+        with prog, warnings.catch_warnings():
+            warnings.showwarning = show
+            task = prog.add_task(f"robustness {scenario.name} (stages)", total=len(cells))
 
-        def cb(done: int, total: int) -> None:
-            prog.update(task, total=total, completed=done)
+            def cb(done: int, total: int) -> None:
+                prog.update(task, total=total, completed=done)
 
-        df = fleet_stage_sweep(scenario, settings, out=out / files["jsonl"], progress=cb)
-    with atomic_path(out / files["table"]) as tmp:
-        df.to_parquet(tmp)
-    atomic_write_text(out / files["run"], json.dumps(
-        manifest("robustness", rerun, scenario=scenario.name), indent=1))
-    for a in settings.swept:
-        fig = plot_fleet_stage_sweep(df, a, confidence=settings.confidence)
-        with atomic_path(out / files["png"].format(axis=a)) as tmp:
-            fig.savefig(tmp, dpi=110, format="png")
-        plt.close(fig)
+            df = fleet_stage_sweep(scenario, settings, out=paths[-2], progress=cb)
+        with atomic_path(paths[0]) as tmp:
+            df.to_parquet(tmp)
+        for a, p in zip(settings.swept, paths[1:], strict=False):
+            fig = plot_fleet_stage_sweep(df, a, confidence=settings.confidence)
+            with atomic_path(p) as tmp:
+                fig.savefig(tmp, dpi=110, format="png")
+            plt.close(fig)
+        if source is not None:
+            _copy_scenario(source, paths[len(names) - 1])
+        # the run file last: the records of the files written
+        atomic_write_text(paths[-1], json.dumps(
+            manifest("robustness", rerun, scenario=scenario.name,
+                     files=file_records(out, names)), indent=1))
     if json_out:
         typer.echo(df.to_json(orient="records"))
         return

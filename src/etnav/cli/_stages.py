@@ -70,7 +70,7 @@ def stage_args(o: dict[str, Any], row: bool) -> dict[str, Any]:
                            if vals[k] is not None})
         actuator = Actuator(**{k: vals[k] for k in ("delay", "disturbance", "slip")
                                if vals[k] is not None})
-        observer = Observer(vals["observer"] or "none")
+        observer = Observer("none" if vals["observer"] is None else vals["observer"])
         check_seed(0 if seed is None else seed)
     except ValidationError as exc:
         base = exc.field.split("[")[0]

@@ -184,6 +184,34 @@ def check_out_folder(option: str, value: str) -> Path:
     return p
 
 
+def check_bag_folder(option: str, value: str) -> Path:
+    """The new folder of a ROS 2 bag (``--bag``), checked before any run: it does not
+    exist yet, its parent is a folder and a file can be created there (tried); else
+    ``error: --bag = PATH could not be written: <reason>`` and exit code 2."""
+    from ..ros.bag import check_bag_path
+
+    path = check_bag_path(option, value)
+    parent = path.absolute().parent
+    try:  # tried, not guessed (see _writable_folder)
+        fd, probe = tempfile.mkstemp(prefix=".etnav-probe-", dir=parent)
+    except OSError as exc:
+        fail(f"{option} = {value!r} could not be written: cannot create a file in {parent} "
+             f"({exc.strerror})")
+    os.close(fd)
+    os.unlink(probe)
+    return path
+
+
+@contextlib.contextmanager
+def write_failure(option: str, value: str) -> Iterator[None]:
+    """Writing the output of ``option``: an ``OSError`` is ``error: OPTION = VALUE could
+    not be written: <reason>`` and exit code 2 (the disk filled up, a permission)."""
+    try:
+        yield
+    except OSError as exc:
+        fail(f"{option} = {value!r} could not be written: {exc}")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``etnav`` script.
 

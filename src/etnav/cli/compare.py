@@ -55,10 +55,17 @@ def compare_cmd(
     def note(message: str) -> None:
         typer.echo(message, err=True)
 
+    from .._manifest import write_manifest
+    from ._output import writing
+
+    rerun = ["compare", "--out", out, "--settings", str(Path(out) / "settings.toml")]
     try:
-        rep = compare(out, s, scheduler=scheduler, local_cluster=local_cluster,
-                      progress=on_terminal(not quiet), figures=figures, force=force,
-                      notify=note)
+        with writing(out, "compare"):  # the manifest (the files' records) too
+            rep = compare(out, s, scheduler=scheduler, local_cluster=local_cluster,
+                          progress=on_terminal(not quiet), figures=figures, force=force,
+                          notify=note)
+            write_manifest(rep.out, "compare", rerun, key=rep.stats["key"],
+                           files=[p.name for p in rep.files.values()])
     except KeyboardInterrupt:
         typer.echo(f"interrupted: finished chunks are kept in {Path(out) / 'chunks'}; resume "
                    f"with: etnav compare --out {shlex.quote(out)}", err=True)

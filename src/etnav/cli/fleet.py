@@ -3,6 +3,7 @@ in :mod:`etnav.cli.study`)."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 from pathlib import Path
@@ -13,7 +14,7 @@ import typer
 from .._atomic import atomic_path, atomic_write_text
 from .._progress import on_terminal, progress_bar
 from ._compile import compile_notice, compile_timer
-from ._output import fmt, with_controller
+from ._output import fmt, with_controller, writing
 from ._stages import (
     Delay,
     Disturbance,
@@ -26,7 +27,7 @@ from ._stages import (
     stage_overrides,
 )
 from ._video import check_video, write_fleet_video
-from .app import check_out_folder, command, fail, requires
+from .app import check_bag_folder, check_out_folder, command, fail, requires, write_failure
 
 _SHOW = (
     ("robots", "robots"), ("completed", "missions completed"),
@@ -60,7 +61,9 @@ def fleet(
                                                "same scenario (messages saved).")] = True,
     animation: Annotated[bool, typer.Option(help="Write the animation (GIF; MP4 where "
                                                  "ffmpeg exists) into --out.")] = True,
-    seed: Annotated[int | None, typer.Option(help="Override the scenario's seed.")] = None,
+    seed: Annotated[int | None, typer.Option(help="Override the scenario's seed: in "
+                                                "[0, 2^64 - 1], [0, 2^53 - 1] with stages.")
+                                ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg "
                                                  "comes with imageio-ffmpeg).")] = None,
@@ -87,11 +90,15 @@ def fleet(
     stage_opts = {"noise_xy": noise_xy, "noise_theta": noise_theta, "p_drop": p_drop,
                   "delay": delay, "disturbance": disturbance, "slip": slip,
                   "observer": observer}
+    held = contextlib.ExitStack()  # --out's lock, from the run to the manifest
     try:
         sc = load_scenario(scenario)
-        if seed is not None and seed < 0:
-            fail(f"--seed = {seed} is not allowed; expected an integer >= 0")
         sensor, actuator, obs = stage_overrides(stage_opts, sc.sensor, sc.actuator, sc.observer)
+        if seed is not None:  # [0, 2**64 - 1]; [0, 2**53 - 1] with stages
+            from ..fleet.simulate import check_fleet_seed
+
+            check_fleet_seed(seed, staged=not (sensor.is_identity and actuator.is_identity
+                                               and obs.is_identity), field="--seed")
         if schedule is not None:
             sc = _with_schedule(sc, schedule)
         runs = [("event" if sc.trigger.name == "event" else sc.trigger.name, sc.trigger)]
@@ -106,9 +113,7 @@ def fleet(
         requires("--no-animation", "animation", "--out", out is not None)
         video = check_video(mp4, fps)
         if bag is not None:
-            from ..ros.bag import check_bag_path
-
-            check_bag_path("--bag", bag)
+            check_bag_folder("--bag", bag)
         record = out_dir is not None or video is not None or bag is not None
         import numpy as np
 
@@ -118,6 +123,8 @@ def fleet(
             [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max)))
         results = {}
         compile_s: dict[str, float] = {}
+        if out_dir is not None:  # one writer per folder (after the checks: they cost nothing)
+            held.enter_context(writing(out_dir, "fleet"))
         compile_notice("fleet", robots=len(sc.x0))
         # drawn unless --quiet, and only where stderr is a terminal (not in pipes or logs)
         prog = progress_bar(on_terminal(not quiet))
@@ -168,17 +175,25 @@ def fleet(
                                              else schedule])
             from .._manifest import write_manifest  # importlib.metadata: not for --help
 
-            write_manifest(out_dir, "fleet", rerun, scenario=sc.name,
-                           seed=sc.seed if seed is None else seed)
             _copy_scenario(scenario, copy)
+            written = _outputs(sc.name, [r[0] for r in runs], animation)
+            write_manifest(out_dir, "fleet", rerun, scenario=sc.name,
+                           seed=sc.seed if seed is None else seed,
+                           files=[*written, *(f"{copy.stem}_schedule{e}"
+                                              for e in (".csv", ".toml"))])
+            held.close()
         if video is not None:
             write_fleet_video(main, sc.name, video, fps)
         if bag is not None:
             from ..ros.bag import write_fleet_bag
 
-            write_fleet_bag(bag, main, scenario=sc.name)
+            with write_failure("--bag", bag):
+                write_fleet_bag(bag, main, scenario=sc.name)
     except OSError as exc:  # e.g. the disk filled up while writing
-        fail(f"--out = {out!r} could not be written: {exc}")
+        fail(f"--out = {out!r} could not be written: {exc}" if out is not None
+             else f"{type(exc).__name__}: {exc}")
+    finally:
+        held.close()
     if json_out:
         typer.echo(json.dumps(summary))
         return
@@ -244,9 +259,11 @@ def _outputs(name: str, labels: list[str], anim: bool) -> list[str]:
 
 def _check_outputs(value: str, out: Path, names: list[str]) -> None:
     """An output name taken by a folder would fail only after the run: refuse it first."""
+    from .._folder import out_path
     from ..errors import ValidationError
 
     for n in names:
+        out_path(out, n, field="scenario name")  # every output inside --out
         if (out / n).is_dir():
             raise ValidationError("--out", value, f"a folder where {n} can be written "
                                   f"({out / n} is a folder)")

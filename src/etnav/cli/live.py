@@ -43,6 +43,19 @@ def _scale(k: float) -> float:
     return k
 
 
+def _seconds(option: str, v: float) -> float:
+    """A duration option: finite and > 0 (``--wait``, ``--lost-after``, ``--timeout``)."""
+    from .._validate import check_real
+
+    return float(check_real(option, v, low=0.0))
+
+
+def _run_id(v: str) -> str:
+    from ..ros.link import check_run
+
+    return check_run("--run", v)
+
+
 def _print(summary: dict[str, Any], title: str) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -100,8 +113,10 @@ def robot(
     from ..fleet.scenario import load_scenario
     from ..ros.link import Endpoint
     from ..ros.netem import LinkModel
-    from ..ros.scenario import check_live_scenario, robot_lifetimes, robot_names
+    from ..ros.scenario import check_live_scenario, robot_lifetimes, robot_limits, robot_names
 
+    wait = _seconds("--wait", wait)
+    run = _run_id(run)
     if (name is None) == (robots is None):
         raise ValidationError("--name", name, "one or more --name, or --robots A:B (one "
                               "of the two)")
@@ -131,7 +146,7 @@ def robot(
         hrep = run_host([names[i] for i in idx], sc.x0[idx], h, ep, run=run,
                         time_scale=_scale(time_scale), watchdog=sc.network.watchdog,
                         lifetime=float(life[idx].max()), wait=wait, models=models,
-                        discard_stale=sc.network.discard_stale)
+                        discard_stale=sc.network.discard_stale, limits=robot_limits(sc, idx))
         if json_out:
             typer.echo(hrep.to_json())
         else:
@@ -145,7 +160,7 @@ def robot(
     rep = run_robot(names[i], sc.x0[i], h, ep, run=run, time_scale=_scale(time_scale),
                     watchdog=sc.network.watchdog, lifetime=float(life[i]), wait=wait,
                     security=sec, model=models[0] if models else None,
-                    discard_stale=sc.network.discard_stale)
+                    discard_stale=sc.network.discard_stale, limits=robot_limits(sc, [i]))
     if json_out:
         typer.echo(json.dumps(asdict(rep)))
     else:
@@ -175,6 +190,9 @@ def supervise(
     from ..ros.link import Endpoint
     from ..ros.supervisor import run_supervisor
 
+    wait = _seconds("--wait", wait)
+    lost_after = _seconds("--lost-after", lost_after)
+    run = _run_id(run)
     sc = load_scenario(scenario)
     bag_path = check_bag_path("--bag", bag) if bag is not None else None
     sec = _security(secure)
@@ -215,6 +233,7 @@ def live(
     from ..ros.live import run_live
 
     sc = load_scenario(scenario)
+    timeout = _seconds("--timeout", timeout)
     bag_path = check_bag_path("--bag", bag) if bag is not None else None
     import tempfile
 

@@ -3,26 +3,29 @@
 from __future__ import annotations
 
 import json
-import math
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import Annotated, Any
 
 import typer
 
 from .. import registry
 from .._atomic import atomic_path
 from ..errors import GainBoundWarning, ValidationError
-from ._cases import parse_cell, read_cases
+from ._cases import goal_of, parse_cell, pose_of, read_cases
 from ._output import TABLE_SUFFIXES, rows_table, with_controller, write_table
 from ._stages import stage_args as _stage_args
 from ._stages import with_stages as _with_stages
 from ._table import print_table as _print_table
 from ._video import check_video, write_run_video
-from .app import check_out_file, command, fail, requires
-
-if TYPE_CHECKING:
-    import numpy as np
+from .app import (
+    check_bag_folder,
+    check_out_file,
+    command,
+    fail,
+    requires,
+    write_failure,
+)
 
 # NumPy, the engines and the stages are imported inside the functions that run them, so
 # that ``etnav --help`` and the registration of this command stay cheap (issue: cold start).
@@ -91,28 +94,6 @@ def parse_pairs(option: str, texts: list[str] | None, keep_text: tuple[str, ...]
     return out
 
 
-def _pose(o: dict[str, Any]) -> np.ndarray:
-    """Initial pose from ``x, y, theta`` (rad) or ``distance, heading`` (deg)."""
-    import numpy as np
-
-    from .._validate import check_real
-    from ..simulate import initial_pose
-
-    xyz = [o.get(k) for k in ("x", "y", "theta")]
-    if any(v is not None for v in xyz):
-        if o.get("distance") is not None or o.get("heading") is not None:
-            raise ValidationError("pose", "x/y/theta and distance/heading",
-                                  "either --x/--y/--theta or --distance/--heading, not both")
-        x, y, th = (0.0 if v is None else v for v in xyz)
-        if o.get("x") is None and o.get("y") is None:
-            raise ValidationError("x, y", "not given", "a position when --theta is given")
-        return np.array([x, y, th], dtype=float)
-    d = check_real("distance", 2.0 if o.get("distance") is None else o["distance"], low=0.0)
-    hd = 90.0 if o.get("heading") is None else o["heading"]
-    hd = check_real("heading", hd, low=-180.0, high=180.0, low_open=False, high_open=False)
-    return initial_pose(d, math.radians(hd))
-
-
 def _kinds_with(param: str, table: dict[str, Any], names: Any) -> str:
     """The registered names whose parameters include ``param`` (``periodic or event``)."""
     return " or ".join(n for n in table if param in names(n)) or "none"
@@ -131,8 +112,9 @@ def _named(o: dict[str, Any], own: set[str], row: bool
     from .._validate import check_choice
 
     prefix = "" if row else "--"
-    ctrl = str(o.get("controller") or "efimov")
-    trig = str(o.get("trigger") or "event")
+    # an empty name is an error (not the default): only a missing one takes the default
+    ctrl = "efimov" if o.get("controller") is None else o["controller"]
+    trig = "event" if o.get("trigger") is None else o["trigger"]
     check_choice(f"{prefix}controller", ctrl, tuple(registry.laws()))
     check_choice(f"{prefix}trigger", trig, tuple(registry.triggers()))
     lnames, tnames = registry.law_parameters(ctrl), registry.trigger_parameters(trig)
@@ -198,6 +180,7 @@ def _build(o: dict[str, Any], own: set[str] | None = None, row: bool = False
     keys given for this run (default: every key with a value)."""
     from .._validate import check_choice, check_real
     from ..model.limits import Limits
+    from ..simulate import MAX_TICKS
 
     if own is None:
         own = {k for k, v in o.items() if v is not None}
@@ -210,30 +193,20 @@ def _build(o: dict[str, Any], own: set[str] | None = None, row: bool = False
     law = registry.get_law(ctrl, **lp)
     lim = Limits(**{k: o[k] for k in ("u1max", "u2max") if o.get(k) is not None})
     eps = check_real("eps", 0.1 if o.get("eps") is None else o["eps"], low=0.0)
-    stop = check_choice("stop", o.get("stop") or "crossing", ("crossing", "tick"))
+    stop = check_choice("stop" if row else "--stop", "crossing" if o.get("stop") is None
+                        else o["stop"], ("crossing", "tick"))
     t_max = None if o.get("t_max") is None else check_real("t_max", o["t_max"], low=0.0)
-    x0, goal = _pose(o), _goal(o)
+    rate = getattr(trigger, "rate_hz", None)
+    if t_max is not None and rate is not None and t_max * rate > MAX_TICKS:
+        opt = ("t_max", "rate") if row else ("--t-max", "--rate")
+        raise ValidationError(opt[0], t_max, f"at most {MAX_TICKS:.0e} samples a run at "
+                              f"{opt[1]} {rate:g} Hz: {opt[0]} <= {MAX_TICKS / rate:g} s")
+    x0, goal = pose_of(o), goal_of(o, row)
     if goal is not None and o.get("x") is None and o.get("y") is None:
         x0[:2] += goal  # --distance/--heading: the pose relative to the waypoint
     return {"x0": x0, "controller": law, "limits": lim, "trigger": trigger,
             "eps": eps, "stop": stop, "t_max": t_max, **_stage_args(o, row),
             **({} if goal is None else {"goal": goal})}
-
-
-def _goal(o: dict[str, Any]) -> np.ndarray | None:
-    """The waypoint from ``--goal X Y`` or the ``goal_x, goal_y`` columns (both or
-    neither), world frame, m; None for the origin."""
-    import numpy as np
-
-    from .._validate import check_real
-
-    g = o.get("goal")
-    gx, gy = (o.get("goal_x"), o.get("goal_y")) if g is None else g
-    if gx is None and gy is None:
-        return None
-    if gx is None or gy is None:
-        raise ValidationError("goal_x, goal_y", f"{gx}, {gy}", "both columns or neither")
-    return np.array([check_real("goal x", gx), check_real("goal y", gy)], dtype=float)
 
 
 def _gain_warnings(args: dict[str, Any], strict: bool) -> list[str]:
@@ -267,7 +240,7 @@ def simulate_cmd(
     tparam: Annotated[list[str] | None, typer.Option(help="Trigger parameter NAME=VALUE (repeatable, or a comma list); event: alpha, gamma, rate_hz, tie; relative: sigma, heading_weight; dynamic: alpha, lam, theta, eta0; deadband: inner=NAME, du1, du2 and the inner's.")] = None,  # noqa: E501
     alpha: Annotated[float | None, typer.Option(help="Event trigger alpha in (0, 1].", show_default="1")] = None,  # noqa: E501
     gamma: Annotated[float | None, typer.Option(help="Weight gamma > 0 of V.", show_default="1")] = None,  # noqa: E501
-    rate: Annotated[float | None, typer.Option(help="Tick rate, Hz.", show_default="5")] = None,
+    rate: Annotated[float | None, typer.Option(help="Tick rate, Hz, in (0, 10000].", show_default="5")] = None,  # noqa: E501
     tie: Annotated[str | None, typer.Option(help="Event trigger: what a tie in (9) does, send (>=, as printed) or hold (>).", show_default="send")] = None,  # noqa: E501
     eps: Annotated[float | None, typer.Option(help="Target radius, m.", show_default="0.1")] = None,
     stop: Annotated[str | None, typer.Option(help="crossing (exact) or tick.", show_default="crossing")] = None,  # noqa: E501
@@ -283,7 +256,7 @@ def simulate_cmd(
     disturbance: Annotated[str | None, typer.Option(help="Actuator: bound of the uniform velocity disturbance, D or D1,D2 (m/s, rad/s).", show_default="0")] = None,  # noqa: E501
     slip: Annotated[str | None, typer.Option(help="Actuator: scale factor on u1 and u2, S or S1,S2.", show_default="1")] = None,  # noqa: E501
     observer: Annotated[str | None, typer.Option(help="none (the measurement), predictor or ekf.", show_default="none")] = None,  # noqa: E501
-    seed: Annotated[int | None, typer.Option(help="Seed of the stages' random numbers.", show_default="0")] = None,  # noqa: E501
+    seed: Annotated[int | None, typer.Option(help="Seed of the stages' random numbers, in [0, 2^53 - 1].", show_default="0")] = None,  # noqa: E501
     mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg comes with imageio-ffmpeg).")] = None,  # noqa: E501
     fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in real time).")] = 10.0,  # noqa: E501
     bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this new folder (rosbag2, MCAP; docs/ros.md).")] = None,  # noqa: E501
@@ -327,6 +300,11 @@ def simulate_cmd(
             given -= {k for k in _TRIG_OPTS if trigger is None}
             given -= {"tparam"} if trigger is None else set()
         _named(opts, given, row=False)
+    if rate is not None:  # named by its option here (the trigger would say rate_hz)
+        from .._validate import check_real
+        from ..triggers.base import MAX_RATE_HZ
+
+        check_real("--rate", rate, low=0.0, high=MAX_RATE_HZ)
     for opt, names in (("param", registry.law_parameters), ("tparam", registry.trigger_parameters)):
         table = registry.laws() if opt == "param" else registry.triggers()
         for name in opts[opt] or ():
@@ -349,11 +327,9 @@ def simulate_cmd(
     video = check_video(mp4, fps)
     bag_path = None
     if bag is not None:
-        from ..ros.bag import check_bag_path
-
         if cases is not None:
             raise ValidationError("--bag", bag, "--bag only for one run, not with --cases")
-        bag_path = check_bag_path("--bag", bag)
+        bag_path = check_bag_folder("--bag", bag)
     if cases is not None:
         _run_cases(cases, opts, strict, out_path)
         return
@@ -369,7 +345,8 @@ def simulate_cmd(
     if bag_path is not None:
         from ..ros.bag import write_run_bag
 
-        write_run_bag(bag_path, res)
+        with write_failure("--bag", bag or ""):
+            write_run_bag(bag_path, res)
     summary = _summary(res, args)
     if as_json:
         summary["warnings"] = problems

@@ -11,7 +11,7 @@ import typer
 
 from .._progress import on_terminal
 from ._compile import compile_notice
-from ._output import number_list
+from ._output import number_list, writing
 from .app import check_out_file, check_out_folder, command, fail
 
 
@@ -71,8 +71,13 @@ def tune(
     s = _with_w_c(_settings(settings, distances=number_list("--distance", distance),
                             headings_deg=number_list("--heading", heading)), w_c)
     compile_notice("simulate")
-    res = sweep(s, store=store_path, scheduler=scheduler, local_cluster=local_cluster,
-                progress=on_terminal(not quiet))
+    import contextlib
+
+    # the chunk store is a folder: one writer at a time (its lock names etnav tune)
+    with (contextlib.nullcontext() if store_path is None
+          else writing(store_path, "tune", "--store")):
+        res = sweep(s, store=store_path, scheduler=scheduler, local_cluster=local_cluster,
+                    progress=on_terminal(not quiet))
     cols = ["d", "heading_deg", "priority", "controller", "k1", "k2", "eta", "alpha", "gamma",
             "m_s", "m_d", "m_h", "tf", "messages_saved"]
     best = res.best[cols]
@@ -133,20 +138,22 @@ def reproduce(
             saved = Path(out) / "settings.toml"
             chosen = _settings(saved if saved.is_file() else None)
         chosen = chosen.replace(tie=tie)
+    from .._manifest import write_manifest
+
+    rerun = ["reproduce", "--out", out, "--settings", str(Path(out) / "settings.toml")]
     try:
-        rep = run(out, chosen,
-                  scheduler=scheduler, local_cluster=local_cluster,
-                  progress=on_terminal(not quiet), force=force, notify=note)
+        with writing(out, "reproduce"):  # the manifest (the files' records) too
+            rep = run(out, chosen,
+                      scheduler=scheduler, local_cluster=local_cluster,
+                      progress=on_terminal(not quiet), force=force, notify=note)
+            write_manifest(rep.out, "reproduce", rerun, key=rep.stats["key"],
+                           files=[p.name for p in rep.files.values()])
     except KeyboardInterrupt:
         # Typer would turn this into a silent exit 130: say what is kept and how to go on
         typer.echo(f"interrupted: finished chunks are kept in {Path(out) / 'chunks'}; resume "
                    f"with: etnav reproduce --out {shlex.quote(out)}", err=True)
         # SystemExit, not typer.Exit: cli.main would add its generic "interrupted" line
         raise SystemExit(130) from None
-    from .._manifest import write_manifest
-
-    rerun = ["reproduce", "--out", out, "--settings", str(Path(out) / "settings.toml")]
-    write_manifest(rep.out, "reproduce", rerun, key=rep.stats["key"])
     st = rep.stats
     if not quiet:
         typer.echo(rep.files["table1_md"].read_text())
@@ -283,10 +290,7 @@ def robustness(
     rerun += ["--out", str(out)]
     compile_notice("fleet", robots=len(sc.x0))
     try:
-        run_fleet(sc, fs, out, rerun, json_out, quiet)
-        from .fleet import _copy_scenario
-
-        _copy_scenario(scenario, out / f"{sc.name}_scenario.toml")
+        run_fleet(sc, fs, out, rerun, json_out, quiet, source=scenario)
     except OSError as exc:
         fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
 
@@ -297,6 +301,7 @@ def _fleet_links(scenario: str, loss: str | None, delay: str | None,
     import warnings
 
     from .._atomic import atomic_path
+    from .._folder import out_path
     from .._progress import progress_bar
     from ..fleet.scenario import load_scenario
     from ..plots.fleet import plot_robustness
@@ -324,7 +329,10 @@ def _fleet_links(scenario: str, loss: str | None, delay: str | None,
         compile_notice("fleet", robots=len(sc.x0))
         prog = progress_bar(on_terminal(not quiet))
         task = prog.add_task(f"robustness {sc.name}", total=1.0, info="")
-        with prog, warnings.catch_warnings():
+        names = [f"{sc.name}_robustness.{e}" for e in ("parquet", "png")]
+        names.append(f"{sc.name}_scenario.toml")
+        paths = [out_path(out, n) for n in names]  # every output inside --out
+        with writing(out, "robustness"), prog, warnings.catch_warnings():
             warnings.showwarning = show
 
             def cb(done: int, total: int) -> None:
@@ -333,20 +341,21 @@ def _fleet_links(scenario: str, loss: str | None, delay: str | None,
             # validates the whole grid (and creates --out) before the first cell runs
             df = robustness_sweep(sc, losses=ls, delays=ds, mean_burst=mean_burst,
                                   out=out / f"{sc.name}_robustness.jsonl", progress=cb)
-        import matplotlib.pyplot as plt
+            import matplotlib.pyplot as plt
 
-        with atomic_path(out / f"{sc.name}_robustness.parquet") as tmp:
-            df.to_parquet(tmp)
-        fig = plot_robustness(df)
-        with atomic_path(out / f"{sc.name}_robustness.png") as tmp:
-            fig.savefig(tmp, dpi=120, format="png")
-        plt.close(fig)
-        from .._manifest import write_manifest
+            with atomic_path(paths[0]) as tmp:
+                df.to_parquet(tmp)
+            fig = plot_robustness(df)
+            with atomic_path(paths[1]) as tmp:
+                fig.savefig(tmp, dpi=120, format="png")
+            plt.close(fig)
+            from .._manifest import write_manifest
 
-        write_manifest(out, "robustness", ["robustness", scenario, "--loss", loss, "--delay",
-                                           delay, "--mean-burst", f"{mean_burst:g}", "--out",
-                                           str(out)], scenario=sc.name)
-        _copy_scenario(scenario, out / f"{sc.name}_scenario.toml")
+            _copy_scenario(scenario, paths[2])
+            write_manifest(out, "robustness", ["robustness", scenario, "--loss", loss,
+                                               "--delay", delay, "--mean-burst",
+                                               f"{mean_burst:g}", "--out", str(out)],
+                           scenario=sc.name, files=names)
     except OSError as exc:
         fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
     if json_out:

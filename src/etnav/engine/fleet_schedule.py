@@ -23,6 +23,14 @@ gains and of the distance and ``|e|`` they were looked up at (written here). The
 passes ``None`` without a schedule and Numba removes the branch: the schedule-free
 engine is unchanged. Scalars only; the function is inlined (a real call would update the
 arrays' reference counts, atomically) and runs once per leg, not per tick.
+
+:meth:`GainSchedule.values <etnav.laws.schedule.GainSchedule.values>` and
+:func:`etnav.laws.schedule.project` run this module's :func:`lookup_many` and
+:func:`project_many`, and :func:`etnav.study.mission.run_missions` takes a leg's distance
+and heading error from :func:`leg_starts`: one implementation for every caller, so that
+a fleet and ``run_missions`` schedule the same bits on every CPU (NumPy's ``log`` and
+``arctan2`` run SIMD kernels chosen by the CPU, whose last bit is not the C library's:
+``docs/developer.md``, "Same bits across machines").
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ import math
 
 import numba as nb
 
+from .arcs import wrap
 from .jit import CACHE, LEAF
 
 #: Relative margin inside the strict bounds (7)-(8) of a projected set (the same as
@@ -103,15 +112,36 @@ def lookup(gd, gh, tab, d, a, u1max, u2max):
 
 @nb.njit(**LEAF)
 def lookup_many(gd, gh, tab, d, a, u1max, u2max, out):
-    """:func:`lookup` for arrays ``d``, ``a`` (N,) into ``out`` (N, 5): the kernel's
-    formula, callable from Python (tests)."""
+    """:func:`lookup` for arrays ``d``, ``a``, ``u1max``, ``u2max`` (N,) into ``out``
+    (N, 5): the kernel's formula, callable from Python (``GainSchedule.values``)."""
     for q in range(d.shape[0]):
-        k1, k2, eta, alpha, gamma = lookup(gd, gh, tab, d[q], a[q], u1max, u2max)
+        k1, k2, eta, alpha, gamma = lookup(gd, gh, tab, d[q], a[q], u1max[q], u2max[q])
         out[q, K1] = k1
         out[q, K2] = k2
         out[q, ETA] = eta
         out[q, ALPHA] = alpha
         out[q, GAMMA] = gamma
+
+
+@nb.njit(**LEAF)
+def project_many(k1, k2, eta, u1max, u2max, out):
+    """:func:`project` for arrays (N,) into ``out`` (N, 3) (``schedule.project``)."""
+    for q in range(k1.shape[0]):
+        out[q, K1], out[q, K2], out[q, ETA] = project(k1[q], k2[q], eta[q], u1max[q],
+                                                      u2max[q])
+
+
+@nb.njit(**LEAF)
+def leg_starts(X, d, e):
+    """The distance ``d`` (m) and heading error ``e`` (rad, in ``[-pi, pi)``) of poses
+    ``X`` (N, 3) relative to their waypoints, into ``d``, ``e`` (N,): the engines'
+    ``hypot(x, y)`` and ``wrap(theta - atan2(-y, -x))``, the values a fleet looks a
+    leg's gains up at (:func:`schedule_leg`)."""
+    for q in range(X.shape[0]):
+        x = X[q, 0]
+        y = X[q, 1]
+        d[q] = math.hypot(x, y)
+        e[q] = wrap(X[q, 2] - math.atan2(-y, -x))
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import check_real
+from .._validate import MAX_COORD, check_real, real_array
 from ..errors import ValidationError
 
 __all__ = ["Mission", "pack_missions"]
@@ -32,7 +32,8 @@ class Mission:
     Parameters
     ----------
     waypoints : (M, 2) array
-        Waypoint positions ``[x, y]``, m, visited in order (M >= 1).
+        Waypoint positions ``[x, y]``, m, visited in order (M >= 1); real, finite,
+        within ``+-1e8`` m (:data:`etnav._validate.MAX_COORD`).
     radius : float or (M,) array, optional
         Radius of each waypoint, m (> 0). ``None``: the fleet's ``eps`` for every one.
     pass_through : bool or (M,) bool array, default False
@@ -46,20 +47,16 @@ class Mission:
 
     def __post_init__(self) -> None:
         w = "Mission"
-        try:
-            wp = np.array(self.waypoints, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValidationError("waypoints", self.waypoints, "an (M, 2) array of numbers",
-                                  where=w) from None
+        wp = real_array("waypoints", self.waypoints, "an (M, 2) array of numbers", where=w)
         if wp.ndim == 1 and wp.shape[0] == 2:
             wp = wp[None, :]
         if wp.ndim != 2 or wp.shape[1] != 2 or wp.shape[0] < 1:
             raise ValidationError("waypoints.shape", wp.shape, "(M, 2) with M >= 1", where=w)
-        bad = np.argwhere(~np.isfinite(wp))
+        bad = np.argwhere(~(np.abs(wp) <= MAX_COORD))  # NaN too
         if bad.size:
             j, c = bad[0]
-            raise ValidationError(f"waypoints[{j}, {c}]", float(wp[j, c]), "a finite number",
-                                  where=w)
+            raise ValidationError(f"waypoints[{j}, {c}]", float(wp[j, c]), "a finite number "
+                                  f"in [-{MAX_COORD:g}, {MAX_COORD:g}] m (MAX_COORD)", where=w)
         wp.setflags(write=False)
         m = wp.shape[0]
         object.__setattr__(self, "waypoints", wp)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .. import registry
+from .._folder import check_safe_name
 from ..config import from_table, load_toml
 from ..errors import ConfigError, ValidationError
 from ..laws import Efimov, Law
@@ -74,6 +75,9 @@ class Scenario:
     observer: Observer = field(default_factory=Observer)
     schedule: GainSchedule | None = None
     schedule_trigger: bool = True
+
+    def __post_init__(self) -> None:
+        check_safe_name("name", self.name, where="Scenario")  # it names output files
 
     @property
     def n_robots(self) -> int:
@@ -188,6 +192,12 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
     name = data.get("name", Path(where).stem)
     if not isinstance(name, str):
         raise c.err("name", name, "a string")
+    # the name goes into the output files' names: never a path out of --out
+    try:
+        check_safe_name("name", name, hint="" if "name" in data else
+                        "; this one is the file's name: set name = \"...\" in the file")
+    except ValidationError as exc:
+        raise c.err("name", name, exc.allowed) from None
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise c.err("seed", seed, "an integer >= 0")

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import check_real, per_run, states
+from .._validate import MAX_COORD, check_real, per_run, states
 from ..engine import fleet_kernel as K
 from ..engine import fleet_schedule as FSC
 from ..engine import fleet_stages as FS
@@ -44,7 +44,11 @@ from .missions import Mission, pack_missions
 from .network import Network
 from .result import FleetResult, MissionStatus, collect_result
 
-__all__ = ["FleetResult", "MissionStatus", "simulate_fleet"]
+__all__ = ["MAX_FLEET_SEED", "FleetResult", "MissionStatus", "check_fleet_seed",
+           "simulate_fleet"]
+
+#: Largest fleet seed: the network's counter-based draws take it as a 64-bit Philox key.
+MAX_FLEET_SEED = 2**64 - 1
 
 #: Keys of :attr:`FleetResult.leg_gains` (columns of the engine's per-leg record).
 LEG_GAIN_FIELDS = ("k1", "k2", "eta", "alpha", "gamma", "d_start", "e_start")
@@ -95,7 +99,8 @@ def simulate_fleet(
     t_max : float or (N,) array, optional
         Time limit per robot, s. Default :func:`etnav.default_t_max` of the mission length.
     seed : int, default 0
-        Seed of the network's random numbers, in [0, 2**64 - 1]: the key of their
+        Seed of the network's random numbers, in [0, 2**64 - 1] ([0, 2**53 - 1] with
+        stages, below; :func:`check_fleet_seed`): the key of their
         counter-based Philox draws of (seed, robot, tick, slot); same seed, same bits,
         whatever the thread count or ``chunk_ticks``.
     record : bool
@@ -148,9 +153,7 @@ def simulate_fleet(
                               "one scalar rate for the whole fleet")
     if not isinstance(network, Network):
         raise ValidationError("network", network, "an etnav.Network")
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not (
-            0 <= int(seed) < 2**64):
-        raise ValidationError("seed", seed, "an integer in [0, 2**64 - 1] (the Philox key)")
+    check_fleet_seed(seed)
     if isinstance(chunk_ticks, bool) or not isinstance(chunk_ticks, int) or chunk_ticks < 1:
         raise ValidationError("chunk_ticks", chunk_ticks, "an integer >= 1")
     stages = _stages(sensor, actuator, observer, seed)
@@ -169,6 +172,10 @@ def simulate_fleet(
     h = 1.0 / float(trigger.rate_hz)
 
     bad: NDArray[np.bool_] = np.asarray(~np.isfinite(X).all(axis=1))
+    far = np.flatnonzero((np.abs(X[:, :2]) > MAX_COORD).any(axis=1))
+    if far.size:  # beyond float64's resolution of a waypoint's radius
+        raise ValidationError(f"x0[{far[0]}]", X[far[0]].tolist(),
+                              f"positions within +-{MAX_COORD:g} m (MAX_COORD)")
     Xrun = np.where(bad[:, None], 0.0, X)
     u1max = per_run("u1max", limits.u1max, n, what="robots")
     u2max = per_run("u2max", limits.u2max, n, what="robots")
@@ -335,12 +342,21 @@ def _stages(sensor: Any, actuator: Any, observer: Any, seed: Any
     """Validated stages, or None when all are the identity (the stage-free engine; the
     fleet's seed may then take any 64-bit value)."""
     st = resolve_stages(sensor, actuator, observer)
-    if st is None:
-        return None
-    if isinstance(seed, int | np.integer) and int(seed) > MAX_SEED:
-        raise ValidationError("seed", seed, f"an integer in [0, {MAX_SEED}] with sensor, "
-                              "actuator or observer stages (their draws keep it in a float64)")
-    return (*st, int(seed))
+    return None if st is None else (*st, check_fleet_seed(seed, staged=True))
+
+
+def check_fleet_seed(seed: Any, staged: bool = False, field: str = "seed") -> int:
+    """A fleet's seed as an int: in [0, :data:`MAX_FLEET_SEED`] (2**64 - 1, the Philox
+    key of the network's draws), and in [0, :data:`etnav.stages.MAX_SEED`] (2**53 - 1)
+    with stages (``staged``: their draws keep it in a float64); else a
+    :class:`ValidationError` naming ``field`` (``--seed`` on the command line)."""
+    top, why = ((MAX_SEED, "with sensor, actuator or observer stages (their draws keep it "
+                 "in a float64)") if staged else (MAX_FLEET_SEED, "(the Philox key)"))
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not (
+            0 <= int(seed) <= top):
+        raise ValidationError(field, seed, f"an integer in [0, {top}] = [0, 2**"
+                              f"{top.bit_length()} - 1] {why}")
+    return int(seed)
 
 
 def _stage_arrays(stages: tuple[Sensor, Actuator, Observer, int], h: float, n: int, u1max: F,

@@ -36,6 +36,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import registry
 from .._validate import Number
 from ..errors import ValidationError
 from ..model.limits import Limits
@@ -132,3 +133,6 @@ def law_rules(law: Law) -> tuple[Any, Any, int]:
     if cls.control is None:
         raise ValidationError("controller", law, "a law with a compiled control rule")
     return cls.control, cls.lyap_W if cls.lyap_W is not None else _no_W, -1
+
+
+registry.BASES["controller"] = Law  # what a registered law's factory must build

@@ -14,9 +14,9 @@ Bilinear in ``(d, |heading error|)`` (m, rad) on the tuned grid, each of ``k1, k
 alpha, gamma`` on its own: in the cell ``i`` with ``g[i] <= v < g[i + 1]`` at the
 normalised distances ``y0, y1``, ``v00 (1 - y0)(1 - y1) + v01 (1 - y0) y1 + v10 y0 (1 -
 y1) + v11 y0 y1``, summed left to right. That is SciPy's ``RegularGridInterpolator``
-(``method="linear"``) in its operation order (the tests check it against SciPy) and the
-fleet engine's compiled lookup (:mod:`etnav.engine.fleet_schedule`) in the same order,
-so a fleet and :func:`~etnav.study.mission.run_missions` schedule the same bits. Outside
+(``method="linear"``) in its operation order (the tests check it against SciPy), computed
+by the fleet engine's compiled lookup (:mod:`etnav.engine.fleet_schedule`), so a fleet
+and :func:`~etnav.study.mission.run_missions` schedule the same bits, on every CPU. Outside
 the grid the query is clamped to its edge: distances below the smallest (above the
 largest) tuned distance take the gains of the smallest (largest); heading errors below 5
 deg or above 175 deg (the default grid) those of the end headings. The law (5) is
@@ -76,29 +76,37 @@ _CSV_COLS = ("priority", "u1max", "u2max", "d_m", "heading_deg", *FIELDS)
 _W = "GainSchedule"
 
 
+def _rows(names: tuple[str, ...], *arrays: ArrayLike) -> tuple[tuple[int, ...], list[F]]:
+    """The arrays broadcast together, as contiguous float64 rows (N,), and their shape
+    (the first array that does not broadcast with those before it is named)."""
+    a64 = [np.asarray(a, dtype=np.float64) for a in arrays]
+    shape: tuple[int, ...] = ()
+    for n, a in zip(names, a64, strict=True):
+        try:
+            shape = np.broadcast_shapes(shape, a.shape)
+        except ValueError:
+            raise ValidationError(f"{n}.shape", a.shape, f"a shape that broadcasts with "
+                                  f"{shape}", where=_W) from None
+    return shape, [np.ascontiguousarray(np.broadcast_to(a, shape)).ravel() for a in a64]
+
+
 def project(k1: ArrayLike, k2: ArrayLike, eta: ArrayLike, limits: Limits | None = None
             ) -> tuple[F, F, F]:
     """The gains moved inside (8), then (7), by the smallest change at fixed ``k1``.
 
     ``k2 <- max(k2, (1 + MARGIN) k2_min(k1))``; ``eta <- max(eta, (1 + MARGIN)
     eta_min(k1, k2))``. Sets that satisfy the bounds with the margin are returned as
-    they are (bit for bit). Shapes broadcast; 1/s, 1/s, 1/rad^2.
+    they are (bit for bit). Shapes broadcast; 1/s, 1/s, 1/rad^2. Computed by the fleet
+    engine's compiled projection (:func:`etnav.engine.fleet_schedule.project_many`):
+    NumPy's ``log`` would give other last bits on a CPU with other SIMD kernels.
     """
     lim = Limits() if limits is None else limits
-    k1a = np.asarray(k1, dtype=np.float64)
-    k2a = np.maximum(np.asarray(k2, dtype=np.float64),
-                     (1.0 + MARGIN) * control.k2_min(k1a, lim.u1max, lim.u2max))
-    eta_a = np.maximum(np.asarray(eta, dtype=np.float64),
-                       (1.0 + MARGIN) * control.eta_min(k1a, k2a, lim.u1max, lim.u2max))
-    return k1a, k2a, eta_a
-
-
-def _cell(g: F, v: F) -> tuple[NDArray[np.intp], F]:
-    """``v`` clamped to the axis ``g``: its cell ``i`` (``g[i] <= v``, at most ``n - 2``)
-    and normalised distance ``(v - g[i]) / (g[i + 1] - g[i])``."""
-    v = np.clip(v, g[0], g[-1])
-    i = np.clip(np.searchsorted(g, v, side="right") - 1, 0, g.size - 2)
-    return i, (v - g[i]) / (g[i + 1] - g[i])
+    shape, (k1a, k2a, eta_a, u1, u2) = _rows(("k1", "k2", "eta", "limits.u1max",
+                                             "limits.u2max"), k1, k2, eta, lim.u1max,
+                                            lim.u2max)
+    out = np.empty((k1a.size, 3))
+    _fs.project_many(k1a, k2a, eta_a, u1, u2, out)
+    return tuple(out[:, f].reshape(shape) for f in range(3))  # type: ignore[return-value]
 
 
 def resolve_schedule(schedule: GainSchedule | str | Path | None) -> GainSchedule | None:
@@ -217,6 +225,12 @@ class GainSchedule:
         hr = np.deg2rad(h)
         hr.setflags(write=False)
         s(self, "_h_rad", hr)
+        # the compiled lookup's table (engine.fleet_schedule): NaN alpha, gamma untuned
+        tab = np.full((d.size, h.size, _fs.NFIELD), np.nan)
+        for k, name in enumerate(self.fields):
+            tab[:, :, k] = getattr(self, name)
+        tab.setflags(write=False)
+        s(self, "_tab", tab)
 
     __eq__ = dataclass_eq  # type: ignore[assignment]
     __hash__ = None  # type: ignore[assignment]
@@ -265,28 +279,16 @@ class GainSchedule:
                        low_open=False, where=_W, allow_array=True)
         if limits is not None and not isinstance(limits, Limits):
             raise ValidationError("limits", limits, "an etnav.Limits or None", where=_W)
-        try:
-            da, ea = np.broadcast_arrays(np.atleast_1d(d), np.atleast_1d(e))
-        except ValueError:
-            raise ValidationError("heading_error.shape", np.shape(e),
-                                  f"a shape that broadcasts with distance {np.shape(d)}",
-                                  where=_W) from None
-        i, y0 = _cell(self.distances, da)
-        j, y1 = _cell(self._h_rad, np.abs(ea))  # type: ignore[attr-defined]
-        # the compiled lookup's weights and order (engine.fleet_schedule.bilinear)
-        w00 = (1.0 - y0) * (1.0 - y1)
-        w01 = (1.0 - y0) * y1
-        w10 = y0 * (1.0 - y1)
-        w11 = y0 * y1
-        out = {}
-        for f in self.fields:
-            t = getattr(self, f)
-            out[f] = t[i, j] * w00 + t[i, j + 1] * w01 + t[i + 1, j] * w10 + t[i + 1, j + 1] * w11
         lim = self.limits if limits is None else limits
-        out["k1"], out["k2"], out["eta"] = project(out["k1"], out["k2"], out["eta"], lim)
-        if self.tunes_trigger:  # a convex combination stays in range; round-off guard
-            out["alpha"] = np.minimum(out["alpha"], 1.0)
-        return out
+        shape, (da, ea, u1, u2) = _rows(("distance", "heading_error", "limits.u1max",
+                                         "limits.u2max"), np.atleast_1d(d), e, lim.u1max,
+                                        lim.u2max)
+        # the fleet engine's compiled lookup (module notes), projected for ``lim``, with
+        # the round-off guard alpha <= 1 (a convex combination stays in range)
+        res = np.empty((da.size, _fs.NFIELD))
+        _fs.lookup_many(self.distances, self._h_rad, self._tab,  # type: ignore[attr-defined]
+                        da, ea, u1, u2, res)
+        return {f: res[:, k].reshape(shape) for k, f in enumerate(self.fields)}
 
     def gains(self, distance: ArrayLike, heading_error: ArrayLike, *,
               limits: Limits | None = None) -> Gains:

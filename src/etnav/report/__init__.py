@@ -16,7 +16,8 @@ from pathlib import Path
 __all__ = ["make_report"]
 
 
-def make_report(folder: str | Path, out: str | Path | None = None) -> Path:
+def make_report(folder: str | Path, out: str | Path | None = None, *,
+                notes: list[str] | None = None) -> Path:
     """Write the report page of an output folder of ``etnav reproduce``, ``compare``,
     ``fleet --out`` or ``robustness --out`` (any of its three studies, or several in one
     folder).
@@ -27,6 +28,9 @@ def make_report(folder: str | Path, out: str | Path | None = None) -> Path:
         The output folder (its kind is found from the files in it).
     out
         The HTML file to write; default ``folder/report.html``.
+    notes
+        A list the reader's notes on the folder are appended to (:attr:`Folder.notes`:
+        no file records, a recorded file missing); they are in the page too.
 
     Returns
     -------
@@ -36,12 +40,16 @@ def make_report(folder: str | Path, out: str | Path | None = None) -> Path:
     Raises
     ------
     ValidationError
-        Not an output folder of a known kind.
+        Not an output folder of a known kind; a
+        :class:`~etnav.errors.ConfigError` where a file of it is damaged or differs from
+        what etnav recorded (the message names the file).
     """
     from .figures import figures
     from .html import page, write
     from .read import read_folder
 
     f = read_folder(folder)
+    if notes is not None:
+        notes.extend(f.notes)
     target = Path(folder) / "report.html" if out is None else Path(out)
     return write(page(f, figures(f)), target)

@@ -3,6 +3,7 @@ and the small readers the kinds of folder share. Nothing here draws or writes HT
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -135,6 +136,9 @@ class Folder:
         swept ``axes``, the intervals' ``level``, the ``fixed`` axes as text).
     parts : tuple of Study
         Every study, in :attr:`studies` order: what each figure and rerun comes from.
+    notes : tuple of str
+        What the reader should know of the folder's files (no file records: an older
+        etnav; a recorded file missing).
     """
 
     kind: str
@@ -155,6 +159,7 @@ class Folder:
     reruns: tuple[tuple[str, str, str], ...] = ()
     facts: dict[str, dict[str, Any]] = field(default_factory=dict)
     parts: tuple[Study, ...] = ()
+    notes: tuple[str, ...] = ()
 
 
 def _first(folder: Path, pattern: str) -> Path | None:
@@ -175,18 +180,83 @@ def _plain(df: pd.DataFrame, source: str, title: str, note: str = "",
                  {source: list(range(len(shown)))}, note)
 
 
-def _read_csv(folder: Path, name: str, sources: dict[str, pd.DataFrame]) -> pd.DataFrame | None:
+def _columns(folder: Path, name: str, df: pd.DataFrame, columns: tuple[str, ...],
+             kind: str) -> pd.DataFrame:
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        from .verify import damaged
+
+        got = ", ".join(map(str, list(df.columns)[:8])) + (", ..." if df.shape[1] > 8 else "")
+        raise damaged(folder, name, f"a {kind} with columns [{got}]", f"a {kind} with the "
+                      f"columns etnav writes (missing: {', '.join(missing)})")
+    return df
+
+
+def _read_csv(folder: Path, name: str, sources: dict[str, pd.DataFrame],
+              columns: tuple[str, ...] = ()) -> pd.DataFrame | None:
+    """The CSV table ``name`` of the folder (``None`` where it has none), kept in
+    ``sources``; a file that is no CSV table with ``columns`` is a
+    :class:`~etnav.errors.ConfigError` naming it."""
     p = folder / name
     if not p.is_file():
         return None
-    sources[name] = pd.read_csv(p)
-    return sources[name]
+    try:
+        df = pd.read_csv(p)
+    except (ValueError, pd.errors.ParserError) as exc:  # EmptyDataError, UnicodeDecodeError
+        from .verify import damaged
+
+        what = "an empty file" if p.stat().st_size == 0 else f"{type(exc).__name__}: {exc}"
+        raise damaged(folder, name, what, "a CSV table with a header row, as etnav writes "
+                      "it") from None
+    sources[name] = _columns(folder, name, df, columns, "CSV table")
+    return df
 
 
-def _read_parquet(folder: Path, name: str,
-                  sources: dict[str, pd.DataFrame]) -> pd.DataFrame | None:
+def _read_parquet(folder: Path, name: str, sources: dict[str, pd.DataFrame],
+                  columns: tuple[str, ...] = ()) -> pd.DataFrame | None:
+    """The Parquet table ``name`` of the folder (``None`` where it has none), kept in
+    ``sources``; a file that is no Parquet table with ``columns`` is a
+    :class:`~etnav.errors.ConfigError` naming it."""
+    import pyarrow as pa
+
     p = folder / name
     if not p.is_file():
         return None
-    sources[name] = pd.read_parquet(p)
-    return sources[name]
+    try:
+        df = pd.read_parquet(p)
+    except (OSError, ValueError, pa.ArrowException) as exc:  # ArrowInvalid: cut or empty
+        from .verify import damaged
+
+        what = "an empty file" if p.stat().st_size == 0 else f"{type(exc).__name__}: {exc}"
+        raise damaged(folder, name, what, "a Parquet table, as etnav writes it") from None
+    sources[name] = _columns(folder, name, df, columns, "Parquet table")
+    return df
+
+
+def _read_text(folder: Path, name: str) -> str:
+    """The UTF-8 text file ``name`` of the folder; another encoding (or bytes) is a
+    :class:`~etnav.errors.ConfigError` naming it."""
+    try:
+        return (folder / name).read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        from .verify import damaged
+
+        raise damaged(folder, name, f"UnicodeDecodeError: {exc}", "a UTF-8 text file, as "
+                      "etnav writes it") from None
+
+
+def _read_json(folder: Path, name: str) -> dict[str, Any]:
+    """The JSON object in the file ``name`` of the folder; anything else (empty, cut,
+    not UTF-8, a list) is a :class:`~etnav.errors.ConfigError` naming it."""
+    from .verify import damaged
+
+    text = _read_text(folder, name)
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        what = "an empty file" if not text.strip() else f"JSONDecodeError: {exc}"
+        raise damaged(folder, name, what, "a JSON object, as etnav writes it") from None
+    if not isinstance(data, dict):
+        raise damaged(folder, name, f"a JSON {type(data).__name__}", "a JSON object, as "
+                      "etnav writes it")
+    return data

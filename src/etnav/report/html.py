@@ -163,6 +163,10 @@ def page(folder: Folder, figs: list[tuple[str, str, Any]], *, title: str | None 
         parts.append('<p class="note">The folder has no settings file.</p>')
     parts.append(f'<h3>Versions</h3><p class="note">{html.escape(folder.versions_from)}.'
                  f"</p>{_kv(folder.versions)}")
+    parts.append("<h3>Files</h3>" + "".join(
+        f'<p class="note files">{html.escape(n)}.</p>' for n in folder.notes) if folder.notes
+        else '<h3>Files</h3><p class="note files">Every file read matches the size and '
+        "SHA-256 etnav recorded when it wrote it.</p>")
     reruns = folder.reruns or (("", folder.rerun, folder.rerun_from),)
     parts.append('<h2 id="rerun">Rerun</h2>')
     for i, (label, cmd, src) in enumerate(reruns):

@@ -21,7 +21,6 @@ Kinds of folder, told apart by the files present (first match wins):
 from __future__ import annotations
 
 import dataclasses
-import json
 import shlex
 from collections import Counter
 from collections.abc import Callable
@@ -32,8 +31,19 @@ import pandas as pd
 
 from .._manifest import MANIFEST, versions
 from ..errors import ValidationError
-from ._base import Folder, Study, Table, _first, _plain, _read_csv, _read_parquet
+from ._base import (
+    Folder,
+    Study,
+    Table,
+    _first,
+    _plain,
+    _read_csv,
+    _read_json,
+    _read_parquet,
+    _read_text,
+)
 from .read_stages import LABELS, fleet_stages, robustness_studies, single
+from .verify import verify
 
 __all__ = ["KINDS", "PAPER_TABLE1", "Folder", "Study", "Table", "detect_kind",
            "detect_kinds", "detect_studies", "read_folder"]
@@ -46,6 +56,21 @@ KINDS = ("compare", "reproduce", "robustness", "robustness_stages", "robustness_
 PAPER_TABLE1 = "etnav/data/paper_table1.csv"
 
 _T1_KEYS = ["d_m", "priority", "controller"]
+
+#: The columns each table must have (what the page and its figures read), by file name
+#: or by the end of it (the fleet's and the loss x delay study's, after ``<name>``).
+COLUMNS = {"table1.csv": tuple(_T1_KEYS), "compare.csv": ("law", "trigger", "priority"),
+           "best.csv": ("d", "heading_deg", "priority", "controller", "k1", "k2", "eta"),
+           "pareto.csv": ("d", "priority", "tf", "motion_score", "pareto", "chosen"),
+           "_robots.parquet": ("robot", "T", "messages"), "_legs.parquet": ("wx", "wy"),
+           "_ticks.parquet": ("robot", "t", "x", "y"),
+           "_robustness.parquet": ("trigger", "loss", "delay", "completed", "robots",
+                                   "time_s", "messages_per_robot_s")}
+
+
+def _cols(name: str) -> tuple[str, ...]:
+    return COLUMNS.get(name) or next((v for k, v in COLUMNS.items()
+                                      if k.startswith("_") and name.endswith(k)), ())
 
 
 def detect_studies(folder: str | Path) -> tuple[tuple[str, Path | None], ...]:
@@ -129,7 +154,7 @@ def table1_side_by_side(ours: pd.DataFrame, paper: pd.DataFrame) -> Table:
 def _reproduce(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
     from ..study.table1 import paper_table1
 
-    ours = _read_csv(p, "table1.csv", sources)
+    ours = _read_csv(p, "table1.csv", sources, _cols("table1.csv"))
     assert ours is not None  # detect_kind saw it
     paper = paper_table1()
     sources[PAPER_TABLE1] = paper
@@ -141,7 +166,7 @@ def _reproduce(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
             ("pareto.csv", "Event trigger: every (alpha, gamma) pair", "Means over the "
              "headings; pareto marks the non-dominated pairs, chosen the pair picked."),
             ("tradeoff.csv", "Communication weight trade-off", "")):
-        df = _read_csv(p, name, sources)
+        df = _read_csv(p, name, sources, _cols(name))
         if df is not None:
             data[name.removesuffix(".csv")] = df
             tables.append(_plain(df, name, title, note))
@@ -156,7 +181,7 @@ def _fleet(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
     sp = _first(p, "*_summary.json")
     assert sp is not None
     name = sp.name.removesuffix("_summary.json")
-    summary = json.loads(sp.read_text(encoding="utf-8"))
+    summary = _read_json(p, sp.name)
     main = str(summary.get("trigger", "event"))
     rows = [{"quantity": k, "value": v} for k, v in summary.items()
             if isinstance(v, int | float) and not isinstance(v, bool)]
@@ -168,14 +193,14 @@ def _fleet(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
     for label in (main, "periodic") if main != "periodic" else (main,):
         for what in ("robots", "legs"):
             fn = f"{name}_{label}_{what}.parquet"
-            df = _read_parquet(p, fn, sources)
+            df = _read_parquet(p, fn, sources, _cols(fn))
             if df is not None:
                 data[f"{label}_{what}"] = df
                 if what == "robots":
                     tables.append(_plain(df, fn, f"Robots ({label} trigger)",
                                          "One row per robot: start pose (m, rad), mission "
                                          "time T (s), path length s (m), messages..."))
-    ticks = _read_parquet(p, f"{name}_{main}_ticks.parquet", {})
+    ticks = _read_parquet(p, f"{name}_{main}_ticks.parquet", {}, _cols("_ticks.parquet"))
     if ticks is not None:
         data["ticks"] = ticks
     rerun = f"etnav fleet {shlex.quote(str(summary.get('scenario', name)))} --out " \
@@ -186,7 +211,7 @@ def _fleet(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
 
 def _robustness(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[str, Any]:
     name = fp.name.removesuffix("_robustness.parquet")
-    df = _read_parquet(p, fp.name, sources)
+    df = _read_parquet(p, fp.name, sources, _cols("_robustness.parquet"))
     assert df is not None
     tables = [_plain(df, fp.name, "Every cell of the sweep", "One row per trigger, loss rate "
                      "and delay (s): completion time (s), messages per robot per second...")]
@@ -218,7 +243,7 @@ def _robustness(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[str
 
 
 def _compare(p: Path, sources: dict[str, pd.DataFrame]) -> dict[str, Any]:
-    df = _read_csv(p, "compare.csv", sources)
+    df = _read_csv(p, "compare.csv", sources, _cols("compare.csv"))
     assert df is not None
     tables = [_plain(df, "compare.csv", "Every law, trigger, priority and condition",
                      "Tuned parameters and metrics (T in s, s in m, rates per s).")]
@@ -238,14 +263,9 @@ _READERS: dict[str, Callable[..., dict[str, Any]]] = {
 
 def _manifest(p: Path, name: str | None) -> dict[str, Any] | None:
     """The JSON file ``name`` of the folder (a manifest), ``None`` where it has none."""
-    from ..errors import ConfigError
-
     if name is None or not (p / name).is_file():
         return None
-    try:
-        return dict(json.loads((p / name).read_text(encoding="utf-8")))
-    except ValueError as exc:
-        raise ConfigError(name, str(exc), "valid JSON", where=str(p)) from None
+    return _read_json(p, name)
 
 
 def _versions(parts: list[tuple[dict[str, Any], dict[str, Any] | None]]
@@ -286,10 +306,15 @@ def read_folder(folder: str | Path) -> Folder:
     ValidationError
         Not an output folder of a known kind.
     ConfigError
-        A manifest (``manifest.json``, ``<name>_robustness_stages_run.json``) is not
-        valid JSON.
+        A file of the folder is damaged: a manifest (``manifest.json``,
+        ``<name>_robustness_stages_run.json``) that is no JSON object, a table that does
+        not parse or lacks its columns, a text that is not UTF-8, or a file that matches
+        none of its records (:func:`etnav.report.verify.verify`). The message names the
+        file.
     """
     p = Path(folder).absolute()  # the page and the rerun command name it in full
+    # first: a file cut or changed after etnav wrote it is refused as such
+    notes = verify(p) if p.is_dir() else []
     found = detect_studies(p)
     count = Counter(kind for kind, _ in found)
     sources: dict[str, pd.DataFrame] = {}
@@ -328,7 +353,7 @@ def read_folder(folder: str | Path) -> Folder:
                      for k, v in got["data"].items()})
 
     def texts(names: list[str]) -> list[tuple[str, str]]:
-        return [(n, (p / n).read_text(encoding="utf-8")) for n in names if (p / n).is_file()]
+        return [(n, _read_text(p, n)) for n in names if (p / n).is_file()]
 
     got, man = parts[0]
     return Folder(kind=found[0][0], path=p, name=got["name"], sources=sources,
@@ -338,4 +363,5 @@ def read_folder(folder: str | Path) -> Folder:
                   rerun_from=studies[0].rerun_from,
                   studies=tuple((s.kind, s.label) for s in studies),
                   reruns=tuple((s.label, s.rerun, s.rerun_from) for s in studies),
-                  facts={s.id: s.facts for s in studies if s.facts}, parts=tuple(studies))
+                  facts={s.id: s.facts for s in studies if s.facts}, parts=tuple(studies),
+                  notes=tuple(notes))

@@ -132,7 +132,8 @@ def fleet_stages(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[st
     from ..study.fleet_stages_sweep import AXES, METRICS
 
     name = fp.name.removesuffix(STAGES)
-    df = _read_parquet(p, fp.name, sources)
+    df = _read_parquet(p, fp.name, sources, ("method", "reps", "seed", "observer", "loss",
+                                             "delay"))
     assert df is not None
     axes = swept(df, AXES)
     level = confidence_level(df, METRICS)
@@ -183,7 +184,7 @@ def single(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[str, Any
     (:data:`SINGLE`; a reader of :mod:`etnav.report.read`)."""
     from ..study.stages_sweep import AXES, METRICS, StageSweepSettings
 
-    df = _read_parquet(p, fp.name, sources)
+    df = _read_parquet(p, fp.name, sources, ("method", "reps", "distance"))
     assert df is not None
     axes = swept(df, AXES)
     settings = p / "settings.toml"

@@ -11,7 +11,10 @@ as one client of the router. Each robot still has its own ``cmd_vel``, ``odom``,
 ``mission`` and ``mission_state`` keys, its ready message and its ROS 2 node (one
 ``rmw_zenoh`` context with a node per robot), so the supervisor cannot tell the
 difference. A host does not log in (a login is one robot's: the access control lets a
-robot see only its own topics), so it does not run on a secured link.
+robot see only its own topics), so it does not run on a secured link. It checks what
+comes from the wire as a robot process does (:mod:`etnav.ros.guard`): a command counts
+for the robot of its key, a non-finite one is refused, a finite one clamped to that
+robot's limits, a payload that does not decode ignored; each logged once per burst.
 """
 
 from __future__ import annotations
@@ -25,9 +28,21 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import check_real
+from ..model.limits import Limits
 from ..model.unicycle import arc_step
 from . import messages as M
-from .link import Clock, Endpoint, decode_attachment, encode_attachment, session_config, topic_key
+from .burstlog import BurstLog
+from .guard import GARBAGE, admit_command, brief, key_robot, payload, read_twist
+from .link import (
+    Clock,
+    Endpoint,
+    check_run,
+    decode_attachment,
+    encode_attachment,
+    open_client,
+    topic_key,
+)
 from .netem import LinkModel
 from .robot import NODE_IDS, MissionEcho, RunControl, Uplink, robot_node
 
@@ -51,6 +66,8 @@ class HostReport:
     lost_reports: list[int] = field(default_factory=list)
     epoch: float = float("nan")
     final: list[list[float]] = field(default_factory=list)
+    #: what was refused, clamped or did not decode: each kind's count (as a robot's)
+    warnings: dict[str, int] = field(default_factory=dict)
 
     def to_json(self) -> str:
         import json
@@ -61,44 +78,61 @@ class HostReport:
 def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint, *,
              run: str = "etnav", time_scale: float = 1.0, watchdog: float = 0.5,
              lifetime: float = 600.0, wait: float = 120.0, domain_id: int = 0,
-             models: Sequence[LinkModel] | None = None, discard_stale: bool = True
-             ) -> HostReport:
+             models: Sequence[LinkModel] | None = None, discard_stale: bool = True,
+             limits: Limits | None = None) -> HostReport:
     """Run the robots ``names`` from the poses ``x0`` (N, 3) with tick ``h`` s until the
     supervisor's end message, ``lifetime`` simulated s, or no start within ``wait`` s.
     With ``models`` (one :class:`etnav.ros.netem.LinkModel` per robot) each report is
     lost or delayed as the fleet's uplink model draws it; with ``discard_stale`` a
     command older than the held one (same publisher) is ignored: as
-    :func:`etnav.ros.robot.run_robot` does for one robot."""
+    :func:`etnav.ros.robot.run_robot` does for one robot. Commands are clamped to
+    ``limits`` (scalar bounds or one per robot; its defaults without), non-finite ones
+    refused."""
     import zenoh
 
     n = len(names)
+    check_run("run", run)
+    wait = float(check_real("wait", wait, low=0.0, where="run_host"))
+    lim = limits if limits is not None else Limits()
+    u1max = np.broadcast_to(np.asarray(lim.u1max, float), (n,)).tolist()
+    u2max = np.broadcast_to(np.asarray(lim.u2max, float), (n,)).tolist()
     index = {nm: i for i, nm in enumerate(names)}
     rep = HostReport(robots=n, lost_reports=[0] * n)
+    log = BurstLog(f"robot host ({n} robots)")
     # arrival (wall s), robot, u1, u2, sequence number, publisher GID
     inbox: collections.deque[tuple[float, int, float, float, int, bytes]] = collections.deque()
-    echo = MissionEcho(names)
+    echo = MissionEcho(names, log)
 
     def on_cmd(sample: Any) -> None:
         # drained by the tick loop (no callback thread fighting it for the interpreter
         # lock); the arrival instant is the drain's, at most ``poll`` s late
         t_ns = time.time_ns()
-        i = index.get(str(sample.key_expr).split("/")[1])
+        i = index.get(key_robot(sample.key_expr))
         if i is None:
             return
-        u1, u2 = M.twist_fields(bytes(sample.payload.to_bytes()))
-        seq, gid = -1, b""
-        if sample.attachment is not None:
-            seq, t_src, gid = decode_attachment(sample.attachment)
+        raw = payload(sample)
+        try:
+            u1, u2 = read_twist(raw)
+            seq, t_src, gid = (-1, None, b"") if sample.attachment is None \
+                else decode_attachment(sample.attachment)
+        except GARBAGE as exc:
+            log.event("bad cmd_vel", f"{brief(raw)} for {names[i]} ignored "
+                      f"({type(exc).__name__}: {exc})")
+            return
+        u = admit_command(u1, u2, u1max[i], u2max[i], log)
+        if u is None:
+            return
+        if t_src is not None:
             rep.commands.append((seq, t_src, t_ns, i))
-        inbox.append((t_ns * 1e-9, i, u1, u2, seq, gid))
+        inbox.append((t_ns * 1e-9, i, u[0], u[1], seq, gid))
 
     def any_robot(topic: str, msgtype: str) -> str:
         return topic_key(f"/robot/{topic}", msgtype, domain_id).replace("/robot/", "/*/", 1)
 
     M.warm_up()
-    session = zenoh.open(session_config("client", endpoint))
+    session = open_client(endpoint)
     try:
-        ctl = RunControl(session, run)
+        ctl = RunControl(session, run, log)
         cmd_sub = session.declare_subscriber(any_robot("cmd_vel", M.TWIST),
                                              zenoh.handlers.FifoChannel(1 << 16))
         poll = 5e-4
@@ -108,7 +142,8 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
                 on_cmd(smp)
 
         subs: list[Any] = [cmd_sub, *ctl.subs, session.declare_subscriber(
-            any_robot("mission", M.MISSION), lambda s: echo.receive(bytes(s.payload.to_bytes())))]
+            any_robot("mission", M.MISSION),
+            lambda s: echo.receive(payload(s), key_robot(s.key_expr)))]
         pubs = [session.declare_publisher(topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id))
                 for nm in names]
         state_pubs = [session.declare_publisher(topic_key(f"/{nm}/mission_state", M.MISSION,
@@ -119,6 +154,7 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
         epoch = ctl.wait_start(session, names, wait, 0.5)
         if epoch is None:
             rep.ended_by = "no start"
+            rep.warnings = dict(log.counts)
             return rep
         clock = Clock(epoch, time_scale)
         rep.epoch = clock.epoch
@@ -188,6 +224,8 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
         rep.final = X.tolist()
         for s in subs:
             s.undeclare()
+        log.flush()
+        rep.warnings = dict(log.counts)
         for tok in tokens:
             tok.undeclare()
         return rep

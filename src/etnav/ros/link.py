@@ -12,6 +12,7 @@ ready, end) live under ``@etnav/<run>/`` (a verbatim chunk: no ROS 2 wildcard ma
 from __future__ import annotations
 
 import json
+import re
 import socket
 import struct
 import time
@@ -20,12 +21,13 @@ from dataclasses import dataclass
 from typing import Any
 
 from .._validate import check_real
-from ..errors import ValidationError
+from ..errors import EtnavError, ValidationError
 from . import messages as M
 from .security import Security, secure
 
-__all__ = ["Clock", "Endpoint", "control_key", "dds_type_name", "decode_attachment",
-           "encode_attachment", "free_port", "session_config", "topic_key"]
+__all__ = ["Clock", "Endpoint", "RouterUnreachable", "check_run", "control_key",
+           "dds_type_name", "decode_attachment", "encode_attachment", "free_port",
+           "open_client", "session_config", "topic_key"]
 
 
 def dds_type_name(msgtype: str) -> str:
@@ -45,6 +47,19 @@ def topic_key(topic: str, msgtype: str, domain_id: int = 0) -> str:
     if not topic.startswith("/") or topic.endswith("/") or "//" in topic:
         raise ValidationError("topic", topic, "a fully qualified ROS 2 name such as /robot_0/odom")
     return f"{domain_id}/{topic[1:]}/{dds_type_name(msgtype)}/{M.type_hash(msgtype)}"
+
+
+_RUN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+
+
+def check_run(field: str, run: Any) -> str:
+    """A run id, checked: one key chunk of letters, digits, ``_``, ``.`` and ``-``
+    (starting with a letter or digit, at most 64 characters), so that it is one level of
+    the control keys (no ``/``, no Zenoh wildcard)."""
+    if not isinstance(run, str) or _RUN.fullmatch(run) is None:
+        raise ValidationError(field, run, "a run id of 1 to 64 letters, digits, '_', '.' "
+                              "or '-', starting with a letter or digit (no '/')")
+    return run
 
 
 def control_key(run: str, *parts: str) -> str:
@@ -127,6 +142,32 @@ def session_config(mode: str, endpoint: Endpoint, security: Security | None = No
             raise ValidationError("endpoint", endpoint.locator, "a tls endpoint with security")
         secure(c, mode, security, user, robots)
     return c
+
+
+class RouterUnreachable(EtnavError):
+    """A client session found no Zenoh router at its endpoint (or, secured, the router
+    refused its login)."""
+
+
+def open_client(endpoint: Endpoint, security: Security | None = None,
+                user: str | None = None) -> Any:
+    """A client session connected to the router at ``endpoint``
+    (:func:`session_config`); :class:`RouterUnreachable` naming the endpoint and how to
+    start a router when none answers there."""
+    import zenoh
+
+    config = session_config("client", endpoint, security, user)
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError:
+        login = f" (or it refused the login of {user!r} with {security.folder})" \
+            if security is not None and user is not None else ""
+        how = f"zenohd -l {endpoint.locator}" + (" with the TLS and login settings of "
+                                                 "docs/ros.md" if endpoint.tls else "")
+        raise RouterUnreachable(
+            f"no Zenoh router answers at {endpoint.locator}{login}; start one there first "
+            f"({how}), or run the whole fleet with etnav live, which starts its own "
+            "router") from None
 
 
 @dataclass(frozen=True)

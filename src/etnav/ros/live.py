@@ -53,8 +53,11 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
     from ..fleet.scenario import load_scenario
     from .scenario import check_live_scenario
 
+    from .._validate import check_real
+
     # refused here, before any process starts (each would refuse it on its own)
     check_live_scenario(load_scenario(scenario), "live")
+    timeout = float(check_real("timeout", timeout, low=0.0))
     ep = Endpoint(port if port is not None else free_port(), tls=security is not None)
     run = uuid.uuid4().hex[:12]
     names = [f"robot_{i}" for i in range(n_robots)]

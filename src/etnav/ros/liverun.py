@@ -73,6 +73,8 @@ class LiveRun:
                      "stop_commands": int(self.stops.sum()),
                      "network_model": bool(self.extra.get("emulated")),
                      "reports_received": self.extra.get("reports"),
+                     # ignored: naming another robot than their key's, or no Odometry
+                     "refused_reports": self.extra.get("refused_reports"),
                      "lost_robots": [nm for nm, s in zip(self.names, self.status, strict=True)
                                      if s == "lost"],
                      # reports not there half a tick after their tick (late, not lost:

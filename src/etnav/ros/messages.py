@@ -30,6 +30,8 @@ __all__ = [
     "odometry_bytes",
     "odometry_fields",
     "pose_stamped",
+    "quaternion_yaw",
+    "quaternion_yaws",
     "serialize",
     "twist",
     "twist_bytes",
@@ -233,7 +235,24 @@ def odometry_fields(raw: bytes) -> tuple[float, float, float, float, float, floa
     o += -o % 8
     px, py, _, _, _, qz, qw = struct.unpack_from("<7d", d, o)
     u1, _, _, _, _, u2 = struct.unpack_from("<6d", d, o + 43 * 8)
-    return (sec + nsec * 1e-9, px, py, 2.0 * math.atan2(qz, qw), u1, u2, child)
+    return (sec + nsec * 1e-9, px, py, quaternion_yaw(qz, qw), u1, u2, child)
+
+
+def quaternion_yaw(qz: float, qw: float) -> float:
+    """The yaw ``2 atan2(qz, qw)`` (rad) of a rotation about z, ``q = (0, 0, qz, qw)``,
+    with the C library's ``atan2`` (:mod:`math`, as the compiled engines)."""
+    return 2.0 * math.atan2(qz, qw)
+
+
+def quaternion_yaws(qz: Any, qw: Any) -> Any:
+    """:func:`quaternion_yaw` of arrays (N,), element by element: the same bits as the
+    scalar on every CPU (NumPy's ``arctan2`` runs a SIMD kernel chosen by the CPU, whose
+    last bit is not the C library's on AVX-512 machines), at about 0.1 us a report."""
+    import numpy as np
+
+    z = np.asarray(qz, dtype=np.float64).ravel().tolist()
+    w = np.asarray(qw, dtype=np.float64).ravel().tolist()
+    return np.fromiter(map(quaternion_yaw, z, w), np.float64, len(z))
 
 
 def serialize(msg: Any) -> bytes:

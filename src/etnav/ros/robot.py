@@ -15,12 +15,17 @@ state, end time) is echoed on ``/<name>/mission_state`` with the run's clock epo
 every simulated second and at once when it changes, with or without a supervisor
 running. A restarted supervisor resumes every mission from these reports
 (:func:`etnav.ros.supervisor.run_supervisor`).
+
+What comes from the wire is checked (:mod:`etnav.ros.guard`): a non-finite command is
+refused (the held one stays), a finite one is clamped to the robot's limits, and a
+payload on ``cmd_vel``, ``mission`` or the start key that does not decode is ignored;
+each logged once per burst (:class:`etnav.ros.burstlog.BurstLog`), counted in the
+report's ``warnings``.
 """
 
 from __future__ import annotations
 
 import collections
-import json
 import os
 import threading
 import time
@@ -30,16 +35,21 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import check_real
+from ..model.limits import Limits
 from ..model.unicycle import arc_step
 from . import messages as M
+from .burstlog import BurstLog
 from .graph import declare_node
+from .guard import GARBAGE, admit_command, brief, payload, read_mission, read_start, read_twist
 from .link import (
     Clock,
     Endpoint,
+    check_run,
     control_key,
     decode_attachment,
     encode_attachment,
-    session_config,
+    open_client,
     topic_key,
 )
 from .netem import DelayLine, LinkModel
@@ -63,6 +73,9 @@ class RobotReport:
     #: commands ignored as older than the held one; reports the network model lost
     stale: int = 0
     lost_reports: int = 0
+    #: what was refused, clamped or did not decode: each kind's count
+    #: (:class:`etnav.ros.burstlog.BurstLog`'s, e.g. ``"refused cmd_vel"``)
+    warnings: dict[str, int] = field(default_factory=dict)
 
 
 #: The topics of a robot's node (:func:`robot_node`): its publishers, its subscriptions.
@@ -87,16 +100,24 @@ NODE_IDS = 1 + len(ROBOT_PUBLISHES) + len(ROBOT_SUBSCRIBES)
 class RunControl:
     """A run's control plane on ``session``, as a robot process or host sees it: the
     start message (the clock's epoch), the end message, and the ready messages sent
-    until the start."""
+    until the start. A start message that does not decode is ignored (logged on
+    ``log``)."""
 
-    def __init__(self, session: Any, run: str) -> None:
+    def __init__(self, session: Any, run: str, log: BurstLog | None = None) -> None:
         self.run = run
         self.ended = threading.Event()
         self._start: list[float] = []
+        self.log = log if log is not None else BurstLog(run)
 
         def on_start(sample: Any) -> None:
-            if not self._start:
-                self._start.append(float(json.loads(bytes(sample.payload.to_bytes()))["epoch"]))
+            if self._start:
+                return
+            raw = payload(sample)
+            try:
+                self._start.append(read_start(raw))
+            except GARBAGE as exc:
+                self.log.event("bad start", f"{brief(raw)} ignored ({type(exc).__name__}: "
+                               f"{exc})")
 
         self.subs = [session.declare_subscriber(control_key(run, "start"), on_start),
                      session.declare_subscriber(control_key(run, "end"),
@@ -122,21 +143,32 @@ class MissionEcho:
     messages received: leg, state, end time) and their echo on ``/<name>/mission_state``.
 
     :meth:`receive` may run in Zenoh's threads: a robot's state is replaced whole, then
-    flagged, so that :meth:`tick` (the tick loop) reads the newest one."""
+    flagged, so that :meth:`tick` (the tick loop) reads the newest one. A message that
+    does not decode, or names another robot than its key's, is ignored (logged on
+    ``log``)."""
 
-    def __init__(self, names: Sequence[str]) -> None:
+    def __init__(self, names: Sequence[str], log: BurstLog | None = None) -> None:
         self.names = list(names)
+        self.log = log if log is not None else BurstLog("mission echo")
         self.index = {nm: i for i, nm in enumerate(self.names)}
         self._state: list[dict[str, str]] = [{"leg": "0", "state": "running", "t_end": "nan"}
                                              for _ in self.names]
         self._changed = [False] * len(self.names)
         self._raw: list[bytes | None] = [None] * len(self.names)  # serialised echo
 
-    def receive(self, raw: bytes) -> None:
-        """Merge a serialised ``/<robot>/mission`` message into that robot's state."""
-        robot, vals = M.mission_values(raw)
+    def receive(self, raw: bytes, key: str | None = None) -> None:
+        """Merge a serialised ``/<robot>/mission`` message into that robot's state (with
+        ``key``, the robot the message's key names: it must be the payload's)."""
+        try:
+            robot, vals = read_mission(raw)
+        except GARBAGE as exc:
+            self.log.event("bad mission", f"{brief(raw)} ignored ({type(exc).__name__}: "
+                           f"{exc})")
+            return
         i = self.index.get(robot)
-        if i is None:
+        if i is None or (key is not None and key != robot):
+            self.log.event("refused mission", f"a mission message naming {robot!r} on "
+                           f"{key!r}'s key ignored")
             return
         new = dict(self._state[i])
         new.update((k, vals[k]) for k in ("leg", "state", "t_end") if k in vals)
@@ -190,40 +222,53 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
               time_scale: float = 1.0, watchdog: float = 0.5, lifetime: float = 600.0,
               wait: float = 60.0, domain_id: int = 0,
               security: Security | None = None, model: LinkModel | None = None,
-              discard_stale: bool = True) -> RobotReport:
+              discard_stale: bool = True, limits: Limits | None = None) -> RobotReport:
     """Run robot ``name`` from pose ``x0`` (m, m, rad) with tick ``h`` s until the
     supervisor ends the run or ``lifetime`` simulated seconds pass (or no start comes
     within ``wait`` wall-clock seconds). With ``security`` it logs in as ``name``. With
     ``model`` (:class:`etnav.ros.netem.LinkModel` of this robot) each report is lost or
     delayed as the fleet's uplink model draws it. With ``discard_stale`` a command older
-    (sequence number, same publisher) than the one held is ignored, as in the fleet."""
-    import zenoh
-
+    (sequence number, same publisher) than the one held is ignored, as in the fleet.
+    A command is clamped to ``limits`` (:class:`etnav.model.limits.Limits`, scalar
+    bounds; its defaults without), a non-finite one refused (:mod:`etnav.ros.guard`)."""
+    check_run("run", run)
+    wait = float(check_real("wait", wait, low=0.0, where="run_robot"))
+    lim = limits if limits is not None else Limits()
+    u1max = float(check_real("limits.u1max", lim.u1max, low=0.0, where="run_robot"))
+    u2max = float(check_real("limits.u2max", lim.u2max, low=0.0, where="run_robot"))
     rep = RobotReport(name=name)
+    log = BurstLog(name)
     # arrival (wall s), u1, u2, sequence number, publisher GID
     inbox: collections.deque[tuple[float, float, float, int, bytes]] = collections.deque()
 
     def on_cmd(sample: Any) -> None:
         # the arrival instant is taken here, in Zenoh's thread, before anything else
         t_ns = time.time_ns()
-        t_wall = t_ns * 1e-9
-        u1, u2 = M.twist_fields(bytes(sample.payload.to_bytes()))
-        seq, gid = -1, b""
-        if sample.attachment is not None:
-            seq, t_src, gid = decode_attachment(sample.attachment)
+        raw = payload(sample)
+        try:
+            u1, u2 = read_twist(raw)
+            seq, t_src, gid = (-1, None, b"") if sample.attachment is None \
+                else decode_attachment(sample.attachment)
+        except GARBAGE as exc:
+            log.event("bad cmd_vel", f"{brief(raw)} ignored ({type(exc).__name__}: {exc})")
+            return
+        u = admit_command(u1, u2, u1max, u2max, log)
+        if u is None:
+            return
+        if t_src is not None:
             rep.latency_ms.append((t_ns - t_src) * 1e-6)
-        inbox.append((t_wall, u1, u2, seq, gid))
+        inbox.append((t_ns * 1e-9, u[0], u[1], seq, gid))
 
-    echo = MissionEcho([name])
+    echo = MissionEcho([name], log)
 
     M.warm_up()
-    session = zenoh.open(session_config("client", endpoint, security, name))
+    session = open_client(endpoint, security, name)
     try:
-        ctl = RunControl(session, run)
+        ctl = RunControl(session, run, log)
         subs = [session.declare_subscriber(topic_key(f"/{name}/cmd_vel", M.TWIST, domain_id),
                                            on_cmd),
                 session.declare_subscriber(topic_key(f"/{name}/mission", M.MISSION, domain_id),
-                                           lambda s: echo.receive(bytes(s.payload.to_bytes())))]
+                                           lambda s: echo.receive(payload(s), name))]
         odom_pub = session.declare_publisher(topic_key(f"/{name}/odom", M.ODOMETRY, domain_id))
         state_pub = session.declare_publisher(topic_key(f"/{name}/mission_state", M.MISSION,
                                                         domain_id))
@@ -232,6 +277,7 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         epoch = ctl.wait_start(session, [name], wait, 0.1)
         if epoch is None:
             rep.ended_by = "no start"
+            rep.warnings = dict(log.counts)
             return rep
         clock = Clock(epoch, time_scale)
         X = np.asarray(x0, dtype=np.float64).copy()
@@ -278,6 +324,8 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         rep.final = [float(v) for v in X]
         for s in [*subs, *ctl.subs]:
             s.undeclare()
+        log.flush()
+        rep.warnings = dict(log.counts)
         for tok in tokens:
             tok.undeclare()
         return rep

@@ -18,9 +18,11 @@ from ..fleet.scenario import Scenario
 from ..laws import Efimov
 from ..laws.base import Law
 from ..laws.resolve import resolve_law
+from ..model.limits import Limits
 from ..simulate import default_t_max
 
-__all__ = ["check_live_scenario", "robot_lifetimes", "robot_names", "scenario_law"]
+__all__ = ["check_live_scenario", "robot_lifetimes", "robot_limits", "robot_names",
+           "scenario_law"]
 
 
 def robot_names(sc: Scenario) -> list[str]:
@@ -61,3 +63,13 @@ def robot_lifetimes(sc: Scenario) -> np.ndarray:
         u1 = np.broadcast_to(np.asarray(sc.limits.u1max, float), (sc.n_robots,))
         life = np.asarray(default_t_max(lengths, u1), float)
     return 1.5 * np.asarray(life, float) + 5.0
+
+
+def robot_limits(sc: Scenario, robots: list[int]) -> Limits:
+    """The velocity bounds of the scenario's robots ``robots`` (indices), the ones a live
+    robot clamps its commands to: scalars for one robot, one per robot for several."""
+    u1 = np.broadcast_to(np.asarray(sc.limits.u1max, float), (sc.n_robots,))[robots]
+    u2 = np.broadcast_to(np.asarray(sc.limits.u2max, float), (sc.n_robots,))[robots]
+    if len(robots) == 1:
+        return Limits(float(u1[0]), float(u2[0]))
+    return Limits(u1, u2)

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import check_real
 from ..errors import ValidationError
 from ..fleet.missions import pack_missions
 from ..fleet.scenario import Scenario
@@ -36,13 +37,15 @@ from ..simulate import default_t_max
 from ..triggers import EventTriggered, Periodic
 from . import messages as M
 from .bag import RobotTrack
+from .burstlog import BurstLog
 from .graph import declare_node
-from .link import Clock, Endpoint, control_key, encode_attachment, session_config, topic_key
+from .guard import GARBAGE, brief, key_robot, payload, read_mission
+from .link import Clock, Endpoint, check_run, control_key, encode_attachment, open_client, topic_key
 from .liverun import LiveRun
 from .netem import DelayLine, LinkModel, Reports
 from .scenario import check_live_scenario, robot_names, scenario_law
 from .security import SUPERVISOR, Security
-from .ticks import Decisions, ReportBook, decode_reports
+from .ticks import Decisions, ReportBook, keyed_reports
 
 __all__ = ["SUPERVISOR_NODE", "LiveRun", "robot_names", "run_supervisor", "scenario_law"]
 
@@ -64,9 +67,16 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     cut off). With ``emulate`` the scenario's network model (``sc.network``, draws of
     ``sc.seed``; :mod:`etnav.ros.netem`) acts on the link: commands are lost, delayed and
     duplicated as in the simulated fleet, a report counts from its modelled arrival on,
-    and lost commands are repaired as the fleet does (the robots must emulate too)."""
+    and lost commands are repaired as the fleet does (the robots must emulate too).
+
+    A report or mission echo counts only for the robot whose key it came on: one naming
+    another robot, or one that does not decode, is ignored and logged once per burst
+    (``live.refused_reports`` in the summary)."""
     import zenoh
 
+    check_run("run", run)
+    wait = float(check_real("wait", wait, low=0.0, where="run_supervisor"))
+    lost_after = float(check_real("lost_after", lost_after, low=0.0, where="run_supervisor"))
     check_live_scenario(sc, "supervise")
     trig = sc.trigger
     if not isinstance(trig, (EventTriggered, Periodic)):
@@ -97,16 +107,32 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
 
     lock = threading.Condition()
     book = ReportBook(n)
+    refused = [0]  # reports ignored: naming another robot than their key's, or garbage
     ready: set[str] = set()
     states: dict[int, dict[str, str]] = {}  # the robots' mission_state echoes
     clock_box: list[Clock] = []
     index = {nm: i for i, nm in enumerate(names)}
+    log = BurstLog("supervisor")
+    echo_keys = ("leg", "state", "t_end", "epoch")
 
     def on_state(sample: Any) -> None:
-        robot, vals = M.mission_values(bytes(sample.payload.to_bytes()))
-        i = index.get(robot)
-        if i is not None:
-            states[i] = vals
+        raw = payload(sample)
+        i = index.get(key_robot(sample.key_expr))
+        try:
+            robot, vals = read_mission(raw)
+            if not all(k in vals for k in echo_keys):
+                raise KeyError("leg, state, t_end and epoch")
+        except GARBAGE as exc:
+            log.event("bad mission_state", f"{brief(raw)} on {sample.key_expr} ignored "
+                      f"({type(exc).__name__}: {exc})")
+            return
+        if i is None or robot != names[i]:
+            whose = f"{names[i]!r}'s key" if i is not None else \
+                f"{sample.key_expr} (no robot of this scenario)"
+            log.event("refused mission_state", f"an echo naming {robot!r} on {whose} "
+                      "ignored (a report counts only for the robot of its key)")
+            return
+        states[i] = vals
 
     def on_ready(sample: Any) -> None:
         with lock:
@@ -114,7 +140,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             lock.notify_all()
 
     M.warm_up()
-    session = zenoh.open(session_config("client", endpoint, security, SUPERVISOR))
+    session = open_client(endpoint, security, SUPERVISOR)
     try:
         # secured: one subscriber per robot on its exact key (a wildcard one would not
         # pass the access control: a robot may see only its own topics); else one
@@ -145,13 +171,23 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             """Book the reports that came; their number. The payloads only, per sample;
             decoded together (etnav.ros.ticks)."""
             raws = []
+            keys = []  # the robot each report's key names (a report counts for it only)
             for sub in odom_subs:
                 while (smp := sub.try_recv()) is not None:
                     raws.append(smp.payload.to_bytes())
+                    keys.append(index.get(key_robot(smp.key_expr), -1))
             if not raws:
                 return 0
             tw = time.time()  # (the arrival instant: this drain's)
-            idx, t, X, V = decode_reports(raws, n)
+            (idx, t, X, V), foreign, bad = keyed_reports(raws, np.asarray(keys, np.int64), n)
+            if foreign:
+                log.event("refused odom", f"{foreign} report(s) naming another robot than "
+                          "the one of their key ignored (a report counts only for the "
+                          "robot of its key)")
+            if bad:
+                log.event("bad odom", f"{bad} report(s) that are no etnav Odometry of "
+                          "this scenario's robots ignored")
+            refused[0] += foreign + bad
             book.add(idx, t, X, V)
             if clock_box:
                 c = clock_box[0]
@@ -329,6 +365,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         session.put(control_key(run, "end"), b"1")
         time.sleep(0.2)  # the end message and the last reports on their way
         drain()
+        log.flush()
         for sb in subs:
             sb.undeclare()
         for tok in tokens:
@@ -352,7 +389,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                    "repairs": int(dec.repairs.sum()), "lost_commands": int(lost_dn.sum())
                    if models is not None else None, "emulated": models is not None,
                    "sent_log": [(q0 + j, t) for q0, m, t in sent_log for j in range(m)],
-                   "reports": book.count,
+                   "reports": book.count, "refused_reports": refused[0],
                    "cpu_s": cpu[0], "loop_cpu_s": cpu[1], "ticks": cpu[2],
                    "resumed_legs": [int(resumed[i]["leg"]) if i in resumed else None
                                     for i in range(n)] if resumed else None})

@@ -18,8 +18,9 @@ from typing import Any
 import numpy as np
 
 from ..laws.base import Law
+from .messages import quaternion_yaws
 
-__all__ = ["Decisions", "ReportBook", "decode_reports"]
+__all__ = ["Decisions", "ReportBook", "decode_reports", "decode_rows", "keyed_reports"]
 
 _PREFIX = b"robot_"
 _SUFFIX = b"/base_link\x00"
@@ -67,18 +68,17 @@ def _group(raws: Sequence[bytes], rows: list[int], n: int
     nsec = np.ascontiguousarray(buf[:, 8:12]).view(_U4)[:, 0].astype(np.float64)
     f = np.ascontiguousarray(buf[:, po:po + 49 * 8]).view(_F8)
     t = sec + nsec * 1e-9
-    X = np.column_stack([f[:, 0], f[:, 1], 2.0 * np.arctan2(f[:, 5], f[:, 6])])
+    # the yaw with odometry_fields' scalar atan2 (not NumPy's SIMD kernel): the same bits
+    X = np.column_stack([f[:, 0], f[:, 1], quaternion_yaws(f[:, 5], f[:, 6])])
     V = np.column_stack([f[:, 43], f[:, 48]])
     return ok, idx, t, X, V
 
 
-def decode_reports(raws: Sequence[bytes], n: int
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The serialised ``Odometry`` reports ``raws`` of robots ``robot_0 .. robot_<n-1>``
-    (named by their child frame id ``robot_<i>/base_link``), decoded together: robot
-    index ``(m,)``, stamp ``t`` (s, ``(m,)``), pose ``X`` ``(m, 3)`` and twist ``V``
-    ``(m, 2)``, the fields of :func:`etnav.ros.messages.odometry_fields`, in the order of
-    ``raws``; a report of another robot, or not an etnav ``Odometry``, is left out."""
+def decode_rows(raws: Sequence[bytes], n: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`decode_reports` with each decoded report's position in ``raws`` first:
+    ``(pos, idx, t, X, V)``, ``pos`` ascending (the rows left out are those not in
+    ``pos``)."""
     # one layout per group: the length and the bytes from the frame id's length to the
     # child frame id's (for the frame "odom"; other layouts decode as their own group, or
     # are left out where a row does not match its group's first)
@@ -92,10 +92,34 @@ def decode_reports(raws: Sequence[bytes], n: int
             ok = g[0]
             parts.append((np.asarray(rows)[ok], *(v[ok] for v in g[1:])))
     if not parts:
-        return (np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 2)))
+        return (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 3)),
+                np.zeros((0, 2)))
     pos, idx, t, X, V = (np.concatenate(v) for v in zip(*parts, strict=True))
     o = np.argsort(pos, kind="stable")
-    return idx[o], t[o], X[o], V[o]
+    return pos[o], idx[o], t[o], X[o], V[o]
+
+
+def decode_reports(raws: Sequence[bytes], n: int
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The serialised ``Odometry`` reports ``raws`` of robots ``robot_0 .. robot_<n-1>``
+    (named by their child frame id ``robot_<i>/base_link``), decoded together: robot
+    index ``(m,)``, stamp ``t`` (s, ``(m,)``), pose ``X`` ``(m, 3)`` and twist ``V``
+    ``(m, 2)``, the fields of :func:`etnav.ros.messages.odometry_fields`, in the order of
+    ``raws``; a report of another robot, or not an etnav ``Odometry``, is left out."""
+    return decode_rows(raws, n)[1:]
+
+
+def keyed_reports(raws: Sequence[bytes], keys: np.ndarray, n: int
+                  ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], int, int]:
+    """:func:`decode_reports` of reports that arrived on the keys of robots ``keys``
+    (``(len(raws),)``, the index the key expression names, -1 for none): a report
+    counts only for the robot of its key, so one whose child frame id names another
+    robot is left out (a robot speaking for another). Returns the decoded reports and
+    the numbers left out for naming another robot and for not decoding."""
+    pos, idx, t, X, V = decode_rows(raws, n)
+    own = idx == np.asarray(keys, np.int64)[pos]
+    return ((idx[own], t[own], X[own], V[own]), int(pos.size - own.sum()),
+            len(raws) - int(pos.size))
 
 
 class ReportBook:

@@ -30,11 +30,11 @@ import numpy as np
 import pandas as pd
 
 from .._atomic import atomic_path, atomic_write_text
+from .._folder import folder_lock, out_path
 from ..errors import ConfigError, ValidationError
 from . import compare_tables as ct
 from .compare_run import ComparePlan, path_conditions, plan_compare
 from .compare_settings import CompareSettings
-from .reproduce import _folder_lock
 from .store import check_executor, compute_chunks
 
 __all__ = ["OUTPUTS", "CompareReport", "compare"]
@@ -96,7 +96,7 @@ def compare(
     if o.exists() and not o.is_dir():
         raise ValidationError("out", str(o), "a folder (this is a file)")
     o.mkdir(parents=True, exist_ok=True)
-    with _folder_lock(o):
+    with folder_lock(o, "compare"):
         saved = o / "settings.toml"
         folder_s: CompareSettings | None = None
         if saved.exists():
@@ -160,7 +160,7 @@ def _run(o: Path, plan: ComparePlan, t0: float, *, scheduler: str | None,
 
     @contextlib.contextmanager
     def put(name: str) -> Iterator[Path]:
-        files[name] = o / name
+        files[name] = out_path(o, name)
         with atomic_path(files[name]) as tmp:
             yield tmp
 

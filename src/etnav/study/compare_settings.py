@@ -8,7 +8,8 @@ Cartesian product; one value = a fixed parameter). Values are numbers or strings
 (``tie = ["hold"]``); a table (``inner = {kind = "event", alpha = 1.0}``) builds a
 registered trigger with those fixed parameters (a wrapper's inner trigger). The law
 ``efimov`` is gridded as Section V does it, by ``k1``, ``k2_ratio``, ``eta_ratio``
-(:meth:`etnav.Gains.from_ratios`): :data:`DERIVED`.
+(:meth:`etnav.Gains.from_ratios`): :data:`DERIVED`; a table that leaves one of them out
+takes its default grid (:data:`DERIVED_GRID`), and a grid of ``k2`` or ``eta`` is refused.
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ from ..laws.gains import Gains
 from ..model.limits import Limits
 from .settings import DEFAULT_DISTANCES, DEFAULT_HEADINGS, Priority, _grid, _priority
 
-__all__ = ["COMPARE_FORMAT", "DEFAULT_LAWS", "DEFAULT_TRIGGERS", "DERIVED", "CompareSettings",
-           "Method"]
+__all__ = ["COMPARE_FORMAT", "DEFAULT_LAWS", "DEFAULT_TRIGGERS", "DERIVED", "DERIVED_GRID",
+           "CompareSettings", "Method"]
 
 #: Version of the compare chunk layout (part of the key).
 COMPARE_FORMAT = 1
@@ -52,6 +53,14 @@ def _efimov(p: dict[str, Any], limits: Limits) -> dict[str, Any]:
 DERIVED: dict[str, tuple[tuple[str, ...], Any]] = {
     "efimov": (("k1", "k2_ratio", "eta_ratio"), _efimov),
 }
+#: The default grid of each derived name (docs/compare.md): a method of that kind that
+#: leaves one out takes it from here, as a settings file's missing key takes its default.
+DERIVED_GRID: dict[str, dict[str, tuple[float, ...]]] = {
+    "efimov": {"k1": (1.0, 2.0, 3.0, 5.0, 8.0, 12.0), "k2_ratio": (1.0, 1.5, 2.5),
+               "eta_ratio": (1.0, 1.5)},
+}
+#: The law parameters a derived grid sets (a grid of them too would be overwritten).
+_DERIVED_SETS = {"efimov": ("k2", "eta")}
 
 
 @dataclass(frozen=True)
@@ -85,6 +94,8 @@ class Method:
         for param, values in (self.grid.items() if isinstance(self.grid, Mapping)
                               else self.grid):
             out.append((param, _values(f"{self.name}.{param}", values, w)))
+        if self.kind in DERIVED:
+            out = _derived_grid(self.name, self.kind, out, w)
         object.__setattr__(self, "grid", tuple(out))
 
     @property
@@ -101,6 +112,25 @@ class Method:
         for p, vals in self.grid:
             d[p] = [dict(v) if isinstance(v, tuple) else v for v in vals]
         return d
+
+
+def _derived_grid(name: str, kind: str, grid: list[tuple[str, tuple[Value, ...]]], where: str
+                  ) -> list[tuple[str, tuple[Value, ...]]]:
+    """A derived kind's grid with every derived name: a missing one takes its default
+    grid (:data:`DERIVED_GRID`), in :data:`DERIVED`'s order before the other
+    parameters; a grid that names them all keeps its own order."""
+    given = dict(grid)
+    for param in _DERIVED_SETS.get(kind, ()):
+        if param in given:
+            raise ValidationError(f"{name}.{param}", list(given[param]),
+                                  f"no {param} grid for kind {kind!r}: it is gridded by "
+                                  f"{', '.join(DERIVED[kind][0])} (Gains.from_ratios)",
+                                  where=where)
+    names = DERIVED[kind][0]
+    if all(n in given for n in names):
+        return grid
+    head = [(n, given[n] if n in given else DERIVED_GRID[kind][n]) for n in names]
+    return head + [(p, v) for p, v in grid if p not in names]
 
 
 def _values(field: str, values: Any, where: str) -> tuple[Value, ...]:
@@ -155,8 +185,7 @@ def _default_methods(kind: str, table: dict[str, dict[str, Any]]) -> tuple[Metho
 
 #: Default law grids, keyed by name (a law that is not registered is skipped with a note).
 DEFAULT_LAWS = _default_methods("laws", {
-    "efimov": {"k1": [1.0, 2.0, 3.0, 5.0, 8.0, 12.0], "k2_ratio": [1.0, 1.5, 2.5],
-               "eta_ratio": [1.0, 1.5]},
+    "efimov": {k: list(v) for k, v in DERIVED_GRID["efimov"].items()},
     "aicardi": {"ke": [0.25, 0.5, 1.0, 2.0, 4.0], "ka": [1.0, 2.0, 4.0, 8.0]},
     "move-to-point": {"kv": [0.25, 0.5, 1.0, 2.0, 4.0], "kh": [1.0, 2.0, 4.0, 8.0]},
     "turn-then-go": {"e_go": [0.1, 0.25, 0.5, 1.0], "kh": [1.0, 2.0, 4.0, 8.0]},
@@ -302,7 +331,8 @@ class CompareSettings:
             if not isinstance(table, Mapping):
                 raise ConfigError(f"[{tname}]", table, "a table", where=where)
             if tname == "priorities":
-                kw["priorities"] = tuple(_priority(n, t, where) for n, t in table.items())
+                kw["priorities"] = tuple(_priority(n, t, where, (SPEED_C, DISTANCE_C))
+                                         for n, t in table.items())
             elif tname in ("laws", "triggers"):
                 kw[tname] = _methods(tname, table, where)
             else:

@@ -28,8 +28,8 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import check_choice, check_real
+from ..engine import fleet_schedule as _fs
 from ..errors import ValidationError
-from ..laws import efimov_math as control
 from ..laws.gains import Gains
 from ..laws.schedule import GainSchedule, resolve_schedule
 from ..model.limits import Limits
@@ -37,7 +37,8 @@ from ..simulate import Status, simulate
 from ..triggers.base import Trigger
 from ..triggers.event import EventTriggered
 
-__all__ = ["NOT_RUN", "MissionResult", "random_missions", "resolve_schedule", "run_missions"]
+__all__ = ["NOT_RUN", "MissionResult", "leg_start", "random_missions", "resolve_schedule",
+           "run_missions"]
 
 F = NDArray[np.float64]
 
@@ -236,8 +237,7 @@ def run_missions(
         lim = _take(limits, active)
         trig = _take(trigger, active)
         if sched is not None:
-            d = np.hypot(rel[:, 0], rel[:, 1])
-            e = control.heading_error(rel)
+            d, e = leg_start(rel)
             g = sched.gains(d, e, limits=lim)  # projected inside (7)-(8) for the robot's
             if tune_trig:
                 trig = sched.trigger(d, e, base=trig)
@@ -261,6 +261,23 @@ def run_missions(
         active = active[r.status == int(Status.CONVERGED)]
     return MissionResult(status=status, T=T, s=s, updates=updates, start=start, final=final,
                          leg_gains=leg_gains)
+
+
+def leg_start(rel: ArrayLike) -> tuple[F, F]:
+    """Distance (m) and heading error ``e`` (rad, in ``[-pi, pi)``) of poses ``rel``
+    ``(N, 3)`` in the frame of their waypoints: where a leg's scheduled gains are looked
+    up.
+
+    Computed by the engines' compiled formulas (:func:`etnav.engine.fleet_schedule.leg_starts`:
+    ``hypot(x, y)``, ``wrap(theta - atan2(-y, -x))``), not by NumPy's ``arctan2``, whose
+    SIMD kernel gives other last bits on other CPUs: a fleet's first leg then looks its
+    gains up at the same bits as :func:`run_missions` on every machine.
+    """
+    X = np.ascontiguousarray(rel, dtype=np.float64).reshape(-1, 3)
+    d = np.empty(X.shape[0])
+    e = np.empty(X.shape[0])
+    _fs.leg_starts(X, d, e)
+    return d, e
 
 
 def random_missions(n: int, m: int, *, seed: int, side: float = 10.0,

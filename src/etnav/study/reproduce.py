@@ -5,9 +5,10 @@ rerun computes only what is missing.
 
 Output folder
 -------------
-One ``etnav reproduce`` at a time writes into a folder: it holds ``<out>/.lock`` (the
-writer's pid) while it runs; a second live process is refused with
-:class:`FolderInUseError`, and a lock left by a dead process is taken over. The folder's
+One etnav command at a time writes into a folder: it holds ``<out>/.lock`` (the
+writer's pid and command, :func:`etnav._folder.folder_lock`) while it runs; a second live
+process is refused with :class:`FolderInUseError`, and a lock left by a dead process is
+taken over. The folder's
 ``settings.toml`` is the truth about what its outputs mean: without explicit settings a
 rerun follows it (and says so through ``notify``); explicit settings that differ are
 refused unless ``force=True``, which deletes the old outputs and replaces
@@ -21,7 +22,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -29,10 +29,11 @@ from pathlib import Path
 from typing import Any
 
 from .._atomic import atomic_path, atomic_write_text
-from ..errors import ConfigError, EtnavError, ValidationError
+from .._folder import FolderInUseError, folder_lock, out_path
+from ..errors import ConfigError, ValidationError
 from .analysis import pareto_table, tradeoff
 from .settings import SweepSettings
-from .store import check_executor, compute_chunks, pid_alive
+from .store import check_executor, compute_chunks
 from .sweep import SweepResult, assemble
 
 __all__ = ["OUTPUTS", "FolderInUseError", "ReproduceReport", "reproduce"]
@@ -41,63 +42,6 @@ __all__ = ["OUTPUTS", "FolderInUseError", "ReproduceReport", "reproduce"]
 OUTPUTS = ("runs.parquet", "event_runs.parquet", "best.parquet", "best.csv", "table1.csv",
            "table1.md", "table1_comparison.csv", "pareto.csv", "tradeoff.csv",
            "figure1.png", "figure1.svg", "pareto.png", "pareto.svg")
-
-
-class FolderInUseError(EtnavError, RuntimeError):
-    """Another live process is writing into the output folder (it holds the lock)."""
-
-
-
-
-def _lock_pid(lock: Path) -> int | None:
-    """The pid in a lock file; ``None`` if there is no lock, -1 if it is unreadable."""
-    try:
-        return int(lock.read_text().strip())
-    except FileNotFoundError:
-        return None
-    except (OSError, ValueError):
-        return -1
-
-
-@contextlib.contextmanager
-def _folder_lock(folder: Path) -> Iterator[Path]:
-    """Hold ``folder/.lock`` (created exclusively, holding our pid) for the block."""
-    lock = folder / ".lock"
-    me = os.getpid()
-    for _ in range(10):
-        try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            pid = _lock_pid(lock)
-            if pid is None:  # released meanwhile
-                continue
-            if pid == -1:
-                # being written by its owner (microseconds) or left torn by a dead one
-                with contextlib.suppress(FileNotFoundError):
-                    if time.time() - lock.stat().st_mtime < 10.0:
-                        time.sleep(0.1)
-                        continue
-            elif pid == me or pid_alive(pid):
-                raise FolderInUseError(
-                    f"{folder} is in use by another etnav reproduce (pid {pid}, lock file "
-                    f"{lock}); wait for it to finish or use another --out (delete the lock "
-                    "file only if no such process is running)") from None
-            # a dead owner's lock: take it over unless someone else did meanwhile
-            if _lock_pid(lock) == pid:
-                with contextlib.suppress(FileNotFoundError):
-                    lock.unlink()
-            continue
-        with os.fdopen(fd, "w") as fh:
-            fh.write(f"{me}\n")
-        break
-    else:
-        raise FolderInUseError(f"{folder}: could not take the lock file {lock}; retry")
-    try:
-        yield lock
-    finally:
-        if _lock_pid(lock) == me:
-            with contextlib.suppress(FileNotFoundError):
-                lock.unlink()
 
 
 def _differences(a: SweepSettings, b: SweepSettings) -> list[str]:
@@ -186,7 +130,7 @@ def reproduce(
     if o.exists() and not o.is_dir():
         raise ValidationError("out", str(o), "a folder (this is a file)")
     o.mkdir(parents=True, exist_ok=True)
-    with _folder_lock(o):
+    with folder_lock(o, "reproduce"):
         saved = o / "settings.toml"
         folder_s: SweepSettings | None = None
         if saved.exists():
@@ -233,7 +177,7 @@ def _run(o: Path, s: SweepSettings, t0: float, *, scheduler: str | None,
     @contextlib.contextmanager
     def put(name: str, fn: str) -> Iterator[Path]:
         # every output under a temporary name, renamed into place when complete
-        files[name] = o / fn
+        files[name] = out_path(o, fn)
         with atomic_path(files[name]) as tmp:
             yield tmp
 

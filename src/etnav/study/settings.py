@@ -319,7 +319,11 @@ def _gain_grid(s: SweepSettings) -> tuple[F, F, F, Gains]:
     return k1, k2r, er, Gains.from_ratios(k1, k2r, er, s.limits)
 
 
-def _priority(name: str, table: Any, where: str) -> Priority:
+def _priority(name: str, table: Any, where: str,
+              defaults: tuple[Priority, ...] = (SPEED, DISTANCE)) -> Priority:
+    """``[priorities.NAME]`` of a settings file. A missing weight takes its default: that
+    of the default priority of the same name in ``defaults`` (``speed``, ``distance``),
+    else 0 (an indicator left out of (11))."""
     if not isinstance(table, Mapping):
         raise ConfigError(f"[priorities.{name}]", table, "a table of weights", where=where)
     allowed = ("w_s", "w_d", "w_h", "w_c")
@@ -327,12 +331,14 @@ def _priority(name: str, table: Any, where: str) -> Priority:
         if k not in allowed:
             raise ConfigError(f"[priorities.{name}].{k}", v, "one of " + ", ".join(allowed),
                               where=where)
-    missing = [k for k in allowed[:3] if k not in table]
-    if missing:
-        raise ConfigError(f"[priorities.{name}].{missing[0]}", None, "a weight >= 0",
-                          where=where)
+    base = next((p for p in defaults if p.name == name), None)
+    weights = {k: table[k] if k in table else 0.0 if base is None else getattr(base, k)
+               for k in allowed}
     try:
-        return Priority(name, **table)
+        return Priority(name, **weights)
     except ValidationError as exc:
-        raise ConfigError(f"[priorities.{name}].{exc.field}", exc.value, exc.allowed,
-                          where=where) from None
+        missing = ", ".join(k for k in allowed if k not in table)
+        raise ConfigError(f"[priorities.{name}].{exc.field}", exc.value,
+                          exc.allowed + (f" (the missing {missing} taken as "
+                                         f"{'0' if base is None else 'the default'})"
+                                         if missing else ""), where=where) from None

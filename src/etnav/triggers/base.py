@@ -33,18 +33,28 @@ from typing import Any, ClassVar
 import numba as nb
 import numpy as np
 
+from .. import registry
 from .._validate import Number, check_real
 from ..engine import kernel as _kernel
 from ..errors import ValidationError
 from ..registry import get_trigger
 
-__all__ = ["SampledTrigger", "Trigger", "make_trigger", "params_matrix", "rule_of", "state_matrix"]
+__all__ = ["MAX_RATE_HZ", "SampledTrigger", "Trigger", "make_trigger", "params_matrix", "rule_of",
+           "state_matrix"]
+
+
+#: Fastest tick rate, Hz: ten times the fastest robot control loops (about 1 kHz); the
+#: paper's runs tick at 5 Hz. A faster rate would only make a run slower to simulate.
+MAX_RATE_HZ = 1e4
 
 
 class Trigger:
     """Base of all triggers (a marker class with a ``name``)."""
 
     name: ClassVar[str] = "trigger"
+
+
+registry.BASES["trigger"] = Trigger  # what a registered trigger's factory must build
 
 
 class SampledTrigger(Trigger):
@@ -86,8 +96,8 @@ class SampledTrigger(Trigger):
 
     def _check_rate(self, where: str) -> None:
         object.__setattr__(
-            self, "rate_hz", check_real("rate_hz", self.rate_hz, low=0.0, where=where,
-                                        allow_array=True)
+            self, "rate_hz", check_real("rate_hz", self.rate_hz, low=0.0, high=MAX_RATE_HZ,
+                                        where=where, allow_array=True)
         )
 
 
