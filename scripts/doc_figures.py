@@ -43,7 +43,8 @@ def main() -> int:
 
     rep = sweep(SweepSettings())
     figures.figure1(rep).savefig(IMG / "figure1.png", dpi=80, metadata=meta)
-    figures.pareto_figure(pareto_table(rep)).savefig(IMG / "pareto.png", dpi=90, metadata=meta)
+    figures.pareto_figure(pareto_table(rep), rate_hz=rep.settings.rate_hz).savefig(
+        IMG / "pareto.png", dpi=90, metadata=meta)
 
     sc = load_scenario("warehouse20")
     ev = sc.run(record=True)

@@ -86,3 +86,29 @@ def test_import_etnav_leaves_plots_and_cli_unloaded() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == "[]"
+
+
+#: Subpackages outside ``__all__`` that ``etnav.NAME`` imports on demand (compiled
+#: internals, Matplotlib, Typer) and ``dir(etnav)`` lists (docs/developer.md).
+ON_DEMAND = {"cli", "engine", "plots"}
+
+
+def test_dir_is_the_api_only() -> None:
+    # a submodule binds itself on the package when imported: still no public name
+    importlib.import_module("etnav.results")
+    importlib.import_module("etnav.config")
+    public = {n for n in dir(etnav) if not n.startswith("_")}
+    assert public <= set(etnav.__all__) | ON_DEMAND
+    assert PUBLIC - {"__version__"} | ON_DEMAND <= public
+    for name in ("importlib", "sys", "types"):  # the package's own imports are private
+        assert not hasattr(etnav, name)
+
+
+def test_on_demand_subpackages_resolve_as_attributes() -> None:
+    code = ("import sys, etnav; print('etnav.cli' in sys.modules, etnav.cli.__name__, "
+            "etnav.cli is sys.modules['etnav.cli'])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["False", "etnav.cli", "True"]
+    for name in ON_DEMAND:
+        assert getattr(etnav, name) is importlib.import_module(f"etnav.{name}")

@@ -101,8 +101,7 @@ def test_tune_accepts_both_list_styles(monkeypatch):
 
 
 @pytest.mark.parametrize("argv", [["simulate", "--fps", "5"],
-                                  ["fleet", "warehouse20", "--fps", "5"],
-                                  ["fleet", "warehouse20", "--no-animation"]])
+                                  ["fleet", "warehouse20", "--fps", "5"]])
 def test_an_option_that_does_not_apply_is_an_error(argv):
     res = CliRunner().invoke(app, argv)
     assert res.exit_code == 2

@@ -52,7 +52,7 @@ def test_robustness_resumes(tmp_path):
     p = tmp_path / "tiny.toml"
     p.write_text(TINY)
     out = tmp_path / "rob"
-    args = ["robustness", str(p), "--loss", "0,0.3", "--delay", "0,0.1", "--out", str(out),
+    args = ["robustness", str(p), "--loss", "0,0.3", "--net-delay", "0,0.1", "--out", str(out),
             "--quiet", "--json"]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output

@@ -66,7 +66,7 @@ def test_pose_options(capsys):
         (["--trigger", "sometimes"], "trigger"),
         (["--stop", "never"], "stop"),
         (["--no-such-option", "1"], "No such option"),
-        (["--heading", "400"], "heading = 400.0"),
+        (["--heading", "400"], "--heading = 400.0"),
         (["--distance", "2", "--x", "1"], "not both"),
         (["--k2", "0.1", "--strict"], "condition (8)"),
     ],
@@ -130,7 +130,7 @@ def test_console_script_entry_point():
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2
     assert p.stderr.strip().splitlines() == [
-        "error: EventTriggered: alpha = -1.0 is not allowed; expected a finite number in (0, 1]"
+        "error: --alpha = -1.0 is not allowed; expected a finite number in (0, 1]"
     ]
     p = subprocess.run([sys.executable, "-m", "etnav", "simulate", "--json"],
                        capture_output=True, text=True, timeout=120)

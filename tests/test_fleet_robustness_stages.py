@@ -261,7 +261,7 @@ def test_cli_fleet_stages_runs_writes_and_resumes(tmp_path) -> None:
     p = tmp_path / "tiny.toml"
     p.write_text(TINY)
     out = tmp_path / "rob"
-    args = (p, "--noise-xy", "0,0.05", "--observer", "none,ekf", "--tau", "0.1",
+    args = (p, "--noise-xy", "0,0.05", "--observer", "none,ekf", "--delay", "0.1",
             "--reps", "2", "--out", out, "--quiet", "--json")
     res = _cli(*args)
     assert res.exit_code == 0, res.output
@@ -276,7 +276,7 @@ def test_cli_fleet_stages_runs_writes_and_resumes(tmp_path) -> None:
     assert (out / "tiny_robustness_stages_noise_xy.png").stat().st_size > 0
     assert pd.read_parquet(out / "tiny_robustness_stages.parquet").shape[0] == 8
     run = json.loads((out / "tiny_robustness_stages_run.json").read_text())
-    assert run["rerun"][:2] == ["etnav", "robustness"] and "--tau" in run["rerun"]
+    assert run["rerun"][:2] == ["etnav", "robustness"] and "--delay" in run["rerun"]
     assert not (out / "tiny_robustness.parquet").exists()  # not the loss x delay study's
     res2 = _cli(*args)
     assert jl.read_text().splitlines() == lines
@@ -287,7 +287,7 @@ def test_cli_fleet_stages_runs_writes_and_resumes(tmp_path) -> None:
 
 
 def test_cli_single_robot_tau_is_delay(tmp_path) -> None:
-    common = ("--method", "efimov/event/none", "--distances", "2", "--headings", "60",
+    common = ("--method", "efimov/event/none", "--distance", "2", "--heading", "60",
               "--reps", "1", "--quiet", "--json")
     a = _cli("--tau", "0,0.3", "--out", tmp_path / "a", *common)
     b = _cli("--delay", "0,0.3", "--out", tmp_path / "b", *common)
@@ -298,17 +298,17 @@ def test_cli_single_robot_tau_is_delay(tmp_path) -> None:
 
 
 @pytest.mark.parametrize(("args", "needle"), [
-    (["S", "--tau", "-1"], "--tau[0] = -1.0 is not allowed"),
+    (["S", "--delay", "-1"], "--delay[0] = -1.0 is not allowed"),
     (["S", "--observer", "kalman"], "--observer[0] = 'kalman' is not allowed"),
     (["S", "--p-drop", "0,1.5"], "--p-drop[1] = 1.5"),
     (["S", "--noise-xy", "0", "--loss", "1"], "--loss[0] = 1.0"),
-    (["S", "--noise-xy", "0", "--delay", "-1"], "--delay[0] = -1.0"),
+    (["S", "--noise-xy", "0", "--net-delay", "-1"], "--net-delay[0] = -1.0"),
     (["S", "--reps", "0"], "--reps = 0"),
     (["S", "--noise-xy", "a"], "--noise-xy = 'a'"),
     (["S", "--method", "efimov/event/ekf"], "--method is not allowed with a SCENARIO"),
     (["--observer", "ekf"], "part of --method"),
-    (["--tau", "0.1", "--delay", "0.2"], "give one"),
-    (["--tau", "-0.5"], "--tau[0] = -0.5"),
+    (["--delay", "-0.5"], "--delay[0] = -0.5"),
+    (["--net-delay", "0.1", "--single"], "--net-delay"),
     (["--loss", "0.1", "--single"], "--loss"),
 ])
 def test_cli_bad_input_is_one_line_naming_the_option(tmp_path, args, needle) -> None:

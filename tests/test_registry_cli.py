@@ -121,7 +121,7 @@ def test_user_law_and_trigger_from_the_cli_in_process() -> None:
     assert got["T"] == ref.T[0] and got["updates"] == ref.updates[0]
     assert got["warnings"] == []
     table = CliRunner().invoke(app, ["simulate", *POSE, "--controller", "satp"])
-    assert table.exit_code == 0 and "controller satp" in table.stdout and "kp=2" in table.stdout
+    assert table.exit_code == 0 and "controller satp" in table.stdout and "kp = 2" in table.stdout
 
 
 # --------------------------------------------------------------------------- CLI errors

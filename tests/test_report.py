@@ -85,7 +85,7 @@ def folders(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
          "-q"])
     _ok(["fleet", str(base / "mini3.toml"), "--out", str(out["fleet"]), "--quiet",
          "--no-animation"])
-    _ok(["robustness", str(base / "mini3.toml"), "--loss", "0,0.3", "--delay", "0,0.1",
+    _ok(["robustness", str(base / "mini3.toml"), "--loss", "0,0.3", "--net-delay", "0,0.1",
          "--out", str(out["robustness"]), "--quiet"])
     # the shape of `etnav compare --out` (issue 10): one row per law x trigger x priority x
     # condition, and summary.md

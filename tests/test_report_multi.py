@@ -66,13 +66,13 @@ def multi(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = base / "robustness"
     # tiny2's loss x delay study last: manifest.json is its record
     for name in ("tiny", "tiny2"):
-        _ok(["robustness", base / f"{name}.toml", "--loss", "0,0.3", "--delay", "0",
+        _ok(["robustness", base / f"{name}.toml", "--loss", "0,0.3", "--net-delay", "0",
              "--out", out, "-q"])
     for name in ("tiny", "tiny2"):
         _ok(["robustness", base / f"{name}.toml", "--noise-xy", "0,0.05", "--observer", "ekf",
              "--reps", "2", "--out", out, "-q"])
     _ok(["robustness", "--single", "--noise-xy", "0,0.05", "--method", "efimov/periodic/none",
-         "--reps", "2", "--distances", "1", "--headings", "60", "--seed", "3", "--out", out,
+         "--reps", "2", "--distance", "1", "--heading", "60", "--seed", "3", "--out", out,
          "-q"])
     _ok(["report", out])
     return out

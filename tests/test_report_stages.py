@@ -63,13 +63,14 @@ def folders(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     _ok(["robustness", sc, "--noise-xy", "0,0.05", "--loss", "0,0.2", "--observer",
          "none,ekf", "--reps", "2", "--out", out["stages"], "-q"])
     # the single-robot study with a pair axis (disturbance) and two distances
-    _ok(["robustness", "--noise-xy", "0,0.05", "--disturbance", "0:0,0.05:0.1", "--method",
-         "efimov/event/ekf", "--method", "efimov/periodic/none", "--reps", "2", "--distances",
-         "0.5,2", "--headings", "60", "--seed", "3", "--out", out["single"], "-q"])
+    _ok(["robustness", "--noise-xy", "0,0.05", "--disturbance", "0", "--disturbance",
+         "0.05,0.1", "--method", "efimov/event/ekf", "--method", "efimov/periodic/none",
+         "--reps", "2", "--distance",
+         "0.5,2", "--heading", "60", "--seed", "3", "--out", out["single"], "-q"])
     # both fleet studies in one folder (the links left to the scenario in the stages one)
     _ok(["robustness", sc, "--noise-xy", "0,0.05", "--observer", "ekf", "--reps", "2",
          "--out", out["mixed"], "-q"])
-    _ok(["robustness", sc, "--loss", "0,0.3", "--delay", "0", "--out", out["mixed"], "-q"])
+    _ok(["robustness", sc, "--loss", "0,0.3", "--net-delay", "0", "--out", out["mixed"], "-q"])
     for p in out.values():
         _ok(["report", p])
     return out

@@ -36,7 +36,7 @@ def test_killed_robot_is_lost_and_the_other_completes(tmp_path: Path) -> None:
     started = threading.Event()
     watcher = zenoh.open(session_config("client", ep))
     sub = watcher.declare_subscriber(control_key(run, "start"), lambda s: started.set())
-    common = ["--scenario", str(p), "--port", str(ep.port), "--time-scale", "10", "--run",
+    common = [str(p), "--port", str(ep.port), "--time-scale", "10", "--run",
               run, "--json"]
     robots = [subprocess.Popen([sys.executable, "-m", "etnav", "robot", "--name", f"robot_{i}",
                                 *common], stdout=subprocess.PIPE, text=True)
@@ -95,7 +95,7 @@ def test_killed_supervisor_robots_stop_within_the_watchdog(tmp_path: Path) -> No
              for i in range(2)]
     common = ["--port", str(ep.port), "--time-scale", "10", "--run", run, "--json"]
     procs = [subprocess.Popen([sys.executable, "-m", "etnav", "robot", "--name", f"robot_{i}",
-                               "--scenario", str(p), *common], stdout=subprocess.PIPE,
+                               str(p), *common], stdout=subprocess.PIPE,
                               text=True) for i in range(2)]
     sup = subprocess.Popen([sys.executable, "-m", "etnav", "supervise", str(p), *common],
                            stdout=subprocess.PIPE, text=True)

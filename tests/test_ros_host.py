@@ -174,7 +174,7 @@ def test_restarted_supervisor_resumes_host_robots(tmp_path) -> None:
     subs = [watcher.declare_subscriber(control_key(run, "start"), lambda s: started.set()),
             watcher.declare_subscriber(topic_key("/robot_0/odom", M.ODOMETRY), on_odom)]
     common = ["--port", str(ep.port), "--time-scale", "5", "--run", run, "--json"]
-    host = subprocess.Popen(_cli("robot", "--robots", "0:2", "--scenario", str(p), *common),
+    host = subprocess.Popen(_cli("robot", "--robots", "0:2", str(p), *common),
                             stdout=subprocess.PIPE, text=True)
     sup = subprocess.Popen(_cli("supervise", str(p), *common), stdout=subprocess.PIPE,
                            text=True)
@@ -251,8 +251,8 @@ def test_host_tokens_appear_and_vanish(tmp_path) -> None:
             events.append((str(s.key_expr), str(s.kind)))
 
     lsub = sess.liveliness().declare_subscriber("@ros2_lv/0/**", on, history=True)
-    host = subprocess.Popen(_cli("robot", "--robots", "0:3", "--scenario", str(p), "--port",
-                                 str(ep.port), "--run", run, "--wait", "60", "--json"),
+    host = subprocess.Popen(_cli("robot", "--robots", "0:3", str(p), "--port",
+                                 str(ep.port), "--run", run, "--timeout", "60", "--json"),
                             stdout=subprocess.PIPE, text=True)
     try:
         got: set[str] = set()
@@ -361,7 +361,7 @@ def test_host_robots_under_the_network_model_lose_the_fleets_messages(tmp_path) 
     sent = (fr.flags & int(S.FLAG_SENT)) != 0
     ep = Endpoint(free_port())
     router = zenoh.open(session_config("router", ep))
-    host = subprocess.Popen(_cli("robot", "--robots", "0:3", "--scenario", str(p), "--port",
+    host = subprocess.Popen(_cli("robot", "--robots", "0:3", str(p), "--port",
                                  str(ep.port), "--time-scale", "2", "--run", "hostnet",
                                  "--network-model", "--json"), stdout=subprocess.PIPE,
                             text=True)

@@ -76,7 +76,7 @@ def test_restarted_supervisor_resumes_the_missions(tmp_path: Path) -> None:
             topic_key(f"/robot_{i}/mission_state", M.MISSION), on_state))
     common = ["--port", str(ep.port), "--time-scale", "5", "--run", run, "--json"]
     procs = [subprocess.Popen([sys.executable, "-m", "etnav", "robot", "--name", f"robot_{i}",
-                               "--scenario", str(p), *common], stdout=subprocess.PIPE,
+                               str(p), *common], stdout=subprocess.PIPE,
                               text=True) for i in range(2)]
     sup = subprocess.Popen([sys.executable, "-m", "etnav", "supervise", str(p), *common],
                            stdout=subprocess.PIPE, text=True)

@@ -54,11 +54,11 @@ def test_a_stage_table_is_refused_by_every_live_command(tmp_path: Path, table: s
 
     with pytest.raises(ValidationError, match=rf"supervise: \[{table}\]"):
         run_supervisor(sc, Endpoint(1), wait=0.1)
-    for argv in (["supervise", p, "--port", "1", "--wait", "0.1"],
-                 ["robot", "--name", "robot_0", "--scenario", p, "--port", "1",
-                  "--wait", "0.1"],
-                 ["robot", "--robots", "0:2", "--scenario", p, "--port", "1",
-                  "--wait", "0.1"],
+    for argv in (["supervise", p, "--port", "1", "--timeout", "0.1"],
+                 ["robot", "--name", "robot_0", p, "--port", "1",
+                  "--timeout", "0.1"],
+                 ["robot", "--robots", "0:2", p, "--port", "1",
+                  "--timeout", "0.1"],
                  ["live", p, "--timeout", "5"]):
         res = runner.invoke(app, argv)
         assert res.exit_code == 2, (argv, res.output)
@@ -94,7 +94,7 @@ def test_robot_lifetimes() -> None:
 ])
 def test_robot_choice_errors(tmp_path: Path, argv: list[str], what: str) -> None:
     p = _write(tmp_path, "")
-    res = runner.invoke(app, ["robot", "--scenario", p, "--port", "1", "--wait", "0.1",
+    res = runner.invoke(app, ["robot", p, "--port", "1", "--timeout", "0.1",
                               *argv])
     assert res.exit_code == 2, res.output
     assert what in res.output

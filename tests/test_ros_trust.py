@@ -203,7 +203,11 @@ def test_robot_cannot_report_for_another_robot(tmp_path: Path, caplog) -> None:
     assert epoch, "the rogue session saw no start"
     assert res.status[1] == "time_limit", res.status
     assert res.extra["resumed_at"] is None  # the echo naming robot_1 did not count
-    assert any("refused mission_state" in r.getMessage() for r in caplog.records)
+    # the odom reports go on all run long, so their refusal is always logged; whether an
+    # echo reaches the supervisor's mission_state subscriber depends on timing under load
+    # (test_mission_echo_takes_the_key_robot_only checks that refusal deterministically)
+    assert any("refused odom" in r.getMessage() and "naming another robot" in r.getMessage()
+               for r in caplog.records)
     assert res.status[0] == "completed"
     # robot_1's track: its own reports only, never at its goal
     X1 = res.tracks[1].X
@@ -305,8 +309,8 @@ def test_robot_refuses_nan_clamps_and_survives_garbage(tmp_path: Path) -> None:
     p = _file(tmp_path, ONE)
     run = "nanrobot"
     sup = _Supervisor(run, ["robot_0"])
-    proc = subprocess.Popen(_cli("robot", "--name", "robot_0", "--scenario", p, "--port",
-                                 str(sup.ep.port), "--run", run, "--wait", "60", "--json"),
+    proc = subprocess.Popen(_cli("robot", "--name", "robot_0", p, "--port",
+                                 str(sup.ep.port), "--run", run, "--timeout", "60", "--json"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t_nan = t_good = t_over = t_inf = math.inf
     try:
@@ -358,8 +362,8 @@ def test_host_refuses_nan_clamps_and_survives_garbage(tmp_path: Path) -> None:
     run = "nanhost"
     names = ["robot_0", "robot_1"]
     sup = _Supervisor(run, names)
-    proc = subprocess.Popen(_cli("robot", "--robots", "0:2", "--scenario", p, "--port",
-                                 str(sup.ep.port), "--run", run, "--wait", "60", "--json"),
+    proc = subprocess.Popen(_cli("robot", "--robots", "0:2", p, "--port",
+                                 str(sup.ep.port), "--run", run, "--timeout", "60", "--json"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = t1 = math.inf
     try:
@@ -408,12 +412,12 @@ def test_no_router_is_one_line(tmp_path: Path) -> None:
     port = str(free_port())  # nothing listens there
     for argv, loc in (
             (["supervise", p], "tcp"),
-            (["supervise", p, "--secure", str(sec.folder)], "tls"),
-            (["robot", "--name", "robot_0", "--scenario", p], "tcp"),
-            (["robot", "--name", "robot_0", "--scenario", p, "--secure", str(sec.folder)],
+            (["supervise", p, "--secure-dir", str(sec.folder)], "tls"),
+            (["robot", "--name", "robot_0", p], "tcp"),
+            (["robot", "--name", "robot_0", p, "--secure-dir", str(sec.folder)],
              "tls"),
-            (["robot", "--robots", "0:2", "--scenario", p], "tcp")):
-        res = runner.invoke(app, [*argv, "--port", port, "--wait", "5"])
+            (["robot", "--robots", "0:2", p], "tcp")):
+        res = runner.invoke(app, [*argv, "--port", port, "--timeout", "5"])
         assert res.exit_code == 2, (argv, res.output)
         lines = res.output.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: no Zenoh router answers at "
@@ -426,8 +430,8 @@ def test_no_router_is_one_line(tmp_path: Path) -> None:
 # --- the options ---
 
 @pytest.mark.parametrize("argv, option", [
-    (["--wait", "nan"], "--wait"), (["--wait", "-1"], "--wait"), (["--wait", "inf"], "--wait"),
-    (["--wait", "0"], "--wait"),
+    (["--timeout", "nan"], "--timeout"), (["--timeout", "-1"], "--timeout"),
+    (["--timeout", "inf"], "--timeout"), (["--timeout", "0"], "--timeout"),
     (["--lost-after", "nan"], "--lost-after"), (["--lost-after", "-1"], "--lost-after"),
     (["--lost-after", "inf"], "--lost-after"),
     (["--run", "a/b"], "--run"), (["--run", ""], "--run"), (["--run", "a*"], "--run"),
@@ -441,13 +445,14 @@ def test_supervise_options_are_checked(tmp_path: Path, argv: list[str], option: 
 
 
 @pytest.mark.parametrize("argv, option", [
-    (["--wait", "-5"], "--wait"), (["--wait", "nan"], "--wait"), (["--wait", "inf"], "--wait"),
+    (["--timeout", "-5"], "--timeout"), (["--timeout", "nan"], "--timeout"),
+    (["--timeout", "inf"], "--timeout"),
     (["--run", "a/b"], "--run"),
 ])
 @pytest.mark.parametrize("who", [["--name", "robot_0"], ["--robots", "0:2"]])
 def test_robot_options_are_checked(tmp_path: Path, argv: list[str], option: str,
                                    who: list[str]) -> None:
-    res = runner.invoke(app, ["robot", *who, "--scenario", _file(tmp_path, TWO), "--port",
+    res = runner.invoke(app, ["robot", *who, _file(tmp_path, TWO), "--port",
                               "1", *argv])
     assert res.exit_code == 2, res.output
     lines = res.output.strip().splitlines()

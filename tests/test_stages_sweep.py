@@ -250,7 +250,7 @@ def test_cli_runs_resumes_and_names_bad_options(tmp_path) -> None:
     out = tmp_path / "r"
     args = ["robustness", "--noise-xy", "0,0.05", "--delay", "0,0.3", "--method",
             "efimov/event/ekf", "--method", "efimov/periodic/none", "--reps", "2",
-            "--distances", "0.5", "--headings", "60", "--seed", "3", "--out", str(out),
+            "--distance", "0.5", "--heading", "60", "--seed", "3", "--out", str(out),
             "--json", "--quiet"]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
@@ -278,7 +278,7 @@ def test_cli_runs_resumes_and_names_bad_options(tmp_path) -> None:
     assert pd.read_parquet(out / "single_robustness.parquet")["slip"].iloc[0].tolist() == [1, 1]
     for bad, words in ((["--noise-xy", "0,-0.1"], "--noise-xy[1] = -0.1"),
                        (["--p-drop", "1.5"], "--p-drop[0] = 1.5"),
-                       (["--slip", "1:2:3"], "--slip = '1:2:3'"),
+                       (["--slip", "1,2,3"], "--slip = '1,2,3'"),
                        (["--reps", "0"], "--reps = 0"),
                        (["--method", "efimov/event/kalman"], "--method = 'efimov/event/kalman'"),
                        (["--single", "--loss", "0.1"], "--loss")):

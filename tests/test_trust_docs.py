@@ -215,14 +215,16 @@ def test_robustness_completed_fraction_on_a_fixed_axis():
 
 
 def test_animation_has_axes_time_and_trails(small_fleet, tmp_path, monkeypatch):
+    import etnav.plots.animate as anim
+
     seen = []
-    close = fleet_plots.plt.close
-    monkeypatch.setattr(fleet_plots.plt, "close", lambda fig: (seen.append(fig), close(fig)))
+    scene = anim._scene
+    monkeypatch.setattr(anim, "_scene", lambda *a: seen.append(scene(*a)) or seen[-1])
     out = fleet_plots.animate(small_fleet, tmp_path / "f.gif", max_frames=6, mp4=False)
     assert out == [tmp_path / "f.gif"]
     assert (tmp_path / "f.gif").read_bytes()[:6] == b"GIF89a"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.gif"]  # no temporary left
-    ax = seen[0].axes[0]
+    ax = seen[0][1]
     assert ax.get_xlabel() == "x (m)" and ax.get_ylabel() == "y (m)"
     assert "t = " in ax.get_title() and " s" in ax.get_title()
     trails = [c for c in ax.collections if isinstance(c, LineCollection)]
@@ -235,12 +237,14 @@ def test_animation_is_atomic(small_fleet, tmp_path, monkeypatch):
     target = tmp_path / "f.gif"
     target.write_bytes(b"previous result")
 
-    def broken_finish(self):
-        with open(self.outfile, "wb") as fh:
+    def broken_save(self, fp, *args, **kwargs):
+        with open(fp, "wb") as fh:
             fh.write(b"GIF89a truncated")
         raise RuntimeError("killed while writing")
 
-    monkeypatch.setattr(matplotlib.animation.PillowWriter, "finish", broken_finish)
+    from PIL import Image
+
+    monkeypatch.setattr(Image.Image, "save", broken_save)
     with pytest.raises(RuntimeError, match="killed"):
         fleet_plots.animate(small_fleet, target, max_frames=4, mp4=False)
     assert target.read_bytes() == b"previous result"
@@ -353,7 +357,8 @@ def test_readme_python_and_cli_are_the_same_run(doc_runs):
     assert float(row("m_h (heading)")) == float(vals["m_h"])
     assert int(row("messages sent")) == int(vals["updates"])
     assert float(row("triggering frequency").split()[0]) == float(vals["tf"])
-    assert "5, 3, 0.85" in row("gains k1, k2, eta")
+    assert "k1 = 5, k2 = 3, eta = 0.85" in row("controller efimov")
+    assert "alpha = 0.5" in row("trigger event") and row("stages") == "none"
 
 
 def test_user_guide_states_every_default():
@@ -382,3 +387,88 @@ def test_notation_describes_the_kernels_heading_rule():
     m_h = notation[notation.index("**`m_h ="):notation.index("`m_h` is NaN")]
     assert "quintic Hermite" in m_h  # ... is the rule the notation page describes
     assert "integrated exactly on\n  the quadratic through" not in notation
+
+
+# --- speed figures name their command, machine and load (issue 25, section 4) ---------------
+
+#: A speed figure: a number (or a range) in seconds, times real time or robot-samples.
+_SPEED = re.compile(r"(?<![\w.,-])(\d[\d,]*(?:\.\d+)?)(?:\s*-\s*\d[\d,]*(?:\.\d+)?)?"
+                    r"(?:\s*(?:s|ms)\b|x\b|\s+times\b|\s+million\b|\s+robot-samples\b)")
+_BENCH = re.compile(r"`python (?:benchmarks|scripts)/\w+\.py[^`]*`")
+
+
+def _prose_sentences(text: str) -> list[str]:
+    """The sentences of a Markdown page outside fenced blocks (one line each)."""
+    prose, fence = [], False
+    for ln in text.splitlines():
+        if ln.startswith("```"):
+            fence = not fence
+            prose.append("")
+        elif not fence:
+            prose.append(ln)
+    out = []
+    for para in re.split(r"\n\s*\n", "\n".join(prose)):
+        out += re.split(r"(?<=[.])\s+(?=[A-Z`\[(])", " ".join(para.split()))
+    return out
+
+
+def speed_claims(text: str) -> list[tuple[str, str]]:
+    """``(figure, sentence)`` for every speed figure of ``text`` that is not a generated
+    ``<!--n:`` number and whose sentence does not name a benchmark command, a
+    ``N-core`` machine and its load."""
+    bad = []
+    for sent in _prose_sentences(text):
+        sourced = bool(_BENCH.search(sent)) and bool(re.search(r"\b\d+-core\b", sent)) \
+            and "load" in sent
+        for m in _SPEED.finditer(sent):
+            if sent[:m.start()].endswith("-->"):
+                continue  # a number of docs/numbers.json
+            if not sourced:
+                bad.append((m.group(0), sent))
+    return bad
+
+
+def test_readme_speed_figures_name_command_machine_and_load():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert speed_claims(readme) == []
+    # the figures are there (the check sees them), and the README says they vary
+    found = [m.group(0) for s in _prose_sentences(readme) for m in _SPEED.finditer(s)]
+    assert any("robot-samples" in f or "million" in f for f in found), found
+    assert any("times" in f for f in found) and any(f.endswith(" s") for f in found), found
+    assert "vary with the load and\nthe number of cores" in readme \
+        or "vary with the load and the number of cores" in " ".join(readme.split())
+
+
+def test_speed_check_flags_an_unsourced_figure():
+    assert speed_claims("It takes about 6 s on 2 cores.") == [("6 s", "It takes about 6 s "
+                                                               "on 2 cores.")]
+    assert [f for f, _ in speed_claims("A fleet runs 1,450-2,400 times faster. "
+                                       "10-13 million robot-samples per second.")] == \
+        ["1,450-2,400 times", "10-13 million"]
+    ok = "`python benchmarks/fleet.py --json` gave 403 times on a 2-core machine at load 2.7."
+    assert speed_claims(ok) == []
+    assert speed_claims("<!--n:sweep.event_runs-->21,600 runs; `T` 5.2 m") == []
+
+
+def test_performance_page_says_how_figures_vary():
+    perf = (ROOT / "docs" / "performance.md").read_text(encoding="utf-8")
+    sec = perf[perf.index("## How to read these figures"):]
+    sec = sec[:sec.index("\n## ", 4)]
+    flat = " ".join(sec.split())
+    assert "vary with the load and the number of cores" in flat
+    rows = [ln for ln in sec.splitlines() if ln.startswith("| ") and "---" not in ln][1:]
+    assert len(rows) >= 4
+    for ln in rows:  # each figure: its command, the machine's load, its record
+        assert _BENCH.search(ln) or "`etnav " in ln, ln
+        assert "load" in ln, ln
+    for name in re.findall(r"`docs/(\w+\.json)`", sec):
+        assert (ROOT / "docs" / name).is_file(), name
+
+
+def test_stages_table_states_the_scripts_seed():
+    script = (ROOT / "scripts" / "stages_doc.py").read_text(encoding="utf-8")
+    (seed,) = set(re.findall(r"\bseed=(\d+)", script))
+    page = (ROOT / "docs" / "stages.md").read_text(encoding="utf-8")
+    sec = page[page.index("## What the stages do to the event trigger"):]
+    before_table = sec[:sec.index("| case |")]
+    assert f"`seed = {seed}`" in before_table and "scripts/stages_doc.py" in before_table

@@ -49,7 +49,7 @@ def test_a_path_in_the_scenario_name_is_refused_and_nothing_is_written(tmp_path,
     monkeypatch.chdir(tmp_path)
     (tmp_path / "s.toml").write_text('name = "../../etc"\n' + ROBOT)
     for args in (["fleet", "s.toml", "--out", "trav/a/b/out", "--quiet", "--no-animation"],
-                 ["robustness", "s.toml", "--loss", "0", "--delay", "0", "--out",
+                 ["robustness", "s.toml", "--loss", "0", "--net-delay", "0", "--out",
                   "trav/a/b/out", "--quiet"]):
         line = _one_error(runner.invoke(app, args))
         assert "name = '../../etc'" in line and "s.toml" in line
@@ -111,10 +111,10 @@ class Holder:
 def test_a_second_robustness_writer_is_refused_naming_robustness(tmp_path):
     out = tmp_path / "r"
     with Holder(out, "robustness") as h:
-        for args in (["robustness", "--single", "--distances", "0.5", "--headings", "10",
+        for args in (["robustness", "--single", "--distance", "0.5", "--heading", "10",
                       "--reps", "2", "--out", str(out), "--quiet"],
-                     ["robustness", "warehouse20", "--loss", "0", "--delay", "0", "--out", str(out),
-                      "--quiet"]):
+                     ["robustness", "warehouse20", "--loss", "0", "--net-delay", "0", "--out",
+                      str(out), "--quiet"]):
             line = _one_error(runner.invoke(app, args))
             assert f"in use by another etnav robustness (pid {h.proc.pid}" in line
             assert str(out) in line
@@ -132,7 +132,7 @@ def test_robustness_holds_the_lock_as_robustness(tmp_path, monkeypatch):
 
     monkeypatch.setattr(ss, "stage_sweep", sweep)
     out = tmp_path / "r"
-    runner.invoke(app, ["robustness", "--single", "--distances", "0.5", "--headings", "10",
+    runner.invoke(app, ["robustness", "--single", "--distance", "0.5", "--heading", "10",
                         "--reps", "2", "--out", str(out), "--quiet"])
     assert seen == {"pid": os.getpid(), "command": "robustness"}
     assert not (out / ".lock").exists()  # released on the way out

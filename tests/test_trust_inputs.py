@@ -183,7 +183,7 @@ def test_a_user_trigger_with_a_huge_rate_is_refused_by_simulate():
 def test_coordinates_beyond_max_coord_are_refused(capsys, no_compute):
     """0.2: ``--goal 1e308 0`` reported ``converged`` with T = 0 (1e308 - 2 == 1e308)."""
     code, _, err = run(["simulate", "--goal", "1e308", "0"], capsys)
-    one_line(code, err, "--goal x = 1e+308", "[-1e+08, 1e+08]")
+    one_line(code, err, "--goal X = 1e+308", "[-1e+08, 1e+08]")
     with pytest.raises(ValidationError, match=r"^goal\[0\] = 1e\+308 .*1e\+08 m"):
         etnav.simulate([-2.0, 0.0, 0.0], goal=[1e308, 0.0])
     with pytest.raises(ValidationError, match=r"^x0 = \[1e\+308, 0.0, 0.0\] .*1e\+08 m"):

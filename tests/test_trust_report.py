@@ -222,7 +222,7 @@ def test_a_damaged_file_is_one_error_line_naming_it(made, tmp_path, kind, name, 
 
 def test_the_single_robot_study_records_its_files(tmp_path) -> None:
     out = tmp_path / "r"
-    _ok(["robustness", "--single", "--distances", "0.5", "--headings", "10,90", "--reps", "2",
+    _ok(["robustness", "--single", "--distance", "0.5", "--heading", "10,90", "--reps", "2",
          "--noise-xy", "0,0.01", "--out", str(out), "--quiet"])
     recs = json.loads((out / "single_robustness_files.json").read_text())["files"]
     assert {"settings.toml", "single_robustness.parquet",

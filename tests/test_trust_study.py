@@ -170,7 +170,7 @@ def test_robustness_torn_last_line_is_dropped_and_recomputed(tmp_path):
     # the CLI warns on one line and resumes
     p = tmp_path / "tiny.toml"
     p.write_text(SCENARIO)
-    args = ["robustness", str(p), "--loss", "0", "--delay", "0", "--out", str(tmp_path / "r"),
+    args = ["robustness", str(p), "--loss", "0", "--net-delay", "0", "--out", str(tmp_path / "r"),
             "--quiet", "--json"]
     assert runner.invoke(app, args).exit_code == 0
     f = tmp_path / "r" / "tiny_robustness.jsonl"
@@ -216,7 +216,7 @@ def test_robustness_bad_mean_burst_rejected_before_any_cell(tmp_path, monkeypatc
     assert calls == [] and not out.parent.exists()
     p = tmp_path / "tiny.toml"
     p.write_text(SCENARIO)
-    res = runner.invoke(app, ["robustness", str(p), "--loss", "0,0.1", "--delay", "0",
+    res = runner.invoke(app, ["robustness", str(p), "--loss", "0,0.1", "--net-delay", "0",
                               "--mean-burst", "-1", "--out", str(tmp_path / "r"), "--quiet"])
     assert res.exit_code == 2 and "mean_burst = -1.0" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1

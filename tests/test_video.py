@@ -1,7 +1,7 @@
 """Tests of the videos (``--mp4`` of ``etnav simulate`` and ``etnav fleet``,
 etnav.plots.animate): the files are valid MP4 (read back with imageio-ffmpeg's reader),
-have ``floor(duration fps) + 1`` frames of the stated size, change over time, and bad
-values are clear errors before the run."""
+have ``floor(duration fps / speed) + 1`` frames of the stated size, change over time,
+and bad values are clear errors before the run."""
 
 from __future__ import annotations
 
@@ -97,6 +97,23 @@ def test_fleet_mp4(tmp_path: Path) -> None:
     assert green(frames[-1]) > green(frames[0]) + 30
 
 
+def test_fleet_mp4_speed(tmp_path: Path) -> None:
+    # --speed K: K times faster than real time, so about K times fewer frames
+    (tmp_path / "duo.toml").write_text(FLEET)
+    out = tmp_path / "fast.mp4"
+    r = runner.invoke(app, ["fleet", str(tmp_path / "duo.toml"), "--quiet", "--no-compare",
+                            "--out", str(tmp_path / "o"), "--no-animation", "--mp4", str(out),
+                            "--fps", "8", "--speed", "2.5"])
+    assert r.exit_code == 0, r.output
+    ticks = pd.read_parquet(tmp_path / "o" / "duo_event_ticks.parquet")
+    duration = float(ticks.t.max() - ticks.t.min())
+    meta, frames = read_mp4(out)
+    assert meta["fps"] == pytest.approx(8.0)
+    assert len(frames) == math.floor(duration * 8 / 2.5 + 1e-9) + 1
+    assert frame_times(duration, 8.0, 2.5)[1] == pytest.approx(2.5 / 8)  # s per frame
+    _differ(frames)
+
+
 def test_a_message_flashes(tmp_path: Path) -> None:
     # one still robot, one message at t = 1 s: only the frame just after it has the ring
     t = np.linspace(0.0, 2.0, 11)
@@ -112,6 +129,24 @@ def test_a_message_flashes(tmp_path: Path) -> None:
     others = [o for i, o in enumerate(orange) if i != ring_frame]
     # the legend's ring is in every frame; the flash adds a larger one
     assert orange[ring_frame] > max(others) + 100
+
+
+def test_simulate_mp4_speed(tmp_path: Path) -> None:
+    # --speed K on simulate too: K times faster than real time, about K times fewer frames
+    out = tmp_path / "fast.mp4"
+    r = runner.invoke(app, ["simulate", "--distance", "1.5", "--heading", "120", "--mp4",
+                            str(out), "--fps", "12", "--speed", "3"])
+    assert r.exit_code == 0, r.output
+    res = simulate(x0=initial_pose(1.5, math.radians(120)), record=True)
+    T = float(res.trajectory(0).t[-1])
+    meta, frames = read_mp4(out)
+    assert meta["fps"] == pytest.approx(12.0)
+    assert len(frames) == math.floor(T * 12 / 3 + 1e-9) + 1
+    for bad in ("0", "-1", "nan", "inf"):
+        r = runner.invoke(app, ["simulate", "--mp4", str(tmp_path / "b.mp4"), "--speed", bad])
+        assert r.exit_code == 2 and "--speed" in r.output, r.output
+    r = runner.invoke(app, ["simulate", "--speed", "2"])  # nothing to play faster
+    assert r.exit_code == 2 and "--speed only with --mp4" in r.output, r.output
 
 
 @pytest.mark.parametrize("fps", ["0", "-2", "nan"])

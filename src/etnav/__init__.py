@@ -8,9 +8,10 @@ dynamics by bounded control", with an exact sampled-data simulator.
 # First: Numba reads NUMBA_NUM_THREADS at import; a bad value is reported as one line.
 from . import _env  # noqa: F401, I001
 
-import importlib
-import sys
-import types
+# private names: the public namespace (``dir(etnav)``) is the API of ``__all__`` only
+import importlib as _importlib
+import sys as _sys
+import types as _types
 
 from ._version import __version__
 from .errors import ConfigError, EtnavError, GainBoundError, GainBoundWarning, ValidationError
@@ -36,6 +37,9 @@ _LAZY = {
 }
 #: Subpackages and modules reachable as attributes (``etnav.fleet``), imported on demand.
 _SUBMODULES = ("fleet", "laws", "model", "registry", "study", "triggers")
+#: Subpackages outside ``__all__`` (compiled internals, Matplotlib, Typer: ``from etnav
+#: import *`` must not load them), imported on demand too and listed by ``dir(etnav)``.
+_ON_DEMAND = ("cli", "engine", "plots")
 
 __all__ = [  # noqa: RUF022  (grouped by kind, sorted within each group)
     # front doors
@@ -107,11 +111,11 @@ def __getattr__(name: str) -> object:
     # PEP 562: only called for names the module does not have (yet)
     home = _LAZY.get(name)
     if home is not None:
-        value = getattr(importlib.import_module(home), name)
+        value = getattr(_importlib.import_module(home), name)
         globals()[name] = value  # once: later look-ups are plain attributes
         return value
-    if name in _SUBMODULES:
-        return importlib.import_module(f"{__name__}.{name}")
+    if name in _SUBMODULES or name in _ON_DEMAND:
+        return _importlib.import_module(f"{__name__}.{name}")
     where = _MOVED.get(name)
     if where is None:
         raise AttributeError(f"module 'etnav' has no attribute {name!r}")
@@ -119,14 +123,17 @@ def __getattr__(name: str) -> object:
 
     warnings.warn(f"etnav.{name} moved to {where}.{name}; the top-level alias goes in the "
                   "next release", DeprecationWarning, stacklevel=2)
-    return getattr(importlib.import_module(where), name)
+    return getattr(_importlib.import_module(where), name)
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    # the API, not whatever was imported: submodules that Python binds here when they
+    # load (``etnav.errors``, ``etnav.results``...) stay reachable but unlisted
+    return sorted({n for n in globals() if n.startswith("_")} | set(__all__)
+                  | set(_ON_DEMAND))
 
 
-class _Package(types.ModuleType):
+class _Package(_types.ModuleType):
     """The module type of ``etnav``: ``etnav.simulate`` stays the function.
 
     Importing the submodule :mod:`etnav.simulate` makes Python set the package's
@@ -135,9 +142,9 @@ class _Package(types.ModuleType):
     """
 
     def __setattr__(self, name: str, value: object) -> None:
-        if name == "simulate" and isinstance(value, types.ModuleType):
+        if name == "simulate" and isinstance(value, _types.ModuleType):
             value = value.simulate  # type: ignore[attr-defined]
         super().__setattr__(name, value)
 
 
-sys.modules[__name__].__class__ = _Package
+_sys.modules[__name__].__class__ = _Package

@@ -17,7 +17,8 @@ import tomli_w
 from ._atomic import atomic_write_text
 from .errors import ConfigError, ValidationError
 
-__all__ = ["construct", "decode_utf8", "dump_toml", "from_table", "load_toml", "to_table"]
+__all__ = ["compact_toml", "construct", "decode_utf8", "dump_toml", "from_table", "load_toml",
+           "to_table"]
 
 T = TypeVar("T")
 
@@ -81,7 +82,56 @@ def dump_toml(data: dict[str, Any], path: str | Path) -> None:
 
     The file is written atomically: a killed run leaves the old file or none, never half.
     """
-    atomic_write_text(path, tomli_w.dumps(_plain(data)))
+    atomic_write_text(path, compact_toml(tomli_w.dumps(_plain(data))))
+
+
+#: Longest line :func:`compact_toml` writes an array on (tomli_w's own inline limit).
+TOML_WIDTH = 100
+
+
+def compact_toml(text: str, width: int = TOML_WIDTH) -> str:
+    """TOML text as tomli_w writes it (every array one item a line: 29 lines for a grid
+    of 29 gains) with its arrays inline where the line fits in ``width`` characters, and
+    a longer array of scalars several values a line.
+
+    Works on tomli_w's layout, where every item of an array is one line; the result is
+    parsed back and must hold the same data, else ``text`` is returned as it is (so a
+    hand-written file with comments, or one that is no TOML, is shown unchanged).
+    """
+    out: list[str] = []
+    stack: list[list[Any]] = []  # per open array: [its first line in out, inline-able]
+    for line in text.split("\n"):
+        s = line.strip()
+        if not (stack and s.startswith("]")):
+            out.append(line)
+        else:  # the innermost open array closes here
+            start, ok = stack.pop()
+            items = [x.strip().removesuffix(",") for x in out[start + 1:]]
+            one = out[start] + ", ".join(items) + s
+            scalars = not any(i.startswith(("[", "{")) for i in items)
+            if ok and len(one) <= width:  # items: one-line values (inner arrays inlined)
+                out[start:] = [one]
+            else:
+                if ok and scalars and items:  # several values a line
+                    pad = out[start + 1][:len(out[start + 1]) - len(out[start + 1].lstrip())]
+                    rows = [pad + items[0] + ","]
+                    for i in items[1:]:
+                        if len(rows[-1]) + 1 + len(i) + 1 <= width:
+                            rows[-1] += f" {i},"
+                        else:
+                            rows.append(f"{pad}{i},")
+                    out[start + 1:] = rows
+                out.append(line)
+                if stack:  # an array that spans lines is not inline inside another
+                    stack[-1][1] = False
+        if out[-1].rstrip().endswith("["):  # a line ending so opens an array
+            stack.append([len(out) - 1, True])
+    new = "\n".join(out)
+    try:
+        same = tomli_w.dumps(tomllib.loads(new)) == tomli_w.dumps(tomllib.loads(text))
+    except (tomllib.TOMLDecodeError, TypeError, ValueError):
+        return text
+    return new if same else text
 
 
 def _plain(v: Any) -> Any:

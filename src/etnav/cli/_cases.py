@@ -120,8 +120,9 @@ def parse_cell(name: str, text: str | None) -> Any:
         raise ValidationError(name, text, "a number") from None
 
 
-def pose_of(o: dict[str, Any]) -> np.ndarray:
-    """Initial pose from ``x, y, theta`` (rad) or ``distance, heading`` (deg)."""
+def pose_of(o: dict[str, Any], row: bool = False) -> np.ndarray:
+    """Initial pose from ``x, y, theta`` (rad) or ``distance, heading`` (deg); an error
+    names the option (``--heading``), or the column of a ``--cases`` row (``row``)."""
     import numpy as np
 
     from .._validate import MAX_COORD, check_real
@@ -134,12 +135,14 @@ def pose_of(o: dict[str, Any]) -> np.ndarray:
                                   "either --x/--y/--theta or --distance/--heading, not both")
         x, y, th = (0.0 if v is None else v for v in xyz)
         if o.get("x") is None and o.get("y") is None:
-            raise ValidationError("x, y", "not given", "a position when --theta is given")
+            raise ValidationError("x, y" if row else "--x, --y", "not given",
+                                  "a position when --theta is given")
         return np.array([x, y, th], dtype=float)
-    d = check_real("distance", 2.0 if o.get("distance") is None else o["distance"], low=0.0,
+    dash = "" if row else "--"
+    d = check_real(f"{dash}distance", 2.0 if o.get("distance") is None else o["distance"], low=0.0,
                    high=MAX_COORD)
     hd = 90.0 if o.get("heading") is None else o["heading"]
-    hd = check_real("heading", hd, low=-180.0, high=180.0, low_open=False, high_open=False)
+    hd = check_real(f"{dash}heading", hd, low=-180.0, high=180.0, low_open=False, high_open=False)
     return initial_pose(d, math.radians(hd))
 
 
@@ -154,10 +157,24 @@ def goal_of(o: dict[str, Any], row: bool = False) -> np.ndarray | None:
     if gx is None and gy is None:
         if o.get("goal") is None:
             return None
-        (gx, gy), names = o["goal"], ("--goal x", "--goal y")
+        (gx, gy), names = o["goal"], ("--goal X", "--goal Y")
     elif gx is None or gy is None:
         raise ValidationError("goal_x, goal_y", f"{gx}, {gy}", "both cells or neither")
     else:
-        names = ("goal_x", "goal_y") if row else ("goal x", "goal y")
+        names = ("goal_x", "goal_y") if row else ("--goal X", "--goal Y")
     return np.array([check_real(k, v, low=-MAX_COORD, high=MAX_COORD, low_open=False)
                      for k, v in zip(names, (gx, gy), strict=True)], dtype=float)
+
+
+def dashed(make: Any, name: str, params: dict[str, Any], opts: dict[str, str], many: str,
+            o: dict[str, Any], row: bool) -> Any:
+    """``make(name, **params)``; a bad parameter is named by its option (``--k1``,
+    ``--tparam sigma``), or by its column in a ``--cases`` row."""
+    try:
+        return make(name, **params)
+    except ValidationError as exc:
+        if row or exc.field not in params:
+            raise
+        key = next((k for k, v in opts.items() if v == exc.field and o.get(k) is not None), None)
+        raise ValidationError(f"--{key}" if key else f"{many} {exc.field}", exc.value,
+                              exc.allowed) from None

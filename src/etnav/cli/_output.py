@@ -11,7 +11,7 @@ from typing import Any
 from .._atomic import atomic_path
 
 __all__ = ["TABLE_SUFFIXES", "fmt", "number_list", "rows_table", "with_controller",
-           "write_table", "writing"]
+           "write_table", "writing", "written_json"]
 
 #: The table formats of ``--out`` and ``--trajectory``.
 TABLE_SUFFIXES = (".csv", ".parquet")
@@ -111,3 +111,12 @@ def writing(folder: str | Path, command: str, option: str = "--out") -> Iterator
             except OSError:
                 break
         raise
+
+
+def written_json(out: Path, files: dict[str, Path], stats: dict[str, Any]) -> dict[str, Any]:
+    """The ``--json`` summary of a study's output folder (``etnav reproduce``, ``etnav
+    compare``): the folder, its files by name, the chunks (computed, reused) and the
+    timings, s."""
+    keep = ("key", "chunks", "computed", "reused", "total_s")
+    return {"out": str(out), "files": {k: str(v) for k, v in files.items()},
+            **{k: stats[k] for k in keep if k in stats}}

@@ -25,13 +25,14 @@ from .._folder import out_path
 from .._manifest import file_records
 from .._progress import on_terminal, progress_bar
 from ..errors import ValidationError
+from ..report.read_stages import NO_INTERVAL, repetitions
 from ._output import writing
 from .app import fail
 
 #: Option of each settings field (for messages), and the fields an axis option sets.
 OPTIONS = {"noise_xy": "--noise-xy", "noise_theta": "--noise-theta", "p_drop": "--p-drop",
            "delay": "--delay", "disturbance": "--disturbance", "slip": "--slip",
-           "methods": "--method", "distances": "--distances", "headings_deg": "--headings",
+           "methods": "--method", "distances": "--distance", "headings_deg": "--heading",
            "reps": "--reps", "seed": "--seed"}
 #: The files the single-robot study writes into ``--out``.
 JSONL, TABLE, SETTINGS = "single_robustness.jsonl", "single_robustness.parquet", "settings.toml"
@@ -39,25 +40,39 @@ JSONL, TABLE, SETTINGS = "single_robustness.jsonl", "single_robustness.parquet",
 RECORDS = "single_robustness_files.json"
 
 
-def _numbers(option: str, text: str, pairs: bool) -> list[Any]:
-    """``"0,0.05"`` -> ``[0.0, 0.05]``; with ``pairs``, ``"0.05:0.1"`` is ``(0.05, 0.1)``."""
+def _numbers(option: str, texts: list[str] | str, pairs: bool) -> list[Any]:
+    """The values of a list option, repeated or comma lists (``["0,0.05"]`` ->
+    ``[0.0, 0.05]``). With ``pairs`` (``--disturbance``, ``--slip``) each repeat is one
+    value, a number or a pair ``u1,u2`` (``["0.05,0.1", "0.2"]`` -> ``[(0.05, 0.1),
+    0.2]``); 0.3's ``u1:u2`` pairs in a comma list (``"0.05:0.1,0.2"``) are still read,
+    with a deprecation warning."""
+    from .app import deprecated
+
+    texts = [texts] if isinstance(texts, str) else list(texts)
     out: list[Any] = []
-    for item in (t.strip() for t in text.split(",")):
-        if not item:
-            continue
-        try:
-            parts = [float(p) for p in item.split(":")] if pairs else [float(item)]
-        except ValueError:
-            parts = []
-        if len(parts) == 1:
-            out.append(parts[0])
-        elif len(parts) == 2:
-            out.append(tuple(parts))
-        else:
-            shape = "numbers or u1:u2 pairs" if pairs else "numbers"
-            fail(f"{option} = {text!r} is not allowed; expected comma-separated {shape}")
+    old = pairs and any(":" in t for t in texts)
+    if old:
+        deprecated(f"{option} u1:u2", f"{option} u1,u2 (repeat {option} for more values)")
+    for text in texts:
+        items = [text] if pairs and not old else text.split(",")
+        for item in (t.strip() for t in items):
+            if not item:
+                continue
+            try:
+                sep = ":" if old else ","
+                parts = [float(p) for p in item.split(sep)] if pairs else [float(item)]
+            except ValueError:
+                parts = []
+            if len(parts) == 1:
+                out.append(parts[0])
+            elif len(parts) == 2:
+                out.append(tuple(parts))
+            else:
+                shape = ("one number D or pair D1,D2 each (repeat the option for more)"
+                         if pairs else "numbers, repeated or comma separated")
+                fail(f"{option} = {text!r} is not allowed; expected {shape}")
     if not out:
-        fail(f"{option} = {text!r} is not allowed; expected at least one value")
+        fail(f"{option} = {','.join(texts)!r} is not allowed; expected at least one value")
     return out
 
 
@@ -75,7 +90,7 @@ def settings_from_options(settings_file: Path | None, given: dict[str, Any],
                           names: dict[str, str] | None = None) -> Any:
     """The study's settings: the file's (or the defaults), with each option given
     replacing its field. A bad value fails naming the option (``names`` overrides
-    :data:`OPTIONS`: ``{"delay": "--tau"}``), the value and the range."""
+    :data:`OPTIONS`), the value and the range."""
     from ..study.stages_sweep import StageSweepSettings
 
     options = {**OPTIONS, **(names or {})}
@@ -145,19 +160,20 @@ def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
     cols = ["method", *varying, "distance", "converged", "T", "m_d", "messages_per_s"]
     table = df[cols].copy()
     for m in ("T", "m_d", "messages_per_s"):
-        table[m] = [f"{v:.4g} [{lo:.4g}, {hi:.4g}]" for v, lo, hi in
+        table[m] = [f"{v:.4g} " + (NO_INTERVAL if settings.reps == 1 else
+                                   f"[{lo:.4g}, {hi:.4g}]") for v, lo, hi in
                    zip(df[m], df[f"{m}_lo"], df[f"{m}_hi"], strict=True)]
     typer.echo(table.to_string(index=False))
     typer.echo(f"results written to {out} (intervals: {100 * settings.confidence:g} %, "
-               f"{settings.reps} repetitions)")
+               f"{repetitions(settings.reps)})")
 
 
 # --- the fleet study -------------------------------------------------------------------
 
 #: Option of each field of :class:`~etnav.study.fleet_stages_sweep.FleetSweepSettings`.
-FLEET_OPTIONS = {"observers": "--observer", "losses": "--loss", "delays": "--delay",
+FLEET_OPTIONS = {"observers": "--observer", "losses": "--loss", "delays": "--net-delay",
                  "mean_burst": "--mean-burst", "noise_xy": "--noise-xy",
-                 "noise_theta": "--noise-theta", "p_drop": "--p-drop", "tau": "--tau",
+                 "noise_theta": "--noise-theta", "p_drop": "--p-drop", "tau": "--delay",
                  "disturbance": "--disturbance", "slip": "--slip", "reps": "--reps",
                  "seed": "--seed"}
 
@@ -176,7 +192,7 @@ def fleet_settings_from_options(given: dict[str, Any]) -> Any:
         if field in ("reps", "seed", "mean_burst"):
             kw[field] = v
         elif field == "observers":
-            kw[field] = [t.strip() for t in v.split(",") if t.strip()]
+            kw[field] = [t.strip() for text in v for t in text.split(",") if t.strip()]
         else:
             kw[field] = _numbers(opt, v, field in ("disturbance", "slip"))
     try:
@@ -252,8 +268,9 @@ def run_fleet(scenario: Any, settings: Any, out: Path, rerun: list[str], json_ou
     cols = ["method", *settings.swept]
     table = df[cols].copy()
     for m in ("completed_fraction", "time_s", "messages_per_robot_s"):
-        table[m] = [f"{v:.4g} [{lo:.4g}, {hi:.4g}]" for v, lo, hi in
+        table[m] = [f"{v:.4g} " + (NO_INTERVAL if settings.reps == 1 else
+                                   f"[{lo:.4g}, {hi:.4g}]") for v, lo, hi in
                     zip(df[m], df[f"{m}_lo"], df[f"{m}_hi"], strict=True)]
     typer.echo(table.to_string(index=False))
     typer.echo(f"results written to {out} (intervals: {100 * settings.confidence:g} %, "
-               f"{settings.reps} repetitions)")
+               f"{repetitions(settings.reps)})")

@@ -30,9 +30,9 @@ Disturbance = Annotated[str | None, typer.Option(
     help="Actuator: bound of the uniform velocity disturbance, D or D1,D2 (m/s, rad/s).",
     show_default="0")]
 Slip = Annotated[str | None, typer.Option(
-    help="Actuator: scale factor on u1 and u2, S or S1,S2.", show_default="1")]
+    help="Actuator: slip, a scale factor on u1 and u2, S or S1,S2.", show_default="1")]
 ObserverKind = Annotated[str | None, typer.Option(
-    help="none (the measurement), predictor or ekf.", show_default="none")]
+    help="Observer: none (the measurement), predictor or ekf.", show_default="none")]
 
 
 def _pair_text(option: str, v: Any) -> Any:

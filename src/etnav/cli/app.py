@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, NoReturn, TypeVar
 
 import typer
+import typer.core
 
 from ..errors import EtnavError, ValidationError
 
@@ -45,13 +46,82 @@ def fail(message: str) -> NoReturn:
     raise typer.Exit(code=2)
 
 
+def deprecated(old: str, new: str) -> None:
+    """Say on stderr, in one line, that the spelling ``old`` is deprecated (it still works
+    for one release) and which one replaces it."""
+    typer.echo(f"warning: {old} is deprecated; use {new}", err=True)
+
+
+def note(message: str) -> None:
+    """A harmless remark about the options given, on stderr: ``note: message``."""
+    typer.echo(f"note: {message}", err=True)
+
+
+def renamed(command: str, args: list[str]) -> list[str]:
+    """The command line ``args`` of ``command`` with the deprecated spellings of
+    :data:`etnav.cli._vocabulary.DEPRECATED` replaced by the current ones, each with
+    one :func:`deprecated` line: an option renamed (``--tau`` -> ``--delay``, also as
+    ``--tau=V``), an option that became the positional SCENARIO (``robot --scenario``),
+    a flag dropped (``live --no-secure``, the default) and a folder given to a flag
+    (``supervise --secure DIR`` -> ``--secure --secure-dir DIR``, only where DIR is an
+    existing folder)."""
+    from ._vocabulary import DEPRECATED, FOLDER_OF_FLAG
+
+    table = DEPRECATED.get(command, {})
+    out: list[str] = []
+    tail: list[str] = []
+    said: set[str] = set()
+
+    def warn(old: str, new: str) -> None:
+        if old not in said:
+            said.add(old)
+            deprecated(old, new)
+
+    i = 0
+    while i < len(args):
+        word = args[i]
+        if word == "--":
+            out += args[i:]
+            break
+        name, eq, value = word.partition("=")
+        if name in table:
+            new = table[name]
+            warn(name, new or "nothing (it is the default)")
+            if new == "SCENARIO":  # the positional argument now
+                if eq:
+                    tail.append(value)
+                elif i + 1 < len(args):
+                    tail.append(args[i + 1])
+                    i += 1
+            elif new:
+                out.append(new + eq + value)
+        elif (name in FOLDER_OF_FLAG.get(command, {}) and not eq and i + 1 < len(args)
+              and Path(args[i + 1]).is_dir()):
+            new = FOLDER_OF_FLAG[command][name]
+            warn(f"{name} DIR", f"{name} {new} DIR")
+            out += [name, new, args[i + 1]]
+            i += 1
+        else:
+            out.append(word)
+        i += 1
+    return out + tail
+
+
+class _Command(typer.core.TyperCommand):
+    """A command whose command line is :func:`renamed` before Click reads it."""
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        return super().parse_args(ctx, renamed(self.name or "", list(args)))
+
+
 def command(name: str | None = None) -> Callable[[_F], _F]:
     """Register a command on :data:`app`, with the user errors handled here, once.
 
     An :class:`~etnav.errors.EtnavError` prints ``error: <message>``, an ``OSError``
     ``error: <type>: <message>`` (a command that can name the file at fault catches its
     own), both with exit code 2 and no traceback; the same under ``main`` and under
-    Typer's test runner.
+    Typer's test runner. Deprecated spellings of its options are read as the current
+    ones, with a warning (:func:`renamed`).
     """
 
     def register(fn: _F) -> _F:
@@ -66,7 +136,7 @@ def command(name: str | None = None) -> Callable[[_F], _F]:
             except OSError as exc:
                 fail(f"{type(exc).__name__}: {exc}")
 
-        app.command(name)(run)
+        app.command(name, cls=_Command)(run)
         return fn
 
     return register
@@ -218,8 +288,11 @@ def main(argv: list[str] | None = None) -> None:
     Usage errors (unknown option, bad value type) print one line ``error: ...`` and exit
     with code 2, as etnav's own errors do (:func:`command`). A bad ``NUMBA_NUM_THREADS``
     is reported the same way, by :mod:`etnav._env` when the package is imported (before
-    this runs).
+    this runs). A broken installed plugin is one ``warning: ...`` line (its run goes on).
     """
+    from .. import registry
+
+    registry.warning_lines()
     with _ctrl_c_seen() as seen:
         try:
             rv = app(args=argv, standalone_mode=False)

@@ -30,6 +30,9 @@ def compare_cmd(
     local_cluster: Annotated[int | None, typer.Option(
         "--local-cluster", help="Start N local Dask worker processes.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars.")] = False,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print a JSON summary: the files written, the chunks and the summary "
+                       "table (one row per pair).")] = False,
 ) -> None:
     """Tune every registered (law, trigger) pair with the score (11) plus a communication
     weight on the paper's 54 conditions, evaluate them on held-out random poses, and
@@ -38,6 +41,7 @@ def compare_cmd(
     Stored chunks (one per pair) are reused: an interrupted run continues where it
     stopped when rerun with the same --out. Laws or triggers of the settings that are
     not registered are skipped, with a note in summary.md."""
+    import json
     import shlex
 
     from ..study.compare import compare
@@ -47,7 +51,7 @@ def compare_cmd(
     if write_settings is not None:
         path = check_out_file("--write-settings", write_settings, (".toml",))
         (s or CompareSettings()).to_toml(path)
-        typer.echo(f"wrote {path}")
+        typer.echo(json.dumps({"settings": str(path)}) if as_json else f"wrote {path}")
         return
     if not out.strip():
         fail(f"--out = {out!r} is not allowed; expected a folder path (not empty)")
@@ -71,6 +75,13 @@ def compare_cmd(
                    f"with: etnav compare --out {shlex.quote(out)}", err=True)
         raise SystemExit(130) from None
     st = rep.stats
+    if as_json:
+        from ._output import written_json
+
+        typer.echo(json.dumps(written_json(rep.out, rep.files, st) | {
+            "notes": list(rep.notes),
+            "summary": json.loads(rep.summary.to_json(orient="records"))}))
+        return
     if not quiet:
         typer.echo(rep.files["summary.md"].read_text())
     typer.echo(f"{rep.out}: {st['chunks']} pairs ({st['computed']} computed, "

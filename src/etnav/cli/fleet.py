@@ -26,8 +26,17 @@ from ._stages import (
     stage_argv,
     stage_overrides,
 )
-from ._video import check_video, write_fleet_video
-from .app import check_bag_folder, check_out_folder, command, fail, requires, write_failure
+from ._video import SPEED_HELP, check_video, write_fleet_video
+from .app import (
+    check_bag_folder,
+    check_out_folder,
+    command,
+    fail,
+    given,
+    note,
+    requires,
+    write_failure,
+)
 
 _SHOW = (
     ("robots", "robots"), ("completed", "missions completed"),
@@ -51,7 +60,8 @@ _SHOW = (
 
 @command()
 def fleet(
-    scenario: Annotated[str, typer.Argument(help="Scenario TOML file, or a built-in name "
+    scenario: Annotated[str, typer.Argument(metavar="SCENARIO", help="Scenario TOML file, "
+                                                 "or a built-in name "
                                                  "(warehouse20, scale1000).")],
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON "
                                                           "object.")] = False,
@@ -59,8 +69,11 @@ def fleet(
                                                  "plots and the animation.")] = None,
     compare: Annotated[bool, typer.Option(help="Also run the periodic controller on the "
                                                "same scenario (messages saved).")] = True,
-    animation: Annotated[bool, typer.Option(help="Write the animation (GIF; MP4 where "
-                                                 "ffmpeg exists) into --out.")] = True,
+    animation: Annotated[bool, typer.Option(help="Write the animation into --out: GIF and "
+                                                 "MP4 (the MP4 through the ffmpeg bundled "
+                                                 "with imageio-ffmpeg; no system ffmpeg "
+                                                 "needed).")] = True,
+    speed: Annotated[float | None, typer.Option(metavar="K", help=SPEED_HELP)] = None,
     seed: Annotated[int | None, typer.Option(help="Override the scenario's seed: in "
                                                 "[0, 2^64 - 1], [0, 2^53 - 1] with stages.")
                                 ] = None,
@@ -109,9 +122,10 @@ def fleet(
             # checked before the run: a bad --out must not cost the run
             out_dir = check_out_folder("--out", out)
             _check_outputs(out, out_dir, _outputs(sc.name, [r[0] for r in runs], animation))
+        if given("animation") and out is None:  # harmless: said, not refused
+            note(f"--{'' if animation else 'no-'}animation does nothing without --out")
         requires("--fps", "fps", "--mp4", mp4 is not None)
-        requires("--no-animation", "animation", "--out", out is not None)
-        video = check_video(mp4, fps)
+        video = check_video(mp4, fps, speed)
         if bag is not None:
             check_bag_folder("--bag", bag)
         record = out_dir is not None or video is not None or bag is not None
@@ -162,7 +176,7 @@ def fleet(
         summary["realtime_factor_no_compile"] = (main.sim_time / engine_s if engine_s > 0
                                                  else None)
         if out_dir is not None:
-            _write(out_dir, sc.name, results, runs[0][0], summary, animation)
+            _write(out_dir, sc.name, results, runs[0][0], summary, animation, speed)
             from ..fleet.scenario import builtin_scenarios
 
             copy = out_dir / f"{sc.name}_scenario.toml"  # the exact settings, kept
@@ -173,6 +187,7 @@ def fleet(
                 [] if schedule is None else ["--schedule", str(Path(schedule).resolve())
                                              if schedule.endswith((".csv", ".toml"))
                                              else schedule])
+            rerun += [] if speed is None else ["--speed", repr(speed)]
             from .._manifest import write_manifest  # importlib.metadata: not for --help
 
             _copy_scenario(scenario, copy)
@@ -183,7 +198,7 @@ def fleet(
                                               for e in (".csv", ".toml"))])
             held.close()
         if video is not None:
-            write_fleet_video(main, sc.name, video, fps)
+            write_fleet_video(main, sc.name, video, fps, speed)
         if bag is not None:
             from ..ros.bag import write_fleet_bag
 
@@ -254,7 +269,7 @@ def _outputs(name: str, labels: list[str], anim: bool) -> list[str]:
     names += [f"{name}_{labels[0]}_ticks.parquet"]
     names += [f"{name}_summary.json", f"{name}_paths.png", f"{name}_channel.png",
               f"{name}_scenario.toml", "manifest.json"]
-    return names + ([f"{name}.gif"] if anim else [])
+    return names + ([f"{name}.gif", f"{name}.mp4"] if anim else [])
 
 
 def _check_outputs(value: str, out: Path, names: list[str]) -> None:
@@ -328,7 +343,7 @@ def _save_png(fig: Any, path: Path) -> None:
 
 
 def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: dict[str, Any],
-           anim: bool) -> None:
+           anim: bool, speed: float | None = None) -> None:
     """Write every output; each file appears complete or not at all (a kill while
     writing leaves a hidden ``.<name>.tmp-<pid>``, never a truncated result)."""
     from ..plots import fleet as fleet_plots
@@ -346,4 +361,4 @@ def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: di
     _save_png(fleet_plots.plot_channel(r, results.get("periodic") if main != "periodic" else None),
               out / f"{name}_channel.png")
     if anim:
-        fleet_plots.animate(r, out / f"{name}.gif")  # atomic inside animate
+        fleet_plots.animate(r, out / f"{name}.gif", speed=speed)  # GIF and MP4, atomic

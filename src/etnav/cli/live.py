@@ -18,12 +18,26 @@ _RUN = typer.Option(help="Run id (the control keys' prefix); the same for every 
 _NETEM = typer.Option("--network-model", help="Apply the scenario's [network] (loss, bursts, "
                       "delay, jitter, reordering, duplicates, outages; the fleet's own draws) "
                       "to the live link; every process of the run must have it.")
-_SECURE = typer.Option(help="Folder of a security setup (TLS, logins, access control; "
-                            "docs/ros.md): connect over TLS and log in.")
+_SECURE = typer.Option("--secure", help="TLS, logins and access control (docs/ros.md): "
+                       "connect over TLS and log in with the credentials of --secure-dir.")
+_SECURE_DIR = typer.Option("--secure-dir", metavar="DIR", help="Folder of a security setup "
+                           "(made by etnav live --secure --secure-dir DIR or "
+                           "etnav.ros.security.make_security); implies --secure.")
+_TIMEOUT = "Wall-clock limit, s"
+_SCENARIO = typer.Argument(metavar="SCENARIO", help="Scenario TOML file or built-in name.")
 
 
-def _security(folder: str | None) -> Any:
+def _security(secure: bool, folder: str | None) -> Any:
+    """The security setup of ``--secure --secure-dir DIR`` (``--secure-dir`` alone is
+    enough); None without either. ``--secure`` alone is an error here: a process of a
+    multi-host run logs in with credentials made beforehand."""
     if folder is None:
+        if secure:
+            from ..errors import ValidationError
+
+            raise ValidationError("--secure", True, "--secure with --secure-dir DIR, the "
+                                  "folder of the credentials (made by etnav live --secure "
+                                  "--secure-dir DIR or etnav.ros.security.make_security)")
         return None
     from pathlib import Path
 
@@ -32,8 +46,8 @@ def _security(folder: str | None) -> Any:
 
     sec = Security(Path(folder))
     if not sec.users.is_file():
-        raise ValidationError("--secure", folder, "a folder made by etnav live --secure "
-                              "(or etnav.ros.security.make_security)")
+        raise ValidationError("--secure-dir", folder, "a folder made by etnav live --secure "
+                              "--secure-dir DIR (or etnav.ros.security.make_security)")
     return sec
 
 
@@ -44,7 +58,7 @@ def _scale(k: float) -> float:
 
 
 def _seconds(option: str, v: float) -> float:
-    """A duration option: finite and > 0 (``--wait``, ``--lost-after``, ``--timeout``)."""
+    """A duration option: finite and > 0 (``--lost-after``, ``--timeout``)."""
     from .._validate import check_real
 
     return float(check_real(option, v, low=0.0))
@@ -93,7 +107,7 @@ def _robot_range(spec: str, n: int) -> list[int]:
 
 @command()
 def robot(
-    scenario: Annotated[str, typer.Option(help="Scenario TOML file or built-in name.")],
+    scenario: Annotated[str, _SCENARIO],
     name: Annotated[list[str] | None, typer.Option(
         help="Robot name: robot_<i> of the scenario. Repeat it to run several robots in "
              "one process (a robot host: one Zenoh session, one tick loop).")] = None,
@@ -103,8 +117,10 @@ def robot(
     port: Annotated[int, _PORT] = 7447,
     time_scale: Annotated[float, _SCALE] = 1.0,
     run: Annotated[str, _RUN] = "etnav",
-    secure: Annotated[str | None, _SECURE] = None,
-    wait: Annotated[float, typer.Option(help="Wall-clock s to wait for the start.")] = 120.0,
+    secure: Annotated[bool, _SECURE] = False,
+    secure_dir: Annotated[str | None, _SECURE_DIR] = None,
+    timeout: Annotated[float, typer.Option(help=f"{_TIMEOUT}, to wait for the start.")]
+    = 120.0,
     network_model: Annotated[bool, _NETEM] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
@@ -115,7 +131,7 @@ def robot(
     from ..ros.netem import LinkModel
     from ..ros.scenario import check_live_scenario, robot_lifetimes, robot_limits, robot_names
 
-    wait = _seconds("--wait", wait)
+    wait = _seconds("--timeout", timeout)
     run = _run_id(run)
     if (name is None) == (robots is None):
         raise ValidationError("--name", name, "one or more --name, or --robots A:B (one "
@@ -134,14 +150,14 @@ def robot(
         idx = [names.index(nm) for nm in dict.fromkeys(name)]  # (once each, in order)
     h = 1.0 / float(sc.trigger.rate_hz)
     life = robot_lifetimes(sc)
-    sec = _security(secure)
+    sec = _security(secure, secure_dir)
     ep = Endpoint(port, tls=sec is not None)
     models = [LinkModel(sc.network, sc.seed, i, h) for i in idx] if network_model else None
     if len(idx) > 1:
         from ..ros.host import run_host
 
         if sec is not None:
-            raise ValidationError("--secure", secure, "one robot per process (a login is "
+            raise ValidationError("--secure-dir", secure_dir, "one robot per process (a login is "
                                   "one robot's): a single --name")
         hrep = run_host([names[i] for i in idx], sc.x0[idx], h, ep, run=run,
                         time_scale=_scale(time_scale), watchdog=sc.network.watchdog,
@@ -170,14 +186,16 @@ def robot(
 
 @command()
 def supervise(
-    scenario: Annotated[str, typer.Argument(help="Scenario TOML file or built-in name.")],
+    scenario: Annotated[str, _SCENARIO],
     port: Annotated[int, _PORT] = 7447,
     time_scale: Annotated[float, _SCALE] = 1.0,
     run: Annotated[str, _RUN] = "etnav",
     bag: Annotated[str | None, typer.Option(help="Record a ROS 2 bag into this new folder.")]
     = None,
-    wait: Annotated[float, typer.Option(help="Wall-clock s to wait for the robots.")] = 120.0,
-    secure: Annotated[str | None, _SECURE] = None,
+    timeout: Annotated[float, typer.Option(help=f"{_TIMEOUT}, to wait for the robots.")]
+    = 120.0,
+    secure: Annotated[bool, _SECURE] = False,
+    secure_dir: Annotated[str | None, _SECURE_DIR] = None,
     lost_after: Annotated[float, typer.Option(help="Mark a robot lost after this many "
                                                    "simulated s without a report.")] = 30.0,
     network_model: Annotated[bool, _NETEM] = False,
@@ -190,12 +208,12 @@ def supervise(
     from ..ros.link import Endpoint
     from ..ros.supervisor import run_supervisor
 
-    wait = _seconds("--wait", wait)
+    wait = _seconds("--timeout", timeout)
     lost_after = _seconds("--lost-after", lost_after)
     run = _run_id(run)
     sc = load_scenario(scenario)
     bag_path = check_bag_path("--bag", bag) if bag is not None else None
-    sec = _security(secure)
+    sec = _security(secure, secure_dir)
     res = run_supervisor(sc, Endpoint(port, tls=sec is not None), run=run,
                          time_scale=_scale(time_scale), wait=wait, security=sec,
                          lost_after=lost_after, emulate=network_model)
@@ -213,16 +231,19 @@ def supervise(
 
 @command()
 def live(
-    scenario: Annotated[str, typer.Argument(help="Scenario TOML file or built-in name.")],
+    scenario: Annotated[str, _SCENARIO],
     time_scale: Annotated[float, _SCALE] = 1.0,
     bag: Annotated[str | None, typer.Option(help="Record a ROS 2 bag into this new folder.")]
     = None,
     port: Annotated[int | None, typer.Option(help="Router port.", show_default="a free one")]
     = None,
-    timeout: Annotated[float, typer.Option(help="Wall-clock limit, s.")] = 600.0,
-    secure: Annotated[bool, typer.Option(help="TLS, logins and access control, with a "
-                                               "CA and credentials made for this run.")]
-    = False,
+    timeout: Annotated[float, typer.Option(help=f"{_TIMEOUT}.")] = 600.0,
+    secure: Annotated[bool, typer.Option("--secure", help="TLS, logins and access control "
+                                         "(docs/ros.md), with a CA and credentials made "
+                                         "for this run (or kept in --secure-dir).")] = False,
+    secure_dir: Annotated[str | None, typer.Option(
+        "--secure-dir", metavar="DIR", help="Folder of a security setup to use, made there "
+        "when it has none (to reuse on other hosts); implies --secure.")] = None,
     network_model: Annotated[bool, _NETEM] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
@@ -236,12 +257,16 @@ def live(
     timeout = _seconds("--timeout", timeout)
     bag_path = check_bag_path("--bag", bag) if bag is not None else None
     import tempfile
+    from pathlib import Path
 
-    from ..ros.security import make_security
+    from ..ros.security import Security, make_security
 
     with tempfile.TemporaryDirectory(prefix="etnav-secure-") as tmp:
-        sec = make_security(tmp, [f"robot_{i}" for i in range(sc.n_robots)]) if secure \
-            else None
+        names = [f"robot_{i}" for i in range(sc.n_robots)]
+        kept = None if secure_dir is None else Security(Path(secure_dir))
+        sec = (kept if kept is not None and kept.users.is_file() else
+               make_security(secure_dir, names) if secure_dir is not None else
+               make_security(tmp, names) if secure else None)
         summary = run_live(scenario, sc.n_robots, time_scale=_scale(time_scale), bag=bag_path,
                            port=port, timeout=timeout, security=sec,
                            network_model=network_model)

@@ -12,10 +12,14 @@ from .app import check_out_file, command, fail
 
 @command()
 def report(
-    folder: Annotated[str, typer.Argument(help="Output folder of etnav reproduce, compare, "
-                                               "fleet --out or robustness --out.")],
+    folder: Annotated[str, typer.Argument(metavar="FOLDER", help="Output folder of etnav "
+                                          "reproduce, compare, fleet --out or robustness --out.")],
     out: Annotated[str | None, typer.Option(
         "--out", "-o", help="HTML file to write.", show_default="FOLDER/report.html")] = None,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print the page's path and the notes as one JSON object.")] = False,
+    quiet: Annotated[bool, typer.Option(
+        "--quiet", "-q", help="No progress bar or notes on stderr.")] = False,
 ) -> None:
     """Write one self-contained HTML page (opens offline) of an output folder: its
     tables beside the paper's values, interactive figures, settings, versions and the
@@ -48,6 +52,11 @@ def report(
             # the last net: a file the checks let through that the page cannot draw
             fail(f"{folder}: a file of the folder is not as etnav writes it "
                  f"({type(exc).__name__}: {exc})")
-    for n in notes:
+    if as_json:
+        import json
+
+        typer.echo(json.dumps({"report": str(path), "folder": folder, "notes": notes}))
+        return
+    for n in notes if not quiet else ():
         typer.echo(f"note: {n}", err=True)
     typer.echo(f"report written to {path}")

@@ -12,12 +12,12 @@ import typer
 from .. import registry
 from .._atomic import atomic_path
 from ..errors import GainBoundWarning, ValidationError
-from ._cases import goal_of, parse_cell, pose_of, read_cases
+from ._cases import dashed, goal_of, parse_cell, pose_of, read_cases
 from ._output import TABLE_SUFFIXES, rows_table, with_controller, write_table
 from ._stages import stage_args as _stage_args
 from ._stages import with_stages as _with_stages
 from ._table import print_table as _print_table
-from ._video import check_video, write_run_video
+from ._video import SPEED_HELP, check_video, write_run_video
 from .app import (
     check_bag_folder,
     check_out_file,
@@ -185,23 +185,29 @@ def _build(o: dict[str, Any], own: set[str] | None = None, row: bool = False
     if own is None:
         own = {k for k, v in o.items() if v is not None}
     ctrl, lp, trig, tp = _named(o, own, row)
-    trigger = registry.get_trigger(trig, **tp)
+    trigger = dashed(registry.get_trigger, trig, tp, _TRIG_OPTS, "--tparam", o, row)
     if "gamma" in lp and getattr(trigger, "v_weight", lambda: None)() is not None:
         raise ValidationError("--param gamma", lp["gamma"],
                               f"no --param gamma with the {trig} trigger: it sets the weight "
                               "of V itself (give --gamma)")
-    law = registry.get_law(ctrl, **lp)
-    lim = Limits(**{k: o[k] for k in ("u1max", "u2max") if o.get(k) is not None})
-    eps = check_real("eps", 0.1 if o.get("eps") is None else o["eps"], low=0.0)
+    law = dashed(registry.get_law, ctrl, lp, _LAW_OPTS, "--param", o, row)
+    try:
+        lim = Limits(**{k: o[k] for k in ("u1max", "u2max") if o.get(k) is not None})
+    except ValidationError as exc:  # named by the option (or the column)
+        raise ValidationError(f"{'' if row else '--'}{exc.field}", exc.value,
+                              exc.allowed) from None
+    dash = "" if row else "--"
+    eps = check_real(f"{dash}eps", 0.1 if o.get("eps") is None else o["eps"], low=0.0)
     stop = check_choice("stop" if row else "--stop", "crossing" if o.get("stop") is None
                         else o["stop"], ("crossing", "tick"))
-    t_max = None if o.get("t_max") is None else check_real("t_max", o["t_max"], low=0.0)
+    t_max = None if o.get("t_max") is None else check_real("t_max" if row else "--t-max",
+                                                           o["t_max"], low=0.0)
     rate = getattr(trigger, "rate_hz", None)
     if t_max is not None and rate is not None and t_max * rate > MAX_TICKS:
         opt = ("t_max", "rate") if row else ("--t-max", "--rate")
         raise ValidationError(opt[0], t_max, f"at most {MAX_TICKS:.0e} samples a run at "
                               f"{opt[1]} {rate:g} Hz: {opt[0]} <= {MAX_TICKS / rate:g} s")
-    x0, goal = pose_of(o), goal_of(o, row)
+    x0, goal = pose_of(o, row), goal_of(o, row)
     if goal is not None and o.get("x") is None and o.get("y") is None:
         x0[:2] += goal  # --distance/--heading: the pose relative to the waypoint
     return {"x0": x0, "controller": law, "limits": lim, "trigger": trigger,
@@ -229,14 +235,14 @@ def simulate_cmd(
     x: Annotated[float | None, typer.Option(help="Initial x, m (instead of --distance).")] = None,
     y: Annotated[float | None, typer.Option(help="Initial y, m.")] = None,
     theta: Annotated[float | None, typer.Option(help="Initial heading, rad.")] = None,
-    controller: Annotated[str | None, typer.Option(help="Control law, a registered name (efimov: the paper's (5)).", show_default="efimov")] = None,  # noqa: E501
+    controller: Annotated[str | None, typer.Option(help="Control law, a registered name: efimov (the paper's (5)), aicardi, move-to-point, turn-then-go or an installed plugin's (docs/laws.md).", show_default="efimov")] = None,  # noqa: E501
     param: Annotated[list[str] | None, typer.Option(help="Law parameter NAME=VALUE (repeatable, or a comma list); efimov: k1, k2, eta, gamma.")] = None,  # noqa: E501
     k1: Annotated[float | None, typer.Option(help="Gain k1 > 0 of efimov.", show_default="2")] = None,  # noqa: E501
     k2: Annotated[float | None, typer.Option(help="Gain k2 > 0 of efimov.", show_default="1.5")] = None,  # noqa: E501
     eta: Annotated[float | None, typer.Option(help="Gain eta > 0 of efimov.", show_default="0.25")] = None,  # noqa: E501
     u1max: Annotated[float | None, typer.Option(help="Max linear speed, m/s.", show_default="0.5")] = None,  # noqa: E501
     u2max: Annotated[float | None, typer.Option(help="Max turn rate, rad/s.", show_default="1.65")] = None,  # noqa: E501
-    trigger: Annotated[str | None, typer.Option(help="A registered trigger: continuous, periodic, event, self, relative, dynamic, deadband or your own (docs/triggers.md).", show_default="event")] = None,  # noqa: E501
+    trigger: Annotated[str | None, typer.Option(help="A registered trigger: continuous, periodic, event, self, relative, dynamic, deadband, your own or an installed plugin's (docs/triggers.md).", show_default="event")] = None,  # noqa: E501
     tparam: Annotated[list[str] | None, typer.Option(help="Trigger parameter NAME=VALUE (repeatable, or a comma list); event: alpha, gamma, rate_hz, tie; relative: sigma, heading_weight; dynamic: alpha, lam, theta, eta0; deadband: inner=NAME, du1, du2 and the inner's.")] = None,  # noqa: E501
     alpha: Annotated[float | None, typer.Option(help="Event trigger alpha in (0, 1].", show_default="1")] = None,  # noqa: E501
     gamma: Annotated[float | None, typer.Option(help="Weight gamma > 0 of V.", show_default="1")] = None,  # noqa: E501
@@ -254,15 +260,17 @@ def simulate_cmd(
     p_drop: Annotated[float | None, typer.Option("--p-drop", help="Sensor: probability in [0, 1) that a tick brings no measurement.", show_default="0")] = None,  # noqa: E501
     delay: Annotated[float | None, typer.Option(help="Actuator: input delay, s.", show_default="0")] = None,  # noqa: E501
     disturbance: Annotated[str | None, typer.Option(help="Actuator: bound of the uniform velocity disturbance, D or D1,D2 (m/s, rad/s).", show_default="0")] = None,  # noqa: E501
-    slip: Annotated[str | None, typer.Option(help="Actuator: scale factor on u1 and u2, S or S1,S2.", show_default="1")] = None,  # noqa: E501
-    observer: Annotated[str | None, typer.Option(help="none (the measurement), predictor or ekf.", show_default="none")] = None,  # noqa: E501
+    slip: Annotated[str | None, typer.Option(help="Actuator: slip, a scale factor on u1 and u2, S or S1,S2.", show_default="1")] = None,  # noqa: E501
+    observer: Annotated[str | None, typer.Option(help="Observer: none (the measurement), predictor or ekf.", show_default="none")] = None,  # noqa: E501
     seed: Annotated[int | None, typer.Option(help="Seed of the stages' random numbers, in [0, 2^53 - 1].", show_default="0")] = None,  # noqa: E501
     mp4: Annotated[str | None, typer.Option(help="Write a video of the run (MP4; ffmpeg comes with imageio-ffmpeg).")] = None,  # noqa: E501
     fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in real time).")] = 10.0,  # noqa: E501
+    speed: Annotated[float | None, typer.Option(metavar="K", help=SPEED_HELP)] = None,
     bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this new folder (rosbag2, MCAP; docs/ros.md).")] = None,  # noqa: E501
     goal: Annotated[tuple[float, float] | None, typer.Option(metavar="X Y", help="Waypoint in the world frame, m; --x/--y are world coordinates, --distance/--heading relative to it.", show_default="0 0")] = None,  # noqa: E501
     out: Annotated[str | None, typer.Option("--out", "-o", help="Write the runs as a table, one row each with its inputs (.parquet or .csv).")] = None,  # noqa: E501
     trajectory: Annotated[str | None, typer.Option(help="Write the run's tick and dense trajectory, told apart by a kind column (.parquet or .csv).")] = None,  # noqa: E501
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or notes on stderr (the first-run compile notice); warnings and errors still print.")] = False,  # noqa: E501
 ) -> None:
     """Simulate one robot regulated to a waypoint (the origin, or --goal), or a CSV batch."""
     from ..laws import Efimov
@@ -324,18 +332,20 @@ def simulate_cmd(
     if mp4 is not None and cases is not None:
         raise ValidationError("--mp4", mp4, "--mp4 only for one run, not with --cases")
     requires("--fps", "fps", "--mp4", mp4 is not None)
-    video = check_video(mp4, fps)
+    requires("--speed", "speed", "--mp4", mp4 is not None)
+    video = check_video(mp4, fps, speed)
     bag_path = None
     if bag is not None:
         if cases is not None:
             raise ValidationError("--bag", bag, "--bag only for one run, not with --cases")
         bag_path = check_bag_folder("--bag", bag)
     if cases is not None:
-        _run_cases(cases, opts, strict, out_path)
+        _run_cases(cases, opts, strict, out_path, quiet)
         return
     args = _build(opts)
     problems = _gain_warnings(args, strict)
-    _notice(args)
+    if not quiet:
+        _notice(args)
     res = simulate(record=plot_path is not None or video is not None or bag_path is not None
                    or traj_path is not None, **args)
     if out_path is not None:
@@ -374,7 +384,7 @@ def simulate_cmd(
         if not as_json:
             typer.echo(f"saved {plot_path}")
     if video is not None:
-        write_run_video(res, args, video, fps)
+        write_run_video(res, args, video, fps, speed)
         if not as_json:
             typer.echo(f"saved {video}")
     for saved in (out_path, traj_path):
@@ -405,7 +415,12 @@ def _notice(args: dict[str, Any]) -> bool:
 def _summary(res: Any, args: dict[str, Any]) -> dict[str, Any]:
     """The JSON summary of run 0, with the waypoint when it is not the origin."""
 
+    from ._table import law_parameters, trigger_parameters
+
     out = _with_stages(with_controller(res.summary(0), res.controller), res, args)
+    out["initial_pose"] = [float(v) for v in args["x0"]]  # x, y (m), theta (rad)
+    out["gains"] = law_parameters(args["controller"])
+    out["trigger_parameters"] = trigger_parameters(args["trigger"])
     if "goal" in args:
         out["goal"] = [float(v) for v in args["goal"]]
     return out
@@ -419,7 +434,7 @@ def _plot_suffixes() -> tuple[str, ...]:
 
 
 def _run_cases(path: Path, defaults: dict[str, Any], strict: bool,
-               out_path: Path | None = None) -> None:
+               out_path: Path | None = None, quiet: bool = False) -> None:
     """One JSON line per CSV row, in order; a bad row prints its error and the rest run.
     With ``out_path``, the rows also as one table (:meth:`SimulationResult.to_pandas`
     of each, with its ``row``; an invalid row has its status and message only).
@@ -430,7 +445,7 @@ def _run_cases(path: Path, defaults: dict[str, Any], strict: bool,
     rows, required = read_cases(path, cli, case_columns())
     n_bad = 0
     frames: list[Any] = []
-    noticed = False
+    noticed = quiet  # -q: no compile notice
     for i, row in enumerate(rows, start=1):
         try:
             o = dict(defaults)

@@ -11,7 +11,7 @@ import typer
 
 from .._progress import on_terminal
 from ._compile import compile_notice
-from ._output import number_list, writing
+from ._output import number_list, writing, written_json
 from .app import check_out_file, check_out_folder, command, fail
 
 
@@ -110,6 +110,9 @@ def reproduce(
     scheduler: _Sched = None,
     local_cluster: _Local = None,
     quiet: _Quiet = False,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print a JSON summary: the files written, the chunks and Table I.")
+    ] = False,
 ) -> None:
     """Reproduce Sections V-VI: sweeps, Figure 1, Table I, Pareto view, in one folder.
 
@@ -155,6 +158,14 @@ def reproduce(
         # SystemExit, not typer.Exit: cli.main would add its generic "interrupted" line
         raise SystemExit(130) from None
     st = rep.stats
+    if as_json:
+        import pandas as pd
+
+        table = rep.files.get("table1_csv")
+        typer.echo(json.dumps(written_json(rep.out, rep.files, st) | {
+            "table1": [] if table is None else json.loads(
+                pd.read_csv(table).to_json(orient="records"))}))
+        return
     if not quiet:
         typer.echo(rep.files["table1_md"].read_text())
     typer.echo(f"{rep.out}: {st['chunks']} chunks ({st['computed']} computed, "
@@ -164,23 +175,27 @@ def reproduce(
 #: The default of a stage axis: none in the single-robot study, the scenario's value in a
 #: fleet's.
 _OWN0 = "single 0, fleet the scenario's"
+#: A list option of ``robustness``: repeat it, or give a comma list.
+_REP = "repeat, or a comma list"
+
+
+def _list(help: str, default: str, *names: str) -> Any:
+    """A list option (its default: ``None``, not given)."""
+    return typer.Option(*names, help=help, show_default=default)
 
 
 @command()
 def robustness(
     scenario: Annotated[str | None, typer.Argument(
-        help="Scenario TOML file or built-in name (the fleet studies); leave out for the "
-             "single-robot study.")] = None,
-    loss: Annotated[str | None, typer.Option(
-        help="Fleet: loss rates (bursty, both links), comma separated. With a stage "
-             "option the links are the scenario's unless --loss or --delay is given.",
-        show_default="0,0.1,0.2,0.3")] = None,
-    delay: Annotated[str | None, typer.Option(
-        help="Fleet: network delays, each way; single robot: input delays (as --tau). "
-             "In s, comma separated.", show_default="fleet 0,0.05,0.1,0.2")] = None,
-    tau: Annotated[str | None, typer.Option(
-        help="Input delays tau of the actuator, s, comma separated (both studies).",
-        show_default="the scenario's, or 0")] = None,
+        metavar="SCENARIO", help="Scenario TOML file or built-in name (the fleet studies); "
+        "leave out for the single-robot study.")] = None,
+    loss: Annotated[list[str] | None, _list(
+        f"Fleet: loss rates (bursty, both links); {_REP}. With a stage option the links are "
+        "the scenario's unless --loss or --net-delay is given.", "0,0.1,0.2,0.3")] = None,
+    net_delay: Annotated[list[str] | None, _list(
+        f"Fleet: network delays, each way, s; {_REP}.", "0,0.05,0.1,0.2", "--net-delay")] = None,
+    delay: Annotated[list[str] | None, _list(
+        f"Actuator: input delays, s; {_REP} (both studies).", _OWN0)] = None,
     mean_burst: Annotated[float | None, typer.Option(
         help="Fleet: mean loss burst, ticks.", show_default="4")] = None,
     single: Annotated[bool, typer.Option(
@@ -191,45 +206,44 @@ def robustness(
     method: Annotated[list[str] | None, typer.Option(
         help="Single robot: law/trigger/observer, e.g. efimov/event/ekf (repeat it).",
         show_default="efimov/event/none and efimov/event/ekf")] = None,
-    observer: Annotated[str | None, typer.Option(
-        help="Fleet: observer kinds, comma separated: none, predictor, ekf (single robot: "
-             "part of --method).", show_default="the scenario's")] = None,
-    noise_xy: Annotated[str | None, typer.Option(
-        help="Position noise std values, m, comma separated.", show_default=_OWN0)] = None,
-    noise_theta: Annotated[str | None, typer.Option(
-        help="Heading noise std values, rad.", show_default=_OWN0)] = None,
-    p_drop: Annotated[str | None, typer.Option(
-        help="Dropout probabilities, in [0, 1).", show_default=_OWN0)] = None,
-    disturbance: Annotated[str | None, typer.Option(
-        help="Disturbance bounds, m/s and rad/s; a value or u1:u2 pair each.",
-        show_default=_OWN0)] = None,
-    slip: Annotated[str | None, typer.Option(
-        help="Slip factors (> 0); a value or u1:u2 pair each.",
-        show_default="single 1, fleet the scenario's")] = None,
-    distances: Annotated[str | None, typer.Option(
-        help="Single robot: initial distances, m.", show_default="0.5,2,5")] = None,
-    headings: Annotated[str | None, typer.Option(
-        help="Single robot: initial heading errors, deg.", show_default="10,50,90,130,170")] = None,
+    observer: Annotated[list[str] | None, _list(
+        f"Fleet: observer kinds none, predictor, ekf; {_REP} (single robot: part of "
+        "--method).", "the scenario's")] = None,
+    noise_xy: Annotated[list[str] | None, _list(
+        f"Sensor: position noise std values, m; {_REP}.", _OWN0, "--noise-xy")] = None,
+    noise_theta: Annotated[list[str] | None, _list(
+        f"Sensor: heading noise std values, rad; {_REP}.", _OWN0, "--noise-theta")] = None,
+    p_drop: Annotated[list[str] | None, _list(
+        f"Sensor: dropout probabilities, in [0, 1); {_REP}.", _OWN0, "--p-drop")] = None,
+    disturbance: Annotated[list[str] | None, _list(
+        "Actuator: disturbance bounds, m/s and rad/s; one value D or pair D1,D2 each "
+        "(repeat it for more).", _OWN0)] = None,
+    slip: Annotated[list[str] | None, _list(
+        "Actuator: slip factors (> 0); one value S or pair S1,S2 each (repeat it for more).",
+        "single 1, fleet the scenario's")] = None,
+    distance: Annotated[list[str] | None, _list(
+        f"Single robot: initial distances, m; {_REP}.", "0.5,2,5", "--distance", "-d")] = None,
+    heading: Annotated[list[str] | None, _list(
+        f"Single robot: initial heading errors, deg; {_REP}.", "10,50,90,130,170")] = None,
     reps: Annotated[int | None, typer.Option(
         help="Monte Carlo repetitions per cell.", show_default="single 10, fleet 5")] = None,
     seed: Annotated[int | None, typer.Option(
         help="Seed; fleet: of repetition 0, repetition r runs with seed + r.",
         show_default="single 0, fleet the scenario's")] = None,
-    out: Annotated[Path, typer.Option("--out", "-o",
-                                      help="Folder: results (resumable), table and plot.")]
-    = Path("robustness"),
+    out: Annotated[str, typer.Option("--out", "-o",
+                                     help="Folder: results (resumable), table and plot.")]
+    = "robustness",
     json_out: Annotated[bool, typer.Option("--json", help="Print the rows as JSON.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Sweep loss rate x network delay for a fleet SCENARIO; with a stage option
-    (--noise-xy --noise-theta --p-drop --tau --disturbance --slip --observer --reps
+    (--noise-xy --noise-theta --p-drop --delay --disturbance --slip --observer --reps
     --seed) any grid over the stages and the links for the SCENARIO, with repetitions
     over seeds and 95 % intervals; without a SCENARIO the single-robot study: any grid
     over the stages for chosen law/trigger/observer methods, with Monte Carlo
     repetitions and 95 % intervals.
 
-    --delay is the network's delay with a SCENARIO and the input delay without one;
-    --tau is the input delay in both.
+    --delay is the actuator's input delay and --net-delay the network's, in every study.
 
     Interrupted sweeps resume: OUT/<name>_robustness.jsonl (fleet, loss x delay),
     OUT/<name>_robustness_stages.jsonl (fleet, stages) or OUT/single_robustness.jsonl
@@ -237,65 +251,72 @@ def robustness(
     rows with a matching key are reused."""
     from ._robust import fleet_settings_from_options, run_fleet, run_single, settings_from_options
 
+    folder = Path(out)
     single_only = {"--single": single or None, "--settings": settings, "--method": method,
-                   "--distances": distances, "--headings": headings}
+                   "--distance": distance, "--heading": heading}
     stage = {"--noise-xy": noise_xy, "--noise-theta": noise_theta, "--p-drop": p_drop,
-             "--tau": tau, "--disturbance": disturbance, "--slip": slip}
+             "--delay": delay, "--disturbance": disturbance, "--slip": slip}
     fleet_stage = {**stage, "--observer": observer, "--reps": reps, "--seed": seed}
     if scenario is None:
         given = [k for k, v in {**single_only, **fleet_stage}.items() if v is not None]
-        if not given and delay is None:
+        if not given:
             fail("robustness needs a SCENARIO (the fleet study) or --single (the "
                  "single-robot study)")
-        for opt, v in (("--loss", loss), ("--mean-burst", mean_burst)):
+        for opt, v in (("--loss", loss), ("--net-delay", net_delay),
+                       ("--mean-burst", mean_burst)):
             if v is not None:
-                fail(f"{opt} = {v!r} is not allowed without a SCENARIO; it belongs to the "
-                     "fleet study (the single-robot study has no network)")
+                fail(f"{opt} = {_text(v)!r} is not allowed without a SCENARIO; it belongs "
+                     "to the fleet study (the single-robot study has no network)")
         if observer is not None:
-            fail(f"--observer = {observer!r} is not allowed without a SCENARIO; in the "
-                 "single-robot study the observer is part of --method law/trigger/observer")
-        if tau is not None and delay is not None:
-            fail(f"--tau = {tau!r} is not allowed with --delay = {delay!r}; in the "
-                 "single-robot study both are the input delay: give one")
+            fail(f"--observer = {_text(observer)!r} is not allowed without a SCENARIO; in "
+                 "the single-robot study the observer is part of --method law/trigger/observer")
         st = settings_from_options(settings, {
             "methods": method, "noise_xy": noise_xy, "noise_theta": noise_theta,
-            "p_drop": p_drop, "delay": delay if tau is None else tau,
-            "disturbance": disturbance, "slip": slip, "distances": distances,
-            "headings_deg": headings, "reps": reps, "seed": seed},
-            names={"delay": "--tau"} if tau is not None else None)
+            "p_drop": p_drop, "delay": delay, "disturbance": disturbance, "slip": slip,
+            "distances": distance, "headings_deg": heading, "reps": reps, "seed": seed})
         try:
-            run_single(st, out, json_out, quiet)
+            run_single(st, folder, json_out, quiet)
         except OSError as exc:
-            fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
+            fail(f"--out = {out!r}: {type(exc).__name__}: {exc.strerror or exc}")
         return
     given = [k for k, v in single_only.items() if v is not None]
     if given:
         fail(f"{given[0]} is not allowed with a SCENARIO; it belongs to the single-robot "
              "study (leave SCENARIO out)")
     if all(v is None for v in fleet_stage.values()):
-        _fleet_links(scenario, loss, delay, mean_burst, out, json_out, quiet)
+        _fleet_links(scenario, loss, net_delay, mean_burst, folder, json_out, quiet)
         return
     from ..fleet.scenario import load_scenario
 
     fs = fleet_settings_from_options({
-        "observers": observer, "losses": loss, "delays": delay, "mean_burst": mean_burst,
-        "noise_xy": noise_xy, "noise_theta": noise_theta, "p_drop": p_drop, "tau": tau,
+        "observers": observer, "losses": loss, "delays": net_delay, "mean_burst": mean_burst,
+        "noise_xy": noise_xy, "noise_theta": noise_theta, "p_drop": p_drop, "tau": delay,
         "disturbance": disturbance, "slip": slip, "reps": reps, "seed": seed})
+    if delay is not None and all(v is None for k, v in fleet_stage.items() if k != "--delay"):
+        from .app import note  # the old spelling of the loss x delay study, said once
+
+        note("--delay is the actuator's input delay (a stage axis); the network delay "
+             "is --net-delay")
     sc = load_scenario(scenario)
     rerun = ["robustness", scenario]
-    for opt, v in {"--loss": loss, "--delay": delay, "--mean-burst": mean_burst,
+    for opt, v in {"--loss": loss, "--net-delay": net_delay, "--mean-burst": mean_burst,
                    **fleet_stage}.items():
-        if v is not None:
-            rerun += [opt, f"{v:g}" if isinstance(v, float) else str(v)]
-    rerun += ["--out", str(out)]
+        for item in [] if v is None else v if isinstance(v, list) else [v]:
+            rerun += [opt, f"{item:g}" if isinstance(item, float) else str(item)]
+    rerun += ["--out", out]
     compile_notice("fleet", robots=len(sc.x0))
     try:
-        run_fleet(sc, fs, out, rerun, json_out, quiet, source=scenario)
+        run_fleet(sc, fs, folder, rerun, json_out, quiet, source=scenario)
     except OSError as exc:
-        fail(f"--out = {str(out)!r}: {type(exc).__name__}: {exc.strerror or exc}")
+        fail(f"--out = {out!r}: {type(exc).__name__}: {exc.strerror or exc}")
 
 
-def _fleet_links(scenario: str, loss: str | None, delay: str | None,
+def _text(v: Any) -> str:
+    """A list option's values as one comma list (for messages)."""
+    return ",".join(v) if isinstance(v, list) else str(v)
+
+
+def _fleet_links(scenario: str, losses: list[str] | None, delays: list[str] | None,
                  mean_burst: float | None, out: Path, json_out: bool, quiet: bool) -> None:
     """The loss x network delay study of ``etnav robustness SCENARIO`` (no stage option)."""
     import warnings
@@ -308,22 +329,16 @@ def _fleet_links(scenario: str, loss: str | None, delay: str | None,
     from ..study.robustness import robustness_sweep
     from .fleet import _copy_scenario
 
-    loss = "0,0.1,0.2,0.3" if loss is None else loss
-    delay = "0,0.05,0.1,0.2" if delay is None else delay
+    ls = number_list("--loss", losses) or [0.0, 0.1, 0.2, 0.3]
+    ds = number_list("--net-delay", delays) or [0.0, 0.05, 0.1, 0.2]
+    loss, delay = (",".join(f"{v:g}" for v in vs) for vs in (ls, ds))
     mean_burst = 4.0 if mean_burst is None else mean_burst
-
-    def floats(name: str, text: str) -> list[float]:
-        try:
-            return [float(v) for v in text.split(",") if v.strip()]
-        except ValueError:
-            fail(f"--{name} = {text!r} is not allowed; expected comma-separated numbers")
 
     def show(message: Any, *args: Any, **kwargs: Any) -> None:
         typer.echo(f"warning: {message}", err=True)
 
     try:
         sc = load_scenario(scenario)
-        ls, ds = floats("loss", loss), floats("delay", delay)
         if out.exists() and not out.is_dir():
             fail(f"--out = {str(out)!r} is not allowed; expected a folder (it is a file)")
         compile_notice("fleet", robots=len(sc.x0))
@@ -353,7 +368,7 @@ def _fleet_links(scenario: str, loss: str | None, delay: str | None,
 
             _copy_scenario(scenario, paths[2])
             write_manifest(out, "robustness", ["robustness", scenario, "--loss", loss,
-                                               "--delay", delay, "--mean-burst",
+                                               "--net-delay", delay, "--mean-burst",
                                                f"{mean_burst:g}", "--out", str(out)],
                            scenario=sc.name, files=names)
     except OSError as exc:

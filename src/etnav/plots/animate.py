@@ -1,14 +1,17 @@
-"""MP4 videos of a single run or a fleet run: frames drawn by Matplotlib, encoded by the
-ffmpeg that the ``imageio-ffmpeg`` wheel ships (so ``pip install etnav`` is enough).
+"""MP4 videos and GIF animations of a single run or a fleet run: frames drawn by
+Matplotlib (once each, blitting the moving artists on a saved background), encoded by
+the ffmpeg that the ``imageio-ffmpeg`` wheel ships (so ``pip install etnav`` is enough)
+and by Pillow.
 
 A frame shows the axes in metres, the simulated time, every robot as a dot with an
 arrow along its heading, its last :data:`TRAIL_S` seconds as a trail, the waypoints, and
 an orange ring around a robot in the frame after each message sent to it (a flash: the
-ring marks the messages of the last ``1 / fps`` seconds), with the running count of
-messages. Frame ``i`` shows the simulated time ``i / fps``:
-the video plays in real time and has ``floor(duration * fps) + 1`` frames
-(:func:`frame_times`). Between recorded ticks, positions are interpolated linearly and
-headings along the shorter turn (a drawing aid: the samples themselves are exact).
+ring marks the messages of the last frame interval, at most :data:`FLASH_S` seconds),
+with the running count of messages. Frame ``i`` shows the simulated time
+``i speed / fps``: the video plays ``speed`` times faster than real time and has
+``floor(duration fps / speed) + 1`` frames (:func:`frame_times`). Between recorded
+ticks, positions are interpolated linearly and headings along the shorter turn
+(a drawing aid: the samples themselves are exact).
 """
 
 from __future__ import annotations
@@ -32,10 +35,14 @@ from .._validate import check_real
 from ..errors import ValidationError
 
 __all__ = ["TRAIL_S", "Motion", "frame_times", "motion_of_fleet", "motion_of_run",
-           "write_mp4"]
+           "write_gif", "write_mp4", "write_video"]
 
 #: Seconds of past path drawn behind each robot.
 TRAIL_S = 3.0
+#: Longest flash of a message, s of simulated time: the ring marks the messages of the
+#: last frame interval, or of the last FLASH_S seconds in a video faster than real time
+#: (else every robot would ring in every frame).
+FLASH_S = 0.5
 #: Colours of a robot moving, held by the watchdog, done (:attr:`Motion.state`).
 _STATE_COLORS = ("tab:blue", "tab:red", "tab:green")
 #: Frame width in pixels (the height follows the scene; both multiples of 16, as H.264
@@ -106,10 +113,11 @@ def motion_of_fleet(result: Any, *, title: str = "") -> Motion:
                   sends=tuple(t[s] for s in sent), title=title, state=state.astype(np.int8))
 
 
-def frame_times(duration: float, fps: float) -> np.ndarray:
-    """Simulated times of the frames: ``i / fps`` for ``i = 0 .. floor(duration fps)``."""
-    n = math.floor(duration * fps + 1e-9) + 1
-    return np.arange(n) / fps
+def frame_times(duration: float, fps: float, speed: float = 1.0) -> np.ndarray:
+    """Simulated times of the frames: ``i speed / fps`` for ``i = 0 .. floor(duration
+    fps / speed)`` (``speed`` times faster than real time)."""
+    n = math.floor(duration * fps / speed + 1e-9) + 1
+    return np.arange(n) * (speed / fps)
 
 
 def _at(m: Motion, tau: float) -> np.ndarray:
@@ -124,18 +132,22 @@ def _at(m: Motion, tau: float) -> np.ndarray:
     return np.column_stack([xy, a[:, 2] + w * dth])
 
 
-def _scene(m: Motion) -> tuple[Figure, Any, dict[str, Any]]:
-    """The figure (fixed size and layout) and the artists each frame updates."""
+def _scene(m: Motion, width_px: int = 0) -> tuple[Figure, Any, dict[str, Any]]:
+    """The figure (fixed size and layout, ``width_px`` wide, a multiple of 16; 0:
+    :data:`WIDTH_PX`; a narrower frame is the same picture at a lower dpi) and the
+    artists each frame updates."""
+    scale = (width_px or WIDTH_PX) / WIDTH_PX  # laid out at WIDTH_PX, drawn at dpi 100 scale
     pts = [m.poses[:, :, :2].reshape(-1, 2), *m.waypoints]
     allp = np.concatenate([p for p in pts if len(p)])
     lo, hi = np.nanmin(allp, axis=0), np.nanmax(allp, axis=0)
     pad = 0.08 * max(float(np.max(hi - lo)), 1.0)
     lo, hi = lo - pad, hi + pad
     aspect = float(np.clip((hi[1] - lo[1]) / (hi[0] - lo[0]), 0.3, 1.6))
-    axes_w = WIDTH_PX * (1 - 0.08) - 230  # px, beside the legend
-    h_px = int(16 * math.ceil((axes_w * aspect + 125) / 16))  # 125 px: title and x label
-    dpi = 100
-    fig = Figure(figsize=(WIDTH_PX / dpi, h_px / dpi), dpi=dpi)
+    axes_w = WIDTH_PX * (1 - 0.08) - 230  # px at WIDTH_PX, beside the legend
+    # the drawn height a multiple of 16 (125 px at WIDTH_PX: title and x label)
+    h_px = 16 * math.ceil(scale * (axes_w * aspect + 125) / 16) / scale
+    dpi = 100 * scale
+    fig = Figure(figsize=(WIDTH_PX / 100, h_px / 100), dpi=dpi)
     FigureCanvasAgg(fig)
     axes_h = h_px - 125
     ax = fig.add_axes((0.08, 65 / h_px, axes_w / WIDTH_PX, axes_h / h_px))
@@ -203,7 +215,120 @@ def _draw(m: Motion, art: dict[str, Any], tau: float, flash_s: float) -> None:
     art["title"].set_text(f"{head}t = {tau:6.2f} s    messages sent: {count}")
 
 
-def write_mp4(motion: Motion, path: str | Path, *, fps: float = 10.0) -> Path:
+def _checked(path: str | Path, suffix: str, fps: float, speed: float,
+             where: str) -> tuple[Path, float, float]:
+    fps = float(check_real("fps", fps, low=0.0, where=where))
+    speed = float(check_real("speed", speed, low=0.0, where=where))
+    for name, v in (("fps", fps), ("speed", speed)):
+        if not math.isfinite(v):
+            raise ValidationError(name, v, "a finite number > 0", where=where)
+    p = Path(path)
+    if p.suffix.lower() != suffix:
+        raise ValidationError("path", str(path), f"a file name ending in {suffix}")
+    if not p.parent.is_dir():
+        raise ValidationError("path", str(path), f"a file in an existing folder ({p.parent} "
+                              "does not exist)")
+    return p, fps, speed
+
+
+def _frames(motion: Motion, fps: float, speed: float, width_px: int) -> Any:
+    """``(width, height)``, then the RGB frames (``(h, w, 3)`` uint8) one by one."""
+    fig, ax, art = _scene(motion, width_px)
+    canvas = fig.canvas
+    yield tuple(int(v) for v in canvas.get_width_height())
+    canvas.draw()  # the still parts once: axes, grid, waypoints, legend
+    background = canvas.copy_from_bbox(fig.bbox)  # type: ignore[attr-defined]
+    for tau in motion.t[0] + frame_times(motion.duration, fps, speed):
+        _draw(motion, art, float(tau), min(speed / fps, FLASH_S))
+        canvas.restore_region(background)  # type: ignore[attr-defined]
+        for a in art.values():
+            ax.draw_artist(a)
+        yield np.ascontiguousarray(np.asarray(canvas.buffer_rgba())[:, :, :3])  # type: ignore[attr-defined]
+
+
+def _temp(p: Path) -> Path:
+    return p.with_name(f".{p.stem}.tmp-{os.getpid()}{p.suffix}")
+
+
+def write_video(motion: Motion, *, mp4: str | Path | None = None, gif: str | Path | None = None,
+                fps: float = 10.0, speed: float = 1.0, width_px: int = 0) -> list[Path]:
+    """Write ``motion`` as an H.264 MP4 and/or a GIF, from the same frames (each drawn
+    once), atomically (temporary names in the same folder, renamed when complete), and
+    return the paths written.
+
+    Parameters
+    ----------
+    motion
+        What to show (:func:`motion_of_run`, :func:`motion_of_fleet`).
+    mp4, gif
+        The files to write (``.mp4``: through imageio-ffmpeg's bundled ffmpeg; ``.gif``:
+        Pillow, one palette for all frames).
+    fps
+        Frames per second of video, > 0.
+    speed
+        Simulated seconds per second of video, > 0: the video has
+        ``floor(duration fps / speed) + 1`` frames.
+    width_px
+        Frame width, a multiple of 16 (0: :data:`WIDTH_PX`).
+
+    Raises
+    ------
+    ValidationError
+        ``fps`` or ``speed`` not a positive finite number, or a path without its suffix
+        or outside an existing folder.
+    """
+    import imageio_ffmpeg
+    from PIL import Image
+
+    targets = []
+    for path, suffix in ((mp4, ".mp4"), (gif, ".gif")):
+        if path is not None:
+            p, fps, speed = _checked(path, suffix, fps, speed, "write_video")
+            targets.append(p)
+    if not targets:
+        return []
+    frames = _frames(motion, fps, speed, width_px)
+    w, h = next(frames)
+    tmps = {p.suffix.lower(): _temp(p) for p in targets}
+    try:
+        gen = None
+        if ".mp4" in tmps:
+            gen = imageio_ffmpeg.write_frames(str(tmps[".mp4"]), (w, h), fps=fps,
+                                              codec="libx264", pix_fmt_out="yuv420p",
+                                              macro_block_size=16, quality=7,
+                                              ffmpeg_log_level="error")
+            gen.send(None)
+        images: list[Any] = []
+        try:
+            for rgb in frames:
+                if gen is not None:
+                    gen.send(rgb.tobytes())
+                if ".gif" in tmps:  # each frame its own palette: a colour seen late stays
+                    images.append(Image.fromarray(rgb).quantize(
+                        colors=128, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE))
+        finally:
+            if gen is not None:
+                gen.close()
+        if images:
+            images[0].save(tmps[".gif"], format="GIF", save_all=True,
+                           append_images=images[1:], duration=round(1000 / fps), loop=0)
+        for p in targets:
+            os.replace(tmps[p.suffix.lower()], p)
+    except BaseException:
+        for t in tmps.values():
+            t.unlink(missing_ok=True)
+        raise
+    return targets
+
+
+def write_gif(motion: Motion, path: str | Path, *, fps: float = 10.0, speed: float = 1.0,
+              width_px: int = 640) -> Path:
+    """Write ``motion`` as a GIF at ``path`` (:func:`write_video`) and return the path."""
+    return write_video(motion, gif=path, fps=fps, speed=speed, width_px=width_px)[0]
+
+
+def write_mp4(motion: Motion, path: str | Path, *, fps: float = 10.0,
+              speed: float = 1.0) -> Path:
     """Write ``motion`` as an H.264 MP4 at ``path`` (atomically: a temporary name in the
     same folder, renamed when complete) and return the path.
 
@@ -214,47 +339,15 @@ def write_mp4(motion: Motion, path: str | Path, *, fps: float = 10.0) -> Path:
     path
         The file to write (``.mp4``).
     fps
-        Frames per second of video, > 0; the video has ``floor(duration fps) + 1``
-        frames and plays the simulated time in real time.
+        Frames per second of video, > 0.
+    speed
+        Simulated seconds per second of video, > 0 (1: real time); the video has
+        ``floor(duration fps / speed) + 1`` frames.
 
     Raises
     ------
     ValidationError
-        ``fps`` not a positive number, or ``path`` not a ``.mp4`` name in a writable
-        folder.
+        ``fps`` or ``speed`` not a positive number, or ``path`` not a ``.mp4`` name in
+        a writable folder.
     """
-    import imageio_ffmpeg
-
-    fps = float(check_real("fps", fps, low=0.0, where="write_mp4"))
-    p = Path(path)
-    if p.suffix.lower() != ".mp4":
-        raise ValidationError("path", str(path), "a file name ending in .mp4")
-    if not p.parent.is_dir():
-        raise ValidationError("path", str(path), f"a file in an existing folder ({p.parent} "
-                              "does not exist)")
-    fig, ax, art = _scene(motion)
-    canvas = fig.canvas
-    w, h = (int(v) for v in canvas.get_width_height())
-    canvas.draw()  # the still parts once: axes, grid, waypoints, legend
-    background = canvas.copy_from_bbox(fig.bbox)  # type: ignore[attr-defined]
-    tmp = p.with_name(f".{p.stem}.tmp-{os.getpid()}.mp4")
-    try:
-        gen = imageio_ffmpeg.write_frames(str(tmp), (w, h), fps=fps, codec="libx264",
-                                          pix_fmt_out="yuv420p", macro_block_size=16,
-                                          quality=7, ffmpeg_log_level="error")
-        gen.send(None)
-        try:
-            for tau in motion.t[0] + frame_times(motion.duration, fps):
-                _draw(motion, art, float(tau), 1.0 / fps)
-                canvas.restore_region(background)  # type: ignore[attr-defined]
-                for a in art.values():
-                    ax.draw_artist(a)
-                rgb = np.asarray(canvas.buffer_rgba())[:, :, :3]  # type: ignore[attr-defined]
-                gen.send(np.ascontiguousarray(rgb).tobytes())
-        finally:
-            gen.close()
-        os.replace(tmp, p)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return p
+    return write_video(motion, mp4=path, fps=fps, speed=speed)[0]

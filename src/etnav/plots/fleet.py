@@ -1,14 +1,12 @@
 """Plots of fleet runs and robustness sweeps, and the fleet animation.
 
 Plot functions take results and return a Matplotlib figure (Agg backend); nothing is
-computed here beyond selecting what to draw. :func:`animate` writes a GIF with
-Matplotlib's Pillow writer, and an MP4 too where ffmpeg exists.
+computed here beyond selecting what to draw. :func:`animate` writes a GIF (Pillow) and
+an MP4 (the ffmpeg of imageio-ffmpeg) with the frames of :mod:`etnav.plots.animate`.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -17,17 +15,20 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib import animation
-from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from ..engine.fleet_state import C_QUEUED, C_SENT
 from ..errors import ValidationError
 from ..fleet.result import TickFlag
 from ..fleet.simulate import FleetResult
+from .style import PALETTE
 
-__all__ = ["animate", "plot_channel", "plot_paths", "plot_robustness"]
+__all__ = ["TRIGGER_STYLES", "animate", "plot_channel", "plot_paths", "plot_robustness"]
+
+#: Line style of each trigger in :func:`plot_robustness`.
+TRIGGER_STYLES = {"periodic": "--", "event": "-"}
 
 
 def _need_positions(result: FleetResult) -> np.ndarray:
@@ -44,8 +45,8 @@ def _fleet_figsize(lo: np.ndarray, hi: np.ndarray, width: float = 8.0) -> tuple[
 
 
 def plot_paths(result: FleetResult, *, max_robots: int | None = None) -> Figure:
-    """Paths of the robots with their waypoints; crosses mark the ticks where the
-    watchdog held a robot stopped.
+    """Paths of the robots with their waypoints; small light crosses mark the ticks
+    where the watchdog held a robot stopped (the legend counts them).
 
     Every robot is drawn unless ``max_robots`` is given; then the first ``max_robots``
     are, and the title says how many of how many.
@@ -64,13 +65,17 @@ def plot_paths(result: FleetResult, *, max_robots: int | None = None) -> Figure:
         m = int(result.n_waypoints[i])
         ax.plot(result.waypoints[i, :m, 0], result.waypoints[i, :m, 1], "o", ms=ms,
                 mfc="none", color=col)
-        if result.flags is not None:
-            st = (result.flags[i] & TickFlag.WATCHDOG).astype(bool)
-            ax.plot(pos[i, st, 0], pos[i, st, 1], "x", ms=ms, color="k", lw=0.5)
+    stopped = 0
+    if result.flags is not None:  # small and light: the paths stay readable under them
+        st = (result.flags[:n] & TickFlag.WATCHDOG).astype(bool)
+        stopped = int(np.count_nonzero(st))
+        ax.plot(pos[:n, :, 0][st], pos[:n, :, 1][st], "x", ms=0.6 * ms, color="0.45",
+                alpha=0.5, mew=0.5, zorder=1)
     ax.plot(result.x0[:n, 0], result.x0[:n, 1], "k^", ms=ms + 1, label="start")
     ax.plot([], [], "o", ms=3, mfc="none", color="0.4", label="waypoint")
     if result.flags is not None:
-        ax.plot([], [], "x", ms=3, color="k", label="watchdog stop (per tick)")
+        ax.plot([], [], "x", ms=3, color="0.45", mew=0.8,
+                label=f"watchdog stop (ticks: {stopped})")
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -113,114 +118,59 @@ def plot_robustness(df: Any) -> Figure:
     (dashed) and event-triggered (solid) side by side. ``df`` is the DataFrame of
     :func:`etnav.study.robustness.robustness_sweep`. The completed fraction is drawn on a
     fixed ``[0, 1]`` axis, so "all completed" reads as full and not as noise."""
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.3))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.9))
     delays = sorted(df["delay"].unique())
-    cmap = plt.get_cmap("viridis")
-    for trig, style in (("periodic", "--"), ("event", "-")):
+    colour = {d: PALETTE[j % len(PALETTE)] for j, d in enumerate(delays)}
+    for trig, style in TRIGGER_STYLES.items():
         sub = df[df["trigger"] == trig]
-        for j, d in enumerate(delays):
+        for d in delays:
             s = sub[sub["delay"] == d].sort_values("loss")
-            col = cmap(j / max(1, len(delays) - 1))
-            lab = f"{trig}, {d * 1000:.0f} ms"
-            axes[0].plot(s["loss"], s["time_s"], style, marker="o", ms=3, color=col, label=lab)
-            axes[1].plot(s["loss"], s["messages_per_robot_s"], style, marker="o", ms=3,
-                         color=col, label=lab)
-            axes[2].plot(s["loss"], s["completed"] / s["robots"], style, marker="o", ms=3,
-                         color=col, label=lab)
+            kw = {"ls": style, "marker": "o", "ms": 3, "color": colour[d], "lw": 1.4}
+            axes[0].plot(s["loss"], s["time_s"], **kw)
+            axes[1].plot(s["loss"], s["messages_per_robot_s"], **kw)
+            axes[2].plot(s["loss"], s["completed"] / s["robots"], **kw)
     axes[0].set_ylabel("fleet completion time (s)")
     axes[1].set_ylabel("messages per robot per second (1/s)")
     axes[2].set_ylabel("missions completed (fraction)")
     axes[2].set_ylim(0.0, 1.05)
     for a in axes:
         a.set_xlabel("loss rate (bursty, both links)")
+        a.grid(alpha=0.3)
     axes[0].set_ylim(bottom=0.0)
     axes[1].set_ylim(bottom=0.0)
-    axes[1].legend(fontsize=7, ncol=2, title="trigger, delay each way", title_fontsize=7)
-    fig.tight_layout()
+    # two keys, each drawn as the lines are: colour = delay, line style = trigger (long
+    # handles, so that a dashed line shows its dashes)
+    by_delay = [Line2D([], [], color=colour[d], lw=1.4, marker="o", ms=3,
+                       label=f"{d * 1000:.0f} ms") for d in delays]
+    by_trigger = [Line2D([], [], color="0.2", lw=1.4, ls=style, label=trig)
+                  for trig, style in TRIGGER_STYLES.items() if (df["trigger"] == trig).any()]
+    fig.legend(handles=[*by_delay, *by_trigger], loc="lower center", fontsize=8,
+               ncol=len(by_delay) + len(by_trigger), handlelength=4.0, frameon=False,
+               title="colour: network delay, each way; line style: trigger", title_fontsize=8)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     return fig
 
 
-#: Seconds of past path drawn behind each robot in :func:`animate`.
-TRAIL_S = 3.0
+def animate(result: FleetResult, path: str | Path, *, fps: float = 10.0,
+            max_frames: int = 150, mp4: bool = True, speed: float | None = None,
+            width_px: int = 640) -> list[Path]:
+    """Write the fleet's motion as a GIF at ``path`` and, with ``mp4``, an MP4 beside it
+    (imageio-ffmpeg's bundled ffmpeg), from the same frames. Returns the files written.
 
-
-def animate(result: FleetResult, path: str | Path, *, fps: int = 10,
-            max_frames: int = 150, mp4: bool = True) -> list[Path]:
-    """Write the fleet's motion as a GIF at ``path`` (Pillow writer) and, where ffmpeg
-    exists and ``mp4``, an MP4 beside it. Returns the files written.
-
-    Axes in metres, the simulated time in the title, each robot's last
-    :data:`TRAIL_S` seconds as a trail. Each file is written under a temporary name in
-    the same folder and renamed into place, so an interrupted run leaves no truncated
-    animation behind (and an older one untouched).
+    The frames are those of :mod:`etnav.plots.animate`: axes in metres, the simulated
+    time and the messages sent in the title, each robot as a dot with an arrow along its
+    heading (blue moving, red held by the watchdog, green done) and its last few seconds
+    as a trail. The animation plays ``speed`` times faster than real time; by default
+    (``None``) as fast as fits ``max_frames`` frames, and never slower than real time.
+    Each file is written under a temporary name in the same folder and renamed into
+    place, so an interrupted run leaves no truncated animation behind.
     """
-    pos = _need_positions(result)
+    from .animate import motion_of_fleet, write_video
+
+    _need_positions(result)
     path = Path(path)
-    k = pos.shape[1]
-    step = max(1, int(np.ceil(k / max_frames)))
-    frames = list(range(0, k, step))
-    lo = np.nanmin(pos[:, :, :2], axis=(0, 1)) - 1.0
-    hi = np.nanmax(pos[:, :, :2], axis=(0, 1)) + 1.0
-    fig, ax = plt.subplots(figsize=_fleet_figsize(lo, hi, 7.0), layout="constrained")
-    n = len(result)
-    for i in range(n):
-        m = int(result.n_waypoints[i])
-        ax.plot(result.waypoints[i, :m, 0], result.waypoints[i, :m, 1], ".", ms=2, color="0.7")
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    trail_ticks = max(1, round(TRAIL_S / result.h))
-    trails = LineCollection([], lw=0.6, colors="tab:blue", alpha=0.45)
-    ax.add_collection(trails)
-    sc = ax.scatter(pos[:, 0, 0], pos[:, 0, 1], s=8 if n > 100 else 20, zorder=3)
-    for col, lab in (("tab:blue", "moving"), ("red", "watchdog stop"), ("green", "done")):
-        ax.scatter([], [], s=12, color=col, label=lab)
-    ax.plot([], [], ".", ms=4, color="0.7", label="waypoint")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0)
-    def stamp(f: int) -> str:
-        return (f"{result.trigger}, {n} robots:  t = {f * result.h:5.1f} s  "
-                f"(trails: last {TRAIL_S:g} s)")
-
-    title = ax.set_title(stamp(frames[-1]), fontsize=9)  # the layout leaves room for it
-    fig.canvas.draw()  # lay out once, then keep it: frames must not jump
-    fig.set_layout_engine("none")
-
-    def update(f: int) -> Any:
-        sc.set_offsets(pos[:, f, :2])
-        if result.flags is None:
-            cols: Any = "tab:blue"
-        else:
-            fl = result.flags[:, f]
-            cols = np.where((fl & TickFlag.WATCHDOG).astype(bool), "red",
-                            np.where((fl & TickFlag.RETIRED).astype(bool), "green", "tab:blue"))
-        sc.set_color(cols)
-        trails.set_segments(list(pos[:, max(0, f - trail_ticks):f + 1, :2]))
-        title.set_text(stamp(f))
-        return sc, trails, title
-
-    anim = animation.FuncAnimation(fig, update, frames=frames, blit=False)
-    written = []
-    try:
-        _save_atomic(anim, path, animation.PillowWriter(fps=fps))
-        written.append(path)
-        if mp4 and shutil.which("ffmpeg"):
-            p2 = path.with_suffix(".mp4")
-            _save_atomic(anim, p2, animation.FFMpegWriter(fps=fps))
-            written.append(p2)
-    finally:
-        plt.close(fig)
-    return written
-
-
-def _save_atomic(anim: animation.FuncAnimation, path: Path, writer: Any) -> None:
-    """``anim.save`` to a temporary name beside ``path`` (same suffix: the writers pick
-    the format from it), then ``os.replace``; the temporary file is removed on failure."""
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
-    try:
-        anim.save(str(tmp), writer=writer)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    motion = motion_of_fleet(result, title=f"{result.trigger}, {len(result)} robots")
+    if speed is None:
+        speed = max(1.0, motion.duration * float(fps) / max(1, int(max_frames) - 1))
+    return write_video(motion, gif=path, mp4=path.with_suffix(".mp4") if mp4 else None,
+                       fps=fps, speed=speed, width_px=width_px)

@@ -41,14 +41,19 @@ def plot_run(
         (as a dotted line), showing what the trigger compares against; for a continuous
         run (no held command) ``U(X(t))`` is the control applied.
     dt : float
-        Spacing of the dense points drawn between ticks, s.
+        Spacing of the dense points drawn between ticks, s (path, heading error, ``V``
+        and ``U(X(t))``; where the robot applied the held command, see
+        :meth:`~etnav.results.Trajectory.dense`).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     sampled = len(traj.U) > 0  # a continuous run has states only: no held command
-    t, X = traj.dense(dt) if sampled else (traj.t, traj.X)
+    # the exact arcs between the ticks where the robot applied the held command (a
+    # heading error drawn from the ticks alone is angular); the recorded states otherwise
+    # (a continuous run's solver steps, an actuator stage's ticks)
+    t, X = traj.dense(dt) if sampled and traj.applies_U else (traj.t, traj.X)
     ev = traj.event_times
     fig, ax = plt.subplots(2, 2, figsize=(10, 7.5), layout="constrained")
     a = ax[0, 0]
@@ -60,16 +65,16 @@ def plot_run(
     a.add_patch(plt.Circle((0.0, 0.0), eps, fill=False, ls="--", color="C2"))
     a.plot(0.0, 0.0, "+", color="C2", ms=10, label=f"waypoint (eps = {eps:g} m)")
     a.set_aspect("equal", adjustable="datalim")
-    a.set_xlabel("x [m]")
-    a.set_ylabel("y [m]")
+    a.set_xlabel("x (m)")
+    a.set_ylabel("y (m)")
     a.legend(loc="best", fontsize=8)
     a.set_title("path")
 
     a = ax[0, 1]
     a.plot(t, np.rad2deg(heading_error(X)), lw=1.2)
     a.axhline(0.0, color="0.6", lw=0.8)
-    a.set_xlabel("t [s]")
-    a.set_ylabel("e = theta - theta_d [deg]")
+    a.set_xlabel("t (s)")
+    a.set_ylabel("e = theta - theta_d (deg)")
     a.set_title("heading error")
 
     a = ax[1, 0]
@@ -84,8 +89,8 @@ def plot_run(
                "held in between: near the waypoint V can rise",
                transform=a.transAxes, fontsize=7.5, color="0.3", va="bottom")
         a.legend(loc="upper right", fontsize=8)
-    a.set_xlabel("t [s]")
-    a.set_ylabel("V [m²]")
+    a.set_xlabel("t (s)")
+    a.set_ylabel("V (m²)")
     a.set_title(f"Lyapunov function V = x² + y² + γ e²  (γ = {traj.gamma:g} m²/rad²)",
                 fontsize=10)
 
@@ -96,9 +101,9 @@ def plot_run(
     if sampled:
         tt = traj.t
         a.plot(tt, np.append(traj.U[:, 0], traj.U[-1, 0]), drawstyle="steps-post", lw=1.6,
-               color="C0", label="u1 held [m/s]")
+               color="C0", label="u1 held (m/s)")
         a.plot(tt, np.append(traj.U[:, 1], traj.U[-1, 1]), drawstyle="steps-post", lw=1.6,
-               color="C1", label="u2 held [rad/s]")
+               color="C1", label="u2 held (rad/s)")
         if Uc is not None:
             a.plot(t, Uc[:, 0], ":", lw=0.9, color="C0", label="u1 = U(X(t)), not sent")
             a.plot(t, Uc[:, 1], ":", lw=0.9, color="C1", label="u2 = U(X(t)), not sent")
@@ -107,8 +112,8 @@ def plot_run(
         a.set_title(f"controls ({len(ev)} messages, red lines)")
         a.legend(loc="best", fontsize=8)
     elif Uc is not None:
-        a.plot(t, Uc[:, 0], lw=1.2, color="C0", label="u1 = U(X(t)) [m/s]")
-        a.plot(t, Uc[:, 1], lw=1.2, color="C1", label="u2 = U(X(t)) [rad/s]")
+        a.plot(t, Uc[:, 0], lw=1.2, color="C0", label="u1 = U(X(t)) (m/s)")
+        a.plot(t, Uc[:, 1], lw=1.2, color="C1", label="u2 = U(X(t)) (rad/s)")
         a.set_title("controls (continuous feedback: no messages)")
         a.legend(loc="best", fontsize=8)
     else:
@@ -116,8 +121,8 @@ def plot_run(
                "(pass gains= to draw U(X(t)))", ha="center", va="center",
                transform=a.transAxes, color="0.3")
         a.set_title("controls (continuous feedback)")
-    a.set_xlabel("t [s]")
-    a.set_ylabel("u1 [m/s], u2 [rad/s]")
+    a.set_xlabel("t (s)")
+    a.set_ylabel("u1 (m/s), u2 (rad/s)")
     if title:
         fig.suptitle(title)
     return fig

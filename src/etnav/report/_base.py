@@ -33,6 +33,9 @@ class Table:
         Source -> the source's row number (0-based, as read) of each displayed row.
     note : str
         A sentence under the title (what the table is, where the rest is).
+    missing : dict
+        Displayed column -> what a missing value of it shows (``"n/a (1 repetition)"``:
+        an interval of one repetition); ``"–"`` for the others.
     """
 
     title: str
@@ -40,6 +43,7 @@ class Table:
     origin: dict[str, tuple[str, str]]
     rows: dict[str, list[int]]
     note: str = ""
+    missing: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from . import figures_stages
 from ._plotly import _COLORS, Fig, _hover, _layout
 from .read import Folder
 
-__all__ = ["FRAMES", "TRAIL_S", "figures"]
+__all__ = ["FRAMES", "MARGIN", "TRAIL_S", "figures", "plan_bounds"]
 
 #: Frames of the fleet animation at most (evenly spaced ticks).
 FRAMES = 120
@@ -33,6 +33,36 @@ TRAIL_S = 3.0
 MIN_SPAN = 0.25
 #: Robots drawn with trails in the animation at most (more make the page heavy).
 TRAIL_ROBOTS = 100
+#: Margin of the fleet's plan views around the paths and waypoints, as a fraction of the
+#: larger side of their box.
+MARGIN = 0.05
+#: Width (px) of a figure's plotting area in the page (about the page's width less the
+#: margins): the plan views' heights are set from it.
+PLOT_WIDTH = 1100
+
+
+def plan_bounds(x: Any, y: Any) -> tuple[list[float], list[float]]:
+    """The x and y ranges (m) of a plan view of the points ``(x, y)``: their box with
+    :data:`MARGIN` of its larger side (at least 1 m) added on each side."""
+    xs, ys = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    ok = np.isfinite(xs) & np.isfinite(ys)
+    xs, ys = xs[ok], ys[ok]
+    lo, hi = np.array([xs.min(), ys.min()]), np.array([xs.max(), ys.max()])
+    pad = MARGIN * max(float(np.max(hi - lo)), 1.0)
+    return [float(lo[0] - pad), float(hi[0] + pad)], [float(lo[1] - pad), float(hi[1] + pad)]
+
+
+def _plan_axes(fig: go.Figure, xr: list[float], yr: list[float]) -> int:
+    """Set the plan view's axes to the ranges ``xr``, ``yr`` at one scale (1 m the same on
+    both); return the plotting area's height (px) that fits them at :data:`PLOT_WIDTH`.
+    ``constrain="domain"``: where the aspect leaves room, the axis is drawn shorter
+    instead of its range widened (Plotly's default widens it: empty metres around the
+    paths)."""
+    fig.update_xaxes(title_text="x (m)", range=xr, constrain="domain")
+    fig.update_yaxes(title_text="y (m)", range=yr, scaleanchor="x", scaleratio=1,
+                     constrain="domain")
+    aspect = (yr[1] - yr[0]) / (xr[1] - xr[0])
+    return int(np.clip(PLOT_WIDTH * aspect, 320, 640))
 
 
 def _figure1(f: Folder) -> Fig | None:
@@ -252,9 +282,11 @@ def _fleet_paths(f: Folder) -> Fig | None:
                              marker={"size": 9, "symbol": "triangle-up", "color": "black"},
                              customdata=first[["robot"]].to_numpy(),
                              hovertemplate="start of robot %{customdata[0]}<extra></extra>"))
-    fig.update_xaxes(title_text="x (m)")
-    fig.update_yaxes(title_text="y (m)", scaleanchor="x", scaleratio=1)
-    _layout(fig, f"{f.name}: paths ({f.summary.get('trigger', '')} trigger)", 560)
+    xy = [ticks[["x", "y"]].to_numpy()] + ([] if legs is None else [legs[["wx", "wy"]]
+                                                                      .to_numpy()])
+    pts = np.concatenate(xy)
+    plot_h = _plan_axes(fig, *plan_bounds(pts[:, 0], pts[:, 1]))
+    _layout(fig, f"{f.name}: paths ({f.summary.get('trigger', '')} trigger)", plot_h + 140)
     return ("Paths", "Every robot's path with its waypoints; hover a path for the robot and "
             "the time.", fig)
 
@@ -323,10 +355,11 @@ def _fleet_animation(f: Folder) -> Fig | None:
                          ("mission done", {"symbol": "arrow", "size": 12, "color": _COLORS[2]})):
         fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=name, marker=marker,
                                  hoverinfo="skip"))
-    lo = ticks[["x", "y"]].min().to_numpy() - 1.0
-    hi = ticks[["x", "y"]].max().to_numpy() + 1.0
-    fig.update_xaxes(title_text="x (m)", range=[lo[0], hi[0]])
-    fig.update_yaxes(title_text="y (m)", range=[lo[1], hi[1]], scaleanchor="x", scaleratio=1)
+    # the paths' and waypoints' box: the robots stay inside it at every frame
+    xy = [ticks[["x", "y"]].to_numpy()] + ([] if legs is None else [legs[["wx", "wy"]]
+                                                                      .to_numpy()])
+    pts = np.concatenate(xy)
+    plot_h = _plan_axes(fig, *plan_bounds(pts[:, 0], pts[:, 1]))
     dur = 100
     fig.update_layout(
         updatemenus=[{"type": "buttons", "x": 0, "y": -0.12, "xanchor": "left",
@@ -342,8 +375,9 @@ def _fleet_animation(f: Folder) -> Fig | None:
                   "steps": [{"label": f"{t:.1f}", "method": "animate",
                              "args": [[f"{t:.1f}"], {"frame": {"duration": 0, "redraw": False},
                                                      "mode": "immediate"}]} for t in shown]}])
-    _layout(fig, f"{f.name}: the fleet over time ({f.summary.get('trigger', '')} trigger)", 640,
-            legend={"orientation": "h", "y": 1.08, "x": 0})
+    _layout(fig, f"{f.name}: the fleet over time ({f.summary.get('trigger', '')} trigger)",
+            plot_h + 220,
+            legend={"orientation": "h", "y": 1.0, "yanchor": "bottom", "x": 0})
     fig.update_layout(margin={"b": 140})
     out = fig.to_dict()
     out["frames"] = [{"name": f"{t:.1f}", "data": frame_data(t), "traces": [0, 1, 2]}

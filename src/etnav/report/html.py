@@ -18,9 +18,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..config import compact_toml
 from .read import Folder, Table
 
-__all__ = ["page"]
+__all__ = ["DIGITS", "column_kind", "markdown", "page"]
 
 _CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0 auto;
@@ -29,7 +30,8 @@ h1{margin-top:28px}h2{border-bottom:1px solid #ddd;padding-bottom:4px;margin-top
 table{border-collapse:collapse;font-size:13px;margin:8px 0}
 th,td{border:1px solid #ddd;padding:3px 7px;text-align:right;white-space:nowrap}
 th{background:#f4f4f4;position:sticky;top:0}td.t{text-align:left}
-td.paper{background:#f7f9ff;color:#335}.wrap{overflow:auto;max-height:520px}
+td.paper{background:#f7f9ff;color:#335}.wrap{overflow:auto;max-height:520px;max-width:100%}
+.md .wrap{max-height:none}.md td,.md th{text-align:left}
 pre{background:#f6f6f6;padding:10px;overflow:auto;font-size:12.5px}
 .note{color:#555;font-size:14px}.fig{margin:10px 0 28px}
 nav a{margin-right:14px}code{background:#f1f1f1;padding:1px 4px}
@@ -43,29 +45,52 @@ def _plain_value(v: Any) -> Any:
     return v.item() if hasattr(v, "item") else v
 
 
-def _cell(v: Any) -> tuple[str, str, bool]:
-    """``(shown text, exact value, is text)`` of a cell; a list (a (u1, u2) pair of the
-    studies over the stages) shows ``[0.05, 0.1]``, its exact value the JSON list."""
+#: Significant digits of a float cell (1.0003 is not 1; the exact value is data-value).
+DIGITS = 5
+
+
+def column_kind(col: pd.Series) -> str:
+    """How a column's numbers are written: ``"int"`` for an integer column, or a float
+    column whose values are all whole numbers (a heading of 5.0 deg shows ``5``),
+    ``"float"`` for the other float columns, ``"any"`` for the rest (each cell by its
+    own type: text as it is)."""
+    if pd.api.types.is_bool_dtype(col):
+        return "any"
+    if pd.api.types.is_integer_dtype(col):
+        return "int"
+    if pd.api.types.is_float_dtype(col):
+        x = col.to_numpy(dtype=np.float64)
+        x = x[np.isfinite(x)]
+        whole = x.size > 0 and bool(np.all(x == np.round(x))) and bool(np.all(np.abs(x) < 1e15))
+        return "int" if whole else "float"
+    return "any"
+
+
+def _cell(v: Any, kind: str = "any", missing: str = "–") -> tuple[str, str, bool]:
+    """``(shown text, exact value, is text)`` of a cell of a column of ``kind``
+    (:func:`column_kind`); a missing value shows ``missing``. A list (a (u1, u2) pair of
+    the studies over the stages) shows ``[0.05, 0.1]``, its exact value the JSON list."""
     if isinstance(v, list | tuple):
         items = [float(x) for x in v]
         return ("[" + ", ".join(f"{x:.4g}" for x in items) + "]",
                 json.dumps([x if math.isfinite(x) else None for x in items]), True)
     if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "–", "NaN", False
+        return missing, "NaN", missing != "–"
     if isinstance(v, bool):
         return ("yes" if v else "no"), str(v), True
     if isinstance(v, int):
         return str(v), str(v), False
     if isinstance(v, float):
-        # 4 decimals as the paper's Table I (1.0003 is not 1); very large or small: 4 digits
-        small = v != 0.0 and (abs(v) < 1e-3 or abs(v) >= 1e5)
-        return (f"{v:.4g}" if small or not math.isfinite(v) else f"{v:.4f}"), repr(v), False
+        if kind == "int" and math.isfinite(v):
+            return str(int(v)), repr(v), False
+        return f"{v:.{DIGITS}g}", repr(v), False
     return str(v), str(v), True
 
 
 def _table(t: Table, tid: str) -> str:
     df = t.frame
     head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
+    kinds = {c: column_kind(df[c]) for c in df.columns}
     body = []
     for i in range(len(df)):
         cells = []
@@ -73,7 +98,7 @@ def _table(t: Table, tid: str) -> str:
             src, scol = t.origin[c]
             row = t.rows[src][i]
             v = _plain_value(df[c].iloc[i])
-            shown, exact, text = _cell(v)
+            shown, exact, text = _cell(v, kinds[c], t.missing.get(c, "–"))
             if row < 0:  # the source has no such row (the paper lacks this condition)
                 shown, exact = "", ""
             klass = ' class="paper"' if c.endswith(" paper") else (' class="t"' if text else "")
@@ -102,6 +127,22 @@ def _data_json(sources: dict[str, pd.DataFrame]) -> str:
                 "data": [[val(x) for x in row] for row in v.itertuples(index=False)]}
             for k, v in sources.items()}
     return json.dumps(blob).replace("</", "<\\/")  # no early end of the script element
+
+
+def markdown(text: str) -> str:
+    """The HTML of a Markdown file of the folder (``summary.md``): CommonMark with tables,
+    raw HTML in it escaped (the text comes from a file), headings moved down three levels
+    to sit under the file's own ``<h3>``, each table in a box that scrolls sideways."""
+    from markdown_it import MarkdownIt
+
+    md = MarkdownIt("commonmark", {"html": False}).enable("table")
+    tokens = md.parse(text)
+    for tok in tokens:
+        if tok.type in ("heading_open", "heading_close"):
+            tok.tag = f"h{min(6, int(tok.tag[1]) + 3)}"
+    md.add_render_rule("table_open", lambda *_: '<div class="wrap"><table>\n')
+    md.add_render_rule("table_close", lambda *_: "</table></div>\n")
+    return md.renderer.render(tokens, md.options, {})
 
 
 def _kv(rows: dict[str, Any]) -> str:
@@ -146,8 +187,8 @@ def page(folder: Folder, figs: list[tuple[str, str, Any]], *, title: str | None 
     parts.append('<h2 id="tables">Tables</h2>')
     for i, t in enumerate(folder.tables):
         parts.append(_table(t, f"table{i}"))
-    for name, text in folder.texts:
-        parts.append(f"<h3>{html.escape(name)}</h3><pre>{html.escape(text)}</pre>")
+    for name, text in folder.texts:  # summary.md
+        parts.append(f'<h3>{html.escape(name)}</h3><div class="md">{markdown(text)}</div>')
     parts.append('<h2 id="settings">Settings and versions</h2>')
     if folder.summary:
         keep = {k: v for k, v in folder.summary.items() if not isinstance(v, int | float)
@@ -158,7 +199,11 @@ def page(folder: Folder, figs: list[tuple[str, str, Any]], *, title: str | None 
         used = [st.label for st in folder.parts if name in st.settings]
         note = (f'<p class="note">The settings of: {html.escape("; ".join(used))}.</p>'
                 if len(folder.parts) > 1 and used else "")
-        parts.append(f"<h3>{html.escape(name)}</h3>{note}<pre>{html.escape(text)}</pre>")
+        shown = compact_toml(text)  # a file of an older etnav: one array item a line
+        if shown != text:
+            note += ('<p class="note">Shown with its arrays written inline (the same '
+                     "settings as the file).</p>")
+        parts.append(f"<h3>{html.escape(name)}</h3>{note}<pre>{html.escape(shown)}</pre>")
     if not folder.settings:
         parts.append('<p class="note">The folder has no settings file.</p>')
     parts.append(f'<h3>Versions</h3><p class="note">{html.escape(folder.versions_from)}.'

@@ -87,7 +87,7 @@ def detect_studies(folder: str | Path) -> tuple[tuple[str, Path | None], ...]:
     """
     p = Path(folder)
     if not p.is_dir():
-        raise ValidationError("DIR", str(folder), "an existing folder")
+        raise ValidationError("FOLDER", str(folder), "an existing folder")
     if (p / "compare.csv").is_file():
         return (("compare", None),)
     if (p / "table1.csv").is_file():
@@ -97,7 +97,7 @@ def detect_studies(folder: str | Path) -> tuple[tuple[str, Path | None], ...]:
         return tuple(found)
     if _first(p, "*_summary.json") is not None:
         return (("fleet", None),)
-    raise ValidationError("DIR", str(folder), "an output folder of etnav reproduce, compare, "
+    raise ValidationError("FOLDER", str(folder), "an output folder of etnav reproduce, compare, "
                           "fleet --out or robustness --out (it has none of compare.csv, "
                           "table1.csv, <name>_robustness.parquet, "
                           "<name>_robustness_stages.parquet, single_robustness.parquet, "
@@ -223,7 +223,7 @@ def _robustness(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[str
     # by its copy; a built-in one's copy is its text): as the fleet study's rebuild
     copy = p / f"{name}_scenario.toml"
     words = ["etnav", "robustness", str(copy) if copy.is_file() else name, "--loss",
-             grid("loss"), "--delay", grid("delay")]
+             grid("loss"), "--net-delay", grid("delay")]
     if "mean_burst" in df.columns:
         words += ["--mean-burst", f"{float(df['mean_burst'].iloc[0]):g}"]
     got: dict[str, Any] = {

@@ -15,6 +15,7 @@ scenario): :func:`robustness_studies` finds every one.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shlex
 from pathlib import Path
@@ -23,9 +24,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._base import _plain, _read_parquet
+from ._base import Table, _plain, _read_parquet
 
-__all__ = ["LABELS", "SINGLE", "STAGES", "confidence_level", "robustness_studies", "swept"]
+__all__ = ["LABELS", "NO_INTERVAL", "SINGLE", "STAGES", "confidence_level", "repetitions",
+           "robustness_studies", "swept"]
 
 #: The single-robot study's table (:data:`etnav.cli._robust.TABLE`).
 SINGLE = "single_robustness.parquet"
@@ -117,9 +119,29 @@ def confidence_level(df: pd.DataFrame, metrics: tuple[str, ...]) -> float | None
     return None
 
 
-def _level_text(level: float | None) -> str:
-    return ("the interval's level could not be read back (no cell has a spread)"
-            if level is None else f"{100 * level:g} % interval")
+#: What an interval bound of a study of one repetition shows (it needs two).
+NO_INTERVAL = "n/a (1 repetition)"
+
+
+def _level_text(level: float | None, reps: int) -> str:
+    if reps == 1:
+        return "no interval: an interval needs 2 repetitions"
+    return ("an interval whose level could not be read back (no cell has a spread)"
+            if level is None else f"the {100 * level:g} % interval")
+
+
+def repetitions(n: int) -> str:
+    """``"1 repetition"``, ``"2 repetitions"``."""
+    return f"{n} repetition" + ("" if n == 1 else "s")
+
+
+def _interval_table(table: Table, metrics: tuple[str, ...], reps: int) -> Table:
+    """``table`` whose interval bounds show :data:`NO_INTERVAL` where the study has one
+    repetition (the files hold NaN there)."""
+    if reps != 1:
+        return table
+    return dataclasses.replace(table, missing={c: NO_INTERVAL for m in metrics
+                                               for c in (f"{m}_lo", f"{m}_hi")})
 
 
 def _metric_cols(metrics: tuple[str, ...]) -> list[str]:
@@ -139,14 +161,16 @@ def fleet_stages(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[st
     level = confidence_level(df, METRICS)
     fixed = _fixed(df, AXES)
     reps, seed = int(df["reps"].iloc[0]), int(df["seed"].iloc[0])
+    seeds = f"seed {seed}" if reps == 1 else f"seeds {seed} to {seed + reps - 1}"
     note = (f"One row per method (trigger/observer) and cell of the grid of {name}: the mean "
-            f"over {reps} repetitions (seeds {seed} to {seed + reps - 1}) and the "
-            f"{_level_text(level)} (_lo, _hi); time in s, messages per robot per second in "
+            f"over {repetitions(reps)} ({seeds}) and {_level_text(level, reps)} (_lo, "
+            "_hi); time in s, messages per robot per second in "
             "1/s; completed and time_limit: missions, summed over the repetitions."
             + (f" Fixed: {fixed}." if fixed else ""))
-    tables = [_plain(df, fp.name, "Every cell of the study over the stages", note,
-                     ["method", *axes, "reps", "completed", "time_limit",
-                      *_metric_cols(METRICS)])]
+    tables = [_interval_table(_plain(df, fp.name, "Every cell of the study over the stages",
+                                     note, ["method", *axes, "reps", "completed",
+                                            "time_limit", *_metric_cols(METRICS)]),
+                              METRICS, reps)]
     run = f"{name}_robustness_stages_run.json"
     return {"name": name, "label": f"{LABELS['robustness_stages']} of {name}",
             "tables": tables, "data": {"stages": df}, "manifest": run,
@@ -169,11 +193,16 @@ def rebuild_fleet(df: pd.DataFrame, p: Path, name: str) -> str:
         return ",".join(_text(v) for v in dict.fromkeys(df[col].map(_key)))
 
     if df["loss"].notna().all():
-        words += ["--loss", values("loss"), "--delay", values("delay"), "--mean-burst",
+        words += ["--loss", values("loss"), "--net-delay", values("delay"), "--mean-burst",
                   _text(float(df["mean_burst"].iloc[0]))]
     words += ["--observer", ",".join(dict.fromkeys(df["observer"].astype(str)))]
-    for a in STAGE_AXES:
-        words += ["--" + a.replace("_", "-"), values(a)]  # --noise-xy ... --tau
+    for a in STAGE_AXES:  # --noise-xy ... (tau: the input delay, --delay)
+        opt = "--delay" if a == "tau" else "--" + a.replace("_", "-")
+        if a in ("disturbance", "slip"):  # one value or pair u1,u2 a repeat
+            for v in dict.fromkeys(df[a].map(_key)):
+                words += [opt, _text(v).replace(":", ",")]
+        else:
+            words += [opt, values(a)]
     words += ["--reps", str(int(df["reps"].iloc[0])), "--seed", str(int(df["seed"].iloc[0])),
               "--out", str(p)]
     return shlex.join(words)
@@ -193,13 +222,14 @@ def single(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[str, Any
     fixed = _fixed(df, AXES)
     reps = int(df["reps"].iloc[0])
     note = (f"One row per method (law/trigger/observer), cell and initial distance (m): the "
-            f"mean over {reps} repetitions of the per-repetition means over the headings and "
-            f"the {_level_text(level)} (_lo, _hi); converged: fraction of the runs; T (s), "
+            f"mean over {repetitions(reps)} of the per-repetition means over the headings "
+            f"and {_level_text(level, reps)} (_lo, _hi); converged: fraction of the runs; T (s), "
             "m_s, m_d, m_h and messages_per_s (1/s) over the runs that converged."
             + (f" Fixed: {fixed}." if fixed else ""))
-    tables = [_plain(df, fp.name, "Every cell of the single-robot study", note,
-                     ["method", *axes, "distance", "runs", "n_converged",
-                      *_metric_cols(METRICS)])]
+    tables = [_interval_table(_plain(df, fp.name, "Every cell of the single-robot study",
+                                     note, ["method", *axes, "distance", "runs",
+                                            "n_converged", *_metric_cols(METRICS)]),
+                              METRICS, reps)]
     rerun = shlex.join(["etnav", "robustness", "--single", "--settings", str(settings),
                         "--out", str(p)])
     why = ("rebuilt from settings.toml (the study's settings, written before it ran; the "

@@ -50,10 +50,9 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
     (:mod:`etnav.ros.netem`)."""
     import zenoh
 
+    from .._validate import check_real
     from ..fleet.scenario import load_scenario
     from .scenario import check_live_scenario
-
-    from .._validate import check_real
 
     # refused here, before any process starts (each would refuse it on its own)
     check_live_scenario(load_scenario(scenario), "live")
@@ -67,14 +66,14 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         common = ["--port", str(ep.port), "--time-scale", repr(float(time_scale)),
                   "--run", run, "--json"]
         if security is not None:
-            common += ["--secure", str(security.folder)]
+            common += ["--secure", "--secure-dir", str(security.folder)]
         if network_model:
             common += ["--network-model"]
         env = dict(os.environ)
         for i in range(n_robots):
             procs.append(subprocess.Popen(
-                [sys.executable, "-m", "etnav", "robot", "--name", f"robot_{i}",
-                 "--scenario", scenario, *common], stdout=subprocess.PIPE, text=True, env=env))
+                [sys.executable, "-m", "etnav", "robot", scenario, "--name", f"robot_{i}",
+                 *common], stdout=subprocess.PIPE, text=True, env=env))
         sup_cmd = [sys.executable, "-m", "etnav", "supervise", scenario, *common]
         if bag is not None:
             sup_cmd += ["--bag", str(bag)]

@@ -215,7 +215,8 @@ def _figures(s: CompareSettings, tuned: pd.DataFrame, motion: pd.DataFrame,
     means = (tm.groupby(["priority", "d", "law", "trigger"], sort=False)
              .agg(motion_score=("motion_score", "mean"), tf=("tf", "mean")).reset_index())
     for name, fig in (("pareto", fg.pareto_figure(par, means)),
-                      ("trajectories", fg.trajectory_figure(tuned_paths(s, paths)))):
+                      ("trajectories", fg.trajectory_figure(
+                          tuned_paths(s, paths), priority=s.priorities[0].name))):
         for ext in ("png", "svg"):
             with put(f"{name}.{ext}") as p:
                 fig.savefig(p, dpi=110, format=ext,

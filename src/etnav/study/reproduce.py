@@ -208,7 +208,8 @@ def _run(o: Path, s: SweepSettings, t0: float, *, scheduler: str | None,
     if figures:
         from ..plots import paper as fg
 
-        for name, fig in (("figure1", fg.figure1(res)), ("pareto", fg.pareto_figure(par))):
+        for name, fig in (("figure1", fg.figure1(res)), ("pareto", fg.pareto_figure(
+                par, rate_hz=res.settings.rate_hz))):
             for ext in ("png", "svg"):
                 # the temporary name has no suffix: the format is given explicitly
                 with put(f"{name}_{ext}", f"{name}.{ext}") as p:
