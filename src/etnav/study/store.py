@@ -43,6 +43,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .._atomic import atomic_write_text
+from .._folder import pid_alive
 from .._progress import on_terminal, progress_bar
 from ..errors import ValidationError
 from .chunk import Tables, run_chunk
@@ -172,19 +173,6 @@ class ChunkStore:
                 "done": sorted(done), "computed_this_run": sorted(computed),
                 "settings": self.settings.to_dict()}
         atomic_write_text(self.dir / "manifest.json", json.dumps(data, indent=1))
-
-
-def pid_alive(pid: int) -> bool:
-    """Whether process ``pid`` exists (a lock or temporary folder of a dead one is stale)."""
-    if pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def check_executor(scheduler: str | None, local_cluster: int | None) -> None:
