@@ -429,7 +429,13 @@ advance_uncached = nb.njit(parallel=True, **LOOP)(_advance_u)
 # the same loop without Numba's parallel passes (``prange`` is ``range`` there): for small
 # fleets, whose ticks are too short to share out; it compiles without the parallel
 # lowering of the body (docs/performance.md, "Cold start")
-advance_serial = nb.njit(cache=CACHE, **LOOP)(_advance)
+# Its own name: Numba's disk cache finds a function by module, qualified name, first line
+# and bytecode, not by its options, so under ``_advance``'s name the serial and the
+# parallel loop would share one cache entry and the loop compiled first would be loaded
+# for both (issue 29: a fleet of 1,000 robots ran the serial code on every core).
+_advance_s = types.FunctionType(_advance.__code__, globals(), "_advance_serial")
+_advance_s.__qualname__ = "_advance_serial"
+advance_serial = nb.njit(cache=CACHE, **LOOP)(_advance_s)
 advance_serial_uncached = nb.njit(**LOOP)(_advance_u)
 
 #: Fleets of at most this many robots run :data:`advance_serial` (one thread): on two
