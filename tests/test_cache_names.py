@@ -1,4 +1,4 @@
-"""Every cached compiled function has a disk-cache entry of its own (issue 29).
+"""Every cached compiled function has a disk-cache entry of its own.
 
 Numba's disk cache finds a function by its module, qualified name, first line and
 bytecode, not by its compile options: two cached dispatchers of one Python function (the

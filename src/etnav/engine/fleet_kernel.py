@@ -432,7 +432,7 @@ advance_uncached = nb.njit(parallel=True, **LOOP)(_advance_u)
 # Its own name: Numba's disk cache finds a function by module, qualified name, first line
 # and bytecode, not by its options, so under ``_advance``'s name the serial and the
 # parallel loop would share one cache entry and the loop compiled first would be loaded
-# for both (issue 29: a fleet of 1,000 robots ran the serial code on every core).
+# for both (a fleet of 1,000 robots then ran the serial code on every core).
 _advance_s = types.FunctionType(_advance.__code__, globals(), "_advance_serial")
 _advance_s.__qualname__ = "_advance_serial"
 advance_serial = nb.njit(cache=CACHE, **LOOP)(_advance_s)
