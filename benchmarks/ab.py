@@ -8,17 +8,19 @@ whose speed here changes by up to 50 % within seconds (``docs/performance.md``);
 median of the pair ratios is the figure to quote. Per process: the engine on the
 workload of ``benchmarks/engine.py`` (``baselines.workload``, event trigger, metrics
 on) and the fleet on the shipped ``scale1000`` scenario (lossy network), timed by
-process CPU time (all threads; use ``--threads 1`` on a noisy machine) and by wall
-time. A digest of the results checks that both sides give the same bits.
+wall time (the figure users see, on ``--threads`` cores: 2 by default) and by process
+CPU time (all threads). A digest of the results checks that both sides give the same
+bits.
 
 Usage::
 
     python benchmarks/ab.py src /path/to/etnav-0.1.1/src            # A = new, B = old
     python benchmarks/ab.py src ../v011/src --pairs 40 --threads 1 --n 50000
 
-Prints one JSON object; per benchmark: ``speed_a_over_b_paired`` (median over the pairs
-of ``time B / time A``, CPU time; above 1, A is faster) with its interquartile range,
-the per-side median and minimum CPU and wall seconds, the ratios of those
+Prints one JSON object; per benchmark: ``speed_a_over_b_wall_paired`` (median over the
+pairs of ``wall B / wall A``; above 1, A is faster: the figure to quote) with its
+interquartile range, ``speed_a_over_b_paired`` (the same of CPU time) with its, the
+per-side median and minimum CPU and wall seconds, the ratios of those
 (``speed_a_over_b_cpu``: of the medians, ``..._best``: of the minima) and ``same_bits``.
 """
 
@@ -56,6 +58,21 @@ def digest(*arrays):
 w = B.workload(n, 0)
 sc = load_scenario("scale1000")
 sc20 = load_scenario("warehouse20")
+_big = []
+
+def fleet10k():
+    # 10,000 robots: scale1000's missions and network on a 100 x 100 grid
+    if not _big:
+        from big_fleet import grid_scenario
+        _big.append(load_scenario(str(grid_scenario(100, 100))))
+    r = _big[0].run()
+    return digest(r.T, r.s, r.updates, r.n_messages, r.final)
+
+def bare():
+    # the limit: benchmarks/bare_kernel.py's loop without metrics (this tree's helpers)
+    import bare_kernel
+    o = bare_kernel.run(w)
+    return digest(o["T"], o["final"], o["updates"])
 
 def engine():
     o = B.run_etnav(w)
@@ -79,7 +96,28 @@ def noise_ekf():
                        t_max=w.t_max, **VARIANTS["noise_ekf"])
     return digest(r.tf, r.s, r.m_h, r.updates, r.final, r.n_ticks)
 
-jobs = {"engine": engine, "fleet": fleet, "fleet_small": fleet_small, "noise_ekf": noise_ekf}
+_spin = []
+
+def limit():
+    # the machine's own 1 -> 2 thread scaling: a compute-only parallel loop of Numba
+    # (no memory traffic, equal chunks), about 0.2 s on one core here
+    if not _spin:
+        import numba as nb
+
+        @nb.njit(parallel=True, nogil=True)
+        def spin(n):
+            acc = np.zeros(n)
+            for i in nb.prange(n):
+                x = 0.0
+                for k in range(20_000):
+                    x = np.sin(x + k * 1e-4)
+                acc[i] = x
+            return acc
+        _spin.append(spin)
+    return digest(_spin[0](512))
+
+jobs = {"engine": engine, "fleet": fleet, "fleet_small": fleet_small, "noise_ekf": noise_ekf,
+        "fleet10k": fleet10k, "bare": bare, "limit": limit}
 for line in sys.stdin:
     what = line.strip()
     if what == "quit":
@@ -93,7 +131,8 @@ for line in sys.stdin:
 
 
 class Worker:
-    """One side's worker process: ``run(what)`` times one run of ``engine`` or ``fleet``."""
+    """One side's worker process: ``run(what)`` times one run of a job of ``WORKER``
+    (``engine``, ``fleet``, ``fleet10k``, ``bare``...)."""
 
     def __init__(self, src: Path, n: int, threads: int | None) -> None:
         env = dict(os.environ, PYTHONPATH=str(src))
@@ -133,9 +172,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("b", type=Path, help="source folder B (holding etnav/)")
     ap.add_argument("--pairs", type=int, default=30, help="timed A/B pairs (30)")
     ap.add_argument("--n", type=int, default=50_000, help="engine runs (5e4)")
-    ap.add_argument("--threads", type=int, default=None, help="NUMBA_NUM_THREADS")
-    ap.add_argument("--only", choices=("engine", "fleet", "fleet_small", "noise_ekf", "both"),
+    ap.add_argument("--threads", type=int, default=2,
+                    help="NUMBA_NUM_THREADS of both sides (2: this machine's cores)")
+    ap.add_argument("--only", choices=("engine", "fleet", "fleet_small", "fleet10k",
+                                       "noise_ekf", "both"),
                     default="both", help="both: engine and fleet; fleet_small: warehouse20; "
+                    "fleet10k: scale1000 on a 100 x 100 grid; "
                     "noise_ekf: benchmarks/stages.py's variant")
     # the options of the earlier, process-per-round version (docs/performance.md quotes
     # them): R rounds of K runs per side are R * K pairs now
@@ -146,6 +188,8 @@ def main(argv: list[str] | None = None) -> int:
         a.pairs = (a.rounds or 3) * (a.repeat or 5)
     if a.pairs < 1:
         ap.error(f"--pairs must be at least 1, got {a.pairs}")
+    if a.threads < 1:
+        ap.error(f"--threads must be at least 1, got {a.threads}")
     benches = ["engine", "fleet"] if a.only == "both" else [a.only]
     workers = {"a": Worker(a.a.resolve(), a.n, a.threads),
                "b": Worker(a.b.resolve(), a.n, a.threads)}
@@ -169,9 +213,13 @@ def main(argv: list[str] | None = None) -> int:
         wall = {s: [run["wall_s"] for run in t[s]] for s in ("a", "b")}
         ratios = [tb / ta for ta, tb in zip(cpu["a"], cpu["b"], strict=True)]
         lo, hi = _quartiles(ratios)
+        wratios = [tb / ta for ta, tb in zip(wall["a"], wall["b"], strict=True)]
+        wlo, whi = _quartiles(wratios)
         med = {s: statistics.median(cpu[s]) for s in ("a", "b")}
         best = {s: min(cpu[s]) for s in ("a", "b")}
         out[bench] = {
+            "speed_a_over_b_wall_paired": statistics.median(wratios),
+            "wall_paired_iqr": [wlo, whi],
             "speed_a_over_b_paired": statistics.median(ratios),
             "paired_iqr": [lo, hi],
             **{f"{s}_cpu_s": med[s] for s in ("a", "b")},

@@ -46,16 +46,12 @@ def simulate_sampled(
         sp, n_hist = None, 1
     else:
         sp, n_hist = stage_matrix(*stages[:3], h, u1max, u2max, stages[3])
-    u_app = np.zeros((n, 2))
     tparams = params_matrix(trigger, n)
     tstate = state_matrix(trigger, n)
     lawp = params_matrix(law, n)
-    status = np.empty(n, np.int8)
-    T, s, ih, e_init = (np.empty(n) for _ in range(4))
-    final = np.empty((n, 3))
-    updates = np.empty(n, np.int64)
-    min_iet, first, last = (np.empty(n) for _ in range(3))
-    n_ticks = np.empty(n, np.int64)
+    status, T, s, ih, e_init, final, updates, min_iet, first, last, n_ticks, u_app = \
+        _outputs(n)
+    u_app[:] = 0.0
     kmax = np.ceil(tmax / h - 1e-9)
     decide, kind = rule_of(trigger)
     law_u, law_w, law_id = law_rules(law)
@@ -106,6 +102,30 @@ def simulate_sampled(
         mean_iet = np.where(updates > 1, (last - first) / (updates - 1), np.nan)
     return (status, T, s, ih, e_init, final, updates, min_iet, mean_iet, n_ticks, rec,
             None if sp is None else u_app)
+
+
+#: The engine's outputs per run: (dtype, columns), in the order :func:`_outputs` returns.
+_OUTPUTS = ((np.int8, 0), (np.float64, 0), (np.float64, 0), (np.float64, 0), (np.float64, 0),
+            (np.float64, 3), (np.int64, 0), (np.float64, 0), (np.float64, 0), (np.float64, 0),
+            (np.int64, 0), (np.float64, 2))
+
+
+def _outputs(n: int) -> list[np.ndarray]:
+    """The engine's output arrays for ``n`` runs (status, T, s, ih, e_init, final (n, 3),
+    updates, min_iet, first, last, n_ticks, u_app (n, 2)), carved out of one allocation:
+    a dozen fresh arrays of a large batch each cost their own page faults (on this
+    2-core VM about a tenth of a 50,000-run call went to them), one block costs one
+    mapping (and huge pages where the OS grants them). Each is C-contiguous, as the
+    compiled engine expects."""
+    sizes = [n * max(c, 1) * np.dtype(d).itemsize for d, c in _OUTPUTS]
+    starts = np.cumsum([0] + [-(-b // 64) * 64 for b in sizes])  # 64-byte aligned
+    block = np.empty(int(starts[-1]) + 64, np.uint8)
+    base = -block.ctypes.data % 64
+    out = []
+    for (d, c), a, b in zip(_OUTPUTS, starts[:-1], sizes, strict=True):
+        arr = block[base + a: base + a + b].view(d)
+        out.append(arr.reshape(n, c) if c else arr)
+    return out
 
 
 def _chunks(X: F, u1max: F, u2max: F, h: F, kmax: F) -> list[tuple[int, int]]:

@@ -439,7 +439,7 @@ advance_serial = nb.njit(cache=CACHE, **LOOP)(_advance_s)
 advance_serial_uncached = nb.njit(**LOOP)(_advance_u)
 
 #: Fleets of at most this many robots run :data:`advance_serial` (one thread): on two
-#: cores the parallel loop was no faster up to 200 robots (``benchmarks/fleet_threads.py``)
+#: cores the parallel loop saves about 1 ms a run there (``benchmarks/fleet_threads.py``)
 #: and its first-use compile is 5-6 s longer. Results are the same bits either way.
 SERIAL_MAX = 64
 

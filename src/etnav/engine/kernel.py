@@ -32,9 +32,7 @@ sample's cost (``docs/performance.md``).
 from __future__ import annotations
 
 import inspect
-import itertools
 import math
-from concurrent.futures import ThreadPoolExecutor
 
 import numba as nb
 import numpy as np
@@ -42,6 +40,7 @@ from numba.core import types
 from numpy.typing import NDArray
 
 from .arcs import first_entry, wrap
+from .blocks import run_blocks
 from .heading import sample_heading
 from .jit import CACHE, LOOP, borrowed, is_cached
 from .selftrig import schedule
@@ -444,8 +443,10 @@ def run_batch(law_u, law_w, law_id, lawp, decide, kind, self_sched, order, X0, u
     unless the rule is the built-in self-triggered one (its scheduler is compiled only
     then).
 
-    Threads: ``numba.get_num_threads()`` of them, each taking blocks of ``order`` in
-    turn; one thread (or one run) calls the compiled loop directly.
+    Threads: ``numba.get_num_threads()`` of them, the calling one included, each taking
+    the next of ``BLOCKS_PER_THREAD`` blocks of ``order`` per thread
+    (:func:`etnav.engine.blocks.run_blocks`); one thread (or one run) calls the compiled
+    loop directly.
 
     Inputs are 1-D float64 arrays of length N (``X0`` is (N, 3), ``lawp`` (N, PL) the
     law's parameters, ``tparams`` (N, P) the trigger's, ``tstate`` (N, S) the trigger's
@@ -478,12 +479,7 @@ def run_batch(law_u, law_w, law_id, lawp, decide, kind, self_sched, order, X0, u
         kernel(0, n, order, *args)
         return
     # the compiled loop releases the GIL (nogil): plain threads run it in parallel
-    edges = np.linspace(0, n, threads * BLOCKS_PER_THREAD + 1).astype(np.int64)
-    with ThreadPoolExecutor(threads) as pool:
-        done = [pool.submit(kernel, int(lo), int(hi), order, *args)
-                for lo, hi in itertools.pairwise(edges) if hi > lo]
-        for f in done:
-            f.result()  # re-raise a worker's error here
+    run_blocks(kernel, n, threads * BLOCKS_PER_THREAD, threads, order, *args)
 
 
 #: Built-in rules by identity, for callers that pick ``decide=None`` plus a ``kind``
