@@ -140,6 +140,7 @@ LAYERS = (
     {"laws", "triggers", "stages"},  # the seams, side by side
     {"results"},
     {"simulate", "_sampled"},  # the single-robot front door
+    {"world"},  # maps, obstacles and the planner (its corridor runs simulate)
     {"fleet"},
     {"study", "plots"},  # the paper's figures take a sweep; reproduce draws them
     {"report", "ros"},  # the page of an output folder; ROS 2 bags and the live link

@@ -1,6 +1,7 @@
 """Command-line interface: ``etnav simulate``, ``etnav tune``, ``etnav reproduce``,
-``etnav fleet``, ``etnav robustness``, ``etnav report``, ``etnav compare``, and the live
-link's ``etnav supervise``, ``etnav robot`` and ``etnav live`` (:mod:`etnav.cli.live`).
+``etnav fleet``, ``etnav robustness``, ``etnav report``, ``etnav compare``, ``etnav plan``
+(:mod:`etnav.cli.plan`), and the live link's ``etnav supervise``, ``etnav robot`` and
+``etnav live`` (:mod:`etnav.cli.live`).
 
 :mod:`etnav.cli.app` holds the Typer app and what the commands share; the commands live
 in :mod:`etnav.cli.simulate`, :mod:`etnav.cli.fleet` (``fleet``),
@@ -15,6 +16,7 @@ from . import (  # noqa: F401  (importing a command module registers it)
     compare,
     fleet,
     live,
+    plan,
     report,
     simulate,
     study,

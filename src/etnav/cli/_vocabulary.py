@@ -91,11 +91,17 @@ VOCABULARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "--lost-after": ("lost", ("number",)),
     "--name": ("robot name", ("list",)),
     "--robots": ("the robots a:b", ("text",)),
+    # maps and the planner (docs/world.md)
+    "--start": ("start position", ("pair",)),
+    "--radius": ("footprint radius, m", ("number",)),
+    "--corridor": ("lateral deviation", ("number",)),
 }
+
 
 #: The positional arguments: SCENARIO (a fleet scenario: TOML file or built-in name)
 #: and FOLDER (an output folder, ``etnav report``).
-ARGUMENTS = {"SCENARIO": "scenario toml file", "FOLDER": "output folder"}
+ARGUMENTS = {"SCENARIO": "scenario toml file", "FOLDER": "output folder",
+             "MAP": "map_server yaml file"}
 
 #: The short options, one meaning each.
 SHORT = {"-h": "--help", "-o": "--out", "-q": "--quiet", "-d": "--distance"}
@@ -105,7 +111,7 @@ SHORT = {"-h": "--help", "-o": "--out", "-q": "--quiet", "-d": "--distance"}
 #: writes files (the live link's write a ROS 2 bag with ``--bag``); ``--seed`` every
 #: command whose random draws the command line sets.
 ALL = ("simulate", "fleet", "robustness", "tune", "reproduce", "compare", "report",
-       "live", "supervise", "robot")
+       "live", "supervise", "robot", "plan")
 QUIET = ("simulate", "fleet", "robustness", "tune", "reproduce", "compare", "report")
 OUT = QUIET
 SEED = ("simulate", "fleet", "robustness")

@@ -1,0 +1,31 @@
+"""The world the paper assumes: maps, obstacles and the global planner that hands out
+the waypoints.
+
+- :mod:`etnav.world.grid`: occupancy grids in the ROS ``map_server`` format
+  (:func:`load_map`, :func:`save_map`, :class:`OccupancyGrid` and its distance field);
+- :mod:`etnav.world.obstacles`: circles, boxes and polygons (Shapely) and their
+  rasterisation;
+- :mod:`etnav.world.planner`: :func:`plan_path`, a grid search (scikit-image) pruned
+  to line-of-sight waypoints with room for law (5)'s lateral deviation
+  (:mod:`etnav.world.corridor`).
+"""
+
+from .corridor import DEFAULT_CORRIDOR, lateral_deviation
+from .grid import OccupancyGrid, load_map, save_map
+from .obstacles import Obstacle, empty_grid, obstacles, rasterize
+from .planner import Plan, plan_path, segment_clearance
+
+__all__ = [
+           "DEFAULT_CORRIDOR",
+           "Obstacle",
+           "OccupancyGrid",
+           "Plan",
+           "empty_grid",
+           "lateral_deviation",
+           "load_map",
+           "obstacles",
+           "plan_path",
+           "rasterize",
+           "save_map",
+           "segment_clearance",
+]

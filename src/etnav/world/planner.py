@@ -1,0 +1,161 @@
+"""The global planner: a collision-free path on the inflated grid, turned into the
+paper's waypoints.
+
+1. The search: scikit-image's minimum-cost-path search (``skimage.graph.MCP_Geometric``,
+   Dijkstra on the 8-connected grid, diagonal steps weighted by their length) over the
+   cells whose clearance is at least ``radius + corridor`` plus one cell (the slack that
+   lets straight segments through them keep ``radius + corridor``); where that cuts the
+   start off from the goal (a narrow door), without the slack, then with ``radius``
+   alone, and :attr:`Plan.corridor` says the corridor was not kept.
+2. The waypoints: line-of-sight pruning of the cell path. From each kept point the next
+   one is the farthest path point whose straight segment keeps the same clearance at
+   every point (checked every half cell against the grid's distance field, a lower
+   bound: :meth:`OccupancyGrid.clearance_at`). The corridor is room for how far law (5)
+   bows out of a segment after a turn (:mod:`etnav.world.corridor`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ValidationError
+from .corridor import DEFAULT_CORRIDOR
+from .grid import OccupancyGrid
+from .obstacles import Obstacle, find_obstacle
+
+F = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A planned path.
+
+    Attributes
+    ----------
+    waypoints : (K, 2) array
+        The waypoints (m), the goal last, the start not included.
+    path : (M, 2) array
+        The search's cell path (m), from the start to the goal.
+    length : float
+        Length of the polyline start -> waypoints, m.
+    clearance : float
+        Lower bound on the polyline's distance to any blocked cell, m.
+    radius, corridor : float
+        The footprint radius and the corridor kept (m); ``corridor`` is 0 where only
+        ``radius`` could be kept.
+    """
+
+    start: tuple[float, float]
+    waypoints: F
+    path: F
+    length: float
+    clearance: float
+    radius: float
+    corridor: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"start": list(self.start), "waypoints": self.waypoints.tolist(),
+                "length_m": self.length, "clearance_m": self.clearance,
+                "radius_m": self.radius, "corridor_m": self.corridor,
+                "path_cells": len(self.path)}
+
+
+def _xy(field: str, v: Any) -> tuple[float, float]:
+    a = np.asarray(v, dtype=np.float64) if not isinstance(v, str) else np.array([np.nan])
+    if a.shape != (2,) or not np.isfinite(a).all():
+        raise ValidationError(field, v, "[x, y], two finite numbers (m)")
+    return float(a[0]), float(a[1])
+
+
+def _positive(field: str, v: float, zero_ok: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
+            or v < 0 or (v == 0 and not zero_ok):
+        raise ValidationError(field, v, f"a finite number {'>=' if zero_ok else '>'} 0 (m)")
+    return float(v)
+
+
+def segment_clearance(grid: OccupancyGrid, a: Any, b: Any, unknown_blocks: bool = True
+                      ) -> float:
+    """Lower bound (m) on the distance of the segment ``a -> b`` to any blocked cell,
+    checked every half cell; ``-inf`` where it leaves the map."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    n = max(2, math.ceil(float(np.hypot(*(b - a))) / (0.5 * grid.resolution)) + 1)
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return float(grid.clearance_at(a + t * (b - a), unknown_blocks).min())
+
+
+def _check_point(grid: OccupancyGrid, field: str, p: tuple[float, float], radius: float,
+                 obs: Sequence[Obstacle], unknown_blocks: bool) -> None:
+    if not bool(grid.inside(np.asarray(p))):
+        (x0, y0), (x1, y1) = grid.to_world([0.0, 0.0]), grid.to_world(grid.shape)
+        raise ValidationError(field, list(p), f"a point on the map (x in [{min(x0, x1):g}, "
+                              f"{max(x0, x1):g}], y in [{min(y0, y1):g}, {max(y0, y1):g}] m)")
+    c = float(grid.clearance_at(np.asarray(p), unknown_blocks))
+    if c < radius:
+        near = find_obstacle(obs, p[0], p[1], radius + grid.resolution)
+        what = f"obstacle {near}" if near else "an occupied or unknown map cell"
+        raise ValidationError(field, list(p), f"a position at least radius = {radius:g} m "
+                              f"from the obstacles ({what} is within {max(c, 0.0):.3g} m)")
+
+
+def plan_path(grid: OccupancyGrid, start: Any, goal: Any, *, radius: float = 0.25,
+              corridor: float = DEFAULT_CORRIDOR, obstacles: Sequence[Obstacle] = (),
+              unknown_blocks: bool = True) -> Plan:
+    """Plan from ``start`` to ``goal`` (``[x, y]``, m) on ``grid`` for a robot of
+    footprint ``radius`` (m), keeping ``radius + corridor`` from blocked cells where the
+    map allows (see module doc). ``obstacles`` only name the obstacle in errors.
+
+    Raises
+    ------
+    ValidationError
+        A start or goal off the map, closer than ``radius`` to a blocked cell (naming
+        the obstacle where one is given), or a goal not reachable from the start.
+    """
+    from skimage.graph import MCP_Geometric
+
+    radius = _positive("radius", radius)
+    corridor = _positive("corridor", corridor, zero_ok=True)
+    s, g = _xy("start", start), _xy("goal", goal)
+    for field, p in (("start", s), ("goal", g)):
+        _check_point(grid, field, p, radius, obstacles, unknown_blocks)
+    clear = grid.distance(unknown_blocks) - grid.resolution * math.sqrt(2.0)
+    rc_s = tuple(int(v) for v in np.floor(grid.to_cell(np.asarray(s))))
+    rc_g = tuple(int(v) for v in np.floor(grid.to_cell(np.asarray(g))))
+    cells = None
+    for keep, slack in (((corridor, grid.resolution), (corridor, 0.0), (0.0, 0.0))
+                        if corridor > 0 else ((0.0, grid.resolution), (0.0, 0.0))):
+        # a cell more than the clearance needs first: the path's segments then keep it
+        need = radius + keep
+        costs = np.where(clear >= need + slack, 1.0, np.inf)
+        costs[rc_s] = costs[rc_g] = 1.0  # checked above against radius
+        mcp = MCP_Geometric(costs, sampling=(grid.resolution, grid.resolution))
+        cum, _ = mcp.find_costs([rc_s], [rc_g])
+        if np.isfinite(cum[rc_g]):
+            cells = np.asarray(mcp.traceback(rc_g), dtype=np.float64)
+            break
+    if cells is None:
+        raise ValidationError("goal", list(g), f"a position reachable from start = {list(s)} "
+                              f"with clearance radius = {radius:g} m on the map")
+    path = grid.to_world(cells + 0.5)
+    path[0], path[-1] = s, g
+    kept = [0]
+    i = 0
+    while i < len(path) - 1:  # the farthest path point in sight, to the goal
+        j = next((j for j in range(len(path) - 1, i + 1, -1) if segment_clearance(
+            grid, path[i], path[j], unknown_blocks) >= need), i + 1)
+        kept.append(j)
+        i = j
+    pts = path[kept]
+    length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    clearance = min(segment_clearance(grid, a, b, unknown_blocks)
+                    for a, b in itertools.pairwise(pts)) if len(pts) > 1 else \
+        float(grid.clearance_at(np.asarray(s), unknown_blocks))
+    return Plan(start=s, waypoints=pts[1:], path=path, length=length, clearance=clearance,
+                radius=radius, corridor=keep)
