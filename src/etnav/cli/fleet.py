@@ -128,7 +128,9 @@ def fleet(
         video = check_video(mp4, fps, speed)
         if bag is not None:
             check_bag_folder("--bag", bag)
-        record = out_dir is not None or video is not None or bag is not None
+        # a recorded run also gets its robots' separations (the summary's contacts)
+        record = (out_dir is not None or video is not None or bag is not None
+                  or len(sc.x0) <= CONTACTS_MAX)
         import numpy as np
 
         from ..simulate import default_t_max
@@ -227,12 +229,23 @@ def fleet(
                     ", ".join(f"{k} = {fmt(g[k])}" for k in ("k1", "k2", "eta")))
     for key, lab in _SHOW:
         tbl.add_row(lab, fmt(summary.get(key)))
+    ct = summary.get("contacts")
+    if ct is not None:
+        tbl.add_row("collisions (robot pairs, at ticks)", fmt(ct["collisions"]))
+        tbl.add_row("smallest gap between robots, m", fmt(ct["min_gap_m"]))
+        if ct["min_clearance_m"] is not None:
+            tbl.add_row("robots touching obstacles", fmt(ct["obstacle_contacts"]))
     Console().print(tbl)
     bad = [m for m, st in zip(main.messages, main.status, strict=True) if st != 0]
     for m in bad[:10]:
         typer.echo(f"  {m}")
     if out_dir is not None:
         typer.echo(f"results written to {out_dir}")
+
+
+#: Fleets of at most this many robots are recorded by ``etnav fleet`` even without
+#: ``--out``, for their separations (``contacts`` in the summary).
+CONTACTS_MAX = 2000
 
 
 def _with_schedule(sc: Any, value: str) -> Any:

@@ -140,6 +140,10 @@ class FleetResult:
     #: (N, 2) largest applied ``|u1|``, ``|u2|`` (m/s, rad/s: slip and disturbance
     #: included; ``max_u1``, ``max_u2`` are the commands') with an actuator stage, else None.
     u_applied_max: F | None = field(default=None, repr=False)
+    #: Separations and clearances at the ticks (:class:`etnav.world.Contacts`): set by
+    #: :meth:`etnav.fleet.scenario.Scenario.run` for a recorded run (footprints of its
+    #: world, 0.25 m without one), else None.
+    contacts: Any = field(default=None, repr=False)
     #: The inputs of each robot's run as table columns (:func:`etnav.results.run_inputs`:
     #: ``controller``, ``trigger``, ``law_<name>``, ``trigger_<name>``, limits, ``eps``,
     #: ``seed``, and the network's settings as ``network_<name>``), for :meth:`to_pandas`.
@@ -190,6 +194,9 @@ class FleetResult:
                 "lost_down": self.lost_down, "lost_up": self.lost_up, "dropped": self.dropped,
                 "max_u1": self.max_u1, "max_u2": self.max_u2,
                 "x": self.final[:, 0], "y": self.final[:, 1], "theta": self.final[:, 2],
+                **({} if self.contacts is None else {
+                    "min_gap": self.contacts.min_gap, "collisions": self.contacts.collisions,
+                    "min_clearance": self.contacts.min_clearance}),
                 **input_columns(self.inputs),
             })
         if per == "leg":
@@ -253,6 +260,17 @@ class FleetResult:
             "saved_vs_periodic": None,
             "periodic_messages": None,
         }
+        if self.contacts is not None:  # at the ticks (etnav.world.contacts)
+            ct = self.contacts
+            out["contacts"] = {
+                "min_gap_m": num(np.nanmin(ct.min_gap)) if np.isfinite(ct.min_gap).any()
+                else None,
+                "collisions": len(ct.pairs),
+                "robots_in_collision": int((ct.collisions > 0).sum()),
+                "obstacle_contacts": ct.obstacle_contacts,
+                "min_clearance_m": num(np.nanmin(ct.min_clearance))
+                if np.isfinite(ct.min_clearance).any() else None,
+            }
         if self.leg_gains is not None:  # which gains ran (a fixed set: the inputs)
             g = self.leg_gains
             started = ~np.isnan(g["k1"])

@@ -30,12 +30,14 @@ from ..triggers import EventTriggered, Periodic, SampledTrigger
 from .missions import Mission
 from .network import GilbertElliott, Link, Network
 from .simulate import FleetResult, simulate_fleet
+from .world import World, check_world, parse_world, plan_goals
 
 __all__ = ["Scenario", "builtin_scenarios", "load_scenario"]
 
 _TOP = {"name", "description", "seed", "eps", "t_max", "limits", "gains", "controller",
-        "trigger", "network", "robots", "grid", "sensor", "actuator", "observer"}
-_ROBOT = {"pose", "waypoints", "radius", "pass_through", "t_max"}
+        "trigger", "network", "robots", "grid", "sensor", "actuator", "observer", "map",
+        "obstacles"}
+_ROBOT = {"pose", "waypoints", "radius", "pass_through", "t_max", "goals", "footprint"}
 _GRID = {"rows", "cols", "spacing", "origin", "heading", "route", "radius", "pass_through"}
 _NETWORK = {f.name for f in dataclasses.fields(Network)}
 _LINK = {f.name for f in dataclasses.fields(Link)}
@@ -75,6 +77,7 @@ class Scenario:
     observer: Observer = field(default_factory=Observer)
     schedule: GainSchedule | None = None
     schedule_trigger: bool = True
+    world: World | None = None
 
     def __post_init__(self) -> None:
         check_safe_name("name", self.name, where="Scenario")  # it names output files
@@ -96,7 +99,8 @@ class Scenario:
             schedule_trigger: bool | None = None) -> FleetResult:
         """Simulate the scenario, optionally with another trigger, network, seed, stages
         or gain schedule (each given one replaces the scenario's; a schedule replaces its
-        fixed gains)."""
+        fixed gains). A recorded run (``record``) also gets its robots' separations and
+        clearances at the ticks (:attr:`FleetResult.contacts`)."""
         law = self.controller
         sched = self.schedule if schedule is None else resolve_schedule(schedule)
         # gains are the efimov law's (they replace its own, as simulate_fleet has it)
@@ -106,7 +110,7 @@ class Scenario:
         if sched is not None:
             kw = {"schedule": sched, "controller": law, "schedule_trigger":
                   self.schedule_trigger if schedule_trigger is None else schedule_trigger}
-        return simulate_fleet(
+        res = simulate_fleet(
             self.x0, self.missions, limits=self.limits, **kw,
             trigger=self.trigger if trigger is None else trigger,
             network=self.network if network is None else network, eps=self.eps,
@@ -115,6 +119,13 @@ class Scenario:
             actuator=self.actuator if actuator is None else actuator,
             observer=self.observer if observer is None else observer,
         )
+        if res.positions is None:
+            return res
+        from ..world.contacts import contacts
+
+        w = self.world
+        return dataclasses.replace(res, contacts=contacts(
+            res.positions, 0.25 if w is None else w.footprint, None if w is None else w.grid))
 
 
 def builtin_scenarios() -> list[str]:
@@ -233,8 +244,10 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
     if ("robots" in data) == ("grid" in data):
         raise c.err("robots", "both" if "robots" in data else "neither",
                     "exactly one of [[robots]] (a list of robots) or [grid]")
+    tables = data["robots"] if isinstance(data.get("robots"), list) else []
+    world = parse_world(data, tables, where)
     if "robots" in data:
-        x0, missions, tmax_list = _robots(c, data["robots"])
+        x0, missions, tmax_list, given = _robots(c, data["robots"], world, float(eps))
         if any(v is not None for v in tmax_list):
             base = 0.0 if t_max is None else float(t_max)
             if t_max is None:
@@ -242,6 +255,11 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
             t_max = np.array([base if v is None else v for v in tmax_list])
     else:
         x0, missions = _grid(c, data["grid"], seed)
+        given = list[Mission | None](missions)
+        if world is not None:
+            world = dataclasses.replace(world, footprint=np.full(len(x0), world.radius))
+    if world is not None:
+        check_world(world, x0, given, where)
     n = int(x0.shape[0])
     _per_robot_lengths(c, data, n)
     for j, o in enumerate(network.outages):
@@ -252,7 +270,7 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
                     trigger=trigger, network=network, eps=float(eps), t_max=t_max, seed=seed,
                     description=str(data.get("description", "")), source=where,
                     controller=law, schedule=schedule, schedule_trigger=sched_trig,
-                    **stages)
+                    world=world, **stages)
 
 
 def _schedule(c: _Ctx, gt: dict[str, Any], where: str) -> tuple[GainSchedule | None, bool]:
@@ -380,10 +398,16 @@ def _mission(c: _Ctx, r: dict[str, Any], name: str) -> Mission:
     return c.build(name, Mission, r["waypoints"], r.get("radius"), r.get("pass_through", False))  # type: ignore[no-any-return]
 
 
-def _robots(c: _Ctx, robots: Any) -> tuple[np.ndarray, list[Mission], list[Any]]:
+def _robots(c: _Ctx, robots: Any, world: World | None, eps: float
+            ) -> tuple[np.ndarray, list[Mission], list[Any], list[Mission | None]]:
+    """Poses, missions, per-robot ``t_max`` and the missions given as waypoints (None
+    for a robot whose ``goals`` were planned)."""
     if not isinstance(robots, list) or not robots:
         raise c.err("robots", robots, "a non-empty list of [[robots]] tables")
-    poses, missions, tmax = [], [], []
+    poses: list[list[float]] = []
+    missions: list[Mission] = []
+    tmax: list[Any] = []
+    given: list[Mission | None] = []
     for i, r in enumerate(robots):
         name = f"robots[{i}]"
         c.keys(r, _ROBOT, name)
@@ -393,13 +417,28 @@ def _robots(c: _Ctx, robots: Any) -> tuple[np.ndarray, list[Mission], list[Any]]
                 or not np.isfinite(pose).all()):
             raise c.err(f"{name}.pose", pose, "[x, y, theta] (m, m, rad), finite numbers")
         poses.append([float(v) for v in pose])
-        missions.append(_mission(c, r, name))
+        if "footprint" in r and world is None:
+            raise c.err(f"{name}.footprint", r["footprint"], "a footprint in a scenario "
+                        "with a [map] or [[obstacles]]")
+        if "goals" in r:
+            if "waypoints" in r or "radius" in r or "pass_through" in r:
+                raise c.err(f"{name}.goals", r["goals"], "goals without waypoints, radius "
+                            "or pass_through (the planner makes the waypoints)")
+            if world is None:
+                raise c.err(f"{name}.goals", r["goals"], "goals in a scenario with a [map] "
+                            "or [[obstacles]] (the planner needs the world)")
+            missions.append(plan_goals(world, i, (poses[-1][0], poses[-1][1]), r["goals"],
+                                       eps, c.where))
+            given.append(None)
+        else:
+            missions.append(_mission(c, r, name))
+            given.append(missions[-1])
         tm = r.get("t_max")
         if tm is not None and (isinstance(tm, bool) or not isinstance(tm, int | float)
                                or not tm > 0):
             raise c.err(f"{name}.t_max", tm, "a number > 0 (s)")
         tmax.append(tm)
-    return np.array(poses), missions, tmax
+    return np.array(poses), missions, tmax, given
 
 
 def _grid(c: _Ctx, g: Any, seed: int) -> tuple[np.ndarray, list[Mission]]:

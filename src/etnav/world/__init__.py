@@ -10,22 +10,12 @@ the waypoints.
   (:mod:`etnav.world.corridor`).
 """
 
+from .contacts import Contacts, contacts
 from .corridor import DEFAULT_CORRIDOR, lateral_deviation
 from .grid import OccupancyGrid, load_map, save_map
 from .obstacles import Obstacle, empty_grid, obstacles, rasterize
 from .planner import Plan, plan_path, segment_clearance
 
-__all__ = [
-           "DEFAULT_CORRIDOR",
-           "Obstacle",
-           "OccupancyGrid",
-           "Plan",
-           "empty_grid",
-           "lateral_deviation",
-           "load_map",
-           "obstacles",
-           "plan_path",
-           "rasterize",
-           "save_map",
-           "segment_clearance",
-]
+__all__ = ["DEFAULT_CORRIDOR", "Contacts", "Obstacle", "OccupancyGrid", "Plan", "contacts",
+           "empty_grid", "lateral_deviation", "load_map", "obstacles", "plan_path",
+           "rasterize", "save_map", "segment_clearance"]

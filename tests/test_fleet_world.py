@@ -1,0 +1,133 @@
+"""Scenarios with a world: ``[map]``, ``[[obstacles]]``, planned ``goals``, footprints,
+and the checks that refuse a half-valid scenario with one line naming the robot, the
+point and the obstacle (exit code 2 on the command line)."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from typer.testing import CliRunner
+
+from etnav.cli import app
+from etnav.errors import ConfigError
+from etnav.fleet.scenario import load_scenario
+
+DOOR = """
+name = "door"
+eps = 0.1
+[map]
+bounds = [0.0, 0.0, 10.0, 6.0]
+{map_extra}
+[[obstacles]]
+kind = "box"
+name = "wall south"
+min = [4.9, 0.0]
+max = [5.1, 2.2]
+[[obstacles]]
+kind = "box"
+name = "wall north"
+min = [4.9, 3.8]
+max = [5.1, 6.0]
+"""
+
+
+def _scenario(tmp: Path, robots: str, map_extra: str = "") -> Path:
+    p = tmp / "door.toml"
+    p.write_text(DOOR.format(map_extra=map_extra) + robots)
+    return p
+
+
+ROBOTS = """
+[[robots]]
+pose = [1.0, 1.0, 0.0]
+goals = [[9.0, 1.0]]
+[[robots]]
+pose = [9.0, 5.0, 3.14]
+goals = [[1.0, 5.0], [1.0, 3.0]]
+"""
+
+
+def test_goals_are_planned_through_the_door_and_completed(tmp_path: Path) -> None:
+    sc = load_scenario(_scenario(tmp_path, ROBOTS))
+    assert sc.world is not None and sc.world.footprint.tolist() == [0.25, 0.25]
+    walls = shapely.union_all([o.geometry for o in sc.world.obstacles])
+    for i, m in enumerate(sc.missions):
+        pts = np.vstack([sc.x0[i, :2], m.waypoints])
+        for a, b in itertools.pairwise(pts):  # the planned legs keep the footprint
+            assert shapely.distance(walls, shapely.LineString([a, b])) >= 0.25
+        assert m.pass_through[-1] == np.False_ and m.pass_through[:-1].all()
+    assert sc.missions[1].waypoints[-1].tolist() == [1.0, 3.0]
+    r = sc.run()
+    assert r.completed.all()
+
+
+@pytest.mark.parametrize("robots, field, words", [
+    ("[[robots]]\npose = [5.0, 1.0, 0.0]\nwaypoints = [[8.0, 1.0]]\n",
+     "robots[0].pose", ["wall south", "radius = 0.25"]),
+    ("[[robots]]\npose = [1.0, 1.0, 0.0]\nwaypoints = [[3.0, 1.0], [5.0, 5.0]]\n",
+     "robots[0].waypoints[1]", ["wall north"]),
+    ("[[robots]]\npose = [1.0, 1.0, 0.0]\nwaypoints = [[12.0, 1.0]]\n",
+     "robots[0].waypoints[0]", ["on the map"]),
+    ("[[robots]]\npose = [1.0, 1.0, 0.0]\ngoals = [[5.0, 5.5]]\n",
+     "robots[0].goals[0]", ["wall north"]),
+    ("[[robots]]\npose = [1.0, 1.0, 0.0]\ngoals = [[3.0, 1.0]]\n"
+     "[[robots]]\npose = [1.3, 1.0, 0.0]\ngoals = [[3.0, 3.0]]\n",
+     "robots[1].pose", ["robots[0]", "footprints"]),
+    ("[[robots]]\npose = [1.0, 1.0, 0.0]\ngoals = [[3.0, 1.0]]\nwaypoints = [[2.0, 2.0]]\n",
+     "robots[0].goals", ["without waypoints"]),
+    ("[[robots]]\npose = [1.0, 1.0, 0.0]\ngoals = [[3.0, 1.0]]\nfootprint = -1\n",
+     "robots[0].footprint", ["> 0"]),
+])
+def test_a_bad_robot_is_refused(tmp_path: Path, robots: str, field: str,
+                                words: list[str]) -> None:
+    p = _scenario(tmp_path, robots)
+    with pytest.raises(ConfigError) as e:
+        load_scenario(p)
+    assert e.value.field == field, str(e.value)
+    for w in words:
+        assert w in str(e.value), (w, str(e.value))
+    res = CliRunner().invoke(app, ["fleet", str(p), "--json", "--no-compare"])
+    assert res.exit_code == 2 and res.output.startswith("error:"), res.output
+    assert res.output.count("\n") == 1  # one line, no other robot run
+
+
+def test_an_unreachable_goal_behind_a_closed_wall(tmp_path: Path) -> None:
+    closed = DOOR.format(map_extra="").replace("max = [5.1, 2.2]", "max = [5.1, 3.9]")
+    p = tmp_path / "closed.toml"
+    p.write_text(closed + "[[robots]]\npose = [1.0, 1.0, 0.0]\ngoals = [[9.0, 1.0]]\n")
+    with pytest.raises(ConfigError, match="reachable") as e:
+        load_scenario(p)
+    assert e.value.field == "robots[0].goals[0]"
+    p.write_text(closed + "[[robots]]\npose = [1.0, 1.0, 0.0]\nwaypoints = [[9.0, 1.0]]\n")
+    with pytest.raises(ConfigError, match="reachable") as e:
+        load_scenario(p)
+    assert e.value.field == "robots[0].waypoints[0]"
+
+
+@pytest.mark.parametrize("extra, field", [
+    ("resolution = 0", "map.resolution"),
+    ("radius = -0.1", "map.radius"),
+    ("corridor = nan", "map.corridor"),
+    ("wall = 1", "map.wall"),
+    ("file = 3", "map.file"),
+])
+def test_bad_map_tables(tmp_path: Path, extra: str, field: str) -> None:
+    with pytest.raises(ConfigError) as e:
+        load_scenario(_scenario(tmp_path, ROBOTS, extra))
+    assert e.value.field == field
+
+
+def test_goals_need_a_world_and_a_map_file_works(tmp_path: Path) -> None:
+    p = tmp_path / "plain.toml"
+    p.write_text("[[robots]]\npose = [0.0, 0.0, 0.0]\ngoals = [[3.0, 1.0]]\n")
+    with pytest.raises(ConfigError, match=r"\[map\]"):
+        load_scenario(p)
+    p.write_text('[map]\nfile = "warehouse"\n[[robots]]\npose = [0.0, 0.0, 0.0]\n'
+                 "goals = [[20.0, 10.0]]\n")
+    sc = load_scenario(p)
+    assert sc.world is not None and sc.world.grid.resolution == 0.05
+    assert sc.missions[0].waypoints[-1].tolist() == [20.0, 10.0]
