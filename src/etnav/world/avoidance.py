@@ -1,0 +1,124 @@
+"""Onboard collision avoidance: a control-barrier-function safety filter between the
+command a robot holds and its wheels (the reference implementation, per sample for a
+batch of robots; the compiled parts are :mod:`etnav.engine.cbf`).
+
+Each robot senses the robots within ``sense_radius`` (m) and the blocked map cells near
+it (no message on the network) and applies the command closest to the one it holds,
+in the norm ``du1^2 + turn_weight du2^2``, that keeps
+
+- every pair of robots at least ``r_i + r_j + margin`` apart (each robot takes half of
+  each pair's constraint: both filter),
+- every robot at least ``r + margin`` from the map's blocked cells,
+- ``|u1| <= u1max``, ``|u2| <= u2max``,
+
+through the barrier rows of :func:`etnav.engine.cbf.unicycle_rows` on a point
+``lookahead`` ahead of the axle (the distances grow by ``2 lookahead`` for robots and by
+``lookahead`` for obstacles, so the axle keeps them). This module is not yet part of the
+fleet engine, and it does not resolve deadlocks: in a symmetric swap the robots stop
+short of each other and stay there (``docs/world.md``, "Collision avoidance").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import check_real
+from ..engine.cbf import qp2, unicycle_rows
+from .grid import OccupancyGrid
+
+F = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SafetyFilter:
+    """The filter's parameters (each validated: a finite number in its range).
+
+    margin : float, default 0.05
+        Extra separation beyond the footprints, m (>= 0).
+    sense_radius : float, default 2.0
+        How far a robot senses other robots and obstacles, m (> 0).
+    gamma : float, default 2.0
+        Barrier gain, 1/s (> 0): how fast a robot may approach a constraint's boundary.
+    lookahead : float, default 0.05
+        Distance of the filtered point ahead of the axle, m (> 0).
+    turn_weight : float, default 0.05
+        Weight of a change of ``u2`` against one of ``u1`` in the filter's cost (> 0):
+        small values let the filter turn before it brakes.
+    """
+
+    margin: float = 0.05
+    sense_radius: float = 2.0
+    gamma: float = 2.0
+    lookahead: float = 0.05
+    turn_weight: float = 0.05
+
+    def __post_init__(self) -> None:
+        w = "SafetyFilter"
+        check_real("margin", self.margin, low=0.0, low_open=False, where=w)
+        for f in ("sense_radius", "gamma", "lookahead", "turn_weight"):
+            check_real(f, getattr(self, f), low=0.0, where=w)
+
+
+def _nearest_blocked(grid: OccupancyGrid) -> tuple[F, F]:
+    """Per cell, the world point of the nearest blocked cell's centre and its distance."""
+    from scipy.ndimage import distance_transform_edt
+
+    blocked = grid.blocked()
+    if not blocked.any():
+        return np.full((*grid.shape, 2), np.nan), np.full(grid.shape, np.inf)
+    d, idx = distance_transform_edt(~blocked, return_indices=True)
+    pts = grid.to_world(np.stack([idx[0], idx[1]], axis=-1) + 0.5)
+    return pts, d * grid.resolution
+
+
+def filter_commands(poses: Any, u_ref: Any, radius: Any, u1max: float, u2max: float,
+                    params: SafetyFilter | None = None, grid: OccupancyGrid | None = None,
+                    ) -> tuple[F, NDArray[np.bool_], NDArray[np.bool_]]:
+    """Filter the commands ``u_ref`` (N, 2) of robots at ``poses`` (N, 3) with footprint
+    ``radius`` (scalar or (N,), m). Returns the applied commands (N, 2), whether the
+    filter changed each robot's command (``active``) and whether its QP was feasible."""
+    from scipy.spatial import cKDTree
+
+    p = params or SafetyFilter()
+    X = np.asarray(poses, dtype=np.float64)
+    U = np.asarray(u_ref, dtype=np.float64)
+    n = X.shape[0]
+    r = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
+    l = p.lookahead
+    pts = X[:, :2] + l * np.c_[np.cos(X[:, 2]), np.sin(X[:, 2])]
+    tree = cKDTree(pts)
+    near = tree.query_ball_point(pts, p.sense_radius)
+    obs_pts, obs_d = (None, None) if grid is None else _nearest_blocked(grid)
+    out = np.empty((n, 2))
+    active = np.zeros(n, dtype=np.bool_)
+    ok = np.ones(n, dtype=np.bool_)
+    for i in range(n):
+        nb_ = [j for j in near[i] if j != i]
+        others = [pts[j] for j in nb_]
+        D = [r[i] + r[j] + p.margin + 2.0 * l for j in nb_]
+        share = [0.5] * len(nb_)
+        if grid is not None and obs_pts is not None and obs_d is not None:
+            rc = np.floor(grid.to_cell(pts[i])).astype(np.int64)
+            if bool(grid.inside(pts[i])) and obs_d[rc[0], rc[1]] <= p.sense_radius:
+                others.append(obs_pts[rc[0], rc[1]])
+                D.append(r[i] + p.margin + l + 0.5 * math.sqrt(2.0) * grid.resolution)
+                share.append(1.0)
+        m = len(others)
+        A = np.zeros((max(m, 1), 2))
+        b = np.zeros(max(m, 1))
+        if m:
+            unicycle_rows(X[i, 0], X[i, 1], X[i, 2], l, np.asarray(others, dtype=np.float64),
+                          np.asarray(D, dtype=np.float64), np.asarray(share, dtype=np.float64),
+                          p.gamma, A, b, 0)
+        r1 = min(max(U[i, 0], -u1max), u1max)
+        r2 = min(max(U[i, 1], -u2max), u2max)
+        u1, u2, feas = qp2(r1, r2, p.turn_weight, A, b, m, u1max, u2max)
+        out[i] = (u1, u2)
+        ok[i] = feas
+        active[i] = abs(u1 - r1) > 1e-9 or abs(u2 - r2) > 1e-9
+    return out, active, ok
