@@ -131,3 +131,21 @@ def test_goals_need_a_world_and_a_map_file_works(tmp_path: Path) -> None:
     sc = load_scenario(p)
     assert sc.world is not None and sc.world.grid.resolution == 0.05
     assert sc.missions[0].waypoints[-1].tolist() == [20.0, 10.0]
+
+
+@pytest.mark.parametrize("name", ["swap16", "swap64", "corridor", "clutter"])
+def test_builtin_world_scenarios_plan_clear_paths(name: str) -> None:
+    import itertools
+
+    sc = load_scenario(name)
+    assert sc.world is not None and (sc.world.footprint == 0.25).all()
+    if name.startswith("swap"):  # every goal is the antipode of its start
+        assert all(np.allclose(m.waypoints[-1], -sc.x0[i, :2])
+                   for i, m in enumerate(sc.missions))
+        return
+    union = shapely.union_all([o.geometry for o in sc.world.obstacles])
+    for i, m in enumerate(sc.missions):
+        pts = np.vstack([sc.x0[i, :2], m.waypoints])
+        gaps = [shapely.distance(union, shapely.LineString([a, b]))
+                for a, b in itertools.pairwise(pts)]
+        assert min(gaps) >= 0.25, (name, i, min(gaps))
