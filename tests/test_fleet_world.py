@@ -149,3 +149,35 @@ def test_builtin_world_scenarios_plan_clear_paths(name: str) -> None:
         gaps = [shapely.distance(union, shapely.LineString([a, b]))
                 for a, b in itertools.pairwise(pts)]
         assert min(gaps) >= 0.25, (name, i, min(gaps))
+
+
+def test_paths_figure_draws_the_map_footprints_and_collisions() -> None:
+    import matplotlib.pyplot as plt
+
+    from etnav.plots.fleet import plot_paths
+
+    sc = load_scenario("corridor")
+    r = sc.run(record=True)
+    fig = plot_paths(r, world=sc.world)
+    ax = fig.axes[0]
+    assert len(ax.images) == 1  # the map under the paths
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert f"collision ({len(r.contacts.pairs)} pairs)" in labels
+    assert sum(1 for p in ax.patches if p.get_radius() == 0.25) == len(sc.x0)
+    plt.close(fig)
+
+
+def test_map_option_checks_a_plain_scenario_on_a_map(tmp_path: Path) -> None:
+    p = tmp_path / "plain.toml"
+    p.write_text("[[robots]]\npose = [0.0, 0.0, 0.0]\nwaypoints = [[7.0, 3.0]]\n")
+    assert load_scenario(p).world is None
+    with pytest.raises(ConfigError, match=r"radius = 0\.25") as e:
+        load_scenario(p, map_file="warehouse")  # (7, 3) is inside rack 1
+    assert e.value.field == "robots[0].waypoints[0]"
+    res = CliRunner().invoke(app, ["fleet", str(p), "--map", "warehouse", "--json"])
+    assert res.exit_code == 2 and "robots[0].waypoints[0]" in res.output
+    p.write_text("[[robots]]\npose = [0.0, 0.0, 0.0]\nwaypoints = [[5.0, 3.0]]\n")
+    res = CliRunner().invoke(app, ["fleet", str(p), "--map", "warehouse", "--json",
+                                   "--no-compare"])
+    assert res.exit_code == 0, res.output
+    assert '"contacts"' in res.output

@@ -95,6 +95,7 @@ VOCABULARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "--start": ("start position", ("pair",)),
     "--radius": ("footprint radius, m", ("number",)),
     "--corridor": ("lateral deviation", ("number",)),
+    "--map": ("map_server yaml file", ("text",)),
 }
 
 

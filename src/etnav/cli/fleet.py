@@ -61,8 +61,9 @@ _SHOW = (
 @command()
 def fleet(
     scenario: Annotated[str, typer.Argument(metavar="SCENARIO", help="Scenario TOML file, "
-                                                 "or a built-in name "
-                                                 "(warehouse20, scale1000).")],
+                                                 "or a built-in name (warehouse20, "
+                                                 "scale1000, swap16, swap64, corridor, "
+                                                 "clutter).")],
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON "
                                                           "object.")] = False,
     out: Annotated[str | None, typer.Option("--out", "-o", help="Folder for Parquet results, "
@@ -94,6 +95,9 @@ def fleet(
     schedule: Annotated[str | None, typer.Option(
         help="Gains per leg from a tuned table: default, speed, distance or a .csv / .toml "
              "file (replaces the scenario's gains or [gains] schedule).")] = None,
+    map_file: Annotated[str | None, typer.Option(
+        "--map", help="A map_server yaml file or built-in map in place of the scenario's "
+        "[map] file: starts and waypoints are checked on it, goals planned on it.")] = None,
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json). The stage options
     replace the fields of the scenario's [sensor], [actuator] and [observer] tables;
@@ -105,7 +109,7 @@ def fleet(
                   "observer": observer}
     held = contextlib.ExitStack()  # --out's lock, from the run to the manifest
     try:
-        sc = load_scenario(scenario)
+        sc = load_scenario(scenario, map_file=map_file)
         sensor, actuator, obs = stage_overrides(stage_opts, sc.sensor, sc.actuator, sc.observer)
         if seed is not None:  # [0, 2**64 - 1]; [0, 2**53 - 1] with stages
             from ..fleet.simulate import check_fleet_seed
@@ -178,7 +182,8 @@ def fleet(
         summary["realtime_factor_no_compile"] = (main.sim_time / engine_s if engine_s > 0
                                                  else None)
         if out_dir is not None:
-            _write(out_dir, sc.name, results, runs[0][0], summary, animation, speed)
+            _write(out_dir, sc.name, results, runs[0][0], summary, animation, speed,
+                   world=sc.world)
             from ..fleet.scenario import builtin_scenarios
 
             copy = out_dir / f"{sc.name}_scenario.toml"  # the exact settings, kept
@@ -190,6 +195,8 @@ def fleet(
                                              if schedule.endswith((".csv", ".toml"))
                                              else schedule])
             rerun += [] if speed is None else ["--speed", repr(speed)]
+            rerun += [] if map_file is None else ["--map", map_file if not Path(
+                map_file).suffix else str(Path(map_file).resolve())]
             from .._manifest import write_manifest  # importlib.metadata: not for --help
 
             _copy_scenario(scenario, copy)
@@ -356,7 +363,7 @@ def _save_png(fig: Any, path: Path) -> None:
 
 
 def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: dict[str, Any],
-           anim: bool, speed: float | None = None) -> None:
+           anim: bool, speed: float | None = None, world: Any = None) -> None:
     """Write every output; each file appears complete or not at all (a kill while
     writing leaves a hidden ``.<name>.tmp-<pid>``, never a truncated result)."""
     from ..plots import fleet as fleet_plots
@@ -370,7 +377,7 @@ def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: di
     with atomic_path(out / f"{name}_{main}_ticks.parquet") as temp:
         ticks_frame(r).to_parquet(temp)
     atomic_write_text(out / f"{name}_summary.json", json.dumps(summary, indent=2))
-    _save_png(fleet_plots.plot_paths(r), out / f"{name}_paths.png")
+    _save_png(fleet_plots.plot_paths(r, world=world), out / f"{name}_paths.png")
     _save_png(fleet_plots.plot_channel(r, results.get("periodic") if main != "periodic" else None),
               out / f"{name}_channel.png")
     if anim:

@@ -158,10 +158,18 @@ def _resolve(name_or_path: str | Path) -> Path:
     raise ConfigError("scenario", str(name_or_path), known)
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Read a scenario file, or a built-in scenario by name."""
+def load_scenario(name_or_path: str | Path, *, map_file: str | Path | None = None
+                  ) -> Scenario:
+    """Read a scenario file, or a built-in scenario by name; ``map_file`` (a
+    ``map_server`` YAML or a built-in map) replaces its ``[map]`` file or gives it one."""
     path = _resolve(name_or_path)
     data = load_toml(path)
+    if map_file is not None:
+        mt = {k: v for k, v in dict(data.get("map", {})).items()
+              if k not in ("bounds", "resolution")}
+        m = Path(map_file)
+        mt["file"] = str(m.resolve()) if m.suffix else str(map_file)
+        data = {**data, "map": mt}
     return parse_scenario(data, where=str(path))
 
 

@@ -44,19 +44,40 @@ def _fleet_figsize(lo: np.ndarray, hi: np.ndarray, width: float = 8.0) -> tuple[
     return width, float(np.clip((width - 2.6) * h / w + 1.3, 3.0, 9.0))
 
 
-def plot_paths(result: FleetResult, *, max_robots: int | None = None) -> Figure:
+def plot_paths(result: FleetResult, *, max_robots: int | None = None,
+               world: Any = None) -> Figure:
     """Paths of the robots with their waypoints; small light crosses mark the ticks
     where the watchdog held a robot stopped (the legend counts them).
 
     Every robot is drawn unless ``max_robots`` is given; then the first ``max_robots``
-    are, and the title says how many of how many.
+    are, and the title says how many of how many. With the scenario's ``world``
+    (:class:`etnav.fleet.world.World`) the map is drawn under the paths (occupied cells
+    black, unknown grey) and each robot's end as a disc of its footprint; with
+    :attr:`FleetResult.contacts`, red crosses mark where colliding pairs first met.
     """
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Circle
+
     pos = _need_positions(result)
     n_all = len(result)
     n = n_all if max_robots is None else min(n_all, int(max_robots))
     lo = np.nanmin(pos[:n, :, :2], axis=(0, 1))
     hi = np.nanmax(pos[:n, :, :2], axis=(0, 1))
+    if world is not None:
+        g = world.grid
+        (x0, y0), (x1, y1) = g.to_world([0.0, 0.0]), g.to_world(g.shape)
+        lo, hi = np.minimum(lo, [x0, y0]), np.maximum(hi, [x1, y1])
     fig, ax = plt.subplots(figsize=_fleet_figsize(lo, hi), layout="constrained")
+    if world is not None:
+        img = np.where(g.state == 100, 2, np.where(g.state < 0, 1, 0))
+        ax.imshow(img, origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest",
+                  cmap=ListedColormap(["white", "0.8", "0.15"]), vmin=0, vmax=2, zorder=0)
+        for i in range(n):
+            f = pos[i, np.isfinite(pos[i, :, 0])]
+            if len(f):
+                ax.add_patch(Circle((f[-1, 0], f[-1, 1]), float(world.footprint[i]),
+                                    fill=False, lw=0.6, color="0.3", zorder=3))
+        ax.plot([], [], "o", ms=6, mfc="none", color="0.3", label="footprint at the end")
     cmap = plt.get_cmap("tab20")
     lw, ms = (0.8, 3.0) if n <= 100 else (0.4, 1.5)
     for i in range(n):
@@ -71,6 +92,13 @@ def plot_paths(result: FleetResult, *, max_robots: int | None = None) -> Figure:
         stopped = int(np.count_nonzero(st))
         ax.plot(pos[:n, :, 0][st], pos[:n, :, 1][st], "x", ms=0.6 * ms, color="0.45",
                 alpha=0.5, mew=0.5, zorder=1)
+    ct = result.contacts
+    if ct is not None and len(ct.pairs):
+        i, j = ct.pairs[:, 0], ct.pairs[:, 1]
+        keep = (i < n) & (j < n)
+        mid = 0.5 * (pos[i[keep], ct.first_tick[keep], :2] + pos[j[keep], ct.first_tick[keep], :2])
+        ax.plot(mid[:, 0], mid[:, 1], "x", ms=ms + 2, color="tab:red", mew=1.0, zorder=4,
+                label=f"collision ({len(ct.pairs)} pairs)")
     ax.plot(result.x0[:n, 0], result.x0[:n, 1], "k^", ms=ms + 1, label="start")
     ax.plot([], [], "o", ms=3, mfc="none", color="0.4", label="waypoint")
     if result.flags is not None:
