@@ -181,3 +181,25 @@ def test_map_option_checks_a_plain_scenario_on_a_map(tmp_path: Path) -> None:
                                    "--no-compare"])
     assert res.exit_code == 0, res.output
     assert '"contacts"' in res.output
+
+
+def test_bag_of_a_world_scenario_has_the_map_and_the_plans(tmp_path: Path) -> None:
+    from rosbags.highlevel import AnyReader
+
+    from etnav.ros.bag import write_fleet_bag
+
+    sc = load_scenario("corridor")
+    r = sc.run(record=True)
+    write_fleet_bag(tmp_path / "bag", r, scenario=sc.name, world=sc.world)
+    with AnyReader([tmp_path / "bag"]) as rd:
+        by_topic = {c.topic: c for c in rd.connections}
+        assert by_topic["/map"].msgtype == "nav_msgs/msg/OccupancyGrid"
+        (c, _, raw), = rd.messages(connections=[by_topic["/map"]])
+        m = rd.deserialize(raw, c.msgtype)
+        grid = np.asarray(m.data).reshape(m.info.height, m.info.width)
+        assert np.array_equal(grid, sc.world.grid.state)  # row 0 at the origin, as ROS
+        assert m.info.origin.position.x == sc.world.grid.origin[0]
+        (c, _, raw), = rd.messages(connections=[by_topic["/robot_3/plan"]])
+        poses = rd.deserialize(raw, c.msgtype).poses
+        got = [[p.pose.position.x, p.pose.position.y] for p in poses]
+        assert np.allclose(got, np.vstack([sc.x0[3, :2], sc.missions[3].waypoints]))

@@ -212,7 +212,7 @@ def fleet(
             from ..ros.bag import write_fleet_bag
 
             with write_failure("--bag", bag):
-                write_fleet_bag(bag, main, scenario=sc.name)
+                write_fleet_bag(bag, main, scenario=sc.name, world=sc.world)
     except OSError as exc:  # e.g. the disk filled up while writing
         fail(f"--out = {out!r} could not be written: {exc}" if out is not None
              else f"{type(exc).__name__}: {exc}")

@@ -188,14 +188,18 @@ def fleet_tracks(result: FleetResult, names: Sequence[str] | None = None
 
 
 def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t: F,
-              metadata: dict[str, str] | None = None) -> Path:
+              metadata: dict[str, str] | None = None, world: Any = None,
+              plans: Sequence[Any] | None = None) -> Path:
     """Write ``tracks`` as a rosbag2 folder (version 9, MCAP storage) at ``path``.
 
     Messages are written in time order (ties: ``odom`` (the report), ``goal``,
     ``cmd_vel`` (the decision on it), ``/diagnostics``, robot by robot). The folder
     appears complete or not at all: it is written inside a hidden temporary folder
     beside ``path`` and moved.
-    ``metadata`` goes into the bag's ``custom_data``."""
+    ``metadata`` goes into the bag's ``custom_data``. With a ``world``
+    (:class:`etnav.fleet.world.World`) the bag also has ``/map``
+    (``nav_msgs/msg/OccupancyGrid``, once at the start), and ``plans`` (per track, the
+    start and the waypoints, (K, 2)) go to ``/<robot>/plan`` (``nav_msgs/msg/Path``)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     path = Path(path)
@@ -227,6 +231,14 @@ def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t
             entries.append((M.nanoseconds(tk), 0, r, c_odom,
                             M.serialize(M.odometry(tk, tr.name, x[0], x[1], x[2], v[0],
                                                    v[1]))))
+    t0 = float(diag_t[0]) if len(diag_t) else 0.0
+    for r, (tr, pl) in enumerate(zip(tracks, plans or [], strict=False)):
+        entries.append((M.nanoseconds(t0), -1, r, conn(f"/{tr.name}/plan", M.PATH),
+                        M.serialize(M.path(t0, pl))))
+    if world is not None:
+        g = world.grid
+        entries.append((M.nanoseconds(t0), -2, 0, conn("/map", M.OCCUPANCY_GRID),
+                        M.serialize(M.occupancy_grid(t0, g.state, g.resolution, g.origin))))
     c_diag = conn("/diagnostics", M.DIAGNOSTIC_ARRAY)
     for d, td in enumerate(diag_t):
         sts = []
@@ -266,8 +278,13 @@ def write_run_bag(path: str | os.PathLike[str], result: SimulationResult,
 
 
 def write_fleet_bag(path: str | os.PathLike[str], result: FleetResult,
-                    names: Sequence[str] | None = None, scenario: str = "") -> Path:
-    """:func:`write_bag` of a fleet result (``record=True``)."""
+                    names: Sequence[str] | None = None, scenario: str = "",
+                    world: Any = None) -> Path:
+    """:func:`write_bag` of a fleet result (``record=True``); with the scenario's
+    ``world``, its map and every robot's planned path (start and waypoints)."""
     tracks, diag_t = fleet_tracks(result, names)
+    plans = None if world is None else [
+        np.vstack([result.x0[i, :2], result.waypoints[i, : int(result.n_waypoints[i])]])
+        for i in range(len(tracks))]
     return write_bag(path, tracks, diag_t, {"etnav_trigger": result.trigger,
-                                            "etnav_scenario": scenario})
+                                            "etnav_scenario": scenario}, world, plans)

@@ -17,8 +17,11 @@ from typing import Any
 
 __all__ = [
     "DIAGNOSTIC_ARRAY",
+    "MAP_FRAME",
     "MISSION",
+    "OCCUPANCY_GRID",
     "ODOMETRY",
+    "PATH",
     "POSE_STAMPED",
     "TWIST",
     "WORLD_FRAME",
@@ -26,9 +29,11 @@ __all__ = [
     "mission_status",
     "mission_values",
     "nanoseconds",
+    "occupancy_grid",
     "odometry",
     "odometry_bytes",
     "odometry_fields",
+    "path",
     "pose_stamped",
     "quaternion_yaw",
     "quaternion_yaws",
@@ -45,6 +50,9 @@ TWIST = "geometry_msgs/msg/Twist"
 ODOMETRY = "nav_msgs/msg/Odometry"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
+PATH = "nav_msgs/msg/Path"
+MAP_FRAME = "map"
 #: A robot's mission state on the live link (``/<robot>/mission`` from the supervisor,
 #: echoed back on ``/<robot>/mission_state``): key/value pairs, see :func:`mission_status`.
 MISSION = "diagnostic_msgs/msg/DiagnosticStatus"
@@ -259,3 +267,25 @@ def serialize(msg: Any) -> bytes:
     """The message in CDR (little endian, with its 4-byte encapsulation header), as
     ROS 2 puts it on the wire and in a bag."""
     return bytes(typestore().serialize_cdr(msg, msg.__msgtype__))
+
+
+def occupancy_grid(t: float, state: Any, resolution: float,
+                   origin: tuple[float, float, float]) -> Any:
+    """``nav_msgs/msg/OccupancyGrid`` of an (rows, cols) int8 grid (0 free, 100 occupied,
+    -1 unknown; row 0 the bottom row, as ``data`` is ordered), in the ``map`` frame."""
+    import numpy as np
+
+    T = typestore().types
+    st = np.ascontiguousarray(state, dtype=np.int8)
+    info = T["nav_msgs/msg/MapMetaData"](
+        map_load_time=_stamp(t), resolution=float(resolution), width=int(st.shape[1]),
+        height=int(st.shape[0]), origin=_pose(origin[0], origin[1], origin[2]))
+    return T[OCCUPANCY_GRID](header=_header(t, MAP_FRAME), info=info, data=st.ravel())
+
+
+def path(t: float, points: Sequence[Sequence[float]], frame: str = WORLD_FRAME) -> Any:
+    """``nav_msgs/msg/Path`` through ``points`` ``[x, y]`` (m)."""
+    T = typestore().types
+    return T[PATH](header=_header(t, frame), poses=[
+        T[POSE_STAMPED](header=_header(t, frame), pose=_pose(float(x), float(y), 0.0))
+        for x, y in points])
