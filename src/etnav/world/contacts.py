@@ -55,7 +55,8 @@ def contacts(positions: Any, footprint: Any, grid: OccupancyGrid | None = None) 
     r = np.broadcast_to(np.asarray(footprint, dtype=np.float64), (n,)).copy()
     gap = np.full(n, np.inf)
     seen: dict[tuple[int, int], int] = {}
-    k = min(n, 8)
+    # equal discs: the nearest centre is the smallest gap; else look at the nearest 8
+    k = 2 if n and np.all(r == r[0]) else min(n, 8)
     reach = 2.0 * float(r.max()) if n else 0.0
     for t in range(ticks):
         ok = np.flatnonzero(np.isfinite(P[:, t]).all(axis=1))
@@ -66,10 +67,12 @@ def contacts(positions: Any, footprint: Any, grid: OccupancyGrid | None = None) 
         d, j = tree.query(pts, k=min(k, ok.size))
         g = d[:, 1:] - r[ok][:, None] - r[ok][j[:, 1:]]
         np.minimum.at(gap, ok, g.min(axis=1))
-        for a, b in tree.query_pairs(reach, output_type="ndarray"):
-            ia, ib = sorted((int(ok[a]), int(ok[b])))
-            if np.hypot(*(P[ia, t] - P[ib, t])) < r[ia] + r[ib]:
-                seen.setdefault((ia, ib), t)
+        pr = tree.query_pairs(reach, output_type="ndarray")
+        if len(pr):
+            ia, ib = ok[pr[:, 0]], ok[pr[:, 1]]
+            hit = np.hypot(*(P[ia, t] - P[ib, t]).T) < r[ia] + r[ib]
+            for a, b in zip(ia[hit].tolist(), ib[hit].tolist(), strict=True):
+                seen.setdefault((min(a, b), max(a, b)), t)
     pairs = np.array(sorted(seen), dtype=np.int64).reshape(-1, 2)
     coll = np.bincount(pairs.ravel(), minlength=n).astype(np.int64)
     clear = np.full(n, np.nan)
