@@ -24,7 +24,8 @@ def test_console_script_is_cli_main() -> None:
     assert getattr(importlib.import_module(module), name) is main
     names = {c.name or c.callback.__name__ for c in etnav.cli.app.registered_commands}
     assert names == {"simulate", "fleet", "robustness", "tune", "reproduce", "report",
-                     "supervise", "robot", "live", "compare", "plan"}
+                     "supervise", "robot", "live", "compare", "plan",
+                     "router"}
 
 
 def test_an_etnav_error_is_one_line_exit_2_under_the_test_runner_too(tmp_path) -> None:

@@ -17,7 +17,7 @@ from etnav.errors import ValidationError
 #: The short options, each with one meaning in every command that has it.
 SHORT = {"-h": "--help", "-o": "--out", "-q": "--quiet", "-d": "--distance"}
 COMMANDS = ("simulate", "fleet", "robustness", "tune", "reproduce", "report", "supervise",
-            "robot", "live", "compare", "plan")
+            "robot", "live", "compare", "plan", "router")
 
 
 def _commands() -> dict[str, Any]:

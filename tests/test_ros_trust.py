@@ -422,7 +422,7 @@ def test_no_router_is_one_line(tmp_path: Path) -> None:
         lines = res.output.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: no Zenoh router answers at "
                                                        f"{loc}/127.0.0.1:{port}"), res.output
-        assert "zenohd -l" in lines[0] and "etnav live" in lines[0]
+        assert f"etnav router SCENARIO --port {port}" in lines[0] and "etnav live" in lines[0]
         assert not isinstance(res.exception, Exception) or isinstance(res.exception,
                                                                       SystemExit)
 

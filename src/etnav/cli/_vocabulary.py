@@ -112,7 +112,7 @@ SHORT = {"-h": "--help", "-o": "--out", "-q": "--quiet", "-d": "--distance"}
 #: writes files (the live link's write a ROS 2 bag with ``--bag``); ``--seed`` every
 #: command whose random draws the command line sets.
 ALL = ("simulate", "fleet", "robustness", "tune", "reproduce", "compare", "report",
-       "live", "supervise", "robot", "plan")
+       "live", "supervise", "robot", "plan", "router")
 QUIET = ("simulate", "fleet", "robustness", "tune", "reproduce", "compare", "report")
 OUT = QUIET
 SEED = ("simulate", "fleet", "robustness")

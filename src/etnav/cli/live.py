@@ -274,3 +274,54 @@ def live(
         typer.echo(json.dumps(summary))
     else:
         _print(summary, f"etnav live {sc.name} (x{time_scale:g})")
+
+
+@command()
+def router(
+    scenario: Annotated[str, _SCENARIO],
+    port: Annotated[int, _PORT] = 7447,
+    secure: Annotated[bool, _SECURE] = False,
+    secure_dir: Annotated[str | None, _SECURE_DIR] = None,
+    timeout: Annotated[float | None, typer.Option(
+        help=f"{_TIMEOUT}: stop after it.", show_default="until Ctrl-C")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the router's endpoint as "
+                                                          "one JSON object.")] = False,
+) -> None:
+    """Run a Zenoh router on loopback with the configuration and security etnav live
+    uses (scouting off; with --secure-dir, TLS, logins and the access control of the
+    scenario's robots), for etnav supervise and etnav robot started by hand. Ctrl-C
+    stops it."""
+    import sys
+    import time
+
+    from ..fleet.scenario import load_scenario
+    from ..ros.link import Endpoint, session_config
+
+    sc = load_scenario(scenario)
+    wait = None if timeout is None else _seconds("--timeout", timeout)
+    sec = _security(secure, secure_dir)
+    ep = Endpoint(port, tls=sec is not None)
+    names = [f"robot_{i}" for i in range(sc.n_robots)]
+    import zenoh
+
+    try:
+        session = zenoh.open(session_config("router", ep, sec, robots=names))
+    except Exception as exc:  # zenoh.ZError: the port taken, a bad certificate
+        fail(f"--port = {port} could not be listened on ({ep.locator}): {exc}")
+    info = {"router": ep.locator, "scenario": sc.name, "robots": len(names),
+            "secure": sec is not None}
+    if json_out:
+        typer.echo(json.dumps(info))
+    else:
+        typer.echo(f"router listening on {ep.locator} for {sc.name} ({len(names)} robots"
+                   f"{', TLS with logins' if sec is not None else ''}); Ctrl-C stops it")
+    sys.stdout.flush()
+    end = None if wait is None else time.monotonic() + wait
+    try:
+        while end is None or time.monotonic() < end:
+            time.sleep(0.1)
+    except KeyboardInterrupt:
+        if not json_out:
+            typer.echo("router stopped")
+    finally:
+        session.close()

@@ -162,8 +162,8 @@ def open_client(endpoint: Endpoint, security: Security | None = None,
     except zenoh.ZError:
         login = f" (or it refused the login of {user!r} with {security.folder})" \
             if security is not None and user is not None else ""
-        how = f"zenohd -l {endpoint.locator}" + (" with the TLS and login settings of "
-                                                 "docs/ros.md" if endpoint.tls else "")
+        how = (f"etnav router SCENARIO --port {endpoint.port}"
+               + (" --secure-dir DIR" if endpoint.tls else ""))
         raise RouterUnreachable(
             f"no Zenoh router answers at {endpoint.locator}{login}; start one there first "
             f"({how}), or run the whole fleet with etnav live, which starts its own "
