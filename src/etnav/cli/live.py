@@ -227,6 +227,8 @@ def supervise(
         typer.echo(json.dumps(summary))
     else:
         _print(summary, f"etnav supervise {sc.name} (live, x{time_scale:g})")
+    if summary["live"].get("interrupted"):  # Ctrl-C: the missions so far, then 130
+        raise typer.Exit(130)
 
 
 @command()
@@ -274,6 +276,8 @@ def live(
         typer.echo(json.dumps(summary))
     else:
         _print(summary, f"etnav live {sc.name} (x{time_scale:g})")
+    if summary["live"].get("interrupted"):  # Ctrl-C: the missions so far, then 130
+        raise typer.Exit(130)
 
 
 @command()

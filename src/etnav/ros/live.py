@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -81,16 +82,36 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         procs.append(sup)
         t0 = time.time()
         outs = []
+        interrupted = False
         for p in [sup, *procs[:-1]]:
             left = max(1.0, timeout - (time.time() - t0))
+            if interrupted:  # the supervisor has ended the run: the robots end too
+                left = min(left, 10.0)
             try:
                 out, _ = p.communicate(timeout=left)
             except subprocess.TimeoutExpired:
                 p.kill()
                 out, _ = p.communicate()
+            except KeyboardInterrupt:
+                # Ctrl-C: the supervisor ends the run at its next tick and prints the
+                # missions so far (a terminal's Ctrl-C reached it too; a signal to this
+                # process alone did not)
+                interrupted = True
+                if p is sup:
+                    try:  # a terminal's Ctrl-C reached it: it ends within a tick
+                        out, _ = sup.communicate(timeout=3.0)
+                    except subprocess.TimeoutExpired:  # only this process was signalled
+                        sup.send_signal(signal.SIGINT)
+                        try:
+                            out, _ = sup.communicate(timeout=30)
+                        except subprocess.TimeoutExpired:
+                            sup.kill()
+                            out, _ = sup.communicate()
+                    outs.append((sup.returncode, out))
+                continue
             outs.append((p.returncode, out))
         rc, out = outs[0]
-        if rc != 0:
+        if rc != 0 and not (interrupted and rc == 130 and out.strip()):
             raise EtnavError(f"the supervisor failed (exit code {rc})")
         summary = json.loads(out.strip().splitlines()[-1])
         robots = []
@@ -106,6 +127,8 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         summary["live"]["robots_ok"] = sum(r is not None for r in robots)
         summary["live"]["secure"] = security is not None
         summary["live"]["robots_ended_by"] = sorted({r["ended_by"] for r in robots if r})
+        summary["live"]["interrupted"] = interrupted or summary["live"].get("interrupted",
+                                                                          False)
         return summary
     finally:
         for p in procs:

@@ -44,7 +44,7 @@ class LiveRun:
         ok = np.array([s == "completed" for s in self.status])
         msgs = int(self.updates.sum() + self.keepalives.sum()) + int(self.extra.get("repairs", 0))
         robot_time = float(np.nansum(self.T))
-        sim_time = float(np.nanmax(self.T)) if len(self.T) else 0.0
+        sim_time = float(np.nanmax(self.T)) if np.isfinite(self.T).any() else math.nan
 
         def pct(a: np.ndarray) -> dict[str, Any]:
             if a.size == 0:
@@ -70,6 +70,7 @@ class LiveRun:
             "realtime_factor": num(sim_time / self.wall_time) if self.wall_time > 0 else None,
             "saved_vs_periodic": None, "periodic_messages": None,
             "live": {"time_scale": self.extra.get("time_scale"),
+                     "interrupted": bool(self.extra.get("interrupted", False)),
                      "stop_commands": int(self.stops.sum()),
                      "network_model": bool(self.extra.get("emulated")),
                      "reports_received": self.extra.get("reports"),

@@ -141,6 +141,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
 
     M.warm_up()
     session = open_client(endpoint, security, SUPERVISOR)
+    sig_prev: Any = None  # the SIGINT handler the run replaced (restored on the way out)
     try:
         # secured: one subscriber per robot on its exact key (a wildcard one would not
         # pass the access control: a robot may see only its own topics); else one
@@ -284,7 +285,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
 
         step = max(1, round(1.0 / h))
         zeros = np.zeros((n, 2))
-        while not dec.done.all():
+        # Ctrl-C (SIGINT) ends the run at the next tick with the missions so far
+        stop, sig_prev = _on_sigint()
+        while not dec.done.all() and not stop[0]:
             tk = k * h
             deadline = clock.epoch + (tk + 0.5 * h) / time_scale
             # (a modelled delay lets a tick's due report arrive before the tick itself)
@@ -359,6 +362,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                                   for i, s in enumerate(dec.status)]))
             k += 1
         wall = time.perf_counter() - wall0
+        _restore_sigint(sig_prev)
+        sig_prev = None
         cpu = (time.process_time() - cpu0[0], time.thread_time() - cpu0[1], k)
         if dline is not None:
             dline.close()
@@ -390,11 +395,31 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                    if models is not None else None, "emulated": models is not None,
                    "sent_log": [(q0 + j, t) for q0, m, t in sent_log for j in range(m)],
                    "reports": book.count, "refused_reports": refused[0],
+                   "interrupted": bool(stop[0]),
                    "cpu_s": cpu[0], "loop_cpu_s": cpu[1], "ticks": cpu[2],
                    "resumed_legs": [int(resumed[i]["leg"]) if i in resumed else None
                                     for i in range(n)] if resumed else None})
     finally:
+        _restore_sigint(sig_prev)
         session.close()
+
+
+def _on_sigint() -> tuple[list[bool], Any]:
+    """A flag that SIGINT sets instead of raising ``KeyboardInterrupt``, and the handler
+    it replaced (main thread only; elsewhere the flag stays False and nothing changes)."""
+    import signal
+
+    flag = [False]
+    if threading.current_thread() is not threading.main_thread():
+        return flag, None
+    return flag, signal.signal(signal.SIGINT, lambda *_: flag.__setitem__(0, True))
+
+
+def _restore_sigint(prev: Any) -> None:
+    if prev is not None:
+        import signal
+
+        signal.signal(signal.SIGINT, prev)
 
 
 def _per_robot_commands(log: list[tuple[np.ndarray, float, np.ndarray]], n: int
