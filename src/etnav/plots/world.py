@@ -47,8 +47,8 @@ def plot_plan(grid: OccupancyGrid, plan: Plan, obstacles: Sequence[Obstacle] = (
                     color="tab:blue")
     for (x, y), name in ((plan.start, "start"), (plan.waypoints[-1], "goal")):
         ax.add_patch(Circle((x, y), plan.radius, fill=False, color="tab:green", lw=1.2))
-        ax.annotate(name, (x, y), textcoords="offset points", xytext=(-10, -14), fontsize=8,
-                    color="tab:green")
+        ax.annotate(name, (x, y), textcoords="offset points", xytext=(0, -18), fontsize=8,
+                    color="tab:green", ha="center")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal")
