@@ -53,7 +53,7 @@ def plot_paths(result: FleetResult, *, max_robots: int | None = None,
     are, and the title says how many of how many. With the scenario's ``world``
     (:class:`etnav.fleet.world.World`) the map is drawn under the paths (occupied cells
     black, unknown grey) and each robot's end as a disc of its footprint; with
-    :attr:`FleetResult.contacts`, red crosses mark where colliding pairs first met.
+    :attr:`FleetResult.contacts`, red filled X marks show where colliding pairs first met.
     """
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Circle
@@ -97,8 +97,9 @@ def plot_paths(result: FleetResult, *, max_robots: int | None = None,
         i, j = ct.pairs[:, 0], ct.pairs[:, 1]
         keep = (i < n) & (j < n)
         mid = 0.5 * (pos[i[keep], ct.first_tick[keep], :2] + pos[j[keep], ct.first_tick[keep], :2])
-        ax.plot(mid[:, 0], mid[:, 1], "x", ms=ms + 2, color="tab:red", mew=1.0, zorder=4,
-                label=f"collision ({len(ct.pairs)} pairs)")
+        # a filled X: the small thin crosses are the watchdog stops
+        ax.plot(mid[:, 0], mid[:, 1], "X", ms=ms + 3, color="tab:red", mew=0.0, zorder=4,
+                alpha=0.8, label=f"collision ({len(ct.pairs)} pairs)")
     ax.plot(result.x0[:n, 0], result.x0[:n, 1], "k^", ms=ms + 1, label="start")
     ax.plot([], [], "o", ms=3, mfc="none", color="0.4", label="waypoint")
     if result.flags is not None:
