@@ -188,7 +188,7 @@ def check_world(world: World, x0: np.ndarray, missions: list[Mission | None], wh
     free space as the point before it (see module doc)."""
     from scipy.ndimage import label
 
-    from ..world.planner import _check_point
+    from ..world.planner import check_point
 
     fp = world.footprint
     d = np.hypot(*(x0[:, None, :2] - x0[None, :, :2]).transpose(2, 0, 1))
@@ -200,7 +200,7 @@ def check_world(world: World, x0: np.ndarray, missions: list[Mission | None], wh
                           f"{fp[i] + fp[j]:g} m from robots[{i}] (their footprints; "
                           f"{d[i, j]:.3g} m apart)", where=where)
     g = world.grid
-    clear = g.distance() - g.resolution * math.sqrt(2.0)  # as the planner's search
+    clear = g.clearance()  # as the planner's search
     parts: dict[float, np.ndarray] = {}
     for i, m in enumerate(missions):
         r = float(fp[i])
@@ -213,10 +213,10 @@ def check_world(world: World, x0: np.ndarray, missions: list[Mission | None], wh
             field = f"robots[{i}]." + ("pose" if j == 0 else f"waypoints[{j - 1}]")
             p = (float(w[0]), float(w[1]))
             try:
-                _check_point(g, field, p, r, world.obstacles, True)
+                check_point(g, field, p, r, world.obstacles, True)
             except ValidationError as exc:
                 raise _fail(where, field, exc) from None
-            rc = tuple(int(v) for v in np.floor(g.to_cell(np.asarray(p))))
+            rc = g.cell(p)
             here = lab[rc] if clear[rc] >= r else -1
             if prev is not None and here != prev[0]:
                 raise ConfigError(field, list(p), f"a waypoint reachable from {prev[1]} with "

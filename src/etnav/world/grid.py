@@ -130,16 +130,24 @@ class OccupancyGrid:
             self._dist[unknown_blocks] = d
         return self._dist[unknown_blocks]
 
+    def cell(self, xy: Any) -> tuple[int, int]:
+        """The ``(row, col)`` of the cell holding the world point ``xy`` (m)."""
+        r, c = np.floor(self.to_cell(np.asarray(xy, dtype=np.float64)))
+        return int(r), int(c)
+
+    def clearance(self, unknown_blocks: bool = True) -> F:
+        """Per cell, a lower bound on the distance (m) from any point of it to a blocked
+        cell: the distance field less a cell diagonal (a point and a blocked cell's edge
+        may be that much closer than the two centres)."""
+        return self.distance(unknown_blocks) - self.resolution * math.sqrt(2.0)
+
     def clearance_at(self, xy: Any, unknown_blocks: bool = True) -> F:
-        """Lower bound on the distance (m) from world points ``(..., 2)`` to any blocked
-        cell: the cell's distance field less half a cell diagonal (a point and a blocked
-        cell's edge may be that much closer than the two centres); ``-inf`` off the map."""
+        """:meth:`clearance` at world points ``(..., 2)``; ``-inf`` off the map."""
         rc = np.floor(self.to_cell(xy)).astype(np.int64)
         ok = self.inside(xy)
         r = np.clip(rc[..., 0], 0, self.shape[0] - 1)
         c = np.clip(rc[..., 1], 0, self.shape[1] - 1)
-        d = self.distance(unknown_blocks)[r, c] - self.resolution * math.sqrt(2.0)
-        return np.where(ok, d, -np.inf)
+        return np.where(ok, self.clearance(unknown_blocks)[r, c], -np.inf)
 
 
 def _number(doc: dict[str, Any], key: str, where: str, low: float, high: float,

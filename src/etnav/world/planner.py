@@ -91,8 +91,10 @@ def segment_clearance(grid: OccupancyGrid, a: Any, b: Any, unknown_blocks: bool 
     return float(grid.clearance_at(a + t * (b - a), unknown_blocks).min())
 
 
-def _check_point(grid: OccupancyGrid, field: str, p: tuple[float, float], radius: float,
+def check_point(grid: OccupancyGrid, field: str, p: tuple[float, float], radius: float,
                  obs: Sequence[Obstacle], unknown_blocks: bool) -> None:
+    """A :class:`ValidationError` for ``field`` when the point ``p`` is off the map or
+    closer than ``radius`` (m) to a blocked cell (naming the obstacle of ``obs`` there)."""
     if not bool(grid.inside(np.asarray(p))):
         (x0, y0), (x1, y1) = grid.to_world([0.0, 0.0]), grid.to_world(grid.shape)
         raise ValidationError(field, list(p), f"a point on the map (x in [{min(x0, x1):g}, "
@@ -124,10 +126,9 @@ def plan_path(grid: OccupancyGrid, start: Any, goal: Any, *, radius: float = 0.2
     corridor = _positive("corridor", corridor, zero_ok=True)
     s, g = _xy("start", start), _xy("goal", goal)
     for field, p in (("start", s), ("goal", g)):
-        _check_point(grid, field, p, radius, obstacles, unknown_blocks)
-    clear = grid.distance(unknown_blocks) - grid.resolution * math.sqrt(2.0)
-    rc_s = tuple(int(v) for v in np.floor(grid.to_cell(np.asarray(s))))
-    rc_g = tuple(int(v) for v in np.floor(grid.to_cell(np.asarray(g))))
+        check_point(grid, field, p, radius, obstacles, unknown_blocks)
+    clear = grid.clearance(unknown_blocks)
+    rc_s, rc_g = grid.cell(s), grid.cell(g)
     cells = None
     for keep, slack in (((corridor, grid.resolution), (corridor, 0.0), (0.0, 0.0))
                         if corridor > 0 else ((0.0, grid.resolution), (0.0, 0.0))):
