@@ -36,6 +36,8 @@ from pathlib import Path
 from typing import Any
 
 HERE = Path(__file__).resolve().parent
+#: The fleet_small job's scenario, read by both trees from this file.
+OPEN20 = HERE.parent / "src" / "etnav" / "fleet" / "scenarios" / "warehouse20_open.toml"
 
 WORKER = r"""
 import hashlib, json, sys, time
@@ -57,7 +59,8 @@ def digest(*arrays):
 
 w = B.workload(n, 0)
 sc = load_scenario("scale1000")
-sc20 = load_scenario("warehouse20")
+# warehouse20 as 0.1.1 shipped it (this tree's file: its warehouse20 has shelves now)
+sc20 = load_scenario(sys.argv[3])
 _big = []
 
 def fleet10k():
@@ -140,7 +143,7 @@ class Worker:
             env["NUMBA_NUM_THREADS"] = str(threads)
         self.src = src
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", WORKER, str(HERE), str(n)], env=env, text=True,
+            [sys.executable, "-c", WORKER, str(HERE), str(n), str(OPEN20)], env=env, text=True,
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
     def run(self, what: str) -> dict[str, Any]:

@@ -5,7 +5,7 @@
 ``run.png`` is the user guide's run (README's gains, ``alpha = 0.5``); ``figure1.png``
 and ``pareto.png`` come from the default reproduction (the same figures as
 ``etnav reproduce``); ``warehouse20_paths.png`` and ``warehouse20_channel.png`` from
-``etnav fleet warehouse20`` (event trigger, periodic baseline).
+``etnav fleet warehouse20`` (event trigger, periodic baseline; the map under the paths).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def main() -> int:
     sc = load_scenario("warehouse20")
     ev = sc.run(record=True)
     per = sc.run(trigger=sc.periodic())
-    for name, fig in (("paths", fleet_plots.plot_paths(ev)),
+    for name, fig in (("paths", fleet_plots.plot_paths(ev, world=sc.world)),
                       ("channel", fleet_plots.plot_channel(ev, per))):
         fig.savefig(IMG / f"warehouse20_{name}.png", dpi=90, metadata=meta)
         plt.close(fig)

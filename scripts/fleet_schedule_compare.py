@@ -43,7 +43,7 @@ METHODS: dict[str, dict[str, Any]] = {
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="warehouse20")
+    ap.add_argument("--scenario", default="warehouse20_open")  # docs: no shelves
     ap.add_argument("--seeds", type=int, default=5, help="network seeds per method")
     a = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))

@@ -25,6 +25,19 @@ import pandas as pd
 UNTIMED = ("realtime_factor", "wall_time_s")
 
 
+
+def _scenario(name: str) -> object:
+    """The scenario ``name`` as 0.1.1 shipped it: since 0.2 ``warehouse20`` has shelves,
+    and its open-floor version is ``warehouse20_open``."""
+    import etnav
+
+    try:
+        from etnav.fleet.scenario import builtin_scenarios
+    except ImportError:  # 0.1.1 itself
+        return etnav.load_scenario(name)
+    return etnav.load_scenario(f"{name}_open" if f"{name}_open" in builtin_scenarios()
+                               else name)
+
 def table_digest(df: pd.DataFrame) -> str:
     """SHA-256 of a table's column names and values (floats by their bits, categories and
     strings by their text), independent of the categories' order and of pandas' dtypes."""
@@ -44,7 +57,7 @@ def fleet_summaries() -> dict[str, Any]:
 
     out: dict[str, Any] = {}
     for name in ("warehouse20", "scale1000"):
-        sc = etnav.load_scenario(name)
+        sc: Any = _scenario(name)
         for kind in ("event", "periodic"):
             trig = sc.trigger if kind == "event" else etnav.Periodic(rate_hz=sc.trigger.rate_hz)
             s = sc.run(trigger=trig, network=etnav.Network()).summary()

@@ -29,11 +29,23 @@ FIELDS = ("robots", "completed", "time_limit", "mean_mission_s", "time_s", "mess
           "watchdog_stops", "dropped")
 
 
-def seed_figures(name: str, first: int, count: int) -> list[dict[str, Any]]:
-    """The summary :data:`FIELDS` of scenario ``name`` for seeds ``first .. first+count-1``."""
+
+def _scenario(name: str) -> object:
+    """The scenario ``name`` as 0.1.1 shipped it: since 0.2 ``warehouse20`` has shelves,
+    and its open-floor version is ``warehouse20_open``."""
     import etnav
 
-    sc = etnav.load_scenario(name)
+    try:
+        from etnav.fleet.scenario import builtin_scenarios
+    except ImportError:  # 0.1.1 itself
+        return etnav.load_scenario(name)
+    return etnav.load_scenario(f"{name}_open" if f"{name}_open" in builtin_scenarios()
+                               else name)
+
+def seed_figures(name: str, first: int, count: int) -> list[dict[str, Any]]:
+    """The summary :data:`FIELDS` of scenario ``name`` for seeds ``first .. first+count-1``."""
+
+    sc: Any = _scenario(name)
     out = []
     for seed in range(first, first + count):
         s = sc.run(seed=seed).summary()

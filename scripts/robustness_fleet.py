@@ -4,10 +4,10 @@ and input delay".
     python scripts/robustness_fleet.py [--cache DIR]
 
 Three fleet studies (:mod:`etnav.study.fleet_stages_sweep`) on the built-in scenario
-``warehouse20`` (20 robots, 4 waypoints each, event trigger ``alpha = 0.9``,
-``gamma = 100`` at 5 Hz, its lossy network, watchdog and keepalives), each cell
-:data:`REPS` repetitions (seeds 2024, 2025, ...), the periodic controller and the
-scenario's event trigger:
+``warehouse20_open`` (``warehouse20`` without its shelves, as the figures were made;
+20 robots, 4 waypoints each, event trigger ``alpha = 0.9``, ``gamma = 100`` at 5 Hz,
+its lossy network, watchdog and keepalives), each cell :data:`REPS` repetitions
+(seeds 2024, 2025, ...), the periodic controller and the scenario's event trigger:
 
 * ``noise``: position noise ``noise_xy`` 0, 0.02, 0.05, 0.1 m, observers ``none`` and
   ``ekf``, the scenario's own network;
@@ -34,7 +34,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 IMG = ROOT / "docs" / "img"
-SCENARIO = "warehouse20"
+SCENARIO = "warehouse20_open"  # the figures of docs/robustness.md: no shelves
 REPS = 8
 #: Each study: its settings (FleetSweepSettings keywords), the axis of its figure, the
 #: noise level its figure is drawn at (None: the study has one) and those of the table.

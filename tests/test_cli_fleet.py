@@ -7,6 +7,7 @@ from scenarios import TINY
 from typer.testing import CliRunner
 
 from etnav.cli import app
+from etnav.fleet.scenario import load_scenario
 
 runner = CliRunner()
 
@@ -32,7 +33,11 @@ def test_fleet_builtin_writes_results(tmp_path):
     assert "missions completed" in res.stdout
     robots = pd.read_parquet(out / "warehouse20_event_robots.parquet")
     legs = pd.read_parquet(out / "warehouse20_event_legs.parquet")
-    assert len(robots) == 20 and len(legs) == 80
+    sc = load_scenario("warehouse20")
+    assert len(robots) == 20 and len(legs) == sum(len(m.waypoints) for m in sc.missions)
+    # the shipped world scenario runs with avoidance: every mission ends, nobody touches
+    assert (robots["status"] == "completed").all()
+    assert (robots["collisions"] == 0).all() and (robots["filter_active_s"] > 0).any()
     assert (out / "warehouse20.gif").stat().st_size > 0
     assert (out / "warehouse20_paths.png").exists()
 

@@ -21,18 +21,18 @@ def _run(*args: str) -> tuple[int, str]:
 
 
 def test_json_is_the_planners_plan() -> None:
-    code, out = _run("warehouse", "--start", "0", "0", "--goal", "20", "10", "--json")
+    code, out = _run("warehouse", "--start", "0", "0", "--goal", "17", "10", "--json")
     assert code == 0, out
     got = json.loads(out)
-    ref = plan_path(load_map("warehouse"), [0.0, 0.0], [20.0, 10.0])
+    ref = plan_path(load_map("warehouse"), [0.0, 0.0], [17.0, 10.0])
     assert np.array_equal(np.array(got["waypoints"]), ref.waypoints)
     assert got["length_m"] == ref.length and got["corridor_m"] == 0.2
-    assert got["waypoints"][-1] == [20.0, 10.0]
+    assert got["waypoints"][-1] == [17.0, 10.0]
 
 
 def test_text_output_and_figure(tmp_path: Path) -> None:
     fig = tmp_path / "plan.png"
-    code, out = _run("warehouse", "--start", "0", "0", "--goal", "20", "10", "--plot",
+    code, out = _run("warehouse", "--start", "0", "0", "--goal", "17", "10", "--plot",
                      str(fig), "--radius", "0.3", "--corridor", "0.1")
     assert code == 0, out
     assert "radius 0.3 m, corridor 0.1 m" in out and f"figure written to {fig}" in out
@@ -41,7 +41,7 @@ def test_text_output_and_figure(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--start", "7", "3", "--goal", "20", "10"], ["start = [7.0, 3.0]", "radius = 0.25"]),
+    (["--start", "6", "3", "--goal", "17", "10"], ["start = [6.0, 3.0]", "radius = 0.25"]),
     (["--start", "0", "0", "--goal", "40", "10"], ["goal = [40.0, 10.0]", "on the map"]),
     (["--start", "0", "0", "--goal", "4", "4", "--radius", "0"], ["radius = 0.0"]),
     (["--start", "0", "0", "--goal", "4", "4", "--radius", "nan"], ["radius = nan"]),

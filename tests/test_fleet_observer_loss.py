@@ -40,9 +40,9 @@ def _links(loss_down, loss_up=0.0):
 
 
 def _run(observer, network, seed, monkeypatch=None):
-    """One run of robots 0-4 of warehouse20; with ``monkeypatch`` also the per-tick
+    """One run of robots 0-4 of warehouse20_open; with ``monkeypatch`` also the per-tick
     position errors and NEES of the supervisor's filter."""
-    sc = load_scenario("warehouse20")
+    sc = load_scenario("warehouse20_open")
     log = []
     if monkeypatch is not None:
         name = "advance_serial"  # five robots: the serial loop
@@ -51,7 +51,7 @@ def _run(observer, network, seed, monkeypatch=None):
 
         def wrapped(*a):
             out = real(*a)
-            stg, wp = a[-2], a[16]
+            stg, wp = a[-3], a[16]  # ..., stg, sch, avd
             log.append((stg[2].copy(), stg[3].copy(), stg[4].copy(), wp))
             return out
 

@@ -350,11 +350,11 @@ def test_figure_has_a_line_and_band_per_method_and_units(tiny) -> None:
 
 
 def test_noise_makes_the_event_trigger_send_more_in_a_fleet() -> None:
-    """warehouse20 (20 robots, its lossy network): position noise raises the event
+    """warehouse20_open (20 robots, its lossy network): position noise raises the event
     trigger's messages in every repetition against the noise-free run on the same seeds,
     and leaves the periodic controller's rate per robot-second unchanged to within a
     few per cent."""
-    sc = load_scenario("warehouse20")
+    sc = load_scenario("warehouse20_open")
     s = FleetSweepSettings(noise_xy=(0.0, 0.1), reps=3)
     df = fleet_stage_sweep(sc, s).set_index(["method", "noise_xy"])
     for m in ("messages", "updates"):

@@ -127,10 +127,10 @@ def test_goals_need_a_world_and_a_map_file_works(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"\[map\]"):
         load_scenario(p)
     p.write_text('[map]\nfile = "warehouse"\n[[robots]]\npose = [0.0, 0.0, 0.0]\n'
-                 "goals = [[20.0, 10.0]]\n")
+                 "goals = [[17.0, 10.0]]\n")
     sc = load_scenario(p)
     assert sc.world is not None and sc.world.grid.resolution == 0.05
-    assert sc.missions[0].waypoints[-1].tolist() == [20.0, 10.0]
+    assert sc.missions[0].waypoints[-1].tolist() == [17.0, 10.0]
 
 
 @pytest.mark.parametrize("name", ["swap16", "swap64", "corridor", "clutter"])
@@ -157,7 +157,8 @@ def test_paths_figure_draws_the_map_footprints_and_collisions() -> None:
     from etnav.plots.fleet import plot_paths
 
     sc = load_scenario("corridor")
-    r = sc.run(record=True)
+    r = sc.run(record=True, avoidance=False)  # without avoidance, robots collide
+    assert len(r.contacts.pairs) > 0
     fig = plot_paths(r, world=sc.world)
     ax = fig.axes[0]
     assert len(ax.images) == 1  # the map under the paths
@@ -169,10 +170,10 @@ def test_paths_figure_draws_the_map_footprints_and_collisions() -> None:
 
 def test_map_option_checks_a_plain_scenario_on_a_map(tmp_path: Path) -> None:
     p = tmp_path / "plain.toml"
-    p.write_text("[[robots]]\npose = [0.0, 0.0, 0.0]\nwaypoints = [[7.0, 3.0]]\n")
+    p.write_text("[[robots]]\npose = [0.0, 0.0, 0.0]\nwaypoints = [[6.0, 3.0]]\n")
     assert load_scenario(p).world is None
     with pytest.raises(ConfigError, match=r"radius = 0\.25") as e:
-        load_scenario(p, map_file="warehouse")  # (7, 3) is inside rack 1
+        load_scenario(p, map_file="warehouse")  # (6, 3) is inside rack 2
     assert e.value.field == "robots[0].waypoints[0]"
     res = CliRunner().invoke(app, ["fleet", str(p), "--map", "warehouse", "--json"])
     assert res.exit_code == 2 and "robots[0].waypoints[0]" in res.output
@@ -203,3 +204,20 @@ def test_bag_of_a_world_scenario_has_the_map_and_the_plans(tmp_path: Path) -> No
         poses = rd.deserialize(raw, c.msgtype).poses
         got = [[p.pose.position.x, p.pose.position.y] for p in poses]
         assert np.allclose(got, np.vstack([sc.x0[3, :2], sc.missions[3].waypoints]))
+        # the obstacles as line strips (the door's two walls), read with mcap's decoder too
+        (c, _, raw), = rd.messages(connections=[by_topic["/obstacles"]])
+        markers = rd.deserialize(raw, c.msgtype).markers
+    assert by_topic["/obstacles"].msgtype == "visualization_msgs/msg/MarkerArray"
+    assert [mk.ns for mk in markers] == [o.name for o in sc.world.obstacles]
+    for mk, o in zip(markers, sc.world.obstacles, strict=True):
+        pts = np.array([[p.x, p.y] for p in mk.points])
+        assert mk.type == 4 and np.allclose(pts, np.asarray(o.geometry.exterior.coords))
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    mcap = next((tmp_path / "bag").glob("*.mcap"))
+    with mcap.open("rb") as f:
+        got = [m.decoded_message for m in make_reader(
+            f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+            topics=["/obstacles"])]
+    assert len(got) == 1 and len(got[0].markers) == len(sc.world.obstacles)

@@ -368,3 +368,29 @@ def test_an_older_fleet_folder_without_ticks_or_manifest(folders: dict[str, Path
     p = _Cells()
     p.feed(text)
     assert check_cells(old, p.cells) > 20
+
+
+def test_fleet_paths_draw_the_scenarios_map(tmp_path: Path) -> None:
+    """A fleet folder of a world scenario: the paths figure has the map's occupied cells
+    under the paths (from the scenario copy), a plain scenario's has none."""
+    from etnav.fleet.scenario import load_scenario
+    from etnav.report.figures import figures
+
+    out = tmp_path / "corridor"
+    res = CliRunner().invoke(app, ["fleet", "corridor", "--out", str(out), "--no-compare",
+                                   "--no-animation", "--quiet"])
+    assert res.exit_code == 0, res.output
+    paths = next(f for f in figures(read_folder(out)) if f[0] == "Paths")
+    maps = [t for t in paths[2].data if t.type == "heatmap"]
+    assert len(maps) == 1 and "map" in paths[1]
+    z = np.asarray(maps[0].z)
+    grid = load_scenario("corridor").world.grid
+    # the door walls, block by block: a block is dark where any of its cells is occupied
+    assert z.sum() > 0 and z.max() == 1
+    k = round(maps[0].dx / grid.resolution)
+    blocks = (grid.state == 100)[: z.shape[0] * k, : z.shape[1] * k].reshape(
+        z.shape[0], k, z.shape[1], k).any(axis=(1, 3))
+    assert np.array_equal(z.astype(bool), blocks)
+    (out / "corridor_scenario.toml").unlink()  # no copy: drawn without the map
+    paths = next(f for f in figures(read_folder(out)) if f[0] == "Paths")
+    assert not [t for t in paths[2].data if t.type == "heatmap"]

@@ -46,7 +46,7 @@ def test_perfect_network_fleet_summary_equals_0_1_1(case: str) -> None:
     name, kind = case.split("/")
     import etnav
 
-    sc = etnav.load_scenario(name)
+    sc = GOLDEN._scenario(name)  # warehouse20 as 0.1.1 shipped it (no shelves)
     trig = sc.trigger if kind == "event" else etnav.Periodic(rate_hz=sc.trigger.rate_hz)
     s = sc.run(trigger=trig, network=etnav.Network()).summary()
     got = {k: v for k, v in s.items() if k not in GOLDEN.UNTIMED}

@@ -228,5 +228,5 @@ def test_the_builtin_warehouse_map() -> None:
     g = load_map("warehouse")
     assert g.resolution == 0.05 and g.origin == (-2.0, -5.0, 0.0)
     # a rack between two aisles: the plan goes around it, not through
-    p = plan_path(g, [6.0, 3.0], [8.0, 3.0])
+    p = plan_path(g, [5.0, 3.0], [7.0, 3.0])  # rack 2 at x 5.6-6.4
     assert p.length > 4.0

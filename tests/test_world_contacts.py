@@ -4,6 +4,7 @@ brute-force loop over every pair and tick."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from etnav.fleet.scenario import load_scenario
 from etnav.world import contacts, empty_grid, obstacles, rasterize
@@ -57,6 +58,69 @@ def test_a_recorded_scenario_run_carries_its_contacts() -> None:
     gap, pairs = _brute(r.positions, np.full(len(sc.x0), 0.25))
     assert {tuple(p) for p in r.contacts.pairs.tolist()} == pairs
     s = r.summary()["contacts"]
-    assert s["collisions"] == len(pairs) and s["min_gap_m"] == np.min(gap)
+    assert s["collisions"] == len(pairs) == 0  # it runs with avoidance
+    assert s["min_gap_m"] == pytest.approx(np.min(gap), rel=1e-12)
+    # the certified bound between ticks: below the gaps at the ticks, by at most u1max h
+    lo = r.contacts.min_gap_between
+    ok = np.isfinite(lo)
+    assert ok.any() and np.all(lo[ok] <= gap[ok] + 1e-12)
+    assert np.all(lo[ok] >= gap[ok] - 0.5 * 0.2 - 1e-12)
+    assert s["min_gap_between_m"] == pytest.approx(np.min(lo[ok]), rel=1e-12)
     assert "min_gap" in r.to_pandas().columns
     assert sc.run().contacts is None  # not recorded: nothing to measure
+
+
+def _fine_walk(rng: np.random.Generator, n: int, ticks: int, sub: int, step: float):
+    """Random robots sampled ``sub`` times per tick, moving at most ``step`` per tick."""
+    P = np.empty((n, ticks * sub + 1, 3))
+    P[:, 0, :2] = rng.uniform(0, 3, (n, 2))
+    P[..., 2] = 0.0
+    for k in range(1, P.shape[1]):
+        a = rng.uniform(0, 2 * np.pi, n)
+        P[:, k, :2] = P[:, k - 1, :2] + (step / sub) * np.c_[np.cos(a), np.sin(a)]
+    return P
+
+
+def test_bound_between_ticks_against_finely_sampled_motion() -> None:
+    """The certified bound is below every gap of a finely sampled motion that moves at
+    most ``step`` between ticks, and every contact that the ticks miss is listed."""
+    rng = np.random.default_rng(11)
+    step, sub = 0.1, 20
+    missed_seen = 0
+    for _ in range(6):
+        P = _fine_walk(rng, 12, 40, sub, step)
+        r = rng.uniform(0.1, 0.3, 12)
+        ticks = P[:, ::sub]
+        got = contacts(ticks, r, step=step)
+        fine_gap, fine_pairs = _brute(P, r)
+        _, tick_pairs = _brute(ticks, r)
+        assert got.min_gap_between is not None and got.unverified is not None
+        ok = np.isfinite(got.min_gap_between)
+        assert np.all(got.min_gap_between[ok] <= fine_gap[ok] + 1e-12)
+        missed = fine_pairs - tick_pairs  # touched only between ticks
+        assert missed <= {tuple(p) for p in got.unverified.tolist()}
+        missed_seen += len(missed)
+    assert missed_seen > 0  # the instances do exercise contacts between ticks
+
+
+def test_bound_between_ticks_is_exact_head_on() -> None:
+    """Two robots closing head-on at full speed: the gap falls linearly, and the bound
+    equals the gap at the later tick (closed form)."""
+    s = 0.1
+    k = np.arange(13)
+    P = np.zeros((2, 13, 3))
+    P[0, :, 0] = s * k
+    P[1, :, 0] = 3.0 - s * k
+    got = contacts(P, 0.25, step=s)
+    g_last = 3.0 - 2 * s * 12 - 0.5  # 0.1 m
+    assert np.allclose(got.min_gap_between, g_last) and len(got.unverified) == 0
+
+
+def test_bad_step_names_the_field() -> None:
+    from etnav.errors import ValidationError
+
+    P = np.zeros((2, 3, 3))
+    P[1, :, 0] = 1.0
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValidationError, match="step"):
+            contacts(P, 0.25, step=bad)

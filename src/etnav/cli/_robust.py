@@ -174,8 +174,11 @@ def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
 FLEET_OPTIONS = {"observers": "--observer", "losses": "--loss", "delays": "--net-delay",
                  "mean_burst": "--mean-burst", "noise_xy": "--noise-xy",
                  "noise_theta": "--noise-theta", "p_drop": "--p-drop", "tau": "--delay",
-                 "disturbance": "--disturbance", "slip": "--slip", "reps": "--reps",
+                 "disturbance": "--disturbance", "slip": "--slip", "avoidance": "--avoidance",
+                 "margin": "--margin", "sense_radius": "--sense-radius", "reps": "--reps",
                  "seed": "--seed"}
+#: The words of --avoidance.
+ON_OFF = {"on": True, "off": False, "true": True, "false": False, "yes": True, "no": False}
 
 
 def fleet_settings_from_options(given: dict[str, Any]) -> Any:
@@ -193,6 +196,13 @@ def fleet_settings_from_options(given: dict[str, Any]) -> Any:
             kw[field] = v
         elif field == "observers":
             kw[field] = [t.strip() for text in v for t in text.split(",") if t.strip()]
+        elif field == "avoidance":
+            words = [t.strip() for text in v for t in text.split(",") if t.strip()]
+            for w in words:
+                if w.lower() not in ON_OFF:
+                    fail(f"--avoidance = {w!r} is not allowed; expected on or off (a comma "
+                         "list: on,off)")
+            kw[field] = [ON_OFF[w.lower()] for w in words]
         else:
             kw[field] = _numbers(opt, v, field in ("disturbance", "slip"))
     try:
@@ -252,7 +262,9 @@ def run_fleet(scenario: Any, settings: Any, out: Path, rerun: list[str], json_ou
         with atomic_path(paths[0]) as tmp:
             df.to_parquet(tmp)
         for a, p in zip(settings.swept, paths[1:], strict=False):
-            fig = plot_fleet_stage_sweep(df, a, confidence=settings.confidence)
+            fig = plot_fleet_stage_sweep(df, a, confidence=settings.confidence, metrics=(
+                "completed_fraction", "time_s", "messages_per_robot_s",
+                *(("collisions",) if settings.avoiding else ())))
             with atomic_path(p) as tmp:
                 fig.savefig(tmp, dpi=110, format="png")
             plt.close(fig)
@@ -267,7 +279,8 @@ def run_fleet(scenario: Any, settings: Any, out: Path, rerun: list[str], json_ou
         return
     cols = ["method", *settings.swept]
     table = df[cols].copy()
-    for m in ("completed_fraction", "time_s", "messages_per_robot_s"):
+    for m in ("completed_fraction", "time_s", "messages_per_robot_s",
+              *(("collisions",) if settings.avoiding else ())):
         table[m] = [f"{v:.4g} " + (NO_INTERVAL if settings.reps == 1 else
                                    f"[{lo:.4g}, {hi:.4g}]") for v, lo, hi in
                     zip(df[m], df[f"{m}_lo"], df[f"{m}_hi"], strict=True)]

@@ -57,11 +57,11 @@ def write_run_video(res: Any, args: dict[str, Any], path: Path, fps: float,
 
 
 def write_fleet_video(res: Any, name: str, path: Path, fps: float,
-                      speed: float | None = None) -> Path:
+                      speed: float | None = None, world: Any = None) -> Path:
     """The video of a fleet run recorded with ``record=True``, ``speed`` times real time
-    (``None``: 1)."""
+    (``None``: 1); with the scenario's ``world``, its map and footprints."""
     from ..plots.animate import motion_of_fleet, write_mp4
 
     title = f"{name}: {len(res)} robots, {res.trigger} trigger"
-    return write_mp4(motion_of_fleet(res, title=title), path, fps=fps,
+    return write_mp4(motion_of_fleet(res, title=title, world=world), path, fps=fps,
                      speed=1.0 if speed is None else speed)

@@ -96,6 +96,11 @@ VOCABULARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "--radius": ("footprint radius, m", ("number",)),
     "--corridor": ("lateral deviation", ("number",)),
     "--map": ("map_server yaml file", ("text",)),
+    # onboard collision avoidance (docs/world.md)
+    "--avoid": ("collision avoidance", ("flag",)),
+    "--avoidance": ("collision avoidance on or off", ("text", "list")),
+    "--margin": ("separation the avoidance keeps", ("number", "list")),
+    "--sense-radius": ("how far each robot senses", ("number", "list")),
 }
 
 

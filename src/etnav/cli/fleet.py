@@ -98,6 +98,16 @@ def fleet(
     map_file: Annotated[str | None, typer.Option(
         "--map", help="A map_server yaml file or built-in map in place of the scenario's "
         "[map] file: starts and waypoints are checked on it, goals planned on it.")] = None,
+    avoid: Annotated[bool | None, typer.Option(
+        "--avoid/--no-avoid", help="Onboard collision avoidance on or off; without either, "
+        "as the scenario's [avoidance] table says. On: with its settings or the filter's "
+        "defaults.")] = None,
+    margin: Annotated[float | None, typer.Option(
+        metavar="M", help="Separation the avoidance keeps beyond the footprints, m (>= 0; "
+        "turns avoidance on).")] = None,
+    sense_radius: Annotated[float | None, typer.Option(
+        metavar="R", help="How far each robot senses robots and obstacles, m (> 0; turns "
+        "avoidance on).")] = None,
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json). The stage options
     replace the fields of the scenario's [sensor], [actuator] and [observer] tables;
@@ -118,6 +128,7 @@ def fleet(
                                                and obs.is_identity), field="--seed")
         if schedule is not None:
             sc = _with_schedule(sc, schedule)
+        sc = _with_avoidance(sc, avoid, margin, sense_radius)
         runs = [("event" if sc.trigger.name == "event" else sc.trigger.name, sc.trigger)]
         if compare and sc.trigger.name != "periodic":
             runs.append(("periodic", sc.periodic()))
@@ -137,10 +148,12 @@ def fleet(
                   or len(sc.x0) <= CONTACTS_MAX)
         import numpy as np
 
+        from ..fleet.simulate import AVOID_T_MAX
         from ..simulate import default_t_max
 
         tmax = sc.t_max if sc.t_max is not None else float(np.max(default_t_max(
-            [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max)))
+            [m.length(sc.x0[i]) for i, m in enumerate(sc.missions)], sc.limits.u1max))) * (
+            1.0 if sc.avoidance is None else AVOID_T_MAX)
         results = {}
         compile_s: dict[str, float] = {}
         if out_dir is not None:  # one writer per folder (after the checks: they cost nothing)
@@ -197,6 +210,9 @@ def fleet(
             rerun += [] if speed is None else ["--speed", repr(speed)]
             rerun += [] if map_file is None else ["--map", map_file if not Path(
                 map_file).suffix else str(Path(map_file).resolve())]
+            rerun += [] if avoid is None else ["--avoid" if avoid else "--no-avoid"]
+            rerun += [] if margin is None else ["--margin", repr(margin)]
+            rerun += [] if sense_radius is None else ["--sense-radius", repr(sense_radius)]
             from .._manifest import write_manifest  # importlib.metadata: not for --help
 
             _copy_scenario(scenario, copy)
@@ -207,7 +223,7 @@ def fleet(
                                               for e in (".csv", ".toml"))])
             held.close()
         if video is not None:
-            write_fleet_video(main, sc.name, video, fps, speed)
+            write_fleet_video(main, sc.name, video, fps, speed, world=sc.world)
         if bag is not None:
             from ..ros.bag import write_fleet_bag
 
@@ -242,6 +258,11 @@ def fleet(
         tbl.add_row("smallest gap between robots, m", fmt(ct["min_gap_m"]))
         if ct["min_clearance_m"] is not None:
             tbl.add_row("robots touching obstacles", fmt(ct["obstacle_contacts"]))
+    av = summary.get("avoidance")
+    if av is not None:
+        tbl.add_row("avoidance: filter active, share of robot time", fmt(av["active_share"]))
+        tbl.add_row("avoidance: deadlocks (unresolved)",
+                    f"{fmt(av['deadlocks'])} ({fmt(av['unresolved'])})")
     Console().print(tbl)
     bad = [m for m, st in zip(main.messages, main.status, strict=True) if st != 0]
     for m in bad[:10]:
@@ -253,6 +274,31 @@ def fleet(
 #: Fleets of at most this many robots are recorded by ``etnav fleet`` even without
 #: ``--out``, for their separations (``contacts`` in the summary).
 CONTACTS_MAX = 2000
+
+
+def _with_avoidance(sc: Any, avoid: bool | None, margin: float | None,
+                    sense_radius: float | None) -> Any:
+    """The scenario with ``--avoid/--no-avoid``, ``--margin`` and ``--sense-radius``."""
+    from ..errors import ValidationError
+    from ..world.avoidance import SafetyFilter
+
+    tuned = {k: v for k, v in (("margin", margin), ("sense_radius", sense_radius))
+             if v is not None}
+    if avoid is False:
+        for k in tuned:
+            raise ValidationError(f"--{k.replace('_', '-')}", tuned[k], "no --"
+                                  f"{k.replace('_', '-')} with --no-avoid (it tunes the "
+                                  "avoidance)")
+        return dataclasses.replace(sc, avoidance=None)
+    if avoid is None and not tuned:
+        return sc
+    base = sc.avoidance or SafetyFilter()
+    for k, v in tuned.items():
+        try:
+            base = dataclasses.replace(base, **{k: v})
+        except ValidationError as exc:
+            raise ValidationError(f"--{k.replace('_', '-')}", v, exc.allowed) from None
+    return dataclasses.replace(sc, avoidance=base)
 
 
 def _with_schedule(sc: Any, value: str) -> Any:
@@ -381,4 +427,5 @@ def _write(out: Path, name: str, results: dict[str, Any], main: str, summary: di
     _save_png(fleet_plots.plot_channel(r, results.get("periodic") if main != "periodic" else None),
               out / f"{name}_channel.png")
     if anim:
-        fleet_plots.animate(r, out / f"{name}.gif", speed=speed)  # GIF and MP4, atomic
+        fleet_plots.animate(r, out / f"{name}.gif", speed=speed,  # GIF and MP4, atomic
+                            world=world)

@@ -91,6 +91,15 @@ def _print(summary: dict[str, Any], title: str) -> None:
     Console().print(tbl)
 
 
+def _avoid_note(sc: Any) -> None:
+    """Say once that the live link's simulated robots have no onboard safety filter."""
+    if sc.avoidance is not None:
+        from .app import note
+
+        note(f"{sc.name}'s [avoidance] is not on the live link: its robots run without "
+             "the onboard collision avoidance (etnav fleet simulates it)")
+
+
 def _robot_range(spec: str, n: int) -> list[int]:
     """The robots ``A:B`` (``robot_A`` .. ``robot_<B-1>``, Python's slice) of ``n``."""
     from ..errors import ValidationError
@@ -137,6 +146,7 @@ def robot(
         raise ValidationError("--name", name, "one or more --name, or --robots A:B (one "
                               "of the two)")
     sc = load_scenario(scenario)
+    _avoid_note(sc)
     check_live_scenario(sc, "robot")
     names = robot_names(sc)
     if robots is not None:
@@ -256,6 +266,7 @@ def live(
     from ..ros.live import run_live
 
     sc = load_scenario(scenario)
+    _avoid_note(sc)
     timeout = _seconds("--timeout", timeout)
     bag_path = check_bag_path("--bag", bag) if bag is not None else None
     import tempfile

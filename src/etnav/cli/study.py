@@ -225,6 +225,15 @@ def robustness(
         f"Single robot: initial distances, m; {_REP}.", "0.5,2,5", "--distance", "-d")] = None,
     heading: Annotated[list[str] | None, _list(
         f"Single robot: initial heading errors, deg; {_REP}.", "10,50,90,130,170")] = None,
+    avoidance: Annotated[list[str] | None, _list(
+        f"Fleet: onboard collision avoidance on or off (on, off); {_REP}.",
+        "the scenario's")] = None,
+    margin: Annotated[list[str] | None, _list(
+        f"Fleet: separation the avoidance keeps beyond the footprints, m; {_REP} "
+        "(avoidance on).", "the filter's")] = None,
+    sense_radius: Annotated[list[str] | None, _list(
+        f"Fleet: how far each robot senses, m; {_REP} (avoidance on).", "the filter's",
+        "--sense-radius")] = None,
     reps: Annotated[int | None, typer.Option(
         help="Monte Carlo repetitions per cell.", show_default="single 10, fleet 5")] = None,
     seed: Annotated[int | None, typer.Option(
@@ -237,8 +246,9 @@ def robustness(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Sweep loss rate x network delay for a fleet SCENARIO; with a stage option
-    (--noise-xy --noise-theta --p-drop --delay --disturbance --slip --observer --reps
-    --seed) any grid over the stages and the links for the SCENARIO, with repetitions
+    (--noise-xy --noise-theta --p-drop --delay --disturbance --slip --observer
+    --avoidance --margin --sense-radius --reps --seed) any grid over the stages, the
+    onboard collision avoidance and the links for the SCENARIO, with repetitions
     over seeds and 95 % intervals; without a SCENARIO the single-robot study: any grid
     over the stages for chosen law/trigger/observer methods, with Monte Carlo
     repetitions and 95 % intervals.
@@ -256,14 +266,15 @@ def robustness(
                    "--distance": distance, "--heading": heading}
     stage = {"--noise-xy": noise_xy, "--noise-theta": noise_theta, "--p-drop": p_drop,
              "--delay": delay, "--disturbance": disturbance, "--slip": slip}
-    fleet_stage = {**stage, "--observer": observer, "--reps": reps, "--seed": seed}
+    avoid = {"--avoidance": avoidance, "--margin": margin, "--sense-radius": sense_radius}
+    fleet_stage = {**stage, "--observer": observer, **avoid, "--reps": reps, "--seed": seed}
     if scenario is None:
         given = [k for k, v in {**single_only, **fleet_stage}.items() if v is not None]
         if not given:
             fail("robustness needs a SCENARIO (the fleet study) or --single (the "
                  "single-robot study)")
         for opt, v in (("--loss", loss), ("--net-delay", net_delay),
-                       ("--mean-burst", mean_burst)):
+                       ("--mean-burst", mean_burst), *avoid.items()):
             if v is not None:
                 fail(f"{opt} = {_text(v)!r} is not allowed without a SCENARIO; it belongs "
                      "to the fleet study (the single-robot study has no network)")
@@ -291,7 +302,8 @@ def robustness(
     fs = fleet_settings_from_options({
         "observers": observer, "losses": loss, "delays": net_delay, "mean_burst": mean_burst,
         "noise_xy": noise_xy, "noise_theta": noise_theta, "p_drop": p_drop, "tau": delay,
-        "disturbance": disturbance, "slip": slip, "reps": reps, "seed": seed})
+        "disturbance": disturbance, "slip": slip, "avoidance": avoidance, "margin": margin,
+        "sense_radius": sense_radius, "reps": reps, "seed": seed})
     if delay is not None and all(v is None for k, v in fleet_stage.items() if k != "--delay"):
         from .app import note  # the old spelling of the loss x delay study, said once
 

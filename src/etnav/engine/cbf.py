@@ -41,34 +41,53 @@ FEAS_TOL = 1e-9
 
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy")
-def _worst(A, b, m, u1, u2):  # pragma: no cover - compiled
-    """Largest violation ``a_k . u - b_k`` over the first ``m`` rows (scaled by |a_k|)."""
-    worst = -np.inf
-    for k in range(m):
-        n = math.hypot(A[k, 0], A[k, 1])
-        v = (A[k, 0] * u1 + A[k, 1] * u2 - b[k]) / (n if n > 0.0 else 1.0)
-        if v > worst:
-            worst = v
-    return worst
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy")
 def qp2(r1, r2, w, A, b, m, u1max, u2max):  # pragma: no cover - compiled
     """The QP of the module doc for the first ``m`` rows of ``A`` (K, 2), ``b`` (K,);
     returns ``(u1, u2, ok)``. The box is added here as four rows."""
-    # rows in the scaled variables v = (u1, sqrt(w) u2): the cost becomes |v - r|^2
     sw = math.sqrt(w)
-    M = m + 4
-    G = np.empty((M, 2))
-    h = np.empty(M)
+    G = np.empty((1, m + 4, 2))
+    h = np.empty((1, m + 4))
     for k in range(m):
-        G[k, 0] = A[k, 0]
-        G[k, 1] = A[k, 1] / sw
-        h[k] = b[k]
-    G[m, 0], G[m, 1], h[m] = 1.0, 0.0, u1max
-    G[m + 1, 0], G[m + 1, 1], h[m + 1] = -1.0, 0.0, u1max
-    G[m + 2, 0], G[m + 2, 1], h[m + 2] = 0.0, 1.0 / sw, u2max
-    G[m + 3, 0], G[m + 3, 1], h[m + 3] = 0.0, -1.0 / sw, u2max
+        G[0, k, 0] = A[k, 0]
+        G[0, k, 1] = A[k, 1] / sw
+        h[0, k] = b[k]
+    return qp2_rows(r1, r2, sw, G, h, 0, m, u1max, u2max)
+
+
+@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
+def qp2_rows(r1, r2, sw, G, h, i, m, u1max, u2max):  # pragma: no cover - compiled
+    """:func:`qp2` on rows already scaled (``G[i, k] = (a_k1, a_k2 / sqrt(w))``,
+    ``h[i, k] = b_k`` for ``k < m``) in the scratch rows ``i`` of ``G`` (N, >= m + 4, 2),
+    ``h`` (N, >= m + 4), which get the box in rows ``m .. m + 3`` (the rows are then
+    normalised and compacted in place: scratch); ``sw = sqrt(w)``.
+    Allocates nothing (the fleet engine calls it per robot and sample)."""
+    # rows in the scaled variables v = (u1, sqrt(w) u2): the cost becomes |v - r|^2
+    M = m + 4
+    G[i, m, 0], G[i, m, 1], h[i, m] = 1.0, 0.0, u1max
+    G[i, m + 1, 0], G[i, m + 1, 1], h[i, m + 1] = -1.0, 0.0, u1max
+    G[i, m + 2, 0], G[i, m + 2, 1], h[i, m + 2] = 0.0, 1.0 / sw, u2max
+    G[i, m + 3, 0], G[i, m + 3, 1], h[i, m + 3] = 0.0, -1.0 / sw, u2max
+    # each row normalised (|G_k| = 1: a candidate's violation is G_k v - h_k), and the
+    # rows that the box implies dropped: they cannot be active, so the optimum is the
+    # same, and the candidates (pairs of rows: cubic in the rows) are far fewer. Far
+    # from every neighbour, only the box is left.
+    lim1 = u1max
+    lim2 = u2max * sw
+    k = 0
+    for p in range(M):
+        n = math.hypot(G[i, p, 0], G[i, p, 1])
+        if n == 0.0:  # a zero row constrains nothing that a candidate can change
+            continue
+        g1 = G[i, p, 0] / n
+        g2 = G[i, p, 1] / n
+        hh = h[i, p] / n
+        if p < m and hh > (abs(g1) * lim1 + abs(g2) * lim2) * (1.0 + 1e-9) + 1e-12:
+            continue
+        G[i, k, 0] = g1
+        G[i, k, 1] = g2
+        h[i, k] = hh
+        k += 1
+    M = k
     q1 = r1
     q2 = r2 * sw
     scale = 1.0 + abs(q1) + abs(q2) + u1max + u2max * sw
@@ -79,35 +98,31 @@ def qp2(r1, r2, w, A, b, m, u1max, u2max):  # pragma: no cover - compiled
     f1 = 0.0
     f2 = 0.0
     # candidates: the reference (i = j = -1), one line (j = -1), two lines
-    for i in range(-1, M):
-        for j in range(i, M):
-            if i == -1 and j != -1:
+    for p in range(-1, M):
+        for q in range(p, M):
+            if p == -1 and q != -1:
                 break
-            if i == -1:
+            if p == -1:
                 v1, v2 = q1, q2
-            elif j == i:
-                nn = G[i, 0] * G[i, 0] + G[i, 1] * G[i, 1]
-                if nn == 0.0:
-                    continue
-                t = (G[i, 0] * q1 + G[i, 1] * q2 - h[i]) / nn
-                v1, v2 = q1 - t * G[i, 0], q2 - t * G[i, 1]
+            elif q == p:  # the projection onto the line (a unit normal)
+                t = G[i, p, 0] * q1 + G[i, p, 1] * q2 - h[i, p]
+                v1, v2 = q1 - t * G[i, p, 0], q2 - t * G[i, p, 1]
             else:
-                det = G[i, 0] * G[j, 1] - G[i, 1] * G[j, 0]
-                if abs(det) <= 1e-14 * (abs(G[i, 0]) + abs(G[i, 1])) * (
-                        abs(G[j, 0]) + abs(G[j, 1])):
+                det = G[i, p, 0] * G[i, q, 1] - G[i, p, 1] * G[i, q, 0]
+                if abs(det) <= 1e-14 * (abs(G[i, p, 0]) + abs(G[i, p, 1])) * (
+                        abs(G[i, q, 0]) + abs(G[i, q, 1])):
                     continue
-                v1 = (h[i] * G[j, 1] - G[i, 1] * h[j]) / det
-                v2 = (G[i, 0] * h[j] - h[i] * G[j, 0]) / det
+                v1 = (h[i, p] * G[i, q, 1] - G[i, p, 1] * h[i, q]) / det
+                v2 = (G[i, p, 0] * h[i, q] - h[i, p] * G[i, q, 0]) / det
             viol = -np.inf
             for k in range(M):
-                n = math.hypot(G[k, 0], G[k, 1])
-                if n == 0.0:
-                    continue
-                x = (G[k, 0] * v1 + G[k, 1] * v2 - h[k]) / n
+                x = G[i, k, 0] * v1 + G[i, k, 1] * v2 - h[i, k]
                 if x > viol:
                     viol = x
             c = (v1 - q1) ** 2 + (v2 - q2) ** 2
             if viol <= FEAS_TOL * scale:
+                if p == -1:  # the reference is feasible: nothing costs less
+                    return q1, q2 / sw, True
                 if c < best:
                     best, b1, b2 = c, v1, v2
             elif viol < fb:

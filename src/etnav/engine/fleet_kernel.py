@@ -41,6 +41,7 @@ import numba as nb
 import numpy as np
 
 from .arcs import arc_point, wrap
+from .fleet_avoid import progress, snapshot
 from .fleet_channel import channel_tick
 from .fleet_network import _ge_step, _message_draws, _tick_draws, _transmit
 from .fleet_robot import _advance_robot
@@ -145,7 +146,7 @@ def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind
                  seed, dmap, u1max, u2max, tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti,
                  outages, rs_f, rs_i, inbox_f, inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f,
                  out_i, queue_f, queue_i, qstate, leg_f, leg_i, chan, sent, record, rec_X,
-                 rec_flag, stg, sch):
+                 rec_flag, stg, sch, avd):
     """Ticks ``ka .. kb - 1`` of robots ``i0 .. i1 - 1`` (steps 1-4 of the module doc): the
     body of :func:`advance`'s parallel loop as a real call, one per block of robots and
     chunk (or tick, with a finite capacity; a call per robot cost the fleet 10 %). Typed
@@ -196,11 +197,13 @@ def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind
                 if stg is None:
                     _advance_robot(i, (k - 1) * h, h, wp, rad, pthru, nwp, u1max[i],
                                    u2max[i], netf, discard, rs_f, rs_i, inbox_f, inbox_i,
-                                   inbox_n, leg_f)
+                                   inbox_n, leg_f, k - 1, avd)
                 else:  # through the actuator (etnav.engine.fleet_stages)
                     advance_robot_staged(i, k - 1, (k - 1) * h, h, wp, rad, pthru, nwp,
                                          netf, discard, rs_f, rs_i, inbox_f, inbox_i,
-                                         inbox_n, leg_f, stg)
+                                         inbox_n, leg_f, stg, u1max[i], u2max[i], avd)
+                if avd is not None and rs_i[i, RSTATUS] == RUNNING:
+                    progress(i, k, rs_f[i, RX], rs_f[i, RY], rs_i[i, RLEG], avd)
             st = rs_i[i, RSTATUS]
             if st == RUNNING and k >= kmax[i]:
                 st = TIME_LIMIT
@@ -356,7 +359,7 @@ def _advance(
     sp_f, sp_i, rep_f, rep_i,
     out_f, out_i, queue_f, queue_i, qstate,
     leg_f, leg_i, chan, sent,
-    record, rec_X, rec_flag, stg, sch,
+    record, rec_X, rec_flag, stg, sch, avd,
 ):
     """Run ticks ``k_start .. k_end - 1``; return the number of robots still active.
 
@@ -382,15 +385,18 @@ def _advance(
     qlim = neti[N_QLIM]
     active = 0
     # unlimited capacity: robots are independent, one robot per thread for the whole
-    # chunk (no barrier per tick); otherwise one tick at a time, then the channel
-    nouter = 1 if cap == 0 else k_end - k_start
+    # chunk (no barrier per tick); otherwise (a finite capacity, or robots that sense each
+    # other) one tick at a time, then the channel
+    nouter = 1 if cap == 0 and avd is None else k_end - k_start
     # blocks of robots (results do not depend on them; not from get_num_threads(),
     # which would keep Numba from caching this function)
     nblk = min(n, ROBOT_BLOCKS)
     bsz = (n + nblk - 1) // nblk if n > 0 else 1
     for kk in range(nouter):
-        ka = k_start if cap == 0 else k_start + kk
-        kb = k_end if cap == 0 else ka + 1
+        ka = k_start if nouter == 1 else k_start + kk
+        kb = k_end if nouter == 1 else ka + 1
+        if avd is not None:  # the poses the robots sense during this tick's sample
+            snapshot(n, rs_f, rs_i, wp, avd)
         for b in nb.prange(nblk):
             # int64, not the parallel loop's uint64 index: one specialisation of the body
             i0 = np.int64(b) * bsz
@@ -398,7 +404,8 @@ def _advance(
                         decide_kind, k_start, k_end, h, seed, dmap, u1max, u2max, tparams, tstate,
                         kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
                         inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i,
-                        qstate, leg_f, leg_i, chan, sent, record, rec_X, rec_flag, stg, sch)
+                        qstate, leg_f, leg_i, chan, sent, record, rec_X, rec_flag, stg, sch,
+                        avd)
         for k in range(ka, kb):
             # channel accounting and, with a finite capacity, admission (serial, deterministic)
             channel_tick(k, k - k_start, k * h, cap, policy, qlim, sent, out_f, out_i, queue_f,

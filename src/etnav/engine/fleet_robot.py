@@ -11,6 +11,7 @@ import math
 import numba as nb
 
 from .arcs import wrap
+from .fleet_avoid import A_ACT, filter_piece
 from .fleet_network import _earliest
 from .fleet_state import (
     COMPLETED,
@@ -63,8 +64,10 @@ from .kernel import advance_arc
 
 @nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
 def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discard,
-                   rs_f, rs_i, inbox_f, inbox_i, inbox_n, leg_f):
-    """Move robot ``i`` over the sample ``[t0, t0 + h)`` (see the module doc)."""
+                   rs_f, rs_i, inbox_f, inbox_i, inbox_n, leg_f, ks, avd):
+    """Move robot ``i`` over the sample ``[t0, t0 + h)`` (see the module doc), sample
+    ``ks``; ``avd``: ``None`` or the safety filter's arrays
+    (:mod:`etnav.engine.fleet_avoid`), which filters the held command per piece."""
     x = rs_f[i, RX]
     y = rs_f[i, RY]
     th = rs_f[i, RTH]
@@ -81,6 +84,7 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
     # (cos th, sin th), carried along the arcs as the single-robot engine does
     c = rs_f[i, RCOS]
     s = rs_f[i, RSIN]
+    first = True
     while True:
         # commands arriving at or before tau0, in arrival order
         nxt = _earliest(inbox_f, inbox_i, inbox_n, i, t0, h)
@@ -133,11 +137,20 @@ def _advance_robot(i, t0, h, wp, rad, pthru, nwp, u1max_i, u2max_i, netf, discar
             if tau0 >= h:
                 break
             continue
+        u1a = u1h
+        u2a = u2h
+        act = False
+        if avd is not None:  # the onboard safety filter, in the world frame
+            u1a, u2a, act = filter_piece(i, ks, first, x, y, c, s, u1h, u2h, u1max_i,
+                                         u2max_i, wp, leg, avd)
+            first = False
         tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
-            x, y, th, c, s, x * s - y * c, x * x + y * y, e, u1h, u2h, L, rr, True
+            x, y, th, c, s, x * s - y * c, x * x + y * y, e, u1a, u2a, L, rr, True
         )
+        if act:
+            avd[10][i, A_ACT] += tau_s
         ih += dih
-        s_leg += abs(u1h) * tau_s
+        s_leg += abs(u1a) * tau_s
         x = xe
         y = ye
         th = the

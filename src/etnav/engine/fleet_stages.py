@@ -1,39 +1,36 @@
 """The sensor, actuator and observer stages of a fleet (Numba), compiled only when used.
 
 :func:`etnav.engine.fleet_kernel.advance` takes ``stg``: ``None`` (no stages; Numba
-compiles this module's calls away and the engine is the stage-free one) or the tuple
-built by :func:`etnav.fleet.simulate.simulate_fleet` (layout below). The stages are the
-single-robot engine's (:mod:`etnav.engine.stages`, the same stage rows and the same
-counter-based draws of ``(seed, stream, robot, tick, slot)``), placed on the fleet:
+compiles this module's calls away) or the tuple built by
+:func:`etnav.fleet.simulate.simulate_fleet` (layout below). The stages are the
+single-robot engine's (:mod:`etnav.engine.stages`: the same stage rows and counter-based
+draws of ``(seed, stream, robot, tick, slot)``), placed on the fleet:
 
-* **sensor**, in the supervisor: the pose a state report carries (that of the robot at
-  the report's tick ``m``) becomes the measurement :func:`~etnav.engine.stages.sense` of
-  tick ``m`` (noise, bias, or a dropout: the report arrives and carries no new
-  measurement);
+* **sensor**, in the supervisor: the pose a state report of tick ``m`` carries becomes
+  the measurement :func:`~etnav.engine.stages.sense` of tick ``m`` (noise, bias, or a
+  dropout: the report arrives and carries no new measurement);
 * **observer**, in the supervisor, per robot (:func:`observe`): the estimate is kept at
-  the tick of the newest measurement; a report of tick ``m`` first dead-reckons it from
-  there to ``m`` over each sample's pieces with the commands the robot most plausibly
-  held (``hist``: :mod:`etnav.engine.fleet_belief`), as the single-robot engine does per
-  tick, then fuses the measurement. The estimate the law sees is then carried from ``m``
-  to the current tick (the report's age on the uplink) and over the input delay.
-  With ``"none"`` the estimate is the newest measurement, and ``Network(predict=True)``
-  extrapolates it over the report's age as without stages;
+  the tick of the newest measurement; a report of tick ``m`` first dead-reckons it to
+  ``m`` over each sample's pieces with the commands the robot most plausibly held
+  (``hist``: :mod:`etnav.engine.fleet_belief`), then fuses the measurement; the law sees
+  it carried on to the current tick (the report's age) and over the input delay. With
+  ``"none"`` it is the newest measurement (``Network(predict=True)`` extrapolates it);
 * **actuator**, on the robot (:func:`advance_robot_staged`): what the robot receives
   (commands, keepalives, the watchdog's stop) goes through a delay line and takes effect
-  ``tau`` later, as ``slip * u + d`` with the disturbance ``d`` drawn per sample. Event
-  times are kept as (sample, offset) pairs so that a command received at a tick takes
-  effect at exactly ``b`` into the sample ``a`` ticks later (``tau = a h + b``), the
-  single-robot engine's split; a sample is always split at ``b``, as there.
+  ``tau`` later (with ``avd``, through the onboard safety filter), as ``slip * u + d``,
+  ``d`` drawn per sample. Events are (sample, offset) pairs, so that a command received
+  at a tick takes effect exactly ``b`` into the sample ``a`` ticks later (``tau = a h +
+  b``), the single-robot engine's split; a sample is always split at ``b``, as there.
 
 On a perfect network this is the single-robot staged loop, operation for operation:
 ``tests/test_fleet_stages.py`` checks the fleet against :func:`etnav.simulate` bit for bit.
 
 ``stg = (rows, hist, sf, si, P, dl, cfg)``: ``rows`` (N, C) the stage rows
 (:data:`etnav.engine.stages.COLUMNS`), ``hist`` (N, NH, 2) the supervisor's command after
-each tick (before the observer's tick: the belief), ``sf`` (N, :data:`NSTF`), ``si`` (N,
-:data:`NSTI`) the per-robot state, ``P`` (N, 3, 3) the EKF covariance, ``dl`` (N, ND, 4)
-the delay line of ``(sample, offset, u1, u2)`` events (a FIFO ring), ``cfg`` int64
-``[G]``: the filter is at most ``G`` ticks behind (older reports cannot arrive).
+each tick (the belief), ``sf`` (N, :data:`NSTF`), ``si`` (N, :data:`NSTI`) the per-robot
+state, ``P`` (N, 3, 3) the EKF covariance, ``dl`` (N, ND, 4) the delay line of ``(sample,
+offset, u1, u2)`` events (a FIFO ring), ``cfg`` int64 ``[G]``: the filter is at most
+``G`` ticks behind (older reports cannot arrive).
 """
 
 from __future__ import annotations
@@ -43,6 +40,7 @@ import math
 import numba as nb
 
 from .arcs import arc_point, wrap
+from .fleet_avoid import A_ACT, filter_piece
 from .fleet_belief import (
     A1MAX,
     A2MAX,
@@ -298,16 +296,13 @@ def _push(dl, si, i, m, o, a, b, h, u1, u2):
     if off >= h:
         off -= h
         tk += 1
-    dl[i, slot, 0] = tk
-    dl[i, slot, 1] = off
-    dl[i, slot, 2] = u1
-    dl[i, slot, 3] = u2
+    dl[i, slot, 0], dl[i, slot, 1], dl[i, slot, 2], dl[i, slot, 3] = tk, off, u1, u2
     si[i, DLEN] = ln + 1
 
 
 @nb.njit(**LEAF)
 def advance_robot_staged(i, m, t0, h, wp, rad, pthru, nwp, netf, discard, rs_f, rs_i,
-                         inbox_f, inbox_i, inbox_n, leg_f, stg):
+                         inbox_f, inbox_i, inbox_n, leg_f, stg, u1max_i, u2max_i, avd):
     """Move robot ``i`` over sample ``m`` = ``[t0, t0 + h)`` through its actuator: the
     staged :func:`etnav.engine.fleet_robot._advance_robot` (see the module doc)."""
     rows = stg[0]
@@ -337,6 +332,7 @@ def advance_robot_staged(i, m, t0, h, wp, rad, pthru, nwp, netf, discard, rs_f, 
     tau0 = 0.0
     c = rs_f[i, RCOS]
     s = rs_f[i, RSIN]
+    first = True
     while True:
         nxt = _earliest(inbox_f, inbox_i, inbox_n, i, t0, h)
         while nxt >= 0 and inbox_f[i, nxt, IARR] - t0 <= tau0:
@@ -406,7 +402,12 @@ def advance_robot_staged(i, m, t0, h, wp, rad, pthru, nwp, netf, discard, rs_f, 
             if tau0 >= h:
                 break
             continue
-        a1, a2 = applied(r, au1, au2, d1, d2)
+        f1, f2, act = au1, au2, False
+        if avd is not None:  # the onboard safety filter, before the wheels
+            f1, f2, act = filter_piece(i, m, first, x, y, c, s, au1, au2, u1max_i, u2max_i,
+                                       wp, leg, avd)
+            first = False
+        a1, a2 = applied(r, f1, f2, d1, d2)
         a1max = max(a1max, abs(a1))
         a2max = max(a2max, abs(a2))
         if si[i, AANY] == 0 and a1 == 0.0 and a2 == 0.0:
@@ -419,6 +420,8 @@ def advance_robot_staged(i, m, t0, h, wp, rad, pthru, nwp, netf, discard, rs_f, 
         tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
             x, y, th, c, s, x * s - y * c, x * x + y * y, e, a1, a2, L, rr, True
         )
+        if act:
+            avd[10][i, A_ACT] += tau_s
         ih += dih
         s_leg += abs(a1) * tau_s
         x = xe

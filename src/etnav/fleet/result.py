@@ -144,6 +144,9 @@ class FleetResult:
     #: :meth:`etnav.fleet.scenario.Scenario.run` for a recorded run (footprints of its
     #: world, 0.25 m without one), else None.
     contacts: Any = field(default=None, repr=False)
+    #: What the onboard safety filter did per robot (:class:`etnav.fleet.avoid.Avoidance`)
+    #: with avoidance on, else None.
+    avoidance: Any = field(default=None, repr=False)
     #: The inputs of each robot's run as table columns (:func:`etnav.results.run_inputs`:
     #: ``controller``, ``trigger``, ``law_<name>``, ``trigger_<name>``, limits, ``eps``,
     #: ``seed``, and the network's settings as ``network_<name>``), for :meth:`to_pandas`.
@@ -197,6 +200,12 @@ class FleetResult:
                 **({} if self.contacts is None else {
                     "min_gap": self.contacts.min_gap, "collisions": self.contacts.collisions,
                     "min_clearance": self.contacts.min_clearance}),
+                **({} if self.avoidance is None else {
+                    "filter_active_s": self.avoidance.active_s,
+                    "min_separation": self.avoidance.min_separation,
+                    "deadlocks": self.avoidance.deadlocks,
+                    "deadlock_unresolved": self.avoidance.unresolved,
+                    "filter_infeasible": self.avoidance.infeasible}),
                 **input_columns(self.inputs),
             })
         if per == "leg":
@@ -270,6 +279,25 @@ class FleetResult:
                 "obstacle_contacts": ct.obstacle_contacts,
                 "min_clearance_m": num(np.nanmin(ct.min_clearance))
                 if np.isfinite(ct.min_clearance).any() else None,
+            }
+            if ct.min_gap_between is not None:  # the certified bound between ticks
+                lo = ct.min_gap_between[np.isfinite(ct.min_gap_between)]
+                out["contacts"]["min_gap_between_m"] = num(lo.min()) if lo.size else None
+                out["contacts"]["unverified_between"] = len(ct.unverified)
+                cb = ct.min_clearance_between
+                out["contacts"]["min_clearance_between_m"] = (
+                    num(np.nanmin(cb)) if cb is not None and np.isfinite(cb).any() else None)
+        if self.avoidance is not None:  # the onboard safety filter (etnav.fleet.avoid)
+            av = self.avoidance
+            sep = av.min_separation[np.isfinite(av.min_separation)]
+            out["avoidance"] = {
+                "margin_m": av.params.margin, "sense_radius_m": av.params.sense_radius,
+                "active_share": num(av.active_s.sum() / robot_time) if robot_time > 0
+                else None,
+                "deadlocks": int(av.deadlocks.sum()),
+                "unresolved": int(av.unresolved.sum()),
+                "infeasible": int(av.infeasible.sum()),
+                "min_separation_m": num(sep.min()) if sep.size else None,
             }
         if self.leg_gains is not None:  # which gains ran (a fixed set: the inputs)
             g = self.leg_gains

@@ -27,6 +27,8 @@ from ..laws.schedule import PRIORITIES, GainSchedule, resolve_schedule
 from ..model.limits import Limits
 from ..stages import Actuator, Observer, Sensor
 from ..triggers import EventTriggered, Periodic, SampledTrigger
+from ..world.avoidance import SafetyFilter
+from .avoid import parse_avoidance
 from .missions import Mission
 from .network import GilbertElliott, Link, Network
 from .simulate import FleetResult, simulate_fleet
@@ -36,7 +38,7 @@ __all__ = ["Scenario", "builtin_scenarios", "load_scenario"]
 
 _TOP = {"name", "description", "seed", "eps", "t_max", "limits", "gains", "controller",
         "trigger", "network", "robots", "grid", "sensor", "actuator", "observer", "map",
-        "obstacles"}
+        "obstacles", "avoidance"}
 _ROBOT = {"pose", "waypoints", "radius", "pass_through", "t_max", "goals", "footprint"}
 _GRID = {"rows", "cols", "spacing", "origin", "heading", "route", "radius", "pass_through"}
 _NETWORK = {f.name for f in dataclasses.fields(Network)}
@@ -78,9 +80,16 @@ class Scenario:
     schedule: GainSchedule | None = None
     schedule_trigger: bool = True
     world: World | None = None
+    #: Onboard collision avoidance (``[avoidance]``), or None (off).
+    avoidance: SafetyFilter | None = None
 
     def __post_init__(self) -> None:
         check_safe_name("name", self.name, where="Scenario")  # it names output files
+
+    def _filter(self, avoid: SafetyFilter | bool | None) -> SafetyFilter | None:
+        if avoid is None or isinstance(avoid, SafetyFilter):
+            return self.avoidance if avoid is None else avoid
+        return (self.avoidance or SafetyFilter()) if avoid else None
 
     @property
     def n_robots(self) -> int:
@@ -96,10 +105,12 @@ class Scenario:
             sensor: Sensor | None = None, actuator: Actuator | None = None,
             observer: Observer | str | None = None,
             schedule: GainSchedule | str | Path | None = None,
-            schedule_trigger: bool | None = None) -> FleetResult:
+            schedule_trigger: bool | None = None,
+            avoidance: SafetyFilter | bool | None = None) -> FleetResult:
         """Simulate the scenario, optionally with another trigger, network, seed, stages
         or gain schedule (each given one replaces the scenario's; a schedule replaces its
-        fixed gains). A recorded run (``record``) also gets its robots' separations and
+        fixed gains); ``avoidance``: a filter, True (the scenario's, else the default
+        one) or False (off). A recorded run (``record``) also gets its robots' separations and
         clearances at the ticks (:attr:`FleetResult.contacts`)."""
         law = self.controller
         sched = self.schedule if schedule is None else resolve_schedule(schedule)
@@ -118,14 +129,17 @@ class Scenario:
             progress=progress, sensor=self.sensor if sensor is None else sensor,
             actuator=self.actuator if actuator is None else actuator,
             observer=self.observer if observer is None else observer,
+            avoidance=self._filter(avoidance), grid=None if self.world is None else
+            self.world.grid, footprint=0.25 if self.world is None else self.world.footprint,
         )
         if res.positions is None:
             return res
         from ..world.contacts import contacts
 
-        w = self.world
+        w = self.world  # step: the most a robot moves between ticks, u1max h
         return dataclasses.replace(res, contacts=contacts(
-            res.positions, 0.25 if w is None else w.footprint, None if w is None else w.grid))
+            res.positions, 0.25 if w is None else w.footprint, None if w is None else w.grid,
+            step=res.u1max * res.h))
 
 
 def builtin_scenarios() -> list[str]:
@@ -249,6 +263,7 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
                     "gamma sets the weight of V: give trigger.gamma)")
     network = _network(c, data.get("network", {}))
     stages = {name: _stage(c, data.get(name, {}), name) for name in _STAGES}
+    avoid = parse_avoidance(data["avoidance"], where) if "avoidance" in data else None
     if ("robots" in data) == ("grid" in data):
         raise c.err("robots", "both" if "robots" in data else "neither",
                     "exactly one of [[robots]] (a list of robots) or [grid]")
@@ -278,7 +293,7 @@ def parse_scenario(data: dict[str, Any], *, where: str = "<scenario>") -> Scenar
                     trigger=trigger, network=network, eps=float(eps), t_max=t_max, seed=seed,
                     description=str(data.get("description", "")), source=where,
                     controller=law, schedule=schedule, schedule_trigger=sched_trig,
-                    world=world, **stages)
+                    world=world, avoidance=avoid, **stages)
 
 
 def _schedule(c: _Ctx, gt: dict[str, Any], where: str) -> tuple[GainSchedule | None, bool]:

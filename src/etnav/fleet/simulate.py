@@ -40,6 +40,9 @@ from ..simulate import default_t_max
 from ..stages import MAX_SEED, Actuator, Observer, Sensor, resolve_stages, stage_matrix
 from ..triggers.base import SampledTrigger, Trigger, params_matrix, rule_of, state_matrix
 from ..triggers.event import EventTriggered
+from ..world.avoidance import SafetyFilter
+from ..world.grid import OccupancyGrid
+from .avoid import avoid_arrays, collect_avoidance, footprints
 from .missions import Mission, pack_missions
 from .network import Network
 from .result import FleetResult, MissionStatus, collect_result
@@ -49,6 +52,9 @@ __all__ = ["MAX_FLEET_SEED", "FleetResult", "MissionStatus", "check_fleet_seed",
 
 #: Largest fleet seed: the network's counter-based draws take it as a 64-bit Philox key.
 MAX_FLEET_SEED = 2**64 - 1
+
+#: With avoidance, the default time limit is this many times :func:`etnav.default_t_max`.
+AVOID_T_MAX = 2.0
 
 #: Keys of :attr:`FleetResult.leg_gains` (columns of the engine's per-leg record).
 LEG_GAIN_FIELDS = ("k1", "k2", "eta", "alpha", "gamma", "d_start", "e_start")
@@ -76,6 +82,9 @@ def simulate_fleet(
     observer: Observer | str | None = None,
     schedule: GainSchedule | str | Path | None = None,
     schedule_trigger: bool = True,
+    avoidance: SafetyFilter | None = None,
+    footprint: ArrayLike = 0.25,
+    grid: OccupancyGrid | None = None,
 ) -> FleetResult:
     """Simulate N robots, each with its mission, guided by one supervisor over a network.
 
@@ -97,7 +106,8 @@ def simulate_fleet(
     eps : float or (N,) array, default 0.1
         Radius of waypoints whose mission gives none, m (> 0).
     t_max : float or (N,) array, optional
-        Time limit per robot, s. Default :func:`etnav.default_t_max` of the mission length.
+        Time limit per robot, s. Default :func:`etnav.default_t_max` of the mission length
+        (twice that with ``avoidance``: :data:`AVOID_T_MAX`).
     seed : int, default 0
         Seed of the network's random numbers, in [0, 2**64 - 1] ([0, 2**53 - 1] with
         stages, below; :func:`check_fleet_seed`): the key of their
@@ -130,6 +140,17 @@ def simulate_fleet(
     schedule_trigger : bool, default True
         With a schedule that tunes them and an :class:`~etnav.EventTriggered` trigger,
         take its ``alpha``, ``gamma`` per leg too (False: the law's gains only).
+    avoidance : SafetyFilter, optional
+        Onboard collision avoidance (:mod:`etnav.engine.fleet_avoid`): each robot filters
+        the command it holds against the robots it senses and ``grid``'s obstacles, and
+        takes a detour out of a deadlock. Default None: none (the robots are points that
+        pass through each other). With an actuator stage the filter acts on the command
+        taking effect, before slip and disturbance; robots sense each other and the map
+        without the sensor stage's noise (the margin absorbs what the actuator adds).
+    footprint : float or (N,) array, default 0.25
+        The robots' footprint radii, m (> 0), for ``avoidance``.
+    grid : OccupancyGrid, optional
+        The map whose blocked cells the filter keeps the robots from (``avoidance``).
 
     Returns
     -------
@@ -196,7 +217,8 @@ def simulate_fleet(
     lengths = np.hypot(*(wp[:, 0] - Xrun[:, :2]).T) + np.sum(
         np.hypot(*np.moveaxis(np.diff(wp, axis=1), 2, 0)), axis=1)
     if t_max is None:
-        tmax = default_t_max(lengths, u1max)
+        # with avoidance robots wait for each other and detour: twice the time
+        tmax = default_t_max(lengths, u1max) * (1.0 if avoidance is None else AVOID_T_MAX)
     else:
         tmax = per_run("t_max", check_real("t_max", t_max, low=0.0, allow_array=True), n,
                        what="robots")
@@ -248,6 +270,8 @@ def simulate_fleet(
         tune_trig = (sched is not None and schedule_trigger and sched.tunes_trigger
                      and isinstance(trigger, EventTriggered))
         sch = None if sched is None else _schedule_arrays(sched, tune_trig, n, mmax)
+        avd = None if avoidance is None else avoid_arrays(avoidance, footprints(footprint, n),
+                                                          grid, h, Xrun)
         # The kernel draws its random numbers itself, counter-based: Philox4x64-10 of
         # (seed, NETWORK, robot, tick, slot) (etnav.engine.rng), only for the slots of the
         # network's features (draw_map; none on a perfect network).
@@ -264,13 +288,15 @@ def simulate_fleet(
                 u2max, tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f,
                 rs_i, inbox_f, inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i,
                 queue_f, queue_i, qstate, leg_f, leg_i, chan, sent, record, rec_X, rec_flag,
-                stg, sch,
+                stg, sch, avd,
             )
             k = k_end
             if progress is not None:
                 progress(k * h, int(active))
     wall = time.perf_counter() - t_wall
-    nt = int(np.max(rs_i[:, S.RNTICKS])) + 1 if n else 0
+    # ticks recorded: up to the last a robot moved or its supervisor still sent to it
+    # (a completed robot whose final report was lost keeps receiving keepalives)
+    nt = int(max(np.max(rs_i[:, S.RNTICKS]), np.max(rs_i[:, S.RLASTK]))) + 1 if n else 0
     res = collect_result(trigger, h, X, bad, missions, rs_f, rs_i, sp_f, sp_i, leg_f, leg_i,
                          wp, nwp, lengths, u1max, tmax, chan[: max(int(qstate[S.Q_TICKS]), 1)],
                          network, wall, record, rec_X, rec_flag, nt)
@@ -294,7 +320,9 @@ def simulate_fleet(
                 ("law_gamma", "trigger_alpha", "trigger_gamma") if tune_trig else ()):
             if col in inputs:  # per leg: FleetResult.leg_gains
                 inputs[col] = np.full(n, np.nan)
-    return dataclasses.replace(res, inputs=inputs, u_applied_max=u_app, leg_gains=leg_gains)
+    avo = None if avd is None else collect_avoidance(avd, avoidance, res.completed)  # type: ignore[arg-type]
+    return dataclasses.replace(res, inputs=inputs, u_applied_max=u_app, leg_gains=leg_gains,
+                               avoidance=avo)
 
 
 def _check_schedule(gains: Any, controller: Any, schedule_trigger: Any) -> None:

@@ -7,7 +7,9 @@ A frame shows the axes in metres, the simulated time, every robot as a dot with 
 arrow along its heading, its last :data:`TRAIL_S` seconds as a trail, the waypoints, and
 an orange ring around a robot in the frame after each message sent to it (a flash: the
 ring marks the messages of the last frame interval, at most :data:`FLASH_S` seconds),
-with the running count of messages. Frame ``i`` shows the simulated time
+with the running count of messages. A fleet with a world also shows its map under the
+robots (occupied cells dark, unknown grey) and each robot as a disc of its footprint
+radius. Frame ``i`` shows the simulated time
 ``i speed / fps``: the video plays ``speed`` times faster than real time and has
 ``floor(duration fps / speed) + 1`` frames (:func:`frame_times`). Between recorded
 ticks, positions are interpolated linearly and headings along the shorter turn
@@ -27,7 +29,8 @@ import matplotlib
 matplotlib.use("Agg")
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import LineCollection
+from matplotlib.collections import EllipseCollection, LineCollection
+from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
@@ -71,6 +74,10 @@ class Motion:
     state : (N, K) int8 array or None
         Per robot and sample: 0 moving, 1 held stopped by the watchdog, 2 mission done
         (drawn blue, red, green); ``None``: all moving.
+    grid : OccupancyGrid or None
+        The map drawn under the robots (:class:`etnav.world.OccupancyGrid`).
+    footprint : (N,) array or None
+        Each robot's footprint radius, m, drawn as a disc around it.
     """
 
     t: np.ndarray
@@ -80,6 +87,8 @@ class Motion:
     title: str = ""
     radius: float = 0.0
     state: np.ndarray | None = None
+    grid: Any = None
+    footprint: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -97,8 +106,9 @@ def motion_of_run(traj: Any, *, goal: tuple[float, float] = (0.0, 0.0), eps: flo
                   sends=(np.asarray(traj.event_times, float),), title=title, radius=eps)
 
 
-def motion_of_fleet(result: Any, *, title: str = "") -> Motion:
-    """A :class:`Motion` of a fleet run recorded with ``record=True``."""
+def motion_of_fleet(result: Any, *, title: str = "", world: Any = None) -> Motion:
+    """A :class:`Motion` of a fleet run recorded with ``record=True``; with the
+    scenario's ``world`` (:class:`etnav.fleet.world.World`), its map and footprints."""
     from ..fleet.result import TickFlag
 
     if result.positions is None or result.flags is None:
@@ -110,7 +120,9 @@ def motion_of_fleet(result: Any, *, title: str = "") -> Motion:
     state = np.where((result.flags & TickFlag.RETIRED).astype(bool), 2,
                      np.where((result.flags & TickFlag.WATCHDOG).astype(bool), 1, 0))
     return Motion(t=t, poses=result.positions, waypoints=wps,
-                  sends=tuple(t[s] for s in sent), title=title, state=state.astype(np.int8))
+                  sends=tuple(t[s] for s in sent), title=title, state=state.astype(np.int8),
+                  grid=None if world is None else world.grid,
+                  footprint=None if world is None else np.asarray(world.footprint, float))
 
 
 def frame_times(duration: float, fps: float, speed: float = 1.0) -> np.ndarray:
@@ -138,6 +150,9 @@ def _scene(m: Motion, width_px: int = 0) -> tuple[Figure, Any, dict[str, Any]]:
     artists each frame updates."""
     scale = (width_px or WIDTH_PX) / WIDTH_PX  # laid out at WIDTH_PX, drawn at dpi 100 scale
     pts = [m.poses[:, :, :2].reshape(-1, 2), *m.waypoints]
+    if m.grid is not None:  # the whole map in view
+        g = m.grid
+        pts.append(np.array([g.to_world([0.0, 0.0]), g.to_world(g.shape)]))
     allp = np.concatenate([p for p in pts if len(p)])
     lo, hi = np.nanmin(allp, axis=0), np.nanmax(allp, axis=0)
     pad = 0.08 * max(float(np.max(hi - lo)), 1.0)
@@ -160,6 +175,14 @@ def _scene(m: Motion, width_px: int = 0) -> tuple[Figure, Any, dict[str, Any]]:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.grid(alpha=0.3)
+    if m.grid is not None:
+        g = m.grid
+        (x0, y0), (x1, y1) = g.to_world([0.0, 0.0]), g.to_world(g.shape)
+        img = np.where(g.state == 100, 2, np.where(g.state < 0, 1, 0))
+        ax.imshow(img, origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest",
+                  cmap=ListedColormap(["white", "0.8", "0.15"]), vmin=0, vmax=2, zorder=0)
+        ax.set_xlim(c[0] - half[0], c[0] + half[0])  # imshow resets the limits
+        ax.set_ylim(c[1] - half[1], c[1] + half[1])
     for w in m.waypoints:
         ax.plot(w[:, 0], w[:, 1], "o", ms=6, mfc="none", color="0.45")
     if m.radius > 0:
@@ -188,6 +211,15 @@ def _scene(m: Motion, width_px: int = 0) -> tuple[Figure, Any, dict[str, Any]]:
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9, borderaxespad=0)
     title = ax.set_title("", fontsize=11)
     art = {"trails": trails, "ring": ring, "dots": dots, "quiv": quiv, "title": title}
+    if m.footprint is not None:
+        d = 2.0 * np.broadcast_to(m.footprint, (n,))
+        discs = EllipseCollection(d, d, np.zeros(n), units="xy", offsets=m.poses[:, 0, :2],
+                                  offset_transform=ax.transData, facecolors="tab:blue",
+                                  alpha=0.25, zorder=4)
+        ax.add_collection(discs)
+        art["discs"] = discs
+        ax.scatter([], [], s=120, color="tab:blue", alpha=0.25, label="footprint")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9, borderaxespad=0)
     for a in art.values():  # drawn on a saved background each frame (blitting)
         a.set_animated(True)
     return fig, ax, art
@@ -196,6 +228,8 @@ def _scene(m: Motion, width_px: int = 0) -> tuple[Figure, Any, dict[str, Any]]:
 def _draw(m: Motion, art: dict[str, Any], tau: float, flash_s: float) -> None:
     p = _at(m, tau)
     art["dots"].set_offsets(p[:, :2])
+    if "discs" in art:
+        art["discs"].set_offsets(p[:, :2])
     art["quiv"].set_offsets(p[:, :2])
     art["quiv"].set_UVC(np.cos(p[:, 2]), np.sin(p[:, 2]))
     if m.state is not None:  # the state of the last sample at or before tau

@@ -182,14 +182,15 @@ def plot_robustness(df: Any) -> Figure:
 
 def animate(result: FleetResult, path: str | Path, *, fps: float = 10.0,
             max_frames: int = 150, mp4: bool = True, speed: float | None = None,
-            width_px: int = 640) -> list[Path]:
+            width_px: int = 640, world: Any = None) -> list[Path]:
     """Write the fleet's motion as a GIF at ``path`` and, with ``mp4``, an MP4 beside it
     (imageio-ffmpeg's bundled ffmpeg), from the same frames. Returns the files written.
 
     The frames are those of :mod:`etnav.plots.animate`: axes in metres, the simulated
     time and the messages sent in the title, each robot as a dot with an arrow along its
     heading (blue moving, red held by the watchdog, green done) and its last few seconds
-    as a trail. The animation plays ``speed`` times faster than real time; by default
+    as a trail; with the scenario's ``world``, the map under them and each robot's
+    footprint as a disc. The animation plays ``speed`` times faster than real time; by default
     (``None``) as fast as fits ``max_frames`` frames, and never slower than real time.
     Each file is written under a temporary name in the same folder and renamed into
     place, so an interrupted run leaves no truncated animation behind.
@@ -198,7 +199,8 @@ def animate(result: FleetResult, path: str | Path, *, fps: float = 10.0,
 
     _need_positions(result)
     path = Path(path)
-    motion = motion_of_fleet(result, title=f"{result.trigger}, {len(result)} robots")
+    motion = motion_of_fleet(result, title=f"{result.trigger}, {len(result)} robots",
+                             world=world)
     if speed is None:
         speed = max(1.0, motion.duration * float(fps) / max(1, int(max_frames) - 1))
     return write_video(motion, gif=path, mp4=path.with_suffix(".mp4") if mp4 else None,

@@ -32,6 +32,9 @@ FLEET_AXIS_LABELS = {
     "delay": "network delay, each way (s)",
     **{k: v for k, v in AXIS_LABELS.items() if k != "delay"},
     "tau": "input delay tau (s)",
+    "avoidance": "onboard collision avoidance",
+    "margin": "avoidance margin (m)",
+    "sense_radius": "sensing radius (m)",
 }
 #: y-axis label of each metric of the fleet study, with its unit.
 FLEET_METRIC_LABELS = {
@@ -42,6 +45,10 @@ FLEET_METRIC_LABELS = {
     "updates": "trigger updates (commands)",
     "messages_per_robot_s": "messages per robot per second (1/s)",
     "watchdog_stops": "watchdog stops",
+    "collisions": "colliding pairs (at the ticks)",
+    "min_gap_m": "smallest gap between footprints (m)",
+    "deadlocks": "deadlocks",
+    "filter_active_share": "filter active (share of robot time)",
 }
 #: Label of the second component of a pair axis (drawn against it where only the second
 #: component varies).

@@ -213,6 +213,9 @@ def plot_fleet_stage_sweep(df: Any, axis: str, *,
         ax.grid(alpha=0.3)
         ax.set_ylabel(FLEET_METRIC_LABELS[m])
         ax.set_xlabel(FLEET_AXIS_LABELS[axis])
+        if axis == "avoidance":  # on or off
+            ax.set_xticks([0.0, 1.0], ["off", "on"])
+            ax.set_xlim(-0.2, 1.2)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(4, len(methods)), fontsize=8,
                title=f"trigger/observer (band: {100 * confidence:g} % interval over "

@@ -258,12 +258,36 @@ def _compare(f: Folder) -> Fig | None:
     return ("Methods compared", "One point per row of compare.csv; hover for every column.", fig)
 
 
+def _world_map(f: Folder) -> Any:
+    """The map of the fleet run's scenario (its copy in the folder), or None (no world,
+    or a copy that does not load: the page is drawn without it)."""
+    from ..errors import EtnavError
+    from ..fleet.scenario import load_scenario
+
+    copy = f.path / f"{f.name}_scenario.toml"
+    try:
+        world = load_scenario(copy).world if copy.is_file() else None
+    except (EtnavError, OSError):
+        return None
+    return None if world is None else world.grid
+
+
 def _fleet_paths(f: Folder) -> Fig | None:
     ticks = f.data.get("ticks")
     legs = f.data.get(f"{f.summary.get('trigger', 'event')}_legs")
     if ticks is None:
         return None
     fig = go.Figure()
+    grid = _world_map(f)
+    if grid is not None:  # occupied cells, at most ~250 across (the page stays light)
+        k = max(1, int(np.ceil(max(grid.shape) / 250)))
+        occ = (grid.state == 100)[: grid.shape[0] // k * k, : grid.shape[1] // k * k]
+        occ = occ.reshape(occ.shape[0] // k, k, occ.shape[1] // k, k).any(axis=(1, 3))
+        (x0, y0) = grid.to_world([0.0, 0.0])
+        d = grid.resolution * k
+        fig.add_trace(go.Heatmap(z=occ.astype(np.int8), x0=x0 + d / 2, dx=d, y0=y0 + d / 2,
+                                 dy=d, colorscale=[[0, "rgba(0,0,0,0)"], [1, "#444"]],
+                                 showscale=False, hoverinfo="skip", name="map"))
     for r, g in ticks.groupby("robot", sort=True):
         step = max(1, len(g) // 400)  # at most ~400 points a path: the page stays light
         g = g.iloc[::step]
@@ -284,11 +308,14 @@ def _fleet_paths(f: Folder) -> Fig | None:
                              hovertemplate="start of robot %{customdata[0]}<extra></extra>"))
     xy = [ticks[["x", "y"]].to_numpy()] + ([] if legs is None else [legs[["wx", "wy"]]
                                                                       .to_numpy()])
+    if grid is not None:
+        xy.append(np.array([grid.to_world([0.0, 0.0]), grid.to_world(grid.shape)]))
     pts = np.concatenate(xy)
     plot_h = _plan_axes(fig, *plan_bounds(pts[:, 0], pts[:, 1]))
     _layout(fig, f"{f.name}: paths ({f.summary.get('trigger', '')} trigger)", plot_h + 140)
-    return ("Paths", "Every robot's path with its waypoints; hover a path for the robot and "
-            "the time.", fig)
+    return ("Paths", "Every robot's path with its waypoints" + (
+        " on the scenario's map (occupied cells dark)" if grid is not None else "") +
+        "; hover a path for the robot and the time.", fig)
 
 
 def _fleet_animation(f: Folder) -> Fig | None:

@@ -198,7 +198,9 @@ def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t
     beside ``path`` and moved.
     ``metadata`` goes into the bag's ``custom_data``. With a ``world``
     (:class:`etnav.fleet.world.World`) the bag also has ``/map``
-    (``nav_msgs/msg/OccupancyGrid``, once at the start), and ``plans`` (per track, the
+    (``nav_msgs/msg/OccupancyGrid``, once at the start) and, where it has
+    ``[[obstacles]]``, ``/obstacles`` (``visualization_msgs/msg/MarkerArray``: each
+    obstacle's outline, a line strip named after it), and ``plans`` (per track, the
     start and the waypoints, (K, 2)) go to ``/<robot>/plan`` (``nav_msgs/msg/Path``)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -239,6 +241,11 @@ def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t
         g = world.grid
         entries.append((M.nanoseconds(t0), -2, 0, conn("/map", M.OCCUPANCY_GRID),
                         M.serialize(M.occupancy_grid(t0, g.state, g.resolution, g.origin))))
+        rings = [(o.name, np.asarray(part.exterior.coords)) for o in world.obstacles
+                 for part in getattr(o.geometry, "geoms", [o.geometry])]
+        if rings:
+            entries.append((M.nanoseconds(t0), -3, 0, conn("/obstacles", M.MARKER_ARRAY),
+                            M.serialize(M.marker_array(t0, rings))))
     c_diag = conn("/diagnostics", M.DIAGNOSTIC_ARRAY)
     for d, td in enumerate(diag_t):
         sts = []

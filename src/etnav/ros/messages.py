@@ -18,6 +18,7 @@ from typing import Any
 __all__ = [
     "DIAGNOSTIC_ARRAY",
     "MAP_FRAME",
+    "MARKER_ARRAY",
     "MISSION",
     "OCCUPANCY_GRID",
     "ODOMETRY",
@@ -26,6 +27,7 @@ __all__ = [
     "TWIST",
     "WORLD_FRAME",
     "diagnostic_array",
+    "marker_array",
     "mission_status",
     "mission_values",
     "nanoseconds",
@@ -52,6 +54,7 @@ POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
 PATH = "nav_msgs/msg/Path"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 MAP_FRAME = "map"
 #: A robot's mission state on the live link (``/<robot>/mission`` from the supervisor,
 #: echoed back on ``/<robot>/mission_state``): key/value pairs, see :func:`mission_status`.
@@ -289,3 +292,34 @@ def path(t: float, points: Sequence[Sequence[float]], frame: str = WORLD_FRAME) 
     return T[PATH](header=_header(t, frame), poses=[
         T[POSE_STAMPED](header=_header(t, frame), pose=_pose(float(x), float(y), 0.0))
         for x, y in points])
+
+
+def marker_array(t: float, outlines: Sequence[tuple[str, Any]], frame: str = WORLD_FRAME,
+                 width: float = 0.05) -> Any:
+    """``visualization_msgs/msg/MarkerArray`` of closed outlines: per ``(name, ring)``
+    (a ring an (K, 2) array ``[x, y]``, m) one ``LINE_STRIP`` marker of namespace
+    ``name`` (id its index), ``width`` m wide, in red, on the ground plane (z = 0)."""
+    import numpy as np
+
+    T = typestore().types
+    M = T["visualization_msgs/msg/Marker"]
+    out = []
+    for k, (name, ring) in enumerate(outlines):
+        pts = np.asarray(ring, dtype=np.float64)
+        out.append(M(
+            header=_header(t, frame), ns=str(name), id=k, type=M.LINE_STRIP, action=M.ADD,
+            pose=_pose(0.0, 0.0, 0.0),
+            scale=T["geometry_msgs/msg/Vector3"](x=float(width), y=0.0, z=0.0),
+            color=T["std_msgs/msg/ColorRGBA"](r=0.85, g=0.1, b=0.1, a=1.0),
+            lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+            frame_locked=False,
+            points=[T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0)
+                    for x, y in pts[:, :2]],
+            colors=[], texture_resource="",
+            texture=T["sensor_msgs/msg/CompressedImage"](header=_header(t, frame), format="",
+                                                        data=np.zeros(0, np.uint8)),
+            uv_coordinates=[], text="", mesh_resource="",
+            mesh_file=T["visualization_msgs/msg/MeshFile"](filename="",
+                                                           data=np.zeros(0, np.uint8)),
+            mesh_use_embedded_materials=False))
+    return T[MARKER_ARRAY](markers=out)

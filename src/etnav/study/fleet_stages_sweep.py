@@ -21,7 +21,12 @@ axes
     ``delay``), ``disturbance`` ((m/s, rad/s) pairs) and ``slip`` (pairs). An axis left
     ``None`` takes the scenario's value (its ``[sensor]``, ``[actuator]`` tables; both
     link axes ``None``: its network unchanged, the rows' ``loss`` and ``delay`` are then
-    ``None``). The grid is the product of the axes (:data:`AXES` order, last fastest).
+    ``None``). With a world, the avoidance axes :data:`AVOID_AXES`: ``avoidance`` (the
+    onboard filter on or off), its ``margin`` (m) and ``sense_radius`` (m); the rest of
+    the filter is the scenario's ``[avoidance]`` (else the defaults). They enter the grid
+    (after the stage axes) only where one of them is given, and such a study records its
+    runs for the contacts (:data:`AVOID_METRICS`). The grid is the product of the axes
+    (:data:`AXES` order, then :data:`AVOID_AXES`, last fastest).
 cell
     One method and one value of every axis: ``reps`` runs of the whole scenario,
     repetition ``r`` with the seed ``seed + r`` (``seed``: the scenario's by default).
@@ -75,11 +80,12 @@ from ..fleet.network import Network
 from ..fleet.scenario import Scenario
 from ..stages import MAX_SEED, OBSERVERS, Actuator, Observer, Sensor, check_seed
 from ..triggers.base import SampledTrigger
+from ..world.avoidance import SafetyFilter
 from .robustness import _canon, _network, _params, append_row, open_rows
 from .stages_sweep import _axis, _num, t_interval
 
-__all__ = ["AXES", "METRICS", "ROW_FORMAT", "STAGE_AXES", "FleetSweepSettings", "cell_key",
-           "fleet_stage_sweep", "run_cell"]
+__all__ = ["AVOID_AXES", "AVOID_METRICS", "AXES", "METRICS", "ROW_FORMAT", "STAGE_AXES",
+           "FleetSweepSettings", "cell_key", "fleet_stage_sweep", "run_cell"]
 
 #: Version of the row layout; part of every key.
 ROW_FORMAT = 1
@@ -91,6 +97,11 @@ AXES = ("loss", "delay", *STAGE_AXES)
 #: The numbers of a cell; each has a mean, ``_lo``, ``_hi``, ``_n`` and ``_values`` column.
 METRICS = ("completed_fraction", "time_s", "mean_mission_s", "messages", "updates",
            "messages_per_robot_s", "watchdog_stops")
+#: The avoidance axes, after :data:`AXES` in the grid, only where one is given.
+AVOID_AXES = ("avoidance", "margin", "sense_radius")
+#: The further numbers of a study with an avoidance axis (recorded runs): colliding pairs
+#: and the smallest footprint gap at the ticks, deadlocks, the filter's active share.
+AVOID_METRICS = ("collisions", "min_gap_m", "deadlocks", "filter_active_share")
 _PAIRS = ("disturbance", "slip")
 #: Scenario fields that do not enter a key: labels, and what the cell sets itself.
 _UNKEYED = ("name", "description", "source", "seed", "trigger", "network", "sensor",
@@ -151,6 +162,12 @@ class FleetSweepSettings:
     disturbance, slip : sequence of float or (u1, u2) pairs, optional
         Disturbance bounds (m/s, rad/s, >= 0) and slip factors (> 0). Default: the
         scenario's.
+    avoidance : sequence of bool, optional
+        The onboard safety filter off (False) or on (True); default on where ``margin``
+        or ``sense_radius`` is given.
+    margin, sense_radius : sequence of float, optional
+        Values of the filter's ``margin`` (m, >= 0) and ``sense_radius`` (m, > 0).
+        Default: the scenario's filter's (else :class:`~etnav.world.SafetyFilter`'s).
     reps : int, default 5
         Repetitions per cell (>= 1; >= 2 for an interval): runs with seeds
         ``seed, seed + 1, ...``.
@@ -171,6 +188,9 @@ class FleetSweepSettings:
     tau: tuple[float, ...] | None = None
     disturbance: tuple[tuple[float, float], ...] | None = None
     slip: tuple[tuple[float, float], ...] | None = None
+    avoidance: tuple[bool, ...] | None = None
+    margin: tuple[float, ...] | None = None
+    sense_radius: tuple[float, ...] | None = None
     reps: int = 5
     seed: int | None = None
     confidence: float = 0.95
@@ -204,6 +224,8 @@ class FleetSweepSettings:
                                                low_open=False, where=_W)))
         for a in STAGE_AXES:
             s(self, a, _stage_axis(a, getattr(self, a)))
+        for a in AVOID_AXES:
+            s(self, a, _avoid_axis(a, getattr(self, a)))
         r = self.reps
         if isinstance(r, bool) or not isinstance(r, int | np.integer) or r < 1:
             raise ValidationError("reps", r, "an integer >= 1", where=_W)
@@ -232,7 +254,13 @@ class FleetSweepSettings:
     @property
     def swept(self) -> tuple[str, ...]:
         """The axes given with more than one value (the figures' x-axes)."""
-        return tuple(a for a in AXES if len(getattr(self, _field(a)) or ()) > 1)
+        return tuple(a for a in (*AXES, *AVOID_AXES)
+                     if len(getattr(self, _field(a)) or ()) > 1)
+
+    @property
+    def avoiding(self) -> bool:
+        """Whether an avoidance axis is given (:data:`AVOID_AXES`)."""
+        return any(getattr(self, a) is not None for a in AVOID_AXES)
 
     # --- what a scenario makes of them ------------------------------------------------
 
@@ -271,7 +299,13 @@ class FleetSweepSettings:
             (self.losses or (0.0,)) if links else (None,),
             (self.delays or (0.0,)) if links else (None,)]
         vals += [getattr(self, a) or (own[a],) for a in STAGE_AXES]
-        return [dict(zip(AXES, c, strict=True)) for c in itertools.product(*vals)]
+        names: tuple[str, ...] = AXES
+        if self.avoiding:
+            base = scenario.avoidance or SafetyFilter()
+            vals += [self.avoidance or (True,), self.margin or (base.margin,),
+                     self.sense_radius or (base.sense_radius,)]
+            names = (*AXES, *AVOID_AXES)
+        return [dict(zip(names, c, strict=True)) for c in itertools.product(*vals)]
 
     def cells(self, scenario: Scenario) -> list[tuple[str, SampledTrigger, Observer,
                                                       dict[str, Any]]]:
@@ -282,6 +316,40 @@ class FleetSweepSettings:
 
 def _field(axis: str) -> str:
     return {"loss": "losses", "delay": "delays"}.get(axis, axis)
+
+
+def _avoid_axis(name: str, values: Any) -> tuple[Any, ...] | None:
+    if values is None:
+        return None
+    if isinstance(values, str | bytes | bool) or not isinstance(values, Sequence) \
+            or len(values) == 0:
+        raise ValidationError(name, values, "a non-empty list", where=_W)
+    out: list[Any] = []
+    for j, v in enumerate(values):
+        if name == "avoidance":
+            if not isinstance(v, bool | np.bool_):
+                raise ValidationError(f"{name}[{j}]", v, "true or false", where=_W)
+            v = bool(v)
+        else:  # the filter's own check: finite, in range
+            try:
+                v = getattr(SafetyFilter(**{name: v}), name)
+            except ValidationError as exc:
+                raise ValidationError(f"{name}[{j}]", v, exc.allowed, where=_W) from None
+        if v in out:
+            raise ValidationError(f"{name}[{j}]", v, "distinct values (it is repeated)",
+                                  where=_W)
+        out.append(v)
+    return tuple(out)
+
+
+def _filter(scenario: Scenario, axes: Mapping[str, Any]) -> SafetyFilter | None:
+    """The cell's safety filter (the scenario's without an avoidance axis)."""
+    if "avoidance" not in axes:
+        return scenario.avoidance
+    if not axes["avoidance"]:
+        return None
+    return dataclasses.replace(scenario.avoidance or SafetyFilter(), margin=axes["margin"],
+                               sense_radius=axes["sense_radius"])
 
 
 def _cell_setup(scenario: Scenario, settings: FleetSweepSettings, axes: Mapping[str, Any]
@@ -310,7 +378,10 @@ def cell_key(scenario: Scenario, settings: FleetSweepSettings, trigger: SampledT
         "loss": _canon(axes["loss"]), "delay": _canon(axes["delay"]),
         "mean_burst": _canon(settings.mean_burst if axes["loss"] is not None else None),
         "seeds": settings.seeds(scenario), "confidence": _canon(settings.confidence),
-        "format": ROW_FORMAT, "etnav": __version__}, sort_keys=True)
+        "format": ROW_FORMAT, "etnav": __version__,
+        # only with an avoidance axis, so that the other studies keep their keys
+        **({"avoidance": _canon(_filter(scenario, axes))} if "avoidance" in axes else {})},
+        sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
@@ -320,8 +391,15 @@ def rep_values(summary: Mapping[str, Any]) -> dict[str, float]:
     def num(v: Any) -> float:
         return float("nan") if v is None else float(v)
 
-    return {"completed_fraction": summary["completed"] / summary["robots"],
-            **{m: num(summary[m]) for m in METRICS if m != "completed_fraction"}}
+    out = {"completed_fraction": summary["completed"] / summary["robots"],
+           **{m: num(summary[m]) for m in METRICS if m != "completed_fraction"}}
+    if "contacts" in summary:  # a recorded run (a study with an avoidance axis)
+        av = summary.get("avoidance") or {}
+        out.update(collisions=float(summary["contacts"]["collisions"]),
+                   min_gap_m=num(summary["contacts"]["min_gap_m"]),
+                   deadlocks=float(av.get("deadlocks", 0)),
+                   filter_active_share=num(av.get("active_share", 0.0)))
+    return out
 
 
 def run_cell(scenario: Scenario, settings: FleetSweepSettings, label: str,
@@ -331,11 +409,14 @@ def run_cell(scenario: Scenario, settings: FleetSweepSettings, label: str,
     counts summed over the repetitions and, per metric, the mean, interval bounds,
     number of repetitions with a value and the values (NaN as ``None``)."""
     net, sensor, actuator = _cell_setup(scenario, settings, axes)
-    per: dict[str, list[float]] = {m: [] for m in METRICS}
+    filt = _filter(scenario, axes)
+    metrics = (*METRICS, *AVOID_METRICS) if "avoidance" in axes else METRICS
+    per: dict[str, list[float]] = {m: [] for m in metrics}
     counts = {"completed": 0, "time_limit": 0, "lost_commands": 0, "lost_reports": 0}
     for seed in settings.seeds(scenario):
         s = scenario.run(trigger=trigger, network=net, seed=seed, sensor=sensor,
-                         actuator=actuator, observer=observer).summary()
+                         actuator=actuator, observer=observer, record="avoidance" in axes,
+                         avoidance=False if filt is None else filt).summary()
         for m, v in rep_values(s).items():
             per[m].append(v)
         for k in counts:
@@ -407,7 +488,7 @@ def fleet_stage_sweep(scenario: Scenario, settings: FleetSweepSettings | None = 
         if progress is not None:
             progress(j + 1, len(cells))
     df = pd.DataFrame(rows)
-    for m in METRICS:
+    for m in (*METRICS, *(AVOID_METRICS if settings.avoiding else ())):
         for c in (m, f"{m}_lo", f"{m}_hi"):
             df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)  # None: NaN
     return df

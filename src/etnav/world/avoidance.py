@@ -13,9 +13,11 @@ in the norm ``du1^2 + turn_weight du2^2``, that keeps
 
 through the barrier rows of :func:`etnav.engine.cbf.unicycle_rows` on a point
 ``lookahead`` ahead of the axle (the distances grow by ``2 lookahead`` for robots and by
-``lookahead`` for obstacles, so the axle keeps them). This module is not yet part of the
-fleet engine, and it does not resolve deadlocks: in a symmetric swap the robots stop
-short of each other and stay there (``docs/world.md``, "Collision avoidance").
+``lookahead`` for obstacles, so the axle keeps them). This module is the reference
+(plain NumPy loops over the robots, for tests and studies of one sample); the fleet
+engine runs the same filter compiled, per robot and sample, with the right-hand rule and
+the deadlock handling of :mod:`etnav.engine.fleet_avoid`, which this reference does not
+have (``docs/world.md``, "Collision avoidance").
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from numpy.typing import NDArray
 
 from .._validate import check_real
 from ..engine.cbf import qp2, unicycle_rows
+from ..errors import ValidationError
 from .grid import OccupancyGrid
 
 F = NDArray[np.float64]
@@ -49,6 +52,28 @@ class SafetyFilter:
     turn_weight : float, default 0.05
         Weight of a change of ``u2`` against one of ``u1`` in the filter's cost (> 0):
         small values let the filter turn before it brakes.
+    neighbours : int, default 6
+        Most robots a robot's filter takes into account (the nearest sensed), 1 to 16.
+    deadlock_window : float, default 4.0
+        A robot whose distance to its waypoint has not shrunk by ``progress`` for this
+        long (s, > 0) while its filter acted is in a deadlock (fleet engine).
+    progress : float, default 0.1
+        Progress that ends a deadlock window, m (> 0).
+    detour_time : float, default 2.0
+        How long a robot in a deadlock yields or takes the detour, s (> 0).
+    detour_angle : float, default 1.0
+        The detour heads for a point 1 m ahead on the robot's planned segment (where the
+        leg began to its waypoint), turned right by this angle, left on every second
+        deadlock; rad, in (0, pi/2]. Also the largest turn of the right-hand rule.
+    right_hand_range : float, default 0.5
+        The right-hand rule (fleet engine): a robot with another robot ahead within this
+        gap (m, >= 0; 0: off) turns its reference right, by up to ``detour_angle`` as
+        the gap closes, so that robots meeting head on pass right of each other before
+        they stall.
+    yield_range : float, default 0.5
+        In a deadlock (fleet engine), a robot yields to the moving robots of lower index
+        within this gap (m, >= 0; 0: never): it backs away from them for
+        ``detour_time``. The robot of the lowest index around takes the detour instead.
     """
 
     margin: float = 0.05
@@ -56,24 +81,44 @@ class SafetyFilter:
     gamma: float = 2.0
     lookahead: float = 0.05
     turn_weight: float = 0.05
+    neighbours: int = 6
+    deadlock_window: float = 4.0
+    progress: float = 0.1
+    detour_time: float = 2.0
+    detour_angle: float = 1.0
+    right_hand_range: float = 0.5
+    yield_range: float = 0.5
 
     def __post_init__(self) -> None:
         w = "SafetyFilter"
         check_real("margin", self.margin, low=0.0, low_open=False, where=w)
-        for f in ("sense_radius", "gamma", "lookahead", "turn_weight"):
+        for f in ("right_hand_range", "yield_range"):
+            check_real(f, getattr(self, f), low=0.0, low_open=False, where=w)
+        for f in ("sense_radius", "gamma", "lookahead", "turn_weight", "deadlock_window",
+                  "progress", "detour_time"):
             check_real(f, getattr(self, f), low=0.0, where=w)
+        check_real("detour_angle", self.detour_angle, low=0.0, high=math.pi / 2, where=w)
+        nb_ = self.neighbours
+        if isinstance(nb_, bool) or not isinstance(nb_, int) or not 1 <= nb_ <= 16:
+            raise ValidationError("neighbours", nb_, "an integer in [1, 16]", where=w)
 
 
-def _nearest_blocked(grid: OccupancyGrid) -> tuple[F, F]:
-    """Per cell, the world point of the nearest blocked cell's centre and its distance."""
+def nearest_blocked(grid: OccupancyGrid, border: bool = False) -> tuple[F, F]:
+    """Per cell, the world point of the nearest blocked cell's centre and its distance
+    (m; inf: none). ``border``: the cells just outside the map count as blocked (a robot
+    stays on its map)."""
     from scipy.ndimage import distance_transform_edt
 
     blocked = grid.blocked()
+    if border:
+        blocked = np.pad(blocked, 1, constant_values=True)
     if not blocked.any():
         return np.full((*grid.shape, 2), np.nan), np.full(grid.shape, np.inf)
     d, idx = distance_transform_edt(~blocked, return_indices=True)
-    pts = grid.to_world(np.stack([idx[0], idx[1]], axis=-1) + 0.5)
-    return pts, d * grid.resolution
+    rc = np.stack([idx[0], idx[1]], axis=-1) + 0.5
+    if border:
+        d, rc = d[1:-1, 1:-1], rc[1:-1, 1:-1] - 1.0
+    return grid.to_world(rc), d * grid.resolution
 
 
 def filter_commands(poses: Any, u_ref: Any, radius: Any, u1max: float, u2max: float,
@@ -93,7 +138,7 @@ def filter_commands(poses: Any, u_ref: Any, radius: Any, u1max: float, u2max: fl
     pts = X[:, :2] + l * np.c_[np.cos(X[:, 2]), np.sin(X[:, 2])]
     tree = cKDTree(pts)
     near = tree.query_ball_point(pts, p.sense_radius)
-    obs_pts, obs_d = (None, None) if grid is None else _nearest_blocked(grid)
+    obs_pts, obs_d = (None, None) if grid is None else nearest_blocked(grid)
     out = np.empty((n, 2))
     active = np.zeros(n, dtype=np.bool_)
     ok = np.ones(n, dtype=np.bool_)

@@ -4,10 +4,18 @@ ticks: the answer to "do they collide?".
 A robot's footprint is a disc of its radius. Two robots *collide* at a tick when their
 discs overlap (``gap = |p_i - p_j| - r_i - r_j < 0``); a robot touches an obstacle when
 its disc reaches a blocked cell (clearance below its radius, from the grid's distance
-field: :meth:`etnav.world.OccupancyGrid.clearance_at`, a lower bound). Between ticks
-robots move up to ``u1max h`` (0.1 m at 0.5 m/s and 5 Hz), so the figures are those at
-the ticks, not the continuous minima. Robots that have finished stay where they stopped
-and count.
+field: :meth:`etnav.world.OccupancyGrid.clearance_at`, a lower bound). Robots that have
+finished stay where they stopped and count.
+
+Between ticks. The figures above are those at the ticks. Given ``step``, the most a
+robot moves from one tick to the next (``u1max h``: 0.1 m at 0.5 m/s and 5 Hz), the
+distance ``|d|`` of two robots changes by at most ``s_i + s_j`` over the interval, so
+over it ``|d(t)| >= max(|d_k| - (s_i + s_j) tau, |d_k+1| - (s_i + s_j) (1 - tau))``,
+``tau`` in [0, 1], whose least value gives the certified lower bound on the continuous
+gap ``(g_k + g_k+1 - s_i - s_j) / 2``. A pair at least ``r_i + r_j + s_i + s_j`` apart
+at both ticks cannot touch in between; a pair whose bound is negative but whose discs
+never overlap at a tick *may* have touched between ticks (``unverified``): no contact is
+missed, it is either counted at a tick or listed there.
 """
 
 from __future__ import annotations
@@ -38,6 +46,15 @@ class Contacts:
     pairs: NDArray[np.int64]
     first_tick: I64
     footprint: F
+    #: Per robot, the certified lower bound on its continuous gap between ticks (m; NaN
+    #: where no robot came within ``r_i + r_j + s_i + s_j``: it cannot have touched one;
+    #: all NaN without ``step``).
+    min_gap_between: F | None = None
+    #: Pairs ``(i, j)`` whose bound is negative that never overlap at a tick.
+    unverified: NDArray[np.int64] | None = None
+    #: Per robot, the certified lower bound on its obstacle clearance between ticks
+    #: (m, ``(c_k + c_k+1 - s_i) / 2`` as for the gaps; None without a map or ``step``).
+    min_clearance_between: F | None = None
 
     @property
     def obstacle_contacts(self) -> int:
@@ -45,9 +62,12 @@ class Contacts:
         return int(np.sum(self.min_clearance < 0.0))
 
 
-def contacts(positions: Any, footprint: Any, grid: OccupancyGrid | None = None) -> Contacts:
+def contacts(positions: Any, footprint: Any, grid: OccupancyGrid | None = None,
+             step: Any = None) -> Contacts:
     """Separations of ``positions`` (N, ticks, >= 2) (m, world frame; NaN rows skipped)
-    for discs of ``footprint`` (scalar or (N,), m), and clearances on ``grid``."""
+    for discs of ``footprint`` (scalar or (N,), m), and clearances on ``grid``; with
+    ``step`` (scalar or (N,), m: the most a robot moves between two ticks) also the
+    certified bound between ticks (module docstring)."""
     from scipy.spatial import cKDTree
 
     P = np.asarray(positions, dtype=np.float64)[..., :2]
@@ -74,13 +94,64 @@ def contacts(positions: Any, footprint: Any, grid: OccupancyGrid | None = None) 
             for a, b in zip(ia[hit].tolist(), ib[hit].tolist(), strict=True):
                 seen.setdefault((min(a, b), max(a, b)), t)
     pairs = np.array(sorted(seen), dtype=np.int64).reshape(-1, 2)
+    between, unverified = (None, None) if step is None else _between(P, r, step, seen)
     coll = np.bincount(pairs.ravel(), minlength=n).astype(np.int64)
     clear = np.full(n, np.nan)
+    clear_between = None
     if grid is not None and ticks:
         c = grid.clearance_at(P)  # -inf off the map
+        c = np.where(np.isfinite(P).all(axis=-1), c - r[:, None], np.nan)
         with np.errstate(invalid="ignore"):
-            clear = np.nanmin(np.where(np.isfinite(P).all(axis=-1), c, np.nan), axis=1) - r
+            clear = np.nanmin(c, axis=1)
+            if step is not None and ticks > 1:  # a robot's clearance moves by <= s_i
+                s = np.broadcast_to(np.asarray(step, dtype=np.float64), (n,))
+                clear_between = np.nanmin(0.5 * (c[:, :-1] + c[:, 1:] - s[:, None]),
+                                          axis=1)
     return Contacts(min_gap=np.where(np.isfinite(gap), gap, np.nan), collisions=coll,
                     min_clearance=clear, pairs=pairs,
                     first_tick=np.array([seen[(int(a), int(b))] for a, b in pairs.tolist()],
-                                        dtype=np.int64), footprint=r)
+                                        dtype=np.int64), footprint=r,
+                    min_gap_between=between, unverified=unverified,
+                    min_clearance_between=clear_between)
+
+
+def _between(P: F, r: F, step: Any, seen: dict[tuple[int, int], int]) -> tuple[F, Any]:
+    """The per-robot bound between ticks and the unverified pairs (module docstring)."""
+    from scipy.spatial import cKDTree
+
+    n, ticks = P.shape[:2]
+    s = np.broadcast_to(np.asarray(step, dtype=np.float64), (n,)).copy()
+    if not np.all(np.isfinite(s) & (s >= 0.0)):
+        from ..errors import ValidationError
+
+        raise ValidationError("step", step, "a finite number >= 0 (m), or one per robot",
+                              where="contacts")
+    low = np.full(n, np.inf)
+    maybe: set[tuple[int, int]] = set()
+    reach = 2.0 * float(r.max() + s.max()) if n else 0.0
+    fin: NDArray[np.bool_] = np.asarray(np.isfinite(P).all(axis=-1))
+    for t in range(ticks - 1):
+        ok = np.flatnonzero(fin[:, t] & fin[:, t + 1])
+        if ok.size < 2:
+            continue
+        a, b = P[ok, t], P[ok, t + 1]
+        pr = np.unique(np.vstack([cKDTree(x).query_pairs(reach, output_type="ndarray")
+                                  for x in (a, b)]), axis=0)
+        if not len(pr):
+            continue
+        i, j = ok[pr[:, 0]], ok[pr[:, 1]]
+        rr, ss = r[i] + r[j], s[i] + s[j]
+        near = (np.hypot(*(a[pr[:, 0]] - a[pr[:, 1]]).T) < rr + ss) | \
+               (np.hypot(*(b[pr[:, 0]] - b[pr[:, 1]]).T) < rr + ss)
+        i, j, rr, ss = i[near], j[near], rr[near], ss[near]
+        g0 = np.hypot(*(P[i, t] - P[j, t]).T) - rr
+        g1 = np.hypot(*(P[i, t + 1] - P[j, t + 1]).T) - rr
+        bound = 0.5 * (g0 + g1 - ss)
+        np.minimum.at(low, i, bound)
+        np.minimum.at(low, j, bound)
+        for a_, b_ in zip(i[bound < 0].tolist(), j[bound < 0].tolist(), strict=True):
+            key = (min(a_, b_), max(a_, b_))
+            if key not in seen:
+                maybe.add(key)
+    return (np.where(np.isfinite(low), low, np.nan),
+            np.array(sorted(maybe), dtype=np.int64).reshape(-1, 2))

@@ -54,7 +54,7 @@ class OccupancyGrid:
     resolution: float
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     source: str = ""
-    _dist: dict[bool, F] = field(default_factory=dict, repr=False, compare=False)
+    _dist: dict[Any, F] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         st = np.asarray(self.state)
@@ -139,7 +139,12 @@ class OccupancyGrid:
         """Per cell, a lower bound on the distance (m) from any point of it to a blocked
         cell: the distance field less a cell diagonal (a point and a blocked cell's edge
         may be that much closer than the two centres)."""
-        return self.distance(unknown_blocks) - self.resolution * math.sqrt(2.0)
+        key = ("clearance", unknown_blocks)
+        if key not in self._dist:
+            c = self.distance(unknown_blocks) - self.resolution * math.sqrt(2.0)
+            c.setflags(write=False)
+            self._dist[key] = c
+        return self._dist[key]
 
     def clearance_at(self, xy: Any, unknown_blocks: bool = True) -> F:
         """:meth:`clearance` at world points ``(..., 2)``; ``-inf`` off the map."""

@@ -86,9 +86,19 @@ def segment_clearance(grid: OccupancyGrid, a: Any, b: Any, unknown_blocks: bool 
     """Lower bound (m) on the distance of the segment ``a -> b`` to any blocked cell,
     checked every half cell; ``-inf`` where it leaves the map."""
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    n = max(2, math.ceil(float(np.hypot(*(b - a))) / (0.5 * grid.resolution)) + 1)
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    return float(grid.clearance_at(a + t * (b - a), unknown_blocks).min())
+    n = max(2, math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / (0.5 * grid.resolution)) + 1)
+    t = np.linspace(0.0, 1.0, n)
+    # grid.clearance_at, written out: the planner's line-of-sight pruning calls this
+    # thousands of times per plan
+    co, so = math.cos(grid.origin[2]), math.sin(grid.origin[2])
+    px = (a[0] + t * (b[0] - a[0])) - grid.origin[0]  # in clearance_at's order
+    py = (a[1] + t * (b[1] - a[1])) - grid.origin[1]
+    r = np.floor((-so * px + co * py) / grid.resolution)
+    c = np.floor((co * px + so * py) / grid.resolution)
+    h, w = grid.shape
+    if r.min() < 0 or c.min() < 0 or r.max() >= h or c.max() >= w:
+        return -math.inf
+    return float(grid.clearance(unknown_blocks)[r.astype(np.intp), c.astype(np.intp)].min())
 
 
 def check_point(grid: OccupancyGrid, field: str, p: tuple[float, float], radius: float,

@@ -1,0 +1,52 @@
+"""Safety and liveness of the onboard collision avoidance over network seeds: the
+numbers of ``docs/world.md``, "Over seeds".
+
+    python scripts/avoid_seeds.py [--seeds 10]      # about 3 min on 2 cores
+
+Each built-in world scenario with avoidance on (the filter's defaults), its own network
+and 10 % bursty loss both ways (``Network.lossy(0.1, 0.05)``), seeds 0 .. N-1 (the
+network's draws): robots that did not complete, colliding pairs and obstacle contacts
+(from the recorded poses at the ticks, ``FleetResult.contacts``), the worst certified
+gap between ticks, and deadlocks. Prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from etnav import Network, load_scenario
+
+NAMES = ("swap16", "swap64", "corridor", "clutter", "warehouse20")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", type=int, default=10)
+    a = ap.parse_args()
+    if a.seeds < 1:
+        raise SystemExit(f"--seeds must be at least 1, got {a.seeds}")
+    print("| scenario | network | robots not completed | colliding pairs | obstacle "
+          "contacts | smallest gap between ticks (m) | deadlocks |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for name in NAMES:
+        sc = load_scenario(name)
+        for label, net in (("its own", None), ("10 % loss", Network.lossy(0.1, 0.05))):
+            inc = col = obs = dead = 0
+            low = np.inf
+            for seed in range(a.seeds):
+                r = sc.run(avoidance=True, network=net, seed=seed, record=True)
+                c = r.contacts
+                inc += int((~r.completed).sum())
+                col += len(c.pairs)
+                obs += c.obstacle_contacts
+                dead += int(r.avoidance.deadlocks.sum())
+                lo = c.min_gap_between[np.isfinite(c.min_gap_between)]
+                low = min(low, float(lo.min()) if lo.size else np.inf)
+            print(f"| {name} | {label} | {inc} of {a.seeds * len(sc.x0)} | {col} | {obs} | "
+                  f"{low:.3f} | {dead} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
