@@ -17,7 +17,11 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from golden_v011 import _scenario  # scripts/ is not a package: the same scenario choice
 
 #: Scenario -> network seeds (first, count): many seeds for the 20-robot scenario, fewer
 #: for the 1,000-robot one (its per-seed means already average 1,000 missions).
@@ -30,17 +34,6 @@ FIELDS = ("robots", "completed", "time_limit", "mean_mission_s", "time_s", "mess
 
 
 
-def _scenario(name: str) -> object:
-    """The scenario ``name`` as 0.1.1 shipped it: since 0.2 ``warehouse20`` has shelves,
-    and its open-floor version is ``warehouse20_open``."""
-    import etnav
-
-    try:
-        from etnav.fleet.scenario import builtin_scenarios
-    except ImportError:  # 0.1.1 itself
-        return etnav.load_scenario(name)
-    return etnav.load_scenario(f"{name}_open" if f"{name}_open" in builtin_scenarios()
-                               else name)
 
 def seed_figures(name: str, first: int, count: int) -> list[dict[str, Any]]:
     """The summary :data:`FIELDS` of scenario ``name`` for seeds ``first .. first+count-1``."""

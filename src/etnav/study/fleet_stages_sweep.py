@@ -321,25 +321,15 @@ def _field(axis: str) -> str:
 def _avoid_axis(name: str, values: Any) -> tuple[Any, ...] | None:
     if values is None:
         return None
-    if isinstance(values, str | bytes | bool) or not isinstance(values, Sequence) \
-            or len(values) == 0:
-        raise ValidationError(name, values, "a non-empty list", where=_W)
-    out: list[Any] = []
-    for j, v in enumerate(values):
-        if name == "avoidance":
-            if not isinstance(v, bool | np.bool_):
-                raise ValidationError(f"{name}[{j}]", v, "true or false", where=_W)
-            v = bool(v)
-        else:  # the filter's own check: finite, in range
-            try:
-                v = getattr(SafetyFilter(**{name: v}), name)
-            except ValidationError as exc:
-                raise ValidationError(f"{name}[{j}]", v, exc.allowed, where=_W) from None
-        if v in out:
-            raise ValidationError(f"{name}[{j}]", v, "distinct values (it is repeated)",
-                                  where=_W)
-        out.append(v)
-    return tuple(out)
+
+    def check(v: Any) -> Any:
+        if name != "avoidance":  # the filter's own check: finite, in range
+            return getattr(SafetyFilter(**{name: v}), name)
+        if not isinstance(v, bool | np.bool_):
+            raise ValidationError(name, v, "true or false")
+        return bool(v)
+
+    return _axis(name, values, check, _W)
 
 
 def _filter(scenario: Scenario, axes: Mapping[str, Any]) -> SafetyFilter | None:

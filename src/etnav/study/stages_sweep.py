@@ -82,10 +82,13 @@ DEFAULT_HEADINGS_DEG = (10.0, 50.0, 90.0, 130.0, 170.0)
 _PAIRS = ("disturbance", "slip")
 
 
-def _axis(name: str, values: Any) -> tuple[Any, ...]:
-    """The axis as a tuple of validated values (pairs for disturbance and slip)."""
-    w = "StageSweepSettings"
-    if isinstance(values, str | bytes) or not isinstance(values, Sequence | np.ndarray):
+def _axis(name: str, values: Any, check: Callable[[Any], Any] | None = None,
+          w: str = "StageSweepSettings") -> tuple[Any, ...]:
+    """The axis as a tuple of validated, distinct values (pairs for disturbance and
+    slip): each checked by ``check`` (it raises :class:`ValidationError`), by default by
+    the :class:`Sensor` or :class:`Actuator` field ``name``; errors are ``w``'s."""
+    if isinstance(values, str | bytes) or not isinstance(values,
+                                                              Sequence | np.ndarray):
         raise ValidationError(name, values, "a non-empty list of values", where=w)
     vals = list(values)
     if not vals:
@@ -93,7 +96,9 @@ def _axis(name: str, values: Any) -> tuple[Any, ...]:
     out: list[Any] = []
     for j, v in enumerate(vals):
         try:
-            if name in ("noise_xy", "noise_theta", "p_drop"):
+            if check is not None:
+                x = check(v)
+            elif name in ("noise_xy", "noise_theta", "p_drop"):
                 x = getattr(Sensor(**{name: v}), name)
             else:
                 x = getattr(Actuator(**{name: v}), name)
