@@ -227,3 +227,44 @@ def test_safety_holds_over_seeds_and_loss_and_stuck_robots_are_counted(name: str
             done += int(r.completed.sum())
             total += len(r)
     assert done >= 0.85 * total, (done, total)
+
+
+def test_neighbours_are_sensed_with_the_sensor_noise() -> None:
+    # robot 0 senses robot 1 1 m ahead, tick after tick: the sensed point is the
+    # snapshot's plus N(0, noise_xy^2) per axis, independent across axes and ticks
+    from etnav.engine import fleet_avoid as FA
+    from etnav.engine import fleet_state as FST
+    from etnav.fleet.avoid import avoid_arrays
+
+    x0 = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, np.pi]])
+    sig = 0.05
+
+    def sensed(noise: float, ticks: int) -> np.ndarray:
+        avd = avoid_arrays(SafetyFilter(), np.full(2, 0.25), None, 0.2, x0, noise_xy=noise,
+                           seed=7)
+        rs_f = np.zeros((2, FST.NRF))
+        rs_i = np.zeros((2, FST.NRI), np.int64)
+        rs_i[:, FST.RSTATUS] = FST.RUNNING
+        rs_f[:, [FST.RX, FST.RY, FST.RTH]] = x0
+        FA.snapshot(2, rs_f, rs_i, np.zeros((2, 1, 2)), avd)
+        out = np.empty((ticks, 2))
+        for k in range(ticks):
+            FA.filtered(0, k, True, 0.0, 0.0, 1.0, 0.0, 0.5, 0.0, 0.5, 2.0, 5.0, 0.0, 0.0,
+                        0.0, avd)
+            out[k] = avd[17][0, 0] - avd[3][1, [FA.S_PX, FA.S_PY]]
+        return out
+
+    d = sensed(sig, 4000)
+    assert (np.abs(d.mean(axis=0)) < 4 * sig / np.sqrt(len(d))).all()
+    np.testing.assert_allclose(d.std(axis=0), sig, rtol=0.05)
+    assert abs(np.corrcoef(d.T)[0, 1]) < 0.06
+    assert abs(np.corrcoef(d[:-1, 0], d[1:, 0])[0, 1]) < 0.06
+    np.testing.assert_array_equal(sensed(sig, 50), d[:50])  # counter-based: same draws
+    assert (sensed(0.0, 20) == 0.0).all()  # no noise: the snapshot exactly
+
+
+def test_noisy_neighbour_sensing_keeps_swap16_apart() -> None:
+    sc = load_scenario("swap16")
+    r = sc.run(avoidance=True, sensor=Sensor(noise_xy=0.01), record=True)
+    assert r.completed.all()
+    assert len(r.contacts.pairs) == 0

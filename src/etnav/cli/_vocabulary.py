@@ -101,6 +101,7 @@ VOCABULARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "--avoidance": ("collision avoidance on or off", ("text", "list")),
     "--margin": ("separation the avoidance keeps", ("number", "list")),
     "--sense-radius": ("how far each robot senses", ("number", "list")),
+    "--replan-window": ("replans a stuck robot", ("number",)),
 }
 
 

@@ -108,6 +108,10 @@ def fleet(
     sense_radius: Annotated[float | None, typer.Option(
         metavar="R", help="How far each robot senses robots and obstacles, m (> 0; turns "
         "avoidance on).")] = None,
+    replan_window: Annotated[float | None, typer.Option(
+        metavar="S", help="When the supervisor replans a stuck robot: after S s without "
+        "progress to its waypoint (>= 0; 0: never; needs a map; turns avoidance on).")
+    ] = None,
 ) -> None:
     """Run a fleet scenario: progress bar, then a summary (or --json). The stage options
     replace the fields of the scenario's [sensor], [actuator] and [observer] tables;
@@ -128,7 +132,7 @@ def fleet(
                                                and obs.is_identity), field="--seed")
         if schedule is not None:
             sc = _with_schedule(sc, schedule)
-        sc = _with_avoidance(sc, avoid, margin, sense_radius)
+        sc = _with_avoidance(sc, avoid, margin, sense_radius, replan_window)
         runs = [("event" if sc.trigger.name == "event" else sc.trigger.name, sc.trigger)]
         if compare and sc.trigger.name != "periodic":
             runs.append(("periodic", sc.periodic()))
@@ -213,6 +217,7 @@ def fleet(
             rerun += [] if avoid is None else ["--avoid" if avoid else "--no-avoid"]
             rerun += [] if margin is None else ["--margin", repr(margin)]
             rerun += [] if sense_radius is None else ["--sense-radius", repr(sense_radius)]
+            rerun += [] if replan_window is None else ["--replan-window", repr(replan_window)]
             from .._manifest import write_manifest  # importlib.metadata: not for --help
 
             _copy_scenario(scenario, copy)
@@ -263,6 +268,8 @@ def fleet(
         tbl.add_row("avoidance: filter active, share of robot time", fmt(av["active_share"]))
         tbl.add_row("avoidance: deadlocks (unresolved)",
                     f"{fmt(av['deadlocks'])} ({fmt(av['unresolved'])})")
+        tbl.add_row("supervisor replans (no path found)",
+                    f"{fmt(av['replans'])} ({fmt(av['replans_failed'])})")
     Console().print(tbl)
     bad = [m for m, st in zip(main.messages, main.status, strict=True) if st != 0]
     for m in bad[:10]:
@@ -277,13 +284,14 @@ CONTACTS_MAX = 2000
 
 
 def _with_avoidance(sc: Any, avoid: bool | None, margin: float | None,
-                    sense_radius: float | None) -> Any:
-    """The scenario with ``--avoid/--no-avoid``, ``--margin`` and ``--sense-radius``."""
+                    sense_radius: float | None, replan_window: float | None = None) -> Any:
+    """The scenario with ``--avoid/--no-avoid``, ``--margin``, ``--sense-radius`` and
+    ``--replan-window``."""
     from ..errors import ValidationError
     from ..world.avoidance import SafetyFilter
 
-    tuned = {k: v for k, v in (("margin", margin), ("sense_radius", sense_radius))
-             if v is not None}
+    tuned = {k: v for k, v in (("margin", margin), ("sense_radius", sense_radius),
+                               ("replan_window", replan_window)) if v is not None}
     if avoid is False:
         for k in tuned:
             raise ValidationError(f"--{k.replace('_', '-')}", tuned[k], "no --"

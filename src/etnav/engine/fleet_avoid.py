@@ -12,8 +12,10 @@ by tick (robots interact), and per tick:
 2. On each robot, at the start of every piece of the sample (:func:`filtered`): the
    command it holds goes through the safety filter of :mod:`etnav.engine.cbf` (the rows of
    :func:`~etnav.engine.cbf.unicycle_rows` against the ``KNB`` nearest robots of the
-   snapshot within ``sense_radius`` and the blocked cells nearest to four probes of the
-   map, solved by :func:`~etnav.engine.cbf.qp2_rows`); the robot moves on the exact arc
+   snapshot within ``sense_radius``, each seen with the sensor stage's noise
+   ``P_NOISE`` per axis (stream ``NEIGHBOUR``: a draw per robot, neighbour and tick), and
+   the blocked cells nearest to four probes of the map, seen exactly, solved by
+   :func:`~etnav.engine.cbf.qp2_rows`); the robot moves on the exact arc
    of the filtered command. Before the filter, the *right-hand rule* turns the
    reference's point velocity right by up to ``detour_angle`` as the gap to the nearest
    robot ahead closes within ``right_hand_range`` (two robots head to head both turn
@@ -34,13 +36,14 @@ holds (not the filtered one), and the trigger (9) runs on the reported pose; a f
 that bends the path shows up there as a pose that drifts from the prediction.
 
 ``avd = (fp, par, ipar, snap, cell, head, nxt, obs_p, obs_d, gmeta, af, ai, G, hq, nbj,
-nbd)``: ``fp`` (N,) footprint radii (m); ``par`` float64 ``[P_*]``; ``ipar`` int64
+nbd, x0, nbp)``: ``fp`` (N,) footprint radii (m); ``par`` float64 ``[P_*]``; ``ipar`` int64
 ``[I_*]``; ``snap`` (N, :data:`NSNAP`) scratch; ``cell`` (N, 2) int64, ``head`` (T,) and
 ``nxt`` (N,) int64 the hash grid (``T`` a power of two); ``obs_p`` (H, W, 2) per map cell
 the world point of the nearest blocked cell's centre and ``obs_d`` (H, W) its distance
 (m, inf: none); ``gmeta`` ``[ox, oy, cos, sin, resolution, has_map]``; ``af`` (N,
 :data:`NAF`), ``ai`` (N, :data:`NAI`) per-robot results and state; ``G`` (N, KNB + 8, 2),
-``hq`` (N, KNB + 8), ``nbj`` (N, KNB) int64, ``nbd`` (N, KNB) scratch.
+``hq`` (N, KNB + 8), ``nbj`` (N, KNB) int64, ``nbd`` (N, KNB) scratch; ``x0`` (N, 2) the
+starts (m); ``nbp`` (N, KNB, 2) scratch, the sensed neighbours' points.
 """
 
 from __future__ import annotations
@@ -53,11 +56,16 @@ import numpy as np
 from .cbf import qp2_rows
 from .fleet_state import INVALID, RLEG, RSTATUS, RTH, RUNNING, RX, RY
 from .jit import CACHE
+from .rng import NEIGHBOUR, block, normal
 
-P_MARGIN, P_SENSE, P_GAMMA, P_LOOK, P_WTURN, P_PROG, P_ANGLE, P_RHR, P_YIELD = range(9)
-NPAR = 9
-I_KNB, I_WINDOW, I_DETOUR = range(3)
-NIPAR = 3
+#: ``P_NOISE``: standard deviation of each axis of a sensed neighbour's position (m;
+#: 0: exact), the sensor stage's ``noise_xy``
+(P_MARGIN, P_SENSE, P_GAMMA, P_LOOK, P_WTURN, P_PROG, P_ANGLE, P_RHR, P_YIELD,
+ P_NOISE) = range(10)
+NPAR = 10
+#: ``I_SEED``: the stages' seed (the draws of ``P_NOISE``)
+I_KNB, I_WINDOW, I_DETOUR, I_SEED = range(4)
+NIPAR = 4
 S_CX, S_CY, S_PX, S_PY, S_ON, S_C, S_S = range(7)
 NSNAP = 7
 #: per robot: time the filter changed the command (s), smallest centre distance to another
@@ -187,6 +195,24 @@ def filtered(i, k, first, x, y, c, s, u1h, u2h, u1max, u2max, gx, gy, bx, by, av
                             if m < knb:
                                 m += 1
                 j = nxt[j]
+    # the neighbours' sensed look-ahead points: the snapshot's, with the sensor stage's
+    # noise per axis drawn per robot, neighbour and tick (the same for every piece of
+    # the sample)
+    nbp = avd[17]
+    sig = par[P_NOISE]
+    for q in range(m):
+        j = nbj[i, q]
+        if sig > 0.0:
+            seed = ipar[I_SEED]
+            w0, w1, _, _ = block(seed, NEIGHBOUR, i, k, j)
+            nbp[i, q, 0] = snap[j, S_PX] + sig * normal(w0, seed, NEIGHBOUR, i, k, 2 * j)
+            nbp[i, q, 1] = snap[j, S_PY] + sig * normal(w1, seed, NEIGHBOUR, i, k, 2 * j + 1)
+            ddx = px - nbp[i, q, 0]
+            ddy = py - nbp[i, q, 1]
+            nbd[i, q] = ddx * ddx + ddy * ddy
+        else:
+            nbp[i, q, 0] = snap[j, S_PX]
+            nbp[i, q, 1] = snap[j, S_PY]
     # the reference: the held command, or the detour of a deadlock
     ca = math.cos(par[P_ANGLE])
     sa = math.sin(par[P_ANGLE])
@@ -201,8 +227,8 @@ def filtered(i, k, first, x, y, c, s, u1h, u2h, u1max, u2max, gx, gy, bx, by, av
                 dn = math.sqrt(nbd[i, q])
                 if j < i and snap[j, S_ON] == 1.0 and dn > 0.0 and dn - (
                         fp[i] + fp[j] + margin + 2.0 * look) < par[P_YIELD]:
-                    ax += (px - snap[j, S_PX]) / dn
-                    ay += (py - snap[j, S_PY]) / dn
+                    ax += (px - nbp[i, q, 0]) / dn
+                    ay += (py - nbp[i, q, 1]) / dn
         an = math.hypot(ax, ay)
         dx = gx - x
         dy = gy - y
@@ -243,8 +269,8 @@ def filtered(i, k, first, x, y, c, s, u1h, u2h, u1max, u2max, gx, gy, bx, by, av
             wmax = 0.0
             for q in range(m):
                 j = nbj[i, q]
-                dx = snap[j, S_PX] - px
-                dy = snap[j, S_PY] - py
+                dx = nbp[i, q, 0] - px
+                dy = nbp[i, q, 1] - py
                 dn = math.sqrt(nbd[i, q])
                 if dn > 0.0:
                     ahead = (dx * c + dy * s) / dn
@@ -267,8 +293,8 @@ def filtered(i, k, first, x, y, c, s, u1h, u2h, u1max, u2max, gx, gy, bx, by, av
     for q in range(m):
         j = nbj[i, q]
         dd = fp[i] + fp[j] + margin + 2.0 * look
-        dx = px - snap[j, S_PX]
-        dy = py - snap[j, S_PY]
+        dx = px - nbp[i, q, 0]
+        dy = py - nbp[i, q, 1]
         G[i, q, 0] = -2.0 * (dx * c + dy * s)
         G[i, q, 1] = -2.0 * look * (-dx * s + dy * c) / sw
         hq[i, q] = 0.5 * gam * (dx * dx + dy * dy - dd * dd)

@@ -52,6 +52,8 @@ _ONE = np.uint64(1)
 SENSOR = 1
 ACTUATOR = 2
 NETWORK = 3
+#: A robot's sensing of its neighbours (the onboard filter, etnav.engine.fleet_avoid).
+NEIGHBOUR = 4
 
 
 @intrinsic

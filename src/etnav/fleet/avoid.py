@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -16,6 +16,9 @@ from ..engine import fleet_avoid as FA
 from ..errors import ValidationError
 from ..world.avoidance import SafetyFilter, nearest_blocked
 from ..world.grid import OccupancyGrid
+
+if TYPE_CHECKING:
+    from .replan import Replanner
 
 F = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -32,7 +35,9 @@ class Avoidance:
     often it was found in a deadlock (and took the right-hand detour);
     ``unresolved``: whether its last deadlock never ended in progress (its mission did not
     complete after it); ``infeasible``: filter QPs with no safe command (it then applied
-    the least unsafe one)."""
+    the least unsafe one); ``replans``: the supervisor's replan messages to it (lost
+    ones included: :mod:`etnav.fleet.replan`), ``replans_failed``: replans that found no
+    path (no message)."""
 
     active_s: F
     min_separation: F
@@ -41,6 +46,8 @@ class Avoidance:
     unresolved: NDArray[np.bool_]
     infeasible: I64
     params: SafetyFilter
+    replans: I64
+    replans_failed: I64
 
 
 def footprints(footprint: ArrayLike, n: int) -> F:
@@ -50,9 +57,10 @@ def footprints(footprint: ArrayLike, n: int) -> F:
     return np.ascontiguousarray(per_run("footprint", fp, n, what="robots"), dtype=np.float64)
 
 
-def avoid_arrays(p: SafetyFilter, fp: F, grid: OccupancyGrid | None, h: float, x0: F
-                 ) -> tuple[Any, ...]:
-    """The ``avd`` tuple of :mod:`etnav.engine.fleet_avoid` (its layout is there)."""
+def avoid_arrays(p: SafetyFilter, fp: F, grid: OccupancyGrid | None, h: float, x0: F,
+                 noise_xy: float = 0.0, seed: int = 0) -> tuple[Any, ...]:
+    """The ``avd`` tuple of :mod:`etnav.engine.fleet_avoid` (its layout is there);
+    ``noise_xy`` (m) and ``seed``: the sensor stage's, for the sensed neighbours."""
     if not isinstance(p, SafetyFilter):
         raise ValidationError("avoidance", p, "an etnav.world.SafetyFilter or None",
                               where="simulate_fleet")
@@ -70,10 +78,12 @@ def avoid_arrays(p: SafetyFilter, fp: F, grid: OccupancyGrid | None, h: float, x
     par[FA.P_ANGLE] = p.detour_angle
     par[FA.P_RHR] = p.right_hand_range
     par[FA.P_YIELD] = p.yield_range
+    par[FA.P_NOISE] = noise_xy
     ipar = np.zeros(FA.NIPAR, np.int64)
     ipar[FA.I_KNB] = p.neighbours
     ipar[FA.I_WINDOW] = max(1, math.ceil(p.deadlock_window / h - 1e-9))
     ipar[FA.I_DETOUR] = max(1, math.ceil(p.detour_time / h - 1e-9))
+    ipar[FA.I_SEED] = seed
     table = 16
     while table < 2 * n:
         table *= 2
@@ -97,18 +107,22 @@ def avoid_arrays(p: SafetyFilter, fp: F, grid: OccupancyGrid | None, h: float, x
             np.full(table, -1, np.int64), np.full(n, -1, np.int64), obs_p,
             np.ascontiguousarray(obs_d), gmeta, af, ai, np.zeros((n, k + 8, 2)),
             np.zeros((n, k + 8)), np.zeros((n, k), np.int64), np.zeros((n, k)),
-            np.ascontiguousarray(x0[:, :2], dtype=np.float64))
+            np.ascontiguousarray(x0[:, :2], dtype=np.float64), np.zeros((n, k, 2)))
 
 
-def collect_avoidance(avd: tuple[Any, ...], p: SafetyFilter, completed: NDArray[np.bool_]
-                      ) -> Avoidance:
-    """The :class:`Avoidance` record of a finished run's ``avd`` arrays."""
+def collect_avoidance(avd: tuple[Any, ...], p: SafetyFilter, completed: NDArray[np.bool_],
+                      rp: Replanner | None = None) -> Avoidance:
+    """The :class:`Avoidance` record of a finished run's ``avd`` arrays (and its
+    replanner's counts)."""
     af, ai = avd[10], avd[11]
     dl = ai[:, FA.D_COUNT].copy()
+    zero = np.zeros(dl.shape[0], np.int64)
     return Avoidance(active_s=af[:, FA.A_ACT].copy(), min_separation=af[:, FA.A_MINSEP].copy(),
                      min_obstacle=af[:, FA.A_MINOBS].copy(), deadlocks=dl,
                      unresolved=(ai[:, FA.D_OPEN] == 1) & ~completed,
-                     infeasible=ai[:, FA.D_INFEAS].copy(), params=p)
+                     infeasible=ai[:, FA.D_INFEAS].copy(), params=p,
+                     replans=zero if rp is None else rp.sent.copy(),
+                     replans_failed=zero.copy() if rp is None else rp.failed.copy())
 
 
 def parse_avoidance(table: Any, where: str) -> SafetyFilter | None:

@@ -72,7 +72,8 @@ class FleetResult:
     updates : commands sent by the trigger (initial and first-of-leg included).
     keepalives : re-sends of the held command for the watchdog.
     repairs : re-sends after a report showed the robot without the last command.
-    n_messages : ``updates + keepalives + repairs`` (downlink commands emitted).
+    n_messages : ``updates + keepalives + repairs`` (downlink commands emitted), plus
+        the supervisor's replans (``avoidance.replans``).
     legs_done : waypoints reached.
     watchdog_stops, watchdog_time : times the watchdog stopped the robot; time stopped, s.
     delivered, ignored : commands the robot applied / ignored (stale or other leg).
@@ -162,8 +163,10 @@ class FleetResult:
 
     @property
     def n_messages(self) -> I64:
-        """Downlink commands per robot: ``updates + keepalives + repairs``."""
-        return self.updates + self.keepalives + self.repairs
+        """Downlink messages per robot: ``updates + keepalives + repairs``, and the
+        supervisor's replans with avoidance on (:attr:`avoidance`)."""
+        n = self.updates + self.keepalives + self.repairs
+        return n if self.avoidance is None else n + self.avoidance.replans
 
     @property
     def completed(self) -> NDArray[np.bool_]:
@@ -205,7 +208,9 @@ class FleetResult:
                     "min_separation": self.avoidance.min_separation,
                     "deadlocks": self.avoidance.deadlocks,
                     "deadlock_unresolved": self.avoidance.unresolved,
-                    "filter_infeasible": self.avoidance.infeasible}),
+                    "filter_infeasible": self.avoidance.infeasible,
+                    "replans": self.avoidance.replans,
+                    "replans_failed": self.avoidance.replans_failed}),
                 **input_columns(self.inputs),
             })
         if per == "leg":
@@ -298,6 +303,8 @@ class FleetResult:
                 "unresolved": int(av.unresolved.sum()),
                 "infeasible": int(av.infeasible.sum()),
                 "min_separation_m": num(sep.min()) if sep.size else None,
+                "replans": int(av.replans.sum()),
+                "replans_failed": int(av.replans_failed.sum()),
             }
         if self.leg_gains is not None:  # which gains ran (a fixed set: the inputs)
             g = self.leg_gains

@@ -45,7 +45,9 @@ from ..world.grid import OccupancyGrid
 from .avoid import avoid_arrays, collect_avoidance, footprints
 from .missions import Mission, pack_missions
 from .network import Network
+from .replan import Replanner
 from .result import FleetResult, MissionStatus, collect_result
+from .world import FLEET_CORRIDOR, PASS_RADIUS
 
 __all__ = ["MAX_FLEET_SEED", "FleetResult", "MissionStatus", "check_fleet_seed",
            "simulate_fleet"]
@@ -145,8 +147,9 @@ def simulate_fleet(
         the command it holds against the robots it senses and ``grid``'s obstacles, and
         takes a detour out of a deadlock. Default None: none (the robots are points that
         pass through each other). With an actuator stage the filter acts on the command
-        taking effect, before slip and disturbance; robots sense each other and the map
-        without the sensor stage's noise (the margin absorbs what the actuator adds).
+        taking effect, before slip and disturbance; with a sensor stage each robot senses
+        its neighbours with its ``noise_xy`` per axis (and the map exactly); the margin
+        absorbs both.
     footprint : float or (N,) array, default 0.25
         The robots' footprint radii, m (> 0), for ``avoidance``.
     grid : OccupancyGrid, optional
@@ -270,18 +273,36 @@ def simulate_fleet(
         tune_trig = (sched is not None and schedule_trigger and sched.tunes_trigger
                      and isinstance(trigger, EventTriggered))
         sch = None if sched is None else _schedule_arrays(sched, tune_trig, n, mmax)
-        avd = None if avoidance is None else avoid_arrays(avoidance, footprints(footprint, n),
-                                                          grid, h, Xrun)
+        avd = None if avoidance is None else avoid_arrays(
+            avoidance, footprints(footprint, n), grid, h, Xrun,
+            *((0.0, 0) if stages is None else (stages[0].noise_xy, stages[3])))
         # The kernel draws its random numbers itself, counter-based: Philox4x64-10 of
         # (seed, NETWORK, robot, tick, slot) (etnav.engine.rng), only for the slots of the
         # network's features (draw_map; none on a perfect network).
         key = np.uint64(seed)
         dmap = draw_map(up, dn)
+        rp = None  # the supervisor's replanning between ticks (etnav.fleet.replan)
+        if avoidance is not None and avoidance.replan_window > 0 and grid is not None \
+                and stg is None and avd is not None:
+            rp = Replanner(avoidance, grid, avd[0], h, seed, dn, PASS_RADIUS, FLEET_CORRIDOR)
+            arr = {"wp": wp, "rad": rad, "pthru": pthru, "nwp": nwp, "leg_f": leg_f,
+                   "leg_i": leg_i, "sch_rec": None if sch is None else sch[4], "rs_f": rs_f,
+                   "rs_i": rs_i, "sp_f": sp_f, "sp_i": sp_i, "rep_f": rep_f, "rep_i": rep_i,
+                   "inbox_i": inbox_i, "queue_i": queue_i, "af": avd[10], "ai": avd[11],
+                   "x0": Xrun, "ins": np.zeros(pthru.shape, np.bool_)}
         t_wall = time.perf_counter()
         k = 0
         active = n
         while k < ktot and active > 0:
             k_end = min(k + chunk_ticks, ktot)
+            if rp is not None:  # a chunk ends at every check (the same whatever chunk_ticks)
+                if k > 0 and k % rp.every == 0:
+                    rp.check(k, arr)
+                    wp, rad, pthru, leg_f, leg_i = (arr[a] for a in
+                                                    ("wp", "rad", "pthru", "leg_f", "leg_i"))
+                    if sch is not None:
+                        sch = (*sch[:4], arr["sch_rec"])
+                k_end = min(k_end, rp.next_check(k))
             sent = np.zeros((n, k_end - k), np.int8)
             active = kernel(
                 law_u, law_w, law_id, lawp, decide, kind, k, k_end, h, key, dmap, u1max,
@@ -320,7 +341,7 @@ def simulate_fleet(
                 ("law_gamma", "trigger_alpha", "trigger_gamma") if tune_trig else ()):
             if col in inputs:  # per leg: FleetResult.leg_gains
                 inputs[col] = np.full(n, np.nan)
-    avo = None if avd is None else collect_avoidance(avd, avoidance, res.completed)  # type: ignore[arg-type]
+    avo = None if avd is None else collect_avoidance(avd, avoidance, res.completed, rp)  # type: ignore[arg-type]
     return dataclasses.replace(res, inputs=inputs, u_applied_max=u_app, leg_gains=leg_gains,
                                avoidance=avo)
 

@@ -333,13 +333,15 @@ def _avoid_axis(name: str, values: Any) -> tuple[Any, ...] | None:
 
 
 def _filter(scenario: Scenario, axes: Mapping[str, Any]) -> SafetyFilter | None:
-    """The cell's safety filter (the scenario's without an avoidance axis)."""
+    """The cell's safety filter (the scenario's without an avoidance axis), without the
+    supervisor's replanning: it does not run with stages, so no cell has it."""
     if "avoidance" not in axes:
-        return scenario.avoidance
+        f = scenario.avoidance
+        return None if f is None else dataclasses.replace(f, replan_window=0.0)
     if not axes["avoidance"]:
         return None
     return dataclasses.replace(scenario.avoidance or SafetyFilter(), margin=axes["margin"],
-                               sense_radius=axes["sense_radius"])
+                               sense_radius=axes["sense_radius"], replan_window=0.0)
 
 
 def _cell_setup(scenario: Scenario, settings: FleetSweepSettings, axes: Mapping[str, Any]

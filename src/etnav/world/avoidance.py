@@ -74,6 +74,10 @@ class SafetyFilter:
         In a deadlock (fleet engine), a robot yields to the moving robots of lower index
         within this gap (m, >= 0; 0: never): it backs away from them for
         ``detour_time``. The robot of the lowest index around takes the detour instead.
+    replan_window : float, default 10.0
+        The supervisor replans a robot whose reported distance to its waypoint has not
+        shrunk by ``progress`` for this long (s, >= 0; 0: never) around the robots it
+        reports, on the map (:mod:`etnav.fleet.replan`; fleet engine with a map).
     """
 
     margin: float = 0.05
@@ -88,11 +92,12 @@ class SafetyFilter:
     detour_angle: float = 1.0
     right_hand_range: float = 0.5
     yield_range: float = 0.5
+    replan_window: float = 10.0
 
     def __post_init__(self) -> None:
         w = "SafetyFilter"
         check_real("margin", self.margin, low=0.0, low_open=False, where=w)
-        for f in ("right_hand_range", "yield_range"):
+        for f in ("right_hand_range", "yield_range", "replan_window"):
             check_real(f, getattr(self, f), low=0.0, low_open=False, where=w)
         for f in ("sense_radius", "gamma", "lookahead", "turn_weight", "deadlock_window",
                   "progress", "detour_time"):
