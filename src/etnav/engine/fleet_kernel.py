@@ -44,9 +44,9 @@ from .arcs import arc_point, wrap
 from .fleet_avoid import progress, snapshot
 from .fleet_channel import channel_tick
 from .fleet_network import _ge_step, _message_draws, _tick_draws, _transmit
-from .fleet_robot import _advance_robot
+from .fleet_robot import advance_robot, advance_robot_staged
 from .fleet_schedule import schedule_leg
-from .fleet_stages import advance_robot_staged, keep_up, observe
+from .fleet_stages import keep_up, observe
 from .fleet_state import (
     COMPLETED,
     FLAG_RETIRED,
@@ -195,9 +195,9 @@ def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind
             # 1. robot moves over the previous sample
             if k > 0 and rs_i[i, RSTATUS] == RUNNING:
                 if stg is None:
-                    _advance_robot(i, (k - 1) * h, h, wp, rad, pthru, nwp, u1max[i],
-                                   u2max[i], netf, discard, rs_f, rs_i, inbox_f, inbox_i,
-                                   inbox_n, leg_f, k - 1, avd)
+                    advance_robot(i, k - 1, (k - 1) * h, h, wp, rad, pthru, nwp, netf,
+                                  discard, rs_f, rs_i, inbox_f, inbox_i, inbox_n, leg_f, stg,
+                                  u1max[i], u2max[i], avd)
                 else:  # through the actuator (etnav.engine.fleet_stages)
                     advance_robot_staged(i, k - 1, (k - 1) * h, h, wp, rad, pthru, nwp,
                                          netf, discard, rs_f, rs_i, inbox_f, inbox_i,

@@ -15,8 +15,9 @@ draws of ``(seed, stream, robot, tick, slot)``), placed on the fleet:
   (``hist``: :mod:`etnav.engine.fleet_belief`), then fuses the measurement; the law sees
   it carried on to the current tick (the report's age) and over the input delay. With
   ``"none"`` it is the newest measurement (``Network(predict=True)`` extrapolates it);
-* **actuator**, on the robot (:func:`advance_robot_staged`): what the robot receives
-  (commands, keepalives, the watchdog's stop) goes through a delay line and takes effect
+* **actuator**, on the robot (the robot tick of :mod:`etnav.engine.fleet_robot`, with
+  these arrays): what the robot receives (commands, keepalives, the watchdog's stop)
+  goes through a delay line and takes effect
   ``tau`` later (with ``avd``, through the onboard safety filter), as ``slip * u + d``,
   ``d`` drawn per sample. Events are (sample, offset) pairs, so that a command received
   at a tick takes effect exactly ``b`` into the sample ``a`` ticks later (``tau = a h +
@@ -40,15 +41,7 @@ import math
 import numba as nb
 
 from .arcs import arc_point, wrap
-from .fleet_avoid import A_ACT, filter_piece
 from .fleet_belief import (
-    A1MAX,
-    A2MAX,
-    AANY,
-    AU1,
-    AU2,
-    DHEAD,
-    DLEN,
     DU1,
     DU2,
     EC,
@@ -66,51 +59,7 @@ from .fleet_belief import (
 )
 from .fleet_belief import NSTF as NSTF
 from .fleet_belief import NSTI as NSTI
-from .fleet_network import _earliest
 from .fleet_state import (
-    COMPLETED,
-    IARR,
-    ILEG,
-    ISEQ,
-    IU1,
-    IU2,
-    LEINIT,
-    LIH,
-    LS,
-    LT0,
-    LT1,
-    LX0,
-    LX1,
-    LY0,
-    LY1,
-    NET_WATCHDOG,
-    NIF,
-    NII,
-    RARMED,
-    RCOS,
-    RE,
-    RIH,
-    RLEG,
-    RNDELIV,
-    RNIGN,
-    RNTICKS,
-    RS,
-    RSEQ,
-    RSIN,
-    RSTATUS,
-    RT,
-    RTACC,
-    RTH,
-    RU1,
-    RU1MAX,
-    RU2,
-    RU2MAX,
-    RWDCOUNT,
-    RWDSINCE,
-    RWDSTOP,
-    RWDTIME,
-    RX,
-    RY,
     SC,
     SE,
     SKLASTTX,
@@ -124,8 +73,7 @@ from .fleet_state import (
     SX,
     SY,
 )
-from .jit import CACHE, LEAF
-from .kernel import advance_arc
+from .jit import LEAF
 from .stages import (
     BTH,
     BX,
@@ -138,9 +86,7 @@ from .stages import (
     R_FLOOR,
     TAU_A,
     TAU_B,
-    applied,
     arc_pose,
-    disturbance,
     ekf_predict,
     ekf_update,
     held_at,
@@ -279,222 +225,3 @@ def observe(i, k, t, h, wp, predict, stg, sp_f, sp_i):
         s = math.sin(th)
         e = wrap(th - math.atan2(-y, -x))
     return True, x, y, th, c, s, e
-
-
-@nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")
-def _push(dl, si, i, m, o, a, b, h, u1, u2):
-    """Put a command received at offset ``o`` of sample ``m`` into the delay line: it
-    takes effect at ``o + b`` into sample ``m + a`` (or the next one)."""
-    cap = dl.shape[1]
-    ln = si[i, DLEN]
-    if ln == cap:  # never with the sizes simulate_fleet gives; keep the newest
-        si[i, DHEAD] = (si[i, DHEAD] + 1) % cap
-        ln -= 1
-    slot = (si[i, DHEAD] + ln) % cap
-    off = o + b
-    tk = m + a
-    if off >= h:
-        off -= h
-        tk += 1
-    dl[i, slot, 0], dl[i, slot, 1], dl[i, slot, 2], dl[i, slot, 3] = tk, off, u1, u2
-    si[i, DLEN] = ln + 1
-
-
-@nb.njit(**LEAF)
-def advance_robot_staged(i, m, t0, h, wp, rad, pthru, nwp, netf, discard, rs_f, rs_i,
-                         inbox_f, inbox_i, inbox_n, leg_f, stg, u1max_i, u2max_i, avd):
-    """Move robot ``i`` over sample ``m`` = ``[t0, t0 + h)`` through its actuator: the
-    staged :func:`etnav.engine.fleet_robot._advance_robot` (see the module doc)."""
-    rows = stg[0]
-    sf = stg[2]
-    si = stg[3]
-    dl = stg[5]
-    r = rows[i]
-    x = rs_f[i, RX]
-    y = rs_f[i, RY]
-    th = rs_f[i, RTH]
-    e = rs_f[i, RE]
-    u1h = rs_f[i, RU1]  # the command the robot holds (what it reports)
-    u2h = rs_f[i, RU2]
-    au1 = sf[i, AU1]  # the command taking effect now (delayed)
-    au2 = sf[i, AU2]
-    a1max = sf[i, A1MAX]
-    a2max = sf[i, A2MAX]
-    s_leg = rs_f[i, RS]
-    ih = rs_f[i, RIH]
-    leg = rs_i[i, RLEG]
-    rr = rad[i, leg]
-    wd = netf[NET_WATCHDOG]
-    ta = int(r[TAU_A])
-    tb = r[TAU_B]
-    d1, d2 = disturbance(r, m)
-    cap = dl.shape[1]
-    tau0 = 0.0
-    c = rs_f[i, RCOS]
-    s = rs_f[i, RSIN]
-    first = True
-    while True:
-        nxt = _earliest(inbox_f, inbox_i, inbox_n, i, t0, h)
-        while nxt >= 0 and inbox_f[i, nxt, IARR] - t0 <= tau0:
-            arr = inbox_f[i, nxt, IARR]
-            seq = inbox_i[i, nxt, ISEQ]
-            if inbox_i[i, nxt, ILEG] == leg and (discard == 0 or seq >= rs_i[i, RSEQ]):
-                u1h = inbox_f[i, nxt, IU1]
-                u2h = inbox_f[i, nxt, IU2]
-                rs_i[i, RSEQ] = seq
-                rs_f[i, RTACC] = arr
-                rs_i[i, RARMED] = 1
-                rs_i[i, RNDELIV] += 1
-                if rs_i[i, RWDSTOP] == 1:
-                    rs_f[i, RWDTIME] += arr - rs_f[i, RWDSINCE]
-                    rs_i[i, RWDSTOP] = 0
-                if abs(u1h) > rs_f[i, RU1MAX]:
-                    rs_f[i, RU1MAX] = abs(u1h)
-                if abs(u2h) > rs_f[i, RU2MAX]:
-                    rs_f[i, RU2MAX] = abs(u2h)
-                _push(dl, si, i, m, tau0, ta, tb, h, u1h, u2h)
-            else:
-                rs_i[i, RNIGN] += 1
-            last = inbox_n[i] - 1
-            for f in range(NIF):
-                inbox_f[i, nxt, f] = inbox_f[i, last, f]
-            for f in range(NII):
-                inbox_i[i, nxt, f] = inbox_i[i, last, f]
-            inbox_n[i] = last
-            nxt = _earliest(inbox_f, inbox_i, inbox_n, i, t0, h)
-        if rs_i[i, RARMED] == 1 and rs_f[i, RTACC] + wd - t0 <= tau0:
-            u1h = 0.0
-            u2h = 0.0
-            rs_i[i, RARMED] = 0
-            rs_i[i, RWDSTOP] = 1
-            rs_i[i, RWDCOUNT] += 1
-            rs_f[i, RWDSINCE] = rs_f[i, RTACC] + wd
-            _push(dl, si, i, m, tau0, ta, tb, h, 0.0, 0.0)
-        # the actuator: commands whose delay has run out take effect
-        while si[i, DLEN] > 0:
-            hd = si[i, DHEAD]
-            if dl[i, hd, 0] < m or (dl[i, hd, 0] == m and dl[i, hd, 1] <= tau0):
-                au1 = dl[i, hd, 2]
-                au2 = dl[i, hd, 3]
-                si[i, AANY] = 1
-                si[i, DHEAD] = (hd + 1) % cap
-                si[i, DLEN] -= 1
-            else:
-                break
-        nxt_off = h
-        if nxt >= 0:
-            a = inbox_f[i, nxt, IARR] - t0
-            if a < nxt_off:
-                nxt_off = a
-        if rs_i[i, RARMED] == 1:
-            fo = rs_f[i, RTACC] + wd - t0
-            if fo < nxt_off:
-                nxt_off = fo
-        if si[i, DLEN] > 0:
-            hd = si[i, DHEAD]
-            if dl[i, hd, 0] == m and dl[i, hd, 1] < nxt_off:
-                nxt_off = dl[i, hd, 1]
-        if tau0 < tb < nxt_off:  # the single-robot engine's split, always
-            nxt_off = tb
-        L = nxt_off - tau0
-        if L <= 0.0:
-            tau0 = nxt_off
-            if tau0 >= h:
-                break
-            continue
-        f1, f2, act = au1, au2, False
-        if avd is not None:  # the onboard safety filter, before the wheels
-            f1, f2, act = filter_piece(i, m, first, x, y, c, s, au1, au2, u1max_i, u2max_i,
-                                       wp, leg, avd)
-            first = False
-        a1, a2 = applied(r, f1, f2, d1, d2)
-        a1max = max(a1max, abs(a1))
-        a2max = max(a2max, abs(a2))
-        if si[i, AANY] == 0 and a1 == 0.0 and a2 == 0.0:
-            # no command has taken effect yet: the robot stands still, exactly
-            ih += abs(e) * L
-            tau0 = nxt_off
-            if tau0 >= h:
-                break
-            continue
-        tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
-            x, y, th, c, s, x * s - y * c, x * x + y * y, e, a1, a2, L, rr, True
-        )
-        if act:
-            avd[10][i, A_ACT] += tau_s
-        ih += dih
-        s_leg += abs(a1) * tau_s
-        x = xe
-        y = ye
-        th = the
-        e = ee_w
-        if tau < 0.0:
-            tau0 = nxt_off
-            if tau0 >= h:
-                break
-            continue
-        # entered the radius of waypoint `leg` (the time as the single-robot engine sums it)
-        tc = t0 + tau0 + tau
-        tau0 = tau0 + tau
-        done = False
-        while True:
-            leg_f[i, leg, LT1] = tc
-            leg_f[i, leg, LS] = s_leg
-            leg_f[i, leg, LIH] = ih
-            leg_f[i, leg, LX1] = x
-            leg_f[i, leg, LY1] = y
-            if leg == nwp[i] - 1:
-                done = True
-                break
-            x = x + (wp[i, leg, 0] - wp[i, leg + 1, 0])
-            y = y + (wp[i, leg, 1] - wp[i, leg + 1, 1])
-            e = wrap(th - math.atan2(-y, -x))
-            if pthru[i, leg] == 0:
-                # a stop waypoint stops the robot at once (the delay line is emptied)
-                u1h = 0.0
-                u2h = 0.0
-                au1 = 0.0
-                au2 = 0.0
-                si[i, DLEN] = 0
-                rs_i[i, RARMED] = 0
-            leg += 1
-            rr = rad[i, leg]
-            s_leg = 0.0
-            ih = 0.0
-            leg_f[i, leg, LT0] = tc
-            leg_f[i, leg, LX0] = x
-            leg_f[i, leg, LY0] = y
-            leg_f[i, leg, LEINIT] = abs(e)
-            if x * x + y * y > rr * rr:
-                break
-        if done:
-            rs_i[i, RSTATUS] = COMPLETED
-            rs_f[i, RT] = tc
-            u1h = 0.0
-            u2h = 0.0
-            au1 = 0.0
-            au2 = 0.0
-            si[i, DLEN] = 0
-            rs_i[i, RARMED] = 0
-            if rs_i[i, RWDSTOP] == 1:
-                rs_f[i, RWDTIME] += tc - rs_f[i, RWDSINCE]
-                rs_i[i, RWDSTOP] = 0
-            break
-        if tau0 >= h:
-            break
-    rs_f[i, RX] = x
-    rs_f[i, RY] = y
-    rs_f[i, RTH] = th
-    rs_f[i, RE] = e
-    rs_f[i, RCOS] = c
-    rs_f[i, RSIN] = s
-    rs_f[i, RU1] = u1h
-    rs_f[i, RU2] = u2h
-    rs_f[i, RS] = s_leg
-    rs_f[i, RIH] = ih
-    rs_i[i, RLEG] = leg
-    rs_i[i, RNTICKS] += 1
-    sf[i, AU1] = au1
-    sf[i, AU2] = au2
-    sf[i, A1MAX] = a1max
-    sf[i, A2MAX] = a2max

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import MAX_COORD, check_real, per_run, states
+from ..engine import fleet_belief as FB
 from ..engine import fleet_kernel as K
 from ..engine import fleet_schedule as FSC
 from ..engine import fleet_stages as FS
@@ -329,7 +330,7 @@ def simulate_fleet(
         inputs.update({k: v for k, v in cols.items() if k not in inputs
                        and k not in ("goal_x", "goal_y", "seed")})
         if not stages[1].is_identity:
-            u_app = stg[2][:, FS.A1MAX:FS.A2MAX + 1].copy()  # type: ignore[index]
+            u_app = stg[2][:, FB.A1MAX:FB.A2MAX + 1].copy()  # type: ignore[index]
     inputs.update(flat_columns(network, n, "network"))
     leg_gains = None
     if sch is not None:
