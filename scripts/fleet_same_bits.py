@@ -1,7 +1,8 @@
 """Whether this tree's fleet engine gives the same bits as another tree's: the plain and
 the staged robot tick, each with and without the onboard safety filter, on a perfect, a
 lossy and a capacity-limited network; every result array and the recorded poses,
-velocities and commands. Prints one JSON object (``same``: all arrays equal).
+velocities and commands. Prints one JSON object (``same``: all arrays equal, byte for
+byte).
 
 Usage::
 
@@ -10,16 +11,13 @@ Usage::
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from same_bits import compare  # scripts/ is not a package
 
 
 def _dump(path: str) -> None:
@@ -58,25 +56,7 @@ def _dump(path: str) -> None:
 
 
 def main() -> None:
-    if len(sys.argv) == 3 and sys.argv[1] == "--dump":
-        _dump(sys.argv[2])
-        return
-    if len(sys.argv) != 2:
-        raise SystemExit(__doc__)
-    other = Path(sys.argv[1]).resolve()
-    with tempfile.TemporaryDirectory() as tmp:
-        files = []
-        for j, src in enumerate((ROOT / "src", other)):
-            f = os.path.join(tmp, f"{j}.npz")
-            env = {**os.environ, "PYTHONPATH": str(src)}
-            subprocess.run([sys.executable, __file__, "--dump", f], check=True, env=env)
-            files.append(np.load(f))
-        a, b = files
-        keys = sorted(set(a.files) | set(b.files))
-        diff = [k for k in keys if k not in a.files or k not in b.files
-                or a[k].shape != b[k].shape or not np.array_equal(a[k], b[k], equal_nan=True)]
-        print(json.dumps({"same": not diff, "arrays": len(keys), "differ": diff[:20]}))
-        sys.exit(1 if diff else 0)
+    compare(__file__, _dump, __doc__ or "")
 
 
 if __name__ == "__main__":

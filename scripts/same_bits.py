@@ -18,6 +18,7 @@ import os
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -86,18 +87,21 @@ def _dump(path: str) -> None:
     np.savez(path, **out)
 
 
-def main() -> None:
+def compare(script: str, dump: Callable[[str], None], doc: str) -> None:
+    """The command line of ``script``: ``--dump PATH`` runs ``dump`` in this process;
+    ``OTHER/src`` dumps this tree and that one in two processes and prints which arrays
+    differ in their bytes."""
     if len(sys.argv) == 3 and sys.argv[1] == "--dump":
-        _dump(sys.argv[2])
+        dump(sys.argv[2])
         return
     if len(sys.argv) != 2:
-        sys.exit(__doc__)
+        sys.exit(doc)
     with tempfile.TemporaryDirectory() as tmp:
         files = []
         for k, src in enumerate((str(ROOT / "src"), sys.argv[1])):
             path = os.path.join(tmp, f"{k}.npz")
             env = {**os.environ, "PYTHONPATH": os.path.abspath(src)}
-            subprocess.run([sys.executable, __file__, "--dump", path], env=env, check=True)
+            subprocess.run([sys.executable, script, "--dump", path], env=env, check=True)
             files.append(np.load(path))
         a, b = files
         differ = sorted(k for k in set(a.files) | set(b.files)
@@ -105,6 +109,10 @@ def main() -> None:
                         or a[k].shape != b[k].shape or a[k].tobytes() != b[k].tobytes())
         print(json.dumps({"arrays": len(a.files), "values": int(sum(a[k].size for k in a.files)),
                           "differ": differ, "same": not differ}))
+
+
+def main() -> None:
+    compare(__file__, _dump, __doc__ or "")
 
 
 if __name__ == "__main__":
