@@ -126,7 +126,7 @@ def test_robustness_holds_the_lock_as_robustness(tmp_path, monkeypatch):
 
     seen = {}
 
-    def sweep(settings, out, progress):  # type: ignore[no-untyped-def]
+    def sweep(settings, out, progress, **executor):  # type: ignore[no-untyped-def]
         seen.update(json.loads((Path(out).parent / ".lock").read_text()))
         raise KeyboardInterrupt
 

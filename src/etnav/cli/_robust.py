@@ -117,8 +117,10 @@ def settings_from_options(settings_file: Path | None, given: dict[str, Any],
         fail(f"{options[field]}{at} = {exc.value!r} is not allowed; expected {exc.allowed}")
 
 
-def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
-    """Run the study into ``out`` and print its table (or the rows as JSON)."""
+def run_single(settings: Any, out: Path, json_out: bool, quiet: bool,
+               executor: dict[str, Any] | None = None) -> None:
+    """Run the study into ``out`` and print its table (or the rows as JSON);
+    ``executor``: ``scheduler`` and ``local_cluster`` (Dask) for the study."""
     import matplotlib.pyplot as plt
 
     from ..plots.robustness import plot_stage_sweep
@@ -143,7 +145,7 @@ def run_single(settings: Any, out: Path, json_out: bool, quiet: bool) -> None:
             def cb(done: int, total: int) -> None:
                 prog.update(task, total=total, completed=done)
 
-            df = stage_sweep(settings, out=out / JSONL, progress=cb)
+            df = stage_sweep(settings, out=out / JSONL, progress=cb, **(executor or {}))
         with atomic_path(out / TABLE) as tmp:
             df.to_parquet(tmp)  # disturbance and slip as [u1, u2] list columns
         for a in varying:
@@ -225,10 +227,12 @@ def fleet_files(name: str) -> dict[str, str]:
 
 
 def run_fleet(scenario: Any, settings: Any, out: Path, rerun: list[str], json_out: bool,
-              quiet: bool, source: str | None = None) -> None:
+              quiet: bool, source: str | None = None,
+              executor: dict[str, Any] | None = None) -> None:
     """Run the fleet study over the stages into ``out``; print its table (or the rows
     as JSON). ``rerun``: the command's words after ``etnav`` (recorded in the run file);
-    ``source``: the scenario as given (its copy ``<name>_scenario.toml`` is written)."""
+    ``source``: the scenario as given (its copy ``<name>_scenario.toml`` is written);
+    ``executor``: ``scheduler`` and ``local_cluster`` (Dask) for the study."""
     import warnings
 
     import matplotlib.pyplot as plt
@@ -258,7 +262,8 @@ def run_fleet(scenario: Any, settings: Any, out: Path, rerun: list[str], json_ou
             def cb(done: int, total: int) -> None:
                 prog.update(task, total=total, completed=done)
 
-            df = fleet_stage_sweep(scenario, settings, out=paths[-2], progress=cb)
+            df = fleet_stage_sweep(scenario, settings, out=paths[-2], progress=cb,
+                                   **(executor or {}))
         with atomic_path(paths[0]) as tmp:
             df.to_parquet(tmp)
         for a, p in zip(settings.swept, paths[1:], strict=False):

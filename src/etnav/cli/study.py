@@ -10,6 +10,7 @@ from typing import Annotated, Any
 import typer
 
 from .._progress import on_terminal
+from ..errors import ValidationError
 from ._compile import compile_notice
 from ._output import number_list, writing, written_json
 from .app import check_out_file, check_out_folder, command, fail
@@ -244,6 +245,8 @@ def robustness(
     = "robustness",
     json_out: Annotated[bool, typer.Option("--json", help="Print the rows as JSON.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    scheduler: _Sched = None,
+    local_cluster: _Local = None,
 ) -> None:
     """Sweep loss rate x network delay for a fleet SCENARIO; with a stage option
     (--noise-xy --noise-theta --p-drop --delay --disturbance --slip --observer
@@ -258,8 +261,17 @@ def robustness(
     Interrupted sweeps resume: OUT/<name>_robustness.jsonl (fleet, loss x delay),
     OUT/<name>_robustness_stages.jsonl (fleet, stages) or OUT/single_robustness.jsonl
     keeps one row per finished cell, keyed by a hash of every setting of the cell; only
-    rows with a matching key are reused."""
+    rows with a matching key are reused. --scheduler or --local-cluster runs the cells on
+    Dask workers, with the same rows."""
+    from ..study.store import check_executor
     from ._robust import fleet_settings_from_options, run_fleet, run_single, settings_from_options
+
+    try:  # before anything runs
+        check_executor(scheduler, local_cluster)
+    except ValidationError as exc:
+        fail(f"--{exc.field.replace('_', '-')} = {exc.value!r} is not allowed; expected "
+             f"{exc.allowed.replace('local_cluster', '--local-cluster')}")
+    ex = {"scheduler": scheduler, "local_cluster": local_cluster}
 
     folder = Path(out)
     single_only = {"--single": single or None, "--settings": settings, "--method": method,
@@ -286,7 +298,7 @@ def robustness(
             "p_drop": p_drop, "delay": delay, "disturbance": disturbance, "slip": slip,
             "distances": distance, "headings_deg": heading, "reps": reps, "seed": seed})
         try:
-            run_single(st, folder, json_out, quiet)
+            run_single(st, folder, json_out, quiet, ex)
         except OSError as exc:
             fail(f"--out = {out!r}: {type(exc).__name__}: {exc.strerror or exc}")
         return
@@ -295,7 +307,7 @@ def robustness(
         fail(f"{given[0]} is not allowed with a SCENARIO; it belongs to the single-robot "
              "study (leave SCENARIO out)")
     if all(v is None for v in fleet_stage.values()):
-        _fleet_links(scenario, loss, net_delay, mean_burst, folder, json_out, quiet)
+        _fleet_links(scenario, loss, net_delay, mean_burst, folder, json_out, quiet, ex)
         return
     from ..fleet.scenario import load_scenario
 
@@ -318,7 +330,7 @@ def robustness(
     rerun += ["--out", out]
     compile_notice("fleet", robots=len(sc.x0))
     try:
-        run_fleet(sc, fs, folder, rerun, json_out, quiet, source=scenario)
+        run_fleet(sc, fs, folder, rerun, json_out, quiet, source=scenario, executor=ex)
     except OSError as exc:
         fail(f"--out = {out!r}: {type(exc).__name__}: {exc.strerror or exc}")
 
@@ -329,7 +341,8 @@ def _text(v: Any) -> str:
 
 
 def _fleet_links(scenario: str, losses: list[str] | None, delays: list[str] | None,
-                 mean_burst: float | None, out: Path, json_out: bool, quiet: bool) -> None:
+                 mean_burst: float | None, out: Path, json_out: bool, quiet: bool,
+                 executor: dict[str, Any] | None = None) -> None:
     """The loss x network delay study of ``etnav robustness SCENARIO`` (no stage option)."""
     import warnings
 
@@ -367,7 +380,8 @@ def _fleet_links(scenario: str, losses: list[str] | None, delays: list[str] | No
 
             # validates the whole grid (and creates --out) before the first cell runs
             df = robustness_sweep(sc, losses=ls, delays=ds, mean_burst=mean_burst,
-                                  out=out / f"{sc.name}_robustness.jsonl", progress=cb)
+                                  out=out / f"{sc.name}_robustness.jsonl", progress=cb,
+                                  **(executor or {}))
             import matplotlib.pyplot as plt
 
             with atomic_path(paths[0]) as tmp:

@@ -63,6 +63,7 @@ layout): the loss x delay study keeps its files and keys.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -81,7 +82,7 @@ from ..fleet.scenario import Scenario
 from ..stages import MAX_SEED, OBSERVERS, Actuator, Observer, Sensor, check_seed
 from ..triggers.base import SampledTrigger
 from ..world.avoidance import SafetyFilter
-from .robustness import _canon, _network, _params, append_row, open_rows
+from .robustness import _canon, _network, _params, run_rows
 from .stages_sweep import _axis, _num, t_interval
 
 __all__ = ["AVOID_AXES", "AVOID_METRICS", "AXES", "METRICS", "ROW_FORMAT", "STAGE_AXES",
@@ -427,9 +428,16 @@ def run_cell(scenario: Scenario, settings: FleetSweepSettings, label: str,
     return row
 
 
+def _cell_row(scenario: Scenario, settings: FleetSweepSettings, cells: Sequence[Any],
+              j: int) -> dict[str, Any]:
+    """Cell ``j``'s row (a module-level function: it runs on Dask)."""
+    return run_cell(scenario, settings, *cells[j])
+
+
 def fleet_stage_sweep(scenario: Scenario, settings: FleetSweepSettings | None = None, *,
                       out: str | Path | None = None,
-                      progress: Callable[[int, int], None] | None = None) -> Any:
+                      progress: Callable[[int, int], None] | None = None,
+                      scheduler: str | None = None, local_cluster: int | None = None) -> Any:
     """Run every cell of ``settings`` on ``scenario`` (reusing finished ones from ``out``).
 
     Parameters
@@ -443,6 +451,9 @@ def fleet_stage_sweep(scenario: Scenario, settings: FleetSweepSettings | None = 
         rows already there are reused when their ``key`` matches (module docstring).
     progress : callable, optional
         ``progress(done, total)`` after each cell.
+    scheduler, local_cluster : optional
+        Run the missing cells on Dask: a scheduler's address or a local cluster of that
+        many worker processes (:func:`etnav.study.robustness.run_rows`); the same rows.
 
     Returns
     -------
@@ -468,18 +479,11 @@ def fleet_stage_sweep(scenario: Scenario, settings: FleetSweepSettings | None = 
     if not isinstance(settings, FleetSweepSettings):
         raise ValidationError("settings", settings, "a FleetSweepSettings")
     # every cell's key (hence its network and stages) is built before the first runs
-    cells = [(c, cell_key(scenario, settings, *c[1:])) for c in settings.cells(scenario)]
-    path, done = open_rows(out)
-    rows = []
-    for j, (cell, key) in enumerate(cells):
-        if key not in done:
-            row = {**run_cell(scenario, settings, *cell), "key": key}
-            done[key] = row
-            append_row(path, row)
-        rows.append({**done[key], "scenario": scenario.name})
-        if progress is not None:
-            progress(j + 1, len(cells))
-    df = pd.DataFrame(rows)
+    cells = settings.cells(scenario)
+    keys = [cell_key(scenario, settings, *c[1:]) for c in cells]
+    rows = run_rows(keys, functools.partial(_cell_row, scenario, settings, cells), out,
+                    progress, scheduler=scheduler, local_cluster=local_cluster)
+    df = pd.DataFrame([{**r, "scenario": scenario.name} for r in rows])
     for m in (*METRICS, *(AVOID_METRICS if settings.avoiding else ())):
         for c in (m, f"{m}_lo", f"{m}_hi"):
             df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)  # None: NaN

@@ -22,6 +22,7 @@ is an error naming the file and the line.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -176,6 +177,53 @@ def append_row(path: Path | None, row: Mapping[str, Any]) -> None:
         os.fsync(fh.fileno())
 
 
+def run_rows(keys: Sequence[str], work: Callable[[int], dict[str, Any]],
+             out: str | Path | None, progress: Callable[[int, int], None] | None, *,
+             scheduler: str | None = None, local_cluster: int | None = None
+             ) -> list[dict[str, Any]]:
+    """The rows of a study's cells (``keys``: each cell's key, in order; ``work(j)``:
+    cell ``j``'s row without its key): reused from ``out`` where a row has the key,
+    computed where missing through the sweeps' executor
+    (:func:`etnav.study.store.execute`: in-process, or on Dask with ``scheduler`` or
+    ``local_cluster``), each appended to ``out`` as it finishes, so an interrupt anywhere
+    loses none. Cells that share a key run once. ``progress(done, total)`` after each
+    cell computed or reused. Returns the rows in ``keys`` order."""
+    from .store import check_executor, execute
+
+    check_executor(scheduler, local_cluster)
+    path, done = open_rows(out)
+    first: dict[str, int] = {}
+    for j, k in enumerate(keys):
+        first.setdefault(k, j)
+    todo = [j for k, j in first.items() if k not in done]
+    count = len(keys) - sum(1 for k in keys if k not in done)
+    waiting = {k: sum(1 for q in keys if q == k) for k in first if k not in done}
+    if progress is not None and count:
+        progress(count, len(keys))
+
+    def finish(j: int, row: dict[str, Any]) -> None:
+        nonlocal count
+        row = {**row, "key": keys[j]}
+        done[keys[j]] = row
+        append_row(path, row)
+        count += waiting[keys[j]]
+        if progress is not None:
+            progress(count, len(keys))
+
+    execute(todo, work, finish, scheduler=scheduler, local_cluster=local_cluster,
+            key=lambda j: f"etnav-cell-{keys[j]}")
+    return [done[k] for k in keys]
+
+
+def _links_cell(scenario: Scenario, cells: Sequence[tuple[Any, ...]], mb: float, j: int
+                ) -> dict[str, Any]:
+    """Row ``j`` of :func:`robustness_sweep` (a module-level function: it runs on Dask)."""
+    trig, lo, d, net, _ = cells[j]
+    s = scenario.run(trigger=trig, network=net).summary()
+    return {"scenario": scenario.name, "trigger": trig.name, "params": _params(trig),
+            "loss": lo, "delay": d, "mean_burst": mb, **{k: s[k] for k in _KEYS}}
+
+
 def robustness_sweep(
     scenario: Scenario,
     *,
@@ -185,6 +233,8 @@ def robustness_sweep(
     triggers: Sequence[SampledTrigger] | None = None,
     out: str | Path | None = None,
     progress: Callable[[int, int], None] | None = None,
+    scheduler: str | None = None,
+    local_cluster: int | None = None,
 ) -> Any:
     """Run ``scenario`` for every loss rate x delay, for each trigger.
 
@@ -205,6 +255,9 @@ def robustness_sweep(
         when their ``key`` matches the cell's (see the module docstring).
     progress : callable, optional
         ``progress(done, total)`` after each cell.
+    scheduler, local_cluster : optional
+        Run the missing cells on Dask: a scheduler's address (``tcp://host:8786``) or a
+        local cluster of that many worker processes (:func:`run_rows`); the same rows.
 
     Returns
     -------
@@ -240,17 +293,6 @@ def robustness_sweep(
                 net = _network(scenario.network, lo, d, mb)
                 key = cell_key(scenario, trig, net, loss=lo, delay=d, mean_burst=mb)
                 cells.append((trig, lo, d, net, key))
-    path, done = open_rows(out)
-    rows = []
-    for j, (trig, lo, d, net, key) in enumerate(cells):
-        if key not in done:
-            s = scenario.run(trigger=trig, network=net).summary()
-            row = {"scenario": scenario.name, "trigger": trig.name, "params": _params(trig),
-                   "loss": lo, "delay": d, "mean_burst": mb, **{k: s[k] for k in _KEYS},
-                   "key": key}
-            done[key] = row
-            append_row(path, row)
-        rows.append({**done[key], "scenario": scenario.name})
-        if progress is not None:
-            progress(j + 1, len(cells))
-    return pd.DataFrame(rows)
+    rows = run_rows([c[4] for c in cells], functools.partial(_links_cell, scenario, cells, mb),
+                    out, progress, scheduler=scheduler, local_cluster=local_cluster)
+    return pd.DataFrame([{**r, "scenario": scenario.name} for r in rows])

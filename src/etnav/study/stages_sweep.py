@@ -46,6 +46,7 @@ rows whose key matches; a torn last line is dropped with a warning and recompute
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -65,7 +66,7 @@ from ..model.limits import Limits
 from ..simulate import initial_pose, simulate
 from ..stages import Actuator, Sensor, check_seed
 from .methods import Method
-from .robustness import _canon, append_row, open_rows
+from .robustness import _canon, run_rows
 
 __all__ = ["AXES", "DEFAULT_HEADINGS_DEG", "METRICS", "ROW_FORMAT", "Method",
            "StageSweepSettings", "cell_key", "run_cell", "stage_sweep"]
@@ -368,8 +369,15 @@ def run_cell(settings: StageSweepSettings, method: Method, stages: Mapping[str, 
     return row
 
 
+def _cell_row(settings: StageSweepSettings, cells: Sequence[Any], j: int) -> dict[str, Any]:
+    """Cell ``j``'s row (a module-level function: it runs on Dask)."""
+    method, stages, d = cells[j]
+    return run_cell(settings, method, stages, d)
+
+
 def stage_sweep(settings: StageSweepSettings, *, out: str | Path | None = None,
-                progress: Callable[[int, int], None] | None = None) -> Any:
+                progress: Callable[[int, int], None] | None = None,
+                scheduler: str | None = None, local_cluster: int | None = None) -> Any:
     """Run every cell of ``settings`` (reusing finished ones from ``out``).
 
     Parameters
@@ -380,6 +388,9 @@ def stage_sweep(settings: StageSweepSettings, *, out: str | Path | None = None,
         rows already there are reused when their ``key`` matches (module docstring).
     progress : callable, optional
         ``progress(done, total)`` after each cell.
+    scheduler, local_cluster : optional
+        Run the missing cells on Dask: a scheduler's address or a local cluster of that
+        many worker processes (:func:`etnav.study.robustness.run_rows`); the same rows.
 
     Returns
     -------
@@ -393,17 +404,10 @@ def stage_sweep(settings: StageSweepSettings, *, out: str | Path | None = None,
 
     if not isinstance(settings, StageSweepSettings):
         raise ValidationError("settings", settings, "a StageSweepSettings")
-    cells = [(c, cell_key(settings, *c)) for c in settings.cells()]
-    path, done = open_rows(out)
-    rows = []
-    for j, ((method, stages, d), key) in enumerate(cells):
-        if key not in done:
-            row = {**run_cell(settings, method, stages, d), "key": key}
-            done[key] = row
-            append_row(path, row)
-        rows.append(done[key])
-        if progress is not None:
-            progress(j + 1, len(cells))
+    cells = settings.cells()
+    keys = [cell_key(settings, *c) for c in cells]
+    rows = run_rows(keys, functools.partial(_cell_row, settings, cells), out, progress,
+                    scheduler=scheduler, local_cluster=local_cluster)
     df = pd.DataFrame(rows)
     for m in METRICS:
         for c in (m, f"{m}_lo", f"{m}_hi"):

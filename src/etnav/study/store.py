@@ -24,20 +24,23 @@ In-process by default (the compiled engine already uses every core). With a Dask
 scheduler address or a local cluster, one task per missing chunk is submitted
 (``pure=True``, ``retries=2``: a worker that dies costs only its chunk's rerun) and each
 result is written as it arrives. Chunks are pure functions of the settings and the chunk
-id, so every executor gives the same bits.
+id, so every executor gives the same bits. :func:`execute` is that executor for any
+list of tasks: the robustness studies run their cells through it
+(:func:`etnav.study.robustness.run_rows`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import shutil
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -48,6 +51,9 @@ from .._progress import on_terminal, progress_bar
 from ..errors import ValidationError
 from .chunk import Tables, run_chunk
 from .settings import SweepSettings
+
+T = TypeVar("T")
+R = TypeVar("R")
 
 __all__ = ["ChunkPlan", "ChunkStore", "check_executor", "compute_chunks", "pid_alive",
            "plan_of"]
@@ -197,6 +203,31 @@ def _dask_client(scheduler: str | None, local_cluster: int | None) -> Iterator[A
             yield client
 
 
+def execute(todo: Sequence[T], work: Callable[[T], R], finish: Callable[[T, R], None], *,
+            scheduler: str | None = None, local_cluster: int | None = None,
+            key: Callable[[T], str] = str) -> str:
+    """Compute ``work(t)`` for every task ``t`` of ``todo`` and hand each result to
+    ``finish(t, result)`` in this process as it arrives: in-process, in order, or on Dask
+    (``scheduler``: an address; ``local_cluster``: that many worker processes), one task
+    each (``pure=True``, ``retries=2``; a worker that dies costs only its task's rerun),
+    in the order they finish. ``work`` must pickle (a module-level function or a
+    ``functools.partial`` of one). Returns the executor's name: ``"local"``, the address
+    or ``"local-cluster[N]"``."""
+    check_executor(scheduler, local_cluster)
+    if not todo or (scheduler is None and local_cluster is None):
+        for t in todo:
+            finish(t, work(t))
+        return "local"
+    from distributed import as_completed
+
+    with _dask_client(scheduler, local_cluster) as client:
+        futs = {client.submit(work, t, pure=True, retries=2, key=key(t)): t for t in todo}
+        for fut in as_completed(futs):
+            finish(futs[fut], fut.result())
+            fut.release()
+    return scheduler or f"local-cluster[{local_cluster}]"
+
+
 def compute_chunks(
     settings: SweepSettings | Any,
     *,
@@ -231,30 +262,18 @@ def compute_chunks(
             computed.append(c)
         results[c] = tables
 
-    executor = "local"
     with progress_bar(on_terminal(progress), counts=True) as bar:
         task = bar.add_task(plan.label, total=n)
-
-        def advance() -> None:
+        for _ in done:
             bar.advance(task)
 
-        for _ in done:
-            advance()
-        if todo and (scheduler is not None or local_cluster is not None):
-            from distributed import as_completed
+        def finish_one(c: int, tables: Tables) -> None:
+            finish(c, tables)
+            bar.advance(task)
 
-            executor = scheduler or f"local-cluster[{local_cluster}]"
-            with _dask_client(scheduler, local_cluster) as client:
-                futs = {client.submit(plan.run, settings, c, pure=True, retries=2,
-                                      key=f"etnav-chunk-{settings.key}-{c}"): c for c in todo}
-                for fut in as_completed(futs):
-                    finish(futs[fut], fut.result())
-                    fut.release()
-                    advance()
-        else:
-            for c in todo:
-                finish(c, plan.run(settings, c))
-                advance()
+        executor = execute(todo, functools.partial(plan.run, settings), finish_one,
+                           scheduler=scheduler, local_cluster=local_cluster,
+                           key=lambda c: f"etnav-chunk-{settings.key}-{c}")
     if cs is not None:
         for c in range(n):
             if c not in results:
