@@ -1,20 +1,23 @@
 """A fleet robustness study on one process against a 2-worker Dask ``LocalCluster``, as
 JSON (wall seconds on all cores, the same machine, in turn).
 
-The study: ``swap16`` over ``noise_xy`` x ``delay`` (``--grid`` values of each) with
-``--reps`` repetitions, for the periodic controller and the scenario's trigger
+The study: ``--scenario`` (default ``warehouse20``: avoidance on) over ``noise_xy`` x ``delay``
+(``--grid`` values of each) with ``--reps`` repetitions, for the periodic controller
+and the scenario's trigger
 (:func:`etnav.study.fleet_stages_sweep.fleet_stage_sweep`, a fresh output each time, so
 every cell is computed). ``speedup`` is one process's wall time over the cluster's
 (the cluster started inside the timing, as ``--local-cluster 2`` does);
 ``startup_s`` the time to start a cluster and run one trivial task on each worker;
 ``overhead_per_cell_s`` what the cluster costs per cell beyond an even split of the
-one-process time and its start: ``(cluster - startup - one_process / 2) / cells``. A
-16-robot fleet runs on one thread (the serial loop), so one process uses one core.
+one-process time and its start: ``(cluster - startup - one_process / 2) / cells`` (each
+worker's first cell also imports etnav and loads the compiled engine from the disk
+cache). A fleet of 20 robots runs on one thread (the serial loop), so one process uses
+one core.
 
 Usage::
 
-    python benchmarks/robustness_dask.py                 # 2 x 2 grid, 4 reps, 3 rounds
-    python benchmarks/robustness_dask.py --grid 3 --reps 8 --repeats 1
+    python benchmarks/robustness_dask.py                 # 2 x 2 grid, 8 reps, 3 rounds
+    python benchmarks/robustness_dask.py --scenario swap16 --grid 3 --reps 8 --repeats 1
 """
 
 from __future__ import annotations
@@ -47,15 +50,16 @@ def _startup() -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scenario", default="warehouse20", help="a fleet scenario")
     ap.add_argument("--grid", type=int, default=2, help="values per axis (>= 1)")
-    ap.add_argument("--reps", type=int, default=4, help="repetitions per cell (>= 2)")
+    ap.add_argument("--reps", type=int, default=8, help="repetitions per cell (>= 2)")
     ap.add_argument("--repeats", type=int, default=3, help="rounds, median reported")
     a = ap.parse_args()
     for name, v, low in (("--grid", a.grid, 1), ("--reps", a.reps, 2), ("--repeats",
                                                                        a.repeats, 1)):
         if v < low:
             raise SystemExit(f"{name} must be at least {low}, got {v}")
-    sc = load_scenario("swap16")
+    sc = load_scenario(a.scenario)
     st = _study(a.grid, a.reps)
     cells = len(st.cells(sc))
     with tempfile.TemporaryDirectory() as tmp:
@@ -69,7 +73,7 @@ def main() -> None:
         start = statistics.median(_startup() for _ in range(a.repeats))
     w1, w2 = statistics.median(one), statistics.median(two)
     print(json.dumps({
-        "study": f"swap16, noise_xy x delay {a.grid} x {a.grid}, {a.reps} reps",
+        "study": f"{sc.name}, noise_xy x delay {a.grid} x {a.grid}, {a.reps} reps",
         "cells": cells, "runs": cells * a.reps, "repeats": a.repeats,
         "one_process_s": w1, "local_cluster_2_s": w2, "speedup": w1 / w2,
         "startup_s": start, "overhead_per_cell_s": (w2 - start - w1 / 2) / cells,

@@ -85,11 +85,15 @@ def test_fleet_study_same_bytes_on_a_local_cluster_and_a_scheduler(
         assert sorted(r["key"] for r in rows) == sorted(r["key"] for r in _lines(local / JSONL))
 
 
-def test_single_robot_study_same_bytes_on_a_local_cluster(tmp_path: Path) -> None:
+def test_single_robot_study_same_bytes_on_a_local_cluster_and_a_scheduler(
+        scheduler: str, tmp_path: Path) -> None:
     _cli([*SINGLE, "--out", str(tmp_path / "a")])
     _cli([*SINGLE, "--out", str(tmp_path / "b"), "--local-cluster", "2"])
+    _cli([*SINGLE, "--out", str(tmp_path / "c"), "--scheduler", scheduler])
     name = "single_robustness.parquet"
-    assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    ref = (tmp_path / "a" / name).read_bytes()
+    assert (tmp_path / "b" / name).read_bytes() == ref
+    assert (tmp_path / "c" / name).read_bytes() == ref
 
 
 @pytest.mark.parametrize("first, then", [("local", "cluster"), ("cluster", "local")])
@@ -135,6 +139,11 @@ def test_a_worker_that_dies_mid_cell_loses_nothing(tmp_path: Path) -> None:
     assert ran.count(1) >= 2
     stored = _lines(tmp_path / "rows.jsonl")
     assert sorted(r["key"] for r in stored) == keys
+    # and resumed on one process: nothing runs again
+    again = run_rows(keys, functools.partial(_die_once, marker, calls), tmp_path / "rows.jsonl",
+                     None)
+    assert again == rows
+    assert [int(s) for s in Path(calls).read_text().split()] == ran
 
 
 def test_shared_keys_run_once(tmp_path: Path) -> None:

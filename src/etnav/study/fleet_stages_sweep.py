@@ -356,17 +356,25 @@ def _cell_setup(scenario: Scenario, settings: FleetSweepSettings, axes: Mapping[
     return net, sensor, actuator
 
 
+def scenario_json(scenario: Scenario) -> str:
+    """The scenario's part of every :func:`cell_key` blob (its map makes it the slow part:
+    a study computes it once)."""
+    return json.dumps({f.name: _canon(getattr(scenario, f.name))
+                       for f in dataclasses.fields(scenario) if f.name not in _UNKEYED},
+                      sort_keys=True)
+
+
 def cell_key(scenario: Scenario, settings: FleetSweepSettings, trigger: SampledTrigger,
-             observer: Observer, axes: Mapping[str, Any]) -> str:
+             observer: Observer, axes: Mapping[str, Any], scenario_part: str | None = None
+             ) -> str:
     """SHA-256 (hex) of everything the numbers of one cell depend on (module docstring).
 
     Other methods and other axis values do not enter, so changing them leaves this
-    cell's rows valid; the scenario's name, description and file path do not either."""
+    cell's rows valid; the scenario's name, description and file path do not either.
+    ``scenario_part``: :func:`scenario_json` of ``scenario``, where already computed."""
     net, sensor, actuator = _cell_setup(scenario, settings, axes)
-    sc = {f.name: _canon(getattr(scenario, f.name)) for f in dataclasses.fields(scenario)
-          if f.name not in _UNKEYED}
     blob = json.dumps({
-        "scenario": sc, "trigger": _canon(trigger), "observer": _canon(observer),
+        "scenario": "\0SCENARIO", "trigger": _canon(trigger), "observer": _canon(observer),
         "network": _canon(net), "sensor": _canon(sensor), "actuator": _canon(actuator),
         "loss": _canon(axes["loss"]), "delay": _canon(axes["delay"]),
         "mean_burst": _canon(settings.mean_burst if axes["loss"] is not None else None),
@@ -375,6 +383,9 @@ def cell_key(scenario: Scenario, settings: FleetSweepSettings, trigger: SampledT
         # only with an avoidance axis, so that the other studies keep their keys
         **({"avoidance": _canon(_filter(scenario, axes))} if "avoidance" in axes else {})},
         sort_keys=True)
+    # the scenario spliced in: the same bytes as dumping it inside the dict
+    part = scenario_json(scenario) if scenario_part is None else scenario_part
+    blob = blob.replace('"\\u0000SCENARIO"', part, 1)
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
@@ -480,7 +491,8 @@ def fleet_stage_sweep(scenario: Scenario, settings: FleetSweepSettings | None = 
         raise ValidationError("settings", settings, "a FleetSweepSettings")
     # every cell's key (hence its network and stages) is built before the first runs
     cells = settings.cells(scenario)
-    keys = [cell_key(scenario, settings, *c[1:]) for c in cells]
+    part = scenario_json(scenario)
+    keys = [cell_key(scenario, settings, *c[1:], scenario_part=part) for c in cells]
     rows = run_rows(keys, functools.partial(_cell_row, scenario, settings, cells), out,
                     progress, scheduler=scheduler, local_cluster=local_cluster)
     df = pd.DataFrame([{**r, "scenario": scenario.name} for r in rows])

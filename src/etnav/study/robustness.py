@@ -61,10 +61,16 @@ def _network(base: Network, loss: float, delay: float, mean_burst: float) -> Net
 def _canon(v: Any) -> Any:
     """A JSON-ready, exact and deterministic image of ``v`` (floats keep every bit)."""
     if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        # not the fields kept out of equality: caches (a map's distance fields), which a
+        # run may or may not have filled
         return {"type": f"{type(v).__module__}.{type(v).__qualname__}",
-                **{f.name: _canon(getattr(v, f.name)) for f in dataclasses.fields(v)}}
+                **{f.name: _canon(getattr(v, f.name)) for f in dataclasses.fields(v)
+                   if f.compare}}
     if isinstance(v, np.ndarray):
-        return {"shape": list(v.shape), "dtype": str(v.dtype), "data": _canon(v.tolist())}
+        # integers and booleans are their own image: a map's cells without a Python
+        # call each
+        data = v.tolist() if v.dtype.kind in "iub" else _canon(v.tolist())
+        return {"shape": list(v.shape), "dtype": str(v.dtype), "data": data}
     if isinstance(v, np.generic):
         return _canon(v.item())
     if isinstance(v, float):

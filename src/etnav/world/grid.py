@@ -74,6 +74,11 @@ class OccupancyGrid:
         object.__setattr__(self, "resolution", float(self.resolution))
         self.state.setflags(write=False)
 
+    def __getstate__(self) -> dict[str, Any]:
+        # without the distance fields it caches: a grid sent to a worker (a study's
+        # cells on Dask) is its cells, not 24 bytes more per cell
+        return {**self.__dict__, "_dist": {}}
+
     @property
     def shape(self) -> tuple[int, int]:
         return self.state.shape  # type: ignore[return-value]
