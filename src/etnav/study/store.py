@@ -36,6 +36,8 @@ import functools
 import json
 import os
 import shutil
+import signal
+import threading
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -198,8 +200,17 @@ def _dask_client(scheduler: str | None, local_cluster: int | None) -> Iterator[A
         with Client(scheduler) as client:
             yield client
     else:
-        with LocalCluster(n_workers=local_cluster, processes=True, threads_per_worker=1,
-                          dashboard_address=None) as cluster, Client(cluster) as client:
+        # the workers start with Ctrl-C ignored (an ignored signal stays ignored in a new
+        # process): the client's interrupt stops them, without a traceback from each
+        main = threading.current_thread() is threading.main_thread()
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            cluster = LocalCluster(n_workers=local_cluster, processes=True,
+                                   threads_per_worker=1, dashboard_address=None)
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, old)
+        with cluster, Client(cluster) as client:
             yield client
 
 
