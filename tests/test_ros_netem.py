@@ -86,8 +86,9 @@ def test_live_link_with_the_network_model_matches_the_simulated_fleet(tmp_path) 
                  + "".join("[[robots]]" + r for r in robots[:4]))
     sc = load_scenario(str(p))
     assert not sc.network.perfect_links
-    sim = sc.run().summary()
-    perfect = sc.run(network=Network(watchdog=sc.network.watchdog)).summary()
+    # the live link's robots have no onboard filter: neither has the reference
+    sim = sc.run(avoidance=False).summary()
+    perfect = sc.run(network=Network(watchdog=sc.network.watchdog), avoidance=False).summary()
     live = run_live(str(p), 4, time_scale=5.0, timeout=400.0, network_model=True)
     assert live["live"]["network_model"] is True
     assert live["completed"] == sim["completed"] == 4

@@ -15,6 +15,7 @@ does this tick, so that each reproduces its engine bit for bit.
 from __future__ import annotations
 
 import math
+import types
 
 import numba as nb
 
@@ -318,5 +319,9 @@ def _tick(i, m, t0, h, wp, rad, pthru, nwp, netf, discard, rs_f, rs_i, inbox_f, 
 #: The plain tick (``stg=None``), inlined into the fleet kernel: a call that passes arrays
 #: updates their reference counts (``docs/performance.md``).
 advance_robot = nb.njit(cache=CACHE, nogil=True, error_model="numpy", inline="always")(_tick)
-#: The staged tick, the same body compiled as a call (its compile time stays its own).
-advance_robot_staged = nb.njit(**LEAF)(_tick)
+#: The staged tick, the same body compiled as a call (its compile time stays its own),
+#: under its own name: Numba's disk cache keys a function by name and line, and two
+#: dispatchers of one function would share (and overwrite) one cache entry.
+_tick_staged = types.FunctionType(_tick.__code__, globals(), "_tick_staged")
+_tick_staged.__qualname__ = "_tick_staged"
+advance_robot_staged = nb.njit(**LEAF)(_tick_staged)

@@ -357,8 +357,7 @@ def _cell_setup(scenario: Scenario, settings: FleetSweepSettings, axes: Mapping[
 
 
 def scenario_json(scenario: Scenario) -> str:
-    """The scenario's part of every :func:`cell_key` blob (its map makes it the slow part:
-    a study computes it once)."""
+    """The scenario's part of every :func:`cell_key` blob (a study computes it once)."""
     return json.dumps({f.name: _canon(getattr(scenario, f.name))
                        for f in dataclasses.fields(scenario) if f.name not in _UNKEYED},
                       sort_keys=True)
@@ -440,8 +439,7 @@ def run_cell(scenario: Scenario, settings: FleetSweepSettings, label: str,
 
 
 def _cell_row(scenario: Scenario, settings: FleetSweepSettings, cells: Sequence[Any],
-              j: int) -> dict[str, Any]:
-    """Cell ``j``'s row (a module-level function: it runs on Dask)."""
+              j: int) -> dict[str, Any]:  # module-level: it runs on Dask
     return run_cell(scenario, settings, *cells[j])
 
 
