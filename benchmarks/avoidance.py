@@ -8,8 +8,10 @@ seconds on all cores (``NUMBA_NUM_THREADS`` as set):
   (default 5 x 10: 1,000 robots on a 345 m x 112.5 m map of 50 warehouse halls 2.5 m
   apart, :data:`GAP_M`), each hall's 20 robots on their own pre-planned missions, the
   scenario's Wi-Fi network with its shared downlink of 25 commands per tick per hall,
-  and its trigger. ``realtime_on`` is simulated time over wall time with avoidance
-  (the goal: at least 500x on a 2-core machine), ``on_over_off`` the wall-time ratio
+  and its trigger, with the supervisor's replanning (``--replan-window``; 0: none).
+  ``realtime_on`` is simulated time over wall time with avoidance (the goal: at least
+  500x on a 2-core machine; the map's distance fields, computed once per map, are left
+  out with the warm-up), ``on_over_off`` the wall-time ratio
   with and without it, ``filter_us_per_robot_sample`` the difference per robot and
   5 Hz sample.
 - ``grid``: ``--grid-n`` robots (default 1,024 and 10,000) of the shipped ``scale1000``
@@ -32,6 +34,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import statistics
@@ -138,6 +141,7 @@ def measure(name: str, kw: dict[str, Any], repeats: int) -> dict[str, Any]:
         "min_separation_m": float(np.nanmin(av.min_separation)),
         "deadlocks": int(np.sum(av.deadlocks)),
         "unresolved": int(np.sum(av.unresolved)),
+        "replans": int(np.sum(av.replans)),
     }
     return out
 
@@ -148,6 +152,9 @@ def main() -> None:
     ap.add_argument("--grid-n", type=int, nargs="*", default=[1024, 10000],
                     help="robot counts of the grid fleet (square numbers)")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--replan-window", type=float, default=None,
+                    help="the warehouse's SafetyFilter.replan_window, s (0: no replanning; "
+                         "default: the scenario's, 10 s)")
     a = ap.parse_args()
     if a.repeats < 1:
         raise SystemExit(f"--repeats must be at least 1, got {a.repeats}")
@@ -159,7 +166,12 @@ def main() -> None:
             tr, tc = (int(v) for v in a.tiles.lower().split("x"))
         except ValueError:
             raise SystemExit(f"--tiles: expected ROWSxCOLS such as 5x10, got {a.tiles!r}") from None
-        rows.append(measure(f"warehouse{tr}x{tc}", tiled_warehouse(tr, tc), a.repeats))
+        kw = tiled_warehouse(tr, tc)
+        if a.replan_window is not None:
+            kw["filt"] = dataclasses.replace(kw["filt"], replan_window=a.replan_window)
+        entry = measure(f"warehouse{tr}x{tc}", kw, a.repeats)
+        entry["replan_window_s"] = kw["filt"].replan_window
+        rows.append(entry)
         print(json.dumps(rows[-1]), flush=True)
     for n in a.grid_n:
         rows.append(measure(f"grid{n}", grid_fleet(n), a.repeats))

@@ -268,3 +268,20 @@ def test_noisy_neighbour_sensing_keeps_swap16_apart() -> None:
     r = sc.run(avoidance=True, sensor=Sensor(noise_xy=0.01), record=True)
     assert r.completed.all()
     assert len(r.contacts.pairs) == 0
+
+
+def test_the_maps_obstacle_field_is_computed_once_per_map() -> None:
+    # the nearest blocked cell of every cell: a pure function of the map, kept with it
+    from etnav.fleet.avoid import avoid_arrays
+
+    sc = load_scenario("corridor")
+    g = sc.world.grid
+    x0 = np.asarray(sc.x0)
+    a = avoid_arrays(SafetyFilter(), np.full(len(x0), 0.25), g, 0.2, x0)
+    b = avoid_arrays(SafetyFilter(), np.full(len(x0), 0.25), g, 0.2, x0)
+    assert a[7] is b[7] and a[8] is b[8]
+    from etnav.world.avoidance import nearest_blocked
+
+    p, d = nearest_blocked(g, border=True)
+    np.testing.assert_array_equal(a[7], np.nan_to_num(p))
+    np.testing.assert_array_equal(a[8], d)

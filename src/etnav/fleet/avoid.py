@@ -91,8 +91,14 @@ def avoid_arrays(p: SafetyFilter, fp: F, grid: OccupancyGrid | None, h: float, x
         obs_p, obs_d = np.zeros((1, 1, 2)), np.full((1, 1), np.inf)
         gmeta = np.zeros(6)
     else:
-        obs_p, obs_d = nearest_blocked(grid, border=True)
-        obs_p = np.ascontiguousarray(np.nan_to_num(obs_p))
+        # a pure function of the map, kept with its other distance fields: the runs of a
+        # study or a benchmark on one map compute it once (1.6 s for 15 million cells)
+        key = ("avoid", "nearest_blocked")
+        if key not in grid._dist:
+            p_, d_ = nearest_blocked(grid, border=True)
+            grid._dist[key] = (np.ascontiguousarray(np.nan_to_num(p_)),
+                               np.ascontiguousarray(d_))
+        obs_p, obs_d = grid._dist[key]
         yaw = float(grid.origin[2])
         gmeta = np.array([grid.origin[0], grid.origin[1], math.cos(yaw), math.sin(yaw),
                           grid.resolution, 1.0])

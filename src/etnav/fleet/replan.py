@@ -226,9 +226,18 @@ class Replanner:
         lo, hi = xy.reshape(-1, 2).min(axis=0), xy.reshape(-1, 2).max(axis=0)
         near = others[np.all((pos[others] >= lo - 1.0) & (pos[others] <= hi + 1.0), axis=1)]
         state = sub.state.copy()
-        for j in near:
-            disc = np.hypot(xy[..., 0] - pos[j, 0], xy[..., 1] - pos[j, 1]) <= self.fp[j]
-            state[disc & (d_start > r + 1.5 * g.resolution)] = OCCUPIED
+        free = d_start > r + 1.5 * g.resolution
+        at = np.floor(sub.to_cell(pos[near])).astype(np.int64) if len(near) else None
+        for q, j in enumerate(near):  # each disc on the cells around it only
+            assert at is not None
+            w = math.ceil(self.fp[j] / g.resolution) + 1
+            a0, a1 = max(0, at[q, 0] - w), min(state.shape[0], at[q, 0] + w + 1)
+            b0, b1 = max(0, at[q, 1] - w), min(state.shape[1], at[q, 1] + w + 1)
+            if a1 <= a0 or b1 <= b0:
+                continue
+            cx = xy[a0:a1, b0:b1]
+            disc = np.hypot(cx[..., 0] - pos[j, 0], cx[..., 1] - pos[j, 1]) <= self.fp[j]
+            state[a0:a1, b0:b1][disc & free[a0:a1, b0:b1]] = OCCUPIED
         sub = OccupancyGrid(state=state, resolution=g.resolution, origin=sub.origin)
         try:
             plan = plan_path(sub, start, goal, radius=r, corridor=self.corridor)

@@ -54,7 +54,7 @@ class OccupancyGrid:
     resolution: float
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     source: str = ""
-    _dist: dict[Any, F] = field(default_factory=dict, repr=False, compare=False)
+    _dist: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         st = np.asarray(self.state)
