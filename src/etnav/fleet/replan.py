@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 from ..engine import fleet_avoid as FA
 from ..engine import fleet_state as S
 from ..errors import ValidationError
+from ..model.unicycle import wrap_angle
 from ..world.avoidance import SafetyFilter
 from ..world.grid import OCCUPIED, OccupancyGrid
 from ..world.planner import plan_path
@@ -97,7 +98,7 @@ class Replanner:
             raise ValidationError("grid", grid, "a map (etnav.world.OccupancyGrid) for "
                                   "replanning (replan_window > 0)", where="simulate_fleet")
         n = footprint.shape[0]
-        self.grid, self.fp, self.h, self.seed = grid, footprint, h, int(seed)
+        self.grid, self.fp, self.seed = grid, footprint, int(seed)
         self.p_loss = _loss(downlink)
         self.pass_radius, self.corridor = float(pass_radius), float(corridor)
         self.every = max(1, round(CHECK_PERIOD / h))
@@ -107,10 +108,8 @@ class Replanner:
         self.leg = np.full(n, -1, np.int64)
         self.since = np.zeros(n, np.int64)  # the tick of the last progress
         self.next_try = np.zeros(n, np.int64)
-        #: per robot: replan messages sent (lost ones too), replans that took effect,
-        #: attempts that found no path
+        #: per robot: replan messages sent (lost ones too), attempts that found no path
         self.sent = np.zeros(n, np.int64)
-        self.applied = np.zeros(n, np.int64)
         self.failed = np.zeros(n, np.int64)
 
     def next_check(self, k: int) -> int:
@@ -163,7 +162,6 @@ class Replanner:
                 continue
             if rs_i[i, S.RLEG] != L:
                 continue  # the robot has left that leg since its report: it drops it
-            self.applied[i] += 1
             _insert(a, int(i), L, pts, drop, self.pass_radius)
             af, ai = a["af"], a["ai"]
             af[i, FA.A_BEST] = np.inf  # the onboard deadlock watch starts again
@@ -256,10 +254,6 @@ def _segment_distance(p: F, a: F, b: F) -> F:
     return np.hypot(*(p - (a + t[:, None] * ab)).T)
 
 
-def _wrap(a: F | float) -> Any:
-    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def _insert(a: dict[str, Any], i: int, L: int, pts: F, drop: int, pass_radius: float
             ) -> None:
     """Robot ``i``'s mission from its leg ``L`` becomes the waypoints ``pts`` (m, 2),
@@ -297,17 +291,17 @@ def _insert(a: dict[str, Any], i: int, L: int, pts: F, drop: int, pass_radius: f
     rs_f, sp_f, sp_i = a["rs_f"], a["sp_f"], a["sp_i"]
     rs_f[i, S.RX] += d[0]
     rs_f[i, S.RY] += d[1]
-    rs_f[i, S.RE] = _wrap(rs_f[i, S.RTH] - math.atan2(-rs_f[i, S.RY], -rs_f[i, S.RX]))
+    rs_f[i, S.RE] = wrap_angle(rs_f[i, S.RTH] - math.atan2(-rs_f[i, S.RY], -rs_f[i, S.RX]))
     rep_f, rep_i = a["rep_f"], a["rep_i"]
     fly = (rep_i[i, :, S.PUSED] == 1) & (rep_i[i, :, S.PLEG] == L)
     rep_f[i, fly, S.PX] += d[0]
     rep_f[i, fly, S.PY] += d[1]
-    rep_f[i, fly, S.PE] = _wrap(rep_f[i, fly, S.PTH] - np.arctan2(-rep_f[i, fly, S.PY],
+    rep_f[i, fly, S.PE] = wrap_angle(rep_f[i, fly, S.PTH] - np.arctan2(-rep_f[i, fly, S.PY],
                                                                   -rep_f[i, fly, S.PX]))
     if sp_i[i, S.SLEG] == L:
         sp_f[i, S.SX] += d[0]
         sp_f[i, S.SY] += d[1]
-        sp_f[i, S.SE] = _wrap(sp_f[i, S.STH] - math.atan2(-sp_f[i, S.SY], -sp_f[i, S.SX]))
+        sp_f[i, S.SE] = wrap_angle(sp_f[i, S.STH] - math.atan2(-sp_f[i, S.SY], -sp_f[i, S.SX]))
     # the next report forces a command (first of a leg): until then the supervisor's
     # keepalives carry leg L + 1's tag (and books), which the robot does not take; the
     # commands on their way for the old leg L are dropped as well

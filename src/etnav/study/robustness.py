@@ -27,6 +27,7 @@ import hashlib
 import json
 import os
 import warnings
+from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -202,8 +203,8 @@ def run_rows(keys: Sequence[str], work: Callable[[int], dict[str, Any]],
     for j, k in enumerate(keys):
         first.setdefault(k, j)
     todo = [j for k, j in first.items() if k not in done]
-    count = len(keys) - sum(1 for k in keys if k not in done)
-    waiting = {k: sum(1 for q in keys if q == k) for k in first if k not in done}
+    cells_of = Counter(keys)  # a computed row finishes every cell of its key
+    count = sum(c for k, c in cells_of.items() if k in done)
     if progress is not None and count:
         progress(count, len(keys))
 
@@ -212,7 +213,7 @@ def run_rows(keys: Sequence[str], work: Callable[[int], dict[str, Any]],
         row = {**row, "key": keys[j]}
         done[keys[j]] = row
         append_row(path, row)
-        count += waiting[keys[j]]
+        count += cells_of[keys[j]]
         if progress is not None:
             progress(count, len(keys))
 
