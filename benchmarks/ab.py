@@ -85,6 +85,12 @@ def fleet():
     r = sc.run()
     return digest(r.T, r.s, r.updates, r.n_messages, r.final)
 
+def fleet_perfect():
+    # scale1000 on a perfect network: the fleet's work without the lossy network's
+    import etnav
+    r = sc.run(network=etnav.Network())
+    return digest(r.T, r.s, r.updates, r.n_messages, r.final)
+
 def fleet_small():
     # a small fleet (20 robots, lossy shared network): per-tick work on few robots
     r = sc20.run()
@@ -119,7 +125,8 @@ def limit():
         _spin.append(spin)
     return digest(_spin[0](512))
 
-jobs = {"engine": engine, "fleet": fleet, "fleet_small": fleet_small, "noise_ekf": noise_ekf,
+jobs = {"engine": engine, "fleet": fleet, "fleet_perfect": fleet_perfect,
+        "fleet_small": fleet_small, "noise_ekf": noise_ekf,
         "fleet10k": fleet10k, "bare": bare, "limit": limit}
 for line in sys.stdin:
     what = line.strip()
@@ -177,9 +184,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n", type=int, default=50_000, help="engine runs (5e4)")
     ap.add_argument("--threads", type=int, default=2,
                     help="NUMBA_NUM_THREADS of both sides (2: this machine's cores)")
-    ap.add_argument("--only", choices=("engine", "fleet", "fleet_small", "fleet10k",
-                                       "noise_ekf", "both"),
-                    default="both", help="both: engine and fleet; fleet_small: warehouse20; "
+    ap.add_argument("--only", choices=("engine", "fleet", "fleet_perfect", "fleet_small",
+                                       "fleet10k", "noise_ekf", "both"),
+                    default="both", help="both: engine and fleet; fleet_perfect: scale1000 on "
+                    "a perfect network; fleet_small: warehouse20; "
                     "fleet10k: scale1000 on a 100 x 100 grid; "
                     "noise_ekf: benchmarks/stages.py's variant")
     # the options of the earlier, process-per-round version (docs/performance.md quotes

@@ -214,6 +214,30 @@ def test_segment_clearance_is_a_lower_bound() -> None:
         assert segment_clearance(g, a, b) <= exact + 1e-9
 
 
+def test_farthest_in_sight_is_the_scan_of_segment_clearance() -> None:
+    # the reference: from the far end, the first point whose segment keeps `need`
+    from etnav.world.planner import farthest_in_sight
+
+    g, _ = _room_with_door(1.0)
+    rot = OccupancyGrid(state=g.state, resolution=g.resolution, origin=(0.3, -0.2, 0.4))
+    rng = np.random.default_rng(11)
+    seen = set()
+    for grid in (g, rot):
+        for _ in range(30):
+            # a random walk, partly off the map, against thresholds around the field's
+            path = np.cumsum(rng.normal(0.0, 0.6, (int(rng.integers(3, 40)), 2)), axis=0)
+            path += rng.uniform([0.5, 0.5], [9.0, 5.0])
+            need = float(rng.uniform(0.0, 0.6))
+            for i in range(len(path) - 1):
+                ref = next((j for j in range(len(path) - 1, i + 1, -1) if segment_clearance(
+                    grid, path[i], path[j]) >= need), i + 1)
+                seen.add("next" if ref == i + 1 else "end" if ref == len(path) - 1
+                         else "between")
+                for batch in (1, 5, 64):
+                    assert farthest_in_sight(grid, path, i, need, batch=batch) == ref
+    assert seen == {"next", "between", "end"}
+
+
 def test_the_default_corridor_covers_law_5s_lateral_deviation() -> None:
     e = np.radians(np.arange(0.0, 181.0, 15.0))
     dev = lateral_deviation(e[:, None], np.array([0.5, 2.0, 8.0])[None, :])

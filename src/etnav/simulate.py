@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._sampled import CHUNK_WORK, REC_BYTES, simulate_sampled
 from ._validate import MAX_COORD, check_choice, check_flag, check_real, per_run, real_array, states
 from .engine.continuous import simulate_continuous
+from .engine.heap import keep_heap
 from .errors import ValidationError
 from .laws.base import Law, law_rules
 from .laws.efimov import Efimov
@@ -257,6 +258,7 @@ def simulate(
     dominate it). A batch is run in parts of about :data:`CHUNK_WORK` robot-samples, so
     that Ctrl-C stops it within about a second; the results do not depend on the parts.
     """
+    keep_heap()  # freed arrays are reused by the next call (etnav.engine.heap)
     _, limits = resolve(None, limits)
     law = resolve_law(controller, gains)
     trigger = EventTriggered() if trigger is None else trigger

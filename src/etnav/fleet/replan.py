@@ -219,12 +219,14 @@ class Replanner:
         ox, oy = g.to_world(np.array([float(r0), float(c0)]))
         sub = OccupancyGrid(state=g.state[r0:r1, c0:c1], resolution=g.resolution,
                             origin=(float(ox), float(oy), g.origin[2]))
-        xy = sub.centres()
-        d_start = np.hypot(xy[..., 0] - start[0], xy[..., 1] - start[1])
-        lo, hi = xy.reshape(-1, 2).min(axis=0), xy.reshape(-1, 2).max(axis=0)
+        # the window's extent: its corner cells' centres (the map frame is affine and
+        # each rounding step monotone, so these are the extremes over all centres)
+        nr, nc = r1 - r0, c1 - c0
+        corners = sub.to_world(np.array([[0.5, 0.5], [0.5, nc - 0.5], [nr - 0.5, 0.5],
+                                         [nr - 0.5, nc - 0.5]]))
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
         near = others[np.all((pos[others] >= lo - 1.0) & (pos[others] <= hi + 1.0), axis=1)]
         state = sub.state.copy()
-        free = d_start > r + 1.5 * g.resolution
         at = np.floor(sub.to_cell(pos[near])).astype(np.int64) if len(near) else None
         for q, j in enumerate(near):  # each disc on the cells around it only
             assert at is not None
@@ -233,9 +235,12 @@ class Replanner:
             b0, b1 = max(0, at[q, 1] - w), min(state.shape[1], at[q, 1] + w + 1)
             if a1 <= a0 or b1 <= b0:
                 continue
-            cx = xy[a0:a1, b0:b1]
+            rr, cc = np.mgrid[a0:a1, b0:b1]
+            cx = sub.to_world(np.stack([rr + 0.5, cc + 0.5], axis=-1))  # as centres()
             disc = np.hypot(cx[..., 0] - pos[j, 0], cx[..., 1] - pos[j, 1]) <= self.fp[j]
-            state[a0:a1, b0:b1][disc & free[a0:a1, b0:b1]] = OCCUPIED
+            # never on the robot itself
+            free = np.hypot(cx[..., 0] - start[0], cx[..., 1] - start[1]) > r + 1.5 * g.resolution
+            state[a0:a1, b0:b1][disc & free] = OCCUPIED
         sub = OccupancyGrid(state=state, resolution=g.resolution, origin=sub.origin)
         try:
             plan = plan_path(sub, start, goal, radius=r, corridor=self.corridor)

@@ -27,6 +27,7 @@ from ..engine import fleet_stages as FS
 from ..engine import fleet_state as S
 from ..engine import stages as ST
 from ..engine.fleet_network import draw_map
+from ..engine.heap import keep_heap
 from ..engine.warm import warming
 from ..errors import ValidationError
 from ..laws.base import Law, law_rules
@@ -160,6 +161,7 @@ def simulate_fleet(
     -------
     FleetResult
     """
+    keep_heap()  # freed arrays are reused by the next call (etnav.engine.heap)
     _, limits = resolve(None, limits)
     sched = resolve_schedule(schedule)
     if sched is not None:

@@ -101,6 +101,42 @@ def segment_clearance(grid: OccupancyGrid, a: Any, b: Any, unknown_blocks: bool 
     return float(grid.clearance(unknown_blocks)[r.astype(np.intp), c.astype(np.intp)].min())
 
 
+def farthest_in_sight(grid: OccupancyGrid, path: F, i: int, need: float,
+                      unknown_blocks: bool = True, batch: int = 64) -> int:
+    """The largest ``j > i + 1`` whose segment ``path[i] -> path[j]`` keeps
+    :func:`segment_clearance` ``>= need`` (m), else ``i + 1``: the same samples and the
+    same arithmetic as that function, for ``batch`` candidates at a time (from the far
+    end) in one array pass instead of a call per candidate."""
+    a = path[i]
+    res = grid.resolution
+    co, so = math.cos(grid.origin[2]), math.sin(grid.origin[2])
+    h, w = grid.shape
+    clear = grid.clearance(unknown_blocks)
+    for top in range(len(path) - 1, i + 1, -batch):
+        js = np.arange(top, max(i + 1, top - batch), -1)
+        b = path[js]
+        # sample counts as segment_clearance's (math.hypot, not np.hypot: the same bits)
+        n = np.array([max(2, math.ceil(math.hypot(bx - a[0], by - a[1]) / (0.5 * res)) + 1)
+                      for bx, by in b], dtype=np.intp)
+        seg = np.repeat(np.arange(len(js)), n)
+        start = np.cumsum(n) - n
+        k = np.arange(int(n.sum())) - start[seg]
+        t = k * (1.0 / (n - 1))[seg]  # np.linspace(0, 1, n): k * step, the end exact
+        t[start + n - 1] = 1.0
+        dx, dy = b[:, 0] - a[0], b[:, 1] - a[1]
+        px = (a[0] + t * dx[seg]) - grid.origin[0]
+        py = (a[1] + t * dy[seg]) - grid.origin[1]
+        r = np.floor((-so * px + co * py) / res)
+        c = np.floor((co * px + so * py) / res)
+        off = (r < 0) | (c < 0) | (r >= h) | (c >= w)
+        v = clear[np.clip(r, 0, h - 1).astype(np.intp), np.clip(c, 0, w - 1).astype(np.intp)]
+        lo = np.minimum.reduceat(np.where(off, -np.inf, v), start)
+        ok = np.flatnonzero(lo >= need)
+        if len(ok):
+            return int(js[ok[0]])
+    return i + 1
+
+
 def check_point(grid: OccupancyGrid, field: str, p: tuple[float, float], radius: float,
                  obs: Sequence[Obstacle], unknown_blocks: bool) -> None:
     """A :class:`ValidationError` for ``field`` when the point ``p`` is off the map or
@@ -159,10 +195,8 @@ def plan_path(grid: OccupancyGrid, start: Any, goal: Any, *, radius: float = 0.2
     kept = [0]
     i = 0
     while i < len(path) - 1:  # the farthest path point in sight, to the goal
-        j = next((j for j in range(len(path) - 1, i + 1, -1) if segment_clearance(
-            grid, path[i], path[j], unknown_blocks) >= need), i + 1)
-        kept.append(j)
-        i = j
+        i = farthest_in_sight(grid, path, i, need, unknown_blocks)
+        kept.append(i)
     pts = path[kept]
     length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
     clearance = min(segment_clearance(grid, a, b, unknown_blocks)
