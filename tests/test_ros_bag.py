@@ -68,7 +68,8 @@ def test_run_bag_counts_and_values(tmp_path: Path) -> None:
     bag = write_run_bag(tmp_path / "run", res)
     assert (bag / "metadata.yaml").is_file() and len(list(bag.glob("*.mcap"))) == 1
     a, m = read_anyreader(bag), read_mcap(bag)
-    assert set(a) == set(m) == {"/robot/cmd_vel", "/robot/odom", "/robot/goal", "/diagnostics"}
+    assert set(a) == set(m) == {"/robot/cmd_vel", "/robot/odom", "/robot/goal",
+                                "/diagnostics", "/tf", "/clock"}
     # counts: one cmd_vel per command sent, one odom per recorded state
     assert len(a["/robot/cmd_vel"]) == len(m["/robot/cmd_vel"]) == int(res.updates[0])
     assert len(a["/robot/odom"]) == len(m["/robot/odom"]) == int(res.n_ticks[0]) + 1
@@ -91,7 +92,8 @@ def test_run_bag_counts_and_values(tmp_path: Path) -> None:
         assert rows[0][1].child_frame_id == "robot/base_link"
     schemas = {r[2] for rows in m.values() for r in rows}
     assert schemas == {"geometry_msgs/msg/Twist", "nav_msgs/msg/Odometry",
-                       "geometry_msgs/msg/PoseStamped", "diagnostic_msgs/msg/DiagnosticArray"}
+                       "geometry_msgs/msg/PoseStamped", "diagnostic_msgs/msg/DiagnosticArray",
+                       "tf2_msgs/msg/TFMessage", "rosgraph_msgs/msg/Clock"}
     # diagnostics: every simulated second and at the end, whose status says converged
     d = a["/diagnostics"]
     assert len(d) == len(np.arange(0, len(tr.t), 5)) + (0 if (len(tr.t) - 1) % 5 == 0 else 1)

@@ -177,8 +177,8 @@ FLEET_OPTIONS = {"observers": "--observer", "losses": "--loss", "delays": "--net
                  "mean_burst": "--mean-burst", "noise_xy": "--noise-xy",
                  "noise_theta": "--noise-theta", "p_drop": "--p-drop", "tau": "--delay",
                  "disturbance": "--disturbance", "slip": "--slip", "avoidance": "--avoidance",
-                 "margin": "--margin", "sense_radius": "--sense-radius", "reps": "--reps",
-                 "seed": "--seed"}
+                 "margin": "--margin", "sense_radius": "--sense-radius",
+                 "fleet_size": "--fleet-size", "reps": "--reps", "seed": "--seed"}
 #: The words of --avoidance.
 ON_OFF = {"on": True, "off": False, "true": True, "false": False, "yes": True, "no": False}
 
@@ -205,6 +205,8 @@ def fleet_settings_from_options(given: dict[str, Any]) -> Any:
                     fail(f"--avoidance = {w!r} is not allowed; expected on or off (a comma "
                          "list: on,off)")
             kw[field] = [ON_OFF[w.lower()] for w in words]
+        elif field == "fleet_size":
+            kw[field] = [_count(t) for text in v for t in text.split(",") if t.strip()]
         else:
             kw[field] = _numbers(opt, v, field in ("disturbance", "slip"))
     try:
@@ -215,6 +217,18 @@ def fleet_settings_from_options(given: dict[str, Any]) -> Any:
             raise
         fail(f"{FLEET_OPTIONS[field]}{exc.field[len(field):]} = {exc.value!r} is not "
              f"allowed; expected {exc.allowed}")
+
+
+def _count(text: str) -> int:
+    """A robot count of ``--fleet-size`` (an integer >= 1)."""
+    try:
+        n = int(text.strip())
+    except ValueError:
+        n = 0
+    if n < 1:
+        fail(f"--fleet-size = {text.strip()!r} is not allowed; expected an integer >= 1 "
+             "(robots; a comma list: 5,10,20)")
+    return n
 
 
 def fleet_files(name: str) -> dict[str, str]:

@@ -102,6 +102,8 @@ VOCABULARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "--margin": ("separation the avoidance keeps", ("number", "list")),
     "--sense-radius": ("how far each robot senses", ("number", "list")),
     "--replan-window": ("replans a stuck robot", ("number",)),
+    "--fleet-size": ("first n robots", ("list",)),
+    "--cmd-vel-stamped": ("twiststamped", ("flag",)),
 }
 
 

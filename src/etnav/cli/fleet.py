@@ -85,6 +85,9 @@ def fleet(
                                             "real time).")] = 10.0,
     bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this "
                                                  "new folder (rosbag2, MCAP).")] = None,
+    cmd_vel_stamped: Annotated[bool, typer.Option(
+        "--cmd-vel-stamped", help="The bag's cmd_vel as geometry_msgs/msg/TwistStamped "
+        "(header stamped) instead of Twist.")] = False,
     noise_xy: NoiseXY = None,
     noise_theta: NoiseTheta = None,
     p_drop: PDrop = None,
@@ -145,6 +148,7 @@ def fleet(
             note(f"--{'' if animation else 'no-'}animation does nothing without --out")
         requires("--fps", "fps", "--mp4", mp4 is not None)
         video = check_video(mp4, fps, speed)
+        requires("--cmd-vel-stamped", "cmd_vel_stamped", "--bag", bag is not None)
         if bag is not None:
             check_bag_folder("--bag", bag)
         # a recorded run also gets its robots' separations (the summary's contacts)
@@ -233,7 +237,8 @@ def fleet(
             from ..ros.bag import write_fleet_bag
 
             with write_failure("--bag", bag):
-                write_fleet_bag(bag, main, scenario=sc.name, world=sc.world)
+                write_fleet_bag(bag, main, scenario=sc.name, world=sc.world,
+                                cmd_vel_stamped=cmd_vel_stamped)
     except OSError as exc:  # e.g. the disk filled up while writing
         fail(f"--out = {out!r} could not be written: {exc}" if out is not None
              else f"{type(exc).__name__}: {exc}")

@@ -267,6 +267,7 @@ def simulate_cmd(
     fps: Annotated[float, typer.Option(help="Frames per second of --mp4 (> 0; plays in real time).")] = 10.0,  # noqa: E501
     speed: Annotated[float | None, typer.Option(metavar="K", help=SPEED_HELP)] = None,
     bag: Annotated[str | None, typer.Option(help="Write a ROS 2 bag of the run into this new folder (rosbag2, MCAP; docs/ros.md).")] = None,  # noqa: E501
+    cmd_vel_stamped: Annotated[bool, typer.Option("--cmd-vel-stamped", help="The bag's cmd_vel as geometry_msgs/msg/TwistStamped (header stamped) instead of Twist.")] = False,  # noqa: E501
     goal: Annotated[tuple[float, float] | None, typer.Option(metavar="X Y", help="Waypoint in the world frame, m; --x/--y are world coordinates, --distance/--heading relative to it.", show_default="0 0")] = None,  # noqa: E501
     out: Annotated[str | None, typer.Option("--out", "-o", help="Write the runs as a table, one row each with its inputs (.parquet or .csv).")] = None,  # noqa: E501
     trajectory: Annotated[str | None, typer.Option(help="Write the run's tick and dense trajectory, told apart by a kind column (.parquet or .csv).")] = None,  # noqa: E501
@@ -335,6 +336,7 @@ def simulate_cmd(
     requires("--speed", "speed", "--mp4", mp4 is not None)
     video = check_video(mp4, fps, speed)
     bag_path = None
+    requires("--cmd-vel-stamped", "cmd_vel_stamped", "--bag", bag is not None)
     if bag is not None:
         if cases is not None:
             raise ValidationError("--bag", bag, "--bag only for one run, not with --cases")
@@ -356,7 +358,7 @@ def simulate_cmd(
         from ..ros.bag import write_run_bag
 
         with write_failure("--bag", bag or ""):
-            write_run_bag(bag_path, res)
+            write_run_bag(bag_path, res, cmd_vel_stamped=cmd_vel_stamped)
     summary = _summary(res, args)
     if as_json:
         summary["warnings"] = problems

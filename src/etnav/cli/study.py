@@ -235,6 +235,9 @@ def robustness(
     sense_radius: Annotated[list[str] | None, _list(
         f"Fleet: how far each robot senses, m; {_REP} (avoidance on).", "the filter's",
         "--sense-radius")] = None,
+    fleet_size: Annotated[list[str] | None, _list(
+        f"Fleet: robot density, each cell runs the scenario's first N robots on its map; "
+        f"{_REP}.", "all of them", "--fleet-size")] = None,
     reps: Annotated[int | None, typer.Option(
         help="Monte Carlo repetitions per cell.", show_default="single 10, fleet 5")] = None,
     seed: Annotated[int | None, typer.Option(
@@ -250,11 +253,11 @@ def robustness(
 ) -> None:
     """Sweep loss rate x network delay for a fleet SCENARIO; with a stage option
     (--noise-xy --noise-theta --p-drop --delay --disturbance --slip --observer
-    --avoidance --margin --sense-radius --reps --seed) any grid over the stages, the
-    onboard collision avoidance and the links for the SCENARIO, with repetitions
-    over seeds and 95 % intervals; without a SCENARIO the single-robot study: any grid
-    over the stages for chosen law/trigger/observer methods, with Monte Carlo
-    repetitions and 95 % intervals.
+    --avoidance --margin --sense-radius --fleet-size --reps --seed) any grid over the
+    stages, the onboard collision avoidance, the robot density and the links for the
+    SCENARIO, with repetitions over seeds and 95 % intervals; without a SCENARIO the
+    single-robot study: any grid over the stages for chosen law/trigger/observer
+    methods, with Monte Carlo repetitions and 95 % intervals.
 
     --delay is the actuator's input delay and --net-delay the network's, in every study.
 
@@ -279,14 +282,16 @@ def robustness(
     stage = {"--noise-xy": noise_xy, "--noise-theta": noise_theta, "--p-drop": p_drop,
              "--delay": delay, "--disturbance": disturbance, "--slip": slip}
     avoid = {"--avoidance": avoidance, "--margin": margin, "--sense-radius": sense_radius}
-    fleet_stage = {**stage, "--observer": observer, **avoid, "--reps": reps, "--seed": seed}
+    fleet_stage = {**stage, "--observer": observer, **avoid, "--fleet-size": fleet_size,
+                   "--reps": reps, "--seed": seed}
     if scenario is None:
         given = [k for k, v in {**single_only, **fleet_stage}.items() if v is not None]
         if not given:
             fail("robustness needs a SCENARIO (the fleet study) or --single (the "
                  "single-robot study)")
         for opt, v in (("--loss", loss), ("--net-delay", net_delay),
-                       ("--mean-burst", mean_burst), *avoid.items()):
+                       ("--mean-burst", mean_burst), *avoid.items(),
+                       ("--fleet-size", fleet_size)):
             if v is not None:
                 fail(f"{opt} = {_text(v)!r} is not allowed without a SCENARIO; it belongs "
                      "to the fleet study (the single-robot study has no network)")
@@ -315,13 +320,16 @@ def robustness(
         "observers": observer, "losses": loss, "delays": net_delay, "mean_burst": mean_burst,
         "noise_xy": noise_xy, "noise_theta": noise_theta, "p_drop": p_drop, "tau": delay,
         "disturbance": disturbance, "slip": slip, "avoidance": avoidance, "margin": margin,
-        "sense_radius": sense_radius, "reps": reps, "seed": seed})
+        "sense_radius": sense_radius, "fleet_size": fleet_size, "reps": reps, "seed": seed})
     if delay is not None and all(v is None for k, v in fleet_stage.items() if k != "--delay"):
         from .app import note  # the old spelling of the loss x delay study, said once
 
         note("--delay is the actuator's input delay (a stage axis); the network delay "
              "is --net-delay")
     sc = load_scenario(scenario)
+    if fleet_size is not None and max(fs.fleet_size) > sc.n_robots:
+        fail(f"--fleet-size = {max(fs.fleet_size)} is not allowed; expected an integer in "
+             f"[1, {sc.n_robots}] (the robots of {sc.name})")
     rerun = ["robustness", scenario]
     for opt, v in {"--loss": loss, "--net-delay": net_delay, "--mean-burst": mean_burst,
                    **fleet_stage}.items():

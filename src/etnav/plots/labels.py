@@ -34,6 +34,7 @@ FLEET_AXIS_LABELS = {
     "tau": "input delay tau (s)",
     "avoidance": "onboard collision avoidance",
     "margin": "avoidance margin (m)",
+    "fleet_size": "robots on the map (the scenario's first n)",
     "sense_radius": "sensing radius (m)",
 }
 #: y-axis label of each metric of the fleet study, with its unit.

@@ -1,12 +1,16 @@
 """ROS 2 bags (rosbag2 folder: ``metadata.yaml`` + MCAP storage) of etnav's runs.
 
-Per robot ``R``: ``/R/cmd_vel`` (``geometry_msgs/msg/Twist``, one per downlink message
-the supervisor emitted, stamped at its emission time), ``/R/odom``
-(``nav_msgs/msg/Odometry`` at every tick: true pose and the velocity the robot holds),
-``/R/goal`` (``geometry_msgs/msg/PoseStamped``, one per waypoint, at the start of its
-leg); fleet-wide ``/diagnostics`` (``diagnostic_msgs/msg/DiagnosticArray``, one status
-per robot, every simulated second and at the end). All times are simulated time: bag
-timestamps and header stamps are equal. See ``docs/ros.md``.
+Per robot ``R``: ``/R/cmd_vel`` (``geometry_msgs/msg/Twist``, or ``TwistStamped`` on
+request, one per downlink message the supervisor emitted, stamped at its emission time),
+``/R/odom`` (``nav_msgs/msg/Odometry`` at every tick: true pose and the velocity the
+robot holds), ``/R/goal`` (``geometry_msgs/msg/PoseStamped``, one per waypoint, at the
+start of its leg); fleet-wide ``/tf`` (``tf2_msgs/msg/TFMessage`` at every tick: ``odom
+-> R/base_link`` per robot, the odometry's pose, and ``map -> odom`` (identity) where
+there is a map), ``/clock`` (``rosgraph_msgs/msg/Clock``, the simulated time at every
+tick) and ``/diagnostics`` (``diagnostic_msgs/msg/DiagnosticArray``, one status per
+robot, every simulated second and at the end). All times are simulated time: bag
+timestamps and header stamps are equal. Each topic's offered QoS profile is in
+``metadata.yaml`` (:mod:`etnav.ros.qos`). See ``docs/ros.md``.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from ..errors import ValidationError
 from ..fleet.result import FleetResult, MissionStatus, TickFlag
 from ..results import SimulationResult, Status
 from . import messages as M
+from .qos import offered_qos
 
 __all__ = ["RobotTrack", "check_bag_path", "fleet_tracks", "run_tracks", "write_bag",
            "write_fleet_bag", "write_run_bag"]
@@ -189,11 +194,12 @@ def fleet_tracks(result: FleetResult, names: Sequence[str] | None = None
 
 def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t: F,
               metadata: dict[str, str] | None = None, world: Any = None,
-              plans: Sequence[Any] | None = None) -> Path:
+              plans: Sequence[Any] | None = None, cmd_vel_stamped: bool = False) -> Path:
     """Write ``tracks`` as a rosbag2 folder (version 9, MCAP storage) at ``path``.
 
-    Messages are written in time order (ties: ``odom`` (the report), ``goal``,
-    ``cmd_vel`` (the decision on it), ``/diagnostics``, robot by robot). The folder
+    Messages are written in time order (ties: ``/clock``, ``odom`` (the report) robot by
+    robot, ``/tf``, ``goal``, ``cmd_vel`` (the decision on it), ``/diagnostics``);
+    ``cmd_vel_stamped``: ``cmd_vel`` as ``geometry_msgs/msg/TwistStamped``. The folder
     appears complete or not at all: it is written inside a hidden temporary folder
     beside ``path`` and moved.
     ``metadata`` goes into the bag's ``custom_data``. With a ``world``
@@ -219,20 +225,32 @@ def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t
         topics.append((topic, msgtype))
         return len(topics) - 1
 
+    frames: dict[int, list[tuple[str, str, float, float, float]]] = {}  # /tf per time
     for r, tr in enumerate(tracks):
-        c_cmd = conn(f"/{tr.name}/cmd_vel", M.TWIST)
+        c_cmd = conn(f"/{tr.name}/cmd_vel", M.TWIST_STAMPED if cmd_vel_stamped else M.TWIST)
         c_goal = conn(f"/{tr.name}/goal", M.POSE_STAMPED)
         c_odom = conn(f"/{tr.name}/odom", M.ODOMETRY)
         for tc, u in zip(tr.cmd_t, tr.cmd_u, strict=True):
-            entries.append((M.nanoseconds(tc), 2, r, c_cmd,
-                            M.serialize(M.twist(u[0], u[1]))))
+            entries.append((M.nanoseconds(tc), 2, r, c_cmd, M.serialize(
+                M.twist_stamped(tc, tr.name, u[0], u[1]) if cmd_vel_stamped else
+                M.twist(u[0], u[1]))))
         for tg, g in zip(tr.goal_t, tr.goals, strict=True):
             entries.append((M.nanoseconds(tg), 1, r, c_goal,
                             M.serialize(M.pose_stamped(tg, g[0], g[1]))))
         for tk, x, v in zip(tr.t, tr.X, tr.V, strict=True):
-            entries.append((M.nanoseconds(tk), 0, r, c_odom,
+            ns = M.nanoseconds(tk)
+            entries.append((ns, 0, r, c_odom,
                             M.serialize(M.odometry(tk, tr.name, x[0], x[1], x[2], v[0],
                                                    v[1]))))
+            frames.setdefault(ns, []).append((M.WORLD_FRAME, f"{tr.name}/base_link",
+                                             float(x[0]), float(x[1]), float(x[2])))
+    # per tick one /tf of every robot there (after their odom) and the /clock (first)
+    c_tf, c_clock = conn("/tf", M.TF), conn("/clock", M.CLOCK)
+    fixed = [] if world is None else [(M.MAP_FRAME, M.WORLD_FRAME, 0.0, 0.0, 0.0)]
+    for ns, tfs in frames.items():
+        t = ns * 1e-9
+        entries.append((ns, 0, len(tracks), c_tf, M.serialize(M.tf_message(t, fixed + tfs))))
+        entries.append((ns, -4, 0, c_clock, M.serialize(M.clock(t))))
     t0 = float(diag_t[0]) if len(diag_t) else 0.0
     for r, (tr, pl) in enumerate(zip(tracks, plans or [], strict=False)):
         entries.append((M.nanoseconds(t0), -1, r, conn(f"/{tr.name}/plan", M.PATH),
@@ -265,7 +283,9 @@ def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t
             writer.set_custom_data(k, str(v))
         writer.open()
         try:
-            conns = [writer.add_connection(topic, mt, typestore=ts) for topic, mt in topics]
+            conns = [writer.add_connection(topic, mt, typestore=ts,
+                                           offered_qos_profiles=[offered_qos(topic)])
+                     for topic, mt in topics]
             for ns, _, _, c, data in entries:
                 writer.write(conns[c], ns, data)
         finally:
@@ -277,16 +297,17 @@ def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t
 
 
 def write_run_bag(path: str | os.PathLike[str], result: SimulationResult,
-                  name: str = "robot") -> Path:
+                  name: str = "robot", cmd_vel_stamped: bool = False) -> Path:
     """:func:`write_bag` of a :func:`etnav.simulate` result (``record=True``)."""
     tracks, diag_t = run_tracks(result, name)
     return write_bag(path, tracks, diag_t, {"etnav_trigger": result.trigger,
-                                            "etnav_controller": result.controller})
+                                            "etnav_controller": result.controller},
+                     cmd_vel_stamped=cmd_vel_stamped)
 
 
 def write_fleet_bag(path: str | os.PathLike[str], result: FleetResult,
                     names: Sequence[str] | None = None, scenario: str = "",
-                    world: Any = None) -> Path:
+                    world: Any = None, cmd_vel_stamped: bool = False) -> Path:
     """:func:`write_bag` of a fleet result (``record=True``); with the scenario's
     ``world``, its map and every robot's planned path (start and waypoints)."""
     tracks, diag_t = fleet_tracks(result, names)
@@ -294,4 +315,5 @@ def write_fleet_bag(path: str | os.PathLike[str], result: FleetResult,
         np.vstack([result.x0[i, :2], result.waypoints[i, : int(result.n_waypoints[i])]])
         for i in range(len(tracks))]
     return write_bag(path, tracks, diag_t, {"etnav_trigger": result.trigger,
-                                            "etnav_scenario": scenario}, world, plans)
+                                            "etnav_scenario": scenario}, world, plans,
+                     cmd_vel_stamped)

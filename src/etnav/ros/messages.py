@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 __all__ = [
+    "CLOCK",
     "DIAGNOSTIC_ARRAY",
     "MAP_FRAME",
     "MARKER_ARRAY",
@@ -24,8 +25,11 @@ __all__ = [
     "ODOMETRY",
     "PATH",
     "POSE_STAMPED",
+    "TF",
     "TWIST",
+    "TWIST_STAMPED",
     "WORLD_FRAME",
+    "clock",
     "diagnostic_array",
     "marker_array",
     "mission_status",
@@ -40,9 +44,11 @@ __all__ = [
     "quaternion_yaw",
     "quaternion_yaws",
     "serialize",
+    "tf_message",
     "twist",
     "twist_bytes",
     "twist_fields",
+    "twist_stamped",
     "type_hash",
     "typestore",
     "warm_up",
@@ -55,6 +61,9 @@ DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
 PATH = "nav_msgs/msg/Path"
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+TF = "tf2_msgs/msg/TFMessage"
+CLOCK = "rosgraph_msgs/msg/Clock"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 MAP_FRAME = "map"
 #: A robot's mission state on the live link (``/<robot>/mission`` from the supervisor,
 #: echoed back on ``/<robot>/mission_state``): key/value pairs, see :func:`mission_status`.
@@ -118,6 +127,34 @@ def twist(u1: float, u2: float) -> Any:
     v3 = T["geometry_msgs/msg/Vector3"]
     return T[TWIST](linear=v3(x=float(u1), y=0.0, z=0.0),
                     angular=v3(x=0.0, y=0.0, z=float(u2)))
+
+
+def twist_stamped(t: float, robot: str, u1: float, u2: float) -> Any:
+    """A ``TwistStamped`` (the command type of recent ROS 2 controllers): :func:`twist`
+    with a header stamped ``t`` s in the robot's body frame ``<robot>/base_link``."""
+    return typestore().types[TWIST_STAMPED](header=_header(t, f"{robot}/base_link"),
+                                            twist=twist(u1, u2))
+
+
+def tf_message(t: float, transforms: Sequence[tuple[str, str, float, float, float]]) -> Any:
+    """A ``TFMessage`` at ``t`` s: per ``(parent, child, x, y, theta)`` a
+    ``TransformStamped`` from frame ``parent`` to ``child``, translation ``(x, y, 0)``
+    m and rotation ``theta`` rad about z (as :func:`odometry`'s pose)."""
+    T = typestore().types
+    out = []
+    for parent, child, x, y, theta in transforms:
+        q = _pose(x, y, theta).orientation
+        out.append(T["geometry_msgs/msg/TransformStamped"](
+            header=_header(t, parent), child_frame_id=child,
+            transform=T["geometry_msgs/msg/Transform"](
+                translation=T["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=0.0),
+                rotation=q)))
+    return T[TF](transforms=out)
+
+
+def clock(t: float) -> Any:
+    """A ``rosgraph_msgs/msg/Clock`` of simulated time ``t`` s."""
+    return typestore().types[CLOCK](clock=_stamp(t))
 
 
 def odometry(t: float, robot: str, x: float, y: float, theta: float, u1: float,

@@ -25,8 +25,12 @@ axes
     onboard filter on or off), its ``margin`` (m) and ``sense_radius`` (m); the rest of
     the filter is the scenario's ``[avoidance]`` (else the defaults). They enter the grid
     (after the stage axes) only where one of them is given, and such a study records its
-    runs for the contacts (:data:`AVOID_METRICS`). The grid is the product of the axes
-    (:data:`AXES` order, then :data:`AVOID_AXES`, last fastest).
+    runs for the contacts (:data:`AVOID_METRICS`). ``fleet_size``, the robot density
+    axis: the scenario's first ``n`` robots on the same map
+    (:func:`etnav.study.fleet_axes.first_robots`), first in the grid where given; a cell
+    of all the robots is the cell without the axis (the same key). The grid is the
+    product of the axes (``fleet_size``, :data:`AXES` order, then :data:`AVOID_AXES`,
+    last fastest).
 cell
     One method and one value of every axis: ``reps`` runs of the whole scenario,
     repetition ``r`` with the seed ``seed + r`` (``seed``: the scenario's by default).
@@ -82,11 +86,12 @@ from ..fleet.scenario import Scenario
 from ..stages import MAX_SEED, OBSERVERS, Actuator, Observer, Sensor, check_seed
 from ..triggers.base import SampledTrigger
 from ..world.avoidance import SafetyFilter
+from .fleet_axes import _avoid_axis, _field, _link_axis, _size_axis, _stage_axis, first_robots
 from .robustness import _canon, _network, _params, run_rows
-from .stages_sweep import _axis, _num, t_interval
+from .stages_sweep import _num, t_interval
 
-__all__ = ["AVOID_AXES", "AVOID_METRICS", "AXES", "METRICS", "ROW_FORMAT", "STAGE_AXES",
-           "FleetSweepSettings", "cell_key", "fleet_stage_sweep", "run_cell"]
+__all__ = ["AVOID_AXES", "AVOID_METRICS", "AXES", "FLEET_AXES", "METRICS", "ROW_FORMAT",
+           "STAGE_AXES", "FleetSweepSettings", "cell_key", "fleet_stage_sweep", "run_cell"]
 
 #: Version of the row layout; part of every key.
 ROW_FORMAT = 1
@@ -98,6 +103,8 @@ AXES = ("loss", "delay", *STAGE_AXES)
 #: The numbers of a cell; each has a mean, ``_lo``, ``_hi``, ``_n`` and ``_values`` column.
 METRICS = ("completed_fraction", "time_s", "mean_mission_s", "messages", "updates",
            "messages_per_robot_s", "watchdog_stops")
+#: The robot density axis, before :data:`AXES` in the grid, only where given.
+FLEET_AXES = ("fleet_size",)
 #: The avoidance axes, after :data:`AXES` in the grid, only where one is given.
 AVOID_AXES = ("avoidance", "margin", "sense_radius")
 #: The further numbers of a study with an avoidance axis (recorded runs): colliding pairs
@@ -108,34 +115,6 @@ _PAIRS = ("disturbance", "slip")
 _UNKEYED = ("name", "description", "source", "seed", "trigger", "network", "sensor",
             "actuator", "observer")
 _W = "FleetSweepSettings"
-
-
-def _stage_axis(name: str, values: Any) -> tuple[Any, ...] | None:
-    if values is None:
-        return None
-    field = "delay" if name == "tau" else name  # the Actuator's name of tau
-    try:
-        return _axis(field, values)
-    except ValidationError as exc:
-        raise ValidationError(name + exc.field[len(field):], exc.value, exc.allowed,
-                              where=_W) from None
-
-
-def _link_axis(name: str, values: Any, high: float | None) -> tuple[float, ...] | None:
-    if values is None:
-        return None
-    if isinstance(values, str | bytes) or not isinstance(values, Sequence | np.ndarray) \
-            or len(values) == 0:
-        raise ValidationError(name, values, "a non-empty list of numbers", where=_W)
-    out: list[float] = []
-    for j, v in enumerate(values):
-        x = float(check_real(f"{name}[{j}]", v, low=0.0, high=high, low_open=False,
-                             high_open=True, where=_W))
-        if x in out:
-            raise ValidationError(f"{name}[{j}]", v, "distinct values (it is repeated)",
-                                  where=_W)
-        out.append(x)
-    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -169,6 +148,9 @@ class FleetSweepSettings:
     margin, sense_radius : sequence of float, optional
         Values of the filter's ``margin`` (m, >= 0) and ``sense_radius`` (m, > 0).
         Default: the scenario's filter's (else :class:`~etnav.world.SafetyFilter`'s).
+    fleet_size : sequence of int, optional
+        Robot counts (>= 1, at most the scenario's): each cell runs the scenario's first
+        ``n`` robots on its map. Default: all of them, no axis.
     reps : int, default 5
         Repetitions per cell (>= 1; >= 2 for an interval): runs with seeds
         ``seed, seed + 1, ...``.
@@ -192,6 +174,7 @@ class FleetSweepSettings:
     avoidance: tuple[bool, ...] | None = None
     margin: tuple[float, ...] | None = None
     sense_radius: tuple[float, ...] | None = None
+    fleet_size: tuple[int, ...] | None = None
     reps: int = 5
     seed: int | None = None
     confidence: float = 0.95
@@ -227,6 +210,7 @@ class FleetSweepSettings:
             s(self, a, _stage_axis(a, getattr(self, a)))
         for a in AVOID_AXES:
             s(self, a, _avoid_axis(a, getattr(self, a)))
+        s(self, "fleet_size", _size_axis(self.fleet_size))
         r = self.reps
         if isinstance(r, bool) or not isinstance(r, int | np.integer) or r < 1:
             raise ValidationError("reps", r, "an integer >= 1", where=_W)
@@ -255,7 +239,7 @@ class FleetSweepSettings:
     @property
     def swept(self) -> tuple[str, ...]:
         """The axes given with more than one value (the figures' x-axes)."""
-        return tuple(a for a in (*AXES, *AVOID_AXES)
+        return tuple(a for a in (*FLEET_AXES, *AXES, *AVOID_AXES)
                      if len(getattr(self, _field(a)) or ()) > 1)
 
     @property
@@ -306,6 +290,14 @@ class FleetSweepSettings:
             vals += [self.avoidance or (True,), self.margin or (base.margin,),
                      self.sense_radius or (base.sense_radius,)]
             names = (*AXES, *AVOID_AXES)
+        if self.fleet_size is not None:
+            for j, n in enumerate(self.fleet_size):  # at most the scenario's robots
+                if n > scenario.n_robots:
+                    raise ValidationError(f"fleet_size[{j}]", n, "an integer in [1, "
+                                          f"{scenario.n_robots}] (the robots of "
+                                          f"{scenario.name})", where=_W)
+            vals.insert(0, self.fleet_size)
+            names = (*FLEET_AXES, *names)
         return [dict(zip(names, c, strict=True)) for c in itertools.product(*vals)]
 
     def cells(self, scenario: Scenario) -> list[tuple[str, SampledTrigger, Observer,
@@ -313,24 +305,6 @@ class FleetSweepSettings:
         """``(label, trigger, observer, axes)`` of every cell: method major, then the grid."""
         grid = self.grid(scenario)
         return [(*m, g) for m in self.methods(scenario) for g in grid]
-
-
-def _field(axis: str) -> str:
-    return {"loss": "losses", "delay": "delays"}.get(axis, axis)
-
-
-def _avoid_axis(name: str, values: Any) -> tuple[Any, ...] | None:
-    if values is None:
-        return None
-
-    def check(v: Any) -> Any:
-        if name != "avoidance":  # the filter's own check: finite, in range
-            return getattr(SafetyFilter(**{name: v}), name)
-        if not isinstance(v, bool | np.bool_):
-            raise ValidationError(name, v, "true or false")
-        return bool(v)
-
-    return _axis(name, values, check, _W)
 
 
 def _filter(scenario: Scenario, axes: Mapping[str, Any]) -> SafetyFilter | None:
@@ -370,14 +344,18 @@ def cell_key(scenario: Scenario, settings: FleetSweepSettings, trigger: SampledT
 
     Other methods and other axis values do not enter, so changing them leaves this
     cell's rows valid; the scenario's name, description and file path do not either.
-    ``scenario_part``: :func:`scenario_json` of ``scenario``, where already computed."""
+    ``scenario_part``: :func:`scenario_json` of the cell's fleet (``scenario``, or its
+    first ``fleet_size`` robots), where already computed."""
+    seeds = settings.seeds(scenario)
+    if "fleet_size" in axes:
+        scenario = first_robots(scenario, axes["fleet_size"])
     net, sensor, actuator = _cell_setup(scenario, settings, axes)
     blob = json.dumps({
         "scenario": "\0SCENARIO", "trigger": _canon(trigger), "observer": _canon(observer),
         "network": _canon(net), "sensor": _canon(sensor), "actuator": _canon(actuator),
         "loss": _canon(axes["loss"]), "delay": _canon(axes["delay"]),
         "mean_burst": _canon(settings.mean_burst if axes["loss"] is not None else None),
-        "seeds": settings.seeds(scenario), "confidence": _canon(settings.confidence),
+        "seeds": seeds, "confidence": _canon(settings.confidence),
         "format": ROW_FORMAT, "etnav": __version__,
         # only with an avoidance axis, so that the other studies keep their keys
         **({"avoidance": _canon(_filter(scenario, axes))} if "avoidance" in axes else {})},
@@ -411,12 +389,15 @@ def run_cell(scenario: Scenario, settings: FleetSweepSettings, label: str,
     """Run one cell's repetitions and return its row (without the key): the settings,
     counts summed over the repetitions and, per metric, the mean, interval bounds,
     number of repetitions with a value and the values (NaN as ``None``)."""
+    seeds = settings.seeds(scenario)
+    if "fleet_size" in axes:
+        scenario = first_robots(scenario, axes["fleet_size"])
     net, sensor, actuator = _cell_setup(scenario, settings, axes)
     filt = _filter(scenario, axes)
     metrics = (*METRICS, *AVOID_METRICS) if "avoidance" in axes else METRICS
     per: dict[str, list[float]] = {m: [] for m in metrics}
     counts = {"completed": 0, "time_limit": 0, "lost_commands": 0, "lost_reports": 0}
-    for seed in settings.seeds(scenario):
+    for seed in seeds:
         s = scenario.run(trigger=trigger, network=net, seed=seed, sensor=sensor,
                          actuator=actuator, observer=observer, record="avoidance" in axes,
                          avoidance=False if filt is None else filt).summary()
@@ -429,8 +410,7 @@ def run_cell(scenario: Scenario, settings: FleetSweepSettings, label: str,
         "params": _params(trigger), "observer": observer.kind,
         **{a: list(v) if a in _PAIRS else v for a, v in axes.items()},
         "mean_burst": settings.mean_burst if axes["loss"] is not None else None,
-        "robots": scenario.n_robots, "reps": settings.reps,
-        "seed": settings.seeds(scenario)[0], **counts}
+        "robots": scenario.n_robots, "reps": settings.reps, "seed": seeds[0], **counts}
     for m, xs in per.items():
         mean, lo, hi, n = t_interval(np.array(xs), settings.confidence)
         row.update({m: _num(mean), f"{m}_lo": _num(lo), f"{m}_hi": _num(hi), f"{m}_n": n,
@@ -489,12 +469,17 @@ def fleet_stage_sweep(scenario: Scenario, settings: FleetSweepSettings | None = 
         raise ValidationError("settings", settings, "a FleetSweepSettings")
     # every cell's key (hence its network and stages) is built before the first runs
     cells = settings.cells(scenario)
-    part = scenario_json(scenario)
-    keys = [cell_key(scenario, settings, *c[1:], scenario_part=part) for c in cells]
+    parts: dict[int | None, str] = {}  # per fleet size
+    for *_, axes in cells:
+        n = axes.get("fleet_size")
+        if n not in parts:
+            parts[n] = scenario_json(scenario if n is None else first_robots(scenario, n))
+    keys = [cell_key(scenario, settings, *c[1:], scenario_part=parts[c[3].get("fleet_size")])
+            for c in cells]
     rows = run_rows(keys, functools.partial(_cell_row, scenario, settings, cells), out,
                     progress, scheduler=scheduler, local_cluster=local_cluster)
     df = pd.DataFrame([{**r, "scenario": scenario.name} for r in rows])
     for m in (*METRICS, *(AVOID_METRICS if settings.avoiding else ())):
-        for c in (m, f"{m}_lo", f"{m}_hi"):
-            df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)  # None: NaN
+        for col in (m, f"{m}_lo", f"{m}_hi"):
+            df[col] = pd.to_numeric(df[col], errors="coerce").astype(float)  # None: NaN
     return df
