@@ -260,7 +260,7 @@ def live(
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
-    """Router, supervisor and one process per robot on loopback; the fleet's summary."""
+    """Router, supervisor and the robots (in robot hosts) on loopback; the fleet's summary."""
     from ..fleet.scenario import load_scenario
     from ..ros.bag import check_bag_path
     from ..ros.live import run_live

@@ -1,5 +1,12 @@
-"""``etnav live``: a Zenoh router (in this process), the supervisor and one process per
-robot, all on loopback; returns the supervisor's summary with the robots' figures.
+"""``etnav live``: a Zenoh router (in this process), the supervisor and the robots, all
+on loopback; returns the supervisor's summary with the robots' figures.
+
+The robots run in robot hosts (``etnav robot --robots A:B``: many robots, one Zenoh
+session and one tick loop per process), at most :data:`ROBOTS_PER_HOST` per host, so
+that a fleet is a few processes, not one per robot (20 processes of one robot each
+starved a loaded 2-core machine: warehouse20 at x20 completed 5 to 15 of its 20
+missions). With the link's security each robot has a login of its own, and each runs
+in a process of its own (``etnav robot --name``).
 
 The router is a Zenoh session in ``router`` mode listening on ``tcp/127.0.0.1:<port>``
 (``zenohd`` is not on PyPI; ``eclipse-zenoh``'s Python session runs the same router
@@ -9,6 +16,7 @@ code). The supervisor (``etnav supervise``) and the robots (``etnav robot``) are
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -25,7 +33,10 @@ from ..errors import EtnavError
 from .link import Endpoint, free_port, session_config
 from .security import Security
 
-__all__ = ["run_live"]
+__all__ = ["ROBOTS_PER_HOST", "run_live"]
+
+#: The most robots one robot host process runs in ``etnav live``.
+ROBOTS_PER_HOST = 500
 
 
 def _pct(a: list[float]) -> dict[str, Any]:
@@ -36,13 +47,22 @@ def _pct(a: list[float]) -> dict[str, Any]:
             "max": float(v.max())}
 
 
+def _latencies(report: dict[str, Any]) -> list[float]:
+    """Command latencies (ms: arrival less the supervisor's put) of a robot's report or
+    of a robot host's (its ``commands`` rows: sequence, put, arrival (wall ns), robot)."""
+    if "latency_ms" in report:
+        return list(report["latency_ms"])
+    return [(arr - src) * 1e-6 for _, src, arr, _ in report["commands"] if src is not None]
+
+
 def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path | None = None,
              port: int | None = None, timeout: float = 600.0,
              security: Security | None = None, network_model: bool = False
              ) -> dict[str, Any]:
     """Run ``scenario`` (a built-in name or a TOML path, with ``n_robots`` robots) live.
 
-    Starts the router here, then ``n_robots`` robot processes and the supervisor
+    Starts the router here, then the robots (in ``ceil(n_robots / ROBOTS_PER_HOST)``
+    robot host processes; with ``security`` one process per robot) and the supervisor
     process (``python -m etnav``), waits for them (at most ``timeout`` wall-clock s,
     then kills them) and returns the supervisor's summary with ``watchdog_stops`` and
     the command latency of the robots filled in. With ``security`` (a folder made by
@@ -71,10 +91,16 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         if network_model:
             common += ["--network-model"]
         env = dict(os.environ)
-        for i in range(n_robots):
+        if security is None:  # robot hosts of contiguous ranges, as even as can be
+            k = -(-n_robots // ROBOTS_PER_HOST)
+            cuts = [round(j * n_robots / k) for j in range(k + 1)]
+            who = [["--robots", f"{a}:{b}"] for a, b in itertools.pairwise(cuts)]
+        else:
+            who = [["--name", f"robot_{i}"] for i in range(n_robots)]
+        for w in who:
             procs.append(subprocess.Popen(
-                [sys.executable, "-m", "etnav", "robot", scenario, "--name", f"robot_{i}",
-                 *common], stdout=subprocess.PIPE, text=True, env=env))
+                [sys.executable, "-m", "etnav", "robot", scenario, *w, *common],
+                stdout=subprocess.PIPE, text=True, env=env))
         sup_cmd = [sys.executable, "-m", "etnav", "supervise", scenario, *common]
         if bag is not None:
             sup_cmd += ["--bag", str(bag)]
@@ -118,13 +144,15 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         for rc_r, o in outs[1:]:
             lines = o.strip().splitlines()
             robots.append(json.loads(lines[-1]) if rc_r == 0 and lines else None)
-        summary["watchdog_stops"] = sum(r["watchdog_stops"] for r in robots if r)
-        if network_model:
-            summary["lost_reports"] = sum(r["lost_reports"] for r in robots if r)
-        summary["live"]["stale_commands"] = sum(r["stale"] for r in robots if r)
-        lat = [v for r in robots if r for v in r["latency_ms"]]
+        ok = [r for r in robots if r]
+        summary["watchdog_stops"] = sum(r["watchdog_stops"] for r in ok)
+        if network_model:  # per robot in a host's report, a count in a robot's
+            summary["lost_reports"] = sum(int(np.sum(r["lost_reports"])) for r in ok)
+        summary["live"]["stale_commands"] = sum(r["stale"] for r in ok)
+        lat = [v for r in ok for v in _latencies(r)]
         summary["live"]["command_latency_ms"] = _pct(lat)
-        summary["live"]["robots_ok"] = sum(r is not None for r in robots)
+        summary["live"]["robots_ok"] = sum(int(r.get("robots", 1)) for r in ok)
+        summary["live"]["robot_processes"] = len(robots)
         summary["live"]["secure"] = security is not None
         summary["live"]["robots_ended_by"] = sorted({r["ended_by"] for r in robots if r})
         summary["live"]["interrupted"] = interrupted or summary["live"].get("interrupted",
