@@ -104,6 +104,7 @@ VOCABULARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "--replan-window": ("replans a stuck robot", ("number",)),
     "--fleet-size": ("first n robots", ("list",)),
     "--cmd-vel-stamped": ("twiststamped", ("flag",)),
+    "--foxglove": ("foxglove app", ("integer",)),
 }
 
 

@@ -194,6 +194,20 @@ def robot(
                    f"{rep.watchdog_stops} watchdog stops, ended by {rep.ended_by}")
 
 
+def _foxglove_port(port: int | None) -> int | None:
+    """``--foxglove PORT``, checked: a TCP port in [0, 65535] (0: a free one)."""
+    from ..errors import ValidationError
+
+    if port is not None and not 0 <= port <= 65535:
+        raise ValidationError("--foxglove", port, "a TCP port in [0, 65535] (0: a free one)")
+    return port
+
+
+_FOXGLOVE = typer.Option("--foxglove", metavar="PORT", help="Serve the run live to the "
+                          "Foxglove app on this port of 127.0.0.1 (0: a free one; Open "
+                          "connection, Foxglove WebSocket; docs/ros.md).")
+
+
 @command()
 def supervise(
     scenario: Annotated[str, _SCENARIO],
@@ -209,6 +223,7 @@ def supervise(
     lost_after: Annotated[float, typer.Option(help="Mark a robot lost after this many "
                                                    "simulated s without a report.")] = 30.0,
     network_model: Annotated[bool, _NETEM] = False,
+    foxglove: Annotated[int | None, _FOXGLOVE] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
@@ -226,7 +241,8 @@ def supervise(
     sec = _security(secure, secure_dir)
     res = run_supervisor(sc, Endpoint(port, tls=sec is not None), run=run,
                          time_scale=_scale(time_scale), wait=wait, security=sec,
-                         lost_after=lost_after, emulate=network_model)
+                         lost_after=lost_after, emulate=network_model,
+                         foxglove_port=_foxglove_port(foxglove))
     summary = res.summary()
     summary["controller"] = "efimov" if sc.controller is None else sc.controller.name
     summary["scenario"] = sc.name
@@ -257,6 +273,7 @@ def live(
         "--secure-dir", metavar="DIR", help="Folder of a security setup to use, made there "
         "when it has none (to reuse on other hosts); implies --secure.")] = None,
     network_model: Annotated[bool, _NETEM] = False,
+    foxglove: Annotated[int | None, _FOXGLOVE] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
@@ -268,6 +285,7 @@ def live(
     sc = load_scenario(scenario)
     _avoid_note(sc)
     timeout = _seconds("--timeout", timeout)
+    fox = _foxglove_port(foxglove)
     bag_path = check_bag_path("--bag", bag) if bag is not None else None
     import tempfile
     from pathlib import Path
@@ -282,7 +300,7 @@ def live(
                make_security(tmp, names) if secure else None)
         summary = run_live(scenario, sc.n_robots, time_scale=_scale(time_scale), bag=bag_path,
                            port=port, timeout=timeout, security=sec,
-                           network_model=network_model)
+                           network_model=network_model, foxglove_port=fox)
     if json_out:
         typer.echo(json.dumps(summary))
     else:

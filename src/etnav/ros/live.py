@@ -57,8 +57,8 @@ def _latencies(report: dict[str, Any]) -> list[float]:
 
 def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path | None = None,
              port: int | None = None, timeout: float = 600.0,
-             security: Security | None = None, network_model: bool = False
-             ) -> dict[str, Any]:
+             security: Security | None = None, network_model: bool = False,
+             foxglove_port: int | None = None) -> dict[str, Any]:
     """Run ``scenario`` (a built-in name or a TOML path, with ``n_robots`` robots) live.
 
     Starts the router here, then the robots (in ``ceil(n_robots / ROBOTS_PER_HOST)``
@@ -68,7 +68,8 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
     the command latency of the robots filled in. With ``security`` (a folder made by
     :func:`etnav.ros.security.make_security`) the link is TLS with logins and access
     control. With ``network_model`` the scenario's network model acts on the link
-    (:mod:`etnav.ros.netem`)."""
+    (:mod:`etnav.ros.netem`). With ``foxglove_port`` the supervisor serves the run to the
+    Foxglove app (:class:`etnav.ros.view.LiveView`)."""
     import zenoh
 
     from .._validate import check_real
@@ -104,6 +105,8 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         sup_cmd = [sys.executable, "-m", "etnav", "supervise", scenario, *common]
         if bag is not None:
             sup_cmd += ["--bag", str(bag)]
+        if foxglove_port is not None:
+            sup_cmd += ["--foxglove", str(foxglove_port)]
         sup = subprocess.Popen(sup_cmd, stdout=subprocess.PIPE, text=True, env=env)
         procs.append(sup)
         t0 = time.time()
@@ -136,6 +139,8 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
                     outs.append((sup.returncode, out))
                 continue
             outs.append((p.returncode, out))
+            if p is sup and p.returncode != 0 and not interrupted:
+                break  # it failed (a bad option, a port in use): the robots are stopped
         rc, out = outs[0]
         if rc != 0 and not (interrupted and rc == 130 and out.strip()):
             raise EtnavError(f"the supervisor failed (exit code {rc})")

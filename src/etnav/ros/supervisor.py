@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 import threading
 import time
 from typing import Any
@@ -56,7 +57,8 @@ SUPERVISOR_NODE = "etnav_supervisor"
 def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                    time_scale: float = 1.0, wait: float = 120.0, domain_id: int = 0,
                    start_delay: float = 0.5, security: Security | None = None,
-                   lost_after: float = 30.0, emulate: bool = False) -> LiveRun:
+                   lost_after: float = 30.0, emulate: bool = False,
+                   foxglove_port: int | None = None) -> LiveRun:
     """Supervise the scenario's robots (``etnav robot`` processes, named
     :func:`robot_names`) until every mission is over; then publish the end message.
 
@@ -71,7 +73,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
 
     A report or mission echo counts only for the robot whose key it came on: one naming
     another robot, or one that does not decode, is ignored and logged once per burst
-    (``live.refused_reports`` in the summary)."""
+    (``live.refused_reports`` in the summary). With ``foxglove_port`` the run is served
+    live to the Foxglove app on that port of 127.0.0.1 (:class:`etnav.ros.view.LiveView`;
+    0: any free port, printed on stderr)."""
     import zenoh
 
     check_run("run", run)
@@ -142,7 +146,17 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     M.warm_up()
     session = open_client(endpoint, security, SUPERVISOR)
     sig_prev: Any = None  # the SIGINT handler the run replaced (restored on the way out)
+    view: Any = None  # the Foxglove server, with foxglove_port
     try:
+        if foxglove_port is not None:
+            from .view import LiveView
+
+            w = sc.world
+            # before the robots are awaited: a port in use fails at once
+            view = LiveView(names, 0.25 if w is None else w.footprint, port=foxglove_port,
+                            has_map=w is not None)
+            print(f"foxglove: ws://127.0.0.1:{view.port} (Open connection, Foxglove "
+                  "WebSocket)", file=sys.stderr, flush=True)
         # secured: one subscriber per robot on its exact key (a wildcard one would not
         # pass the access control: a robot may see only its own topics); else one
         # wildcard subscriber per topic (zenoh-python runs each subscriber's callbacks
@@ -354,6 +368,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                      stop=kd == 0)
                 for i in ids.tolist() if kd == 0 else []:
                     send_mission(i)
+            if view is not None:
+                view.tick(tk, book.X, np.isfinite(book.t), dec.status, dec.leg, n_sent,
+                          scene=k % step == 0)
             if k % step == 0 or dec.done.all():
                 diag.append((tk, [(M.OK if s in ("running", "completed") else M.ERROR, s,
                                    {"legs_done": int(dec.leg[i]) + (s == "completed"),
@@ -401,6 +418,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                                     for i in range(n)] if resumed else None})
     finally:
         _restore_sigint(sig_prev)
+        if view is not None:
+            view.close()
         session.close()
 
 
