@@ -203,6 +203,9 @@ def _foxglove_port(port: int | None) -> int | None:
     return port
 
 
+_STAMPED = typer.Option("--cmd-vel-stamped", help="Send the commands as "
+                        "geometry_msgs/msg/TwistStamped (the type of recent ROS 2 "
+                        "controllers) instead of Twist, on the link and in the bag.")
 _FOXGLOVE = typer.Option("--foxglove", metavar="PORT", help="Serve the run live to the "
                           "Foxglove app on this port of 127.0.0.1 (0: a free one; Open "
                           "connection, Foxglove WebSocket; docs/ros.md).")
@@ -224,6 +227,7 @@ def supervise(
                                                    "simulated s without a report.")] = 30.0,
     network_model: Annotated[bool, _NETEM] = False,
     foxglove: Annotated[int | None, _FOXGLOVE] = None,
+    cmd_vel_stamped: Annotated[bool, _STAMPED] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
@@ -242,13 +246,15 @@ def supervise(
     res = run_supervisor(sc, Endpoint(port, tls=sec is not None), run=run,
                          time_scale=_scale(time_scale), wait=wait, security=sec,
                          lost_after=lost_after, emulate=network_model,
-                         foxglove_port=_foxglove_port(foxglove))
+                         foxglove_port=_foxglove_port(foxglove),
+                         cmd_vel_stamped=cmd_vel_stamped)
     summary = res.summary()
     summary["controller"] = "efimov" if sc.controller is None else sc.controller.name
     summary["scenario"] = sc.name
     if bag_path is not None:
         write_bag(bag_path, res.tracks, res.diag_t, {"etnav_scenario": sc.name,
-                                                     "etnav_link": "live"})
+                                                     "etnav_link": "live"},
+                  cmd_vel_stamped=cmd_vel_stamped)
     if json_out:
         typer.echo(json.dumps(summary))
     else:
@@ -274,6 +280,7 @@ def live(
         "when it has none (to reuse on other hosts); implies --secure.")] = None,
     network_model: Annotated[bool, _NETEM] = False,
     foxglove: Annotated[int | None, _FOXGLOVE] = None,
+    cmd_vel_stamped: Annotated[bool, _STAMPED] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
@@ -300,7 +307,8 @@ def live(
                make_security(tmp, names) if secure else None)
         summary = run_live(scenario, sc.n_robots, time_scale=_scale(time_scale), bag=bag_path,
                            port=port, timeout=timeout, security=sec,
-                           network_model=network_model, foxglove_port=fox)
+                           network_model=network_model, foxglove_port=fox,
+                           cmd_vel_stamped=cmd_vel_stamped)
     if json_out:
         typer.echo(json.dumps(summary))
     else:

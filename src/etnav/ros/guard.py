@@ -43,8 +43,11 @@ def payload(sample: Any) -> bytes:
     return bytes(sample.payload.to_bytes())
 
 
-def read_twist(raw: bytes) -> tuple[float, float]:
-    """``(u1, u2)`` of a serialised ``Twist`` (raises one of :data:`GARBAGE`)."""
+def read_twist(raw: bytes, key: Any = "") -> tuple[float, float]:
+    """``(u1, u2)`` of a serialised ``Twist``, or of a ``TwistStamped`` where the key
+    expression ``key`` names that type (raises one of :data:`GARBAGE`)."""
+    if "::TwistStamped_/" in str(key):
+        return M.twist_stamped_fields(raw)
     return M.twist_fields(raw)
 
 

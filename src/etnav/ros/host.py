@@ -112,7 +112,7 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
             return
         raw = payload(sample)
         try:
-            u1, u2 = read_twist(raw)
+            u1, u2 = read_twist(raw, sample.key_expr)
             seq, t_src, gid = (-1, None, b"") if sample.attachment is None \
                 else decode_attachment(sample.attachment)
         except GARBAGE as exc:
@@ -133,15 +133,18 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
     session = open_client(endpoint)
     try:
         ctl = RunControl(session, run, log)
-        cmd_sub = session.declare_subscriber(any_robot("cmd_vel", M.TWIST),
-                                             zenoh.handlers.FifoChannel(1 << 16))
+        # commands as Twist or TwistStamped, whichever the supervisor sends
+        cmd_subs = [session.declare_subscriber(any_robot("cmd_vel", ty),
+                                               zenoh.handlers.FifoChannel(1 << 16))
+                    for ty in (M.TWIST, M.TWIST_STAMPED)]
         poll = 5e-4
 
         def drain() -> None:
-            while (smp := cmd_sub.try_recv()) is not None:
-                on_cmd(smp)
+            for cmd_sub in cmd_subs:
+                while (smp := cmd_sub.try_recv()) is not None:
+                    on_cmd(smp)
 
-        subs: list[Any] = [cmd_sub, *ctl.subs, session.declare_subscriber(
+        subs: list[Any] = [*cmd_subs, *ctl.subs, session.declare_subscriber(
             any_robot("mission", M.MISSION),
             lambda s: echo.receive(payload(s), key_robot(s.key_expr)))]
         pubs = [session.declare_publisher(topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id))

@@ -58,7 +58,8 @@ def _latencies(report: dict[str, Any]) -> list[float]:
 def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path | None = None,
              port: int | None = None, timeout: float = 600.0,
              security: Security | None = None, network_model: bool = False,
-             foxglove_port: int | None = None) -> dict[str, Any]:
+             foxglove_port: int | None = None, cmd_vel_stamped: bool = False
+             ) -> dict[str, Any]:
     """Run ``scenario`` (a built-in name or a TOML path, with ``n_robots`` robots) live.
 
     Starts the router here, then the robots (in ``ceil(n_robots / ROBOTS_PER_HOST)``
@@ -69,7 +70,8 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
     :func:`etnav.ros.security.make_security`) the link is TLS with logins and access
     control. With ``network_model`` the scenario's network model acts on the link
     (:mod:`etnav.ros.netem`). With ``foxglove_port`` the supervisor serves the run to the
-    Foxglove app (:class:`etnav.ros.view.LiveView`)."""
+    Foxglove app (:class:`etnav.ros.view.LiveView`); with ``cmd_vel_stamped`` its
+    commands are ``TwistStamped``."""
     import zenoh
 
     from .._validate import check_real
@@ -107,6 +109,8 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
             sup_cmd += ["--bag", str(bag)]
         if foxglove_port is not None:
             sup_cmd += ["--foxglove", str(foxglove_port)]
+        if cmd_vel_stamped:
+            sup_cmd += ["--cmd-vel-stamped"]
         sup = subprocess.Popen(sup_cmd, stdout=subprocess.PIPE, text=True, env=env)
         procs.append(sup)
         t0 = time.time()

@@ -49,6 +49,8 @@ __all__ = [
     "twist_bytes",
     "twist_fields",
     "twist_stamped",
+    "twist_stamped_bytes",
+    "twist_stamped_fields",
     "type_hash",
     "typestore",
     "warm_up",
@@ -252,6 +254,37 @@ def twist_bytes(u1: float, u2: float) -> bytes:
     import struct
 
     return b"\x00\x01\x00\x00" + struct.pack("<6d", float(u1), 0.0, 0.0, 0.0, 0.0, float(u2))
+
+
+def twist_stamped_bytes(t: float, robot: str, u1: float, u2: float) -> bytes:
+    """``serialize(twist_stamped(t, robot, u1, u2))`` packed with :mod:`struct`: the
+    encapsulation header; the header's stamp (int32 s, uint32 ns) and ``frame_id``
+    (uint32 length with the NUL, the bytes, the NUL); padding to 8 (counted after the
+    encapsulation header); six float64."""
+    import struct
+
+    ns = nanoseconds(t)
+    frame = f"{robot}/base_link".encode() + b"\x00"
+    head = struct.pack("<iII", ns // 10**9, ns % 10**9, len(frame)) + frame
+    head += b"\x00" * (-len(head) % 8)
+    return b"\x00\x01\x00\x00" + head + struct.pack("<6d", float(u1), 0.0, 0.0, 0.0, 0.0,
+                                                      float(u2))
+
+
+def twist_stamped_fields(raw: bytes) -> tuple[float, float]:
+    """``(twist.linear.x, twist.angular.z)`` of a CDR ``TwistStamped`` (little endian),
+    read with :mod:`struct` after the header's variable-length ``frame_id``."""
+    import struct
+
+    if raw[:2] != b"\x00\x01" or len(raw) < 16:
+        raise ValueError("not a little-endian CDR TwistStamped")
+    (n,) = struct.unpack_from("<I", raw, 12)
+    off = 16 + n
+    off += -(off - 4) % 8
+    if len(raw) != off + 48:
+        raise ValueError("not a little-endian CDR TwistStamped (its length)")
+    v = struct.unpack_from("<6d", raw, off)
+    return v[0], v[5]
 
 
 def twist_fields(raw: bytes) -> tuple[float, float]:

@@ -246,7 +246,7 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         t_ns = time.time_ns()
         raw = payload(sample)
         try:
-            u1, u2 = read_twist(raw)
+            u1, u2 = read_twist(raw, sample.key_expr)
             seq, t_src, gid = (-1, None, b"") if sample.attachment is None \
                 else decode_attachment(sample.attachment)
         except GARBAGE as exc:
@@ -265,8 +265,9 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
     session = open_client(endpoint, security, name)
     try:
         ctl = RunControl(session, run, log)
-        subs = [session.declare_subscriber(topic_key(f"/{name}/cmd_vel", M.TWIST, domain_id),
-                                           on_cmd),
+        # commands as Twist or TwistStamped, whichever the supervisor sends
+        subs = [*(session.declare_subscriber(topic_key(f"/{name}/cmd_vel", ty, domain_id),
+                                             on_cmd) for ty in (M.TWIST, M.TWIST_STAMPED)),
                 session.declare_subscriber(topic_key(f"/{name}/mission", M.MISSION, domain_id),
                                            lambda s: echo.receive(payload(s), name))]
         odom_pub = session.declare_publisher(topic_key(f"/{name}/odom", M.ODOMETRY, domain_id))

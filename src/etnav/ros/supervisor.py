@@ -58,7 +58,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                    time_scale: float = 1.0, wait: float = 120.0, domain_id: int = 0,
                    start_delay: float = 0.5, security: Security | None = None,
                    lost_after: float = 30.0, emulate: bool = False,
-                   foxglove_port: int | None = None) -> LiveRun:
+                   foxglove_port: int | None = None, cmd_vel_stamped: bool = False
+                   ) -> LiveRun:
     """Supervise the scenario's robots (``etnav robot`` processes, named
     :func:`robot_names`) until every mission is over; then publish the end message.
 
@@ -75,7 +76,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     another robot, or one that does not decode, is ignored and logged once per burst
     (``live.refused_reports`` in the summary). With ``foxglove_port`` the run is served
     live to the Foxglove app on that port of 127.0.0.1 (:class:`etnav.ros.view.LiveView`;
-    0: any free port, printed on stderr)."""
+    0: any free port, printed on stderr). With ``cmd_vel_stamped`` the commands are
+    ``geometry_msgs/msg/TwistStamped`` (stamped with the tick's simulated time, frame
+    ``<robot>/base_link``) instead of ``Twist``; the robots take either."""
     import zenoh
 
     check_run("run", run)
@@ -177,7 +180,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             zenoh.handlers.RingChannel(max(1024, 4 * n))) for nm in who]
         subs += state_subs
         subs += [session.declare_subscriber(control_key(run, "ready", "*"), on_ready)]
-        pubs = [session.declare_publisher(topic_key(f"/{nm}/cmd_vel", M.TWIST, domain_id))
+        cmd_type = M.TWIST_STAMPED if cmd_vel_stamped else M.TWIST
+        pubs = [session.declare_publisher(topic_key(f"/{nm}/cmd_vel", cmd_type, domain_id))
                 for nm in names]
         mpubs = [session.declare_publisher(topic_key(f"/{nm}/mission", M.MISSION, domain_id))
                  for nm in names]
@@ -214,7 +218,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
 
         tokens = declare_node(
             session, SUPERVISOR_NODE,
-            [(f"/{nm}/{t}", ty) for nm in names for t, ty in (("cmd_vel", M.TWIST),
+            [(f"/{nm}/{t}", ty) for nm in names for t, ty in (("cmd_vel", cmd_type),
                                                              ("mission", M.MISSION))],
             [(f"/{nm}/{t}", ty) for nm in names for t, ty in (("odom", M.ODOMETRY),
                                                              ("mission_state", M.MISSION))],
@@ -284,7 +288,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             np.add.at(n_sent, ids, 1)
             for i, u1, u2 in zip(ids.tolist(), U[:, 0].tolist(), U[:, 1].tolist(),
                                  strict=True):
-                raw = M.twist_bytes(u1, u2)
+                raw = (M.twist_stamped_bytes(t, names[i], u1, u2) if cmd_vel_stamped
+                       else M.twist_bytes(u1, u2))
                 if models is None or dline is None or stop:
                     pubs[i].put(raw, attachment=encode_attachment(seq, time.time_ns(), gid))
                 else:
