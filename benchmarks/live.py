@@ -23,9 +23,18 @@ fit on a small machine), all at time scale 1 (real time). Prints one JSON object
   host's receive callback); ``publish_to_robot_ms``: arrival minus the put (the
   attachment's source timestamp). p50, p99, max, over every command of the run.
 
+* with ``--soak``: ``soak``, the resident memory (``VmRSS``) of the supervisor and of
+  every robot host sampled every ``--sample-every`` s of wall time, and per process its
+  growth after the warm-up (the first ``--warmup`` s): the least-squares slope in MB
+  per hour of wall time (``growth_mb_per_h``) and per report the supervisor received
+  (``growth_bytes_per_report``), with the first and last sample after the warm-up.
+
 Usage: ``python benchmarks/live.py [--n 10 100 1000] [--duration 20] [--profile FILE]``
 (``--profile``: the supervisor runs under cProfile, its statistics written to
-``FILE.<n>``; the rates are then not the plain run's).
+``FILE.<n>``; the rates are then not the plain run's);
+``python benchmarks/live.py --n 100 --duration 600 --soak`` (10 minutes at 100 robots);
+``--time-scale K`` runs the clock K times faster than real time (``--duration`` stays
+simulated seconds).
 """
 
 from __future__ import annotations
@@ -79,10 +88,11 @@ def role_supervisor(args: argparse.Namespace) -> None:
 
         prof = cProfile.Profile()
         res = prof.runcall(run_supervisor, sc, Endpoint(args.port), run=args.run,
-                           time_scale=1.0, wait=300.0)
+                           time_scale=args.time_scale, wait=300.0)
         prof.dump_stats(f"{args.profile}.{len(sc.x0)}")
     else:
-        res = run_supervisor(sc, Endpoint(args.port), run=args.run, time_scale=1.0, wait=300.0)
+        res = run_supervisor(sc, Endpoint(args.port), run=args.run,
+                             time_scale=args.time_scale, wait=300.0)
     out = {"summary": res.summary(), "sent_log": res.extra["sent_log"],
            "cpu": [res.extra["cpu_s"], res.extra["loop_cpu_s"], res.extra["ticks"]]}
     Path(args.out).write_text(json.dumps(out))
@@ -96,12 +106,38 @@ def role_host(args: argparse.Namespace) -> None:
     sc = load_scenario(args.scenario)
     idx = list(range(args.first, args.last))
     rep = run_host([f"robot_{i}" for i in idx], sc.x0[idx], 0.2, Endpoint(args.port),
-                   run=args.run, time_scale=1.0, watchdog=sc.network.watchdog,
+                   run=args.run, time_scale=args.time_scale, watchdog=sc.network.watchdog,
                    lifetime=float(sc.t_max) * 1.5 + 5.0, wait=300.0)
     Path(args.out).write_text(rep.to_json())
 
 
-def bench(n: int, duration: float, per_host: int, profile: str | None = None) -> dict:
+def _rss_mb(pid: int) -> float | None:
+    """Resident memory of process ``pid``, MB (``/proc/<pid>/status``; None once gone)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def _growth(samples: list[tuple[float, float | None]], warmup: float, reports: float,
+            wall: float) -> dict:
+    """A process's memory after the warm-up: first and last sample, slope (MB/h)."""
+    pts = np.array([(t, m) for t, m in samples if m is not None and t >= warmup])
+    if len(pts) < 3:
+        return {"samples": len(pts), "growth_mb_per_h": None}
+    slope = float(np.polyfit(pts[:, 0], pts[:, 1], 1)[0])  # MB per s of wall time
+    per_report = slope * 1e6 / (reports / wall) if reports > 0 else None  # bytes
+    return {"samples": len(pts), "rss_first_mb": float(pts[0, 1]),
+            "rss_last_mb": float(pts[-1, 1]), "growth_mb_per_h": slope * 3600.0,
+            "growth_bytes_per_report": per_report}
+
+
+def bench(n: int, duration: float, per_host: int, profile: str | None = None,
+          time_scale: float = 1.0, soak: bool = False, every: float = 5.0,
+          warmup: float = 30.0) -> dict:
     import zenoh
 
     from etnav.ros.link import Endpoint, free_port, session_config
@@ -114,7 +150,8 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None) ->
         router = zenoh.open(session_config("router", ep))
         env = dict(os.environ)
         env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
-        common = ["--scenario", str(scen), "--port", str(ep.port), "--run", run]
+        common = ["--scenario", str(scen), "--port", str(ep.port), "--run", run,
+                  "--time-scale", repr(time_scale)]
         procs = []
         hosts = []
         try:
@@ -129,6 +166,15 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None) ->
                                     "--out", str(sup_out),
                                     *(["--profile", profile] if profile else [])], env=env)
             procs.append(sup)
+            rss: dict[str, list[tuple[float, float | None]]] = {
+                "supervisor": [], **{f"host{j}": [] for j in range(len(hosts))}}
+            t0 = time.time()
+            while soak and sup.poll() is None:  # memory of every process as the run goes
+                t = time.time() - t0
+                rss["supervisor"].append((t, _rss_mb(sup.pid)))
+                for j in range(len(hosts)):
+                    rss[f"host{j}"].append((t, _rss_mb(procs[j].pid)))
+                time.sleep(every)
             for p in procs:
                 p.wait(timeout=duration * 3 + 300)
         finally:
@@ -166,6 +212,10 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None) ->
         # load does not change much, unlike the rates above
         "supervisor_cpu_ms_per_tick": 1e3 * s["cpu"][0] / max(1, s["cpu"][2]),
         "supervisor_thread_cpu_ms_per_tick": 1e3 * s["cpu"][1] / max(1, s["cpu"][2]),
+        "time_scale": time_scale,
+        **({"soak": {"warmup_s": warmup, "sample_every_s": every, "processes": {
+            k: _growth(v, warmup, live["reports_received"], wall) for k, v in rss.items()}}}
+           if soak else {}),
     }
 
 
@@ -182,6 +232,13 @@ def main() -> None:
     ap.add_argument("--last", type=int)
     ap.add_argument("--out")
     ap.add_argument("--profile", help="write the supervisor's cProfile stats to PROFILE.<n>")
+    ap.add_argument("--time-scale", type=float, default=1.0,
+                    help="simulated s per wall s (1: real time)")
+    ap.add_argument("--soak", action="store_true",
+                    help="sample every process's resident memory; its growth in MB/h")
+    ap.add_argument("--sample-every", type=float, default=5.0, help="wall s between samples")
+    ap.add_argument("--warmup", type=float, default=30.0,
+                    help="wall s left out of the growth (start-up)")
     args = ap.parse_args()
     if args.role == "supervisor":
         return role_supervisor(args)
@@ -189,7 +246,10 @@ def main() -> None:
         return role_host(args)
     t0 = time.time()
     load0 = os.getloadavg()[0]
-    rows = [bench(n, args.duration, args.per_host, args.profile) for n in args.n]
+    if args.time_scale <= 0 or args.sample_every <= 0 or args.warmup < 0:
+        ap.error("--time-scale and --sample-every must be > 0, --warmup >= 0")
+    rows = [bench(n, args.duration, args.per_host, args.profile, args.time_scale, args.soak,
+                  args.sample_every, args.warmup) for n in args.n]
     print(json.dumps({"benchmark": "live link on loopback", "cpus": os.cpu_count(),
                       "load_avg_1m_at_start": load0, "load_avg_1m_at_end": os.getloadavg()[0],
                       "elapsed_s": time.time() - t0, "runs": rows}, indent=1))
