@@ -17,3 +17,18 @@ pass_through = [true, false]
 pose = [0.0, 2.0, 1.0]
 waypoints = [[2.0, 3.0]]
 """
+
+#: Two robots on a perfect network (one with two legs), the event trigger: short live runs.
+TWO_LIVE = """
+name = "two_live"
+[trigger]
+kind = "event"
+alpha = 0.9
+gamma = 100.0
+[[robots]]
+pose = [0.0, 0.0, 0.0]
+waypoints = [[1.5, 0.0], [1.5, 1.0]]
+[[robots]]
+pose = [0.0, 2.0, 1.0]
+waypoints = [[1.0, 3.0]]
+"""

@@ -8,16 +8,15 @@ import time
 from pathlib import Path
 
 import pytest
+from live_helpers import client_when_up
 
 from etnav.errors import ValidationError
 from etnav.ros import messages as M
 from etnav.ros.graph import DEFAULT_QOS, entity_token, node_token
 from etnav.ros.link import (
-    Endpoint,
     decode_attachment,
     encode_attachment,
     free_port,
-    session_config,
     topic_key,
 )
 from etnav.ros.live import run_live
@@ -79,7 +78,6 @@ def test_attachment_is_the_design_documents_layout() -> None:
 
 
 def test_liveliness_sees_running_robot_and_supervisor(tmp_path: Path) -> None:
-    import zenoh
 
     p = tmp_path / "graph.toml"
     p.write_text(TINY)
@@ -88,14 +86,7 @@ def test_liveliness_sees_running_robot_and_supervisor(tmp_path: Path) -> None:
     th = threading.Thread(target=lambda: out.update(s=run_live(
         str(p), 1, time_scale=5.0, port=port, timeout=200.0)))
     th.start()
-    sess = None
-    t0 = time.time()
-    while sess is None and time.time() - t0 < 60:
-        try:
-            sess = zenoh.open(session_config("client", Endpoint(port)))
-        except zenoh.ZError:
-            time.sleep(0.2)
-    assert sess is not None
+    sess = client_when_up(port)
     events: list[tuple[str, str]] = []
     lock = threading.Lock()
 

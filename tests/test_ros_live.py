@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from live_helpers import client_when_up
 
 from etnav.errors import ValidationError
 from etnav.fleet import load_scenario
@@ -122,7 +123,6 @@ def test_clock() -> None:
 def test_live_run_processes(tmp_path: Path) -> None:
     """Router, supervisor and two robot processes; a listener on the same router sees
     ROS 2 CDR on rmw_zenoh's keys. Outcomes against the simulated fleet."""
-    import zenoh
 
     p = tmp_path / "tiny.toml"
     p.write_text(TINY)
@@ -143,14 +143,7 @@ def test_live_run_processes(tmp_path: Path) -> None:
         with lock:
             seen.append((str(sample.key_expr), bytes(sample.payload.to_bytes())))
 
-    sess = None
-    t0 = time.time()
-    while sess is None and time.time() - t0 < 60:
-        try:
-            sess = zenoh.open(session_config("client", Endpoint(port)))
-        except zenoh.ZError:
-            time.sleep(0.2)
-    assert sess is not None
+    sess = client_when_up(port)
     sub = sess.declare_subscriber("0/**", on)
     th.join(timeout=300)
     assert not th.is_alive()

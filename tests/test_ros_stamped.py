@@ -6,32 +6,19 @@ simulated fleet does, every command on the TwistStamped key."""
 from __future__ import annotations
 
 import threading
-import time
 from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from live_helpers import client_when_up
+from scenarios import TWO_LIVE
 
 from etnav.fleet import load_scenario
 from etnav.ros import messages as M
 from etnav.ros.guard import GARBAGE, read_twist
-from etnav.ros.link import Endpoint, free_port, session_config, topic_key
+from etnav.ros.link import free_port, topic_key
 from etnav.ros.live import run_live
-
-TINY = """
-name = "tiny_stamped"
-[trigger]
-kind = "event"
-alpha = 0.9
-gamma = 100.0
-[[robots]]
-pose = [0.0, 0.0, 0.0]
-waypoints = [[1.5, 0.0], [1.5, 1.0]]
-[[robots]]
-pose = [0.0, 2.0, 1.0]
-waypoints = [[1.0, 3.0]]
-"""
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
@@ -58,10 +45,9 @@ def test_garbage_is_refused() -> None:
 
 
 def test_a_live_run_with_stamped_commands(tmp_path: Path) -> None:
-    import zenoh
 
     p = tmp_path / "tiny.toml"
-    p.write_text(TINY)
+    p.write_text(TWO_LIVE)
     port = free_port()
     out: dict = {}
     th = threading.Thread(target=lambda: out.update(s=run_live(
@@ -75,14 +61,7 @@ def test_a_live_run_with_stamped_commands(tmp_path: Path) -> None:
         with lock:
             seen.append((str(sample.key_expr), bytes(sample.payload.to_bytes())))
 
-    sess = None
-    t0 = time.time()
-    while sess is None and time.time() - t0 < 60:
-        try:
-            sess = zenoh.open(session_config("client", Endpoint(port)))
-        except zenoh.ZError:
-            time.sleep(0.2)
-    assert sess is not None
+    sess = client_when_up(port)
     sub = sess.declare_subscriber("0/*/cmd_vel/**", on)
     th.join(timeout=300)
     sub.undeclare()

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from scenarios import TWO_LIVE
 from typer.testing import CliRunner
 
 from etnav.cli import app
@@ -23,20 +24,6 @@ from etnav.errors import ValidationError
 from etnav.ros.link import free_port
 from etnav.ros.live import run_live
 from etnav.ros.view import LiveView
-
-TINY = """
-name = "tiny_view"
-[trigger]
-kind = "event"
-alpha = 0.9
-gamma = 100.0
-[[robots]]
-pose = [0.0, 0.0, 0.0]
-waypoints = [[1.5, 0.0]]
-[[robots]]
-pose = [0.0, 2.0, 1.0]
-waypoints = [[1.0, 3.0]]
-"""
 
 
 def _decoder(channel: dict[str, Any]) -> Any:
@@ -147,7 +134,7 @@ def test_a_port_in_use_and_bad_ports() -> None:
 
 def test_a_live_run_is_served(tmp_path: Path) -> None:
     p = tmp_path / "tiny.toml"
-    p.write_text(TINY)
+    p.write_text(TWO_LIVE)
     port = free_port()
     out: dict[str, Any] = {}
     th = threading.Thread(target=lambda: out.update(s=run_live(
