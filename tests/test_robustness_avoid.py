@@ -87,3 +87,29 @@ def test_cli_axes_and_bad_input(tmp_path: Path) -> None:
         assert r.exit_code == 2 and "\n" not in line and word in line, r.output
     r = runner.invoke(app, ["robustness", "--avoidance", "on", "-q"])
     assert r.exit_code == 2 and "--avoidance" in r.output
+
+
+def test_the_report_reruns_an_avoidance_study_from_its_table(tmp_path: Path) -> None:
+    import shlex
+
+    import pandas as pd
+
+    from etnav.report.figures import figures
+    from etnav.report.read import read_folder
+
+    out = tmp_path / "o"
+    r = CliRunner().invoke(app, ["robustness", "swap16", "--avoidance", "off,on", "--margin",
+                                 "0.05", "--reps", "1", "--out", str(out), "-q"])
+    assert r.exit_code == 0, r.output
+    figs = [g for g in figures(read_folder(out)) if "against" in g[0].lower()]
+    assert [g[0].rsplit(" ", 1)[1] for g in figs] == ["avoidance"]
+    (out / "swap16_robustness_stages_run.json").unlink()
+    words = shlex.split(read_folder(out).reruns[-1][1])
+    assert words[words.index("--avoidance") + 1] == "off,on"
+    assert words[words.index("--margin") + 1] == "0.05"
+    words[words.index("--out") + 1] = str(tmp_path / "fresh")
+    r = CliRunner().invoke(app, words[1:])
+    assert r.exit_code == 0, r.output
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / "fresh" / "swap16_robustness_stages.parquet"),
+        pd.read_parquet(out / "swap16_robustness_stages.parquet"))

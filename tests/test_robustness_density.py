@@ -105,3 +105,34 @@ def test_cli(tmp_path: Path) -> None:
                                      "--out", str(tmp_path / "x")])
         assert r.exit_code == 2 and text in r.output, r.output
         assert not (tmp_path / "x").exists()
+
+
+def test_the_report_draws_the_density_axis_and_reruns_it(tmp_path: Path) -> None:
+    import shlex
+
+    import pandas as pd
+
+    from etnav.report.figures import figures
+    from etnav.report.read import read_folder
+
+    out = tmp_path / "o"
+    r = CliRunner().invoke(app, ["robustness", "swap16", "--fleet-size", "2,4", "--reps", "1",
+                                 "--out", str(out), "-q"])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(app, ["report", str(out)])
+    assert r.exit_code == 0, r.output
+    figs = [g for g in figures(read_folder(out)) if "against" in g[0].lower()]
+    assert [g[0].rsplit(" ", 1)[1] for g in figs] == ["fleet_size"]
+    xs = {tuple(t.x) for t in figs[0][2].data if t.x is not None and len(t.x)}
+    assert (2.0, 4.0) in xs
+    # without its run file, the folder's command is rebuilt from the table: the same table
+    (out / "swap16_robustness_stages_run.json").unlink()
+    _, cmd, _ = read_folder(out).reruns[-1]
+    words = shlex.split(cmd)
+    assert words[words.index("--fleet-size") + 1] == "2,4"
+    fresh = tmp_path / "fresh"
+    words[words.index("--out") + 1] = str(fresh)
+    r = CliRunner().invoke(app, words[1:])
+    assert r.exit_code == 0, r.output
+    pd.testing.assert_frame_equal(pd.read_parquet(fresh / "swap16_robustness_stages.parquet"),
+                                  pd.read_parquet(out / "swap16_robustness_stages.parquet"))

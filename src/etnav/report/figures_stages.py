@@ -182,19 +182,19 @@ def fleet_stages(f: Folder) -> list[Fig]:
     """One figure per swept axis of the fleet study over the stages: a panel per fleet
     metric."""
     from ..plots.labels import FLEET_AXIS_LABELS, FLEET_METRIC_LABELS
-    from ..study.fleet_stages_sweep import AXES
+    from ..study.fleet_stages_sweep import ALL_AXES
 
     df = f.data.get("stages")
     info = f.facts.get("robustness_stages", {})
     if df is None or df.empty:
         return []
     name = str(df["scenario"].iloc[0]) if "scenario" in df.columns else f.name
-    hover = ["method", "params", "observer", *AXES, "mean_burst", "robots", "reps", "seed",
-             "completed", "time_limit"]
+    hover = ["method", "params", "observer", *(a for a in ALL_AXES if a in df.columns),
+             "mean_burst", "robots", "reps", "seed", "completed", "time_limit"]
     out: list[Fig] = []
     for axis in info.get("axes", []):
         fig, note = _figure(
-            df, axis, info["axes"], all_axes=AXES,
+            df, axis, info["axes"], all_axes=ALL_AXES,
             panels=[(m, FLEET_METRIC_LABELS[m]) for m in FLEET_PANELS],
             columns=[("", pd.Series(True, index=df.index))],
             x_label=_axis_label(FLEET_AXIS_LABELS, df, axis), hover=hover,

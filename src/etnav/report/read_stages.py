@@ -151,15 +151,15 @@ def _metric_cols(metrics: tuple[str, ...]) -> list[str]:
 def fleet_stages(p: Path, sources: dict[str, pd.DataFrame], fp: Path) -> dict[str, Any]:
     """The fleet study over the stages of folder ``p`` whose table is ``fp`` (a reader of
     :mod:`etnav.report.read`)."""
-    from ..study.fleet_stages_sweep import AXES, METRICS
+    from ..study.fleet_stages_sweep import ALL_AXES, METRICS
 
     name = fp.name.removesuffix(STAGES)
     df = _read_parquet(p, fp.name, sources, ("method", "reps", "seed", "observer", "loss",
                                              "delay"))
     assert df is not None
-    axes = swept(df, AXES)
+    axes = swept(df, ALL_AXES)  # with the density and avoidance axes where the table has them
     level = confidence_level(df, METRICS)
-    fixed = _fixed(df, AXES)
+    fixed = _fixed(df, ALL_AXES)
     reps, seed = int(df["reps"].iloc[0]), int(df["seed"].iloc[0])
     seeds = f"seed {seed}" if reps == 1 else f"seeds {seed} to {seed + reps - 1}"
     note = (f"One row per method (trigger/observer) and cell of the grid of {name}: the mean "
@@ -203,6 +203,13 @@ def rebuild_fleet(df: pd.DataFrame, p: Path, name: str) -> str:
                 words += [opt, _text(v).replace(":", ",")]
         else:
             words += [opt, values(a)]
+    if "fleet_size" in df.columns:
+        words += ["--fleet-size", ",".join(str(int(v)) for v in
+                                         dict.fromkeys(df["fleet_size"]))]
+    if "avoidance" in df.columns:
+        words += ["--avoidance", ",".join("on" if v else "off" for v in
+                                         dict.fromkeys(df["avoidance"].map(bool)))]
+        words += ["--margin", values("margin"), "--sense-radius", values("sense_radius")]
     words += ["--reps", str(int(df["reps"].iloc[0])), "--seed", str(int(df["seed"].iloc[0])),
               "--out", str(p)]
     return shlex.join(words)

@@ -90,7 +90,7 @@ from .fleet_axes import _avoid_axis, _field, _link_axis, _size_axis, _stage_axis
 from .robustness import _canon, _network, _params, run_rows
 from .stages_sweep import _num, t_interval
 
-__all__ = ["AVOID_AXES", "AVOID_METRICS", "AXES", "FLEET_AXES", "METRICS", "ROW_FORMAT",
+__all__ = ["ALL_AXES", "AVOID_AXES", "AVOID_METRICS", "AXES", "FLEET_AXES", "METRICS", "ROW_FORMAT",
            "STAGE_AXES", "FleetSweepSettings", "cell_key", "fleet_stage_sweep", "run_cell"]
 
 #: Version of the row layout; part of every key.
@@ -107,6 +107,8 @@ METRICS = ("completed_fraction", "time_s", "mean_mission_s", "messages", "update
 FLEET_AXES = ("fleet_size",)
 #: The avoidance axes, after :data:`AXES` in the grid, only where one is given.
 AVOID_AXES = ("avoidance", "margin", "sense_radius")
+#: Every axis a table of the study may have, in the grid's order.
+ALL_AXES = (*FLEET_AXES, *AXES, *AVOID_AXES)
 #: The further numbers of a study with an avoidance axis (recorded runs): colliding pairs
 #: and the smallest footprint gap at the ticks, deadlocks, the filter's active share.
 AVOID_METRICS = ("collisions", "min_gap_m", "deadlocks", "filter_active_share")
@@ -239,8 +241,7 @@ class FleetSweepSettings:
     @property
     def swept(self) -> tuple[str, ...]:
         """The axes given with more than one value (the figures' x-axes)."""
-        return tuple(a for a in (*FLEET_AXES, *AXES, *AVOID_AXES)
-                     if len(getattr(self, _field(a)) or ()) > 1)
+        return tuple(a for a in ALL_AXES if len(getattr(self, _field(a)) or ()) > 1)
 
     @property
     def avoiding(self) -> bool:
