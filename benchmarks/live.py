@@ -92,7 +92,7 @@ def role_supervisor(args: argparse.Namespace) -> None:
         prof.dump_stats(f"{args.profile}.{len(sc.x0)}")
     else:
         res = run_supervisor(sc, Endpoint(args.port), run=args.run,
-                             time_scale=args.time_scale, wait=300.0)
+                             time_scale=args.time_scale, wait=300.0, record=not args.no_record)
     out = {"summary": res.summary(), "sent_log": res.extra["sent_log"],
            "cpu": [res.extra["cpu_s"], res.extra["loop_cpu_s"], res.extra["ticks"]]}
     Path(args.out).write_text(json.dumps(out))
@@ -137,7 +137,7 @@ def _growth(samples: list[tuple[float, float | None]], warmup: float, reports: f
 
 def bench(n: int, duration: float, per_host: int, profile: str | None = None,
           time_scale: float = 1.0, soak: bool = False, every: float = 5.0,
-          warmup: float = 30.0) -> dict:
+          warmup: float = 30.0, no_record: bool = False) -> dict:
     import zenoh
 
     from etnav.ros.link import Endpoint, free_port, session_config
@@ -163,7 +163,8 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
                      "--last", str(min(n, a + per_host)), "--out", str(out)], env=env))
             sup_out = Path(tmp) / "sup.json"
             sup = subprocess.Popen([sys.executable, __file__, "--role", "supervisor", *common,
-                                    "--out", str(sup_out),
+                                    "--out", str(sup_out), *(["--no-record"] if no_record
+                                                             else []),
                                     *(["--profile", profile] if profile else [])], env=env)
             procs.append(sup)
             rss: dict[str, list[tuple[float, float | None]]] = {
@@ -187,7 +188,7 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
     summ = s["summary"]
     live = summ["live"]
     wall = summ["wall_time_s"]
-    dec = dict((int(q), int(t)) for q, t in s["sent_log"])
+    dec = dict((int(q), int(t)) for q, t in s["sent_log"] or [])
     cmds = np.array([c for r in reps for c in r["commands"]], dtype=np.int64).reshape(-1, 4)
     d2r = np.array([(c[2] - dec[int(c[0])]) * 1e-6 for c in cmds if int(c[0]) in dec])
     p2r = (cmds[:, 2] - cmds[:, 1]) * 1e-6
@@ -212,7 +213,7 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
         # load does not change much, unlike the rates above
         "supervisor_cpu_ms_per_tick": 1e3 * s["cpu"][0] / max(1, s["cpu"][2]),
         "supervisor_thread_cpu_ms_per_tick": 1e3 * s["cpu"][1] / max(1, s["cpu"][2]),
-        "time_scale": time_scale,
+        "time_scale": time_scale, "supervisor_records": not no_record,
         **({"soak": {"warmup_s": warmup, "sample_every_s": every, "processes": {
             k: _growth(v, warmup, live["reports_received"], wall) for k, v in rss.items()}}}
            if soak else {}),
@@ -234,6 +235,9 @@ def main() -> None:
     ap.add_argument("--profile", help="write the supervisor's cProfile stats to PROFILE.<n>")
     ap.add_argument("--time-scale", type=float, default=1.0,
                     help="simulated s per wall s (1: real time)")
+    ap.add_argument("--no-record", action="store_true",
+                    help="the supervisor keeps no tracks (as etnav supervise without --bag); "
+                    "no decision_to_robot_ms then")
     ap.add_argument("--soak", action="store_true",
                     help="sample every process's resident memory; its growth in MB/h")
     ap.add_argument("--sample-every", type=float, default=5.0, help="wall s between samples")
@@ -249,7 +253,7 @@ def main() -> None:
     if args.time_scale <= 0 or args.sample_every <= 0 or args.warmup < 0:
         ap.error("--time-scale and --sample-every must be > 0, --warmup >= 0")
     rows = [bench(n, args.duration, args.per_host, args.profile, args.time_scale, args.soak,
-                  args.sample_every, args.warmup) for n in args.n]
+                  args.sample_every, args.warmup, args.no_record) for n in args.n]
     print(json.dumps({"benchmark": "live link on loopback", "cpus": os.cpu_count(),
                       "load_avg_1m_at_start": load0, "load_avg_1m_at_end": os.getloadavg()[0],
                       "elapsed_s": time.time() - t0, "runs": rows}, indent=1))

@@ -247,7 +247,8 @@ def supervise(
                          time_scale=_scale(time_scale), wait=wait, security=sec,
                          lost_after=lost_after, emulate=network_model,
                          foxglove_port=_foxglove_port(foxglove),
-                         cmd_vel_stamped=cmd_vel_stamped)
+                         cmd_vel_stamped=cmd_vel_stamped,
+                         record=bag_path is not None)  # bounded memory without a bag
     summary = res.summary()
     summary["controller"] = "efimov" if sc.controller is None else sc.controller.name
     summary["scenario"] = sc.name

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from .bag import RobotTrack
+from .stats import Quantiles
 
 __all__ = ["LiveRun"]
 
@@ -30,8 +31,8 @@ class LiveRun:
     tracks: list[RobotTrack]
     diag_t: np.ndarray
     wall_time: float
-    tick_lateness_ms: np.ndarray
-    report_latency_ms: np.ndarray
+    tick_lateness_ms: Quantiles
+    report_latency_ms: Quantiles
     extra: dict[str, Any] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
@@ -46,11 +47,6 @@ class LiveRun:
         robot_time = float(np.nansum(self.T))
         sim_time = float(np.nanmax(self.T)) if np.isfinite(self.T).any() else math.nan
 
-        def pct(a: np.ndarray) -> dict[str, Any]:
-            if a.size == 0:
-                return {"p50": None, "p99": None, "max": None}
-            return {"p50": num(np.percentile(a, 50)), "p99": num(np.percentile(a, 99)),
-                    "max": num(a.max())}
 
         return {
             "robots": len(self.names), "completed": int(ok.sum()),
@@ -81,8 +77,8 @@ class LiveRun:
                      # reports not there half a tick after their tick (late, not lost:
                      # loopback TCP loses nothing; the robot gets no decision that tick)
                      "late_reports": int(self.missed_reports.sum()),
-                     "tick_lateness_ms": pct(self.tick_lateness_ms),
-                     "report_latency_ms": pct(self.report_latency_ms),
+                     "tick_lateness_ms": self.tick_lateness_ms.summary(),
+                     "report_latency_ms": self.report_latency_ms.summary(),
                      "command_latency_ms": self.extra.get("command_latency_ms"),
                      # a restarted supervisor: the tick it resumed at (simulated s)
                      # and each robot's leg then

@@ -46,6 +46,7 @@ from .liverun import LiveRun
 from .netem import DelayLine, LinkModel, Reports
 from .scenario import check_live_scenario, robot_names, scenario_law
 from .security import SUPERVISOR, Security
+from .stats import Quantiles
 from .ticks import Decisions, ReportBook, keyed_reports
 
 __all__ = ["SUPERVISOR_NODE", "LiveRun", "robot_names", "run_supervisor", "scenario_law"]
@@ -58,8 +59,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                    time_scale: float = 1.0, wait: float = 120.0, domain_id: int = 0,
                    start_delay: float = 0.5, security: Security | None = None,
                    lost_after: float = 30.0, emulate: bool = False,
-                   foxglove_port: int | None = None, cmd_vel_stamped: bool = False
-                   ) -> LiveRun:
+                   foxglove_port: int | None = None, cmd_vel_stamped: bool = False,
+                   record: bool = True) -> LiveRun:
     """Supervise the scenario's robots (``etnav robot`` processes, named
     :func:`robot_names`) until every mission is over; then publish the end message.
 
@@ -78,7 +79,13 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     live to the Foxglove app on that port of 127.0.0.1 (:class:`etnav.ros.view.LiveView`;
     0: any free port, printed on stderr). With ``cmd_vel_stamped`` the commands are
     ``geometry_msgs/msg/TwistStamped`` (stamped with the tick's simulated time, frame
-    ``<robot>/base_link``) instead of ``Twist``; the robots take either."""
+    ``<robot>/base_link``) instead of ``Twist``; the robots take either.
+
+    With ``record`` (the default) the run keeps what a bag of it needs: every report,
+    command, leg start and per-second status (:attr:`LiveRun.tracks`, and the sent log of
+    ``extra``), which grows with the run. Without it only running counts and quantile
+    sketches are kept (:mod:`etnav.ros.stats`): bounded memory for a long run; the
+    tracks are then empty and ``extra["sent_log"]`` is None."""
     import zenoh
 
     check_run("run", run)
@@ -113,7 +120,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     dmax = net.downlink.max_delay
 
     lock = threading.Condition()
-    book = ReportBook(n)
+    book = ReportBook(n, record)
     refused = [0]  # reports ignored: naming another robot than their key's, or garbage
     ready: set[str] = set()
     states: dict[int, dict[str, str]] = {}  # the robots' mission_state echoes
@@ -210,7 +217,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             book.add(idx, t, X, V)
             if clock_box:
                 c = clock_box[0]
-                book.latency_ms.append((tw - (c.epoch + t / c.time_scale)) * 1e3)
+                book.latency_ms.add((tw - (c.epoch + t / c.time_scale)) * 1e3)
             if inbox is not None:
                 for a, i in enumerate(idx.tolist()):
                     inbox[i].add(round(t[a] / h), (t[a], X[a], V[a]))
@@ -255,7 +262,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         goal_t: list[list[float]] = [[] for _ in range(n)]
         goals: list[list[np.ndarray]] = [[] for _ in range(n)]
         diag: list[tuple[float, list[tuple[int, str, dict[str, Any]]]]] = []
-        late: list[float] = []
+        late = Quantiles()
         seq = 0
         sent_log: list[tuple[int, int, int]] = []  # first sequence number, count, instant
         k = 0
@@ -283,8 +290,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             nonlocal seq
             if ids.size == 0:
                 return
-            sent_log.append((seq, int(ids.size), t_dec))
-            cmd_log.append((ids, t, U.copy()))
+            if record:
+                sent_log.append((seq, int(ids.size), t_dec))
+                cmd_log.append((ids, t, U.copy()))
             np.add.at(n_sent, ids, 1)
             for i, u1, u2 in zip(ids.tolist(), U[:, 0].tolist(), U[:, 1].tolist(),
                                  strict=True):
@@ -326,7 +334,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                 time.sleep(max(0.0, min(deadline - time.time(), 5e-4)))
                 drain()
             t_dec = time.time_ns()  # the tick's decision instant
-            late.append((t_dec * 1e-9 - (clock.epoch + tk / time_scale)) * 1e3)
+            late.add((t_dec * 1e-9 - (clock.epoch + tk / time_scale)) * 1e3)
             if inbox is None:
                 ridx = np.flatnonzero(book.fresh & ~dec.done)
                 book.fresh[ridx] = False
@@ -345,8 +353,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                 send_mission(i)
             new_leg, upd = dec.decide(ridx, r_X, k)
             for i in new_leg.tolist():
-                goal_t[i].append(tk)
-                goals[i].append(wp[i, dec.leg[i]].copy())
+                if record:
+                    goal_t[i].append(tk)
+                    goals[i].append(wp[i, dec.leg[i]].copy())
                 send_mission(i)
             send(upd, dec.Uh[upd], tk, t_dec)
             sent_now = np.zeros(n, bool)
@@ -376,7 +385,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             if view is not None:
                 view.tick(tk, book.X, np.isfinite(book.t), dec.status, dec.leg, n_sent,
                           scene=k % step == 0)
-            if k % step == 0 or dec.done.all():
+            if record and (k % step == 0 or dec.done.all()):
                 diag.append((tk, [(M.OK if s in ("running", "completed") else M.ERROR, s,
                                    {"legs_done": int(dec.leg[i]) + (s == "completed"),
                                     "waypoints": int(nwp[i]),
@@ -397,25 +406,27 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             sb.undeclare()
         for tok in tokens:
             tok.undeclare()
-        odom = book.per_robot()
-        cmds = _per_robot_commands(cmd_log, n)
-        tracks = [RobotTrack(
-            name=nm, t=odom[i][0], X=odom[i][1], V=odom[i][2], cmd_t=cmds[i][0],
-            cmd_u=cmds[i][1], goal_t=np.asarray(goal_t[i]),
-            goals=np.asarray(goals[i]).reshape(-1, 2),
-            status=[d[1][i] for d in diag]) for i, nm in enumerate(names)]
-        rl = np.concatenate(book.latency_ms) if book.latency_ms else np.zeros(0)
+        tracks = []
+        if record:
+            odom = book.per_robot()
+            cmds = _per_robot_commands(cmd_log, n)
+            tracks = [RobotTrack(
+                name=nm, t=odom[i][0], X=odom[i][1], V=odom[i][2], cmd_t=cmds[i][0],
+                cmd_u=cmds[i][1], goal_t=np.asarray(goal_t[i]),
+                goals=np.asarray(goals[i]).reshape(-1, 2),
+                status=[d[1][i] for d in diag]) for i, nm in enumerate(names)]
         status = dec.status
         return LiveRun(
             names=names, h=h, status=status, T=dec.T, updates=dec.updates,
             keepalives=dec.keepalives, stops=dec.stops, missed_reports=missed,
             legs_done=np.where(np.array(status) == "completed", nwp, dec.leg), tracks=tracks,
             diag_t=np.array([d[0] for d in diag]), wall_time=wall,
-            tick_lateness_ms=np.asarray(late), report_latency_ms=rl,
+            tick_lateness_ms=late, report_latency_ms=book.latency_ms,
             extra={"trigger": trig.name, "time_scale": time_scale, "resumed_at": t_resume,
                    "repairs": int(dec.repairs.sum()), "lost_commands": int(lost_dn.sum())
                    if models is not None else None, "emulated": models is not None,
-                   "sent_log": [(q0 + j, t) for q0, m, t in sent_log for j in range(m)],
+                   "sent_log": [(q0 + j, t) for q0, m, t in sent_log for j in range(m)]
+                   if record else None,
                    "reports": book.count, "refused_reports": refused[0],
                    "interrupted": bool(stop[0]),
                    "cpu_s": cpu[0], "loop_cpu_s": cpu[1], "ticks": cpu[2],

@@ -123,26 +123,31 @@ def keyed_reports(raws: Sequence[bytes], keys: np.ndarray, n: int
 
 
 class ReportBook:
-    """Every report a supervisor received (its bag's tracks), each robot's newest one
-    (``t``, ``X``, ``V``; ``t = -inf`` before the first) and whether it is new since the
-    robot's last decision (``fresh``)."""
+    """Every report a supervisor received (its bag's tracks; kept only with ``record``),
+    each robot's newest one (``t``, ``X``, ``V``; ``t = -inf`` before the first), whether
+    it is new since the robot's last decision (``fresh``), the count and the reports'
+    latencies (:class:`etnav.ros.stats.Quantiles`)."""
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, record: bool = True) -> None:
+        from .stats import Quantiles
+
         self.n = n
         self.t = np.full(n, -np.inf)
         self.X = np.zeros((n, 3))
         self.V = np.zeros((n, 2))
         self.fresh = np.zeros(n, bool)
         self.count = 0
+        self.record = record
         self._log: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        self.latency_ms: list[np.ndarray] = []
+        self.latency_ms = Quantiles()
 
     def add(self, idx: np.ndarray, t: np.ndarray, X: np.ndarray, V: np.ndarray) -> None:
         """Book reports (in arrival order): a robot's newest is the one with the largest
         stamp (the first of equal ones), taken when newer than the one held."""
         if idx.size == 0:
             return
-        self._log.append((idx, t, X, V))
+        if self.record:
+            self._log.append((idx, t, X, V))
         self.count += idx.size
         pos = np.arange(idx.size)
         o = np.lexsort((-pos, t, idx))  # per robot: stamps ascending, first one last

@@ -1,0 +1,58 @@
+"""Running summaries of a long live run: counts and quantiles in bounded memory.
+
+:class:`Quantiles` keeps a value stream (ms) as an HDR histogram (``hdrhistogram``,
+3 significant digits: a quantile within 0.1 % of the exact one, in microseconds from 1
+us to an hour) with the exact count, minimum and maximum, in a few tens of kB whatever
+the number of values, instead of a list of every value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Quantiles"]
+
+#: The largest value a histogram holds, ms (larger ones are counted at it).
+HIGHEST_MS = 3.6e6
+
+
+class Quantiles:
+    """Quantiles of a stream of values in ms (see the module doc)."""
+
+    def __init__(self) -> None:
+        from hdrh.histogram import HdrHistogram
+
+        self._h = HdrHistogram(1, int(HIGHEST_MS * 1e3), 3)
+        self.count = 0
+        self.min = math.inf
+        self.max = -math.inf
+
+    def add(self, values: float | Iterable[float]) -> None:
+        """Count one value or several (ms); non-finite ones are left out."""
+        v = np.atleast_1d(np.asarray(values, dtype=np.float64))
+        v = v[np.isfinite(v)]
+        if v.size == 0:
+            return
+        self.count += int(v.size)
+        self.min = min(self.min, float(v.min()))
+        self.max = max(self.max, float(v.max()))
+        us = np.clip(np.rint(v * 1e3), 1, HIGHEST_MS * 1e3).astype(np.int64)
+        for u, c in zip(*np.unique(us, return_counts=True), strict=True):
+            self._h.record_value(int(u), int(c))
+
+    def quantile(self, q: float) -> float | None:
+        """The ``q`` quantile (0-100), ms; None without values. Values below 1 us count
+        as 1 us."""
+        if self.count == 0:
+            return None
+        return float(self._h.get_value_at_percentile(q)) * 1e-3
+
+    def summary(self) -> dict[str, Any]:
+        """``{"p50", "p99", "max"}`` (ms; None without values), as the summaries give."""
+        if self.count == 0:
+            return {"p50": None, "p99": None, "max": None}
+        return {"p50": self.quantile(50), "p99": self.quantile(99), "max": self.max}
