@@ -18,6 +18,7 @@ from rosbags.serde import SerdeError
 
 from . import messages as M
 from .burstlog import BurstLog
+from .link import dds_type_name
 
 __all__ = ["GARBAGE", "MISSION_STATES", "admit_command", "brief", "key_robot", "payload",
            "read_mission", "read_start", "read_twist"]
@@ -43,10 +44,14 @@ def payload(sample: Any) -> bytes:
     return bytes(sample.payload.to_bytes())
 
 
+#: The key chunk of a ``TwistStamped`` topic (:func:`etnav.ros.link.topic_key`).
+_STAMPED = dds_type_name(M.TWIST_STAMPED)
+
+
 def read_twist(raw: bytes, key: Any = "") -> tuple[float, float]:
     """``(u1, u2)`` of a serialised ``Twist``, or of a ``TwistStamped`` where the key
     expression ``key`` names that type (raises one of :data:`GARBAGE`)."""
-    if "::TwistStamped_/" in str(key):
+    if f"/{_STAMPED}/" in str(key):
         return M.twist_stamped_fields(raw)
     return M.twist_fields(raw)
 

@@ -163,7 +163,7 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         summary["live"]["robots_ok"] = sum(int(r.get("robots", 1)) for r in ok)
         summary["live"]["robot_processes"] = len(robots)
         summary["live"]["secure"] = security is not None
-        summary["live"]["robots_ended_by"] = sorted({r["ended_by"] for r in robots if r})
+        summary["live"]["robots_ended_by"] = sorted({r["ended_by"] for r in ok})
         summary["live"]["interrupted"] = interrupted or summary["live"].get("interrupted",
                                                                           False)
         return summary
