@@ -107,8 +107,19 @@ def role_host(args: argparse.Namespace) -> None:
     idx = list(range(args.first, args.last))
     rep = run_host([f"robot_{i}" for i in idx], sc.x0[idx], 0.2, Endpoint(args.port),
                    run=args.run, time_scale=args.time_scale, watchdog=sc.network.watchdog,
-                   lifetime=float(sc.t_max) * 1.5 + 5.0, wait=300.0)
+                   lifetime=float(sc.t_max) * 1.5 + 5.0, wait=300.0,
+                   command_log=Path(args.out).with_suffix(".csv"))
     Path(args.out).write_text(rep.to_json())
+
+
+def _merged(sketches: list[dict]) -> dict[str, float | None]:
+    """The hosts' quantile sketches (``Quantiles.to_dict``) merged: p50, p99, max."""
+    from etnav.ros.stats import Quantiles
+
+    total = Quantiles()
+    for d in sketches:
+        total.merge(Quantiles.from_dict(d))
+    return total.summary()
 
 
 def _rss_mb(pid: int) -> float | None:
@@ -189,7 +200,8 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
     live = summ["live"]
     wall = summ["wall_time_s"]
     dec = dict((int(q), int(t)) for q, t in s["sent_log"] or [])
-    cmds = np.array([c for r in reps for c in r["commands"]], dtype=np.int64).reshape(-1, 4)
+    cmds = np.vstack([np.loadtxt(h.with_suffix(".csv"), np.int64, delimiter=",", skiprows=1,
+                                 ndmin=2).reshape(-1, 4) for h in hosts])
     d2r = np.array([(c[2] - dec[int(c[0])]) * 1e-6 for c in cmds if int(c[0]) in dec])
     p2r = (cmds[:, 2] - cmds[:, 1]) * 1e-6
     n_cmd = summ["messages"] + live["stop_commands"]
@@ -205,8 +217,7 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
         "tick_lateness_ms": live["tick_lateness_ms"],
         "decision_to_robot_ms": pct(d2r), "publish_to_robot_ms": pct(p2r),
         "commands_received": len(cmds), "commands_sent": n_cmd,
-        "host_tick_lateness_ms": pct(np.array([v for r in reps
-                                               for v in r["tick_lateness_ms"]])),
+        "host_tick_lateness_ms": _merged([r["tick_lateness_ms"] for r in reps]),
         "watchdog_stops": sum(r["watchdog_stops"] for r in reps),
         # CPU time the supervisor used per tick of its loop (the whole process: its
         # Python thread and Zenoh's; and its Python thread alone): what the machine's

@@ -99,8 +99,10 @@ def test_host_robots_complete_under_the_supervisor(tmp_path) -> None:
     ep = Endpoint(free_port())
     router = zenoh.open(session_config("router", ep))
     out: dict = {}
+    log = tmp_path / "commands.csv"
     th = threading.Thread(target=lambda: out.update(h=run_host(
-        ["robot_0", "robot_1"], sc.x0, 0.2, ep, run="host", time_scale=5.0, lifetime=200.0)))
+        ["robot_0", "robot_1"], sc.x0, 0.2, ep, run="host", time_scale=5.0, lifetime=200.0,
+        command_log=log)))
     try:
         th.start()
         res = run_supervisor(sc, ep, run="host", time_scale=5.0, wait=120.0)
@@ -112,9 +114,19 @@ def test_host_robots_complete_under_the_supervisor(tmp_path) -> None:
     h = out["h"]
     assert h.ended_by == "end"
     # every command the supervisor sent reached the host, in order per robot
-    assert len(h.commands) == int(res.updates.sum() + res.keepalives.sum() + res.stops.sum())
-    seqs = [c[0] for c in h.commands]
-    assert sorted(seqs) == list(range(len(seqs)))
+    n_sent = int(res.updates.sum() + res.keepalives.sum() + res.stops.sum())
+    assert h.commands == n_sent
+    rows = np.loadtxt(log, np.int64, delimiter=",", skiprows=1, ndmin=2)
+    assert log.read_text().splitlines()[0] == "seq,put_ns,arrival_ns,robot"
+    seqs = rows[:, 0].tolist()
+    assert sorted(seqs) == list(range(n_sent))
+    # the report's latency sketch counts the rows' latencies, within HDR's 0.1 %
+    lat = (rows[:, 2] - rows[:, 1]) * 1e-6
+    assert h.command_latency_ms.count == n_sent
+    assert h.command_latency_ms.max == pytest.approx(lat.max())
+    assert h.command_latency_ms.quantile(50) == pytest.approx(
+        np.percentile(lat, 50, method="inverted_cdf"), rel=2e-3, abs=1e-3)
+    assert h.tick_lateness_ms.count == h.ticks
     # the last reports put each robot inside its last waypoint's radius
     for i, tr in enumerate(res.tracks):
         wp = sc.missions[i].waypoints[-1]
@@ -361,10 +373,11 @@ def test_host_robots_under_the_network_model_lose_the_fleets_messages(tmp_path) 
     sent = (fr.flags & int(S.FLAG_SENT)) != 0
     ep = Endpoint(free_port())
     router = zenoh.open(session_config("router", ep))
+    log = tmp_path / "commands.csv"
     host = subprocess.Popen(_cli("robot", "--robots", "0:3", str(p), "--port",
                                  str(ep.port), "--time-scale", "2", "--run", "hostnet",
-                                 "--network-model", "--json"), stdout=subprocess.PIPE,
-                            text=True)
+                                 "--network-model", "--command-log", str(log), "--json"),
+                            stdout=subprocess.PIPE, text=True)
     try:
         res = run_supervisor(sc, ep, run="hostnet", time_scale=2.0, wait=120.0, emulate=True)
         out, _ = host.communicate(timeout=60)
@@ -376,7 +389,8 @@ def test_host_robots_under_the_network_model_lose_the_fleets_messages(tmp_path) 
     rep = json.loads(out.strip().splitlines()[-1])
     assert rep["ended_by"] == "end"
     assert res.status == ["time_limit"] * 3
-    cmds = np.array(rep["commands"], np.int64).reshape(-1, 4)
+    cmds = np.loadtxt(log, np.int64, delimiter=",", skiprows=1, ndmin=2).reshape(-1, 4)
+    assert rep["commands"] == len(cmds)
     for i in range(3):
         ticks = [round(t / h) for t in res.tracks[i].cmd_t]
         moves, stop_tick = ticks[:-1], ticks[-1]  # the last one is the time limit's stop

@@ -55,3 +55,35 @@ def test_a_book_without_record_keeps_no_log() -> None:
     assert len(kept._log) == 200 and bare._log == []
     np.testing.assert_array_equal(kept.X, bare.X)  # the newest reports alike
     assert [len(r[0]) for r in kept.per_robot()] == [200, 200, 200]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(0.01, 5e4), min_size=0, max_size=200),
+       st.lists(st.floats(0.01, 5e4), min_size=0, max_size=200))
+def test_sketches_travel_as_json_and_merge(a: list[float], b: list[float]) -> None:
+    import json
+
+    # two processes' sketches, through JSON, merged: as one sketch of all the values
+    qa, qb, whole = Quantiles(), Quantiles(), Quantiles()
+    for v in a:
+        qa.add(v)  # (the one-value path a robot takes per command)
+    qb.add(b)
+    whole.add(a + b)
+    merged = Quantiles.from_dict(json.loads(json.dumps(qa.to_dict())))
+    merged.merge(Quantiles.from_dict(json.loads(json.dumps(qb.to_dict()))))
+    assert merged.count == whole.count == len(a) + len(b)
+    assert merged.summary() == whole.summary()
+    if a or b:
+        assert merged.min == min(a + b)
+
+
+def test_a_report_as_json_has_its_sketches() -> None:
+    from etnav.ros.host import HostReport
+    from etnav.ros.stats import report_dict
+
+    rep = HostReport(robots=2)
+    rep.tick_lateness_ms.add([1.0, 3.0])
+    d = report_dict(rep)
+    assert d["robots"] == 2 and d["commands"] == 0
+    assert Quantiles.from_dict(d["tick_lateness_ms"]).summary() == rep.tick_lateness_ms.summary()
+    assert Quantiles.from_dict(d["command_latency_ms"]).count == 0

@@ -91,6 +91,7 @@ VOCABULARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "--lost-after": ("lost", ("number",)),
     "--name": ("robot name", ("list",)),
     "--robots": ("the robots a:b", ("text",)),
+    "--command-log": ("csv row per command", ("text",)),
     # maps and the planner (docs/world.md)
     "--start": ("start position", ("pair",)),
     "--radius": ("footprint radius, m", ("number",)),

@@ -4,7 +4,6 @@ Zenoh (registered on :data:`etnav.cli.app`; ``docs/ros.md``)."""
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
 from typing import Annotated, Any
 
 import typer
@@ -100,6 +99,21 @@ def _avoid_note(sc: Any) -> None:
              "the onboard collision avoidance (etnav fleet simulates it)")
 
 
+def _new_file(option: str, value: str) -> Any:
+    """A file the command writes: its folder exists and it does not exist yet."""
+    from pathlib import Path
+
+    from ..errors import ValidationError
+
+    p = Path(value)
+    if p.exists():
+        raise ValidationError(option, value, "a file that does not exist yet")
+    if not p.absolute().parent.is_dir():
+        raise ValidationError(option, value, f"a path in an existing folder "
+                              f"({p.absolute().parent} is not one)")
+    return p
+
+
 def _robot_range(spec: str, n: int) -> list[int]:
     """The robots ``A:B`` (``robot_A`` .. ``robot_<B-1>``, Python's slice) of ``n``."""
     from ..errors import ValidationError
@@ -131,6 +145,11 @@ def robot(
     timeout: Annotated[float, typer.Option(help=f"{_TIMEOUT}, to wait for the start.")]
     = 120.0,
     network_model: Annotated[bool, _NETEM] = False,
+    command_log: Annotated[str | None, typer.Option(
+        "--command-log", metavar="FILE", help="Write a CSV row per command received to "
+        "this new file as it comes (seq,put_ns,arrival_ns,robot: sequence number, the "
+        "supervisor's put and the arrival in wall ns, the robot's index among this "
+        "process's); the report keeps counts and latency quantiles only.")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
     """Run simulated robots: exact unicycle motion, watchdog, odometry every tick."""
@@ -145,6 +164,7 @@ def robot(
     if (name is None) == (robots is None):
         raise ValidationError("--name", name, "one or more --name, or --robots A:B (one "
                               "of the two)")
+    log_path = _new_file("--command-log", command_log) if command_log is not None else None
     sc = load_scenario(scenario)
     _avoid_note(sc)
     check_live_scenario(sc, "robot")
@@ -172,11 +192,12 @@ def robot(
         hrep = run_host([names[i] for i in idx], sc.x0[idx], h, ep, run=run,
                         time_scale=_scale(time_scale), watchdog=sc.network.watchdog,
                         lifetime=float(life[idx].max()), wait=wait, models=models,
-                        discard_stale=sc.network.discard_stale, limits=robot_limits(sc, idx))
+                        discard_stale=sc.network.discard_stale, limits=robot_limits(sc, idx),
+                        command_log=log_path)
         if json_out:
             typer.echo(hrep.to_json())
         else:
-            typer.echo(f"{len(idx)} robots: {hrep.ticks} ticks, {len(hrep.commands)} "
+            typer.echo(f"{len(idx)} robots: {hrep.ticks} ticks, {hrep.commands} "
                        f"commands, {hrep.watchdog_stops} watchdog stops, ended by "
                        f"{hrep.ended_by}")
         return
@@ -186,9 +207,12 @@ def robot(
     rep = run_robot(names[i], sc.x0[i], h, ep, run=run, time_scale=_scale(time_scale),
                     watchdog=sc.network.watchdog, lifetime=float(life[i]), wait=wait,
                     security=sec, model=models[0] if models else None,
-                    discard_stale=sc.network.discard_stale, limits=robot_limits(sc, [i]))
+                    discard_stale=sc.network.discard_stale, limits=robot_limits(sc, [i]),
+                    command_log=log_path)
     if json_out:
-        typer.echo(json.dumps(asdict(rep)))
+        from ..ros.stats import report_dict
+
+        typer.echo(json.dumps(report_dict(rep)))
     else:
         typer.echo(f"{names[i]}: {rep.ticks} ticks, {rep.commands} commands, "
                    f"{rep.watchdog_stops} watchdog stops, ended by {rep.ended_by}")

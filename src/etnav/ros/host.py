@@ -23,7 +23,8 @@ import collections
 import os
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -45,14 +46,18 @@ from .link import (
 )
 from .netem import LinkModel
 from .robot import NODE_IDS, MissionEcho, RunControl, Uplink, robot_node
+from .stats import Quantiles, report_dict
 
 __all__ = ["HostReport", "run_host"]
 
 
 @dataclass
 class HostReport:
-    """What a robot host did. ``commands``: one row per command received: sequence
-    number, source timestamp (the supervisor's put, wall ns), arrival (wall ns), robot.
+    """What a robot host did, in memory that does not grow with the run's length.
+    ``commands``: the commands received; ``command_latency_ms``: their latency (arrival
+    less the supervisor's put, wall clock) and ``tick_lateness_ms``: each tick's start
+    less its instant, as :class:`etnav.ros.stats.Quantiles` sketches (each command's row
+    goes to :func:`run_host`'s ``command_log`` file on request).
     ``lost_reports``: per robot, the reports the network model lost; ``stale``: commands
     ignored as older than the held one; ``epoch``: the run's clock (Unix s)."""
 
@@ -60,8 +65,9 @@ class HostReport:
     ticks: int = 0
     watchdog_stops: int = 0
     ended_by: str = ""
-    tick_lateness_ms: list[float] = field(default_factory=list)
-    commands: list[tuple[int, int, int, int]] = field(default_factory=list)
+    tick_lateness_ms: Quantiles = field(default_factory=Quantiles)
+    commands: int = 0
+    command_latency_ms: Quantiles = field(default_factory=Quantiles)
     stale: int = 0
     lost_reports: list[int] = field(default_factory=list)
     epoch: float = float("nan")
@@ -70,16 +76,18 @@ class HostReport:
     warnings: dict[str, int] = field(default_factory=dict)
 
     def to_json(self) -> str:
+        """The report as one JSON line (the sketches as :meth:`Quantiles.to_dict`)."""
         import json
 
-        return json.dumps(asdict(self))
+        return json.dumps(report_dict(self))
 
 
 def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint, *,
              run: str = "etnav", time_scale: float = 1.0, watchdog: float = 0.5,
              lifetime: float = 600.0, wait: float = 120.0, domain_id: int = 0,
              models: Sequence[LinkModel] | None = None, discard_stale: bool = True,
-             limits: Limits | None = None) -> HostReport:
+             limits: Limits | None = None,
+             command_log: str | os.PathLike[str] | None = None) -> HostReport:
     """Run the robots ``names`` from the poses ``x0`` (N, 3) with tick ``h`` s until the
     supervisor's end message, ``lifetime`` simulated s, or no start within ``wait`` s.
     With ``models`` (one :class:`etnav.ros.netem.LinkModel` per robot) each report is
@@ -87,7 +95,10 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
     command older than the held one (same publisher) is ignored: as
     :func:`etnav.ros.robot.run_robot` does for one robot. Commands are clamped to
     ``limits`` (scalar bounds or one per robot; its defaults without), non-finite ones
-    refused."""
+    refused. With ``command_log`` (a file path) each command received is a row of
+    that CSV file as it comes (``seq,put_ns,arrival_ns,robot``: sequence number, the
+    supervisor's put and the arrival, wall ns, robot index), instead of nothing: the
+    report itself keeps counts and sketches only."""
     import zenoh
 
     n = len(names)
@@ -102,6 +113,7 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
     # arrival (wall s), robot, u1, u2, sequence number, publisher GID
     inbox: collections.deque[tuple[float, int, float, float, int, bytes]] = collections.deque()
     echo = MissionEcho(names, log)
+    rows: Any = None
 
     def on_cmd(sample: Any) -> None:
         # drained by the tick loop (no callback thread fighting it for the interpreter
@@ -122,8 +134,11 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
         u = admit_command(u1, u2, u1max[i], u2max[i], log)
         if u is None:
             return
+        rep.commands += 1
         if t_src is not None:
-            rep.commands.append((seq, t_src, t_ns, i))
+            rep.command_latency_ms.add((t_ns - t_src) * 1e-6)
+            if rows is not None:
+                rows.write(f"{seq},{t_src},{t_ns},{i}\n")
         inbox.append((t_ns * 1e-9, i, u[0], u[1], seq, gid))
 
     def any_robot(topic: str, msgtype: str) -> str:
@@ -132,6 +147,9 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
     M.warm_up()
     session = open_client(endpoint)
     try:
+        if command_log is not None:
+            rows = Path(command_log).open("w", encoding="ascii")  # (closed at the end)
+            rows.write("seq,put_ns,arrival_ns,robot\n")
         ctl = RunControl(session, run, log)
         # commands as Twist or TwistStamped, whichever the supervisor sends
         cmd_subs = [session.declare_subscriber(any_robot("cmd_vel", ty),
@@ -180,7 +198,7 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
             while (left := t_wall - time.time()) > 0:
                 time.sleep(min(poll, left))
                 drain()
-            rep.tick_lateness_ms.append((time.time() - clock.epoch - tk / time_scale) * 1e3)
+            rep.tick_lateness_ms.add((time.time() - clock.epoch - tk / time_scale) * 1e3)
             due = []
             while inbox and (inbox[0][0] - clock.epoch) * time_scale <= tk:
                 tw, i, u1, u2, seq, pub = inbox.popleft()
@@ -234,6 +252,8 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
         return rep
     finally:
         session.close()
+        if rows is not None:
+            rows.close()
 
 
 def _advance(X: np.ndarray, U: np.ndarray, t_cur: np.ndarray, t_cmd: np.ndarray, t: Any,

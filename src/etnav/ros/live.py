@@ -32,6 +32,7 @@ import numpy as np
 from ..errors import EtnavError
 from .link import Endpoint, free_port, session_config
 from .security import Security
+from .stats import Quantiles
 
 __all__ = ["ROBOTS_PER_HOST", "run_live"]
 
@@ -39,20 +40,13 @@ __all__ = ["ROBOTS_PER_HOST", "run_live"]
 ROBOTS_PER_HOST = 500
 
 
-def _pct(a: list[float]) -> dict[str, Any]:
-    if not a:
-        return {"p50": None, "p99": None, "max": None}
-    v = np.asarray(a)
-    return {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99)),
-            "max": float(v.max())}
-
-
-def _latencies(report: dict[str, Any]) -> list[float]:
-    """Command latencies (ms: arrival less the supervisor's put) of a robot's report or
-    of a robot host's (its ``commands`` rows: sequence, put, arrival (wall ns), robot)."""
-    if "latency_ms" in report:
-        return list(report["latency_ms"])
-    return [(arr - src) * 1e-6 for _, src, arr, _ in report["commands"] if src is not None]
+def _latencies(reports: list[dict[str, Any]]) -> dict[str, Any]:
+    """The command latency (ms: arrival less the supervisor's put) of the robots'
+    reports, their sketches (``command_latency_ms``) merged: ``{"p50", "p99", "max"}``."""
+    total = Quantiles()
+    for r in reports:
+        total.merge(Quantiles.from_dict(r["command_latency_ms"]))
+    return total.summary()
 
 
 def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path | None = None,
@@ -158,8 +152,7 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         if network_model:  # per robot in a host's report, a count in a robot's
             summary["lost_reports"] = sum(int(np.sum(r["lost_reports"])) for r in ok)
         summary["live"]["stale_commands"] = sum(r["stale"] for r in ok)
-        lat = [v for r in ok for v in _latencies(r)]
-        summary["live"]["command_latency_ms"] = _pct(lat)
+        summary["live"]["command_latency_ms"] = _latencies(ok)
         summary["live"]["robots_ok"] = sum(int(r.get("robots", 1)) for r in ok)
         summary["live"]["robot_processes"] = len(robots)
         summary["live"]["secure"] = security is not None

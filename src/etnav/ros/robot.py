@@ -31,6 +31,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -54,6 +55,7 @@ from .link import (
 )
 from .netem import DelayLine, LinkModel
 from .security import Security
+from .stats import Quantiles
 
 __all__ = ["MissionEcho", "RobotReport", "RunControl", "Uplink", "robot_node", "run_robot"]
 
@@ -68,8 +70,9 @@ class RobotReport:
     watchdog_stops: int = 0
     ended_by: str = ""
     final: list[float] = field(default_factory=list)
-    #: wall-clock latency of each command, ms: arrival minus the attachment's timestamp
-    latency_ms: list[float] = field(default_factory=list)
+    #: wall-clock latency of the commands, ms: arrival minus the attachment's timestamp
+    #: (a sketch: :class:`etnav.ros.stats.Quantiles`, bounded memory)
+    command_latency_ms: Quantiles = field(default_factory=Quantiles)
     #: commands ignored as older than the held one; reports the network model lost
     stale: int = 0
     lost_reports: int = 0
@@ -222,7 +225,8 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
               time_scale: float = 1.0, watchdog: float = 0.5, lifetime: float = 600.0,
               wait: float = 60.0, domain_id: int = 0,
               security: Security | None = None, model: LinkModel | None = None,
-              discard_stale: bool = True, limits: Limits | None = None) -> RobotReport:
+              discard_stale: bool = True, limits: Limits | None = None,
+              command_log: str | os.PathLike[str] | None = None) -> RobotReport:
     """Run robot ``name`` from pose ``x0`` (m, m, rad) with tick ``h`` s until the
     supervisor ends the run or ``lifetime`` simulated seconds pass (or no start comes
     within ``wait`` wall-clock seconds). With ``security`` it logs in as ``name``. With
@@ -230,7 +234,9 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
     delayed as the fleet's uplink model draws it. With ``discard_stale`` a command older
     (sequence number, same publisher) than the one held is ignored, as in the fleet.
     A command is clamped to ``limits`` (:class:`etnav.model.limits.Limits`, scalar
-    bounds; its defaults without), a non-finite one refused (:mod:`etnav.ros.guard`)."""
+    bounds; its defaults without), a non-finite one refused (:mod:`etnav.ros.guard`).
+    ``command_log``: a CSV file of the commands received, as
+    :func:`etnav.ros.host.run_host` writes it (robot index 0)."""
     check_run("run", run)
     wait = float(check_real("wait", wait, low=0.0, where="run_robot"))
     lim = limits if limits is not None else Limits()
@@ -240,6 +246,7 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
     log = BurstLog(name)
     # arrival (wall s), u1, u2, sequence number, publisher GID
     inbox: collections.deque[tuple[float, float, float, int, bytes]] = collections.deque()
+    rows: Any = None
 
     def on_cmd(sample: Any) -> None:
         # the arrival instant is taken here, in Zenoh's thread, before anything else
@@ -256,7 +263,9 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         if u is None:
             return
         if t_src is not None:
-            rep.latency_ms.append((t_ns - t_src) * 1e-6)
+            rep.command_latency_ms.add((t_ns - t_src) * 1e-6)
+            if rows is not None:
+                rows.write(f"{seq},{t_src},{t_ns},0\n")
         inbox.append((t_ns * 1e-9, u[0], u[1], seq, gid))
 
     echo = MissionEcho([name], log)
@@ -264,6 +273,9 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
     M.warm_up()
     session = open_client(endpoint, security, name)
     try:
+        if command_log is not None:
+            rows = Path(command_log).open("w", encoding="ascii")  # (closed at the end)
+            rows.write("seq,put_ns,arrival_ns,robot\n")
         ctl = RunControl(session, run, log)
         # commands as Twist or TwistStamped, whichever the supervisor sends
         subs = [*(session.declare_subscriber(topic_key(f"/{name}/cmd_vel", ty, domain_id),
@@ -332,6 +344,8 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         return rep
     finally:
         session.close()
+        if rows is not None:
+            rows.close()
 
 
 def _move(X: np.ndarray, U: np.ndarray, t_from: float, t_to: float, t_cmd: float,
