@@ -61,6 +61,7 @@ VOCABULARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "--fps": ("frames per second", ("number",)),
     "--speed": ("faster than real time", ("number",)),
     "--bag": ("ros 2 bag", ("text",)),
+    "--bag-split": ("new part of the bag", ("text",)),
     # fleets and the robustness studies
     "--compare": ("periodic controller", ("flag",)),
     "--animation": ("animation", ("flag",)),

@@ -99,6 +99,20 @@ def _avoid_note(sc: Any) -> None:
              "the onboard collision avoidance (etnav fleet simulates it)")
 
 
+def _bag_split(bag: str | None, split: str | None) -> Any:
+    """``--bag-split``, checked: a size or duration (etnav.ros.bagstream.parse_split), and
+    only with ``--bag``."""
+    if split is None:
+        return None
+    from ..errors import ValidationError
+    from ..ros.bagstream import parse_split
+
+    if bag is None:
+        raise ValidationError("--bag-split", split, "--bag-split with --bag FOLDER (the bag "
+                              "it splits)")
+    return parse_split("--bag-split", split)
+
+
 def _new_file(option: str, value: str) -> Any:
     """A file the command writes: its folder exists and it does not exist yet."""
     from pathlib import Path
@@ -230,6 +244,11 @@ def _foxglove_port(port: int | None) -> int | None:
 _STAMPED = typer.Option("--cmd-vel-stamped", help="Send the commands as "
                         "geometry_msgs/msg/TwistStamped (the type of recent ROS 2 "
                         "controllers) instead of Twist, on the link and in the bag.")
+_BAG = typer.Option(help="Record a ROS 2 bag into this new folder, written as the run goes "
+                   "(docs/ros.md).")
+_SPLIT = typer.Option("--bag-split", metavar="SIZE|DURATION", help="Start a new part of the "
+                      "bag (one folder, one metadata.yaml) at this size of messages (e.g. "
+                      "500MB, 1GiB) or span of simulated time (e.g. 600s, 10min, 1h).")
 _FOXGLOVE = typer.Option("--foxglove", metavar="PORT", help="Serve the run live to the "
                           "Foxglove app on this port of 127.0.0.1 (0: a free one; Open "
                           "connection, Foxglove WebSocket; docs/ros.md).")
@@ -241,8 +260,8 @@ def supervise(
     port: Annotated[int, _PORT] = 7447,
     time_scale: Annotated[float, _SCALE] = 1.0,
     run: Annotated[str, _RUN] = "etnav",
-    bag: Annotated[str | None, typer.Option(help="Record a ROS 2 bag into this new folder.")]
-    = None,
+    bag: Annotated[str | None, _BAG] = None,
+    bag_split: Annotated[str | None, _SPLIT] = None,
     timeout: Annotated[float, typer.Option(help=f"{_TIMEOUT}, to wait for the robots.")]
     = 120.0,
     secure: Annotated[bool, _SECURE] = False,
@@ -257,29 +276,41 @@ def supervise(
 ) -> None:
     """Supervise the scenario's live robots: missions and event trigger over Zenoh."""
     from ..fleet.scenario import load_scenario
-    from ..ros.bag import check_bag_path, write_bag
+    from ..ros.bagstream import BagStream
     from ..ros.link import Endpoint
+    from ..ros.scenario import robot_names
     from ..ros.supervisor import run_supervisor
+    from .app import check_bag_folder
 
     wait = _seconds("--timeout", timeout)
     lost_after = _seconds("--lost-after", lost_after)
     run = _run_id(run)
+    split = _bag_split(bag, bag_split)
     sc = load_scenario(scenario)
-    bag_path = check_bag_path("--bag", bag) if bag is not None else None
+    bag_path = check_bag_folder("--bag", bag) if bag is not None else None
     sec = _security(secure, secure_dir)
-    res = run_supervisor(sc, Endpoint(port, tls=sec is not None), run=run,
-                         time_scale=_scale(time_scale), wait=wait, security=sec,
-                         lost_after=lost_after, emulate=network_model,
-                         foxglove_port=_foxglove_port(foxglove),
-                         cmd_vel_stamped=cmd_vel_stamped,
-                         record=bag_path is not None)  # bounded memory without a bag
+    fox = _foxglove_port(foxglove)
+    stream = None
+    if bag_path is not None:
+        stream = BagStream(bag_path, robot_names(sc), metadata={
+            "etnav_scenario": sc.name, "etnav_link": "live"}, cmd_vel_stamped=cmd_vel_stamped,
+            split=split)
+    try:
+        # bounded memory: the bag streamed as the run goes, no tracks kept
+        res = run_supervisor(sc, Endpoint(port, tls=sec is not None), run=run,
+                             time_scale=_scale(time_scale), wait=wait, security=sec,
+                             lost_after=lost_after, emulate=network_model,
+                             foxglove_port=fox, cmd_vel_stamped=cmd_vel_stamped,
+                             record=False, bag=stream)
+    finally:
+        if stream is not None:
+            stream.close()
     summary = res.summary()
     summary["controller"] = "efimov" if sc.controller is None else sc.controller.name
     summary["scenario"] = sc.name
-    if bag_path is not None:
-        write_bag(bag_path, res.tracks, res.diag_t, {"etnav_scenario": sc.name,
-                                                     "etnav_link": "live"},
-                  cmd_vel_stamped=cmd_vel_stamped)
+    if stream is not None:
+        summary["live"]["bag"] = {"path": str(stream.path), "parts": len(stream.parts),
+                                  "messages": stream.messages, "error": stream.error}
     if json_out:
         typer.echo(json.dumps(summary))
     else:
@@ -292,8 +323,8 @@ def supervise(
 def live(
     scenario: Annotated[str, _SCENARIO],
     time_scale: Annotated[float, _SCALE] = 1.0,
-    bag: Annotated[str | None, typer.Option(help="Record a ROS 2 bag into this new folder.")]
-    = None,
+    bag: Annotated[str | None, _BAG] = None,
+    bag_split: Annotated[str | None, _SPLIT] = None,
     port: Annotated[int | None, typer.Option(help="Router port.", show_default="a free one")]
     = None,
     timeout: Annotated[float, typer.Option(help=f"{_TIMEOUT}.")] = 600.0,
@@ -311,14 +342,15 @@ def live(
 ) -> None:
     """Router, supervisor and the robots (in robot hosts) on loopback; the fleet's summary."""
     from ..fleet.scenario import load_scenario
-    from ..ros.bag import check_bag_path
     from ..ros.live import run_live
+    from .app import check_bag_folder
 
     sc = load_scenario(scenario)
     _avoid_note(sc)
     timeout = _seconds("--timeout", timeout)
     fox = _foxglove_port(foxglove)
-    bag_path = check_bag_path("--bag", bag) if bag is not None else None
+    split = _bag_split(bag, bag_split)
+    bag_path = check_bag_folder("--bag", bag) if bag is not None else None
     import tempfile
     from pathlib import Path
 
@@ -331,6 +363,7 @@ def live(
                make_security(secure_dir, names) if secure_dir is not None else
                make_security(tmp, names) if secure else None)
         summary = run_live(scenario, sc.n_robots, time_scale=_scale(time_scale), bag=bag_path,
+                           bag_split=bag_split if split is not None else None,
                            port=port, timeout=timeout, security=sec,
                            network_model=network_model, foxglove_port=fox,
                            cmd_vel_stamped=cmd_vel_stamped)

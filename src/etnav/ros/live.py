@@ -50,6 +50,7 @@ def _latencies(reports: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path | None = None,
+             bag_split: str | None = None,
              port: int | None = None, timeout: float = 600.0,
              security: Security | None = None, network_model: bool = False,
              foxglove_port: int | None = None, cmd_vel_stamped: bool = False
@@ -101,6 +102,8 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         sup_cmd = [sys.executable, "-m", "etnav", "supervise", scenario, *common]
         if bag is not None:
             sup_cmd += ["--bag", str(bag)]
+            if bag_split is not None:
+                sup_cmd += ["--bag-split", bag_split]
         if foxglove_port is not None:
             sup_cmd += ["--foxglove", str(foxglove_port)]
         if cmd_vel_stamped:

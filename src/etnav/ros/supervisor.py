@@ -38,6 +38,7 @@ from ..simulate import default_t_max
 from ..triggers import EventTriggered, Periodic
 from . import messages as M
 from .bag import RobotTrack
+from .bagstream import BagStream
 from .burstlog import BurstLog
 from .graph import declare_node
 from .guard import GARBAGE, brief, key_robot, payload, read_mission
@@ -60,7 +61,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                    start_delay: float = 0.5, security: Security | None = None,
                    lost_after: float = 30.0, emulate: bool = False,
                    foxglove_port: int | None = None, cmd_vel_stamped: bool = False,
-                   record: bool = True) -> LiveRun:
+                   record: bool = True, bag: BagStream | None = None) -> LiveRun:
     """Supervise the scenario's robots (``etnav robot`` processes, named
     :func:`robot_names`) until every mission is over; then publish the end message.
 
@@ -85,7 +86,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
     command, leg start and per-second status (:attr:`LiveRun.tracks`, and the sent log of
     ``extra``), which grows with the run. Without it only running counts and quantile
     sketches are kept (:mod:`etnav.ros.stats`): bounded memory for a long run; the
-    tracks are then empty and ``extra["sent_log"]`` is None."""
+    tracks are then empty and ``extra["sent_log"]`` is None. With ``bag``
+    (:class:`etnav.ros.bagstream.BagStream`, which the caller closes) the run streams its
+    reports, commands, leg starts and statuses into that bag as it goes."""
     import zenoh
 
     check_run("run", run)
@@ -215,6 +218,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                           "this scenario's robots ignored")
             refused[0] += foreign + bad
             book.add(idx, t, X, V)
+            if bag is not None:
+                bag.reports(idx, t, X, V)
             if clock_box:
                 c = clock_box[0]
                 book.latency_ms.add((tw - (c.epoch + t / c.time_scale)) * 1e3)
@@ -293,6 +298,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             if record:
                 sent_log.append((seq, int(ids.size), t_dec))
                 cmd_log.append((ids, t, U.copy()))
+            if bag is not None:
+                bag.commands(ids, t, U)
             np.add.at(n_sent, ids, 1)
             for i, u1, u2 in zip(ids.tolist(), U[:, 0].tolist(), U[:, 1].tolist(),
                                  strict=True):
@@ -356,6 +363,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                 if record:
                     goal_t[i].append(tk)
                     goals[i].append(wp[i, dec.leg[i]].copy())
+                if bag is not None:
+                    bag.goal(i, tk, wp[i, dec.leg[i]])
                 send_mission(i)
             send(upd, dec.Uh[upd], tk, t_dec)
             sent_now = np.zeros(n, bool)
@@ -385,12 +394,17 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             if view is not None:
                 view.tick(tk, book.X, np.isfinite(book.t), dec.status, dec.leg, n_sent,
                           scene=k % step == 0)
-            if record and (k % step == 0 or dec.done.all()):
-                diag.append((tk, [(M.OK if s in ("running", "completed") else M.ERROR, s,
-                                   {"legs_done": int(dec.leg[i]) + (s == "completed"),
-                                    "waypoints": int(nwp[i]),
-                                    "messages": int(n_sent[i])})
-                                  for i, s in enumerate(dec.status)]))
+            if (record or bag is not None) and (k % step == 0 or dec.done.all()):
+                sts = [(M.OK if s in ("running", "completed") else M.ERROR, s,
+                        {"legs_done": int(dec.leg[i]) + (s == "completed"),
+                         "waypoints": int(nwp[i]), "messages": int(n_sent[i])})
+                       for i, s in enumerate(dec.status)]
+                if record:
+                    diag.append((tk, sts))
+                if bag is not None:
+                    bag.diagnostics(tk, sts)
+            if bag is not None:
+                bag.tick(tk)
             k += 1
         wall = time.perf_counter() - wall0
         _restore_sigint(sig_prev)
