@@ -34,7 +34,9 @@ Usage: ``python benchmarks/live.py [--n 10 100 1000] [--duration 20] [--profile 
 ``FILE.<n>``; the rates are then not the plain run's);
 ``python benchmarks/live.py --n 100 --duration 600 --soak`` (10 minutes at 100 robots);
 ``--time-scale K`` runs the clock K times faster than real time (``--duration`` stays
-simulated seconds).
+simulated seconds); ``--bag [--bag-split 100MB]``: the supervisor streams a bag, as
+``etnav supervise --bag`` does (``bag``: its parts, messages, bytes and MB per simulated
+hour).
 """
 
 from __future__ import annotations
@@ -55,18 +57,20 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def scenario_toml(n: int, duration: float) -> str:
-    """N robots on a grid 3 m apart, each with one waypoint 1 km away; time limit
-    ``duration`` s; warehouse20's gains, limits and event trigger at 5 Hz."""
+    """N robots on a grid 3 m apart, each with one waypoint 1 km away (farther for runs
+    over 1,600 s: never reached within ``duration``); time limit ``duration`` s;
+    warehouse20's gains, limits and event trigger at 5 Hz."""
     lines = [f'name = "bench{n}"', f"t_max = {duration}", "eps = 0.1",
              "[limits]", "u1max = 0.5", "u2max = 1.65",
              "[gains]", "k1 = 2.0", "k2 = 1.5", "eta = 0.25",
              "[trigger]", 'kind = "event"', "alpha = 0.9", "gamma = 100.0", "rate_hz = 5.0",
              "[network]", "watchdog = 0.5"]
     side = int(np.ceil(np.sqrt(n)))
+    far = max(1000.0, 0.6 * duration)
     for i in range(n):
         x, y = 3.0 * (i % side), 3.0 * (i // side)
         lines += ["[[robots]]", f"pose = [{x}, {y}, 0.0]",
-                  f"waypoints = [[{x + 1000.0}, {y + 300.0}]]"]
+                  f"waypoints = [[{x + far}, {y + 0.3 * far}]]"]
     return "\n".join(lines) + "\n"
 
 
@@ -90,11 +94,27 @@ def role_supervisor(args: argparse.Namespace) -> None:
         res = prof.runcall(run_supervisor, sc, Endpoint(args.port), run=args.run,
                            time_scale=args.time_scale, wait=300.0)
         prof.dump_stats(f"{args.profile}.{len(sc.x0)}")
+    elif args.bag_dir:  # as etnav supervise --bag: the bag streamed, no tracks kept
+        from etnav.ros.bagstream import BagStream, parse_split
+        from etnav.ros.scenario import robot_names
+
+        bag = BagStream(args.bag_dir, robot_names(sc), metadata={"etnav_link": "live"},
+                        split=parse_split("--bag-split", args.bag_split)
+                        if args.bag_split else None)
+        try:
+            res = run_supervisor(sc, Endpoint(args.port), run=args.run,
+                                 time_scale=args.time_scale, wait=300.0, record=False, bag=bag)
+        finally:
+            bag.close()
+        res.extra["bag"] = {"parts": len(bag.parts), "messages": bag.messages,
+                            "error": bag.error, "bytes": sum(
+                                (bag.path / p).stat().st_size for p in bag.parts)}
     else:
         res = run_supervisor(sc, Endpoint(args.port), run=args.run,
                              time_scale=args.time_scale, wait=300.0, record=not args.no_record)
     out = {"summary": res.summary(), "sent_log": res.extra["sent_log"],
-           "cpu": [res.extra["cpu_s"], res.extra["loop_cpu_s"], res.extra["ticks"]]}
+           "cpu": [res.extra["cpu_s"], res.extra["loop_cpu_s"], res.extra["ticks"]],
+           "bag": res.extra.get("bag")}
     Path(args.out).write_text(json.dumps(out))
 
 
@@ -148,7 +168,8 @@ def _growth(samples: list[tuple[float, float | None]], warmup: float, reports: f
 
 def bench(n: int, duration: float, per_host: int, profile: str | None = None,
           time_scale: float = 1.0, soak: bool = False, every: float = 5.0,
-          warmup: float = 30.0, no_record: bool = False) -> dict:
+          warmup: float = 30.0, no_record: bool = False, bag: bool = False,
+          bag_split: str | None = None) -> dict:
     import zenoh
 
     from etnav.ros.link import Endpoint, free_port, session_config
@@ -176,6 +197,9 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
             sup = subprocess.Popen([sys.executable, __file__, "--role", "supervisor", *common,
                                     "--out", str(sup_out), *(["--no-record"] if no_record
                                                              else []),
+                                    *(["--bag-dir", str(Path(tmp) / "bag")] if bag else []),
+                                    *(["--bag-split", bag_split] if bag and bag_split
+                                      else []),
                                     *(["--profile", profile] if profile else [])], env=env)
             procs.append(sup)
             rss: dict[str, list[tuple[float, float | None]]] = {
@@ -196,12 +220,12 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
             router.close()
         s = json.loads(sup_out.read_text())
         reps = [json.loads(h.read_text()) for h in hosts]
+        cmds = np.vstack([np.loadtxt(h.with_suffix(".csv"), np.int64, delimiter=",",
+                                     skiprows=1, ndmin=2).reshape(-1, 4) for h in hosts])
     summ = s["summary"]
     live = summ["live"]
     wall = summ["wall_time_s"]
     dec = dict((int(q), int(t)) for q, t in s["sent_log"] or [])
-    cmds = np.vstack([np.loadtxt(h.with_suffix(".csv"), np.int64, delimiter=",", skiprows=1,
-                                 ndmin=2).reshape(-1, 4) for h in hosts])
     d2r = np.array([(c[2] - dec[int(c[0])]) * 1e-6 for c in cmds if int(c[0]) in dec])
     p2r = (cmds[:, 2] - cmds[:, 1]) * 1e-6
     n_cmd = summ["messages"] + live["stop_commands"]
@@ -224,7 +248,11 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
         # load does not change much, unlike the rates above
         "supervisor_cpu_ms_per_tick": 1e3 * s["cpu"][0] / max(1, s["cpu"][2]),
         "supervisor_thread_cpu_ms_per_tick": 1e3 * s["cpu"][1] / max(1, s["cpu"][2]),
-        "time_scale": time_scale, "supervisor_records": not no_record,
+        "time_scale": time_scale, "supervisor_records": not no_record and not bag,
+        # the streamed bag (as etnav supervise --bag): its parts, messages and bytes, and
+        # the disk it takes per hour of simulated time
+        **({"bag": {**s["bag"], "mb_per_sim_hour": s["bag"]["bytes"] / 1e6 * 3600.0
+                    / max(1e-9, summ["sim_time_s"] or 0.0)}} if bag else {}),
         **({"soak": {"warmup_s": warmup, "sample_every_s": every, "processes": {
             k: _growth(v, warmup, live["reports_received"], wall) for k, v in rss.items()}}}
            if soak else {}),
@@ -249,6 +277,11 @@ def main() -> None:
     ap.add_argument("--no-record", action="store_true",
                     help="the supervisor keeps no tracks (as etnav supervise without --bag); "
                     "no decision_to_robot_ms then")
+    ap.add_argument("--bag", action="store_true",
+                    help="the supervisor streams a ROS 2 bag (as etnav supervise --bag) and "
+                    "keeps no tracks; no decision_to_robot_ms then")
+    ap.add_argument("--bag-split", help="with --bag: a new part at this size or duration")
+    ap.add_argument("--bag-dir", help=argparse.SUPPRESS)  # (the supervisor role's)
     ap.add_argument("--soak", action="store_true",
                     help="sample every process's resident memory; its growth in MB/h")
     ap.add_argument("--sample-every", type=float, default=5.0, help="wall s between samples")
@@ -264,7 +297,8 @@ def main() -> None:
     if args.time_scale <= 0 or args.sample_every <= 0 or args.warmup < 0:
         ap.error("--time-scale and --sample-every must be > 0, --warmup >= 0")
     rows = [bench(n, args.duration, args.per_host, args.profile, args.time_scale, args.soak,
-                  args.sample_every, args.warmup, args.no_record) for n in args.n]
+                  args.sample_every, args.warmup, args.no_record, args.bag, args.bag_split)
+            for n in args.n]
     print(json.dumps({"benchmark": "live link on loopback", "cpus": os.cpu_count(),
                       "load_avg_1m_at_start": load0, "load_avg_1m_at_end": os.getloadavg()[0],
                       "elapsed_s": time.time() - t0, "runs": rows}, indent=1))

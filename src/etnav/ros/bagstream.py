@@ -92,7 +92,7 @@ class BagStream:
         #: the parts complete on disk, and the messages written
         self.parts: list[str] = []
         self.messages = 0
-        self._info: list[dict[str, Any]] = []
+        self._info: dict[str, Any] | None = None  # the parts' metadata, merged
         self._writer: Any = None
         self._part_t0: float | None = None
         self._clocked = -1  # the newest stamp given a /clock, ns
@@ -227,11 +227,13 @@ class BagStream:
         w.close()
         staging = Path(w.path)
         info = yaml.safe_load((staging / "metadata.yaml").read_text())
-        self._info.append(info["rosbag2_bagfile_information"])
+        part = info["rosbag2_bagfile_information"]
+        # (merged as they come: memory grows by a files entry per part, not a part's topics)
+        self._info = part if self._info is None else _merged([self._info, part])
         os.replace(self._file, self.path / self._file.name)
         self.parts.append(self._file.name)
         tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": _merged(self._info)},
+        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": self._info},
                                       sort_keys=False))
         os.replace(tmp, self.path / "metadata.yaml")
         shutil.rmtree(staging)
