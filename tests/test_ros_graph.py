@@ -121,7 +121,7 @@ def test_liveliness_sees_running_robot_and_supervisor(tmp_path: Path) -> None:
     rob, sup = kinds("robot_0"), kinds(SUPERVISOR_NODE)
     assert rob == {"NN": {""}, "MP": {"%robot_0%odom", "%robot_0%mission_state"},
                    "MS": {"%robot_0%cmd_vel", "%robot_0%mission"}}
-    assert sup == {"NN": {""}, "MP": {"%robot_0%cmd_vel", "%robot_0%mission"},
+    assert sup == {"NN": {""}, "MP": {"%robot_0%cmd_vel", "%robot_0%mission", "%tf", "%clock"},
                    "MS": {"%robot_0%odom", "%robot_0%mission_state"}}
     # two contexts (sessions); a token's type and hash are those of the data key
     zids = {k.split("/")[2] for k in got}

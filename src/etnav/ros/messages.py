@@ -248,6 +248,40 @@ def odometry_bytes(t: float, robot: str, x: float, y: float, theta: float, u1: f
                           math.cos(h), float(u1), 0.0, 0.0, 0.0, 0.0, float(u2)))
 
 
+def tf_bytes(t: Sequence[float], parent: str, children: Sequence[str],
+             X: Sequence[Sequence[float]]) -> bytes:
+    """A CDR ``tf2_msgs/msg/TFMessage`` (little endian) packed with :mod:`struct`: per
+    child ``i`` a ``TransformStamped`` stamped ``t[i]`` s from ``parent`` to
+    ``children[i]``, translation ``(x, y, 0)`` and rotation ``theta`` about z of
+    ``X[i] = (x, y, theta)`` (as :func:`tf_message`'s, whose transforms share one stamp;
+    ``tests/test_ros_link_tf.py`` checks the bytes against ``rosbags``' serialiser).
+    Offsets align from the end of the 4-byte encapsulation header."""
+    import struct
+
+    pf = parent.encode() + b"\x00"
+    out = bytearray(struct.pack("<I", len(children)))
+    for tk, child, x in zip(t, children, X, strict=True):
+        ns = nanoseconds(tk)
+        out += b"\x00" * (-len(out) % 4)
+        out += struct.pack("<iII", ns // 10**9, ns % 10**9, len(pf)) + pf
+        cf = child.encode() + b"\x00"
+        out += b"\x00" * (-len(out) % 4)
+        out += struct.pack("<I", len(cf)) + cf
+        out += b"\x00" * (-len(out) % 8)
+        h = float(x[2]) / 2
+        out += struct.pack("<7d", float(x[0]), float(x[1]), 0.0, 0.0, 0.0, math.sin(h),
+                           math.cos(h))
+    return b"\x00\x01\x00\x00" + bytes(out)
+
+
+def clock_bytes(t: float) -> bytes:
+    """A CDR ``rosgraph_msgs/msg/Clock`` of simulated time ``t`` s."""
+    import struct
+
+    ns = nanoseconds(t)
+    return b"\x00\x01\x00\x00" + struct.pack("<iI", ns // 10**9, ns % 10**9)
+
+
 def twist_bytes(u1: float, u2: float) -> bytes:
     """``serialize(twist(u1, u2))`` packed with :mod:`struct`: the encapsulation header
     and six float64 (linear x, y, z, angular x, y, z)."""

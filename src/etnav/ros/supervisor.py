@@ -40,6 +40,8 @@ from . import messages as M
 from .bag import RobotTrack
 from .bagstream import BagStream
 from .burstlog import BurstLog
+from .frames import PUBLISHES as FRAMES
+from .frames import LinkFrames
 from .graph import declare_node
 from .guard import GARBAGE, brief, key_robot, payload, read_mission
 from .link import Clock, Endpoint, check_run, control_key, encode_attachment, open_client, topic_key
@@ -231,10 +233,12 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         tokens = declare_node(
             session, SUPERVISOR_NODE,
             [(f"/{nm}/{t}", ty) for nm in names for t, ty in (("cmd_vel", cmd_type),
-                                                             ("mission", M.MISSION))],
+                                                             ("mission", M.MISSION))]
+            + list(FRAMES),
             [(f"/{nm}/{t}", ty) for nm in names for t, ty in (("odom", M.ODOMETRY),
                                                              ("mission_state", M.MISSION))],
             domain_id)
+        frames = LinkFrames(session, names, domain_id)  # /tf and /clock on the link
         gid = os.urandom(16)
         t_wait = time.time()
         with lock:
@@ -391,6 +395,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                      stop=kd == 0)
                 for i in ids.tolist() if kd == 0 else []:
                     send_mission(i)
+            frames.tick(tk, book.t, book.X)
             if view is not None:
                 view.tick(tk, book.X, np.isfinite(book.t), dec.status, dec.leg, n_sent,
                           scene=k % step == 0)
@@ -418,6 +423,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         log.flush()
         for sb in subs:
             sb.undeclare()
+        frames.undeclare()
         for tok in tokens:
             tok.undeclare()
         tracks = []
