@@ -165,7 +165,9 @@ def test_live_run_processes(tmp_path: Path) -> None:
     assert topic_key("/robot_1/odom", M.ODOMETRY) in keys
     n_cmd = 0
     for k, raw in seen:
-        typ = M.TWIST if "/cmd_vel/" in k else M.ODOMETRY if "/odom/" in k else M.MISSION
+        typ = (M.TWIST if "/cmd_vel/" in k else M.ODOMETRY if "/odom/" in k else
+               M.TF if k.startswith("0/tf/") else M.CLOCK if k.startswith("0/clock/") else
+               M.MISSION)
         msg = M.typestore().deserialize_cdr(raw, typ)
         assert M.serialize(msg) == raw
         n_cmd += typ == M.TWIST

@@ -3,8 +3,8 @@ with several ``--name`` or ``--robots``): the same motion, watchdog, stale-comma
 keys, messages, mission-state echo, liveliness tokens and network model as
 :mod:`etnav.ros.robot` (its :class:`~etnav.ros.robot.RunControl`,
 :class:`~etnav.ros.robot.MissionEcho`, :class:`~etnav.ros.robot.Uplink` and
-:func:`~etnav.ros.robot.robot_node`), with one Zenoh session for all of them and one
-tick loop (the poses advanced together with NumPy).
+:func:`~etnav.ros.robot.robot_node`), with one Zenoh session for all of them (and one
+for their publishers and tokens) and one tick loop (the poses advanced together with NumPy).
 
 A thousand ``etnav robot`` processes do not fit on a small machine; a host runs them
 as one client of the router. Each robot still has its own ``cmd_vel``, ``odom``,
@@ -146,6 +146,11 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
 
     M.warm_up()
     session = open_client(endpoint)
+    try:  # the publishers and tokens in a second session (as the supervisor's)
+        tx = open_client(endpoint)
+    except BaseException:
+        session.close()
+        raise
     try:
         if command_log is not None:
             rows = Path(command_log).open("w", encoding="ascii")  # (closed at the end)
@@ -165,12 +170,12 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
         subs: list[Any] = [*cmd_subs, *ctl.subs, session.declare_subscriber(
             any_robot("mission", M.MISSION),
             lambda s: echo.receive(payload(s), key_robot(s.key_expr)))]
-        pubs = [session.declare_publisher(topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id))
+        pubs = [tx.declare_publisher(topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id))
                 for nm in names]
-        state_pubs = [session.declare_publisher(topic_key(f"/{nm}/mission_state", M.MISSION,
+        state_pubs = [tx.declare_publisher(topic_key(f"/{nm}/mission_state", M.MISSION,
                                                           domain_id)) for nm in names]
         tokens = [t for j, nm in enumerate(names)
-                  for t in robot_node(session, nm, domain_id, node_id=j * NODE_IDS)]
+                  for t in robot_node(tx, nm, domain_id, node_id=j * NODE_IDS)]
         gid = os.urandom(16)
         epoch = ctl.wait_start(session, names, wait, 0.5)
         if epoch is None:
@@ -251,6 +256,7 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
             tok.undeclare()
         return rep
     finally:
+        tx.close()
         session.close()
         if rows is not None:
             rows.close()

@@ -160,6 +160,14 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
 
     M.warm_up()
     session = open_client(endpoint, security, SUPERVISOR)
+    # the publishers and liveliness tokens in a second session: a session routes each
+    # sample it receives through its resource tree, which thousands of publishers and
+    # tokens declared in it make slow (docs/performance.md, "Live link on loopback")
+    try:
+        tx = open_client(endpoint, security, SUPERVISOR)
+    except BaseException:
+        session.close()
+        raise
     sig_prev: Any = None  # the SIGINT handler the run replaced (restored on the way out)
     view: Any = None  # the Foxglove server, with foxglove_port
     try:
@@ -193,9 +201,9 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         subs += state_subs
         subs += [session.declare_subscriber(control_key(run, "ready", "*"), on_ready)]
         cmd_type = M.TWIST_STAMPED if cmd_vel_stamped else M.TWIST
-        pubs = [session.declare_publisher(topic_key(f"/{nm}/cmd_vel", cmd_type, domain_id))
+        pubs = [tx.declare_publisher(topic_key(f"/{nm}/cmd_vel", cmd_type, domain_id))
                 for nm in names]
-        mpubs = [session.declare_publisher(topic_key(f"/{nm}/mission", M.MISSION, domain_id))
+        mpubs = [tx.declare_publisher(topic_key(f"/{nm}/mission", M.MISSION, domain_id))
                  for nm in names]
 
         def drain() -> int:
@@ -231,14 +239,14 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             return len(raws)
 
         tokens = declare_node(
-            session, SUPERVISOR_NODE,
+            tx, SUPERVISOR_NODE,
             [(f"/{nm}/{t}", ty) for nm in names for t, ty in (("cmd_vel", cmd_type),
                                                              ("mission", M.MISSION))]
             + list(FRAMES),
             [(f"/{nm}/{t}", ty) for nm in names for t, ty in (("odom", M.ODOMETRY),
                                                              ("mission_state", M.MISSION))],
             domain_id)
-        frames = LinkFrames(session, names, domain_id)  # /tf and /clock on the link
+        frames = LinkFrames(tx, names, domain_id)  # /tf and /clock on the link
         gid = os.urandom(16)
         t_wait = time.time()
         with lock:
@@ -258,7 +266,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         epoch = float(next(iter(resumed.values()))["epoch"]) if resumed \
             else time.time() + start_delay
         clock = Clock(epoch, time_scale)
-        session.put(control_key(run, "start"), json.dumps({"epoch": clock.epoch}).encode())
+        tx.put(control_key(run, "start"), json.dumps({"epoch": clock.epoch}).encode())
         clock_box.append(clock)
         clock.sleep_until(0.0)
         wall0 = time.perf_counter()
@@ -417,7 +425,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         cpu = (time.process_time() - cpu0[0], time.thread_time() - cpu0[1], k)
         if dline is not None:
             dline.close()
-        session.put(control_key(run, "end"), b"1")
+        tx.put(control_key(run, "end"), b"1")
         time.sleep(0.2)  # the end message and the last reports on their way
         drain()
         log.flush()
@@ -456,6 +464,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         _restore_sigint(sig_prev)
         if view is not None:
             view.close()
+        tx.close()
         session.close()
 
 
