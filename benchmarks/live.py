@@ -36,7 +36,9 @@ Usage: ``python benchmarks/live.py [--n 10 100 1000] [--duration 20] [--profile 
 ``--time-scale K`` runs the clock K times faster than real time (``--duration`` stays
 simulated seconds); ``--bag [--bag-split 100MB]``: the supervisor streams a bag, as
 ``etnav supervise --bag`` does (``bag``: its parts, messages, bytes and MB per simulated
-hour).
+hour); ``--limit``: after each size, ``benchmarks/zenoh_limit.py`` (Zenoh alone in the
+same topology) and ``cpu_ratio_to_limit``, the live link's CPU per report (all
+processes, ``cpu_us_per_report``) over the limit's.
 """
 
 from __future__ import annotations
@@ -163,7 +165,9 @@ def _growth(samples: list[tuple[float, float | None]], warmup: float, reports: f
     per_report = slope * 1e6 / (reports / wall) if reports > 0 else None  # bytes
     return {"samples": len(pts), "rss_first_mb": float(pts[0, 1]),
             "rss_last_mb": float(pts[-1, 1]), "growth_mb_per_h": slope * 3600.0,
-            "growth_bytes_per_report": per_report}
+            "growth_bytes_per_report": per_report,
+            # every sample, warm-up included: (wall s, MB)
+            "series": [[round(t, 1), round(m, 2)] for t, m in samples if m is not None]}
 
 
 def bench(n: int, duration: float, per_host: int, profile: str | None = None,
@@ -186,6 +190,7 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
                   "--time-scale", repr(time_scale)]
         procs = []
         hosts = []
+        cpu_main0 = time.process_time()  # (the router's threads)
         try:
             for a in range(0, n, per_host):
                 out = Path(tmp) / f"host{a}.json"
@@ -213,6 +218,7 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
                 time.sleep(every)
             for p in procs:
                 p.wait(timeout=duration * 3 + 300)
+            cpu_router = time.process_time() - cpu_main0
         finally:
             for p in procs:
                 if p.poll() is None:
@@ -230,6 +236,11 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
     p2r = (cmds[:, 2] - cmds[:, 1]) * 1e-6
     n_cmd = summ["messages"] + live["stop_commands"]
     ticks = sum(r["ticks"] * r["robots"] for r in reps)  # robot-ticks
+    # CPU of every process during the run (the router's: this process's, start-up
+    # included) per report the supervisor received, the commands included
+    cpu = {"supervisor": s["cpu"][0], "hosts": [r["cpu_s"] for r in reps],
+           "router": cpu_router}
+    cpu_all = cpu["supervisor"] + sum(cpu["hosts"]) + cpu["router"]
     return {
         "robots": n, "rate_hz": 5.0, "duration_s": duration, "wall_s": wall,
         "robot_hosts": len(reps), "robots_per_host": per_host,
@@ -248,6 +259,8 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
         # load does not change much, unlike the rates above
         "supervisor_cpu_ms_per_tick": 1e3 * s["cpu"][0] / max(1, s["cpu"][2]),
         "supervisor_thread_cpu_ms_per_tick": 1e3 * s["cpu"][1] / max(1, s["cpu"][2]),
+        "cpu_s": {"all": cpu_all, **cpu},
+        "cpu_us_per_report": cpu_all / max(1, live["reports_received"]) * 1e6,
         "time_scale": time_scale, "supervisor_records": not no_record and not bag,
         # the streamed bag (as etnav supervise --bag): its parts, messages and bytes, and
         # the disk it takes per hour of simulated time
@@ -277,6 +290,9 @@ def main() -> None:
     ap.add_argument("--no-record", action="store_true",
                     help="the supervisor keeps no tracks (as etnav supervise without --bag); "
                     "no decision_to_robot_ms then")
+    ap.add_argument("--limit", action="store_true",
+                    help="also run benchmarks/zenoh_limit.py (Zenoh alone, same topology) "
+                    "after each size; cpu_ratio_to_limit: CPU per report, live / limit")
     ap.add_argument("--bag", action="store_true",
                     help="the supervisor streams a ROS 2 bag (as etnav supervise --bag) and "
                     "keeps no tracks; no decision_to_robot_ms then")
@@ -296,9 +312,18 @@ def main() -> None:
     load0 = os.getloadavg()[0]
     if args.time_scale <= 0 or args.sample_every <= 0 or args.warmup < 0:
         ap.error("--time-scale and --sample-every must be > 0, --warmup >= 0")
-    rows = [bench(n, args.duration, args.per_host, args.profile, args.time_scale, args.soak,
-                  args.sample_every, args.warmup, args.no_record, args.bag, args.bag_split)
-            for n in args.n]
+    rows = []
+    for n in args.n:
+        row = bench(n, args.duration, args.per_host, args.profile, args.time_scale, args.soak,
+                    args.sample_every, args.warmup, args.no_record, args.bag, args.bag_split)
+        if args.limit:  # Zenoh alone in the same topology, right after, same window
+            sys.path.insert(0, str(Path(__file__).resolve().parent))
+            import zenoh_limit
+
+            lim = zenoh_limit.bench(n, args.duration / args.time_scale, args.per_host)
+            row["limit"] = lim
+            row["cpu_ratio_to_limit"] = row["cpu_us_per_report"] / lim["cpu_us_per_report"]
+        rows.append(row)
     print(json.dumps({"benchmark": "live link on loopback", "cpus": os.cpu_count(),
                       "load_avg_1m_at_start": load0, "load_avg_1m_at_end": os.getloadavg()[0],
                       "elapsed_s": time.time() - t0, "runs": rows}, indent=1))

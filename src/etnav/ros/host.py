@@ -74,6 +74,8 @@ class HostReport:
     final: list[list[float]] = field(default_factory=list)
     #: what was refused, clamped or did not decode: each kind's count (as a robot's)
     warnings: dict[str, int] = field(default_factory=dict)
+    #: CPU time of the process from the start message to the end, s (all its threads)
+    cpu_s: float = 0.0
 
     def to_json(self) -> str:
         """The report as one JSON line (the sketches as :meth:`Quantiles.to_dict`)."""
@@ -184,6 +186,7 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
             return rep
         clock = Clock(epoch, time_scale)
         rep.epoch = clock.epoch
+        cpu0 = time.process_time()
         up = Uplink(models, n)
         X = np.asarray(x0, dtype=np.float64).reshape(n, 3).copy()
         U = np.zeros((n, 2))
@@ -243,6 +246,7 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
             rep.ticks += 1
             k += 1
         up.close()
+        rep.cpu_s = time.process_time() - cpu0
         drain()  # (commands that came with the end message: recorded, not applied)
         rep.lost_reports = list(up.lost)
         if not rep.ended_by:
