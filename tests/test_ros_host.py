@@ -408,3 +408,39 @@ def test_host_robots_under_the_network_model_lose_the_fleets_messages(tmp_path) 
     fr2 = simulate_fleet(sc.x0, sc.missions, trigger=sc.trigger, network=sc.network,
                          seed=sc.seed, t_max=rep["ticks"] * h)
     assert rep["lost_reports"] == fr2.lost_up.tolist() and fr2.lost_up.min() > 0
+
+
+def test_two_hosts_do_not_refuse_each_others_missions(tmp_path, caplog) -> None:
+    """Each host sees the mission messages of every robot (one wildcard subscriber):
+    the other host's are not its to check, and no warning is logged for them."""
+    import logging
+
+    import zenoh
+
+    from etnav.fleet import load_scenario
+    from etnav.ros.host import run_host
+    from etnav.ros.link import Endpoint, free_port, session_config
+    from etnav.ros.supervisor import run_supervisor
+
+    p = tmp_path / "two.toml"
+    p.write_text(TWO)
+    sc = load_scenario(str(p))
+    ep = Endpoint(free_port())
+    router = zenoh.open(session_config("router", ep))
+    out: dict = {}
+    ths = [threading.Thread(target=lambda i=i: out.update({i: run_host(
+        [f"robot_{i}"], sc.x0[i:i + 1], 0.2, ep, run="hosts2", time_scale=5.0,
+        lifetime=200.0)})) for i in range(2)]
+    caplog.set_level(logging.WARNING, logger="etnav.ros")
+    try:
+        for th in ths:
+            th.start()
+        res = run_supervisor(sc, ep, run="hosts2", time_scale=5.0, wait=120.0)
+        for th in ths:
+            th.join(timeout=60)
+    finally:
+        router.close()
+    assert res.status == ["completed", "completed"]
+    assert [out[i].ended_by for i in range(2)] == ["end", "end"]
+    assert [out[i].warnings for i in range(2)] == [{}, {}]
+    assert not [r for r in caplog.records if "mission" in r.getMessage()]

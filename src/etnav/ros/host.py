@@ -169,9 +169,13 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
                 while (smp := cmd_sub.try_recv()) is not None:
                     on_cmd(smp)
 
+        def on_mission(sample: Any) -> None:
+            # (the key names another host's robot: not this host's to check or log)
+            if (robot := key_robot(sample.key_expr)) in index:
+                echo.receive(payload(sample), robot)
+
         subs: list[Any] = [*cmd_subs, *ctl.subs, session.declare_subscriber(
-            any_robot("mission", M.MISSION),
-            lambda s: echo.receive(payload(s), key_robot(s.key_expr)))]
+            any_robot("mission", M.MISSION), on_mission)]
         pubs = [tx.declare_publisher(topic_key(f"/{nm}/odom", M.ODOMETRY, domain_id))
                 for nm in names]
         state_pubs = [tx.declare_publisher(topic_key(f"/{nm}/mission_state", M.MISSION,
