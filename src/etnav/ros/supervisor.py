@@ -193,12 +193,11 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             zenoh.handlers.FifoChannel(1 << 16)) for nm in who]
         subs: list[Any] = list(odom_subs)
         # the echoes matter only until the start (to resume a run): they wait in a ring
-        # that the wait for the robots drains, and that afterwards drops them unread (a
-        # thousand robots echo a thousand a second)
+        # that the wait for the robots drains, undeclared then (a thousand robots echo a
+        # thousand a second, which the router would go on forwarding)
         state_subs = [session.declare_subscriber(
             topic_key(f"/{nm}/mission_state", M.MISSION, domain_id),
             zenoh.handlers.RingChannel(max(1024, 4 * n))) for nm in who]
-        subs += state_subs
         subs += [session.declare_subscriber(control_key(run, "ready", "*"), on_ready)]
         cmd_type = M.TWIST_STAMPED if cmd_vel_stamped else M.TWIST
         pubs = [tx.declare_publisher(topic_key(f"/{nm}/cmd_vel", cmd_type, domain_id))
@@ -261,6 +260,8 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                     while (smp := sub.try_recv()) is not None:
                         on_state(smp)
             resumed = {i: dict(v) for i, v in states.items()}
+        for sub in state_subs:
+            sub.undeclare()
         # robots reporting a running clock: resume that run (a restarted supervisor);
         # the start is sent either way, for robots still waiting for one
         epoch = float(next(iter(resumed.values()))["epoch"]) if resumed \
