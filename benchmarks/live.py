@@ -123,14 +123,16 @@ def role_supervisor(args: argparse.Namespace) -> None:
 def role_host(args: argparse.Namespace) -> None:
     from etnav.fleet import load_scenario
     from etnav.ros.host import run_host
+    from etnav.ros.hostkeys import host_groups
     from etnav.ros.link import Endpoint
 
     sc = load_scenario(args.scenario)
-    idx = list(range(args.first, args.last))
+    n = len(sc.x0)  # (as etnav live deals them out: by name prefix)
+    idx = host_groups(n, args.per_host)[args.group]
     rep = run_host([f"robot_{i}" for i in idx], sc.x0[idx], 0.2, Endpoint(args.port),
                    run=args.run, time_scale=args.time_scale, watchdog=sc.network.watchdog,
                    lifetime=float(sc.t_max) * 1.5 + 5.0, wait=300.0,
-                   command_log=Path(args.out).with_suffix(".csv"))
+                   command_log=Path(args.out).with_suffix(".csv"), n_total=n)
     Path(args.out).write_text(rep.to_json())
 
 
@@ -170,6 +172,12 @@ def _growth(samples: list[tuple[float, float | None]], warmup: float, reports: f
             "series": [[round(t, 1), round(m, 2)] for t, m in samples if m is not None]}
 
 
+def host_groups(n: int, per_host: int) -> list[list[int]]:
+    from etnav.ros.hostkeys import host_groups as groups
+
+    return groups(n, per_host)
+
+
 def bench(n: int, duration: float, per_host: int, profile: str | None = None,
           time_scale: float = 1.0, soak: bool = False, every: float = 5.0,
           warmup: float = 30.0, no_record: bool = False, bag: bool = False,
@@ -192,12 +200,12 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
         hosts = []
         cpu_main0 = time.process_time()  # (the router's threads)
         try:
-            for a in range(0, n, per_host):
-                out = Path(tmp) / f"host{a}.json"
+            for j in range(len(host_groups(n, per_host))):
+                out = Path(tmp) / f"host{j}.json"
                 hosts.append(out)
                 procs.append(subprocess.Popen(
-                    [sys.executable, __file__, "--role", "host", *common, "--first", str(a),
-                     "--last", str(min(n, a + per_host)), "--out", str(out)], env=env))
+                    [sys.executable, __file__, "--role", "host", *common, "--group", str(j),
+                     "--per-host", str(per_host), "--out", str(out)], env=env))
             sup_out = Path(tmp) / "sup.json"
             sup = subprocess.Popen([sys.executable, __file__, "--role", "supervisor", *common,
                                     "--out", str(sup_out), *(["--no-record"] if no_record
@@ -281,8 +289,7 @@ def main() -> None:
     ap.add_argument("--scenario")
     ap.add_argument("--port", type=int)
     ap.add_argument("--run")
-    ap.add_argument("--first", type=int)
-    ap.add_argument("--last", type=int)
+    ap.add_argument("--group", type=int)
     ap.add_argument("--out")
     ap.add_argument("--profile", help="write the supervisor's cProfile stats to PROFILE.<n>")
     ap.add_argument("--time-scale", type=float, default=1.0,
@@ -320,7 +327,8 @@ def main() -> None:
             sys.path.insert(0, str(Path(__file__).resolve().parent))
             import zenoh_limit
 
-            lim = zenoh_limit.bench(n, args.duration / args.time_scale, args.per_host)
+            lim = zenoh_limit.bench(n, args.duration / args.time_scale, args.per_host,
+                                    sizes=[len(g) for g in host_groups(n, args.per_host)])
             row["limit"] = lim
             row["cpu_ratio_to_limit"] = row["cpu_us_per_report"] / lim["cpu_us_per_report"]
         rows.append(row)

@@ -111,15 +111,16 @@ def role_pub(port: int, host: int, first: int, last: int, t0: float, duration: f
     tx.close()
 
 
-def role_sub(port: int, n: int, per_host: int, t0: float, duration: float, out: str) -> None:
+def role_sub(port: int, cuts: list[int], t0: float, duration: float, out: str) -> None:
     import zenoh
 
     rx = zenoh.open(_config("client", port))
     tx = zenoh.open(_config("client", port))
     reply = {}
-    for i in range(n):
-        k = f"bench/h{i // per_host}/r{i}"
-        reply[f"{k}/odom"] = tx.declare_publisher(f"{k}/cmd")
+    for j in range(len(cuts) - 1):
+        for i in range(cuts[j], cuts[j + 1]):
+            k = f"bench/h{j}/r{i}"
+            reply[f"{k}/odom"] = tx.declare_publisher(f"{k}/cmd")
     sub = rx.declare_subscriber("bench/*/*/odom", zenoh.handlers.FifoChannel(1 << 16))
     pad = b"\x00" * (REPLY_BYTES - 8)
     lat: list[float] = []
@@ -140,8 +141,10 @@ def role_sub(port: int, n: int, per_host: int, t0: float, duration: float, out: 
     tx.close()
 
 
-def bench(n: int, duration: float, per_host: int = 500) -> dict:
-    """The limit run (see the module doc): its JSON as a dict."""
+def bench(n: int, duration: float, per_host: int = 500,
+          sizes: list[int] | None = None) -> dict:
+    """The limit run (see the module doc): its JSON as a dict. ``sizes``: the keys of
+    each publisher process (default: ``per_host`` each, the last one the rest)."""
     import tempfile
 
     import zenoh
@@ -155,16 +158,19 @@ def bench(n: int, duration: float, per_host: int = 500) -> dict:
         common = ["--port", str(port), "--t0", repr(t0), "--duration", repr(duration)]
         outs = []
         procs = []
-        for j, a in enumerate(range(0, n, per_host)):
+        if sizes is None:
+            sizes = [min(per_host, n - a) for a in range(0, n, per_host)]
+        cuts = np.cumsum([0, *sizes])
+        for j in range(len(sizes)):
             outs.append(Path(tmp) / f"pub{j}.json")
             procs.append(subprocess.Popen([sys.executable, __file__, "--role", "pub", *common,
-                                           "--host", str(j), "--first", str(a), "--last",
-                                           str(min(n, a + per_host)), "--out",
+                                           "--host", str(j), "--first", str(cuts[j]),
+                                           "--last", str(cuts[j + 1]), "--out",
                                            str(outs[-1])]))
         sub_out = Path(tmp) / "sub.json"
         procs.append(subprocess.Popen([sys.executable, __file__, "--role", "sub", *common,
-                                       "--n", str(n), "--per-host", str(per_host), "--out",
-                                       str(sub_out)]))
+                                       "--n", str(n), "--cuts", ",".join(map(str, cuts)),
+                                       "--out", str(sub_out)]))
         time.sleep(max(0.0, t0 - time.time()))
         cpu0 = _cpu_s()  # (the router's threads: this process's CPU during the run)
         time.sleep(duration)
@@ -210,11 +216,12 @@ def main() -> None:
     ap.add_argument("--first", type=int)
     ap.add_argument("--last", type=int)
     ap.add_argument("--out")
+    ap.add_argument("--cuts")
     a = ap.parse_args()
     if a.role == "pub":
         return role_pub(a.port, a.host, a.first, a.last, a.t0, a.duration, a.out)
     if a.role == "sub":
-        return role_sub(a.port, a.n, a.per_host, a.t0, a.duration, a.out)
+        return role_sub(a.port, [int(c) for c in a.cuts.split(",")], a.t0, a.duration, a.out)
     if a.n < 1 or a.per_host < 1 or not (a.duration > 0 and math.isfinite(a.duration)):
         ap.error("--n and --per-host must be >= 1, --duration > 0")
     print(json.dumps(bench(a.n, a.duration, a.per_host), indent=1))

@@ -410,9 +410,12 @@ def test_host_robots_under_the_network_model_lose_the_fleets_messages(tmp_path) 
     assert rep["lost_reports"] == fr2.lost_up.tolist() and fr2.lost_up.min() > 0
 
 
-def test_two_hosts_do_not_refuse_each_others_missions(tmp_path, caplog) -> None:
+@pytest.mark.parametrize("by_prefix", [True, False])
+def test_two_hosts_do_not_refuse_each_others_missions(tmp_path, caplog, by_prefix) -> None:
     """Each host sees the mission messages of every robot (one wildcard subscriber):
-    the other host's are not its to check, and no warning is logged for them."""
+    the other host's are not its to check, and no warning is logged for them. With the
+    scenario's robot count (``n_total``) a host takes its own robots' commands only;
+    without, every robot's, and drops the other host's."""
     import logging
 
     import zenoh
@@ -430,7 +433,7 @@ def test_two_hosts_do_not_refuse_each_others_missions(tmp_path, caplog) -> None:
     out: dict = {}
     ths = [threading.Thread(target=lambda i=i: out.update({i: run_host(
         [f"robot_{i}"], sc.x0[i:i + 1], 0.2, ep, run="hosts2", time_scale=5.0,
-        lifetime=200.0)})) for i in range(2)]
+        lifetime=200.0, n_total=2 if by_prefix else None)})) for i in range(2)]
     caplog.set_level(logging.WARNING, logger="etnav.ros")
     try:
         for th in ths:
@@ -444,3 +447,7 @@ def test_two_hosts_do_not_refuse_each_others_missions(tmp_path, caplog) -> None:
     assert [out[i].ended_by for i in range(2)] == ["end", "end"]
     assert [out[i].warnings for i in range(2)] == [{}, {}]
     assert not [r for r in caplog.records if "mission" in r.getMessage()]
+    mine = [out[i].commands for i in range(2)]
+    assert sum(mine) == int(res.updates.sum() + res.keepalives.sum() + res.stops.sum())
+    others = [out[i].others for i in range(2)]
+    assert others == ([0, 0] if by_prefix else mine[::-1])  # (each got the other's)

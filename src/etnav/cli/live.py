@@ -207,7 +207,7 @@ def robot(
                         time_scale=_scale(time_scale), watchdog=sc.network.watchdog,
                         lifetime=float(life[idx].max()), wait=wait, models=models,
                         discard_stale=sc.network.discard_stale, limits=robot_limits(sc, idx),
-                        command_log=log_path)
+                        command_log=log_path, n_total=len(names))
         if json_out:
             typer.echo(hrep.to_json())
         else:

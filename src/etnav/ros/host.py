@@ -35,6 +35,7 @@ from ..model.unicycle import arc_step
 from . import messages as M
 from .burstlog import BurstLog
 from .guard import GARBAGE, admit_command, brief, key_robot, payload, read_twist
+from .hostkeys import key_prefixes
 from .link import (
     Clock,
     Endpoint,
@@ -76,6 +77,9 @@ class HostReport:
     warnings: dict[str, int] = field(default_factory=dict)
     #: CPU time of the process from the start message to the end, s (all its threads)
     cpu_s: float = 0.0
+    #: commands for robots of other hosts that reached this one (dropped): none where it
+    #: subscribes by its robots' name prefixes (``run_host``'s ``n_total``)
+    others: int = 0
 
     def to_json(self) -> str:
         """The report as one JSON line (the sketches as :meth:`Quantiles.to_dict`)."""
@@ -89,7 +93,8 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
              lifetime: float = 600.0, wait: float = 120.0, domain_id: int = 0,
              models: Sequence[LinkModel] | None = None, discard_stale: bool = True,
              limits: Limits | None = None,
-             command_log: str | os.PathLike[str] | None = None) -> HostReport:
+             command_log: str | os.PathLike[str] | None = None,
+             n_total: int | None = None) -> HostReport:
     """Run the robots ``names`` from the poses ``x0`` (N, 3) with tick ``h`` s until the
     supervisor's end message, ``lifetime`` simulated s, or no start within ``wait`` s.
     With ``models`` (one :class:`etnav.ros.netem.LinkModel` per robot) each report is
@@ -100,7 +105,10 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
     refused. With ``command_log`` (a file path) each command received is a row of
     that CSV file as it comes (``seq,put_ns,arrival_ns,robot``: sequence number, the
     supervisor's put and the arrival, wall ns, robot index), instead of nothing: the
-    report itself keeps counts and sketches only."""
+    report itself keeps counts and sketches only. With ``n_total`` (the scenario's
+    number of robots; ``names`` are ``robot_<i>``) the host subscribes to its own robots'
+    commands only, by name prefix (:mod:`etnav.ros.hostkeys`), where a few prefixes
+    cover them; else (and without it) to every robot's, dropping the others'."""
     import zenoh
 
     n = len(names)
@@ -123,6 +131,7 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
         t_ns = time.time_ns()
         i = index.get(key_robot(sample.key_expr))
         if i is None:
+            rep.others += 1
             return
         raw = payload(sample)
         try:
@@ -158,10 +167,16 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
             rows = Path(command_log).open("w", encoding="ascii")  # (closed at the end)
             rows.write("seq,put_ns,arrival_ns,robot\n")
         ctl = RunControl(session, run, log)
-        # commands as Twist or TwistStamped, whichever the supervisor sends
-        cmd_subs = [session.declare_subscriber(any_robot("cmd_vel", ty),
+        # commands as Twist or TwistStamped, whichever the supervisor sends (``**``: any
+        # type), of this host's robots only where a few name prefixes cover them
+        pats = None
+        if n_total is not None and set(index.values()) != set(range(n_total)):
+            own = [int(nm.removeprefix("robot_")) for nm in names
+                   if nm.startswith("robot_") and nm[6:].isdigit()]
+            pats = key_prefixes(own, n_total) if len(own) == n else None
+        cmd_subs = [session.declare_subscriber(f"{domain_id}/{p}/cmd_vel/**",
                                                zenoh.handlers.FifoChannel(1 << 16))
-                    for ty in (M.TWIST, M.TWIST_STAMPED)]
+                    for p in ([f"robot_{q}" for q in pats] if pats is not None else ["*"])]
         poll = 5e-4
 
         def drain() -> None:

@@ -1,11 +1,13 @@
 """``etnav live``: a Zenoh router (in this process), the supervisor and the robots, all
 on loopback; returns the supervisor's summary with the robots' figures.
 
-The robots run in robot hosts (``etnav robot --robots A:B``: many robots, one Zenoh
-session and one tick loop per process), at most :data:`ROBOTS_PER_HOST` per host, so
-that a fleet is a few processes, not one per robot (20 processes of one robot each
-starved a loaded 2-core machine: warehouse20 at x20 completed 5 to 15 of its 20
-missions). With the link's security each robot has a login of its own, and each runs
+The robots run in robot hosts (``etnav robot --name ... --name ...``: many robots, one
+receiving Zenoh session and one tick loop per process), about :data:`ROBOTS_PER_HOST`
+per host (at most 1.2 times that), dealt out by name prefix
+(:func:`etnav.ros.hostkeys.host_groups`: a host then subscribes to its own robots'
+commands only), so that a fleet is a few processes, not one per robot (20 processes
+of one robot each starved a loaded 2-core machine: warehouse20 at x20 completed 5 to
+15 of its 20 missions). With the link's security each robot has a login of its own, and each runs
 in a process of its own (``etnav robot --name``).
 
 The router is a Zenoh session in ``router`` mode listening on ``tcp/127.0.0.1:<port>``
@@ -16,7 +18,6 @@ code). The supervisor (``etnav supervise``) and the robots (``etnav robot``) are
 
 from __future__ import annotations
 
-import itertools
 import json
 import os
 import signal
@@ -30,13 +31,15 @@ from typing import Any
 import numpy as np
 
 from ..errors import EtnavError
+from .hostkeys import host_groups
 from .link import Endpoint, free_port, session_config
 from .security import Security
 from .stats import Quantiles
 
 __all__ = ["ROBOTS_PER_HOST", "run_live"]
 
-#: The most robots one robot host process runs in ``etnav live``.
+#: About how many robots one robot host process runs in ``etnav live`` (at most 1.2
+#: times that: :func:`etnav.ros.hostkeys.host_groups`).
 ROBOTS_PER_HOST = 500
 
 
@@ -57,8 +60,9 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
              ) -> dict[str, Any]:
     """Run ``scenario`` (a built-in name or a TOML path, with ``n_robots`` robots) live.
 
-    Starts the router here, then the robots (in ``ceil(n_robots / ROBOTS_PER_HOST)``
-    robot host processes; with ``security`` one process per robot) and the supervisor
+    Starts the router here, then the robots (in about ``n_robots / ROBOTS_PER_HOST``
+    robot host processes, :func:`etnav.ros.hostkeys.host_groups`; with ``security`` one
+    process per robot) and the supervisor
     process (``python -m etnav``), waits for them (at most ``timeout`` wall-clock s,
     then kills them) and returns the supervisor's summary with ``watchdog_stops`` and
     the command latency of the robots filled in. With ``security`` (a folder made by
@@ -89,10 +93,9 @@ def run_live(scenario: str, n_robots: int, *, time_scale: float = 1.0, bag: Path
         if network_model:
             common += ["--network-model"]
         env = dict(os.environ)
-        if security is None:  # robot hosts of contiguous ranges, as even as can be
-            k = -(-n_robots // ROBOTS_PER_HOST)
-            cuts = [round(j * n_robots / k) for j in range(k + 1)]
-            who = [["--robots", f"{a}:{b}"] for a, b in itertools.pairwise(cuts)]
+        if security is None:  # robot hosts by name prefix: each takes its robots' keys only
+            who = [[a for i in g for a in ("--name", f"robot_{i}")]
+                   for g in host_groups(n_robots, ROBOTS_PER_HOST)]
         else:
             who = [["--name", f"robot_{i}"] for i in range(n_robots)]
         for w in who:
