@@ -259,3 +259,23 @@ def test_bad_bag_split_is_one_line_before_the_run(cmd: str, argv: list[str], say
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1 and says in lines[0], r.stderr
     assert not (tmp_path / "b").exists()  # nothing made, nothing run
+
+
+def test_ctrl_c_while_the_bag_closes_waits_for_the_part(tmp_path: Path, monkeypatch) -> None:
+    import os
+    import signal
+
+    bag = BagStream(tmp_path / "b", ["robot_0", "robot_1"])
+    for k in range(20):
+        _feed(bag, k)
+    real = BagStream._close_part
+
+    def interrupted(self: BagStream) -> None:
+        os.kill(os.getpid(), signal.SIGINT)  # (the user's Ctrl-C, in the middle)
+        real(self)
+
+    monkeypatch.setattr(BagStream, "_close_part", interrupted)
+    bag.close()  # no KeyboardInterrupt: the part is finished first
+    assert bag.interrupted and bag.parts == ["b_0.mcap"]
+    assert sum(_content(tmp_path / "b")["/robot_0/odom"].values()) == 20
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

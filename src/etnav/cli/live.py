@@ -311,6 +311,8 @@ def supervise(
     if stream is not None:
         summary["live"]["bag"] = {"path": str(stream.path), "parts": len(stream.parts),
                                   "messages": stream.messages, "error": stream.error}
+        if stream.interrupted:  # (Ctrl-C while the last part was being finished)
+            summary["live"]["interrupted"] = True
     if json_out:
         typer.echo(json.dumps(summary))
     else:

@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import ValidationError
 from . import messages as M
+from .interrupt import on_sigint, restore_sigint
 from .qos import offered_qos
 
 __all__ = ["BagSplit", "BagStream", "parse_split"]
@@ -89,6 +90,8 @@ class BagStream:
         self.split = split or BagSplit()
         #: why the bag stopped (a failed write: a full disk...), None while it records
         self.error: str | None = None
+        #: whether a Ctrl-C came while :meth:`close` finished the bag
+        self.interrupted = False
         #: the parts complete on disk, and the messages written
         self.parts: list[str] = []
         self.messages = 0
@@ -180,13 +183,20 @@ class BagStream:
             self._fail(exc)
 
     def close(self) -> Path:
-        """Finish the current part and ``metadata.yaml``; the bag's folder."""
-        if self._writer is not None:
-            try:
-                self._close_part()
-            except OSError as exc:
-                self._fail(exc)
-        shutil.rmtree(self.path / ".writing", ignore_errors=self.error is not None)
+        """Finish the current part and ``metadata.yaml``; the bag's folder. A Ctrl-C
+        meanwhile (main thread) waits for the part to be complete and sets
+        :attr:`interrupted`."""
+        flag, prev = on_sigint()
+        try:
+            if self._writer is not None:
+                try:
+                    self._close_part()
+                except OSError as exc:
+                    self._fail(exc)
+            shutil.rmtree(self.path / ".writing", ignore_errors=self.error is not None)
+        finally:
+            restore_sigint(prev)
+        self.interrupted = self.interrupted or flag[0]
         return self.path
 
     # --- parts --------------------------------------------------------------------

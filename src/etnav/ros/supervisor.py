@@ -44,6 +44,7 @@ from .frames import PUBLISHES as FRAMES
 from .frames import LinkFrames
 from .graph import declare_node
 from .guard import GARBAGE, brief, key_robot, payload, read_mission
+from .interrupt import on_sigint, restore_sigint
 from .link import Clock, Endpoint, check_run, control_key, encode_attachment, open_client, topic_key
 from .liverun import LiveRun
 from .netem import DelayLine, LinkModel, Reports
@@ -333,7 +334,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
         step = max(1, round(1.0 / h))
         zeros = np.zeros((n, 2))
         # Ctrl-C (SIGINT) ends the run at the next tick with the missions so far
-        stop, sig_prev = _on_sigint()
+        stop, sig_prev = on_sigint()
         while not dec.done.all() and not stop[0]:
             tk = k * h
             deadline = clock.epoch + (tk + 0.5 * h) / time_scale
@@ -421,8 +422,6 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                 bag.tick(tk)
             k += 1
         wall = time.perf_counter() - wall0
-        _restore_sigint(sig_prev)
-        sig_prev = None
         cpu = (time.process_time() - cpu0[0], time.thread_time() - cpu0[1], k)
         if dline is not None:
             dline.close()
@@ -462,29 +461,11 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                    "resumed_legs": [int(resumed[i]["leg"]) if i in resumed else None
                                     for i in range(n)] if resumed else None})
     finally:
-        _restore_sigint(sig_prev)
+        restore_sigint(sig_prev)
         if view is not None:
             view.close()
         tx.close()
         session.close()
-
-
-def _on_sigint() -> tuple[list[bool], Any]:
-    """A flag that SIGINT sets instead of raising ``KeyboardInterrupt``, and the handler
-    it replaced (main thread only; elsewhere the flag stays False and nothing changes)."""
-    import signal
-
-    flag = [False]
-    if threading.current_thread() is not threading.main_thread():
-        return flag, None
-    return flag, signal.signal(signal.SIGINT, lambda *_: flag.__setitem__(0, True))
-
-
-def _restore_sigint(prev: Any) -> None:
-    if prev is not None:
-        import signal
-
-        signal.signal(signal.SIGINT, prev)
 
 
 def _per_robot_commands(log: list[tuple[np.ndarray, float, np.ndarray]], n: int
