@@ -22,3 +22,32 @@ def client_when_up(port: int, timeout: float = 60.0) -> Any:
             if time.time() - t0 > timeout:
                 raise AssertionError(f"no router on port {port} within {timeout} s") from None
             time.sleep(0.2)
+
+
+def overhear(port: int, keys: list[str], run: Any, timeout: float = 300.0
+             ) -> tuple[Any, list[tuple[str, bytes]]]:
+    """Call ``run()`` (a live run whose router listens at ``port``) in a thread while a
+    client session records every sample on ``keys``; ``(run's result, [(key,
+    payload)])`` in arrival order. Fails the test if the run is not over in ``timeout``."""
+    import threading
+
+    out: dict[str, Any] = {}
+    th = threading.Thread(target=lambda: out.update(r=run()))
+    th.start()
+    seen: list[tuple[str, bytes]] = []
+    lock = threading.Lock()
+
+    def on(sample: Any) -> None:
+        with lock:
+            seen.append((str(sample.key_expr), bytes(sample.payload.to_bytes())))
+
+    sess = client_when_up(port)
+    subs = [sess.declare_subscriber(k, on) for k in keys]
+    th.join(timeout=timeout)
+    assert not th.is_alive(), f"the run was not over within {timeout} s"
+    time.sleep(0.2)
+    for s in subs:
+        s.undeclare()
+    sess.close()
+    with lock:
+        return out["r"], list(seen)

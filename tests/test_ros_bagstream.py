@@ -19,18 +19,6 @@ import yaml
 from etnav.errors import ValidationError
 from etnav.ros.bagstream import BagSplit, BagStream, parse_split
 
-TWO = """
-name = "two"
-[trigger]
-kind = "event"
-[[robots]]
-pose = [0.0, 0.0, 0.0]
-waypoints = [[2.0, 1.0]]
-[[robots]]
-pose = [0.0, 3.0, 0.0]
-waypoints = [[3.0, 3.0], [3.0, 5.0]]
-"""
-
 
 def _content(path: Path) -> dict[str, Counter]:  # type: ignore[type-arg]
     """Per topic, the multiset of (bag time, the message's fields) (``/tf``: one item per
@@ -74,7 +62,9 @@ def live_bags(tmp_path_factory: pytest.TempPathFactory) -> tuple[object, BagStre
     from etnav.ros.supervisor import run_supervisor
 
     d = tmp_path_factory.mktemp("stream")
-    (d / "two.toml").write_text(TWO)
+    from scenarios import TWO_LIVE
+
+    (d / "two.toml").write_text(TWO_LIVE)
     sc = load_scenario(str(d / "two.toml"))
     ep = Endpoint(free_port())
     router = zenoh.open(session_config("router", ep))
@@ -100,7 +90,7 @@ def test_the_stream_has_the_written_bags_messages(live_bags: tuple) -> None:  # 
     assert set(streamed) == set(written)
     for topic in written:
         assert streamed[topic] == written[topic], topic
-    assert sum(streamed["/robot_1/goal"].values()) == 2  # (both legs started)
+    assert sum(streamed["/robot_0/goal"].values()) == 2  # (both legs started)
     assert bag.error is None
 
 

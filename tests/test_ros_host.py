@@ -85,7 +85,10 @@ waypoints = [[3.0, 3.0], [3.0, 5.0]]
 """
 
 
-def test_host_robots_complete_under_the_supervisor(tmp_path) -> None:
+def _under_supervisor(tmp_path, run: str, hosts: list[tuple[list[int], dict]]):  # type: ignore[no-untyped-def]
+    """The TWO scenario's supervisor (this thread) and robot hosts (threads: per host its
+    robots and more ``run_host`` options) on a fresh router, at x5: ``(scenario,
+    LiveRun, [HostReport])``."""
     import zenoh
 
     from etnav.fleet import load_scenario
@@ -99,19 +102,25 @@ def test_host_robots_complete_under_the_supervisor(tmp_path) -> None:
     ep = Endpoint(free_port())
     router = zenoh.open(session_config("router", ep))
     out: dict = {}
-    log = tmp_path / "commands.csv"
-    th = threading.Thread(target=lambda: out.update(h=run_host(
-        ["robot_0", "robot_1"], sc.x0, 0.2, ep, run="host", time_scale=5.0, lifetime=200.0,
-        command_log=log)))
+    ths = [threading.Thread(target=lambda j=j, idx=idx, kw=kw: out.update({j: run_host(
+        [f"robot_{i}" for i in idx], sc.x0[idx], 0.2, ep, run=run, time_scale=5.0,
+        lifetime=200.0, **kw)})) for j, (idx, kw) in enumerate(hosts)]
     try:
-        th.start()
-        res = run_supervisor(sc, ep, run="host", time_scale=5.0, wait=120.0)
-        th.join(timeout=60)
+        for th in ths:
+            th.start()
+        res = run_supervisor(sc, ep, run=run, time_scale=5.0, wait=120.0)
+        for th in ths:
+            th.join(timeout=60)
     finally:
         router.close()
-    assert not th.is_alive()
+    assert not any(th.is_alive() for th in ths)
+    return sc, res, [out[j] for j in range(len(hosts))]
+
+
+def test_host_robots_complete_under_the_supervisor(tmp_path) -> None:
+    log = tmp_path / "commands.csv"
+    sc, res, (h,) = _under_supervisor(tmp_path, "host", [([0, 1], {"command_log": log})])
     assert res.status == ["completed", "completed"]
-    h = out["h"]
     assert h.ended_by == "end"
     # every command the supervisor sent reached the host, in order per robot
     n_sent = int(res.updates.sum() + res.keepalives.sum() + res.stops.sum())
@@ -418,36 +427,14 @@ def test_two_hosts_do_not_refuse_each_others_missions(tmp_path, caplog, by_prefi
     without, every robot's, and drops the other host's."""
     import logging
 
-    import zenoh
-
-    from etnav.fleet import load_scenario
-    from etnav.ros.host import run_host
-    from etnav.ros.link import Endpoint, free_port, session_config
-    from etnav.ros.supervisor import run_supervisor
-
-    p = tmp_path / "two.toml"
-    p.write_text(TWO)
-    sc = load_scenario(str(p))
-    ep = Endpoint(free_port())
-    router = zenoh.open(session_config("router", ep))
-    out: dict = {}
-    ths = [threading.Thread(target=lambda i=i: out.update({i: run_host(
-        [f"robot_{i}"], sc.x0[i:i + 1], 0.2, ep, run="hosts2", time_scale=5.0,
-        lifetime=200.0, n_total=2 if by_prefix else None)})) for i in range(2)]
     caplog.set_level(logging.WARNING, logger="etnav.ros")
-    try:
-        for th in ths:
-            th.start()
-        res = run_supervisor(sc, ep, run="hosts2", time_scale=5.0, wait=120.0)
-        for th in ths:
-            th.join(timeout=60)
-    finally:
-        router.close()
+    _, res, reps = _under_supervisor(tmp_path, "hosts2", [
+        ([i], {"n_total": 2 if by_prefix else None}) for i in range(2)])
     assert res.status == ["completed", "completed"]
-    assert [out[i].ended_by for i in range(2)] == ["end", "end"]
-    assert [out[i].warnings for i in range(2)] == [{}, {}]
+    assert [r.ended_by for r in reps] == ["end", "end"]
+    assert [r.warnings for r in reps] == [{}, {}]
     assert not [r for r in caplog.records if "mission" in r.getMessage()]
-    mine = [out[i].commands for i in range(2)]
+    mine = [r.commands for r in reps]
     assert sum(mine) == int(res.updates.sum() + res.keepalives.sum() + res.stops.sum())
-    others = [out[i].others for i in range(2)]
+    others = [r.others for r in reps]
     assert others == ([0, 0] if by_prefix else mine[::-1])  # (each got the other's)

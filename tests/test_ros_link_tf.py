@@ -5,15 +5,13 @@ the clock at the ticks in order."""
 
 from __future__ import annotations
 
-import threading
-import time
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from live_helpers import client_when_up
+from live_helpers import overhear
 from scenarios import TWO_LIVE
 
 from etnav.ros import messages as M
@@ -49,27 +47,11 @@ def test_the_supervisor_publishes_tf_and_clock(tmp_path: Path) -> None:
     p = tmp_path / "two.toml"
     p.write_text(TWO_LIVE)
     port = free_port()
-    out: dict = {}
-    th = threading.Thread(target=lambda: out.update(s=run_live(
-        str(p), 2, time_scale=5.0, port=port, timeout=240.0)))
-    th.start()
-    seen: list[tuple[str, bytes]] = []
-    lock = threading.Lock()
-
-    def on(sample) -> None:  # type: ignore[no-untyped-def]
-        with lock:
-            seen.append((str(sample.key_expr), bytes(sample.payload.to_bytes())))
-
-    sess = client_when_up(port)
     keys = [topic_key("/tf", M.TF), topic_key("/clock", M.CLOCK),
             *(topic_key(f"/robot_{i}/odom", M.ODOMETRY) for i in range(2))]
-    subs = [sess.declare_subscriber(k, on) for k in keys]
-    th.join(timeout=300)
-    time.sleep(0.2)
-    for s in subs:
-        s.undeclare()
-    sess.close()
-    assert out["s"]["completed"] == 2
+    summary, seen = overhear(port, keys, lambda: run_live(str(p), 2, time_scale=5.0,
+                                                          port=port, timeout=240.0))
+    assert summary["completed"] == 2
     ts = M.typestore()
     odom: dict[tuple[str, int], tuple[float, ...]] = {}
     clocks, tfs = [], []

@@ -5,13 +5,12 @@ simulated fleet does, every command on the TwistStamped key."""
 
 from __future__ import annotations
 
-import threading
 from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from live_helpers import client_when_up
+from live_helpers import overhear
 from scenarios import TWO_LIVE
 
 from etnav.fleet import load_scenario
@@ -49,24 +48,9 @@ def test_a_live_run_with_stamped_commands(tmp_path: Path) -> None:
     p = tmp_path / "tiny.toml"
     p.write_text(TWO_LIVE)
     port = free_port()
-    out: dict = {}
-    th = threading.Thread(target=lambda: out.update(s=run_live(
+    s, seen = overhear(port, ["0/*/cmd_vel/**"], lambda: run_live(
         str(p), 2, time_scale=5.0, port=port, timeout=240.0, bag=tmp_path / "bag",
-        cmd_vel_stamped=True)))
-    th.start()
-    seen: list[tuple[str, bytes]] = []
-    lock = threading.Lock()
-
-    def on(sample) -> None:  # type: ignore[no-untyped-def]
-        with lock:
-            seen.append((str(sample.key_expr), bytes(sample.payload.to_bytes())))
-
-    sess = client_when_up(port)
-    sub = sess.declare_subscriber("0/*/cmd_vel/**", on)
-    th.join(timeout=300)
-    sub.undeclare()
-    sess.close()
-    s = out["s"]
+        cmd_vel_stamped=True))
     assert s["completed"] == 2 and s["live"]["robots_ok"] == 2
     sim = load_scenario(str(p)).run().summary()
     assert abs(s["messages_per_robot_s"] / sim["messages_per_robot_s"] - 1.0) < 0.10
