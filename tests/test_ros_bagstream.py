@@ -71,7 +71,7 @@ def live_bags(tmp_path_factory: pytest.TempPathFactory) -> tuple[object, BagStre
     th = threading.Thread(target=run_host, args=(["robot_0", "robot_1"], sc.x0, 0.2, ep),
                           kwargs={"run": "stream", "time_scale": 5.0, "lifetime": 200.0})
     bag = BagStream(d / "streamed", ["robot_0", "robot_1"], metadata={"etnav_link": "live"},
-                    split=BagSplit(max_duration=3.0))
+                    split=BagSplit(max_duration=1.0))
     try:
         th.start()
         res = run_supervisor(sc, ep, run="stream", time_scale=5.0, wait=120.0, bag=bag)
@@ -98,7 +98,7 @@ def test_the_parts_are_listed_in_one_metadata(live_bags: tuple) -> None:  # type
     _res, bag, d = live_bags
     meta = yaml.safe_load((d / "streamed" / "metadata.yaml").read_text())
     info = meta["rosbag2_bagfile_information"]
-    # about 10 simulated s in parts of at most 3 s (each ends at the first tick past it)
+    # about 6 simulated s in parts of at most 1 s (each ends at the first tick past it)
     assert len(bag.parts) >= 3
     assert info["relative_file_paths"] == bag.parts == [f"streamed_{i}.mcap"
                                                         for i in range(len(bag.parts))]
@@ -112,8 +112,18 @@ def test_the_parts_are_listed_in_one_metadata(live_bags: tuple) -> None:  # type
     assert total + tfs == bag.messages
     starts = [f["starting_time"]["nanoseconds_since_epoch"] for f in info["files"]]
     assert starts == sorted(starts)
-    for f in info["files"]:
-        assert f["duration"]["nanoseconds"] <= 3.0e9 + 1  # a part spans at most 3 s
+    from mcap.reader import make_reader
+
+    last = -1
+    for name in bag.parts:  # each part's ticks (its /clock): after the part before's,
+        with open(d / "streamed" / name, "rb") as fh:  # about 1 s of them
+            clock = [m.log_time for _, ch, m in make_reader(fh).iter_messages()
+                     if ch.topic == "/clock"]
+        assert clock and clock == sorted(clock) and clock[0] > last
+        # (1 s from the part's first tick; a report of a later tick may come in before
+        # the supervisor's tick that ends the part when it runs late: slack of 1 s)
+        assert clock[-1] - clock[0] <= 2.0e9
+        last = clock[-1]
     assert info["custom_data"] == {"etnav_link": "live"}
 
 
