@@ -351,7 +351,7 @@ def live(
     _avoid_note(sc)
     timeout = _seconds("--timeout", timeout)
     fox = _foxglove_port(foxglove)
-    split = _bag_split(bag, bag_split)
+    _bag_split(bag, bag_split)  # (checked here; the supervisor parses it)
     bag_path = check_bag_folder("--bag", bag) if bag is not None else None
     import tempfile
     from pathlib import Path
@@ -365,7 +365,7 @@ def live(
                make_security(secure_dir, names) if secure_dir is not None else
                make_security(tmp, names) if secure else None)
         summary = run_live(scenario, sc.n_robots, time_scale=_scale(time_scale), bag=bag_path,
-                           bag_split=bag_split if split is not None else None,
+                           bag_split=bag_split,
                            port=port, timeout=timeout, security=sec,
                            network_model=network_model, foxglove_port=fox,
                            cmd_vel_stamped=cmd_vel_stamped)

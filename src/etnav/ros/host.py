@@ -24,7 +24,6 @@ import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,19 +34,19 @@ from ..model.unicycle import arc_step
 from . import messages as M
 from .burstlog import BurstLog
 from .guard import GARBAGE, admit_command, brief, key_robot, payload, read_twist
-from .hostkeys import key_prefixes
+from .hostkeys import robot_patterns
 from .link import (
     Clock,
     Endpoint,
     check_run,
     decode_attachment,
     encode_attachment,
-    open_client,
+    open_clients,
     topic_key,
 )
 from .netem import LinkModel
 from .robot import NODE_IDS, MissionEcho, RunControl, Uplink, robot_node
-from .stats import Quantiles, report_dict
+from .stats import CommandLog, Quantiles, report_dict
 
 __all__ = ["HostReport", "run_host"]
 
@@ -123,7 +122,7 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
     # arrival (wall s), robot, u1, u2, sequence number, publisher GID
     inbox: collections.deque[tuple[float, int, float, float, int, bytes]] = collections.deque()
     echo = MissionEcho(names, log)
-    rows: Any = None
+    rows: CommandLog | None = None
 
     def on_cmd(sample: Any) -> None:
         # drained by the tick loop (no callback thread fighting it for the interpreter
@@ -149,34 +148,23 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
         if t_src is not None:
             rep.command_latency_ms.add((t_ns - t_src) * 1e-6)
             if rows is not None:
-                rows.write(f"{seq},{t_src},{t_ns},{i}\n")
+                rows.row(seq, t_src, t_ns, i)
         inbox.append((t_ns * 1e-9, i, u[0], u[1], seq, gid))
 
     def any_robot(topic: str, msgtype: str) -> str:
         return topic_key(f"/robot/{topic}", msgtype, domain_id).replace("/robot/", "/*/", 1)
 
     M.warm_up()
-    session = open_client(endpoint)
-    try:  # the publishers and tokens in a second session (as the supervisor's)
-        tx = open_client(endpoint)
-    except BaseException:
-        session.close()
-        raise
+    session, tx = open_clients(endpoint)  # receive; the publishers and tokens
     try:
         if command_log is not None:
-            rows = Path(command_log).open("w", encoding="ascii")  # (closed at the end)
-            rows.write("seq,put_ns,arrival_ns,robot\n")
+            rows = CommandLog(command_log)  # (closed at the end)
         ctl = RunControl(session, run, log)
         # commands as Twist or TwistStamped, whichever the supervisor sends (``**``: any
         # type), of this host's robots only where a few name prefixes cover them
-        pats = None
-        if n_total is not None and set(index.values()) != set(range(n_total)):
-            own = [int(nm.removeprefix("robot_")) for nm in names
-                   if nm.startswith("robot_") and nm[6:].isdigit()]
-            pats = key_prefixes(own, n_total) if len(own) == n else None
         cmd_subs = [session.declare_subscriber(f"{domain_id}/{p}/cmd_vel/**",
                                                zenoh.handlers.FifoChannel(1 << 16))
-                    for p in ([f"robot_{q}" for q in pats] if pats is not None else ["*"])]
+                    for p in robot_patterns(names, n_total)]
         poll = 5e-4
 
         def drain() -> None:

@@ -15,9 +15,9 @@ then takes the wildcard and drops what is not its own).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
-__all__ = ["MAX_PREFIXES", "host_groups", "key_prefixes", "prefix_members"]
+__all__ = ["MAX_PREFIXES", "host_groups", "key_prefixes", "prefix_members", "robot_patterns"]
 
 #: The most subscribers a host declares for its commands before it takes the wildcard.
 MAX_PREFIXES = 24
@@ -94,3 +94,17 @@ def key_prefixes(robots: Iterable[int], n: int) -> list[str] | None:
     if not all(walk(d) for d in "0123456789"):
         return None
     return out
+
+
+def robot_patterns(names: Sequence[str], n_total: int | None) -> list[str]:
+    """The robot chunks of the keys a host of the robots ``names`` subscribes to
+    (``robot_<prefix>`` per :func:`key_prefixes`), or ``["*"]`` (every robot): without
+    ``n_total``, when the host has all of them, when a name is not ``robot_<i>``, or
+    when too many prefixes would be needed."""
+    if n_total is None:
+        return ["*"]
+    own = [int(nm[6:]) for nm in names if nm.startswith("robot_") and nm[6:].isdigit()]
+    if len(own) != len(names) or set(own) == set(range(n_total)):
+        return ["*"]
+    pats = key_prefixes(own, n_total)
+    return ["*"] if pats is None else [f"robot_{p}" for p in pats]

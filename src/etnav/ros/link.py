@@ -170,6 +170,20 @@ def open_client(endpoint: Endpoint, security: Security | None = None,
             "router") from None
 
 
+def open_clients(endpoint: Endpoint, security: Security | None = None,
+                 user: str | None = None) -> tuple[Any, Any]:
+    """Two client sessions (:func:`open_client`): one to receive, one for the publishers
+    and liveliness tokens. A session resolves every sample it receives through its
+    resource tree, which thousands of publishers and tokens declared in it make slow
+    (``docs/performance.md``, "Live link on loopback")."""
+    rx = open_client(endpoint, security, user)
+    try:
+        return rx, open_client(endpoint, security, user)
+    except BaseException:
+        rx.close()
+        raise
+
+
 @dataclass(frozen=True)
 class Clock:
     """Simulated time from the wall clock: ``t = (time.time() - epoch) * time_scale``.

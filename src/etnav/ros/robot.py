@@ -31,7 +31,6 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -55,7 +54,7 @@ from .link import (
 )
 from .netem import DelayLine, LinkModel
 from .security import Security
-from .stats import Quantiles
+from .stats import CommandLog, Quantiles
 
 __all__ = ["MissionEcho", "RobotReport", "RunControl", "Uplink", "robot_node", "run_robot"]
 
@@ -246,7 +245,7 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
     log = BurstLog(name)
     # arrival (wall s), u1, u2, sequence number, publisher GID
     inbox: collections.deque[tuple[float, float, float, int, bytes]] = collections.deque()
-    rows: Any = None
+    rows: CommandLog | None = None
 
     def on_cmd(sample: Any) -> None:
         # the arrival instant is taken here, in Zenoh's thread, before anything else
@@ -265,7 +264,7 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
         if t_src is not None:
             rep.command_latency_ms.add((t_ns - t_src) * 1e-6)
             if rows is not None:
-                rows.write(f"{seq},{t_src},{t_ns},0\n")
+                rows.row(seq, t_src, t_ns, 0)
         inbox.append((t_ns * 1e-9, u[0], u[1], seq, gid))
 
     echo = MissionEcho([name], log)
@@ -274,8 +273,7 @@ def run_robot(name: str, x0: np.ndarray, h: float, endpoint: Endpoint, *, run: s
     session = open_client(endpoint, security, name)
     try:
         if command_log is not None:
-            rows = Path(command_log).open("w", encoding="ascii")  # (closed at the end)
-            rows.write("seq,put_ns,arrival_ns,robot\n")
+            rows = CommandLog(command_log)  # (closed at the end)
         ctl = RunControl(session, run, log)
         # commands as Twist or TwistStamped, whichever the supervisor sends
         subs = [*(session.declare_subscriber(topic_key(f"/{name}/cmd_vel", ty, domain_id),

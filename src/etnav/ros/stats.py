@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Quantiles", "report_dict"]
+__all__ = ["CommandLog", "Quantiles", "report_dict"]
 
 #: The largest value a histogram holds, ms (larger ones are counted at it).
 HIGHEST_MS = 3.6e6
@@ -100,3 +100,22 @@ def report_dict(report: Any) -> dict[str, Any]:
 
     return {f.name: (v.to_dict() if isinstance(v := getattr(report, f.name), Quantiles)
                      else v) for f in fields(report)}
+
+
+class CommandLog:
+    """Every command a robot process or host receives, as a row of the new CSV file
+    ``path`` as it comes (``etnav robot --command-log``): ``seq,put_ns,arrival_ns,robot``
+    (sequence number, the supervisor's put and the arrival in wall ns, the robot's index
+    among the process's)."""
+
+    def __init__(self, path: Any) -> None:
+        from pathlib import Path
+
+        self._f = Path(path).open("w", encoding="ascii")
+        self._f.write("seq,put_ns,arrival_ns,robot\n")
+
+    def row(self, seq: int, put_ns: int, arrival_ns: int, robot: int) -> None:
+        self._f.write(f"{seq},{put_ns},{arrival_ns},{robot}\n")
+
+    def close(self) -> None:
+        self._f.close()

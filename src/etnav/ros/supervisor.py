@@ -45,7 +45,15 @@ from .frames import LinkFrames
 from .graph import declare_node
 from .guard import GARBAGE, brief, key_robot, payload, read_mission
 from .interrupt import on_sigint, restore_sigint
-from .link import Clock, Endpoint, check_run, control_key, encode_attachment, open_client, topic_key
+from .link import (
+    Clock,
+    Endpoint,
+    check_run,
+    control_key,
+    encode_attachment,
+    open_clients,
+    topic_key,
+)
 from .liverun import LiveRun
 from .netem import DelayLine, LinkModel, Reports
 from .scenario import check_live_scenario, robot_names, scenario_law
@@ -160,15 +168,7 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
             lock.notify_all()
 
     M.warm_up()
-    session = open_client(endpoint, security, SUPERVISOR)
-    # the publishers and liveliness tokens in a second session: a session routes each
-    # sample it receives through its resource tree, which thousands of publishers and
-    # tokens declared in it make slow (docs/performance.md, "Live link on loopback")
-    try:
-        tx = open_client(endpoint, security, SUPERVISOR)
-    except BaseException:
-        session.close()
-        raise
+    session, tx = open_clients(endpoint, security, SUPERVISOR)  # receive, publish
     sig_prev: Any = None  # the SIGINT handler the run replaced (restored on the way out)
     view: Any = None  # the Foxglove server, with foxglove_port
     try:
