@@ -421,7 +421,7 @@ def compiled_for(paper: bool, staged: bool) -> bool:
 
 #: Blocks per thread: the threads take blocks from a queue, so a slow block (long runs)
 #: does not hold the others up.
-BLOCKS_PER_THREAD = 4
+BLOCKS_PER_THREAD = 16
 
 
 def run_batch(law_u, law_w, law_id, lawp, decide, kind, self_sched, order, X0, u1max, u2max,
