@@ -391,16 +391,18 @@ def _advance(
     # blocks of robots (results do not depend on them; not from get_num_threads(),
     # which would keep Numba from caching this function)
     nblk = min(n, ROBOT_BLOCKS)
-    bsz = (n + nblk - 1) // nblk if n > 0 else 1
     for kk in range(nouter):
         ka = k_start if nouter == 1 else k_start + kk
         kb = k_end if nouter == 1 else ka + 1
         if avd is not None:  # the poses the robots sense during this tick's sample
             snapshot(n, rs_f, rs_i, wp, avd)
         for b in nb.prange(nblk):
-            # int64, not the parallel loop's uint64 index: one specialisation of the body
-            i0 = np.int64(b) * bsz
-            robot_ticks(i0, min(i0 + bsz, n), ka, kb, law_u, law_w, law_id, lawp, decide,
+            # int64, not the parallel loop's uint64 index: one specialisation of the body.
+            # Blocks of n // nblk or one more robots: with ceil(n / nblk) each, 1,000
+            # robots gave the first thread's static half 512 of them, the second 488
+            i0 = np.int64(b) * n // nblk
+            i1 = (np.int64(b) + 1) * n // nblk
+            robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide,
                         decide_kind, k_start, k_end, h, seed, dmap, u1max, u2max, tparams, tstate,
                         kmax, wp, rad, pthru, nwp, netf, neti, outages, rs_f, rs_i, inbox_f,
                         inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f, out_i, queue_f, queue_i,
