@@ -14,6 +14,7 @@ from etnav.errors import ValidationError
 from etnav.ros import messages as M
 from etnav.ros.graph import DEFAULT_QOS, entity_token, node_token
 from etnav.ros.link import (
+    dds_type_name,
     decode_attachment,
     encode_attachment,
     free_port,
@@ -115,14 +116,22 @@ def test_liveliness_sees_running_robot_and_supervisor(tmp_path: Path) -> None:
         for k in got:
             c = k.split("/")
             if c[8] == node:
-                d.setdefault(c[5], set()).add(c[9] if len(c) > 9 else "")
+                d.setdefault(c[5], set()).add(f"{c[9]} {c[10]}" if len(c) > 10 else "")
         return d
 
     rob, sup = kinds("robot_0"), kinds(SUPERVISOR_NODE)
-    assert rob == {"NN": {""}, "MP": {"%robot_0%odom", "%robot_0%mission_state"},
-                   "MS": {"%robot_0%cmd_vel", "%robot_0%mission"}}
-    assert sup == {"NN": {""}, "MP": {"%robot_0%cmd_vel", "%robot_0%mission", "%tf", "%clock"},
-                   "MS": {"%robot_0%odom", "%robot_0%mission_state"}}
+    def ent(topic: str, ty: str) -> str:
+        return f"{topic} {dds_type_name(ty)}"
+
+    e_odom, e_ms = ent("%robot_0%odom", M.ODOMETRY), ent("%robot_0%mission_state", M.MISSION)
+    mission = ent("%robot_0%mission", M.MISSION)
+    # the robot takes cmd_vel as either type: a subscription of each
+    assert rob == {"NN": {""}, "MP": {e_odom, e_ms},
+                   "MS": {ent("%robot_0%cmd_vel", M.TWIST),
+                          ent("%robot_0%cmd_vel", M.TWIST_STAMPED), mission}}
+    assert sup == {"NN": {""}, "MP": {ent("%robot_0%cmd_vel", M.TWIST), mission,
+                                      ent("%tf", M.TF), ent("%clock", M.CLOCK)},
+                   "MS": {e_odom, e_ms}}
     # two contexts (sessions); a token's type and hash are those of the data key
     zids = {k.split("/")[2] for k in got}
     assert len(zids) == 2

@@ -11,6 +11,7 @@ import pytest
 
 from etnav.ros import messages as M
 from etnav.ros.host import HostReport, _advance
+from etnav.ros.link import dds_type_name
 from etnav.ros.robot import RobotReport, _move
 
 
@@ -295,17 +296,18 @@ def test_host_tokens_appear_and_vanish(tmp_path) -> None:
         sess.close()
         router.close()
     assert host.returncode == 0 and '"ended_by": "end"' in out
-    assert len(got) == 15 and len({k.split("/")[2] for k in got}) == 1  # one context
-    rows = sorted((int(c[4]), c[5], c[3], c[8], c[9] if len(c) > 9 else "")
-                  for c in (k.split("/") for k in got))
+    assert len(got) == 18 and len({k.split("/")[2] for k in got}) == 1  # one context
+    rows = sorted((int(c[4]), c[5], c[3], c[8], c[9] if len(c) > 9 else "",
+                   c[10] if len(c) > 10 else "") for c in (k.split("/") for k in got))
     ref = []
     for j in range(3):
-        nm = f"robot_{j}"
-        ref += [(5 * j, "NN", str(5 * j), nm, ""),
-                (5 * j + 1, "MP", str(5 * j), nm, f"%{nm}%odom"),
-                (5 * j + 2, "MP", str(5 * j), nm, f"%{nm}%mission_state"),
-                (5 * j + 3, "MS", str(5 * j), nm, f"%{nm}%cmd_vel"),
-                (5 * j + 4, "MS", str(5 * j), nm, f"%{nm}%mission")]
+        nm, n0 = f"robot_{j}", 6 * j
+        ref += [(n0 + e, kind, str(n0), nm, f"%{nm}%{topic}" if topic else "",
+                 dds_type_name(ty) if ty else "")
+                for e, (kind, topic, ty) in enumerate([
+                    ("NN", "", ""), ("MP", "odom", M.ODOMETRY), ("MP", "mission_state", M.MISSION),
+                    ("MS", "cmd_vel", M.TWIST), ("MS", "cmd_vel", M.TWIST_STAMPED),
+                    ("MS", "mission", M.MISSION)])]
     assert rows == ref
     assert after == []
     with lock:

@@ -81,8 +81,11 @@ class RobotReport:
 
 
 #: The topics of a robot's node (:func:`robot_node`): its publishers, its subscriptions.
+#: A robot takes ``cmd_vel`` as ``Twist`` or ``TwistStamped`` (whichever the supervisor
+#: sends, ``--cmd-vel-stamped``), so its node has a subscription of each type, as a ROS 2
+#: node with two subscriptions on that topic would.
 ROBOT_PUBLISHES = (("odom", M.ODOMETRY), ("mission_state", M.MISSION))
-ROBOT_SUBSCRIBES = (("cmd_vel", M.TWIST), ("mission", M.MISSION))
+ROBOT_SUBSCRIBES = (("cmd_vel", M.TWIST), ("cmd_vel", M.TWIST_STAMPED), ("mission", M.MISSION))
 
 
 def robot_node(session: Any, name: str, domain_id: int = 0, node_id: int = 0) -> list[Any]:
