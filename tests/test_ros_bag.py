@@ -194,3 +194,47 @@ def test_cli_bags(tmp_path: Path) -> None:
     a = read_anyreader(tmp_path / "f")
     assert len(a["/robot_0/cmd_vel"]) == s["messages"]
     assert len(a["/robot_0/goal"]) == 2
+
+
+@pytest.mark.parametrize("observer", ["ekf", "none"])
+def test_run_bag_with_stages_has_the_estimate_and_its_covariance(tmp_path: Path,
+                                                                 observer: str) -> None:
+    """With a noisy sensor, ``/robot/odometry/filtered`` carries the observer's estimate at
+    every tick with its covariance at (x, y, yaw) of the 6 x 6 matrix: the EKF's own, or
+    the sensor's noise with no observer; read back by both readers, the same float64
+    bits. ``/robot/odom`` keeps the true pose with zero covariance."""
+    from etnav.stages import Observer, Sensor
+
+    res = etnav.simulate([2.0, -0.5, 2.0], sensor=Sensor(noise_xy=0.03, noise_theta=0.02),
+                         observer=Observer(kind=observer), record=True, seed=11)
+    tr = res.trajectory(0)
+    assert tr.estimate is not None and tr.covariance is not None
+    bag = write_run_bag(tmp_path / "run", res)
+    a, m = read_anyreader(bag), read_mcap(bag)
+    ix = [0, 1, 5]
+    for rows in (a["/robot/odometry/filtered"], m["/robot/odometry/filtered"]):
+        msgs = [r[1] for r in rows]
+        assert len(msgs) == len(tr.estimate) == int(res.n_ticks[0])
+        np.testing.assert_allclose([stamp_s(q) for q in msgs], tr.t[:-1], rtol=0, atol=1e-9)
+        xy = np.array([[q.pose.pose.position.x, q.pose.pose.position.y] for q in msgs])
+        np.testing.assert_array_equal(xy, tr.estimate[:, :2])
+        np.testing.assert_allclose(wrap([yaw(q.pose.pose.orientation) for q in msgs]
+                                        - tr.estimate[:, 2]), 0.0, atol=1e-12)
+        cov = np.array([np.asarray(q.pose.covariance, dtype=float).reshape(6, 6)
+                        for q in msgs])
+        np.testing.assert_array_equal(cov[:, ix][:, :, ix], tr.covariance)
+        rest = cov.copy()
+        rest[:, np.ix_(ix, ix)[0], np.ix_(ix, ix)[1]] = 0.0
+        assert not rest.any()
+        assert not np.array([np.asarray(q.twist.covariance) for q in msgs]).any()
+        assert all(q.child_frame_id == "robot/base_link" for q in msgs)
+    # the estimate is not the truth, and its covariance is the stage's
+    assert np.abs(tr.estimate[:, :2] - tr.X[:-1, :2]).max() > 1e-3
+    if observer == "none":
+        np.testing.assert_array_equal(tr.covariance[:, [0, 1, 2], [0, 1, 2]],
+                                      np.tile([0.03 ** 2, 0.03 ** 2, 0.02 ** 2],
+                                              (len(tr.covariance), 1)))
+    else:  # the EKF's covariance falls below the sensor's as measurements accumulate
+        assert tr.covariance[-1, 0, 0] < 0.5 * 0.03 ** 2
+    for rows in (a["/robot/odom"],):
+        assert not np.array([np.asarray(r[1].pose.covariance) for r in rows]).any()

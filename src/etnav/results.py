@@ -68,7 +68,10 @@ class Trajectory:
     estimate : (K, 3) array or None
         With stages: the observer's estimate of the state at each tick.
     covariance : (K, 3, 3) array or None
-        With the ``ekf`` observer: the estimate's covariance (zeros otherwise).
+        With stages: the ``ekf`` observer's covariance of the estimate; with the other
+        observers the sensor's noise covariance ``diag(noise_xy^2, noise_xy^2,
+        noise_theta^2)`` (each at least the floor that keeps the EKF well posed), which
+        they do not propagate.
     """
 
     t: F

@@ -3,8 +3,12 @@
 Per robot ``R``: ``/R/cmd_vel`` (``geometry_msgs/msg/Twist``, or ``TwistStamped`` on
 request, one per downlink message the supervisor emitted, stamped at its emission time),
 ``/R/odom`` (``nav_msgs/msg/Odometry`` at every tick: true pose and the velocity the
-robot holds), ``/R/goal`` (``geometry_msgs/msg/PoseStamped``, one per waypoint, at the
-start of its leg); fleet-wide ``/tf`` (``tf2_msgs/msg/TFMessage`` at every tick: ``odom
+robot holds, zero covariances: the pose is exact), ``/R/goal``
+(``geometry_msgs/msg/PoseStamped``, one per waypoint, at the start of its leg); for a
+run of :func:`etnav.simulate` with stages ``/R/odometry/filtered`` (``Odometry`` at every
+tick: the observer's estimate, which the law and the trigger used, with its covariance:
+the EKF's, or with the other observers the sensor's noise, ``noise_xy^2`` on x and y
+and ``noise_theta^2`` on yaw); fleet-wide ``/tf`` (``tf2_msgs/msg/TFMessage`` at every tick: ``odom
 -> R/base_link`` per robot, the odometry's pose, and ``map -> odom`` (identity) where
 there is a map), ``/clock`` (``rosgraph_msgs/msg/Clock``, the simulated time at every
 tick) and ``/diagnostics`` (``diagnostic_msgs/msg/DiagnosticArray``, one status per
@@ -62,6 +66,9 @@ class RobotTrack:
         Waypoints ``[x, y]``, m.
     status : (D,) list of (level, message, values)
         Mission status at the diagnostics times ``diag_t`` (shared by the fleet).
+    estimate, estimate_cov : (E,) x 3 and (E, 3, 3) arrays, or None
+        With stages: the observer's estimate of the pose at the first ``E`` ticks
+        ``t[:E]`` and its covariance (``/<name>/odometry/filtered``).
     """
 
     name: str
@@ -73,6 +80,8 @@ class RobotTrack:
     goal_t: F
     goals: F
     status: list[tuple[int, str, dict[str, Any]]] = field(default_factory=list)
+    estimate: F | None = None
+    estimate_cov: F | None = None
 
 
 def check_bag_path(option: str, value: str | os.PathLike[str]) -> Path:
@@ -132,7 +141,8 @@ def run_tracks(result: SimulationResult, name: str = "robot",
             name=name if len(idx) == 1 and runs is None else f"{name}_{i}",
             t=tr.t.copy(), X=tr.X.copy(), V=V, cmd_t=tr.event_times.copy(),
             cmd_u=tr.U[tr.sent].copy(), goal_t=np.zeros(1), goals=np.zeros((1, 2)),
-            status=status))
+            status=status, estimate=None if tr.estimate is None else tr.estimate.copy(),
+            estimate_cov=None if tr.covariance is None else tr.covariance.copy()))
         diag_all.append(tr.t[dk])
     # one /diagnostics message per time; runs of a batch may have other end times
     diag_t = np.unique(np.concatenate(diag_all)) if diag_all else np.zeros(0)
@@ -244,6 +254,12 @@ def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t
                                                    v[1]))))
             frames.setdefault(ns, []).append((M.WORLD_FRAME, f"{tr.name}/base_link",
                                              float(x[0]), float(x[1]), float(x[2])))
+        if tr.estimate is not None and tr.estimate_cov is not None:
+            # the observer's estimate at the ticks, as robot_localization names its output
+            c_est = conn(f"/{tr.name}/odometry/filtered", M.ODOMETRY)
+            for tk, e, v, P in zip(tr.t, tr.estimate, tr.V, tr.estimate_cov, strict=False):
+                entries.append((M.nanoseconds(tk), 0, r, c_est, M.serialize(M.odometry(
+                    tk, tr.name, e[0], e[1], e[2], v[0], v[1], pose_cov=P))))
     # per tick one /tf of every robot there (after their odom) and the /clock (first)
     c_tf, c_clock = conn("/tf", M.TF), conn("/clock", M.CLOCK)
     fixed = [] if world is None else [(M.MAP_FRAME, M.WORLD_FRAME, 0.0, 0.0, 0.0)]

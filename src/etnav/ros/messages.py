@@ -160,19 +160,26 @@ def clock(t: float) -> Any:
 
 
 def odometry(t: float, robot: str, x: float, y: float, theta: float, u1: float,
-             u2: float) -> Any:
+             u2: float, pose_cov: Any = None) -> Any:
     """An ``Odometry`` at time ``t`` s: pose ``(x, y, theta)`` (m, m, rad) in the world
-    frame, twist ``(u1, u2)`` in the body frame ``<robot>/base_link`` (zero covariances:
-    the simulated pose is exact)."""
+    frame, twist ``(u1, u2)`` in the body frame ``<robot>/base_link``.
+
+    ``pose_cov``: the (3, 3) covariance of ``(x, y, theta)`` (m^2, m rad, rad^2), placed
+    at rows and columns 0, 1 and 5 (x, y, yaw) of the message's row-major 6 x 6 pose
+    covariance; the others, and the twist's, stay zero. None: all zero (the simulated
+    pose is exact)."""
     import numpy as np
 
     T = typestore().types
     cov = np.zeros(36, dtype=np.float64)
+    if pose_cov is not None:
+        ix = np.array([0, 1, 5])
+        cov.reshape(6, 6)[np.ix_(ix, ix)] = np.asarray(pose_cov, dtype=np.float64)
     return T[ODOMETRY](
         header=_header(t, WORLD_FRAME), child_frame_id=f"{robot}/base_link",
         pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(x, y, theta), covariance=cov),
         twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=twist(u1, u2),
-                                                          covariance=cov.copy()))
+                                                          covariance=np.zeros(36)))
 
 
 def pose_stamped(t: float, x: float, y: float, theta: float = 0.0) -> Any:
