@@ -4,12 +4,16 @@ for every built-in rule, and the compile notice follows the specialisation a run
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
 
 import etnav
+from etnav.cli import _compile
+from etnav.cli._compile import compiled_for
+from etnav.engine import jit, step
 from etnav.engine import kernel as K
-from etnav.engine import step
 from etnav.laws import Aicardi, MoveToPoint
 from etnav.stages import Observer, Sensor
 from etnav.triggers import Deadband, Dynamic, Relative, SelfTriggered
@@ -91,19 +95,22 @@ def test_both_specialisations_give_the_same_bits(monkeypatch, trigger, stages):
         assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
-def _index(monkeypatch, law_types, sp_types):
-    """A disk-cache index of ``run_range`` with one entry per ``(law_id, sp)`` type."""
+def _index(monkeypatch, law_types, sp_types, avd_types=None):
+    """A disk-cache index of ``run_range`` with one entry per ``(law_id, sp, avd)`` type
+    (``avd`` None by default)."""
     from numba.core import types
 
-    names = list(K.inspect.signature(K._run_range).parameters)
+    names = list(inspect.signature(K._run_range).parameters)
     keys = {}
-    for lt, st in zip(law_types, sp_types, strict=True):
+    for q, (lt, st) in enumerate(zip(law_types, sp_types, strict=True)):
         sig = [types.none] * len(names)
         sig[names.index("law_id")] = lt
         sig[names.index("sp")] = st
+        if avd_types is not None:
+            sig[names.index("avd")] = avd_types[q]
         keys[(tuple(sig), "magic", "hash")] = None
     monkeypatch.setattr(K.run_range._cache._cache_file, "_load_index", lambda: keys)
-    monkeypatch.setattr(K, "is_cached", lambda d: True)
+    monkeypatch.setattr(jit, "is_cached", lambda d: True)
 
 
 def test_compiled_for_reads_the_specialisation_off_the_cache_index(monkeypatch):
@@ -111,18 +118,21 @@ def test_compiled_for_reads_the_specialisation_off_the_cache_index(monkeypatch):
 
     arr = types.Array(types.float64, 2, "C")
     _index(monkeypatch, [types.none], [types.none])
-    assert K.compiled_for(True, False)
-    assert not K.compiled_for(False, False) and not K.compiled_for(True, True)
+    assert compiled_for(True, False)
+    assert not compiled_for(False, False) and not compiled_for(True, True)
     _index(monkeypatch, [types.int64, types.none], [arr, types.none])
-    assert K.compiled_for(False, True) and K.compiled_for(True, False)
-    assert not K.compiled_for(False, False) and not K.compiled_for(True, True)
-    monkeypatch.setattr(K, "is_cached", lambda d: False)  # no index at all
-    assert not K.compiled_for(True, False)
+    assert compiled_for(False, True) and compiled_for(True, False)
+    assert not compiled_for(False, False) and not compiled_for(True, True)
+    # the paper's method compiled only with the onboard filter: not the plain run's
+    _index(monkeypatch, [types.none], [types.none], [types.UniTuple(arr, 2)])
+    assert not compiled_for(True, False)
+    monkeypatch.setattr(jit, "is_cached", lambda d: False)  # no index at all
+    assert not compiled_for(True, False)
 
 
 def test_this_processs_paper_run_is_in_the_cache_when_there_is_one():
     etnav.simulate(X0[:2])
-    assert K.compiled_for(True, False) == K.is_cached(K.run_range)
+    assert compiled_for(True, False) == jit.is_cached(K.run_range)
 
 
 @pytest.mark.parametrize(("argv", "spec", "words"), [
@@ -135,11 +145,10 @@ def test_the_simulate_notice_asks_for_the_specialisation_of_the_run(monkeypatch,
                                                                    words):
     from typer.testing import CliRunner
 
-    from etnav.cli import _compile
     from etnav.cli.app import app
 
     asked = []
-    monkeypatch.setattr(K, "compiled_for", lambda paper, staged: asked.append(
+    monkeypatch.setattr(_compile, "compiled_for", lambda paper, staged: asked.append(
         (paper, staged)) or False)
     r = CliRunner().invoke(app, ["simulate", "--json", *argv])
     assert r.exit_code == 0, r.output
@@ -147,6 +156,6 @@ def test_the_simulate_notice_asks_for_the_specialisation_of_the_run(monkeypatch,
     assert words in r.stderr
     assert f"about {_compile._SIMULATE_S[spec]} s" in r.stderr
     asked.clear()
-    monkeypatch.setattr(K, "compiled_for", lambda paper, staged: asked.append(1) or True)
+    monkeypatch.setattr(_compile, "compiled_for", lambda paper, staged: asked.append(1) or True)
     r = CliRunner().invoke(app, ["simulate", "--json", *argv])
     assert asked and "compiling" not in r.stderr  # that specialisation is cached: silent

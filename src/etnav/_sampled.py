@@ -38,10 +38,24 @@ def simulate_sampled(
     trigger: SampledTrigger, law: Law, X: F, u1max: F, u2max: F, eps: F, h: F, tmax: F,
     stall_k: NDArray[np.int64], stop_at_tick: bool, record: bool,
     stages: tuple[Sensor, Actuator, Observer, int] | None = None,
+    avoid: tuple[Any, Any, float, F | None, F] | None = None,
 ) -> tuple[Any, ...]:
     """Run a batch in the compiled engine; ``stages`` is ``(sensor, actuator, observer,
-    seed)`` or ``None`` (no stages). Returns the arrays :func:`etnav.simulate` assembles."""
+    seed)`` or ``None`` (no stages); ``avoid`` is ``(SafetyFilter, OccupancyGrid,
+    footprint radius, goals (N, 2) or None, starts (N, 2))`` in the map's frame, or
+    ``None``. Returns the arrays :func:`etnav.simulate` assembles (with ``avoid``, then
+    the filter's arrays last)."""
     n = X.shape[0]
+    wp = avd = None
+    if avoid is not None:
+        from .fleet.avoid import avoid_arrays
+
+        p, grid, radius, goals, starts = avoid
+        avd = avoid_arrays(p, np.full(n, float(radius)), grid, float(h[0]), starts)
+        wp = np.zeros((n, 1, 2))
+        if goals is not None:
+            wp[:, 0] = goals
+        avd0 = (avd[10].copy(), avd[11].copy())
     if stages is None:
         sp, n_hist = None, 1
     else:
@@ -64,6 +78,8 @@ def simulate_sampled(
     def run(rec_X: F, rec_U: F, rec_sent: NDArray[np.bool_], rec_obs: F,
             record: bool) -> None:
         tstate[:] = state0
+        if avd is not None:  # the filter's results and deadlock watch start afresh
+            avd[10][:], avd[11][:] = avd0
         # a first-use compile shares its work with a helper process (etnav.engine.warm)
         with warming("simulate"):
             for a, b in _chunks(X, u1max, u2max, h, kmax):
@@ -76,7 +92,8 @@ def simulate_sampled(
                     record, status[a:b], T[a:b], s[a:b], ih[a:b], e_init[a:b], final[a:b],
                     updates[a:b], min_iet[a:b], first[a:b], last[a:b], n_ticks[a:b],
                     rec_X[r], rec_U[r], rec_sent[r], None if sp is None else sp[a:b], n_hist,
-                    u_app[a:b], rec_obs[ro], builtin=builtin,
+                    u_app[a:b], rec_obs[ro], None if wp is None else wp[a:b],
+                    None if avd is None else _rows(avd, a, b), builtin=builtin,
                 )
 
     no_rec = (np.empty((1, 1, 3)), np.empty((1, 1, 2)), np.empty((1, 1), bool),
@@ -101,7 +118,16 @@ def simulate_sampled(
     with np.errstate(divide="ignore", invalid="ignore"):
         mean_iet = np.where(updates > 1, (last - first) / (updates - 1), np.nan)
     return (status, T, s, ih, e_init, final, updates, min_iet, mean_iet, n_ticks, rec,
-            None if sp is None else u_app)
+            None if sp is None else u_app, avd)
+
+
+#: The entries of the filter's arrays with one row per robot (the others are shared).
+_PER_ROBOT = (0, 3, 4, 6, 10, 11, 12, 13, 14, 15, 16, 17)
+
+
+def _rows(avd: tuple[Any, ...], a: int, b: int) -> tuple[Any, ...]:
+    """The filter's arrays of runs ``a .. b - 1`` (views: the engine writes through)."""
+    return tuple(v[a:b] if j in _PER_ROBOT else v for j, v in enumerate(avd))
 
 
 #: The engine's outputs per run: (dtype, columns), in the order :func:`_outputs` returns.

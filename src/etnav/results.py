@@ -82,7 +82,8 @@ class Trajectory:
     observed: F | None = None
     estimate: F | None = None
     covariance: F | None = None
-    #: Whether the robot applied the held ``U`` (no actuator stage): :meth:`dense` needs it.
+    #: Whether the robot applied the held ``U`` (no actuator stage, no onboard filter):
+    #: :meth:`dense` needs it.
     applies_U: bool = True
 
     @property
@@ -97,9 +98,9 @@ class Trajectory:
         """
         dt = float(check_real("dt", dt, low=0.0, where="Trajectory.dense"))
         if not self.applies_U:
-            raise ValidationError("dense", "a run with an actuator stage",
-                                  "a run whose robot applied the held U (no slip, disturbance "
-                                  "or delay): use the tick states X")
+            raise ValidationError("dense", "a run with an actuator stage or avoidance",
+                                  "a run whose robot applied the held U (no slip, disturbance, "
+                                  "delay or onboard filter): use the tick states X")
         ts, xs = [], []
         for k in range(len(self.U)):
             t0, t1 = self.t[k], self.t[k + 1]
@@ -199,6 +200,9 @@ class SimulationResult:
     #: a few milliseconds per 10^4 runs, to the tables that use them).
     inputs: dict[str, Any] | Callable[[], dict[str, Any]] | None = field(default=None,
                                                                          repr=False)
+    #: With onboard avoidance (``simulate(world=..., avoidance=...)``): what the filter did
+    #: per run (:class:`etnav.fleet.Avoidance`; ``min_separation`` inf: no neighbours).
+    avoidance: Any = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return len(self.T)
@@ -276,6 +280,8 @@ class SimulationResult:
                 cov[:, r, c] = cov[:, c, r] = o[:, j]
             extra = {"observed": world(o[:, :3]), "estimate": world(o[:, 3:6]),
                      "covariance": cov, "applies_U": self.u_applied_max is None}
+        if self.avoidance is not None:  # the robot applied the filter's commands
+            extra["applies_U"] = False
         return Trajectory(
             t=t, X=world(rec_X[i, : k + 1]), U=rec_U[i, :k].copy(), sent=rec_sent[i, :k].copy(),
             gamma=float(gamma[i]), **extra,

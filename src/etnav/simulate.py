@@ -8,17 +8,26 @@ controller runs through SciPy's ``solve_ivp`` with a terminal event at ``r = eps
 from __future__ import annotations
 
 import functools
-import math
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._sampled import CHUNK_WORK, REC_BYTES, simulate_sampled
-from ._validate import MAX_COORD, check_choice, check_flag, check_real, per_run, real_array, states
+from ._validate import MAX_COORD, check_choice, check_flag, check_real, per_run, states
 from .engine.continuous import simulate_continuous
 from .engine.heap import keep_heap
 from .errors import ValidationError
+from .horizon import (
+    MAX_TICKS,
+    STALL_FRACTION,
+    _finite_array,
+    _first_bad,
+    default_t_cap,
+    default_t_max,
+    initial_pose,
+    stall_window,
+)
 from .laws.base import Law, law_rules
 from .laws.efimov import Efimov
 from .laws.gains import Gains, resolve, warn_gains
@@ -56,113 +65,6 @@ __all__ = [
 F = NDArray[np.float64]
 
 
-#: Most ticks one run may be given (its time limit times its rate): about 100 s of the
-#: engine's time for one robot (1e7 robot-samples/s); beyond it a run would take hours
-#: (and, near 9.2e18, overflow the engine's int64 counter).
-MAX_TICKS = 10**9
-
-#: The default time limit's factor on the straight-run time ``r0 / u1max`` (see
-#: :func:`default_t_cap`); the slowest converging event-triggered runs measured take
-#: about 5 times it.
-CAP_FACTOR = 100.0
-
-#: Stall rule with the default time limit: a run stops as ``STALLED`` when its distance
-#: to the waypoint has not fallen by this fraction within the stall window
-#: (:func:`stall_window`).
-STALL_FRACTION = 1e-3
-
-
-
-def initial_pose(distance: ArrayLike, heading_error: ArrayLike) -> F:
-    """The paper's initial condition: distance ``d`` (m) from the waypoint at the origin
-    and initial heading error ``theta_init_tilde`` (rad).
-
-    The robot stands at ``(-d, 0)`` so that ``theta_d = 0`` and its heading equals the
-    heading error. Returns a ``(..., 3)`` array.
-
-    Raises
-    ------
-    ValidationError
-        For a distance that is negative, above :data:`~etnav._validate.MAX_COORD`
-        (1e8 m) or not a real finite number, or a heading error outside ``[-pi, pi]``
-        (radians: convert degrees with ``np.deg2rad``).
-    """
-    d = _finite_array("distance", distance, "a finite distance >= 0, m")
-    e = _finite_array("heading_error", heading_error, "a finite angle in [-pi, pi], rad")
-    _first_bad("distance", d, d < 0.0, "a finite distance >= 0, m")
-    _first_bad("distance", d, d > MAX_COORD, f"a distance <= {MAX_COORD:g} m (MAX_COORD)")
-    _first_bad("heading_error", e, np.abs(e) > math.pi,
-               "an angle in [-pi, pi], rad (degrees? pass np.deg2rad(heading))")
-    try:
-        d, e = np.broadcast_arrays(d, e)
-    except ValueError:
-        raise ValidationError("heading_error.shape", e.shape,
-                              f"a shape that broadcasts with distance.shape = {d.shape}") from None
-    return np.stack([-d, np.zeros_like(d), e], axis=-1)
-
-
-def _finite_array(field: str, value: Any, allowed: str) -> F:
-    """``value`` as a float64 array of finite numbers, else a one-line ValidationError."""
-    a = real_array(field, value, allowed)
-    _first_bad(field, a, ~np.isfinite(a), allowed)
-    return a
-
-
-def _first_bad(field: str, a: F, bad: NDArray[np.bool_], allowed: str) -> None:
-    """Raise for the first true entry of ``bad``, naming its index (``field[2, 0]``)."""
-    if not bad.any():
-        return
-    if a.ndim == 0:
-        raise ValidationError(field, float(a), allowed)
-    idx = np.unravel_index(int(np.argmax(bad)), bad.shape)
-    raise ValidationError(f"{field}[{', '.join(map(str, idx))}]", float(a[idx]), allowed)
-
-
-def default_t_max(r0: ArrayLike, u1max: ArrayLike) -> F:
-    """The fixed time limit of 0.1.1, s: ``30 + 4 r0 / u1max`` (the straight run takes
-    ``r0 / u1max``; turning and slowing down cost the rest).
-
-    :func:`simulate` uses it only for the continuous trigger now; sampled runs get
-    :func:`default_t_cap` plus the stall rule. The fleet engine still uses it.
-    """
-    return 30.0 + 4.0 * np.asarray(r0, dtype=np.float64) / np.asarray(u1max, dtype=np.float64)
-
-
-def default_t_cap(r0: ArrayLike, u1max: ArrayLike, u2max: ArrayLike, k1: ArrayLike = 2.0,
-                  eps: ArrayLike = 0.1) -> F:
-    """Default time limit of a sampled run, s:
-    ``30 + 100 r0 / u1max + 40 pi / u2max + 20 ln(1 + r0 / eps) / (k1 u1max)``.
-
-    A safety net, not the expected time (:func:`simulate` caps it at :data:`MAX_TICKS`
-    samples): runs that stop making progress end earlier, by the stall rule
-    (:func:`stall_window`). The terms cover, many times over, the straight run, the
-    half turn, and the approach within ``1 / k1`` of the waypoint, where ``r`` decays
-    like ``exp(-k1 u1max t)`` at best. The slowest event-triggered runs with gains that
-    satisfy (7)-(8) measured (``alpha`` down to 0.01) take about ``30 r0 / u1max``
-    (``tests/test_trust_engine.py`` checks a random sample).
-    """
-    r0 = np.asarray(r0, dtype=np.float64)
-    u1 = np.asarray(u1max, dtype=np.float64)
-    u2 = np.asarray(u2max, dtype=np.float64)
-    near = np.log1p(r0 / np.asarray(eps, np.float64)) / (np.asarray(k1, np.float64) * u1)
-    return 30.0 + CAP_FACTOR * r0 / u1 + 40.0 * math.pi / u2 + 20.0 * near
-
-
-def stall_window(k1: ArrayLike, u1max: ArrayLike, u2max: ArrayLike, h: ArrayLike) -> F:
-    """Stall window, s: ``60 + 20 (pi / u2max + 1 / (k1 u1max)) + 100 h``.
-
-    With the default time limit a run stops as ``STALLED`` when its distance to the
-    waypoint has not fallen by :data:`STALL_FRACTION` (0.1 %) of its value within this
-    window. The window is many times the slowest progress of a converging run: a half
-    turn takes ``pi / u2max``; close to the waypoint ``r`` decays like
-    ``exp(-k1 u1max t)`` at best; and a held control lasts some samples ``h``.
-    """
-    k1 = np.asarray(k1, dtype=np.float64)
-    u1 = np.asarray(u1max, dtype=np.float64)
-    u2 = np.asarray(u2max, dtype=np.float64)
-    return 60.0 + 20.0 * (math.pi / u2 + 1.0 / (k1 * u1)) + 100.0 * np.asarray(h, np.float64)
-
-
 def simulate(
     x0: ArrayLike,
     *,
@@ -180,6 +82,9 @@ def simulate(
     observer: Observer | str | None = None,
     seed: int = 0,
     goal: ArrayLike | None = None,
+    world: Any = None,
+    avoidance: Any = None,
+    radius: float = 0.25,
 ) -> SimulationResult:
     """Simulate the closed loop (1) under a control law and a trigger, from one or N
     initial states.
@@ -237,6 +142,15 @@ def simulate(
         simulated relative to it (a translation: the heading is unchanged) and
         ``x0``, ``final`` and the trajectories come back in the world frame; the
         metrics (``T``, ``s``, ``m_*``, messages) do not depend on the frame.
+    world, avoidance, radius : optional
+        Onboard collision avoidance against a map: ``world`` an
+        :class:`~etnav.world.OccupancyGrid` in the frame of ``x0`` and ``goal``,
+        ``avoidance`` a :class:`~etnav.world.SafetyFilter` (None, the default: off), and
+        the robot's footprint ``radius`` (m, > 0). Each run is alone on the map with the
+        fleet's filter, between the command it holds and its wheels
+        (:mod:`etnav.engine.fleet_avoid`; no neighbours, no replanning); the trigger
+        sees the pose as before. Sampled triggers at one rate; ``result.avoidance``
+        holds the filter's figures (:class:`etnav.fleet.Avoidance`).
 
     Returns
     -------
@@ -271,6 +185,8 @@ def simulate(
     if stages is not None and not isinstance(trigger, SampledTrigger):
         raise ValidationError("trigger", trigger.name, "a sampled trigger with sensor, "
                               "actuator or observer stages")
+    if (world is not None or avoidance is not None) and not isinstance(trigger, SampledTrigger):
+        raise ValidationError("trigger", trigger.name, "a sampled trigger with avoidance")
     record = check_flag("record", record)
     if throw is not None:
         throw = check_flag("throw", throw)
@@ -354,15 +270,17 @@ def simulate(
                 win = np.minimum(np.ceil(stall_window(again, u1max, u2max, h) / h), 2.0**62)
             stall_k = win.astype(np.int64)
         _check_ticks(tmax, h, user_tmax, bad, single)
+        avoid = _avoid(world, avoidance, radius, h, Xw, goal_a, bad, single)
         out = simulate_sampled(
             trigger, law, Xrun, u1max, u2max, eps_a, h, tmax, stall_k, stop == "tick", record,
-            stages,
+            stages, avoid,
         )
     else:
         raise ValidationError("trigger", trigger, "Continuous or a SampledTrigger subclass")
 
     status, T, s, ih, e_init, final, updates, min_iet, mean_iet, n_ticks, rec = out[:11]
     u_app = out[11] if len(out) > 11 else None
+    avd = out[12] if len(out) > 12 else None
     status[bad] = Status.INVALID_INPUT
     for i in np.flatnonzero(~bad & (status == Status.TIME_LIMIT)):
         if user_tmax:
@@ -417,7 +335,46 @@ def simulate(
         reports=None if h is None else (
             n_ticks.copy() if getattr(trigger, "reports_every_tick", True) else updates.copy()),
         goal=goal_a, inputs=inputs,
+        avoidance=None if avd is None else _collect(avd, avoidance, status, messages),
     )
+
+
+def _collect(avd: tuple[Any, ...], p: Any, status: NDArray[np.int8], messages: list[str]
+             ) -> Any:
+    """The filter's :class:`~etnav.fleet.Avoidance`; the message of a run it held up
+    says so (a filter is not a planner)."""
+    from .fleet.avoid import collect_avoidance  # the fleet package imports this module
+
+    a = collect_avoidance(avd, p, status == Status.CONVERGED)
+    for i in np.flatnonzero((status == Status.STALLED) | (status == Status.TIME_LIMIT)):
+        if a.active_s[i] > 0:
+            messages[i] += (f"; the onboard filter held up the robot for {a.active_s[i]:.4g} s "
+                            f"({int(a.deadlocks[i])} deadlocks): for an obstacle between "
+                            "the start and the goal, plan waypoints (etnav.world.plan_path)")
+    return a
+
+
+def _avoid(world: Any, avoidance: Any, radius: Any, h: F, Xw: F, goal: F | None,
+           bad: NDArray[np.bool_], single: bool) -> tuple[Any, ...] | None:
+    """The checked ``avoid`` argument of :func:`simulate_sampled`, or None (off)."""
+    if world is None and avoidance is None:
+        return None
+    from .world.avoidance import SafetyFilter
+    from .world.grid import OccupancyGrid
+
+    if not isinstance(world, OccupancyGrid):
+        raise ValidationError("world", world, "an etnav.world.OccupancyGrid with avoidance")
+    if not isinstance(avoidance, SafetyFilter):
+        raise ValidationError("avoidance", avoidance, "an etnav.world.SafetyFilter with a world")
+    r = float(check_real("radius", radius, low=0.0))
+    if h.size and not (h == h[0]).all():
+        raise ValidationError("rate_hz", "one per run", "one rate for every run with avoidance")
+    clear = world.clearance_at(Xw[:, :2])
+    for i in np.flatnonzero(~bad & ~(clear >= r)):
+        raise ValidationError("x0" if single else f"x0[{i}]", Xw[i].tolist(),
+                              f"a start at least radius = {r:g} m from the map's obstacles "
+                              f"and inside it (clearance there {clear[i]:.3g} m)")
+    return avoidance, world, r, goal, np.ascontiguousarray(Xw[:, :2])
 
 
 def _goal(goal: ArrayLike | None, n: int) -> F | None:

@@ -28,6 +28,33 @@ _ENGINES = {
 _PARALLEL_FLEET_S = 20
 
 
+def compiled_for(paper: bool, staged: bool) -> bool:
+    """Whether Numba's disk cache holds the batch engine's loop
+    (:data:`etnav.engine.kernel.run_range`) for the paper's method (``paper``, see
+    :func:`etnav.engine.kernel.paper_method`) or for the other built-in rules, with the
+    stages (``staged``) or without, and without the onboard filter: the specialisation a
+    run needs (an index entry with those ``law_id``, ``sp`` and ``avd`` types). False
+    without a disk cache or with a stale index."""
+    import inspect
+
+    from numba.core import types
+
+    from ..engine import jit
+    from ..engine.kernel import _run_range, run_range
+
+    if not jit.is_cached(run_range):
+        return False
+    names = list(inspect.signature(_run_range).parameters)
+    i_law, i_sp, i_avd = names.index("law_id"), names.index("sp"), names.index("avd")
+    for key in run_range._cache._cache_file._load_index():
+        sig = key[0]
+        if (isinstance(sig[i_law], types.NoneType) == paper
+                and (not isinstance(sig[i_sp], types.NoneType)) == staged
+                and isinstance(sig[i_avd], types.NoneType)):
+            return True
+    return False
+
+
 def compile_notice(engine: str, robots: int | None = None, *, paper: bool | None = None,
                    staged: bool = False) -> bool:
     """Say on stderr that this run compiles ``engine`` (``"simulate"`` or ``"fleet"``)
@@ -35,7 +62,7 @@ def compile_notice(engine: str, robots: int | None = None, *, paper: bool | None
     (the first run after install, or a fresh ``NUMBA_CACHE_DIR``). ``robots``: the
     fleet's size, which picks its serial or parallel loop. ``paper``, ``staged``: for
     ``"simulate"``, whether the run is the paper's method and has stages, which pick
-    the engine's specialisation (:func:`etnav.engine.kernel.compiled_for`; ``None``:
+    the engine's specialisation (:func:`compiled_for`; ``None``:
     any). Returns whether it said so."""
     import importlib
 
@@ -51,8 +78,6 @@ def compile_notice(engine: str, robots: int | None = None, *, paper: bool | None
         if robots > SERIAL_MAX:
             seconds = _PARALLEL_FLEET_S
     if engine == "simulate" and paper is not None:
-        from ..engine.kernel import compiled_for
-
         if compiled_for(paper, staged):
             return False
         seconds = _SIMULATE_S[paper, staged]

@@ -31,18 +31,17 @@ sample's cost (``docs/performance.md``).
 
 from __future__ import annotations
 
-import inspect
 import math
 
 import numba as nb
 import numpy as np
-from numba.core import types
 from numpy.typing import NDArray
 
 from .arcs import first_entry, wrap
 from .blocks import run_blocks
+from .fleet_avoid import A_ACT, filter_piece, progress
 from .heading import sample_heading
-from .jit import CACHE, LOOP, borrowed, is_cached
+from .jit import CACHE, LOOP, borrowed
 from .selftrig import schedule
 from .stages import (
     BTH,
@@ -126,7 +125,7 @@ def mixed_order(n: int) -> NDArray[np.int64]:
 def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sched, X0,
     u1max, u2max, eps, h, t_max, stall_k, stall_shrink2, tparams, tstate, stop_at_tick,
     record, status, T, s_out, ih_out, e_init, final, updates, min_iet, first_send,
-    last_send, n_ticks, rec_X, rec_U, rec_sent, sp, n_hist, u_app, rec_obs):
+    last_send, n_ticks, rec_X, rec_U, rec_sent, sp, n_hist, u_app, rec_obs, wp, avd):
     """Runs ``order[lo:hi]`` of :func:`run_batch`, one after the other (each from its start
     to the ``eps`` circle, its time limit or a stall). A plain compiled loop, not a
     ``prange``: Numba's parallel passes over this body cost more first-use compile than
@@ -299,9 +298,15 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
                         a2 = u2h + 0.0
                         a1max = max(a1max, abs(a1))
                         a2max = max(a2max, abs(a2))
+                    act = False
+                    if avd is not None:  # the onboard safety filter (the fleet's)
+                        a1, a2, act = filter_piece(i, k, True, x, y, c, s, a1, a2, u1m, u2m,
+                                                   wp, 0, avd)
                     tau, tau_s, dih, ee_w, xe, ye, the, c, s = advance_arc(
                         x, y, th, c, s, q, r2, e, a1, a2, hi_, eps[i], not stop_at_tick
                     )
+                    if act:
+                        avd[10][i, A_ACT] += tau_s
                     ih += dih
                     s_acc += abs(a1) * tau_s
                     x = xe
@@ -329,6 +334,10 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
                             j = k - ta
                             L = hi_ - tb
                         pu1, pu2 = held_at(hist, j)
+                        act = False
+                        if avd is not None:  # the filter, then slip and disturbance
+                            pu1, pu2, act = filter_piece(i, k, piece == 0 or tb <= 0.0, x, y,
+                                                         c, s, pu1, pu2, u1m, u2m, wp, 0, avd)
                         a1, a2 = applied(sp_i, pu1, pu2, d1, d2)
                         a1max = max(a1max, abs(a1))
                         a2max = max(a2max, abs(a2))
@@ -341,6 +350,8 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
                             x, y, th, c, s, x * s - y * c, r2, e, a1, a2, L, eps[i],
                             not stop_at_tick
                         )
+                        if act:
+                            avd[10][i, A_ACT] += tau_s
                         ih += dih
                         s_acc += abs(a1) * tau_s
                         x = xe
@@ -360,6 +371,8 @@ def _run_range(lo, hi, order, law_u, law_w, law_id, lawp, decide, kind, self_sch
                 if stop_at_tick and r2 <= eps2:
                     st = CONVERGED
                     break
+                if avd is not None:  # the filter's deadlock watch
+                    progress(i, k, x, y, 0, avd)
                 if r2 < r2_mark:
                     r2_mark = r2 * stall_shrink2
                     k_mark = k
@@ -402,23 +415,6 @@ def paper_method(law_u: object, law_id: int, decide: object, kind: int) -> bool:
     return law_u is None and law_id == EFIMOV and decide is None and kind in PAPER_RULES
 
 
-def compiled_for(paper: bool, staged: bool) -> bool:
-    """Whether Numba's disk cache holds :data:`run_range` for the paper's method
-    (``paper``, see :func:`paper_method`) or for the other built-in rules, with the stages
-    (``staged``) or without: the specialisation a run needs (an index entry with that
-    ``law_id`` and ``sp`` type). False without a disk cache or with a stale index."""
-    if not is_cached(run_range):
-        return False
-    names = list(inspect.signature(_run_range).parameters)
-    i_law, i_sp = names.index("law_id"), names.index("sp")
-    for key in run_range._cache._cache_file._load_index():
-        sig = key[0]
-        if (isinstance(sig[i_law], types.NoneType) == paper
-                and (not isinstance(sig[i_sp], types.NoneType)) == staged):
-            return True
-    return False
-
-
 #: Blocks per thread: the threads take blocks from a queue, so a slow block (long runs)
 #: does not hold the others up.
 BLOCKS_PER_THREAD = 16
@@ -427,7 +423,7 @@ BLOCKS_PER_THREAD = 16
 def run_batch(law_u, law_w, law_id, lawp, decide, kind, self_sched, order, X0, u1max, u2max,
     eps, h, t_max, stall_k, stall_shrink2, tparams, tstate, stop_at_tick, record, status, T,
     s_out, ih_out, e_init, final, updates, min_iet, first_send, last_send, n_ticks, rec_X,
-    rec_U, rec_sent, sp, n_hist, u_app, rec_obs, *, builtin=True):
+    rec_U, rec_sent, sp, n_hist, u_app, rec_obs, wp=None, avd=None, *, builtin=True):
     """Advance every robot to the ``eps`` circle or its time limit (see module doc).
 
     ``order`` is a permutation of the runs: the threads take contiguous blocks of it,
@@ -460,6 +456,11 @@ def run_batch(law_u, law_w, law_id, lawp, decide, kind, self_sched, order, X0, u
     ``|u1|``, ``|u2|`` and ``rec_obs`` (when recording with stages) per tick the
     observation, the estimate and its covariance's upper triangle.
 
+    ``avd`` is ``None`` (no onboard collision avoidance: compiled away) or the fleet's
+    safety-filter arrays (:mod:`etnav.engine.fleet_avoid`, one row per run, an empty
+    neighbour grid: each run is alone with the map), ``wp`` (N, 1, 2) then each run's
+    goal in the map's frame; the filter acts on every piece of a sample as in the fleet.
+
     Stall rule: a run whose squared distance has not fallen below ``stall_shrink2`` times
     its value at the last mark within ``stall_k[i]`` ticks stops with :data:`STALLED`
     (a mark is set at the start and whenever it does fall below). ``stall_k[i]`` above
@@ -471,7 +472,7 @@ def run_batch(law_u, law_w, law_id, lawp, decide, kind, self_sched, order, X0, u
     args = (law_u, law_w, law_id, lawp, decide, kind, self_sched, X0, u1max, u2max, eps, h,
         t_max, stall_k, stall_shrink2, tparams, tstate, stop_at_tick, record, status, T,
         s_out, ih_out, e_init, final, updates, min_iet, first_send, last_send, n_ticks,
-        rec_X, rec_U, rec_sent, sp, n_hist, u_app, rec_obs)
+        rec_X, rec_U, rec_sent, sp, n_hist, u_app, rec_obs, wp, avd)
     kernel = run_range if builtin else run_range_uncached
     n = order.shape[0]
     threads = min(nb.get_num_threads(), n)
