@@ -139,7 +139,7 @@ LAYERS = (
     {"engine"},  # compiled kernels
     {"laws", "triggers", "stages"},  # the seams, side by side
     {"results"},
-    {"simulate", "_sampled"},  # the single-robot front door
+    {"simulate", "_sampled", "horizon"},  # the single-robot front door
     {"world"},  # maps, obstacles and the planner (its corridor runs simulate)
     {"fleet"},
     {"study", "plots"},  # the paper's figures take a sweep; reproduce draws them

@@ -48,10 +48,8 @@ def simulate_sampled(
     n = X.shape[0]
     wp = avd = None
     if avoid is not None:
-        from .fleet.avoid import avoid_arrays
-
         p, grid, radius, goals, starts = avoid
-        avd = avoid_arrays(p, np.full(n, float(radius)), grid, float(h[0]), starts)
+        avd = p._arrays(np.full(n, float(radius)), grid, float(h[0]), starts)
         wp = np.zeros((n, 1, 2))
         if goals is not None:
             wp[:, 0] = goals

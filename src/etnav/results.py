@@ -201,7 +201,8 @@ class SimulationResult:
     inputs: dict[str, Any] | Callable[[], dict[str, Any]] | None = field(default=None,
                                                                          repr=False)
     #: With onboard avoidance (``simulate(world=..., avoidance=...)``): what the filter did
-    #: per run (:class:`etnav.fleet.Avoidance`; ``min_separation`` inf: no neighbours).
+    #: per run (:class:`etnav.world.avoidance.Avoidance`; ``min_separation`` inf: no
+    #: neighbours).
     avoidance: Any = field(default=None, repr=False)
 
     def __len__(self) -> int:

@@ -150,7 +150,7 @@ def simulate(
         fleet's filter, between the command it holds and its wheels
         (:mod:`etnav.engine.fleet_avoid`; no neighbours, no replanning); the trigger
         sees the pose as before. Sampled triggers at one rate; ``result.avoidance``
-        holds the filter's figures (:class:`etnav.fleet.Avoidance`).
+        holds the filter's figures (:class:`etnav.world.avoidance.Avoidance`).
 
     Returns
     -------
@@ -341,11 +341,9 @@ def simulate(
 
 def _collect(avd: tuple[Any, ...], p: Any, status: NDArray[np.int8], messages: list[str]
              ) -> Any:
-    """The filter's :class:`~etnav.fleet.Avoidance`; the message of a run it held up
+    """The filter's :class:`~etnav.world.avoidance.Avoidance`; the message of a run it held up
     says so (a filter is not a planner)."""
-    from .fleet.avoid import collect_avoidance  # the fleet package imports this module
-
-    a = collect_avoidance(avd, p, status == Status.CONVERGED)
+    a = p._collect(avd, status == Status.CONVERGED)
     for i in np.flatnonzero((status == Status.STALLED) | (status == Status.TIME_LIMIT)):
         if a.active_s[i] > 0:
             messages[i] += (f"; the onboard filter held up the robot for {a.active_s[i]:.4g} s "
@@ -359,12 +357,11 @@ def _avoid(world: Any, avoidance: Any, radius: Any, h: F, Xw: F, goal: F | None,
     """The checked ``avoid`` argument of :func:`simulate_sampled`, or None (off)."""
     if world is None and avoidance is None:
         return None
-    from .world.avoidance import SafetyFilter
-    from .world.grid import OccupancyGrid
-
-    if not isinstance(world, OccupancyGrid):
+    # by their methods: the world layer sits above this one (tests/test_layout.py); the
+    # filter's own arrays check the types (etnav.world.avoidance.avoid_arrays)
+    if not callable(getattr(world, "clearance_at", None)):
         raise ValidationError("world", world, "an etnav.world.OccupancyGrid with avoidance")
-    if not isinstance(avoidance, SafetyFilter):
+    if not callable(getattr(avoidance, "_arrays", None)):
         raise ValidationError("avoidance", avoidance, "an etnav.world.SafetyFilter with a world")
     r = float(check_real("radius", radius, low=0.0))
     if h.size and not (h == h[0]).all():

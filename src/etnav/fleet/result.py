@@ -145,7 +145,7 @@ class FleetResult:
     #: :meth:`etnav.fleet.scenario.Scenario.run` for a recorded run (footprints of its
     #: world, 0.25 m without one), else None.
     contacts: Any = field(default=None, repr=False)
-    #: What the onboard safety filter did per robot (:class:`etnav.fleet.avoid.Avoidance`)
+    #: What the onboard safety filter did per robot (:class:`etnav.world.avoidance.Avoidance`)
     #: with avoidance on, else None.
     avoidance: Any = field(default=None, repr=False)
     #: The inputs of each robot's run as table columns (:func:`etnav.results.run_inputs`:

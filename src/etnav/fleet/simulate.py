@@ -344,7 +344,9 @@ def simulate_fleet(
                 ("law_gamma", "trigger_alpha", "trigger_gamma") if tune_trig else ()):
             if col in inputs:  # per leg: FleetResult.leg_gains
                 inputs[col] = np.full(n, np.nan)
-    avo = None if avd is None else collect_avoidance(avd, avoidance, res.completed, rp)  # type: ignore[arg-type]
+    avo = None if avd is None else collect_avoidance(
+        avd, avoidance, res.completed,  # type: ignore[arg-type]
+        None if rp is None else rp.sent, None if rp is None else rp.failed)
     return dataclasses.replace(res, inputs=inputs, u_applied_max=u_app, leg_gains=leg_gains,
                                avoidance=avo)
 
