@@ -5,6 +5,8 @@ engines give the same bits), for safety against the map, and for bad input."""
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import etnav
 from etnav.errors import ValidationError
@@ -134,3 +136,22 @@ def test_an_obstacle_across_the_way_stalls_with_a_message_that_says_why():
     assert r.status[0] == etnav.Status.STALLED
     assert "onboard filter held up the robot" in r.messages[0]
     assert "plan_path" in r.messages[0] and r.avoidance.deadlocks[0] > 0
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(cy=st.floats(-0.8, 0.8), rad=st.floats(0.2, 0.7), th0=st.floats(-1.0, 1.0),
+       margin=st.floats(0.02, 0.15))
+def test_no_tick_brings_the_footprint_onto_a_disc(cy, rad, th0, margin):
+    """Random discs across or beside the way, random headings and margins: at every tick
+    the footprint keeps ``margin`` from the disc, less the map's cell diagonal (the
+    filter sees the blocked cells' centres) and 2 cm for the sampled barrier."""
+    res = 0.05
+    g = rasterize(empty_grid((-1.0, -3.0, 7.0, 3.0), res),
+                  [obstacle({"kind": "circle", "center": [2.5, cy], "radius": rad})])
+    p = SafetyFilter(margin=margin)
+    r = etnav.simulate([0.0, 0.0, th0], goal=[5.0, 0.0], world=g, avoidance=p, radius=0.25,
+                       record=True, t_max=60.0)
+    X = r.trajectory(0).X
+    gap = np.hypot(X[:, 0] - 2.5, X[:, 1] - cy) - rad - 0.25
+    assert gap.min() >= margin - res * np.sqrt(2.0) - 0.02
+    assert r.avoidance.min_obstacle[0] >= 0.25 + margin - res * np.sqrt(2.0) - 0.02
