@@ -143,6 +143,18 @@ def test_fleet_bag_matches_single_robot_runs(tmp_path: Path) -> None:
     final = a["/diagnostics"][-1][1]
     assert [s.name for s in final.status] == ["robot_0", "robot_1", "robot_2"]
     assert all(s.message.startswith("completed") for s in final.status)
+    # /waypoints: per robot its route (start, waypoints) and its waypoints, both readers
+    for rows in (a["/waypoints"], m["/waypoints"]):
+        ((ts, msg, *_),) = rows
+        assert ts == 0 and len(msg.markers) == 6
+        for i in range(3):
+            line, dots = msg.markers[2 * i], msg.markers[2 * i + 1]
+            assert line.ns == dots.ns == f"robot_{i}" and (line.id, dots.id) == (0, 1)
+            assert (line.type, dots.type) == (4, 7)  # LINE_STRIP, SPHERE_LIST
+            route = np.vstack([x0[i, :2], wps[i]])
+            np.testing.assert_array_equal([[q.x, q.y] for q in line.points], route)
+            np.testing.assert_array_equal([[q.x, q.y] for q in dots.points], route[1:])
+            assert dots.scale.x == dots.scale.y == 0.2 and line.scale.y == 0.0
 
 
 def test_fleet_bag_lossy_counts(tmp_path: Path) -> None:

@@ -204,7 +204,8 @@ def fleet_tracks(result: FleetResult, names: Sequence[str] | None = None
 
 def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t: F,
               metadata: dict[str, str] | None = None, world: Any = None,
-              plans: Sequence[Any] | None = None, cmd_vel_stamped: bool = False) -> Path:
+              plans: Sequence[Any] | None = None, cmd_vel_stamped: bool = False,
+              routes: Sequence[Any] | None = None) -> Path:
     """Write ``tracks`` as a rosbag2 folder (version 9, MCAP storage) at ``path``.
 
     Messages are written in time order (ties: ``/clock``, ``odom`` (the report) robot by
@@ -217,7 +218,9 @@ def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t
     (``nav_msgs/msg/OccupancyGrid``, once at the start) and, where it has
     ``[[obstacles]]``, ``/obstacles`` (``visualization_msgs/msg/MarkerArray``: each
     obstacle's outline, a line strip named after it), and ``plans`` (per track, the
-    start and the waypoints, (K, 2)) go to ``/<robot>/plan`` (``nav_msgs/msg/Path``)."""
+    start and the waypoints, (K, 2)) go to ``/<robot>/plan`` (``nav_msgs/msg/Path``);
+    ``routes`` (the same, per track, for any fleet) to ``/waypoints``
+    (``visualization_msgs/msg/MarkerArray``, :func:`etnav.ros.messages.waypoint_markers`)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     path = Path(path)
@@ -271,6 +274,10 @@ def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t
     for r, (tr, pl) in enumerate(zip(tracks, plans or [], strict=False)):
         entries.append((M.nanoseconds(t0), -1, r, conn(f"/{tr.name}/plan", M.PATH),
                         M.serialize(M.path(t0, pl))))
+    if routes is not None:  # every robot's start and waypoints, for RViz and Foxglove
+        entries.append((M.nanoseconds(t0), -1, len(tracks), conn("/waypoints", M.MARKER_ARRAY),
+                        M.serialize(M.waypoint_markers(t0, [
+                            (tr.name, rt) for tr, rt in zip(tracks, routes, strict=True)]))))
     if world is not None:
         g = world.grid
         entries.append((M.nanoseconds(t0), -2, 0, conn("/map", M.OCCUPANCY_GRID),
@@ -327,9 +334,8 @@ def write_fleet_bag(path: str | os.PathLike[str], result: FleetResult,
     """:func:`write_bag` of a fleet result (``record=True``); with the scenario's
     ``world``, its map and every robot's planned path (start and waypoints)."""
     tracks, diag_t = fleet_tracks(result, names)
-    plans = None if world is None else [
-        np.vstack([result.x0[i, :2], result.waypoints[i, : int(result.n_waypoints[i])]])
-        for i in range(len(tracks))]
+    routes = [np.vstack([result.x0[i, :2], result.waypoints[i, : int(result.n_waypoints[i])]])
+              for i in range(len(tracks))]
     return write_bag(path, tracks, diag_t, {"etnav_trigger": result.trigger,
-                                            "etnav_scenario": scenario}, world, plans,
-                     cmd_vel_stamped)
+                                            "etnav_scenario": scenario}, world,
+                     None if world is None else routes, cmd_vel_stamped, routes)

@@ -54,6 +54,7 @@ __all__ = [
     "type_hash",
     "typestore",
     "warm_up",
+    "waypoint_markers",
 ]
 
 TWIST = "geometry_msgs/msg/Twist"
@@ -405,32 +406,58 @@ def path(t: float, points: Sequence[Sequence[float]], frame: str = WORLD_FRAME) 
         for x, y in points])
 
 
+def _marker(t: float, frame: str, ns: str, mid: int, kind: str, pts: Any, scale: float,
+            rgb: tuple[float, float, float]) -> Any:
+    """One ``visualization_msgs/msg/Marker`` (``kind``: ``LINE_STRIP``, ``SPHERE_LIST``) of
+    the points ``pts`` (K, 2) on the ground plane, ``scale`` m (a line's width, a
+    sphere's diameter), opaque colour ``rgb``."""
+    import numpy as np
+
+    T = typestore().types
+    M = T["visualization_msgs/msg/Marker"]
+    pts = np.asarray(pts, dtype=np.float64)
+    side = 0.0 if kind == "LINE_STRIP" else float(scale)  # a line's width is x alone
+    return M(
+        header=_header(t, frame), ns=str(ns), id=int(mid), type=getattr(M, kind),
+        action=M.ADD, pose=_pose(0.0, 0.0, 0.0),
+        scale=T["geometry_msgs/msg/Vector3"](x=float(scale), y=side, z=side),
+        color=T["std_msgs/msg/ColorRGBA"](r=rgb[0], g=rgb[1], b=rgb[2], a=1.0),
+        lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+        frame_locked=False,
+        points=[T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0)
+                for x, y in pts[:, :2]],
+        colors=[], texture_resource="",
+        texture=T["sensor_msgs/msg/CompressedImage"](header=_header(t, frame), format="",
+                                                    data=np.zeros(0, np.uint8)),
+        uv_coordinates=[], text="", mesh_resource="",
+        mesh_file=T["visualization_msgs/msg/MeshFile"](filename="",
+                                                       data=np.zeros(0, np.uint8)),
+        mesh_use_embedded_materials=False)
+
+
 def marker_array(t: float, outlines: Sequence[tuple[str, Any]], frame: str = WORLD_FRAME,
                  width: float = 0.05) -> Any:
     """``visualization_msgs/msg/MarkerArray`` of closed outlines: per ``(name, ring)``
     (a ring an (K, 2) array ``[x, y]``, m) one ``LINE_STRIP`` marker of namespace
     ``name`` (id its index), ``width`` m wide, in red, on the ground plane (z = 0)."""
-    import numpy as np
+    return typestore().types[MARKER_ARRAY](markers=[
+        _marker(t, frame, name, k, "LINE_STRIP", ring, width, (0.85, 0.1, 0.1))
+        for k, (name, ring) in enumerate(outlines)])
 
-    T = typestore().types
-    M = T["visualization_msgs/msg/Marker"]
+
+#: Diameter of a waypoint's sphere in :func:`waypoint_markers`, m.
+WAYPOINT_SPHERE = 0.2
+
+
+def waypoint_markers(t: float, routes: Sequence[tuple[str, Any]], frame: str = WORLD_FRAME,
+                     width: float = 0.03) -> Any:
+    """``visualization_msgs/msg/MarkerArray`` of the robots' routes: per ``(robot,
+    points)`` (the start, then the waypoints, (K, 2), m) two markers of namespace
+    ``robot``: id 0 a ``LINE_STRIP`` through the points, ``width`` m wide, id 1 a
+    ``SPHERE_LIST`` of the waypoints (:data:`WAYPOINT_SPHERE` m), in blue."""
     out = []
-    for k, (name, ring) in enumerate(outlines):
-        pts = np.asarray(ring, dtype=np.float64)
-        out.append(M(
-            header=_header(t, frame), ns=str(name), id=k, type=M.LINE_STRIP, action=M.ADD,
-            pose=_pose(0.0, 0.0, 0.0),
-            scale=T["geometry_msgs/msg/Vector3"](x=float(width), y=0.0, z=0.0),
-            color=T["std_msgs/msg/ColorRGBA"](r=0.85, g=0.1, b=0.1, a=1.0),
-            lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
-            frame_locked=False,
-            points=[T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0)
-                    for x, y in pts[:, :2]],
-            colors=[], texture_resource="",
-            texture=T["sensor_msgs/msg/CompressedImage"](header=_header(t, frame), format="",
-                                                        data=np.zeros(0, np.uint8)),
-            uv_coordinates=[], text="", mesh_resource="",
-            mesh_file=T["visualization_msgs/msg/MeshFile"](filename="",
-                                                           data=np.zeros(0, np.uint8)),
-            mesh_use_embedded_materials=False))
-    return T[MARKER_ARRAY](markers=out)
+    for name, pts in routes:
+        out.append(_marker(t, frame, name, 0, "LINE_STRIP", pts, width, (0.1, 0.35, 0.85)))
+        out.append(_marker(t, frame, name, 1, "SPHERE_LIST", pts[1:], WAYPOINT_SPHERE,
+                           (0.1, 0.35, 0.85)))
+    return typestore().types[MARKER_ARRAY](markers=out)
