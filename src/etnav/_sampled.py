@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validate import per_run
+from .engine.fleet_avoid import ROBOT_ROWS
 from .engine.kernel import mixed_order, run_batch
 from .engine.step import SELF
 from .engine.warm import warming
@@ -119,13 +120,9 @@ def simulate_sampled(
             None if sp is None else u_app, avd)
 
 
-#: The entries of the filter's arrays with one row per robot (the others are shared).
-_PER_ROBOT = (0, 3, 4, 6, 10, 11, 12, 13, 14, 15, 16, 17)
-
-
 def _rows(avd: tuple[Any, ...], a: int, b: int) -> tuple[Any, ...]:
     """The filter's arrays of runs ``a .. b - 1`` (views: the engine writes through)."""
-    return tuple(v[a:b] if j in _PER_ROBOT else v for j, v in enumerate(avd))
+    return tuple(v[a:b] if j in ROBOT_ROWS else v for j, v in enumerate(avd))
 
 
 #: The engine's outputs per run: (dtype, columns), in the order :func:`_outputs` returns.

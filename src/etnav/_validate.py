@@ -38,6 +38,23 @@ def real_array(field: str, value: Any, allowed: str, *, where: str = "") -> np.n
         raise ValidationError(field, value, allowed, where=where) from None
 
 
+def finite_array(field: str, value: Any, allowed: str) -> np.ndarray:
+    """``value`` as a float64 array of finite numbers, else a one-line ValidationError."""
+    a = real_array(field, value, allowed)
+    first_bad(field, a, ~np.isfinite(a), allowed)
+    return a
+
+
+def first_bad(field: str, a: np.ndarray, bad: np.ndarray, allowed: str) -> None:
+    """Raise for the first true entry of ``bad``, naming its index (``field[2, 0]``)."""
+    if not bad.any():
+        return
+    if a.ndim == 0:
+        raise ValidationError(field, float(a), allowed)
+    idx = np.unravel_index(int(np.argmax(bad)), bad.shape)
+    raise ValidationError(f"{field}[{', '.join(map(str, idx))}]", float(a[idx]), allowed)
+
+
 def _range_text(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
     if low is None and high is None:
         return "a finite number"

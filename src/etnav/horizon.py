@@ -5,12 +5,11 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import MAX_COORD, real_array
+from ._validate import MAX_COORD, finite_array, first_bad
 from .errors import ValidationError
 
 __all__ = ["CAP_FACTOR", "MAX_TICKS", "STALL_FRACTION", "default_t_cap", "default_t_max",
@@ -50,11 +49,11 @@ def initial_pose(distance: ArrayLike, heading_error: ArrayLike) -> F:
         (1e8 m) or not a real finite number, or a heading error outside ``[-pi, pi]``
         (radians: convert degrees with ``np.deg2rad``).
     """
-    d = _finite_array("distance", distance, "a finite distance >= 0, m")
-    e = _finite_array("heading_error", heading_error, "a finite angle in [-pi, pi], rad")
-    _first_bad("distance", d, d < 0.0, "a finite distance >= 0, m")
-    _first_bad("distance", d, d > MAX_COORD, f"a distance <= {MAX_COORD:g} m (MAX_COORD)")
-    _first_bad("heading_error", e, np.abs(e) > math.pi,
+    d = finite_array("distance", distance, "a finite distance >= 0, m")
+    e = finite_array("heading_error", heading_error, "a finite angle in [-pi, pi], rad")
+    first_bad("distance", d, d < 0.0, "a finite distance >= 0, m")
+    first_bad("distance", d, d > MAX_COORD, f"a distance <= {MAX_COORD:g} m (MAX_COORD)")
+    first_bad("heading_error", e, np.abs(e) > math.pi,
                "an angle in [-pi, pi], rad (degrees? pass np.deg2rad(heading))")
     try:
         d, e = np.broadcast_arrays(d, e)
@@ -62,23 +61,6 @@ def initial_pose(distance: ArrayLike, heading_error: ArrayLike) -> F:
         raise ValidationError("heading_error.shape", e.shape,
                               f"a shape that broadcasts with distance.shape = {d.shape}") from None
     return np.stack([-d, np.zeros_like(d), e], axis=-1)
-
-
-def _finite_array(field: str, value: Any, allowed: str) -> F:
-    """``value`` as a float64 array of finite numbers, else a one-line ValidationError."""
-    a = real_array(field, value, allowed)
-    _first_bad(field, a, ~np.isfinite(a), allowed)
-    return a
-
-
-def _first_bad(field: str, a: F, bad: NDArray[np.bool_], allowed: str) -> None:
-    """Raise for the first true entry of ``bad``, naming its index (``field[2, 0]``)."""
-    if not bad.any():
-        return
-    if a.ndim == 0:
-        raise ValidationError(field, float(a), allowed)
-    idx = np.unravel_index(int(np.argmax(bad)), bad.shape)
-    raise ValidationError(f"{field}[{', '.join(map(str, idx))}]", float(a[idx]), allowed)
 
 
 def default_t_max(r0: ArrayLike, u1max: ArrayLike) -> F:

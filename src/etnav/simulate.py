@@ -14,15 +14,22 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._sampled import CHUNK_WORK, REC_BYTES, simulate_sampled
-from ._validate import MAX_COORD, check_choice, check_flag, check_real, per_run, states
+from ._validate import (
+    MAX_COORD,
+    check_choice,
+    check_flag,
+    check_real,
+    finite_array,
+    first_bad,
+    per_run,
+    states,
+)
 from .engine.continuous import simulate_continuous
 from .engine.heap import keep_heap
 from .errors import ValidationError
 from .horizon import (
     MAX_TICKS,
     STALL_FRACTION,
-    _finite_array,
-    _first_bad,
     default_t_cap,
     default_t_max,
     initial_pose,
@@ -367,7 +374,9 @@ def _avoid(world: Any, avoidance: Any, radius: Any, h: F, Xw: F, goal: F | None,
     if h.size and not (h == h[0]).all():
         raise ValidationError("rate_hz", "one per run", "one rate for every run with avoidance")
     clear = world.clearance_at(Xw[:, :2])
-    for i in np.flatnonzero(~bad & ~(clear >= r)):
+    blocked = np.flatnonzero(~bad & ~(clear >= r))
+    if blocked.size:
+        i = int(blocked[0])
         raise ValidationError("x0" if single else f"x0[{i}]", Xw[i].tolist(),
                               f"a start at least radius = {r:g} m from the map's obstacles "
                               f"and inside it (clearance there {clear[i]:.3g} m)")
@@ -378,8 +387,8 @@ def _goal(goal: ArrayLike | None, n: int) -> F | None:
     """The waypoint of each run as an (n, 2) array (m), or None for the origin."""
     if goal is None:
         return None
-    g = _finite_array("goal", goal, "a finite [x, y] (m), or one per run, shape (N, 2)")
-    _first_bad("goal", g, np.abs(g) > MAX_COORD,
+    g = finite_array("goal", goal, "a finite [x, y] (m), or one per run, shape (N, 2)")
+    first_bad("goal", g, np.abs(g) > MAX_COORD,
                f"coordinates within +-{MAX_COORD:g} m (MAX_COORD: float64 resolves a "
                "target radius there)")
     if g.shape not in ((2,), (n, 2)):

@@ -58,6 +58,9 @@ from .fleet_state import INVALID, RLEG, RSTATUS, RTH, RUNNING, RX, RY
 from .jit import CACHE
 from .rng import NEIGHBOUR, block, normal
 
+#: The entries of ``avd`` with one row per robot (the others are shared by all robots):
+#: a block of robots runs on these rows' slices (the single-robot engine's chunks).
+ROBOT_ROWS = (0, 3, 4, 6, 10, 11, 12, 13, 14, 15, 16, 17)
 #: ``P_NOISE``: standard deviation of each axis of a sensed neighbour's position (m;
 #: 0: exact), the sensor stage's ``noise_xy``
 (P_MARGIN, P_SENSE, P_GAMMA, P_LOOK, P_WTURN, P_PROG, P_ANGLE, P_RHR, P_YIELD,
