@@ -105,6 +105,7 @@ VOCABULARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "--sense-radius": ("how far each robot senses", ("number", "list")),
     "--replan-window": ("replans a stuck robot", ("number",)),
     "--fleet-size": ("first n robots", ("list",)),
+    "--fleet": ("fleet scenario", ("text",)),
     "--cmd-vel-stamped": ("twiststamped", ("flag",)),
     "--foxglove": ("foxglove app", ("integer",)),
 }

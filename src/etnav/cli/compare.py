@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 from .._progress import on_terminal
 from .app import check_out_file, command, fail
+
+_REP = "repeat, or a comma list"
 
 
 @command("compare")
@@ -30,6 +32,22 @@ def compare_cmd(
     local_cluster: Annotated[int | None, typer.Option(
         "--local-cluster", help="Start N local Dask worker processes.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars.")] = False,
+    fleet: Annotated[str | None, typer.Option(
+        "--fleet", metavar="SCENARIO", help="Also run every pair, with its deployed point, "
+        "on this fleet scenario (TOML file or built-in name), collision avoidance off and "
+        "on: the settings' [fleet] table.")] = None,
+    avoidance: Annotated[list[str] | None, typer.Option(
+        help=f"Fleet: onboard collision avoidance on or off (on, off); {_REP}.",
+        show_default="off,on")] = None,
+    margin: Annotated[list[str] | None, typer.Option(
+        help=f"Fleet: separation the avoidance keeps beyond the footprints, m; {_REP} "
+        "(avoidance on).", show_default="the filter's")] = None,
+    sense_radius: Annotated[list[str] | None, typer.Option(
+        "--sense-radius", help=f"Fleet: how far each robot senses, m; {_REP} (avoidance "
+        "on).", show_default="the filter's")] = None,
+    fleet_size: Annotated[list[str] | None, typer.Option(
+        "--fleet-size", help="Fleet: robot density, each cell runs the scenario's first N "
+        f"robots on its map; {_REP}.", show_default="all of them")] = None,
     as_json: Annotated[bool, typer.Option(
         "--json", help="Print a JSON summary: the files written, the chunks and the summary "
                        "table (one row per pair).")] = False,
@@ -48,6 +66,8 @@ def compare_cmd(
     from ..study.compare_settings import CompareSettings
 
     s = CompareSettings.from_toml(settings) if settings is not None else None
+    s = _with_fleet(s, fleet, {"avoidance": avoidance, "margin": margin,
+                               "sense_radius": sense_radius, "fleet_size": fleet_size})
     if write_settings is not None:
         path = check_out_file("--write-settings", write_settings, (".toml",))
         (s or CompareSettings()).to_toml(path)
@@ -86,3 +106,38 @@ def compare_cmd(
         typer.echo(rep.files["summary.md"].read_text())
     typer.echo(f"{rep.out}: {st['chunks']} pairs ({st['computed']} computed, "
                f"{st['reused']} reused) in {st['total_s']:.1f} s")
+
+
+def _with_fleet(s: Any, scenario: str | None, axes: dict[str, list[str] | None]) -> Any:
+    """The settings with ``--fleet`` and its axes in their ``[fleet]`` table (None: the
+    settings as given, or the defaults' None where nothing is given)."""
+    import dataclasses
+
+    from ..errors import ConfigError, ValidationError
+    from ..study.compare_fleet import FleetCompare
+    from ..study.compare_settings import CompareSettings
+    from ._robust import FLEET_OPTIONS, fleet_settings_from_options
+
+    given = {k: v for k, v in axes.items() if v is not None}
+    if scenario is None and not given:
+        return s
+    base = None if s is None else s.fleet
+    if scenario is None and base is None:
+        opt = FLEET_OPTIONS[next(iter(given))]
+        fail(f"{opt} needs --fleet SCENARIO (or a [fleet] table in --settings)")
+    fs = fleet_settings_from_options(given)  # each option checked, errors naming it
+    fc = base or FleetCompare(scenario=scenario or "clutter")
+    kw: dict[str, Any] = {k: getattr(fs, k) for k in given}
+    if scenario is not None:
+        kw["scenario"] = scenario
+    try:
+        fc = dataclasses.replace(fc, **kw)
+        fc.load()  # the scenario exists, and has the robots of --fleet-size
+    except ValidationError as exc:
+        if isinstance(exc, ConfigError) and exc.field != "scenario":
+            fail(str(exc))  # a malformed scenario file: its own message
+        f = exc.field.split("[")[0]
+        opt = FLEET_OPTIONS.get(f, "--fleet")
+        fail(f"{opt}{exc.field[len(f):]} = {exc.value!r} is not allowed; expected "
+             f"{exc.allowed}")
+    return dataclasses.replace(s or CompareSettings(), fleet=fc)

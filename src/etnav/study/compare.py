@@ -13,7 +13,10 @@ Output folder
 -------------
 ``settings.toml``, ``compare.csv`` (the tuned choices), ``heldout.csv``, ``pareto.csv``,
 ``runs.parquet`` (every run of every grid), ``summary.md``, ``pareto.png/.svg``,
-``trajectories.png/.svg``, ``report.json``, ``chunks/``.
+``trajectories.png/.svg``, ``report.json``, ``chunks/``; with a ``[fleet]`` table also
+``fleet.csv`` (:mod:`etnav.study.compare_fleet`: every pair's deployed point on the
+fleet scenario, per cell of the avoidance and density axes) and its table in
+``summary.md``.
 """
 
 from __future__ import annotations
@@ -40,13 +43,14 @@ from .store import check_executor, compute_chunks
 __all__ = ["OUTPUTS", "CompareReport", "compare"]
 
 #: Every top-level output :func:`compare` may write (``report.json`` apart).
-OUTPUTS = ("compare.csv", "heldout.csv", "pareto.csv", "runs.parquet", "summary.md",
+OUTPUTS = ("compare.csv", "heldout.csv", "pareto.csv", "runs.parquet", "summary.md", "fleet.csv",
            "pareto.png", "pareto.svg", "trajectories.png", "trajectories.svg")
 
 @dataclass(frozen=True)
 class CompareReport:
     """What :func:`compare` wrote: ``out``, ``files`` (name -> path), ``stats``, the
-    tables (``tuned``, ``heldout``, ``summary``) and ``notes`` (pairs not compared)."""
+    tables (``tuned``, ``heldout``, ``summary``; ``fleet``, empty without a
+    ``[fleet]`` table) and ``notes`` (pairs not compared)."""
 
     out: Path
     files: dict[str, Path]
@@ -55,6 +59,7 @@ class CompareReport:
     heldout: pd.DataFrame = field(repr=False)
     summary: pd.DataFrame = field(repr=False)
     notes: tuple[str, ...] = ()
+    fleet: pd.DataFrame = field(default_factory=pd.DataFrame, repr=False)
 
 
 def compare(
@@ -116,6 +121,13 @@ def compare(
                     "settings", "the given settings",
                     f"the settings of {saved}: use another --out, or --force to replace "
                     "that folder's results")
+        if s.fleet is not None:
+            try:  # before anything is written: the scenario and its robots
+                s.fleet.load()
+            except ValidationError as exc:  # a malformed scenario file names its own field
+                if isinstance(exc, ConfigError) and exc.field != "scenario":
+                    raise
+                raise ValidationError(f"[fleet].{exc.field}", exc.value, exc.allowed) from None
         with contextlib.suppress(FileNotFoundError):
             (o / "report.json").unlink()
         if saved.exists() and folder_s != s:
@@ -151,6 +163,14 @@ def _run(o: Path, plan: ComparePlan, t0: float, *, scheduler: str | None,
     runs = pd.concat([c[0] for c in chunks], ignore_index=True) if chunks else empty
     held = pd.concat([c[1] for c in chunks], ignore_index=True) if chunks else empty
     paths = pd.concat([c[2] for c in chunks], ignore_index=True) if chunks else empty
+    fleet = (pd.concat([c[3] for c in chunks], ignore_index=True)
+             if chunks and s.fleet is not None else pd.DataFrame())
+    if len(fleet):  # the pair and its parameters first (pairs differ in parameters)
+        lead = ["law", "trigger", "priority", "law_point", "trigger_point"]
+        params = [c for c in fleet.columns if c.startswith(("law_", "trigger_"))
+                  and c not in lead]
+        fleet = fleet[[*lead, *params, *(c for c in fleet.columns
+                                         if c not in lead and c not in params)]]
     tuned = ct.tuned_table(s, runs, pairs) if chunks else empty
     held = ct.heldout_table(s, held) if chunks else empty
     motion = ct.motion_scores(s, runs) if chunks else empty
@@ -172,8 +192,11 @@ def _run(o: Path, plan: ComparePlan, t0: float, *, scheduler: str | None,
         par.to_csv(p, index=False)
     with put("runs.parquet") as p:
         runs.to_parquet(p, index=False)
+    if s.fleet is not None:
+        with put("fleet.csv") as p:
+            fleet.to_csv(p, index=False)
     with put("summary.md") as p:
-        p.write_text(ct.summary_md(s, summary, plan.notes) if len(summary) else
+        p.write_text(ct.summary_md(s, summary, plan.notes, fleet) if len(summary) else
                      "# etnav compare: summary\n\nNo pair could run.\n\n"
                      + "".join(f"- {n}\n" for n in plan.notes))
     t_tables = time.perf_counter()
@@ -187,7 +210,7 @@ def _run(o: Path, plan: ComparePlan, t0: float, *, scheduler: str | None,
     atomic_write_text(o / "report.json", json.dumps(
         {"stats": stats, "files": {k: v.name for k, v in files.items()}}, indent=1))
     files["report.json"] = o / "report.json"
-    return CompareReport(o, files, stats, tuned, held, summary, plan.notes)
+    return CompareReport(o, files, stats, tuned, held, summary, plan.notes, fleet)
 
 
 def tuned_paths(s: CompareSettings, paths: pd.DataFrame

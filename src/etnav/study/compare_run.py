@@ -34,6 +34,7 @@ import pandas as pd
 from .. import registry
 from ..errors import ValidationError
 from ..simulate import Status, initial_pose, simulate
+from .compare_fleet import deployed_point, fleet_rows
 from .compare_settings import DERIVED, CompareSettings, Method
 from .score import score
 from .store import ChunkPlan
@@ -83,8 +84,10 @@ class ComparePlan:
         return self.settings.n_conditions * lm.size * tm.size
 
     def chunk_plan(self) -> ChunkPlan:
-        return ChunkPlan(len(self.pairs), ("runs", "heldout", "paths"), run_pair, self.n_rows,
-                         "compare pairs")
+        # the fleet frame only with a [fleet] table: the folders of settings without one
+        # keep their chunks
+        frames = ("runs", "heldout", "paths", *(("fleet",) if self.settings.fleet else ()))
+        return ChunkPlan(len(self.pairs), frames, run_pair, self.n_rows, "compare pairs")
 
 
 def _points(m: Method) -> list[dict[str, Any]]:
@@ -103,14 +106,15 @@ def _nested(v: Any, rate_hz: float) -> Any:
 
 
 def _build(kind_of: str, m: Method, pts: list[dict[str, Any]], idx: np.ndarray,
-           s: CompareSettings) -> Any:
+           s: CompareSettings, scalar: bool = False) -> Any:
     """The law or trigger of method ``m`` for the runs ``idx`` (points ``pts[idx]``,
-    one fixed value of every non-numeric parameter)."""
+    one fixed value of every non-numeric parameter); ``scalar``: of the one point
+    ``idx[0]``, with scalar parameters (a fleet's)."""
     p: dict[str, Any] = {}
     for name in m.params:
         vals = [pts[i][name] for i in idx]
         if isinstance(vals[0], float):
-            p[name] = np.asarray(vals, dtype=np.float64)
+            p[name] = vals[0] if scalar else np.asarray(vals, dtype=np.float64)
         elif isinstance(vals[0], tuple):
             p[name] = _nested(vals[0], s.rate_hz)
         else:
@@ -226,7 +230,7 @@ def path_conditions(s: CompareSettings) -> list[int]:
     return out
 
 
-def run_pair(plan: ComparePlan, c: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+def run_pair(plan: ComparePlan, c: int) -> tuple[pd.DataFrame, ...]:
     """Chunk ``c``: pair ``plan.pair(c)`` on its grid and the held-out poses. Pure.
 
     Returns
@@ -247,6 +251,10 @@ def run_pair(plan: ComparePlan, c: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.
         ``law, trigger, condition, tick, x, y, theta``: the states of the tuned
         choice of the first priority at :func:`path_conditions`, every 0.05 s
         (``tick`` numbers them).
+    fleet : DataFrame, only with a ``[fleet]`` table
+        One row per cell (:func:`etnav.study.compare_fleet.fleet_rows`): the pair, the
+        priority, the deployed point and its parameters, the cell, ``status`` and
+        :data:`~etnav.study.compare_fleet.FLEET_METRICS`.
     """
     s = plan.settings
     lm, tm = plan.pair(c)
@@ -264,17 +272,42 @@ def run_pair(plan: ComparePlan, c: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.
     }
     ok = (res["status"] == "converged").reshape(nc, nl * nt)
     best_point: dict[str, np.ndarray] = {}
+    scores: dict[str, np.ndarray] = {}
     for p in s.priorities:
         m_s, m_d, m_h, tf = (res[k].reshape(nc, nl * nt) for k in ("m_s", "m_d", "m_h", "tf"))
         sc = score(m_s, m_d, m_h, ok, p, tf=tf)
         b = np.where(np.isfinite(sc).any(axis=1), np.argmax(sc, axis=1), -1)
         best_point[p.name] = b
+        scores[p.name] = sc
         is_best = np.zeros((nc, nl * nt), bool)
         is_best[np.flatnonzero(b >= 0), b[b >= 0]] = True
         cols[f"tune_{p.name}"] = sc.ravel()
         cols[f"best_{p.name}"] = is_best.ravel()
     runs = pd.DataFrame(cols)
-    return runs, _heldout(plan, c, best_point), _paths(plan, c, best_point)
+    out = (runs, _heldout(plan, c, best_point), _paths(plan, c, best_point))
+    if s.fleet is None:
+        return out
+    return (*out, _fleet(plan, c, scores))
+
+
+def _fleet(plan: ComparePlan, c: int, scores: dict[str, np.ndarray]) -> pd.DataFrame:
+    """The fleet rows of pair ``c`` with its deployed point (:mod:`.compare_fleet`)."""
+    s = plan.settings
+    assert s.fleet is not None
+    lm, tm = plan.pair(c)
+    pr = s.fleet.priority or s.priorities[0].name
+    b = deployed_point(scores[pr])
+    li, ti = (b // tm.size, b % tm.size) if b >= 0 else (-1, -1)
+    head: dict[str, Any] = {"law": lm.name, "trigger": tm.name, "priority": pr,
+                            "law_point": li, "trigger_point": ti}
+    if b < 0:
+        return fleet_rows(s.fleet, None, None, head)
+    il, it = np.array([li]), np.array([ti])
+    head |= {k: v[0] for k, v in {**_param_cols("law", lm, il),
+                                  **_param_cols("trigger", tm, it)}.items()}
+    law = _build("law", lm, _points(lm), il, s, scalar=True)
+    trig = _build("trigger", tm, _points(tm), it, s, scalar=True)
+    return fleet_rows(s.fleet, law, trig, head)
 
 
 def _paths(plan: ComparePlan, c: int, best_point: dict[str, np.ndarray]) -> pd.DataFrame:

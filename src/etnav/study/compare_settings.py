@@ -10,6 +10,8 @@ registered trigger with those fixed parameters (a wrapper's inner trigger). The 
 ``efimov`` is gridded as Section V does it, by ``k1``, ``k2_ratio``, ``eta_ratio``
 (:meth:`etnav.Gains.from_ratios`): :data:`DERIVED`; a table that leaves one of them out
 takes its default grid (:data:`DERIVED_GRID`), and a grid of ``k2`` or ``eta`` is refused.
+An optional ``[fleet]`` table (:class:`~etnav.study.compare_fleet.FleetCompare`) adds a
+fleet scenario over the avoidance and density axes.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from ..config import dump_toml, load_toml
 from ..errors import ConfigError, ValidationError
 from ..laws.gains import Gains
 from ..model.limits import Limits
+from .compare_fleet import FleetCompare
 from .settings import DEFAULT_DISTANCES, DEFAULT_HEADINGS, Priority, _grid, _priority
 
 __all__ = ["COMPARE_FORMAT", "DEFAULT_LAWS", "DEFAULT_TRIGGERS", "DERIVED", "DERIVED_GRID",
@@ -233,6 +236,9 @@ class CompareSettings:
     d_min, d_max : float, default 0.5, 5.0
         Held-out distances are uniform in ``[d_min, d_max]`` m; the bearing of the
         position and the heading are uniform on the circle.
+    fleet : FleetCompare, optional
+        The ``[fleet]`` table: every pair's deployed point on a fleet scenario over the
+        avoidance and density axes (:mod:`etnav.study.compare_fleet`); None: no fleet.
     """
 
     laws: tuple[Method, ...] = DEFAULT_LAWS
@@ -249,6 +255,7 @@ class CompareSettings:
     seed: int = 2026
     d_min: float = 0.5
     d_max: float = 5.0
+    fleet: FleetCompare | None = None
 
     def __post_init__(self) -> None:
         w = "CompareSettings"
@@ -281,6 +288,13 @@ class CompareSettings:
             v = getattr(self, f)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValidationError(f, v, f"an integer >= {low}", where=w)
+        fc = self.fleet
+        if fc is not None:
+            if not isinstance(fc, FleetCompare):
+                raise ValidationError("fleet", fc, "None or an etnav FleetCompare", where=w)
+            if fc.priority is not None and fc.priority not in {p.name for p in pr}:
+                raise ValidationError("fleet.priority", fc.priority, "one of the priorities: "
+                                      + ", ".join(p.name for p in pr), where=w)
 
     @property
     def limits(self) -> Limits:
@@ -310,6 +324,7 @@ class CompareSettings:
                            for p in self.priorities},
             "laws": {m.name: m.to_dict() for m in self.laws},
             "triggers": {m.name: m.to_dict() for m in self.triggers},
+            **({} if self.fleet is None else {"fleet": self.fleet.to_dict()}),
         }
 
     @classmethod
@@ -320,7 +335,7 @@ class CompareSettings:
                  "simulation": {k: k for k in ("u1max", "u2max", "eps", "rate_hz", "stop")},
                  "heldout": {"n": "n_heldout", "seed": "seed", "d_min": "d_min",
                              "d_max": "d_max"}}
-        names = (*plain, "priorities", "laws", "triggers")
+        names = (*plain, "priorities", "laws", "triggers", "fleet")
         if not isinstance(data, Mapping):
             raise ConfigError(where, data, "a table of tables")
         kw: dict[str, Any] = {}
@@ -335,6 +350,9 @@ class CompareSettings:
                                          for n, t in table.items())
             elif tname in ("laws", "triggers"):
                 kw[tname] = _methods(tname, table, where)
+            elif tname == "fleet":
+                kw["fleet"] = FleetCompare.from_table(table, where)
+                origin["fleet.priority"] = "[fleet].priority"
             else:
                 for key, v in table.items():
                     if key not in plain[tname]:

@@ -165,8 +165,10 @@ def summary_frame(s: CompareSettings, tuned: pd.DataFrame, held: pd.DataFrame,
     return out
 
 
-def summary_md(s: CompareSettings, summary: pd.DataFrame, notes: Sequence[str]) -> str:
-    """``summary.md``: one table per priority (pairs by mean score), then the notes."""
+def summary_md(s: CompareSettings, summary: pd.DataFrame, notes: Sequence[str],
+               fleet: pd.DataFrame | None = None) -> str:
+    """``summary.md``: one table per priority (pairs by mean score), the notes, then
+    the fleet table (with a ``[fleet]`` table)."""
     text = ("# etnav compare: summary\n\n"
             f"{s.n_conditions} tuning conditions ({', '.join(f'{d:g}' for d in s.distances)} m"
             f" x {len(s.headings_deg)} headings), {s.n_heldout} held-out poses (seed "
@@ -187,4 +189,36 @@ def summary_md(s: CompareSettings, summary: pd.DataFrame, notes: Sequence[str]) 
                      f"{_fmt(100 * r.heldout_converged, 0)} % |\n")
     if notes:
         text += "\n## Not compared\n\n" + "".join(f"- {n}\n" for n in notes)
+    if s.fleet is not None and fleet is not None and len(fleet):
+        text += fleet_md(s, fleet)
+    return text
+
+
+def fleet_md(s: CompareSettings, fleet: pd.DataFrame) -> str:
+    """The fleet section of ``summary.md``: one row per pair and cell (pairs in the
+    order of the settings, the cells in :meth:`FleetCompare.cells` order)."""
+    fc = s.fleet
+    assert fc is not None
+    pr = fc.priority or s.priorities[0].name
+    r0 = fleet.iloc[0]
+    text = (f"\n## Fleet: {r0.scenario}\n\nEvery pair with its deployed point (the best "
+            f"mean score of priority {pr} over the conditions) on `{fc.scenario}`, "
+            f"{fc.reps} run(s) per cell from seed {r0.seed}. Completed: share of the "
+            "missions; messages: commands sent per robot per second; gap: the smallest "
+            "distance between two footprints at a tick (m, negative: overlap); filter: "
+            "share of the robot-samples the safety filter changed the command.\n\n"
+            "| law | trigger | robots | filter (margin, sense m) | completed | mean mission s "
+            "| messages/robot/s | collisions | smallest gap m | filter active | deadlocks "
+            "(unresolved) | replans |\n|" + "---|" * 12 + "\n")
+    for r in fleet.itertuples():
+        if r.status != "ran":
+            text += (f"| {r.law} | {r.trigger} | {r.fleet_size} | - | no deployable point "
+                     "|" + " - |" * 7 + "\n")
+            continue
+        filt = f"on ({r.margin:g}, {r.sense_radius:g})" if r.avoidance else "off"
+        text += (f"| {r.law} | {r.trigger} | {r.fleet_size} | {filt} | "
+                 f"{_fmt(100 * r.completed_fraction, 0)} % | {_fmt(r.mean_mission_s, 1)} | "
+                 f"{_fmt(r.messages_per_robot_s, 2)} | {r.collisions:g} | "
+                 f"{_fmt(r.min_gap_m)} | {_fmt(100 * r.filter_active_share, 1)} % | "
+                 f"{r.deadlocks:g} ({r.unresolved_deadlocks:g}) | {r.replans:g} |\n")
     return text
