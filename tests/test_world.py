@@ -186,6 +186,44 @@ def test_a_narrow_door_keeps_the_radius_but_not_the_corridor() -> None:
     assert _exact_clearance(p, obs) >= p.radius - 1e-9
 
 
+@pytest.mark.parametrize(("door", "start", "goal"), [
+    (1.6, [1.0, 1.0], [9.0, 1.0]), (0.8, [1.0, 3.0], [9.0, 3.0]),
+    (0.3, [1.0, 3.0], [9.0, 3.0])])
+def test_skipping_unreachable_tries_gives_the_plan_of_searching_every_try(
+        monkeypatch, door, start, goal) -> None:
+    """The planner skips the search of a try whose start and goal are not 8-connected;
+    with the labelling made to say "connected" everywhere every try is searched, and the
+    plan (or the error) is the same, with searches only where a path was found."""
+    import scipy.ndimage
+    import skimage.graph
+
+    g, obs = _room_with_door(door)
+    built: list[int] = []
+    real = skimage.graph.MCP_Geometric
+
+    class Counted(real):  # type: ignore[misc, valid-type]
+        def __init__(self, *a, **kw):
+            built.append(1)
+            super().__init__(*a, **kw)
+
+    def outcome():
+        built.clear()
+        try:
+            p = plan_path(g, start, goal, obstacles=obs)
+        except ValidationError as e:
+            return ("error", str(e)), len(built)
+        return (p.waypoints.tolist(), p.path.tolist(), p.corridor, p.clearance), len(built)
+
+    monkeypatch.setattr(skimage.graph, "MCP_Geometric", Counted)
+    skipping, n_skipping = outcome()
+    monkeypatch.setattr(scipy.ndimage, "label",
+                        lambda a, structure=None: (np.ones(np.shape(a), np.int32), 1))
+    every, n_every = outcome()
+    assert skipping == every
+    assert n_skipping == (0 if skipping[0] == "error" else 1)
+    assert n_every >= n_skipping and (door == 1.6 or n_every > n_skipping)
+
+
 def test_planner_errors_name_the_point_and_the_obstacle() -> None:
     g, obs = _room_with_door(0.3)  # too narrow for a 0.25 m robot
     with pytest.raises(ValidationError, match="reachable") as e:

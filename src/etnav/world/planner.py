@@ -6,7 +6,9 @@ paper's waypoints.
    cells whose clearance is at least ``radius + corridor`` plus one cell (the slack that
    lets straight segments through them keep ``radius + corridor``); where that cuts the
    start off from the goal (a narrow door), without the slack, then with ``radius``
-   alone, and :attr:`Plan.corridor` says the corridor was not kept.
+   alone, and :attr:`Plan.corridor` says the corridor was not kept. A try whose start
+   and goal lie in different 8-connected regions of those cells (``scipy.ndimage.label``)
+   is skipped without a search.
 2. The waypoints: line-of-sight pruning of the cell path. From each kept point the next
    one is the farthest path point whose straight segment keeps the same clearance at
    every point (checked every half cell against the grid's distance field, a lower
@@ -31,6 +33,8 @@ from .grid import OccupancyGrid
 from .obstacles import Obstacle, find_obstacle
 
 F = NDArray[np.float64]
+#: The search's moves: the 8 neighbours of a cell (``scipy.ndimage.label``'s structure).
+_EIGHT = np.ones((3, 3), dtype=bool)
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,6 +170,7 @@ def plan_path(grid: OccupancyGrid, start: Any, goal: Any, *, radius: float = 0.2
         A start or goal off the map, closer than ``radius`` to a blocked cell (naming
         the obstacle where one is given), or a goal not reachable from the start.
     """
+    from scipy.ndimage import label
     from skimage.graph import MCP_Geometric
 
     radius = _positive("radius", radius)
@@ -180,8 +185,15 @@ def plan_path(grid: OccupancyGrid, start: Any, goal: Any, *, radius: float = 0.2
                         if corridor > 0 else ((0.0, grid.resolution), (0.0, 0.0))):
         # a cell more than the clearance needs first: the path's segments then keep it
         need = radius + keep
-        costs = np.where(clear >= need + slack, 1.0, np.inf)
-        costs[rc_s] = costs[rc_g] = 1.0  # checked above against radius
+        free = clear >= need + slack
+        free[rc_s] = free[rc_g] = True  # checked above against radius
+        # the search only where the goal is reachable: scipy's labelling of the free
+        # cells (8-connected, as the search's moves) costs a fraction of a search
+        # that fails, which explores all it can reach
+        lab, _ = label(free, structure=_EIGHT)
+        if lab[rc_s] != lab[rc_g]:
+            continue
+        costs = np.where(free, 1.0, np.inf)
         mcp = MCP_Geometric(costs, sampling=(grid.resolution, grid.resolution))
         cum, _ = mcp.find_costs([rc_s], [rc_g])
         if np.isfinite(cum[rc_g]):
