@@ -1,14 +1,15 @@
 """Safety and liveness of the onboard collision avoidance over network seeds: the
 numbers of ``docs/world.md``, "Over seeds".
 
-    python scripts/avoid_seeds.py [--seeds 10]      # about 6 min on 2 cores
+    python scripts/avoid_seeds.py [--seeds 10]      # about 40 s on 2 cores
 
 Each built-in world scenario with avoidance on (the filter's defaults), its own network
 and 10 % bursty loss both ways (``Network.lossy(0.1, 0.05)``), seeds 0 .. N-1 (the
 network's draws): robots that did not complete (and without the supervisor's
 replanning, ``replan_window = 0``), colliding pairs and obstacle contacts (from the
 recorded poses at the ticks, ``FleetResult.contacts``), the worst certified gap between
-ticks, deadlocks and replans. Prints a Markdown table.
+ticks (from the arc each robot drove per interval; "no pair near": no two robots came
+close enough to touch between ticks), deadlocks and replans. Prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ def main() -> None:
                 lo = c.min_gap_between[np.isfinite(c.min_gap_between)]
                 low = min(low, float(lo.min()) if lo.size else np.inf)
             print(f"| {name} | {label} | {inc} of {a.seeds * len(sc.x0)} | {inc0} | {col} | "
-                  f"{obs} | {low:.3f} | {dead} | {rep} |", flush=True)
+                  f"{obs} | {f'{low:.3f}' if np.isfinite(low) else 'no pair near'} | "
+                  f"{dead} | {rep} |", flush=True)
 
 
 if __name__ == "__main__":

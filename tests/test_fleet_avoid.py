@@ -210,8 +210,9 @@ def test_loss_does_not_break_the_filter() -> None:
 @pytest.mark.parametrize("name", ["corridor", "warehouse20"])
 def test_safety_holds_over_seeds_and_loss_and_stuck_robots_are_counted(name: str) -> None:
     """Safety does not depend on the draws: over three network seeds, with the scenario's
-    network and with 10 % bursty loss, no two footprints overlap and no robot reaches a
-    blocked cell (from the exported poses). Liveness does (the deadlock rules are
+    network and with 10 % bursty loss, no two footprints overlap (at the ticks, and
+    between them by the certified bound) and no robot reaches a blocked cell (from the
+    exported poses). Liveness does (the deadlock rules are
     heuristics; docs/world.md, "Over seeds"): most complete, and an unresolved deadlock
     is always a mission that did not."""
     sc = load_scenario(name)
@@ -220,8 +221,11 @@ def test_safety_holds_over_seeds_and_loss_and_stuck_robots_are_counted(name: str
     for net in (None, Network.lossy(0.1, 0.05)):
         for seed in (0, 1, 2):
             r = sc.run(record=True, avoidance=True, network=net, seed=seed)
-            c = contacts(r.positions, w.footprint, w.grid)
+            c = contacts(r.positions, w.footprint, w.grid, step=r.travelled[:, 1:])
             assert len(c.pairs) == 0 and c.obstacle_contacts == 0, (seed, net)
+            # and between the ticks: certified from the arcs the robots drove
+            assert len(c.unverified) == 0, (seed, net)
+            assert np.nanmin(c.min_gap_between) > 0, (seed, net)
             # a deadlock still open at the end is a mission that did not complete
             assert not (r.avoidance.unresolved & r.completed).any(), (seed, net)
             done += int(r.completed.sum())

@@ -365,8 +365,9 @@ def _check_outputs(value: str, out: Path, names: list[str]) -> None:
 
 def ticks_frame(r: Any) -> Any:
     """One row per robot and tick of a recorded fleet run: ``robot, t`` (s), ``x, y``
-    (m), ``theta`` (rad) and the tick's flags ``watchdog, sent, retired``
-    (:class:`etnav.fleet.TickFlag`); what ``etnav report`` animates."""
+    (m), ``theta`` (rad), ``travelled`` (m, the arc driven over the sample ending at the
+    tick: :attr:`etnav.fleet.FleetResult.travelled`) and the tick's flags ``watchdog,
+    sent, retired`` (:class:`etnav.fleet.TickFlag`); what ``etnav report`` animates."""
     import numpy as np
     import pandas as pd
 
@@ -377,7 +378,7 @@ def ticks_frame(r: Any) -> Any:
     return pd.DataFrame({
         "robot": np.repeat(np.arange(n), k), "t": np.tile(r.times, n),
         "x": r.positions[:, :, 0].reshape(-1), "y": r.positions[:, :, 1].reshape(-1),
-        "theta": r.positions[:, :, 2].reshape(-1),
+        "theta": r.positions[:, :, 2].reshape(-1), "travelled": r.travelled.reshape(-1),
         "watchdog": (fl & TickFlag.WATCHDOG).astype(bool),
         "sent": (fl & TickFlag.SENT).astype(bool),
         "retired": (fl & TickFlag.RETIRED).astype(bool)})

@@ -61,6 +61,7 @@ from .fleet_state import (
     L_REOD,
     LKA,
     LREP,
+    LS,
     LUPD,
     M_KIND,
     M_LEG,
@@ -87,6 +88,7 @@ from .fleet_state import (
     RLASTK,
     RLEG,
     RRETIRED,
+    RS,
     RSTATUS,
     RT,
     RTH,
@@ -142,6 +144,21 @@ def _rec_velocity(rec_X, i, k, rs_f):
         rec_X[i, k, 4] = rs_f[i, RU2]
 
 
+@nb.njit(cache=CACHE, inline="always")
+def _travelled(i, lg0, s0, rs_f, rs_i, leg_f):
+    """The arc length (m) robot ``i`` drove over the sample just advanced, from leg
+    ``lg0`` at path length ``s0`` into it: each leg's ``s`` sums ``|u1| dt`` of the
+    applied input, so this is exact (the bound between ticks of
+    :mod:`etnav.world.contacts` uses it instead of ``u1max h``)."""
+    lg1 = rs_i[i, RLEG]
+    if lg1 == lg0:
+        return rs_f[i, RS] - s0
+    d = leg_f[i, lg0, LS] - s0
+    for lg in range(lg0 + 1, lg1):
+        d += leg_f[i, lg, LS]
+    return d + rs_f[i, RS]
+
+
 def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind, k_start, k_end, h,
                  seed, dmap, u1max, u2max, tparams, tstate, kmax, wp, rad, pthru, nwp, netf, neti,
                  outages, rs_f, rs_i, inbox_f, inbox_i, inbox_n, sp_f, sp_i, rep_f, rep_i, out_f,
@@ -190,10 +207,15 @@ def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind
                     rec_X[i, k, 1] = rs_f[i, RY] + wp[i, lg, 1]
                     rec_X[i, k, 2] = rs_f[i, RTH]
                     _rec_velocity(rec_X, i, k, rs_f)
+                    if rec_X.shape[2] >= 8:
+                        rec_X[i, k, 7] = 0.0
                     rec_flag[i, k] = FLAG_RETIRED
                 continue
             # 1. robot moves over the previous sample
+            moved = 0.0
             if k > 0 and rs_i[i, RSTATUS] == RUNNING:
+                lg0 = rs_i[i, RLEG]
+                s0 = rs_f[i, RS]
                 if stg is None:
                     advance_robot(i, k - 1, (k - 1) * h, h, wp, rad, pthru, nwp, netf,
                                   discard, rs_f, rs_i, inbox_f, inbox_i, inbox_n, leg_f, stg,
@@ -202,6 +224,8 @@ def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind
                     advance_robot_staged(i, k - 1, (k - 1) * h, h, wp, rad, pthru, nwp,
                                          netf, discard, rs_f, rs_i, inbox_f, inbox_i,
                                          inbox_n, leg_f, stg, u1max[i], u2max[i], avd)
+                if record:
+                    moved = _travelled(i, lg0, s0, rs_f, rs_i, leg_f)
                 if avd is not None and rs_i[i, RSTATUS] == RUNNING:
                     progress(i, k, rs_f[i, RX], rs_f[i, RY], rs_i[i, RLEG], avd)
             st = rs_i[i, RSTATUS]
@@ -219,6 +243,8 @@ def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind
                 rec_X[i, k, 1] = rs_f[i, RY] + wp[i, lg, 1]
                 rec_X[i, k, 2] = rs_f[i, RTH]
                 _rec_velocity(rec_X, i, k, rs_f)
+                if rec_X.shape[2] >= 8:
+                    rec_X[i, k, 7] = moved
             if st == TIME_LIMIT or (st != RUNNING and k >= kmax[i]):
                 rs_i[i, RRETIRED] = 1
                 rs_i[i, RLASTK] = k

@@ -91,6 +91,10 @@ class FleetResult:
     commands : (N, ticks, 2) ``[u1, u2]`` of the downlink message the supervisor emits
         at each tick (NaN where it emits none: ``flags & TickFlag.SENT`` is 0), with
         ``record=True`` (else None).
+    travelled : (N, ticks) arc length (m) the robot drove over the sample ending at
+        each tick (``|u1| dt`` of the applied input summed, 0 at tick 0 and once it has
+        stopped), with ``record=True`` (else None): the step of the contacts' bound
+        between ticks (:func:`etnav.world.contacts.contacts`).
     """
 
     trigger: str
@@ -138,6 +142,7 @@ class FleetResult:
     flags: NDArray[np.int8] | None = field(default=None, repr=False)
     velocities: F | None = field(default=None, repr=False)
     commands: F | None = field(default=None, repr=False)
+    travelled: F | None = field(default=None, repr=False)
     #: (N, 2) largest applied ``|u1|``, ``|u2|`` (m/s, rad/s: slip and disturbance
     #: included; ``max_u1``, ``max_u2`` are the commands') with an actuator stage, else None.
     u_applied_max: F | None = field(default=None, repr=False)
@@ -459,4 +464,6 @@ def collect_result(trigger: SampledTrigger, h: float, X: F, bad: NDArray[np.bool
         flags=rec_flag[:, :nt].copy() if record else None,
         velocities=rec_X[:, :nt, 3:5].copy() if record else None,
         commands=rec_X[:, :nt, 5:7].copy() if record else None,
+        travelled=np.where(np.isnan(rec_X[:, :nt, 7]), 0.0, rec_X[:, :nt, 7])
+        if record else None,
     )

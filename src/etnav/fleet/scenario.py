@@ -136,10 +136,11 @@ class Scenario:
             return res
         from ..world.contacts import contacts
 
-        w = self.world  # step: the most a robot moves between ticks, u1max h
+        w = self.world  # step: the arc length each robot drove over each interval
+        assert res.travelled is not None
         return dataclasses.replace(res, contacts=contacts(
             res.positions, 0.25 if w is None else w.footprint, None if w is None else w.grid,
-            step=res.u1max * res.h))
+            step=res.travelled[:, 1:]))
 
 
 def builtin_scenarios() -> list[str]:

@@ -258,7 +258,7 @@ def simulate_fleet(
     chan = np.zeros((ktot, S.NC), np.int64)
     if record:
         # pose, held velocity (3:5) and emitted command (5:7) per tick (fleet_kernel)
-        rec_X = np.full((n, ktot, 7), np.nan)
+        rec_X = np.full((n, ktot, 8), np.nan)
         rec_flag = np.zeros((n, ktot), np.int8)
     else:
         rec_X = np.zeros((1, 1, 3))

@@ -8,8 +8,11 @@ field: :meth:`etnav.world.OccupancyGrid.clearance_at`, a lower bound). Robots th
 finished stay where they stopped and count.
 
 Between ticks. The figures above are those at the ticks. Given ``step``, the most a
-robot moves from one tick to the next (``u1max h``: 0.1 m at 0.5 m/s and 5 Hz), the
-distance ``|d|`` of two robots changes by at most ``s_i + s_j`` over the interval, so
+robot moves from one tick to the next (at most ``u1max h``: 0.1 m at 0.5 m/s and 5 Hz;
+a recorded fleet run gives the arc length each robot drove over each interval,
+:attr:`etnav.fleet.FleetResult.travelled`, far less where the filter slows robots that
+are close), the distance ``|d|`` of two robots changes by at most ``s_i + s_j`` over the
+interval, so
 over it ``|d(t)| >= max(|d_k| - (s_i + s_j) tau, |d_k+1| - (s_i + s_j) (1 - tau))``,
 ``tau`` in [0, 1], whose least value gives the certified lower bound on the continuous
 gap ``(g_k + g_k+1 - s_i - s_j) / 2``. A pair at least ``r_i + r_j + s_i + s_j`` apart
@@ -66,8 +69,9 @@ def contacts(positions: Any, footprint: Any, grid: OccupancyGrid | None = None,
              step: Any = None) -> Contacts:
     """Separations of ``positions`` (N, ticks, >= 2) (m, world frame; NaN rows skipped)
     for discs of ``footprint`` (scalar or (N,), m), and clearances on ``grid``; with
-    ``step`` (scalar or (N,), m: the most a robot moves between two ticks) also the
-    certified bound between ticks (module docstring)."""
+    ``step`` (m: the most a robot moves between two ticks; a scalar, (N,), or
+    (N, ticks - 1) per interval, e.g. :attr:`etnav.fleet.FleetResult.travelled` from its
+    second tick) also the certified bound between ticks (module docstring)."""
     from scipy.spatial import cKDTree
 
     P = np.asarray(positions, dtype=np.float64)[..., :2]
@@ -104,9 +108,8 @@ def contacts(positions: Any, footprint: Any, grid: OccupancyGrid | None = None,
         with np.errstate(invalid="ignore"):
             clear = np.nanmin(c, axis=1)
             if step is not None and ticks > 1:  # a robot's clearance moves by <= s_i
-                s = np.broadcast_to(np.asarray(step, dtype=np.float64), (n,))
-                clear_between = np.nanmin(0.5 * (c[:, :-1] + c[:, 1:] - s[:, None]),
-                                          axis=1)
+                clear_between = np.nanmin(0.5 * (c[:, :-1] + c[:, 1:]
+                                                 - _steps(step, n, ticks)), axis=1)
     return Contacts(min_gap=np.where(np.isfinite(gap), gap, np.nan), collisions=coll,
                     min_clearance=clear, pairs=pairs,
                     first_tick=np.array([seen[(int(a), int(b))] for a, b in pairs.tolist()],
@@ -120,20 +123,16 @@ def _between(P: F, r: F, step: Any, seen: dict[tuple[int, int], int]) -> tuple[F
     from scipy.spatial import cKDTree
 
     n, ticks = P.shape[:2]
-    s = np.broadcast_to(np.asarray(step, dtype=np.float64), (n,)).copy()
-    if not np.all(np.isfinite(s) & (s >= 0.0)):
-        from ..errors import ValidationError
-
-        raise ValidationError("step", step, "a finite number >= 0 (m), or one per robot",
-                              where="contacts")
+    S = _steps(step, n, ticks)
     low = np.full(n, np.inf)
     maybe: set[tuple[int, int]] = set()
-    reach = 2.0 * float(r.max() + s.max()) if n else 0.0
     fin: NDArray[np.bool_] = np.asarray(np.isfinite(P).all(axis=-1))
     for t in range(ticks - 1):
         ok = np.flatnonzero(fin[:, t] & fin[:, t + 1])
         if ok.size < 2:
             continue
+        s = S[:, t]
+        reach = 2.0 * float(r.max() + s[ok].max())
         a, b = P[ok, t], P[ok, t + 1]
         pr = np.unique(np.vstack([cKDTree(x).query_pairs(reach, output_type="ndarray")
                                   for x in (a, b)]), axis=0)
@@ -155,3 +154,22 @@ def _between(P: F, r: F, step: Any, seen: dict[tuple[int, int], int]) -> tuple[F
                 maybe.add(key)
     return (np.where(np.isfinite(low), low, np.nan),
             np.array(sorted(maybe), dtype=np.int64).reshape(-1, 2))
+
+
+def _steps(step: Any, n: int, ticks: int) -> F:
+    """``step`` as ``(n, ticks - 1)``: the most each robot moves over each interval (a
+    scalar, one per robot, or one per robot and interval), checked."""
+    from ..errors import ValidationError
+
+    s = np.asarray(step, dtype=np.float64)
+    iv = max(ticks - 1, 0)
+    if s.ndim == 2 and s.shape != (n, iv):
+        raise ValidationError("step", f"an array of shape {s.shape}", f"a number, one per "
+                              f"robot ({n},) or one per robot and interval ({n}, {iv})",
+                              where="contacts")
+    S = s if s.ndim == 2 else np.broadcast_to(
+        np.broadcast_to(s, (n,))[:, None] if s.ndim <= 1 else s, (n, iv))
+    if not np.all(np.isfinite(S) & (S >= 0.0)):
+        raise ValidationError("step", step, "finite numbers >= 0 (m): one, one per robot, "
+                              "or one per robot and interval", where="contacts")
+    return S
