@@ -21,7 +21,10 @@ fit on a small machine), all at time scale 1 (real time). Prints one JSON object
   instant of that tick (after its wait for the reports; includes computing the fleet's
   commands, serialising and publishing the ones before it, the router hop, and the
   host's receive callback); ``publish_to_robot_ms``: arrival minus the put (the
-  attachment's source timestamp). p50, p99, max, over every command of the run.
+  attachment's source timestamp). p50, p99, max, over every command of the run;
+  ``decision_to_robot_start_tick_ms`` and ``decision_to_robot_after_start_ms``: the
+  same over the commands of the first tick (every robot's first command, at once:
+  ``start_tick_commands``) and over the others.
 
 * with ``--soak``: ``soak``, the resident memory (``VmRSS``) of the supervisor and of
   every robot host sampled every ``--sample-every`` s of wall time, and per process its
@@ -241,6 +244,9 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
     wall = summ["wall_time_s"]
     dec = dict((int(q), int(t)) for q, t in s["sent_log"] or [])
     d2r = np.array([(c[2] - dec[int(c[0])]) * 1e-6 for c in cmds if int(c[0]) in dec])
+    # the start tick, where every robot's first command goes out at once, apart
+    t_dec = np.array([dec[int(c[0])] for c in cmds if int(c[0]) in dec], np.int64)
+    first = t_dec == t_dec.min() if t_dec.size else np.zeros(0, bool)
     p2r = (cmds[:, 2] - cmds[:, 1]) * 1e-6
     n_cmd = summ["messages"] + live["stop_commands"]
     ticks = sum(r["ticks"] * r["robots"] for r in reps)  # robot-ticks
@@ -259,6 +265,9 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
         "late_reports_share": live["late_reports"] / max(1, ticks),
         "tick_lateness_ms": live["tick_lateness_ms"],
         "decision_to_robot_ms": pct(d2r), "publish_to_robot_ms": pct(p2r),
+        "decision_to_robot_start_tick_ms": pct(d2r[first]),
+        "decision_to_robot_after_start_ms": pct(d2r[~first]),
+        "start_tick_commands": int(first.sum()),
         "commands_received": len(cmds), "commands_sent": n_cmd,
         "host_tick_lateness_ms": _merged([r["tick_lateness_ms"] for r in reps]),
         "watchdog_stops": sum(r["watchdog_stops"] for r in reps),

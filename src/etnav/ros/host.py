@@ -108,7 +108,6 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
     number of robots; ``names`` are ``robot_<i>``) the host subscribes to its own robots'
     commands only, by name prefix (:mod:`etnav.ros.hostkeys`), where a few prefixes
     cover them; else (and without it) to every robot's, dropping the others'."""
-    import zenoh
 
     n = len(names)
     check_run("run", run)
@@ -124,10 +123,14 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
     echo = MissionEcho(names, log)
     rows: CommandLog | None = None
 
-    def on_cmd(sample: Any) -> None:
-        # drained by the tick loop (no callback thread fighting it for the interpreter
-        # lock); the arrival instant is the drain's, at most ``poll`` s late
-        t_ns = time.time_ns()
+    # (arrival wall ns, sample): Zenoh's thread only stamps and queues each command
+    arrived: collections.deque[tuple[int, Any]] = collections.deque()
+
+    def on_arrival(sample: Any) -> None:
+        arrived.append((time.time_ns(), sample))
+
+    def on_cmd(sample: Any, t_ns: int) -> None:
+        # decoded, checked and logged by the tick loop, with the instant it arrived
         i = index.get(key_robot(sample.key_expr))
         if i is None:
             rep.others += 1
@@ -162,15 +165,16 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
         ctl = RunControl(session, run, log)
         # commands as Twist or TwistStamped, whichever the supervisor sends (``**``: any
         # type), of this host's robots only where a few name prefixes cover them
-        cmd_subs = [session.declare_subscriber(f"{domain_id}/{p}/cmd_vel/**",
-                                               zenoh.handlers.FifoChannel(1 << 16))
+        # (a callback that stamps and queues: the tick loop then sleeps to its tick
+        # instead of polling a FIFO every 0.5 ms, whose wake-ups cost each host about
+        # 4 % of a core; docs/performance.md)
+        cmd_subs = [session.declare_subscriber(f"{domain_id}/{p}/cmd_vel/**", on_arrival)
                     for p in robot_patterns(names, n_total)]
-        poll = 5e-4
 
         def drain() -> None:
-            for cmd_sub in cmd_subs:
-                while (smp := cmd_sub.try_recv()) is not None:
-                    on_cmd(smp)
+            while arrived:
+                t_ns, smp = arrived.popleft()
+                on_cmd(smp, t_ns)
 
         def on_mission(sample: Any) -> None:
             # (the key names another host's robot: not this host's to check or log)
@@ -209,10 +213,9 @@ def run_host(names: Sequence[str], x0: np.ndarray, h: float, endpoint: Endpoint,
                 rep.ended_by = "lifetime"
                 break
             t_wall = clock.epoch + tk / time_scale
-            drain()
             while (left := t_wall - time.time()) > 0:
-                time.sleep(min(poll, left))
-                drain()
+                time.sleep(left)
+            drain()
             rep.tick_lateness_ms.add((time.time() - clock.epoch - tk / time_scale) * 1e3)
             due = []
             while inbox and (inbox[0][0] - clock.epoch) * time_scale <= tk:

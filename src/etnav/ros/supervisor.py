@@ -379,7 +379,6 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                     goals[i].append(wp[i, dec.leg[i]].copy())
                 if bag is not None:
                     bag.goal(i, tk, wp[i, dec.leg[i]])
-                send_mission(i)
             send(upd, dec.Uh[upd], tk, t_dec)
             sent_now = np.zeros(n, bool)
             sent_now[upd] = True
@@ -405,6 +404,12 @@ def run_supervisor(sc: Scenario, endpoint: Endpoint, *, run: str = "etnav",
                      stop=kd == 0)
                 for i in ids.tolist() if kd == 0 else []:
                     send_mission(i)
+            # the new legs' mission state after the tick's commands: it is what a
+            # restarted supervisor resumes from, not what the robots steer by, and at
+            # the start it is one message per robot (1,000 of them at 1,000 robots)
+            # that the commands would otherwise wait behind
+            for i in new_leg.tolist():
+                send_mission(i)
             frames.tick(tk, book.t, book.X)
             if view is not None:
                 view.tick(tk, book.X, np.isfinite(book.t), dec.status, dec.leg, n_sent,
