@@ -41,7 +41,8 @@ simulated seconds); ``--bag [--bag-split 100MB]``: the supervisor streams a bag,
 ``etnav supervise --bag`` does (``bag``: its parts, messages, bytes and MB per simulated
 hour); ``--limit``: after each size, ``benchmarks/zenoh_limit.py`` (Zenoh alone in the
 same topology) and ``cpu_ratio_to_limit``, the live link's CPU per report (all
-processes, ``cpu_us_per_report``) over the limit's.
+processes over the run, from its start message: ``cpu_us_per_report``; ``cpu_s``
+lists each, and the router's with its start-up too) over the limit's.
 """
 
 from __future__ import annotations
@@ -187,7 +188,7 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
           bag_split: str | None = None) -> dict:
     import zenoh
 
-    from etnav.ros.link import Endpoint, free_port, session_config
+    from etnav.ros.link import Endpoint, control_key, free_port, session_config
 
     with tempfile.TemporaryDirectory(prefix="etnav-bench-live-") as tmp:
         scen = Path(tmp) / f"bench{n}.toml"
@@ -202,6 +203,12 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
         procs = []
         hosts = []
         cpu_main0 = time.process_time()  # (the router's threads)
+        # the router's CPU in the run itself, from the start message to the end message,
+        # the window of the supervisor's and the hosts' (and of the limit's router)
+        marks: dict[str, float] = {}
+        watch = [router.declare_subscriber(
+            control_key(run, w), lambda _s, w=w: marks.setdefault(w, time.process_time()))
+            for w in ("start", "end")]
         try:
             for j in range(len(host_groups(n, per_host))):
                 out = Path(tmp) / f"host{j}.json"
@@ -229,7 +236,11 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
                 time.sleep(every)
             for p in procs:
                 p.wait(timeout=duration * 3 + 300)
-            cpu_router = time.process_time() - cpu_main0
+            cpu_router_all = time.process_time() - cpu_main0
+            cpu_router = (marks["end"] - marks["start"] if "start" in marks and "end" in marks
+                          else cpu_router_all)
+            for w in watch:
+                w.undeclare()
         finally:
             for p in procs:
                 if p.poll() is None:
@@ -250,10 +261,13 @@ def bench(n: int, duration: float, per_host: int, profile: str | None = None,
     p2r = (cmds[:, 2] - cmds[:, 1]) * 1e-6
     n_cmd = summ["messages"] + live["stop_commands"]
     ticks = sum(r["ticks"] * r["robots"] for r in reps)  # robot-ticks
-    # CPU of every process during the run (the router's: this process's, start-up
-    # included) per report the supervisor received, the commands included
+    # CPU of every process during the run per report the supervisor received, the
+    # commands included: the supervisor's and the hosts' from the start message, the
+    # router's (this process's) from the start message to the end message, as the
+    # limit's router is counted (with its start-up, the declarations of the robots'
+    # publishers and graph tokens: router_with_start_up)
     cpu = {"supervisor": s["cpu"][0], "hosts": [r["cpu_s"] for r in reps],
-           "router": cpu_router}
+           "router": cpu_router, "router_with_start_up": cpu_router_all}
     cpu_all = cpu["supervisor"] + sum(cpu["hosts"]) + cpu["router"]
     return {
         "robots": n, "rate_hz": 5.0, "duration_s": duration, "wall_s": wall,
