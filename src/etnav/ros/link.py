@@ -115,6 +115,11 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+#: Batches (64 KiB each) of a session's data queue (Zenoh's default is 2): 1 MiB, room
+#: for a robot host's burst of reports at each tick (docs/performance.md).
+TX_DATA_BATCHES = 16
+
+
 def session_config(mode: str, endpoint: Endpoint, security: Security | None = None,
                    user: str | None = None, robots: Sequence[str] = ()) -> Any:
     """A Zenoh session configuration that stays on the machine.
@@ -132,6 +137,10 @@ def session_config(mode: str, endpoint: Endpoint, security: Security | None = No
     c.insert_json5("mode", json.dumps(mode))
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("scouting/gossip/enabled", "false")
+    # room for a tick's burst: a robot host puts its robots' reports (about 760 bytes
+    # each) back to back, and the default data queue (2 batches of 64 KiB) filled up
+    # and dropped reports whenever its thread was not scheduled within 1 ms
+    c.insert_json5("transport/link/tx/queue/size/data", str(TX_DATA_BATCHES))
     if mode == "router":
         c.insert_json5("listen/endpoints", json.dumps([endpoint.locator]))
     else:
