@@ -250,3 +250,47 @@ def test_run_bag_with_stages_has_the_estimate_and_its_covariance(tmp_path: Path,
         assert tr.covariance[-1, 0, 0] < 0.5 * 0.03 ** 2
     for rows in (a["/robot/odom"],):
         assert not np.array([np.asarray(r[1].pose.covariance) for r in rows]).any()
+
+
+@pytest.mark.parametrize("observer", ["ekf", "none"])
+def test_fleet_bag_with_stages_has_the_supervisors_estimates(tmp_path: Path,
+                                                             observer: str) -> None:
+    """A fleet with a noisy sensor: ``/<robot>/odometry/filtered`` at every tick the
+    supervisor evaluated the robot (a new report), with the estimate the law and the
+    trigger used (world frame) and its covariance (the EKF's, or the sensor's noise),
+    read back by both readers; a fleet without stages records none."""
+    from etnav.fleet.scenario import load_scenario
+    from etnav.stages import Sensor
+
+    sc = load_scenario("warehouse20_open")
+    res = sc.run(record=True, sensor=Sensor(noise_xy=0.05, noise_theta=0.02),
+                 observer=observer)
+    E, P = res.estimates, res.estimate_cov
+    assert E is not None and P is not None and E.shape == res.positions.shape
+    bag = write_fleet_bag(tmp_path / "f", res)
+    a, m = read_anyreader(bag), read_mcap(bag)
+    ix = [0, 1, 5]
+    for i in (0, 7):
+        have = np.isfinite(E[i]).all(axis=1)
+        assert 0.3 < have.mean() < 1.0  # ticks with a new report only (a lossy uplink)
+        for rows in (a[f"/robot_{i}/odometry/filtered"], m[f"/robot_{i}/odometry/filtered"]):
+            msgs = [r[1] for r in rows]
+            assert len(msgs) == int(have.sum())
+            np.testing.assert_allclose([stamp_s(q) for q in msgs], res.times[have],
+                                       rtol=0, atol=1e-9)
+            xy = np.array([[q.pose.pose.position.x, q.pose.pose.position.y] for q in msgs])
+            np.testing.assert_array_equal(xy, E[i, have, :2])
+            cov = np.array([np.asarray(q.pose.covariance, dtype=float).reshape(6, 6)
+                            for q in msgs])
+            np.testing.assert_array_equal(cov[:, ix][:, :, ix], P[i, have])
+        # the supervisor's estimate is near the truth (noise, and the motion during the
+        # report's way up), not equal to it
+        err = np.hypot(*(E[i, have, :2] - res.positions[i, have, :2]).T)
+        assert 1e-4 < np.median(err) < 0.2
+    d = P[np.isfinite(E).all(axis=-1)]
+    if observer == "none":
+        np.testing.assert_array_equal(d[:, [0, 1, 2], [0, 1, 2]],
+                                      np.tile([0.05 ** 2, 0.05 ** 2, 0.02 ** 2], (len(d), 1)))
+    else:  # the EKF's own: below the sensor's once measurements accumulate
+        assert np.median(d[:, 0, 0]) < 0.5 * 0.05 ** 2
+    assert sc.run(record=True).estimates is None

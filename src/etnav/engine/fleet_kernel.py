@@ -46,7 +46,7 @@ from .fleet_channel import channel_tick
 from .fleet_network import _ge_step, _message_draws, _tick_draws, _transmit
 from .fleet_robot import advance_robot, advance_robot_staged
 from .fleet_schedule import schedule_leg
-from .fleet_stages import keep_up, observe
+from .fleet_stages import keep_up, observe, record_estimate
 from .fleet_state import (
     COMPLETED,
     FLAG_RETIRED,
@@ -297,6 +297,8 @@ def _robot_ticks(i0, i1, ka, kb, law_u, law_w, law_id, lawp, decide, decide_kind
                 else:  # sensor and observer (etnav.engine.fleet_stages)
                     ok, x, y, th, c, s, e = observe(i, k, t, h, wp, predict, stg,
                                                     sp_f, sp_i)
+                    if record and ok:
+                        record_estimate(i, k, x, y, th, wp, stg, sp_i, rec_X)
                 if ok:
                     r2 = x * x + y * y
                     leg = sp_i[i, SLEG]

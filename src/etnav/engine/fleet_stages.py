@@ -225,3 +225,31 @@ def observe(i, k, t, h, wp, predict, stg, sp_f, sp_i):
         s = math.sin(th)
         e = wrap(th - math.atan2(-y, -x))
     return True, x, y, th, c, s, e
+
+
+#: Record columns of the supervisor's estimate (world frame: x, y, theta) and of its
+#: covariance (3 x 3, row-major), with stages (``fleet.simulate``: a 20-column record).
+REC_EST, REC_COV, REC_STAGED = 8, 11, 20
+
+
+@nb.njit(**LEAF)
+def record_estimate(i, k, x, y, th, wp, stg, sp_i, rec_X):
+    """Record the estimate ``(x, y, th)`` that :func:`observe` returned for robot ``i``
+    at tick ``k`` (in its leg's waypoint frame) in the world frame, and its covariance:
+    the EKF's (after its last correction), else the sensor's noise on the diagonal
+    (``noise_xy^2``, ``noise_xy^2``, ``noise_theta^2``; zero for an exact sensor)."""
+    if rec_X.shape[2] < REC_STAGED:
+        return
+    leg = sp_i[i, SLEG]
+    rec_X[i, k, REC_EST] = x + wp[i, leg, 0]
+    rec_X[i, k, REC_EST + 1] = y + wp[i, leg, 1]
+    rec_X[i, k, REC_EST + 2] = th
+    r = stg[0][i]
+    P = stg[4][i]
+    for a in range(3):
+        for b in range(3):
+            rec_X[i, k, REC_COV + 3 * a + b] = P[a, b] if int(r[OBS]) == OBS_EKF else 0.0
+    if int(r[OBS]) != OBS_EKF:
+        rec_X[i, k, REC_COV] = r[NXY] * r[NXY]
+        rec_X[i, k, REC_COV + 4] = r[NXY] * r[NXY]
+        rec_X[i, k, REC_COV + 8] = r[NTH] * r[NTH]

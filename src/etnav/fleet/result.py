@@ -95,6 +95,11 @@ class FleetResult:
         each tick (``|u1| dt`` of the applied input summed, 0 at tick 0 and once it has
         stopped), with ``record=True`` (else None): the step of the contacts' bound
         between ticks (:func:`etnav.world.contacts.contacts`).
+    estimates : (N, ticks, 3) the supervisor's estimate of each robot's pose (world
+        frame, what the law and the trigger used) at the ticks it evaluated the robot
+        (NaN at the others), with stages and ``record=True`` (else None).
+    estimate_cov : (N, ticks, 3, 3) its covariance: the EKF's (after its last
+        correction), else the sensor's noise on the diagonal, with ``estimates``.
     """
 
     trigger: str
@@ -143,6 +148,8 @@ class FleetResult:
     velocities: F | None = field(default=None, repr=False)
     commands: F | None = field(default=None, repr=False)
     travelled: F | None = field(default=None, repr=False)
+    estimates: F | None = field(default=None, repr=False)
+    estimate_cov: F | None = field(default=None, repr=False)
     #: (N, 2) largest applied ``|u1|``, ``|u2|`` (m/s, rad/s: slip and disturbance
     #: included; ``max_u1``, ``max_u2`` are the commands') with an actuator stage, else None.
     u_applied_max: F | None = field(default=None, repr=False)
@@ -466,4 +473,7 @@ def collect_result(trigger: SampledTrigger, h: float, X: F, bad: NDArray[np.bool
         commands=rec_X[:, :nt, 5:7].copy() if record else None,
         travelled=np.where(np.isnan(rec_X[:, :nt, 7]), 0.0, rec_X[:, :nt, 7])
         if record else None,
+        estimates=rec_X[:, :nt, 8:11].copy() if record and rec_X.shape[2] >= 20 else None,
+        estimate_cov=rec_X[:, :nt, 11:20].reshape(len(rec_X), nt, 3, 3).copy()
+        if record and rec_X.shape[2] >= 20 else None,
     )

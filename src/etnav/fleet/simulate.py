@@ -257,8 +257,10 @@ def simulate_fleet(
     ktot = int(kmax.max()) + 2
     chan = np.zeros((ktot, S.NC), np.int64)
     if record:
-        # pose, held velocity (3:5) and emitted command (5:7) per tick (fleet_kernel)
-        rec_X = np.full((n, ktot, 8), np.nan)
+        # pose, held velocity (3:5), emitted command (5:7), arc driven (7) per tick
+        # (fleet_kernel); with stages the supervisor's estimate and its covariance
+        # (8:20, fleet_stages.record_estimate)
+        rec_X = np.full((n, ktot, 8 if stages is None else FS.REC_STAGED), np.nan)
         rec_flag = np.zeros((n, ktot), np.int8)
     else:
         rec_X = np.zeros((1, 1, 3))

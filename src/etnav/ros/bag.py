@@ -5,10 +5,11 @@ request, one per downlink message the supervisor emitted, stamped at its emissio
 ``/R/odom`` (``nav_msgs/msg/Odometry`` at every tick: true pose and the velocity the
 robot holds, zero covariances: the pose is exact), ``/R/goal``
 (``geometry_msgs/msg/PoseStamped``, one per waypoint, at the start of its leg); for a
-run of :func:`etnav.simulate` with stages ``/R/odometry/filtered`` (``Odometry`` at every
-tick: the observer's estimate, which the law and the trigger used, with its covariance:
-the EKF's, or with the other observers the sensor's noise, ``noise_xy^2`` on x and y
-and ``noise_theta^2`` on yaw); fleet-wide ``/tf`` (``tf2_msgs/msg/TFMessage`` at every tick: ``odom
+run of :func:`etnav.simulate` or a fleet with stages ``/R/odometry/filtered``
+(``Odometry`` at every tick, a fleet's at every tick with a new report: the observer's
+estimate, which the law and the trigger used, with its covariance: the EKF's, or with
+the other observers the sensor's noise, ``noise_xy^2`` on x and y and ``noise_theta^2``
+on yaw); fleet-wide ``/tf`` (``tf2_msgs/msg/TFMessage`` at every tick: ``odom
 -> R/base_link`` per robot, the odometry's pose, and ``map -> odom`` (identity) where
 there is a map), ``/clock`` (``rosgraph_msgs/msg/Clock``, the simulated time at every
 tick) and ``/diagnostics`` (``diagnostic_msgs/msg/DiagnosticArray``, one status per
@@ -68,7 +69,8 @@ class RobotTrack:
         Mission status at the diagnostics times ``diag_t`` (shared by the fleet).
     estimate, estimate_cov : (E,) x 3 and (E, 3, 3) arrays, or None
         With stages: the observer's estimate of the pose at the first ``E`` ticks
-        ``t[:E]`` and its covariance (``/<name>/odometry/filtered``).
+        ``t[:E]`` and its covariance (``/<name>/odometry/filtered``); rows of NaN (a
+        fleet's ticks without a new report) are left out.
     """
 
     name: str
@@ -198,7 +200,10 @@ def fleet_tracks(result: FleetResult, names: Sequence[str] | None = None
             V=result.velocities[i].copy(), cmd_t=t[sent].copy(),
             cmd_u=result.commands[i][sent].copy(), goal_t=result.leg_t0[i][started].copy(),
             goals=result.waypoints[i, : int(result.n_waypoints[i])][started[
-                : int(result.n_waypoints[i])]].copy(), status=status))
+                : int(result.n_waypoints[i])]].copy(), status=status,
+            estimate=None if result.estimates is None else result.estimates[i].copy(),
+            estimate_cov=None if result.estimate_cov is None
+            else result.estimate_cov[i].copy()))
     return tracks, t[dk]
 
 
@@ -261,6 +266,8 @@ def write_bag(path: str | os.PathLike[str], tracks: Sequence[RobotTrack], diag_t
             # the observer's estimate at the ticks, as robot_localization names its output
             c_est = conn(f"/{tr.name}/odometry/filtered", M.ODOMETRY)
             for tk, e, v, P in zip(tr.t, tr.estimate, tr.V, tr.estimate_cov, strict=False):
+                if not np.isfinite(e).all():  # (a fleet: a tick without a new report)
+                    continue
                 entries.append((M.nanoseconds(tk), 0, r, c_est, M.serialize(M.odometry(
                     tk, tr.name, e[0], e[1], e[2], v[0], v[1], pose_cov=P))))
     # per tick one /tf of every robot there (after their odom) and the /clock (first)
