@@ -59,6 +59,17 @@ from big_fleet import grid_scenario  # benchmarks/ is not a package
 GAP_M = 2.5
 
 
+def parse_tiles(text: str) -> tuple[int, int]:
+    """``"ROWSxCOLS"`` (``--tiles``) as two positive counts; SystemExit naming it."""
+    try:
+        rows, cols = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise SystemExit(f"--tiles: expected ROWSxCOLS such as 5x10, got {text!r}") from None
+    if rows < 1 or cols < 1:
+        raise SystemExit(f"--tiles: expected positive counts, got {text!r}")
+    return rows, cols
+
+
 def tiled_warehouse(rows: int, cols: int) -> dict[str, Any]:
     """``simulate_fleet`` arguments of ``warehouse20`` tiled ``rows x cols`` times."""
     sc = load_scenario("warehouse20")
@@ -162,10 +173,7 @@ def main() -> None:
 
     rows: list[dict[str, Any]] = []
     if a.tiles:
-        try:
-            tr, tc = (int(v) for v in a.tiles.lower().split("x"))
-        except ValueError:
-            raise SystemExit(f"--tiles: expected ROWSxCOLS such as 5x10, got {a.tiles!r}") from None
+        tr, tc = parse_tiles(a.tiles)
         kw = tiled_warehouse(tr, tc)
         if a.replan_window is not None:
             kw["filt"] = dataclasses.replace(kw["filt"], replan_window=a.replan_window)

@@ -30,7 +30,7 @@ import scipy.ndimage
 import skimage.graph
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from avoidance import tiled_warehouse  # benchmarks/ is not a package
+from avoidance import parse_tiles, tiled_warehouse  # benchmarks/ is not a package
 
 from etnav.fleet.simulate import simulate_fleet
 
@@ -75,12 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tiles", default="5x10", help="halls, ROWSxCOLS (5x10: 1,000 robots)")
     ap.add_argument("--goal", type=float, default=500.0, help="real-time factor (500)")
     a = ap.parse_args(argv)
-    try:
-        rows, cols = (int(v) for v in a.tiles.lower().split("x"))
-    except ValueError:
-        ap.error(f"--tiles: {a.tiles!r} is not ROWSxCOLS")
-    if rows < 1 or cols < 1 or not a.goal > 0:
-        ap.error("--tiles and --goal must be positive")
+    rows, cols = parse_tiles(a.tiles)
+    if not a.goal > 0:
+        ap.error("--goal must be positive")
     kw = tiled_warehouse(rows, cols)
     args = {k: v for k, v in kw.items() if k != "filt"}
     off = dataclasses.replace(kw["filt"], replan_window=0.0)

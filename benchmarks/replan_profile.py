@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from avoidance import tiled_warehouse  # benchmarks/ is not a package
+from avoidance import parse_tiles, tiled_warehouse  # benchmarks/ is not a package
 
 from etnav.fleet.simulate import simulate_fleet
 
@@ -30,12 +30,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tiles", default="5x10", help="halls, ROWSxCOLS (5x10: 1,000 robots)")
     ap.add_argument("--top", type=int, default=25, help="functions listed (25)")
     a = ap.parse_args(argv)
-    try:
-        rows, cols = (int(v) for v in a.tiles.lower().split("x"))
-    except ValueError:
-        ap.error(f"--tiles: {a.tiles!r} is not ROWSxCOLS")
-    if rows < 1 or cols < 1 or a.top < 1:
-        ap.error("--tiles and --top must be positive")
+    rows, cols = parse_tiles(a.tiles)
+    if a.top < 1:
+        ap.error("--top must be positive")
     kw = tiled_warehouse(rows, cols)
     args = {k: v for k, v in kw.items() if k != "filt"}
     simulate_fleet(**args, avoidance=kw["filt"])  # warm-up: compile, distance fields
