@@ -132,12 +132,11 @@ class Scenario:
             avoidance=self._filter(avoidance), grid=None if self.world is None else
             self.world.grid, footprint=0.25 if self.world is None else self.world.footprint,
         )
-        if res.positions is None:
+        if res.positions is None or res.travelled is None:
             return res
         from ..world.contacts import contacts
 
         w = self.world  # step: the arc length each robot drove over each interval
-        assert res.travelled is not None
         return dataclasses.replace(res, contacts=contacts(
             res.positions, 0.25 if w is None else w.footprint, None if w is None else w.grid,
             step=res.travelled[:, 1:]))
