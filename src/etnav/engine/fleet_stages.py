@@ -246,10 +246,11 @@ def record_estimate(i, k, x, y, th, wp, stg, sp_i, rec_X):
     rec_X[i, k, REC_EST + 2] = th
     r = stg[0][i]
     P = stg[4][i]
+    ekf = int(r[OBS]) == OBS_EKF
     for a in range(3):
         for b in range(3):
-            rec_X[i, k, REC_COV + 3 * a + b] = P[a, b] if int(r[OBS]) == OBS_EKF else 0.0
-    if int(r[OBS]) != OBS_EKF:
+            rec_X[i, k, REC_COV + 3 * a + b] = P[a, b] if ekf else 0.0
+    if not ekf:
         rec_X[i, k, REC_COV] = r[NXY] * r[NXY]
         rec_X[i, k, REC_COV + 4] = r[NXY] * r[NXY]
         rec_X[i, k, REC_COV + 8] = r[NTH] * r[NTH]

@@ -173,21 +173,19 @@ def deployed_point(scores: np.ndarray) -> int:
 
 
 def _values(summary: Mapping[str, Any]) -> dict[str, float]:
-    def num(v: Any) -> float:
-        return float("nan") if v is None else float(v)
+    """:data:`FLEET_METRICS` of one recorded run's summary: the fleet robustness study's
+    numbers (:func:`etnav.study.fleet_stages_sweep.rep_values`) and the rest of its
+    contacts and avoidance figures."""
+    from .fleet_stages_sweep import rep_values
 
     c = summary["contacts"]
     av = summary.get("avoidance") or {}
-    return {"completed_fraction": summary["completed"] / summary["robots"],
-            **{k: num(summary[k]) for k in ("time_s", "mean_mission_s", "messages",
-                                            "messages_per_robot_s", "watchdog_stops")},
-            "collisions": float(c["collisions"]), "obstacle_contacts":
-                float(c["obstacle_contacts"]), "min_gap_m": num(c["min_gap_m"]),
-            "min_clearance_m": num(c["min_clearance_m"]),
-            "filter_active_share": num(av.get("active_share", 0.0)),
-            "deadlocks": float(av.get("deadlocks", 0)),
-            "unresolved_deadlocks": float(av.get("unresolved", 0)),
-            "replans": float(av.get("replans", 0))}
+    extra = {"obstacle_contacts": c["obstacle_contacts"], "min_clearance_m":
+             c["min_clearance_m"], "unresolved_deadlocks": av.get("unresolved", 0),
+             "replans": av.get("replans", 0)}
+    out = {**rep_values(summary),
+           **{k: float("nan") if v is None else float(v) for k, v in extra.items()}}
+    return {m: out[m] for m in FLEET_METRICS}
 
 
 def fleet_rows(fc: FleetCompare, law: Any, trigger: Any, head: Mapping[str, Any]

@@ -163,12 +163,11 @@ def _steps(step: Any, n: int, ticks: int) -> F:
 
     s = np.asarray(step, dtype=np.float64)
     iv = max(ticks - 1, 0)
-    if s.ndim == 2 and s.shape != (n, iv):
+    if s.ndim > 2 or (s.ndim == 2 and s.shape != (n, iv)):
         raise ValidationError("step", f"an array of shape {s.shape}", f"a number, one per "
                               f"robot ({n},) or one per robot and interval ({n}, {iv})",
                               where="contacts")
-    S = s if s.ndim == 2 else np.broadcast_to(
-        np.broadcast_to(s, (n,))[:, None] if s.ndim <= 1 else s, (n, iv))
+    S = s if s.ndim == 2 else np.broadcast_to(np.broadcast_to(s, (n,))[:, None], (n, iv))
     if not np.all(np.isfinite(S) & (S >= 0.0)):
         raise ValidationError("step", step, "finite numbers >= 0 (m): one, one per robot, "
                               "or one per robot and interval", where="contacts")
